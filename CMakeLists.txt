@@ -1,0 +1,42 @@
+# Thin root: options, dependencies, then one subdirectory per layer in dependency order.
+cmake_minimum_required(VERSION 3.22)
+project(ige LANGUAGES CXX C VERSION 0.1.0)
+
+option(IGE_BUILD_TESTS "Build the doctest suites" ON)
+option(IGE_BUILD_BENCH "Build the throughput benches" ON)
+option(IGE_WERROR "Treat warnings as errors" OFF)
+set(IGE_SANITIZE "" CACHE STRING "Sanitizer build: '', 'address' (ASan+UBSan) or 'thread' (TSan)")
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+find_program(IGE_CCACHE ccache)
+if(IGE_CCACHE)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${IGE_CCACHE})
+endif()
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(IgeTarget)
+
+find_package(Threads REQUIRED)
+find_package(TBB REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(nlohmann_json REQUIRED)
+find_package(CLI11 REQUIRED)
+
+# The ige executable sits at the top of the build tree.
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})
+
+add_subdirectory(engine)
+add_subdirectory(components)
+add_subdirectory(systems)
+add_subdirectory(scenes)
+add_subdirectory(trainers)
+add_subdirectory(bench)
+add_subdirectory(apps)
+if(IGE_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,66 @@
+// `ige rollout`: plays one env instance through a given action list, one JSON line per step.
+#include <nlohmann/json.hpp>
+
+#include "apps/actions_arg.hpp"
+#include "apps/command.hpp"
+#include "apps/rollout_fields.hpp"
+#include "engine/executor.hpp"
+#include "scenes/registry.hpp"
+
+namespace ige::app {
+namespace {
+
+struct RolloutOptions {
+  SceneFlags scene;
+  std::string actions;
+  uint64_t seed = 0;
+  bool json = false;
+};
+
+void run_rollout(const RolloutOptions& o) {
+  Executor exec(1);
+  auto env = make_env(o.scene.scene(), o.scene.args(), 1, exec);
+  auto actions = parse_actions(o.actions, env->action_space().n, env->task().action_names);
+  env->reset(o.seed);
+  int t = 0, episode = 0;
+  for (int32_t a : actions) {
+    env->step(std::span<const int32_t>(&a, 1));
+    ++t;
+    nlohmann::json row;
+    row["t"] = t;
+    row["episode"] = episode;
+    row["action"] = a;
+    row["reward"] = env->rewards()[0];
+    row["terminated"] = env->terminated()[0] != 0;
+    row["truncated"] = env->truncated()[0] != 0;
+    add_rollout_fields(*env, 0, row);
+    if (o.json) {
+      print_json_line(row.dump());
+    } else {
+      std::printf("t=%d reward=%g terminated=%d truncated=%d %s\n", t, env->rewards()[0],
+                  env->terminated()[0], env->truncated()[0], row.dump().c_str());
+    }
+    if (env->terminated()[0] || env->truncated()[0]) {
+      ++episode;
+      t = 0;
+    }
+  }
+}
+
+CommandRegistrar reg("rollout", [](CLI::App& app) {
+  auto o = std::make_shared<RolloutOptions>();
+  auto* cmd = app.add_subcommand(
+      "rollout",
+      "Play one env instance through --actions and print one line per step: t (steps into the "
+      "episode after this step), reward, terminated, truncated and the scene's state after the "
+      "step (deepsea: row, col). A finished episode restarts and the list goes on.");
+  o->scene.add_to(cmd);
+  cmd->add_option("--actions", o->actions, "Comma-separated action indices, e.g. 1,0,1")
+      ->required();
+  cmd->add_option("--seed", o->seed, "Seed of the env's random stream")->capture_default_str();
+  cmd->add_flag("--json", o->json, "One JSON object per line");
+  cmd->callback([o] { run_rollout(*o); });
+});
+
+}  // namespace
+}  // namespace ige::app

@@ -1,0 +1,11 @@
+# Throughput drivers and their raw-baseline twins (used by `ige bench`).
+file(GLOB IGE_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+add_library(ige_bench ${IGE_BENCH_SOURCES})
+target_include_directories(ige_bench PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(ige_bench PUBLIC ige_scenes)
+foreach(lib ige_trainers ige_llm ige_render ige_vision ige_physics)
+  if(TARGET ${lib})
+    target_link_libraries(ige_bench PUBLIC ${lib})
+  endif()
+endforeach()
+ige_setup_target(ige_bench)

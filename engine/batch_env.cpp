@@ -1,0 +1,106 @@
+#include "engine/batch_env.hpp"
+
+#include <algorithm>
+#include <cstring>
+
+#include "engine/error.hpp"
+#include "engine/hash.hpp"
+
+namespace ige {
+
+BatchEnv::BatchEnv(int num_envs, Executor& exec, int max_episode_steps)
+    : world_(num_envs), exec_(exec), max_episode_steps_(max_episode_steps) {
+  episode_table_ = world_.create_table<Pcg32, EpisodeClock>("episode", 1);
+}
+
+void BatchEnv::finalize(Space obs_space, Space act_space, TaskInfo task) {
+  obs_space_ = std::move(obs_space);
+  act_space_ = std::move(act_space);
+  task_ = std::move(task);
+  if (max_episode_steps_ > 0)
+    task_.max_episode_steps = task_.max_episode_steps > 0
+                                  ? std::min(task_.max_episode_steps, max_episode_steps_)
+                                  : max_episode_steps_;
+  obs_dim_ = obs_space_.flat_size();
+  size_t n = static_cast<size_t>(num_envs());
+  obs_.assign(n * obs_dim_, 0.0f);
+  final_obs_.assign(n * obs_dim_, 0.0f);
+  reward_.assign(n, 0.0f);
+  terminated_.assign(n, 0);
+  truncated_.assign(n, 0);
+
+  // Time limit: counts the step and truncates an episode that reaches the limit unterminated.
+  schedule_.add(SystemDesc{
+      .name = "time_limit",
+      .reads = ids<DoneBuffer>(),
+      .writes = ids<EpisodeClock>(),
+      .fn =
+          [this](int b, int e) {
+            auto clock = world_.column<EpisodeClock>(episode_table_);
+            const int limit = max_episode_steps_;
+            for (int i = b; i < e; ++i) {
+              int s = ++clock[static_cast<size_t>(i)].steps;
+              truncated_[static_cast<size_t>(i)] = static_cast<uint8_t>(
+                  limit > 0 && s >= limit && !terminated_[static_cast<size_t>(i)]);
+            }
+          },
+  });
+  // Auto-reset: keeps the last observation of a finished episode, then starts a new one.
+  schedule_.add(SystemDesc{
+      .name = "auto_reset",
+      .reads = ids<>(),
+      .writes = ids<ObservationBuffer, EpisodeClock, Pcg32, DoneBuffer>(),
+      .fn =
+          [this](int b, int e) {
+            auto clock = world_.column<EpisodeClock>(episode_table_);
+            auto rng = world_.column<Pcg32>(episode_table_);
+            for (int i = b; i < e; ++i) {
+              size_t u = static_cast<size_t>(i);
+              if (!(terminated_[u] | truncated_[u])) continue;
+              std::memcpy(&final_obs_[u * obs_dim_], &obs_[u * obs_dim_], obs_dim_ * sizeof(float));
+              clock[u].steps = 0;
+              reset_env(i, rng[u]);
+            }
+          },
+  });
+}
+
+void BatchEnv::reset(uint64_t seed) {
+  IGE_ASSERT(obs_dim_ > 0, "a scene must call finalize() in its constructor");
+  auto clock = world_.column<EpisodeClock>(episode_table_);
+  auto rng = world_.column<Pcg32>(episode_table_);
+  for (int i = 0; i < num_envs(); ++i) {
+    size_t u = static_cast<size_t>(i);
+    rng[u] = Pcg32::from(seed, u);
+    clock[u].steps = 0;
+    reset_env(i, rng[u]);
+  }
+  std::fill(reward_.begin(), reward_.end(), 0.0f);
+  std::fill(terminated_.begin(), terminated_.end(), uint8_t{0});
+  std::fill(truncated_.begin(), truncated_.end(), uint8_t{0});
+  std::fill(final_obs_.begin(), final_obs_.end(), 0.0f);
+}
+
+void BatchEnv::step(std::span<const int32_t> actions) {
+  IGE_ASSERT(actions.size() == static_cast<size_t>(num_envs()), "one action per env instance");
+  actions_ = actions;
+  schedule_.run(exec_, num_envs());
+  actions_ = {};
+}
+
+uint64_t BatchEnv::state_hash() const {
+  StateHasher h;
+  h.add(world_.state_hash());
+  h.add_bytes(obs_.data(), obs_.size() * sizeof(float));
+  h.add_bytes(reward_.data(), reward_.size() * sizeof(float));
+  h.add_bytes(terminated_.data(), terminated_.size());
+  h.add_bytes(truncated_.data(), truncated_.size());
+  return h.digest();
+}
+
+double BatchEnv::bytes_per_env() const {
+  double buffers = static_cast<double>((2 * obs_dim_ + 1) * sizeof(float) + 2);
+  return world_.bytes_per_env() + buffers;
+}
+
+}  // namespace ige

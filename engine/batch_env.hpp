@@ -1,0 +1,95 @@
+#pragma once
+/// BatchEnv: the VecEnv machinery every scene shares. It owns the World, the Schedule, the output
+/// buffers and a per-env "episode" table (RNG stream and step clock), and appends two systems to
+/// the scene's own: the time limit (sets truncated) and the automatic reset of finished envs.
+///
+/// A scene derives from it, creates its tables and systems in its constructor, then calls
+/// finalize(). Its systems write observations, rewards and terminated flags through the spans
+/// below; reset_env() puts one env back to its start state and writes its observation row.
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "engine/executor.hpp"
+#include "engine/rng.hpp"
+#include "engine/schedule.hpp"
+#include "engine/vecenv.hpp"
+#include "engine/world.hpp"
+
+namespace ige {
+
+/// Per-env episode bookkeeping, in BatchEnv's "episode" table.
+struct EpisodeClock {
+  int32_t steps = 0;  ///< steps taken in the current episode, 0 after a reset
+};
+static_assert(sizeof(EpisodeClock) == 4);
+
+/// Tags for the output buffers, so systems can declare them in reads / writes.
+struct ObservationBuffer {};
+struct RewardBuffer {};
+struct DoneBuffer {};
+struct ActionBuffer {};
+
+class BatchEnv : public VecEnv {
+ public:
+  /// `max_episode_steps` > 0 truncates episodes that reach it; 0 means no time limit.
+  BatchEnv(int num_envs, Executor& exec, int max_episode_steps);
+
+  int num_envs() const override { return world_.num_envs(); }
+  const Space& observation_space() const override { return obs_space_; }
+  const Space& action_space() const override { return act_space_; }
+  const TaskInfo& task() const override { return task_; }
+
+  void reset(uint64_t seed) override;
+  void step(std::span<const int32_t> actions) override;
+
+  std::span<const float> observations() const override { return obs_; }
+  std::span<const float> final_observations() const override { return final_obs_; }
+  std::span<const float> rewards() const override { return reward_; }
+  std::span<const uint8_t> terminated() const override { return terminated_; }
+  std::span<const uint8_t> truncated() const override { return truncated_; }
+
+  uint64_t state_hash() const override;
+  double bytes_per_env() const override;
+
+  World& world() { return world_; }
+  const World& world() const { return world_; }
+  Schedule& schedule() { return schedule_; }
+  int max_episode_steps() const { return max_episode_steps_; }
+
+ protected:
+  /// Puts env `env` in its start state (drawing from `rng`) and writes its observation row.
+  virtual void reset_env(int env, Pcg32& rng) = 0;
+
+  /// Call at the end of the scene's constructor: sizes the buffers, adds the engine systems.
+  void finalize(Space obs_space, Space act_space, TaskInfo task);
+
+  std::span<float> obs_row(int env) {
+    return std::span<float>(obs_).subspan(static_cast<size_t>(env) * obs_dim_, obs_dim_);
+  }
+  std::span<float> obs_buffer() { return obs_; }
+  std::span<float> reward_buffer() { return reward_; }
+  std::span<uint8_t> terminated_buffer() { return terminated_; }
+  std::span<uint8_t> truncated_buffer() { return truncated_; }
+  std::span<const int32_t> actions() const { return actions_; }
+  std::span<Pcg32> rngs() { return world_.column<Pcg32>(episode_table_); }
+  std::span<const EpisodeClock> clocks() const {
+    return const_cast<World&>(world_).column<EpisodeClock>(episode_table_);
+  }
+  Executor& executor() { return exec_; }
+
+ private:
+  World world_;
+  Schedule schedule_;
+  Executor& exec_;
+  TableId episode_table_;
+  int max_episode_steps_;
+  size_t obs_dim_ = 0;
+  Space obs_space_, act_space_;
+  TaskInfo task_;
+  std::vector<float> obs_, final_obs_, reward_;
+  std::vector<uint8_t> terminated_, truncated_;
+  std::span<const int32_t> actions_;
+};
+
+}  // namespace ige

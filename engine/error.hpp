@@ -1,0 +1,34 @@
+#pragma once
+/// Errors in three tiers (see STYLE.md):
+///  - IGE_ASSERT: invariants; stays on in every build type; its handler can be swapped by tests.
+///  - Status: bad configuration or capacity; the message says what to change.
+///  - ConfigError / UsageError exceptions: only at the edges (argument and file parsing, I/O).
+#include <stdexcept>
+#include <string>
+
+namespace ige {
+
+/// Called when an IGE_ASSERT fails. The default prints and aborts; tests install one that throws.
+using AssertHandler = void (*)(const char* expr, const char* file, int line, const char* msg);
+void set_assert_handler(AssertHandler handler);
+[[noreturn]] void assert_failed(const char* expr, const char* file, int line, const char* msg);
+
+/// Thrown for a bad command-line flag or config value; `what()` names the flag and what is allowed.
+/// The command line turns it into exit code 2.
+class UsageError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Thrown for a failure outside the program's control (file, network, library) at the edges.
+class RuntimeFailure : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+}  // namespace ige
+
+#define IGE_ASSERT(expr, msg)                                          \
+  do {                                                                 \
+    if (!(expr)) ::ige::assert_failed(#expr, __FILE__, __LINE__, msg); \
+  } while (0)

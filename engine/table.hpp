@@ -1,0 +1,80 @@
+#pragma once
+/// Archetype tables: one contiguous, 64-byte aligned array per component column.
+///
+/// A per-env table holds the rows of *all* env instances, env-major: env e owns rows
+/// [e * rows_per_env, (e + 1) * rows_per_env). Thousands of tiny envs are therefore one table with
+/// long columns, and a system over an env range touches one contiguous slice of each column.
+/// A shared table (env == kSharedEnv) holds entities that every env instance sees, stored once.
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "engine/component.hpp"
+#include "engine/entity.hpp"
+#include "engine/error.hpp"
+
+namespace ige {
+
+class Table {
+ public:
+  Table(std::string name, std::vector<ComponentId> components, int num_envs, int rows_per_env,
+        bool shared);
+  Table(const Table&) = delete;
+  Table& operator=(const Table&) = delete;
+  Table(Table&&) = default;
+  Table& operator=(Table&&) = default;
+
+  const std::string& name() const { return name_; }
+  bool shared() const { return shared_; }
+  size_t rows() const { return rows_; }
+  int rows_per_env() const { return rows_per_env_; }
+  bool has(ComponentId id) const { return column_index(id) >= 0; }
+  const std::vector<ComponentId>& components() const { return components_; }
+
+  /// The whole column of component T (asserts the table has it).
+  template <class T>
+  std::span<T> column() {
+    int c = column_index(component_id<T>());
+    IGE_ASSERT(c >= 0, "table has no such component column");
+    return {reinterpret_cast<T*>(columns_[static_cast<size_t>(c)].get()), rows_};
+  }
+  template <class T>
+  std::span<const T> column() const {
+    return const_cast<Table*>(this)->column<T>();
+  }
+  /// The slice of column T owned by envs [env_begin, env_end).
+  template <class T>
+  std::span<T> env_slice(int env_begin, int env_end) {
+    auto all = column<T>();
+    size_t rpe = static_cast<size_t>(rows_per_env_);
+    return all.subspan(static_cast<size_t>(env_begin) * rpe,
+                       static_cast<size_t>(env_end - env_begin) * rpe);
+  }
+
+  std::span<Entity> entities() { return entities_; }
+  std::span<const Entity> entities() const { return entities_; }
+
+  /// Bytes of component data per row (all columns).
+  size_t row_bytes() const;
+  /// Raw bytes of column c, for hashing.
+  std::span<const std::byte> column_bytes(size_t c) const;
+
+ private:
+  struct AlignedFree {
+    void operator()(std::byte* p) const;
+  };
+  int column_index(ComponentId id) const;
+
+  std::string name_;
+  std::vector<ComponentId> components_;  // sorted
+  std::vector<std::unique_ptr<std::byte[], AlignedFree>> columns_;
+  std::vector<Entity> entities_;
+  size_t rows_ = 0;
+  int rows_per_env_ = 0;
+  bool shared_ = false;
+};
+
+}  // namespace ige

@@ -1,0 +1,17 @@
+#include "engine/vecenv.hpp"
+
+namespace ige {
+
+std::string VecEnv::check_actions(std::span<const int32_t> actions) const {
+  const Space& a = action_space();
+  if (actions.size() != static_cast<size_t>(num_envs()))
+    return "expected " + std::to_string(num_envs()) + " actions, got " +
+           std::to_string(actions.size());
+  for (size_t i = 0; i < actions.size(); ++i)
+    if (actions[i] < 0 || actions[i] >= a.n)
+      return "action " + std::to_string(actions[i]) + " of env " + std::to_string(i) +
+             " is outside the action space 0.." + std::to_string(a.n - 1);
+  return {};
+}
+
+}  // namespace ige

@@ -1,0 +1,98 @@
+#pragma once
+/// The vector environment: the only thing a trainer sees of a scene.
+///
+/// Data flow of one step: actions [num_envs] -> step() -> the scene's systems over all env
+/// instances in parallel -> observations [num_envs x obs_dim], rewards, terminated, truncated,
+/// written in place into buffers the env owns; finished envs are reset automatically in the same
+/// step (their last observation is kept in final_observations()).
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace ige {
+
+/// An observation or action space, as data.
+struct Space {
+  enum class Kind { kDiscrete, kBox };
+  Kind kind = Kind::kBox;
+  std::vector<int> shape;           ///< Box: element shape, e.g. {4} or {N, N}
+  int n = 0;                        ///< Discrete: number of actions
+  std::vector<float> low, high;     ///< Box: bounds per element (flattened)
+  std::vector<std::string> labels;  ///< Discrete: action names; Box: element names (may be empty)
+
+  size_t flat_size() const {
+    if (kind == Kind::kDiscrete) return 1;
+    size_t s = 1;
+    for (int d : shape) s *= static_cast<size_t>(d);
+    return s;
+  }
+  static Space discrete(int n, std::vector<std::string> names) {
+    Space s;
+    s.kind = Kind::kDiscrete;
+    s.n = n;
+    s.labels = std::move(names);
+    return s;
+  }
+  static Space box(std::vector<int> shape, float low, float high,
+                   std::vector<std::string> names = {}) {
+    Space s;
+    s.kind = Kind::kBox;
+    s.shape = std::move(shape);
+    s.low.assign(s.flat_size(), low);
+    s.high.assign(s.flat_size(), high);
+    s.labels = std::move(names);
+    return s;
+  }
+};
+
+/// What a scene tells the trainer and the LLM system about its task.
+struct TaskInfo {
+  std::string scene;    ///< e.g. "deepsea"
+  std::string variant;  ///< e.g. "paper"
+  std::string goal;     ///< the task, goal and constraints in plain words (for the system prompt)
+  std::vector<std::string> action_names;
+  int max_episode_steps = 0;  ///< the longest an episode can run (time limit or natural length)
+};
+
+class VecEnv {
+ public:
+  virtual ~VecEnv() = default;
+
+  virtual int num_envs() const = 0;
+  virtual const Space& observation_space() const = 0;
+  virtual const Space& action_space() const = 0;
+  virtual const TaskInfo& task() const = 0;
+
+  /// Starts every env instance; env i draws from the stream (seed, i).
+  virtual void reset(uint64_t seed) = 0;
+  /// One step of every env instance. Discrete spaces: one action index per env.
+  virtual void step(std::span<const int32_t> actions) = 0;
+  /// Empty when every action is in the action space, else a message naming the first bad one.
+  std::string check_actions(std::span<const int32_t> actions) const;
+
+  virtual std::span<const float> observations() const = 0;        ///< [num_envs x obs_dim]
+  virtual std::span<const float> final_observations() const = 0;  ///< rows valid where done
+  virtual std::span<const float> rewards() const = 0;             ///< [num_envs]
+  virtual std::span<const uint8_t> terminated() const = 0;        ///< [num_envs], 0 or 1
+  virtual std::span<const uint8_t> truncated() const = 0;         ///< [num_envs], 0 or 1
+
+  /// An episode's extrinsic return mapped to [0, 1]: 1 = optimal, 0 = worst.
+  virtual double normalized_return(double episode_return) const = 0;
+  /// Whether an episode with this return reached the task's goal.
+  virtual bool is_success(double episode_return) const = 0;
+
+  /// A key per env of its current state (the state the next action is taken in), for counts and
+  /// the LLM dictionary. Equal keys mean equal task states.
+  virtual void state_keys(std::span<uint64_t> out) const = 0;
+  /// phi(s): env `env`'s current state as text for the LLM.
+  virtual std::string state_text(int env) const = 0;
+
+  /// Hash of the whole state (components and output buffers); equal across thread counts.
+  virtual uint64_t state_hash() const = 0;
+  virtual double bytes_per_env() const = 0;
+
+  size_t obs_dim() const { return observation_space().flat_size(); }
+};
+
+}  // namespace ige

@@ -1,0 +1,49 @@
+#include "engine/world.hpp"
+
+#include "engine/error.hpp"
+#include "engine/hash.hpp"
+
+namespace ige {
+
+World::World(int num_envs) : num_envs_(num_envs) {
+  IGE_ASSERT(num_envs > 0, "a world needs at least one env instance");
+}
+
+TableId World::add_table(std::string name, std::vector<ComponentId> components, int rows,
+                         bool shared) {
+  IGE_ASSERT(rows >= 0, "negative row count");
+  auto id = static_cast<TableId>(tables_.size());
+  tables_.push_back(
+      std::make_unique<Table>(std::move(name), std::move(components), num_envs_, rows, shared));
+  Table& t = *tables_.back();
+  auto ents = t.entities();
+  for (size_t r = 0; r < t.rows(); ++r) {
+    int32_t env = shared ? kSharedEnv : static_cast<int32_t>(r / static_cast<size_t>(rows));
+    ents[r] = registry_.create(EntityLocation{id, static_cast<uint32_t>(r), env});
+  }
+  return id;
+}
+
+uint64_t World::state_hash() const {
+  StateHasher h;
+  for (const auto& t : tables_) {
+    h.add(t->rows());
+    for (size_t c = 0; c < t->components().size(); ++c) {
+      auto bytes = t->column_bytes(c);
+      h.add_bytes(bytes.data(), bytes.size());
+    }
+  }
+  return h.digest();
+}
+
+double World::bytes_per_env() const {
+  double total = 0;
+  for (const auto& t : tables_) {
+    double b =
+        static_cast<double>(t->row_bytes() + sizeof(Entity)) * static_cast<double>(t->rows());
+    total += b;
+  }
+  return total / num_envs_;
+}
+
+}  // namespace ige

@@ -1,0 +1,63 @@
+#pragma once
+/// The World: the batch of env instances. It owns the entity registry and the archetype tables;
+/// a scene creates its tables once (capacity fixed up front), so nothing allocates inside a step.
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "engine/component.hpp"
+#include "engine/entity.hpp"
+#include "engine/table.hpp"
+
+namespace ige {
+
+using TableId = uint32_t;
+
+class World {
+ public:
+  explicit World(int num_envs);
+
+  int num_envs() const { return num_envs_; }
+
+  /// A table with `rows_per_env` entities of components Cs... in every env instance.
+  template <class... Cs>
+  TableId create_table(std::string name, int rows_per_env) {
+    return add_table(std::move(name), {component_id<Cs>()...}, rows_per_env, false);
+  }
+  /// A table of `rows` entities shared by all env instances (stored once, env = kSharedEnv).
+  template <class... Cs>
+  TableId create_shared_table(std::string name, int rows) {
+    return add_table(std::move(name), {component_id<Cs>()...}, rows, true);
+  }
+
+  Table& table(TableId id) { return *tables_[id]; }
+  const Table& table(TableId id) const { return *tables_[id]; }
+  size_t table_count() const { return tables_.size(); }
+
+  /// Column T of table `id`, all envs.
+  template <class T>
+  std::span<T> column(TableId id) {
+    return tables_[id]->column<T>();
+  }
+
+  const EntityRegistry& entities() const { return registry_; }
+  /// The entity at a table row, and back.
+  Entity entity_at(TableId table, size_t row) const { return tables_[table]->entities()[row]; }
+  const EntityLocation& locate(Entity e) const { return registry_.location(e); }
+  int32_t env_of(Entity e) const { return registry_.location(e).env; }
+
+  /// Hash of every column of every table, in table and column order; equal for equal states.
+  uint64_t state_hash() const;
+  /// Bytes of component storage per env instance: per-env rows plus the shared rows / num_envs.
+  double bytes_per_env() const;
+
+ private:
+  TableId add_table(std::string name, std::vector<ComponentId> components, int rows, bool shared);
+
+  int num_envs_;
+  EntityRegistry registry_;
+  std::vector<std::unique_ptr<Table>> tables_;
+};
+
+}  // namespace ige

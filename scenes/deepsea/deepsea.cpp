@@ -1,0 +1,324 @@
+#include "scenes/deepsea/deepsea.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include "engine/error.hpp"
+
+namespace ige::deepsea {
+
+using comp::BadEpisode;
+using comp::CellKind;
+using comp::GridCell;
+using comp::GridPosition;
+using comp::OneHotIndex;
+
+const char* variant_name(Variant v) {
+  return v == Variant::kBsuite ? "bsuite" : "paper";
+}
+
+Config parse_config(const SceneArgs& args) {
+  Config c;
+  std::string v = arg_string(args, "variant", "paper");
+  if (v == "bsuite")
+    c.variant = Variant::kBsuite;
+  else if (v == "paper")
+    c.variant = Variant::kPaper;
+  else
+    throw UsageError("--variant: unknown variant '" + v + "'; allowed: bsuite, paper");
+  c.size = static_cast<int>(arg_int(args, "size", c.size, 1, kMaxSize));
+  c.randomize_actions = arg_bool(args, "randomize-actions", c.randomize_actions);
+  c.mapping_seed =
+      static_cast<uint32_t>(arg_int(args, "mapping-seed", c.mapping_seed, 0, 4294967295LL));
+  c.stochastic = arg_bool(args, "stochastic", c.stochastic);
+  c.max_episode_steps = static_cast<int>(arg_int(args, "max-steps", 0, 0, 1 << 30));
+  if (c.variant == Variant::kPaper &&
+      (args.count("randomize-actions") || args.count("mapping-seed") || args.count("stochastic")))
+    throw UsageError(
+        "--randomize-actions, --mapping-seed and --stochastic belong to --variant bsuite");
+  return c;
+}
+
+// numpy's legacy RandomState(seed) is MT19937 seeded by init_genrand (the same recurrence as
+// std::mt19937's seed), its doubles take 53 bits from two outputs, and binomial(1, p) with
+// n * p <= 30 is the inversion algorithm, which for n = 1 returns (U > (1 - p)^n). Reproducing it
+// gives bsuite's own mapping for a given mapping_seed.
+std::vector<uint8_t> bsuite_action_mapping(int size, uint32_t mapping_seed) {
+  std::mt19937 mt(mapping_seed);
+  const double qn = std::exp(1.0 * std::log(1.0 - 0.5));
+  std::vector<uint8_t> m(static_cast<size_t>(size) * static_cast<size_t>(size));
+  for (auto& x : m) {
+    uint32_t a = mt() >> 5, b = mt() >> 6;
+    double u = (a * 67108864.0 + b) / 9007199254740992.0;
+    x = u > qn ? 1 : 0;
+  }
+  return m;
+}
+
+DeepSeaEnv::DeepSeaEnv(const Config& config, int num_envs, Executor& exec)
+    : BatchEnv(num_envs, exec, config.max_episode_steps), cfg_(config) {
+  const int n = cfg_.size;
+  IGE_ASSERT(n >= 1 && n <= kMaxSize, "size checked by parse_config");
+
+  // Shared entities: the grid cells, stored once for every env instance.
+  cells_ = world().create_shared_table<GridCell>("cells", n * n);
+  auto cells = world().column<GridCell>(cells_);
+  std::vector<uint8_t> mapping;
+  if (cfg_.variant == Variant::kBsuite && cfg_.randomize_actions)
+    mapping = bsuite_action_mapping(n, cfg_.mapping_seed);
+  for (int r = 0; r < n; ++r)
+    for (int c = 0; c < n; ++c) {
+      GridCell& cell = cells[static_cast<size_t>(r * n + c)];
+      cell.right_action = mapping.empty() ? 1 : mapping[static_cast<size_t>(r * n + c)];
+      cell.kind = r < n - 1 ? CellKind::kOpen : (c == n - 1 ? CellKind::kGoal : CellKind::kTrap);
+    }
+
+  // Per-env entities: one agent per env instance, all in one table.
+  agents_ = world().create_table<GridPosition, BadEpisode, OneHotIndex>("agents", 1);
+
+  if (cfg_.variant == Variant::kBsuite) {
+    // bsuite: the optimal policy collects 1 (times the chance that all N - 1 right moves succeed
+    // in the stochastic version) minus the move cost; the worst deterministic return pays N - 1
+    // right moves without reaching the treasure.
+    double no_cost = cfg_.stochastic ? std::pow(1.0 - 1.0 / n, n - 1) : 1.0;
+    optimal_ = no_cost - cfg_.unscaled_move_cost;
+    worst_ = -cfg_.unscaled_move_cost * (n - 1) / n;
+  } else {
+    optimal_ = 1.0;
+    worst_ = n == 1 ? 1.0 : -1.0;
+  }
+  last_pos_.resize(static_cast<size_t>(num_envs));
+  last_bad_.resize(static_cast<size_t>(num_envs));
+  add_systems();
+
+  std::vector<std::string> names = cfg_.variant == Variant::kBsuite
+                                       ? std::vector<std::string>{"left", "right"}
+                                       : std::vector<std::string>{"down", "down-right"};
+  std::vector<std::string> action_labels =
+      cfg_.variant == Variant::kBsuite && cfg_.randomize_actions
+          ? std::vector<std::string>{"0", "1"}
+          : names;
+  Space obs = cfg_.variant == Variant::kBsuite
+                  ? Space::box({n, n}, 0.0f, 1.0f)
+                  : Space::box({4}, 0.0f, 1.0f, {"agent_x", "agent_y", "goal_x", "goal_y"});
+  TaskInfo task;
+  task.scene = "deepsea";
+  task.variant = variant_name(cfg_.variant);
+  task.action_names = names;
+  task.max_episode_steps = cfg_.variant == Variant::kBsuite ? n : std::max(1, n - 1);
+  if (cfg_.variant == Variant::kPaper)
+    task.goal = "DeepSea is a " + std::to_string(n) + " x " + std::to_string(n) +
+                " grid. The agent starts in the top-left cell (x=0, y=0) and every action moves it "
+                "one row down: 'down' keeps its column, 'down-right' also moves it one column to "
+                "the right (it cannot go past the right edge). The episode ends when the agent "
+                "enters the bottom row. The goal is the bottom-right cell (x=" +
+                std::to_string(n - 1) + ", y=" + std::to_string(n - 1) +
+                "): reaching it gives +1; any other bottom cell gives -1.";
+  else
+    task.goal = "DeepSea (bsuite) is a " + std::to_string(n) + " x " + std::to_string(n) +
+                " grid. The agent starts in the top-left cell and falls one row per step while "
+                "moving left or right. Moving right costs " +
+                std::to_string(cfg_.unscaled_move_cost / n) +
+                "; moving right in the last column at the bottom gives +1. Reach the bottom-right "
+                "cell.";
+  finalize(std::move(obs), Space::discrete(2, action_labels), std::move(task));
+}
+
+// The systems of one step, in the order their effects must appear. Each is a free-standing loop
+// over the env range it is given; reads and writes are declared so the schedule can order them
+// (move -> {reward_done, observe} side by side -> the engine's time_limit -> auto_reset).
+void DeepSeaEnv::add_systems() {
+  const int n = cfg_.size;
+  if (cfg_.variant == Variant::kPaper) {
+    // move: 0 = down, 1 = down-right; both move one row down, down-right clamps at the edge.
+    schedule().add(SystemDesc{
+        .name = "move",
+        .reads = ids<ActionBuffer>(),
+        .writes = ids<GridPosition>(),
+        .fn =
+            [this, n](int b, int e) {
+              GridPosition* pos = world().column<GridPosition>(agents_).data();
+              const int32_t* act = actions().data();
+              for (int i = b; i < e; ++i) {
+                pos[i].row = std::min(pos[i].row + 1, n - 1);
+                pos[i].col = std::min(pos[i].col + act[i], n - 1);
+              }
+            },
+    });
+    // reward_done: entering the bottom row ends the episode; the bottom cell's kind says +1 / -1.
+    schedule().add(SystemDesc{
+        .name = "reward_done",
+        .reads = ids<GridPosition, GridCell>(),
+        .writes = ids<RewardBuffer, DoneBuffer>(),
+        .fn =
+            [this, n](int b, int e) {
+              const GridPosition* pos = world().column<GridPosition>(agents_).data();
+              const GridCell* bottom = world().column<GridCell>(cells_).data() + (n - 1) * n;
+              float* rew = reward_buffer().data();
+              uint8_t* term = terminated_buffer().data();
+              for (int i = b; i < e; ++i) {
+                bool done = pos[i].row == n - 1;
+                float r = bottom[pos[i].col].kind == CellKind::kGoal ? 1.0f : -1.0f;
+                rew[i] = done ? r : 0.0f;
+                term[i] = static_cast<uint8_t>(done);
+              }
+            },
+    });
+    // observe: write the agent's normalised x, y in place (the goal's half never changes).
+    const float inv = n > 1 ? 1.0f / static_cast<float>(n - 1) : 0.0f;
+    schedule().add(SystemDesc{
+        .name = "observe",
+        .reads = ids<GridPosition>(),
+        .writes = ids<ObservationBuffer>(),
+        .fn =
+            [this, inv](int b, int e) {
+              const GridPosition* pos = world().column<GridPosition>(agents_).data();
+              float* obs = obs_buffer().data();
+              for (int i = b; i < e; ++i) {
+                obs[4 * i + 0] = static_cast<float>(pos[i].col) * inv;
+                obs[4 * i + 1] = static_cast<float>(pos[i].row) * inv;
+              }
+            },
+    });
+    return;
+  }
+
+  // bsuite. move: remap the action through the cell, pay for right moves, find the treasure.
+  const bool stochastic = cfg_.stochastic;
+  const float move_cost = static_cast<float>(cfg_.unscaled_move_cost / n);
+  schedule().add(SystemDesc{
+      .name = "move",
+      .reads = ids<ActionBuffer, GridCell>(),
+      .writes = ids<GridPosition, BadEpisode, RewardBuffer, Pcg32>(),
+      .fn =
+          [this, n, stochastic, move_cost](int b, int e) {
+            GridPosition* pos = world().column<GridPosition>(agents_).data();
+            BadEpisode* bad = world().column<BadEpisode>(agents_).data();
+            const GridCell* cells = world().column<GridCell>(cells_).data();
+            const int32_t* act = actions().data();
+            float* rew = reward_buffer().data();
+            Pcg32* rng = rngs().data();
+            for (int i = b; i < e; ++i) {
+              GridPosition p = pos[i];
+              bool right = act[i] == cells[p.row * n + p.col].right_action;
+              float r = (p.col == n - 1 && right) ? 1.0f : 0.0f;
+              if (stochastic && p.row == n - 1 && (p.col == 0 || p.col == n - 1))
+                r += static_cast<float>(rng[i].normal());
+              if (right) {
+                // The windy version: a right move fails with probability 1 / N.
+                if (!stochastic || rng[i].uniform_double() > 1.0 / n)
+                  p.col = std::min(p.col + 1, n - 1);
+                r -= move_cost;
+              } else {
+                if (p.row == p.col) bad[i].value = 1;  // it was on the optimal path and left it
+                p.col = std::max(p.col - 1, 0);
+              }
+              p.row += 1;
+              pos[i] = p;
+              rew[i] = r;
+            }
+          },
+  });
+  schedule().add(SystemDesc{
+      .name = "done",
+      .reads = ids<GridPosition>(),
+      .writes = ids<DoneBuffer>(),
+      .fn =
+          [this, n](int b, int e) {
+            const GridPosition* pos = world().column<GridPosition>(agents_).data();
+            uint8_t* term = terminated_buffer().data();
+            for (int i = b; i < e; ++i) term[i] = static_cast<uint8_t>(pos[i].row == n);
+          },
+  });
+  // observe: move the single 1 of the one-hot grid (all zeros once the agent has left the grid).
+  schedule().add(SystemDesc{
+      .name = "observe",
+      .reads = ids<GridPosition>(),
+      .writes = ids<ObservationBuffer, OneHotIndex>(),
+      .fn =
+          [this, n](int b, int e) {
+            const GridPosition* pos = world().column<GridPosition>(agents_).data();
+            OneHotIndex* hot = world().column<OneHotIndex>(agents_).data();
+            float* obs = obs_buffer().data();
+            const size_t nn = static_cast<size_t>(n) * static_cast<size_t>(n);
+            for (int i = b; i < e; ++i) {
+              float* row = obs + nn * static_cast<size_t>(i);
+              if (hot[i].index >= 0) row[hot[i].index] = 0.0f;
+              hot[i].index = pos[i].row < n ? pos[i].row * n + pos[i].col : -1;
+              if (hot[i].index >= 0) row[hot[i].index] = 1.0f;
+            }
+          },
+  });
+}
+
+void DeepSeaEnv::reset_env(int env, Pcg32& /*rng*/) {
+  const int n = cfg_.size;
+  size_t u = static_cast<size_t>(env);
+  GridPosition& pos = world().column<GridPosition>(agents_)[u];
+  BadEpisode& bad = world().column<BadEpisode>(agents_)[u];
+  last_pos_[u] = pos;  // where the finished episode ended (read by position_after_step)
+  last_bad_[u] = bad.value;
+  pos = GridPosition{0, 0};
+  bad.value = 0;
+  auto obs = obs_row(env);
+  if (cfg_.variant == Variant::kPaper) {
+    obs[0] = 0.0f;
+    obs[1] = 0.0f;
+    obs[2] = n > 1 ? 1.0f : 0.0f;
+    obs[3] = n > 1 ? 1.0f : 0.0f;
+  } else {
+    OneHotIndex& hot = world().column<OneHotIndex>(agents_)[u];
+    if (hot.index >= 0) obs[static_cast<size_t>(hot.index)] = 0.0f;
+    hot.index = 0;
+    obs[0] = 1.0f;
+  }
+}
+
+std::span<const GridPosition> DeepSeaEnv::positions() const {
+  return const_cast<World&>(world()).column<GridPosition>(agents_);
+}
+
+comp::GridPosition DeepSeaEnv::position_after_step(int env) const {
+  size_t u = static_cast<size_t>(env);
+  return (terminated()[u] | truncated()[u]) ? last_pos_[u] : positions()[u];
+}
+
+bool DeepSeaEnv::bad_episode_after_step(int env) const {
+  size_t u = static_cast<size_t>(env);
+  if (terminated()[u] | truncated()[u]) return last_bad_[u] != 0;
+  return const_cast<World&>(world()).column<BadEpisode>(agents_)[u].value != 0;
+}
+
+const GridCell& DeepSeaEnv::cell(int row, int col) const {
+  return const_cast<World&>(world()).column<GridCell>(
+      cells_)[static_cast<size_t>(row * cfg_.size + col)];
+}
+
+double DeepSeaEnv::normalized_return(double ret) const {
+  if (optimal_ <= worst_) return ret >= optimal_ ? 1.0 : 0.0;
+  return std::clamp((ret - worst_) / (optimal_ - worst_), 0.0, 1.0);
+}
+
+bool DeepSeaEnv::is_success(double ret) const {
+  return ret > 0.5;
+}
+
+void DeepSeaEnv::state_keys(std::span<uint64_t> out) const {
+  auto pos = positions();
+  const uint64_t n = static_cast<uint64_t>(cfg_.size);
+  for (size_t i = 0; i < out.size(); ++i)
+    out[i] = static_cast<uint64_t>(pos[i].row) * n + static_cast<uint64_t>(pos[i].col);
+}
+
+std::string DeepSeaEnv::state_text(int env) const {
+  GridPosition p = positions()[static_cast<size_t>(env)];
+  const int n = cfg_.size;
+  std::string s = "Grid size: " + std::to_string(n) + " x " + std::to_string(n) + ". ";
+  s += "Agent position: x=" + std::to_string(p.col) + ", y=" + std::to_string(p.row) + ". ";
+  s += "Goal position: x=" + std::to_string(n - 1) + ", y=" + std::to_string(n - 1) + ". ";
+  s += "Rows left before the bottom row: " + std::to_string(std::max(0, n - 1 - p.row)) + ".";
+  return s;
+}
+
+}  // namespace ige::deepsea

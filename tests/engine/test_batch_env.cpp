@@ -1,0 +1,109 @@
+// Auto-reset and the time limit, on a tiny scene made for the test: a counter that terminates
+// when it reaches a per-env target drawn from the env's RNG.
+#include <doctest/doctest.h>
+
+#include "engine/batch_env.hpp"
+
+namespace {
+using namespace ige;
+
+struct Counter {
+  int32_t value = 0;
+  int32_t target = 0;
+};
+
+class CounterEnv final : public BatchEnv {
+ public:
+  CounterEnv(int envs, Executor& exec, int limit) : BatchEnv(envs, exec, limit) {
+    t_ = world().create_table<Counter>("counters", 1);
+    schedule().add({.name = "count",
+                    .reads = ids<ActionBuffer>(),
+                    .writes = ids<Counter, RewardBuffer, DoneBuffer, ObservationBuffer>(),
+                    .fn = [this](int b, int e) {
+                      auto c = world().column<Counter>(t_);
+                      for (int i = b; i < e; ++i) {
+                        c[i].value += actions()[i];
+                        reward_buffer()[i] = static_cast<float>(actions()[i]);
+                        terminated_buffer()[i] = c[i].value >= c[i].target;
+                        obs_buffer()[i] = static_cast<float>(c[i].value);
+                      }
+                    }});
+    finalize(Space::box({1}, 0, 100), Space::discrete(2, {"stay", "count"}), TaskInfo{});
+  }
+  double normalized_return(double r) const override { return r; }
+  bool is_success(double r) const override { return r > 0; }
+  void state_keys(std::span<uint64_t> out) const override {
+    for (size_t i = 0; i < out.size(); ++i) out[i] = static_cast<uint64_t>(observations()[i]);
+  }
+  std::string state_text(int) const override { return ""; }
+  int target(int env) { return world().column<Counter>(t_)[env].target; }
+
+ private:
+  void reset_env(int env, Pcg32& rng) override {
+    auto& c = world().column<Counter>(t_)[env];
+    c.value = 0;
+    c.target = 2 + static_cast<int>(rng.below(5));
+    obs_row(env)[0] = 0;
+  }
+  TableId t_;
+};
+}  // namespace
+
+TEST_CASE("finished envs reset in the same step and keep their last observation") {
+  Executor exec(1);
+  CounterEnv env(3, exec, 0);
+  env.reset(42);
+  int target0 = env.target(0);
+  std::vector<int32_t> ones(3, 1);
+  for (int s = 1; s <= target0; ++s) {
+    env.step(ones);
+    if (s < target0) CHECK(env.terminated()[0] == 0);
+  }
+  CHECK(env.terminated()[0] == 1);
+  CHECK(env.truncated()[0] == 0);
+  CHECK(env.final_observations()[0] == static_cast<float>(target0));
+  CHECK(env.observations()[0] == 0.0f);  // already reset
+  env.step(ones);
+  CHECK(env.terminated()[0] == 0);
+  CHECK(env.observations()[0] == 1.0f);
+}
+
+TEST_CASE("the time limit truncates, and terminated wins over truncated") {
+  Executor exec(1);
+  CounterEnv env(4, exec, 3);
+  env.reset(1);
+  std::vector<int32_t> zeros(4, 0);
+  env.step(zeros);
+  env.step(zeros);
+  CHECK(env.truncated()[0] == 0);
+  env.step(zeros);
+  for (int i = 0; i < 4; ++i) {
+    CHECK(env.truncated()[i] == 1);
+    CHECK(env.terminated()[i] == 0);
+  }
+  CHECK(env.task().max_episode_steps == 3);
+}
+
+TEST_CASE("the same seed gives the same hash on 1 and 2 threads") {
+  auto run = [](int threads) {
+    Executor exec(threads);
+    CounterEnv env(1000, exec, 5);
+    env.reset(9);
+    std::vector<int32_t> a(1000);
+    for (int s = 0; s < 50; ++s) {
+      for (int i = 0; i < 1000; ++i) a[i] = (i * 31 + s * 7) % 3 == 0;
+      env.step(a);
+    }
+    return env.state_hash();
+  };
+  CHECK(run(1) == run(2));
+}
+
+TEST_CASE("actions outside the space are named") {
+  Executor exec(1);
+  CounterEnv env(2, exec, 0);
+  std::vector<int32_t> bad{0, 2};
+  CHECK(env.check_actions(bad).find("env 1") != std::string::npos);
+  std::vector<int32_t> good{0, 1};
+  CHECK(env.check_actions(good).empty());
+}

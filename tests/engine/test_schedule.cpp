@@ -1,0 +1,94 @@
+#include <doctest/doctest.h>
+
+#include <atomic>
+#include <vector>
+
+#include "engine/executor.hpp"
+#include "engine/schedule.hpp"
+#include "engine/world.hpp"
+
+namespace {
+struct A {
+  int32_t v = 0;
+};
+struct B {
+  int32_t v = 0;
+};
+struct C {
+  int32_t v = 0;
+};
+}  // namespace
+
+using namespace ige;
+
+TEST_CASE("systems that conflict go to later stages; readers of the same data share one") {
+  Schedule s;
+  auto nop = [](int, int) {};
+  s.add({.name = "writeA", .reads = {}, .writes = ids<A>(), .fn = nop});
+  s.add({.name = "readA_writeB", .reads = ids<A>(), .writes = ids<B>(), .fn = nop});
+  s.add({.name = "readA_writeC", .reads = ids<A>(), .writes = ids<C>(), .fn = nop});
+  s.add({.name = "readB_readC", .reads = ids<B, C>(), .writes = {}, .fn = nop});
+  s.add({.name = "writeA_again", .reads = {}, .writes = ids<A>(), .fn = nop});
+  const auto& st = s.stages();
+  REQUIRE(st.size() == 3);
+  CHECK(st[0] == std::vector<int>{0});
+  CHECK(st[1] == std::vector<int>{1, 2});  // both only read A: side by side
+  CHECK(st[2] == std::vector<int>{3, 4});  // 4 writes A, read by 1 and 2 (stage 1)
+  CHECK(conflicts(s.systems()[0], s.systems()[4]));
+  CHECK_FALSE(conflicts(s.systems()[1], s.systems()[2]));
+}
+
+namespace {
+// A chain a -> b -> c over per-env columns; the result depends on running them in order.
+uint64_t run_chain(int threads, bool fusion, int envs) {
+  World w(envs);
+  TableId t = w.create_table<A, B, C>("t", 1);
+  Schedule s;
+  s.set_fusion(fusion);
+  s.add({.name = "a", .reads = {}, .writes = ids<A>(), .fn = [&](int b, int e) {
+           auto a = w.column<A>(t);
+           for (int i = b; i < e; ++i) a[i].v = a[i].v * 3 + i;
+         }});
+  s.add({.name = "b", .reads = ids<A>(), .writes = ids<B>(), .fn = [&](int b, int e) {
+           auto a = w.column<A>(t);
+           auto bb = w.column<B>(t);
+           for (int i = b; i < e; ++i) bb[i].v = bb[i].v ^ (a[i].v * 7);
+         }});
+  s.add({.name = "c", .reads = ids<A>(), .writes = ids<C>(), .fn = [&](int b, int e) {
+           auto a = w.column<A>(t);
+           auto c = w.column<C>(t);
+           for (int i = b; i < e; ++i) c[i].v += a[i].v % 13;
+         }});
+  Executor exec(threads);
+  for (int k = 0; k < 20; ++k) s.run(exec, envs);
+  return w.state_hash();
+}
+}  // namespace
+
+TEST_CASE("a schedule gives the same state for 1 and 2 threads, fused or staged") {
+  for (int envs : {1, 7, 64, 1000}) {
+    uint64_t h = run_chain(1, true, envs);
+    CHECK(run_chain(2, true, envs) == h);
+    CHECK(run_chain(1, false, envs) == h);
+    CHECK(run_chain(2, false, envs) == h);
+  }
+}
+
+TEST_CASE("a system that is not env-local switches the schedule to stages") {
+  Schedule s;
+  s.add({.name = "x", .reads = {}, .writes = ids<A>(), .fn = [](int, int) {}});
+  CHECK(s.fused());
+  s.add({.name = "y", .reads = ids<A>(), .writes = {}, .fn = [](int, int) {}, .env_local = false});
+  CHECK_FALSE(s.fused());
+}
+
+TEST_CASE("the executor covers every index exactly once") {
+  for (int threads : {1, 2, 3}) {
+    Executor exec(threads);
+    std::vector<std::atomic<int>> hits(10007);
+    exec.parallel_for(10007, 16, [&](int b, int e) {
+      for (int i = b; i < e; ++i) hits[static_cast<size_t>(i)]++;
+    });
+    for (auto& h : hits) CHECK(h.load() == 1);
+  }
+}

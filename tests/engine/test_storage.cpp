@@ -1,0 +1,78 @@
+#include <doctest/doctest.h>
+
+#include "engine/world.hpp"
+#include "tests/common/helpers.hpp"
+
+namespace {
+struct Pos {
+  float x = 0, y = 0;
+};
+struct Vel {
+  float dx = 1, dy = 2;
+};
+struct Tag {
+  int32_t v = 7;
+};
+}  // namespace
+
+using namespace ige;
+
+TEST_CASE("per-env tables hold every env's rows env-major in contiguous, aligned columns") {
+  World w(5);
+  TableId t = w.create_table<Pos, Vel>("bodies", 3);
+  Table& tab = w.table(t);
+  CHECK(tab.rows() == 15);
+  CHECK(tab.has(component_id<Pos>()));
+  CHECK_FALSE(tab.has(component_id<Tag>()));
+  auto pos = tab.column<Pos>();
+  auto vel = tab.column<Vel>();
+  CHECK(pos.size() == 15);
+  CHECK(reinterpret_cast<uintptr_t>(pos.data()) % 64 == 0);
+  CHECK(vel[14].dx == 1.0f);  // rows start from the component's default value
+  CHECK(vel[14].dy == 2.0f);
+  // env 2 owns rows 6, 7, 8
+  auto slice = tab.env_slice<Pos>(2, 3);
+  CHECK(slice.size() == 3);
+  CHECK(slice.data() == pos.data() + 6);
+  for (size_t r = 0; r < tab.rows(); ++r)
+    CHECK(w.env_of(tab.entities()[r]) == static_cast<int>(r / 3));
+  CHECK_ASSERT_FIRES(tab.column<Tag>());
+}
+
+TEST_CASE("shared tables are stored once, whatever the env count") {
+  World small(1), big(1000);
+  TableId a = small.create_shared_table<Tag>("cells", 64);
+  TableId b = big.create_shared_table<Tag>("cells", 64);
+  CHECK(small.table(a).rows() == 64);
+  CHECK(big.table(b).rows() == 64);
+  CHECK(big.env_of(big.entity_at(b, 3)) == kSharedEnv);
+  CHECK(big.bytes_per_env() < small.bytes_per_env() / 100);
+}
+
+TEST_CASE("entity ids: a destroyed entity's index comes back with a new generation") {
+  EntityRegistry reg;
+  Entity a = reg.create({0, 0, 0});
+  Entity b = reg.create({0, 1, 0});
+  CHECK(reg.alive(a));
+  CHECK(reg.live_count() == 2);
+  reg.destroy(a);
+  CHECK_FALSE(reg.alive(a));
+  CHECK_ASSERT_FIRES(reg.location(a));
+  CHECK_ASSERT_FIRES(reg.destroy(a));
+  Entity c = reg.create({0, 2, 1});
+  CHECK(c.index == a.index);
+  CHECK(c.generation == a.generation + 1);
+  CHECK(reg.alive(b));
+  CHECK(reg.location(c).row == 2);
+}
+
+TEST_CASE("the state hash sees every column and only the state") {
+  World w1(4), w2(4);
+  TableId t1 = w1.create_table<Pos, Vel>("b", 2);
+  TableId t2 = w2.create_table<Pos, Vel>("b", 2);
+  CHECK(w1.state_hash() == w2.state_hash());
+  w1.column<Vel>(t1)[7].dy = 3;
+  CHECK(w1.state_hash() != w2.state_hash());
+  w2.column<Vel>(t2)[7].dy = 3;
+  CHECK(w1.state_hash() == w2.state_hash());
+}

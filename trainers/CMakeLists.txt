@@ -1,0 +1,1 @@
+# Trainers come with the training issue: PPO, intrinsic rewards, evaluation.
