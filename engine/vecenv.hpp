@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include "engine/geometry.hpp"
+
 namespace ige {
 
 /// An observation or action space, as data.
@@ -91,6 +93,9 @@ class VecEnv {
   /// Hash of the whole state (components and output buffers); equal across thread counts.
   virtual uint64_t state_hash() const = 0;
   virtual double bytes_per_env() const = 0;
+
+  /// The scene's shapes for vision and rendering, or null for a scene without them.
+  virtual const SceneGeometry* geometry() const { return nullptr; }
 
   size_t obs_dim() const { return observation_space().flat_size(); }
 };

@@ -1,0 +1,41 @@
+#pragma once
+/// Scene geometry as data, for the systems that look at a scene from outside its physics:
+/// vision (Embree rays) and render (OSMesa frames). A scene that has a 3-D (or drawable) form
+/// returns a SceneGeometry from VecEnv::geometry(); each env instance lists its shapes as
+/// primitives with world poses. Static shapes keep the same `object` id and size in every env, so
+/// a consumer can build one prototype per shape and instance it per env.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace ige {
+
+struct ShapeInstance {
+  enum class Kind : uint8_t {
+    kBox,       ///< size = half extents (x, y, z)
+    kSphere,    ///< size[0] = radius
+    kCapsule,   ///< size[0] = radius, size[2] = half length of the axis (local z)
+    kCylinder,  ///< size[0] = radius, size[2] = half height (local z)
+  };
+  /// What the shape is, for colours and id images.
+  enum class Category : uint8_t { kScenery, kTable, kRobot, kObjectOfInterest, kAgent, kGoal, kTrap, kCell };
+  Kind kind = Kind::kBox;
+  Category category = Category::kScenery;
+  uint16_t object = 0;           ///< id of the object this shape belongs to (unique in its env)
+  bool dynamic = false;          ///< moves during an episode (robot links, vial, drawer ...)
+  float size[3] = {0, 0, 0};     ///< metres; see Kind
+  float pos[3] = {0, 0, 0};      ///< world position, metres
+  float quat[4] = {0, 0, 0, 1};  ///< world orientation, unit quaternion (x, y, z, w)
+  float rgb[3] = {0.8f, 0.8f, 0.8f};  ///< display colour in [0, 1]
+};
+
+class SceneGeometry {
+ public:
+  virtual ~SceneGeometry() = default;
+  /// Every shape of env `env` in world coordinates, static ones included, in a stable order.
+  virtual void shapes(int env, std::vector<ShapeInstance>& out) const = 0;
+  /// Names of the object ids (index = ShapeInstance::object), e.g. "vial", "drawer_handle".
+  virtual std::vector<std::string> object_names() const = 0;
+};
+
+}  // namespace ige
