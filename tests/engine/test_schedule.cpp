@@ -47,12 +47,12 @@ uint64_t run_chain(int threads, bool fusion, int envs) {
   s.set_fusion(fusion);
   s.add({.name = "a", .reads = {}, .writes = ids<A>(), .fn = [&](int b, int e) {
            auto a = w.column<A>(t);
-           for (int i = b; i < e; ++i) a[i].v = a[i].v * 3 + i;
+           for (int i = b; i < e; ++i) a[i].v = static_cast<int32_t>(static_cast<uint32_t>(a[i].v) * 3u + static_cast<uint32_t>(i));
          }});
   s.add({.name = "b", .reads = ids<A>(), .writes = ids<B>(), .fn = [&](int b, int e) {
            auto a = w.column<A>(t);
            auto bb = w.column<B>(t);
-           for (int i = b; i < e; ++i) bb[i].v = bb[i].v ^ (a[i].v * 7);
+           for (int i = b; i < e; ++i) bb[i].v = bb[i].v ^ static_cast<int32_t>(static_cast<uint32_t>(a[i].v) * 7u);
          }});
   s.add({.name = "c", .reads = ids<A>(), .writes = ids<C>(), .fn = [&](int b, int e) {
            auto a = w.column<A>(t);
