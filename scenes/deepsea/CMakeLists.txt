@@ -1,4 +1,4 @@
-add_library(ige_scene_deepsea deepsea.cpp)
+add_library(ige_scene_deepsea deepsea.cpp deepsea_geometry.cpp)
 target_include_directories(ige_scene_deepsea PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(ige_scene_deepsea PUBLIC ige_engine ige_components ige_scene_args)
 ige_setup_target(ige_scene_deepsea)

@@ -18,6 +18,8 @@
 /// cell's action mapping and kind); every env instance owns one agent row (position, bad-episode
 /// flag, one-hot index) in one per-env table holding the agents of all envs.
 #include <cstdint>
+#include <memory>
+#include <mutex>
 #include <string>
 
 #include "components/grid.hpp"
@@ -57,6 +59,9 @@ class DeepSeaEnv final : public BatchEnv {
   bool is_success(double episode_return) const override;
   void state_keys(std::span<uint64_t> out) const override;
   std::string state_text(int env) const override;
+  /// The grid as flat boxes (deepsea_geometry.cpp): open rows light, traps red, the goal green,
+  /// the agent blue where the last step left it (four cells wide for N >= 128).
+  const SceneGeometry* geometry() const override;
 
   /// The agents' current positions (a finished env has already been reset to (0, 0)).
   std::span<const comp::GridPosition> positions() const;
@@ -80,6 +85,8 @@ class DeepSeaEnv final : public BatchEnv {
   double optimal_ = 1, worst_ = 0;
   std::vector<comp::GridPosition> last_pos_;
   std::vector<uint8_t> last_bad_;
+  mutable std::once_flag geometry_once_;  // made on first use by geometry()
+  mutable std::unique_ptr<SceneGeometry> geometry_;
 };
 
 }  // namespace ige::deepsea

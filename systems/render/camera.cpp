@@ -1,0 +1,142 @@
+#include "systems/render/camera.hpp"
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+
+namespace ige::render {
+namespace {
+
+// Half extents of a shape's world-axis-aligned box, from its rotation matrix R: a box spans
+// sum_j |R_ij| h_j along axis i; a disc of radius r with axis a spans r * sqrt(1 - a_i^2).
+void half_extents(const ShapeInstance& s, float out[3]) {
+  Eigen::Quaternionf q(s.quat[3], s.quat[0], s.quat[1], s.quat[2]);
+  Eigen::Matrix3f r = q.normalized().toRotationMatrix();
+  for (int i = 0; i < 3; ++i) {
+    float a = std::abs(r(i, 2)), disc = std::sqrt(std::max(0.0f, 1.0f - a * a));
+    switch (s.kind) {
+      case ShapeInstance::Kind::kBox:
+        out[i] = std::abs(r(i, 0)) * s.size[0] + std::abs(r(i, 1)) * s.size[1] + a * s.size[2];
+        break;
+      case ShapeInstance::Kind::kSphere:
+        out[i] = s.size[0];
+        break;
+      case ShapeInstance::Kind::kCapsule:
+        out[i] = a * s.size[2] + s.size[0];
+        break;
+      case ShapeInstance::Kind::kCylinder:
+        out[i] = a * s.size[2] + disc * s.size[0];
+        break;
+    }
+  }
+}
+
+}  // namespace
+
+Bounds bounds_of(std::span<const ShapeInstance> shapes,
+                 std::span<const ShapeInstance::Category> categories) {
+  Bounds b;
+  for (const auto& s : shapes) {
+    if (!categories.empty() &&
+        std::find(categories.begin(), categories.end(), s.category) == categories.end())
+      continue;
+    float ext[3];
+    half_extents(s, ext);
+    for (int k = 0; k < 3; ++k) {
+      float lo = s.pos[k] - ext[k], hi = s.pos[k] + ext[k];
+      b.lo[k] = b.empty ? lo : std::min(b.lo[k], lo);
+      b.hi[k] = b.empty ? hi : std::max(b.hi[k], hi);
+    }
+    b.empty = false;
+  }
+  return b;
+}
+
+Camera top_down(float x0, float y0, float x1, float y1, float z_top) {
+  Camera c;
+  c.projection = Camera::Projection::kOrthographic;
+  float cx = 0.5f * (x0 + x1), cy = 0.5f * (y0 + y1);
+  c.eye[0] = cx, c.eye[1] = cy, c.eye[2] = z_top;
+  c.target[0] = cx, c.target[1] = cy, c.target[2] = 0.0f;
+  c.up[0] = 0, c.up[1] = 1, c.up[2] = 0;
+  c.ortho_half_width = 0.5f * (x1 - x0);
+  c.ortho_half_height = 0.5f * (y1 - y0);
+  c.near_plane = 0.0f;
+  c.far_plane = 2.0f * z_top;
+  return c;
+}
+
+Camera frame_bounds(const Bounds& b, const float from_dir[3], float fov_y_deg, float aspect) {
+  Eigen::Vector3f lo(b.lo[0], b.lo[1], b.lo[2]), hi(b.hi[0], b.hi[1], b.hi[2]);
+  Eigen::Vector3f centre = 0.5f * (lo + hi);
+  Eigen::Vector3f dir = Eigen::Vector3f(from_dir[0], from_dir[1], from_dir[2]).normalized();
+  // The camera basis: right s, up u, looking along -dir (as view_projection builds it).
+  Eigen::Vector3f f = -dir, up = Eigen::Vector3f::UnitZ();
+  Eigen::Vector3f s = f.cross(up);
+  if (s.squaredNorm() < 1e-12f) s = f.cross(Eigen::Vector3f::UnitY());
+  s.normalize();
+  Eigen::Vector3f u = s.cross(f);
+  const float tan_v = std::tan(0.5f * fov_y_deg * static_cast<float>(M_PI) / 180.0f);
+  const float tan_h = tan_v * aspect;
+  // The nearest eye distance at which every corner of the bounds is inside the frustum: a corner
+  // at offset c from the centre is at depth d - c.dir, and must satisfy |c.s| <= tan_h * depth
+  // and |c.u| <= tan_v * depth.
+  float dist = 1e-3f, radius = std::max(0.5f * (hi - lo).norm(), 1e-3f);
+  for (int i = 0; i < 8; ++i) {
+    Eigen::Vector3f corner((i & 1) ? hi.x() : lo.x(), (i & 2) ? hi.y() : lo.y(),
+                           (i & 4) ? hi.z() : lo.z());
+    Eigen::Vector3f c = corner - centre;
+    float along = c.dot(dir);
+    dist = std::max(dist, along + std::abs(c.dot(s)) / tan_h);
+    dist = std::max(dist, along + std::abs(c.dot(u)) / tan_v);
+  }
+  dist *= 1.05f;  // a small margin round the workspace
+  Eigen::Vector3f eye = centre + dist * dir;
+  Camera cam;
+  cam.projection = Camera::Projection::kPerspective;
+  cam.fov_y_deg = fov_y_deg;
+  for (int k = 0; k < 3; ++k) cam.eye[k] = eye[k], cam.target[k] = centre[k];
+  cam.near_plane = std::max(1e-3f, dist - 1.5f * radius);
+  cam.far_plane = dist + 1.5f * radius;
+  return cam;
+}
+
+void view_projection(const Camera& c, float aspect, float out[16]) {
+  Eigen::Vector3f eye(c.eye[0], c.eye[1], c.eye[2]), target(c.target[0], c.target[1], c.target[2]);
+  Eigen::Vector3f up(c.up[0], c.up[1], c.up[2]);
+  Eigen::Vector3f f = (target - eye).normalized();
+  Eigen::Vector3f s = f.cross(up);
+  // An up vector along the view direction: pick another, so the basis stays defined.
+  if (s.squaredNorm() < 1e-12f)
+    s = f.cross(std::abs(f.z()) < 0.9f ? Eigen::Vector3f::UnitZ() : Eigen::Vector3f::UnitY());
+  s.normalize();
+  Eigen::Vector3f u = s.cross(f);
+  Eigen::Matrix4f view = Eigen::Matrix4f::Identity();
+  view.block<1, 3>(0, 0) = s.transpose();
+  view.block<1, 3>(1, 0) = u.transpose();
+  view.block<1, 3>(2, 0) = -f.transpose();
+  view(0, 3) = -s.dot(eye);
+  view(1, 3) = -u.dot(eye);
+  view(2, 3) = f.dot(eye);
+
+  Eigen::Matrix4f proj = Eigen::Matrix4f::Zero();
+  const float n = c.near_plane, fa = c.far_plane;
+  if (c.projection == Camera::Projection::kOrthographic) {
+    proj(0, 0) = 1.0f / c.ortho_half_width;
+    proj(1, 1) = 1.0f / c.ortho_half_height;
+    proj(2, 2) = -2.0f / (fa - n);
+    proj(2, 3) = -(fa + n) / (fa - n);
+    proj(3, 3) = 1.0f;
+  } else {
+    float t = 1.0f / std::tan(0.5f * c.fov_y_deg * static_cast<float>(M_PI) / 180.0f);
+    proj(0, 0) = t / aspect;
+    proj(1, 1) = t;
+    proj(2, 2) = -(fa + n) / (fa - n);
+    proj(2, 3) = -2.0f * fa * n / (fa - n);
+    proj(3, 2) = -1.0f;
+  }
+  Eigen::Map<Eigen::Matrix4f> result(out);
+  result = proj * view;
+}
+
+}  // namespace ige::render
