@@ -5,6 +5,10 @@
 #include <tbb/partitioner.h>
 #include <tbb/task_arena.h>
 
+#include <algorithm>
+#include <thread>
+#include <vector>
+
 #include "engine/error.hpp"
 
 namespace ige {
@@ -20,6 +24,29 @@ Executor::Executor(int threads) : threads_(threads), arena_(std::make_unique<Are
 
 Executor::~Executor() = default;
 
+#if defined(__SANITIZE_THREAD__)
+// ThreadSanitizer cannot see the synchronisation inside libtbb (not built with TSan), so under
+// TSan the same static partition runs on plain std::threads, whose start and join it does see:
+// races between chunks of our own code are still found, TBB's internals raise no false ones.
+void Executor::parallel_for(int n, int grain, const std::function<void(int, int)>& fn) {
+  if (n <= 0) return;
+  grain = std::max(grain, 1);
+  int chunks = std::min(threads_, (n + grain - 1) / grain);
+  if (chunks <= 1) {
+    fn(0, n);
+    return;
+  }
+  auto lo = [&](int c) { return static_cast<int>(static_cast<int64_t>(n) * c / chunks); };
+  std::vector<std::thread> workers;
+  for (int c = 1; c < chunks; ++c) workers.emplace_back([&, c] { fn(lo(c), lo(c + 1)); });
+  fn(lo(0), lo(1));
+  for (auto& w : workers) w.join();
+}
+
+void Executor::run(const std::function<void()>& fn) {
+  fn();
+}
+#else
 void Executor::parallel_for(int n, int grain, const std::function<void(int, int)>& fn) {
   if (n <= 0) return;
   if (grain < 1) grain = 1;
@@ -38,5 +65,6 @@ void Executor::parallel_for(int n, int grain, const std::function<void(int, int)
 void Executor::run(const std::function<void()>& fn) {
   arena_->arena.execute(fn);
 }
+#endif
 
 }  // namespace ige

@@ -1,6 +1,8 @@
 #pragma once
-/// The thread pool every layer shares: a TBB task arena of a fixed size. Work is split over index
-/// ranges; results must never depend on how ranges fall on threads (per-env RNG, ordered sums).
+/// The thread pool every layer shares: a TBB task arena of a fixed size (plain std::threads with
+/// the same static partition under ThreadSanitizer, which cannot see inside libtbb). Work is split
+/// over index ranges; results must never depend on how ranges fall on threads (per-env RNG, ordered
+/// sums).
 #include <functional>
 #include <memory>
 
