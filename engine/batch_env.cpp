@@ -36,12 +36,21 @@ void BatchEnv::finalize(Space obs_space, Space act_space, TaskInfo task) {
       .writes = ids<EpisodeClock>(),
       .fn =
           [this](int b, int e) {
-            auto clock = world_.column<EpisodeClock>(episode_table_);
+            // Raw restrict pointers: the loop vectorises (it runs once per env per step).
+            int32_t* __restrict steps = &world_.column<EpisodeClock>(episode_table_).data()->steps;
+            uint8_t* __restrict trunc = truncated_.data();
+            const uint8_t* __restrict term = terminated_.data();
             const int limit = max_episode_steps_;
+            if (limit <= 0) {
+              for (int i = b; i < e; ++i) {
+                ++steps[i];
+                trunc[i] = 0;
+              }
+              return;
+            }
             for (int i = b; i < e; ++i) {
-              int s = ++clock[static_cast<size_t>(i)].steps;
-              truncated_[static_cast<size_t>(i)] = static_cast<uint8_t>(
-                  limit > 0 && s >= limit && !terminated_[static_cast<size_t>(i)]);
+              int s = ++steps[i];
+              trunc[i] = static_cast<uint8_t>((s >= limit) & (term[i] == 0));
             }
           },
   });
@@ -52,17 +61,29 @@ void BatchEnv::finalize(Space obs_space, Space act_space, TaskInfo task) {
       .writes = ids<ObservationBuffer, EpisodeClock, Pcg32, DoneBuffer>(),
       .fn =
           [this](int b, int e) {
-            auto clock = world_.column<EpisodeClock>(episode_table_);
-            auto rng = world_.column<Pcg32>(episode_table_);
-            for (int i = b; i < e; ++i) {
-              size_t u = static_cast<size_t>(i);
-              if (!(terminated_[u] | truncated_[u])) continue;
-              std::memcpy(&final_obs_[u * obs_dim_], &obs_[u * obs_dim_], obs_dim_ * sizeof(float));
-              clock[u].steps = 0;
-              reset_env(i, rng[u]);
+            const uint8_t* __restrict term = terminated_.data();
+            const uint8_t* __restrict trunc = truncated_.data();
+            // Most envs are not done: test 8 flags at a time and skip the quiet groups.
+            int i = b;
+            for (; i + 8 <= e; i += 8) {
+              uint64_t t, u;
+              std::memcpy(&t, term + i, 8);
+              std::memcpy(&u, trunc + i, 8);
+              if ((t | u) == 0) continue;
+              for (int k = i; k < i + 8; ++k)
+                if (term[k] | trunc[k]) finish_episode(k);
             }
+            for (; i < e; ++i)
+              if (term[i] | trunc[i]) finish_episode(i);
           },
   });
+}
+
+void BatchEnv::finish_episode(int i) {
+  size_t u = static_cast<size_t>(i);
+  std::memcpy(&final_obs_[u * obs_dim_], &obs_[u * obs_dim_], obs_dim_ * sizeof(float));
+  world_.column<EpisodeClock>(episode_table_)[u].steps = 0;
+  reset_env(i, world_.column<Pcg32>(episode_table_)[u]);
 }
 
 void BatchEnv::reset(uint64_t seed) {

@@ -79,6 +79,9 @@ class BatchEnv : public VecEnv {
   Executor& executor() { return exec_; }
 
  private:
+  /// Keeps env i's last observation and starts its next episode.
+  void finish_episode(int i);
+
   World world_;
   Schedule schedule_;
   Executor& exec_;
