@@ -1,0 +1,38 @@
+// `ige train`: one batched PPO run (or an untrained LLM policy) with DIR/config.json,
+// DIR/metrics.csv, DIR/checkpoint/policy.json and DIR/summary.json.
+#include <cstdio>
+
+#include "apps/cmd_train_run.hpp"
+#include "engine/error.hpp"
+
+namespace ige::app {
+namespace {
+
+CommandRegistrar reg("train", [](CLI::App& app) {
+  auto f = std::make_shared<TrainFlags>();
+  auto* cmd = app.add_subcommand(
+      "train",
+      "Train PPO with an intrinsic reward (rl, count, icm, rnd, ige, ige+count, ige+icm, ige+rnd) "
+      "or evaluate the LLM as the policy (llm-argmax, llm-cot-argmax). Writes DIR/config.json, "
+      "DIR/metrics.csv, DIR/checkpoint/policy.json, DIR/summary.json. --llm rules is an offline "
+      "task-knowledge rater, not a language model.");
+  f->add_to(cmd);
+  cmd->callback([f] {
+    RunOptions o;
+    o.scene = f->scene.scene();
+    o.args = f->scene.args();
+    o.config = f->resolve();
+    o.label = (f->method == "llm-argmax" || f->method == "llm-cot-argmax") ? f->method : "";
+    o.out = f->out.empty()
+                ? "runs/" + o.scene + "-" + f->method + "-seed" + std::to_string(o.config.seed)
+                : f->out;
+    o.progress = !f->quiet;
+    nlohmann::json s = run_training(o);
+    std::printf("%s\n", s.dump().c_str());
+    std::fprintf(stderr, "train: results in %s (summary.json, metrics.csv, config.json%s)\n",
+                 o.out.c_str(), s.contains("checkpoint") ? ", checkpoint/" : "");
+  });
+});
+
+}  // namespace
+}  // namespace ige::app

@@ -1,0 +1,62 @@
+#pragma once
+/// Rater backends: something that answers rating prompts. `rules` (offline, task knowledge, in
+/// the process), `openai` (any OpenAI-compatible chat-completions endpoint over HTTP). Every
+/// backend's reply text goes through parse_reply, so only validated ratings come out.
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace ige::llm {
+
+struct RateRequest {
+  std::string system;  ///< the system prompt
+  std::string user;    ///< the per-state prompt (holds phi(s))
+};
+
+struct RateReply {
+  bool ok = false;
+  std::vector<float> ratings;  ///< validated, one per action (when ok)
+  std::string text;            ///< the last raw reply text
+  std::string error;           ///< why no valid rating came back (when !ok)
+  int attempts = 0;            ///< requests sent for this prompt (1 = no retry)
+};
+
+class Rater {
+ public:
+  virtual ~Rater() = default;
+  virtual std::string backend() const = 0;  ///< "rules" or "openai"
+  virtual std::string model() const = 0;    ///< e.g. "rules-v1", "gpt-4"
+  /// Answers every request; out[i] belongs to requests[i]. `actions` are the names every reply
+  /// must rate. May work on several requests at once.
+  virtual void rate(std::span<const RateRequest> requests, const std::vector<std::string>& actions,
+                    std::span<RateReply> out) = 0;
+};
+
+/// The offline rater: reads phi(s) back out of the prompt text and answers from task knowledge
+/// (DeepSea: stay on the diagonal to the goal; ROMAN: the first skill whose sub-task is not
+/// done) in exactly the reply format an LLM is asked for. With probability `error_rate`
+/// (decided by a hash of `seed` and the prompt, so it is the same whatever the order) it answers
+/// a state wrongly (every rating r becomes 1 - r), to model LLM inaccuracy.
+std::unique_ptr<Rater> make_rules_rater(double error_rate, uint64_t seed);
+
+/// The rules rater's raw reply text for one prompt (what rate() parses); for tests.
+std::string rules_reply_text(const RateRequest& request, double error_rate, uint64_t seed);
+
+struct OpenAiOptions {
+  std::string base_url;       ///< posts to BASE/chat/completions
+  std::string model;          ///< the "model" field
+  std::string api_key;        ///< sent as "Authorization: Bearer ..."; never logged or written
+  double timeout_s = 30;      ///< per request
+  int max_retries = 5;        ///< extra tries after the first, on 429, 5xx, timeouts, bad replies
+  int max_in_flight = 8;      ///< requests at once
+  double backoff_s = 0.5;     ///< first retry delay, doubled each time (Retry-After wins on 429)
+  double max_backoff_s = 20;  ///< cap of one delay
+  double temperature = 0;
+};
+
+/// The HTTP backend (libcurl). Throws UsageError for a missing URL or key.
+std::unique_ptr<Rater> make_openai_rater(const OpenAiOptions& options);
+
+}  // namespace ige::llm

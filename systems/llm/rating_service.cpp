@@ -1,0 +1,111 @@
+#include "systems/llm/rating_service.hpp"
+
+#include <cstdio>
+#include <unordered_set>
+
+#include "engine/error.hpp"
+
+namespace ige::llm {
+
+RatingService::RatingService(const TaskInfo& task, PromptStyle style, std::unique_ptr<Rater> rater,
+                             const std::string& dictionary_path)
+    : task_(task), style_(style), actions_(task.action_names), rater_(std::move(rater)) {
+  system_ = system_prompt(task_, style_);
+  char ctx[17];
+  std::snprintf(ctx, sizeof ctx, "%016llx", static_cast<unsigned long long>(fnv1a64(system_)));
+  key_ = DictKey{task_.scene + "/" + task_.variant, ctx, prompt_version(style_)};
+  if (!dictionary_path.empty()) {
+    dict_ = std::make_unique<Dictionary>(dictionary_path, /*read_only=*/!rater_);
+    if (rater_) dict_->add_context(key_, system_);
+    dict_->load(key_, actions_, [&](uint64_t k, const std::vector<float>& r) {
+      slot_[k] = static_cast<uint32_t>(slot_.size());
+      ratings_.insert(ratings_.end(), r.begin(), r.end());
+    });
+  }
+}
+
+void RatingService::lookup(const VecEnv& env, std::span<const uint64_t> keys, Executor& exec,
+                           std::span<float> out, std::span<uint8_t> found) {
+  const int n = static_cast<int>(keys.size());
+  const size_t a = actions_.size();
+  // Concurrent look-ups: the cache is only read here.
+  exec.parallel_for(n, 256, [&](int b, int e) {
+    for (int i = b; i < e; ++i) {
+      auto it = slot_.find(keys[static_cast<size_t>(i)]);
+      found[static_cast<size_t>(i)] = it != slot_.end();
+      if (it != slot_.end())
+        std::copy_n(ratings_.begin() + static_cast<ptrdiff_t>(it->second * a), a,
+                    out.begin() + static_cast<ptrdiff_t>(static_cast<size_t>(i) * a));
+    }
+  });
+  miss_keys_.clear();
+  miss_env_.clear();
+  int64_t hits = 0;
+  for (int i = 0; i < n; ++i) {
+    if (found[static_cast<size_t>(i)]) {
+      ++hits;
+      continue;
+    }
+    uint64_t k = keys[static_cast<size_t>(i)];
+    bool dup = false;
+    for (uint64_t m : miss_keys_) dup = dup || m == k;  // misses per step are few
+    if (!dup) {
+      miss_keys_.push_back(k);
+      miss_env_.push_back(i);
+    }
+  }
+  counters_.hits += hits;
+  if (!miss_keys_.empty() && rater_) {
+    std::vector<std::string> texts;
+    texts.reserve(miss_env_.size());
+    for (int i : miss_env_) texts.push_back(env.state_text(i));
+    rate_states(miss_keys_, texts);
+    for (int i = 0; i < n; ++i) {
+      if (found[static_cast<size_t>(i)]) continue;
+      auto it = slot_.find(keys[static_cast<size_t>(i)]);
+      if (it == slot_.end()) continue;
+      found[static_cast<size_t>(i)] = 1;
+      std::copy_n(ratings_.begin() + static_cast<ptrdiff_t>(it->second * a), a,
+                  out.begin() + static_cast<ptrdiff_t>(static_cast<size_t>(i) * a));
+    }
+  }
+  for (int i = 0; i < n; ++i) counters_.misses += found[static_cast<size_t>(i)] ? 0 : 1;
+}
+
+int64_t RatingService::rate_states(const std::vector<uint64_t>& keys,
+                                   const std::vector<std::string>& texts) {
+  if (!rater_) return 0;
+  std::vector<RateRequest> req;
+  std::vector<size_t> which;
+  for (size_t j = 0; j < keys.size(); ++j) {
+    if (slot_.count(keys[j])) continue;
+    req.push_back(RateRequest{system_, state_prompt(task_, texts[j], style_)});
+    which.push_back(j);
+  }
+  if (req.empty()) return 0;
+  std::vector<RateReply> rep(req.size());
+  rater_->rate(req, actions_, rep);
+  std::vector<DictEntry> good;
+  for (size_t j = 0; j < rep.size(); ++j) {
+    counters_.queries += 1;
+    counters_.requests += rep[j].attempts;
+    if (!rep[j].ok) {
+      counters_.failures += 1;
+      last_error_ = rep[j].error;
+      continue;
+    }
+    good.push_back(DictEntry{keys[which[j]], texts[which[j]], rep[j].ratings});
+  }
+  if (good.empty() && !rep.empty())
+    throw RuntimeFailure("the " + rater_->backend() + " rater gave no valid rating for " +
+                         std::to_string(rep.size()) + " state(s); last error: " + last_error_);
+  // Commit first, then serve: what the run used is what the file holds.
+  if (dict_) dict_->insert(key_, actions_, good, rater_->backend(), rater_->model());
+  for (auto& e : good) {
+    slot_[e.state_key] = static_cast<uint32_t>(slot_.size());
+    ratings_.insert(ratings_.end(), e.ratings.begin(), e.ratings.end());
+  }
+  return static_cast<int64_t>(good.size());
+}
+
+}  // namespace ige::llm

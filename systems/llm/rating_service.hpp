@@ -1,0 +1,71 @@
+#pragma once
+/// The LLM look-up every env instance goes through: an in-memory cache of D in front of the
+/// SQLite dictionary and a rater. Per step: all envs look up concurrently (read-only cache);
+/// the misses are de-duplicated by state key (first env first, so the order is fixed), their
+/// phi(s) prompts are sent to the rater together (the HTTP backend runs them in parallel), and
+/// only validated ratings are committed to the dictionary (one transaction) and the cache.
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "engine/executor.hpp"
+#include "engine/vecenv.hpp"
+#include "systems/llm/dictionary.hpp"
+#include "systems/llm/prompt.hpp"
+#include "systems/llm/rater.hpp"
+
+namespace ige::llm {
+
+struct RatingCounters {
+  int64_t queries = 0;   ///< prompts answered by the rater (a retry is not a new query)
+  int64_t hits = 0;      ///< env look-ups answered from D
+  int64_t misses = 0;    ///< env look-ups with no rating (replay miss or a failed reply)
+  int64_t failures = 0;  ///< prompts whose replies stayed invalid after every retry
+  int64_t requests = 0;  ///< HTTP requests or rule answers, retries included
+};
+
+class RatingService {
+ public:
+  /// `rater` null means replay: D alone, a miss is counted, never invented. `dictionary_path`
+  /// empty keeps D in memory only.
+  RatingService(const TaskInfo& task, PromptStyle style, std::unique_ptr<Rater> rater,
+                const std::string& dictionary_path);
+
+  int num_actions() const { return static_cast<int>(actions_.size()); }
+  /// For each env i: out[i * A + a] = D(s_i, a) and found[i] = 1, or found[i] = 0 on a miss.
+  /// `keys` are env.state_keys(); misses read env.state_text(i).
+  void lookup(const VecEnv& env, std::span<const uint64_t> keys, Executor& exec,
+              std::span<float> out, std::span<uint8_t> found);
+
+  const RatingCounters& counters() const { return counters_; }
+  int64_t size() const { return static_cast<int64_t>(slot_.size()); }  ///< states in D
+  const DictKey& key() const { return key_; }
+  std::string backend() const { return rater_ ? rater_->backend() : "replay"; }
+  /// The last failure message of the rater (empty when none).
+  const std::string& last_error() const { return last_error_; }
+
+  /// Rates the given states (phi(s) texts) now; for prefill. Returns how many were new.
+  int64_t rate_states(const std::vector<uint64_t>& keys, const std::vector<std::string>& texts);
+  bool has(uint64_t key) const { return slot_.count(key) != 0; }
+
+ private:
+  TaskInfo task_;
+  PromptStyle style_;
+  std::vector<std::string> actions_;
+  std::string system_;
+  DictKey key_;
+  std::unique_ptr<Rater> rater_;
+  std::unique_ptr<Dictionary> dict_;
+  std::unordered_map<uint64_t, uint32_t> slot_;  // state key -> row of ratings_
+  std::vector<float> ratings_;
+  RatingCounters counters_;
+  std::string last_error_;
+  // Per-step scratch, kept to avoid allocating in the step loop.
+  std::vector<uint64_t> miss_keys_;
+  std::vector<int> miss_env_;
+};
+
+}  // namespace ige::llm

@@ -1,0 +1,137 @@
+#include "trainers/checkpoint.hpp"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "engine/error.hpp"
+
+namespace ige::train {
+namespace fs = std::filesystem;
+
+namespace {
+constexpr const char* kFormat = "ige-actor-critic-v1";
+
+std::string resolve(const std::string& dir) {
+  fs::path p(dir);
+  if (fs::is_regular_file(p)) return p.string();
+  if (fs::is_regular_file(p / "policy.json")) return (p / "policy.json").string();
+  if (fs::is_regular_file(p / "checkpoint" / "policy.json"))
+    return (p / "checkpoint" / "policy.json").string();
+  throw UsageError("--checkpoint: no checkpoint in '" + dir +
+                   "' (expected DIR/checkpoint/policy.json written by `ige train`)");
+}
+}  // namespace
+
+void save_checkpoint(const std::string& dir, const ActorCritic& ac, const CheckpointInfo& info) {
+  nlohmann::json j{
+      {"format", kFormat},
+      {"scene", info.scene},
+      {"variant", info.variant},
+      {"method", info.method},
+      {"action_names", info.action_names},
+      {"env_steps", info.env_steps},
+      {"obs_dim", ac.obs_dim},
+      {"num_actions", ac.num_actions},
+      {"actor_sizes", ac.actor.sizes()},
+      {"critic_sizes", ac.critic.sizes()},
+      {"norm_obs", ac.norm_obs},
+      {"obs_clip", ac.obs_clip},
+      {"obs_mean", ac.obs_rms.mean()},
+      {"obs_var", ac.obs_rms.var()},
+      {"obs_count", ac.obs_rms.count()},
+      {"actor", std::vector<float>(ac.actor.params().begin(), ac.actor.params().end())},
+      {"critic", std::vector<float>(ac.critic.params().begin(), ac.critic.params().end())}};
+  fs::path d = fs::path(dir) / "checkpoint";
+  std::error_code ec;
+  fs::create_directories(d, ec);
+  fs::path tmp = d / "policy.json.tmp", fin = d / "policy.json";
+  std::string text = j.dump();
+  int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  if (fd < 0) throw RuntimeFailure("cannot write " + tmp.string());
+  size_t off = 0;
+  while (off < text.size()) {
+    ssize_t w = ::write(fd, text.data() + off, text.size() - off);
+    if (w <= 0) {
+      ::close(fd);
+      throw RuntimeFailure("cannot write " + tmp.string());
+    }
+    off += static_cast<size_t>(w);
+  }
+  ::fsync(fd);
+  ::close(fd);
+  fs::rename(tmp, fin, ec);
+  if (ec) throw RuntimeFailure("cannot rename " + tmp.string() + ": " + ec.message());
+}
+
+ActorCritic load_checkpoint(const std::string& dir, CheckpointInfo* info) {
+  std::string path = resolve(dir);
+  std::ifstream in(path);
+  nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
+  if (j.is_discarded() || !j.is_object() || j.value("format", "") != kFormat)
+    throw UsageError("--checkpoint: '" + path + "' is not an ige checkpoint (" + kFormat + ")");
+  try {
+    auto as = j.at("actor_sizes").get<std::vector<int>>();
+    int od = j.at("obs_dim").get<int>(), na = j.at("num_actions").get<int>();
+    std::vector<int> hidden(as.begin() + 1, as.end() - 1);
+    ActorCritic ac(od, na, hidden, j.at("norm_obs").get<bool>(), j.at("obs_clip").get<float>());
+    if (ac.critic.sizes() != j.at("critic_sizes").get<std::vector<int>>())
+      throw UsageError("--checkpoint: '" + path + "': critic sizes do not match the actor's");
+    auto a = j.at("actor").get<std::vector<float>>();
+    auto c = j.at("critic").get<std::vector<float>>();
+    if (a.size() != ac.actor.num_params() || c.size() != ac.critic.num_params())
+      throw UsageError("--checkpoint: '" + path + "': parameter count does not match its sizes");
+    std::copy(a.begin(), a.end(), ac.actor.params().begin());
+    std::copy(c.begin(), c.end(), ac.critic.params().begin());
+    ac.obs_rms.set(j.at("obs_mean").get<std::vector<double>>(),
+                   j.at("obs_var").get<std::vector<double>>(), j.at("obs_count").get<double>());
+    if (ac.obs_rms.dim() != static_cast<size_t>(od))
+      throw UsageError("--checkpoint: '" + path + "': normaliser size differs from obs_dim");
+    if (info) {
+      info->scene = j.value("scene", "");
+      info->variant = j.value("variant", "");
+      info->method = j.value("method", "");
+      info->action_names = j.value("action_names", std::vector<std::string>{});
+      info->env_steps = j.value("env_steps", int64_t{0});
+    }
+    return ac;
+  } catch (const nlohmann::json::exception& e) {
+    throw UsageError("--checkpoint: '" + path + "' is damaged: " + e.what());
+  }
+}
+
+GreedyPolicy GreedyPolicy::load(const std::string& dir) {
+  GreedyPolicy p;
+  p.ac_ = load_checkpoint(dir, &p.info_);
+  return p;
+}
+
+void GreedyPolicy::check_env(const VecEnv& env) const {
+  const TaskInfo& t = env.task();
+  if (!info_.scene.empty() && (t.scene != info_.scene || t.variant != info_.variant))
+    throw UsageError("--checkpoint: trained on " + info_.scene + "/" + info_.variant +
+                     ", but the env is " + t.scene + "/" + t.variant);
+  if (env.obs_dim() != static_cast<size_t>(ac_.obs_dim))
+    throw UsageError("--checkpoint: the policy takes " + std::to_string(ac_.obs_dim) +
+                     " observation values, the env gives " + std::to_string(env.obs_dim()) +
+                     " (check --size / --variant)");
+  if (env.action_space().kind != Space::Kind::kDiscrete || env.action_space().n != ac_.num_actions)
+    throw UsageError("--checkpoint: the policy has " + std::to_string(ac_.num_actions) +
+                     " actions, the env " + std::to_string(env.action_space().n));
+}
+
+void GreedyPolicy::act(std::span<const float> obs, int rows, std::span<int32_t> actions) {
+  norm_.resize(static_cast<size_t>(rows) * static_cast<size_t>(ac_.obs_dim));
+  ac_.normalize(obs, static_cast<size_t>(rows), norm_);
+  ac_.actor.forward(ConstMatMap(norm_.data(), rows, ac_.obs_dim), work_);
+  const Mat& l = work_.h.back();
+  logits_.assign(l.data(), l.data() + l.size());
+  greedy_actions(logits_, rows, ac_.num_actions, actions);
+}
+
+}  // namespace ige::train

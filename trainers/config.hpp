@@ -1,0 +1,85 @@
+#pragma once
+/// Training configuration: a struct of defaults, which a scene's defaults, then a JSON config
+/// file, then command-line flags override (in that order). `to_json` is what DIR/config.json
+/// holds, and `from_json` reads the same keys back.
+#include <cstdint>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+namespace ige::train {
+
+/// PPO hyper-parameters (defaults follow the usual well-tested implementations, with a large
+/// env batch for throughput).
+struct PpoConfig {
+  int num_envs = 1024;     ///< env instances stepped together
+  int rollout_steps = 16;  ///< steps per env per update
+  int minibatches = 4;     ///< minibatches per epoch
+  int epochs = 4;          ///< passes over each rollout
+  double lr = 1e-3;        ///< Adam learning rate (annealed linearly to 0 if anneal_lr)
+  bool anneal_lr = true;
+  double gamma = 0.99;
+  double gae_lambda = 0.95;
+  double clip = 0.2;       ///< surrogate clipping
+  bool clip_value = true;  ///< value clipping with the same range
+  double ent_coef = 0.01;
+  double vf_coef = 0.5;
+  double max_grad_norm = 0.5;
+  bool norm_adv = true;  ///< per minibatch
+  bool norm_obs = true;  ///< running mean / std of observations
+  double obs_clip = 5.0;
+  std::vector<int> hidden = {64, 64};  ///< tanh hidden layers of actor and critic
+  int chunk_rows = 256;                ///< rows per fixed GEMM chunk (threads take whole chunks)
+};
+
+/// The intrinsic reward: which modules, and each one's lambda.
+struct IntrinsicConfig {
+  std::string method = "rl";  ///< rl, count, icm, rnd, ige, ige+count, ige+icm, ige+rnd
+  double lambda_ige = 0.1;    ///< IGE-LLM scale lambda_i
+  double lambda_count = 0.1;
+  double lambda_icm = 0.1;
+  double lambda_rnd = 0.1;
+  double decay_fraction = 1.0;  ///< w_i falls linearly from 1 to 0 over this share of the run
+  double icm_beta = 0.2;        ///< ICM forward-loss weight
+  double intrinsic_lr = 1e-3;   ///< ICM / RND learning rate
+  int feature_dim = 32;         ///< ICM features and RND embedding size
+};
+
+/// The LLM side of IGE-LLM and of the LLM policies.
+struct LlmConfig {
+  std::string backend = "rules";  ///< rules, openai, replay
+  double error_rate = 0;          ///< rules: share of states answered wrongly
+  std::string url;                ///< openai: base URL
+  std::string model = "gpt-4";
+  double timeout_s = 30;
+  int retries = 5;
+  int max_in_flight = 8;
+  bool cot = false;        ///< chain-of-thought prompts
+  std::string dictionary;  ///< file; empty: DIR/dictionary.sqlite
+};
+
+struct TrainConfig {
+  PpoConfig ppo;
+  IntrinsicConfig intrinsic;
+  LlmConfig llm;
+  int64_t env_steps = 2000000;
+  uint64_t seed = 1;
+  int threads = 2;
+  int eval_envs = 32;        ///< separate env instances, seeded apart; one episode each
+  int evals = 20;            ///< evaluations over the run (metrics.csv rows)
+  int checkpoint_evals = 1;  ///< write a checkpoint every this many evaluations
+};
+
+/// Overrides from the scene by its name (e.g. ROMAN's long episodes want fewer envs).
+void apply_scene_defaults(TrainConfig& c, const std::string& scene);
+nlohmann::json to_json(const TrainConfig& c);
+/// Reads any subset of to_json's keys; throws UsageError naming an unknown key or bad value.
+void from_json(const nlohmann::json& j, TrainConfig& c);
+/// Throws UsageError naming the flag when a value is out of range.
+void validate(const TrainConfig& c);
+
+/// The methods `ige train --method` knows, for messages.
+const std::vector<std::string>& method_names();
+bool method_uses_llm(const std::string& method);
+
+}  // namespace ige::train

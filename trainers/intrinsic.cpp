@@ -1,0 +1,332 @@
+#include "trainers/intrinsic.hpp"
+
+#include <cmath>
+
+#include "engine/error.hpp"
+#include "systems/llm/rating_service.hpp"
+#include "trainers/chunked.hpp"
+
+namespace ige::train {
+namespace {
+
+class CountModule final : public IntrinsicModule {
+ public:
+  using IntrinsicModule::IntrinsicModule;
+  std::string name() const override { return "count"; }
+  bool needs_keys() const override { return true; }
+  void on_step(const StepView& v, Executor&, std::span<float> out) override {
+    for (size_t i = 0; i < v.keys.size(); ++i) {
+      uint32_t n = ++counts_[v.keys[i]];
+      out[i] = 1.0f / std::sqrt(static_cast<float>(n));
+    }
+  }
+
+ private:
+  std::unordered_map<uint64_t, uint32_t> counts_;
+};
+
+class IgeModule final : public IntrinsicModule {
+ public:
+  IgeModule(double lambda, llm::RatingService& s, int envs)
+      : IntrinsicModule(lambda),
+        svc_(s),
+        ratings_(static_cast<size_t>(envs) * s.num_actions()),
+        found_(static_cast<size_t>(envs)) {}
+  std::string name() const override { return "ige"; }
+  bool needs_keys() const override { return true; }
+  bool decays() const override { return true; }
+  void on_step(const StepView& v, Executor& exec, std::span<float> out) override {
+    svc_.lookup(v.env, v.keys, exec, ratings_, found_);
+    const size_t a = static_cast<size_t>(svc_.num_actions());
+    for (size_t i = 0; i < out.size(); ++i)
+      out[i] = found_[i] ? ratings_[i * a + static_cast<size_t>(v.actions[i])] : 0.0f;
+  }
+
+ private:
+  llm::RatingService& svc_;
+  std::vector<float> ratings_;
+  std::vector<uint8_t> found_;
+};
+
+class RndModule final : public IntrinsicModule {
+ public:
+  RndModule(double lambda, const IntrinsicConfig& c, int obs_dim, int envs, double gamma, int chunk,
+            uint64_t seed)
+      : IntrinsicModule(lambda),
+        lr_(c.intrinsic_lr),
+        gamma_(gamma),
+        chunk_(chunk),
+        obs_rms_(static_cast<size_t>(obs_dim)),
+        ret_rms_(1),
+        rff_(static_cast<size_t>(envs), 0.0) {
+    target_ = Mlp({obs_dim, 64, 64, c.feature_dim});
+    pred_ = Mlp({obs_dim, 64, 64, c.feature_dim});
+    Pcg32 r1 = Pcg32::from(seed, 0x7A46E7), r2 = Pcg32::from(seed, 0x94ED);
+    target_.init_orthogonal(r1, std::sqrt(2.0f), std::sqrt(2.0f));
+    pred_.init_orthogonal(r2, std::sqrt(2.0f), std::sqrt(2.0f));
+    adam_ = Adam(pred_.num_params());
+    grad_.assign(pred_.num_params(), 0.0f);
+  }
+  std::string name() const override { return "rnd"; }
+  bool needs_obs() const override { return true; }
+
+  void on_rollout(const RolloutView& r, Executor& exec, std::span<float> out) override {
+    const int rows = r.rows(), d = r.obs_dim, f = target_.out();
+    obs_rms_.update(r.next_obs, static_cast<size_t>(rows));
+    x_.resize(static_cast<size_t>(rows) * d);
+    obs_rms_.normalize(r.next_obs, static_cast<size_t>(rows), x_, 5.0f);
+    tgt_.resize(static_cast<size_t>(rows) * f);
+    const int chunks = (rows + chunk_ - 1) / chunk_;
+    if (static_cast<int>(work_.size()) < 2 * chunks) work_.resize(static_cast<size_t>(2 * chunks));
+    exec.parallel_for(chunks, 1, [&](int cb, int ce) {
+      for (int c = cb; c < ce; ++c) {
+        int r0 = c * chunk_, n = std::min(chunk_, rows - r0);
+        ConstMatMap x(x_.data() + static_cast<size_t>(r0) * d, n, d);
+        MlpWork& wt = work_[static_cast<size_t>(2 * c)];
+        MlpWork& wp = work_[static_cast<size_t>(2 * c + 1)];
+        target_.forward(x, wt);
+        pred_.forward(x, wp);
+        MatMap(tgt_.data() + static_cast<size_t>(r0) * f, n, f) = wt.h.back();
+        for (int i = 0; i < n; ++i)
+          out[static_cast<size_t>(r0 + i)] =
+              (wp.h.back().row(i) - wt.h.back().row(i)).squaredNorm() / static_cast<float>(f);
+      }
+    });
+    // Discounted intrinsic returns per env, carried across episode ends (intrinsic rewards are
+    // non-episodic), only to scale the bonus.
+    rets_.resize(static_cast<size_t>(rows));
+    for (int t = 0; t < r.steps; ++t)
+      for (int i = 0; i < r.envs; ++i) {
+        size_t k = static_cast<size_t>(t) * r.envs + i;
+        rff_[static_cast<size_t>(i)] = rff_[static_cast<size_t>(i)] * gamma_ + out[k];
+        rets_[k] = static_cast<float>(rff_[static_cast<size_t>(i)]);
+      }
+    ret_rms_.update(rets_, static_cast<size_t>(rows));
+    const float inv = 1.0f / static_cast<float>(std::sqrt(ret_rms_.var()[0] + 1e-8));
+    for (int k = 0; k < rows; ++k) out[static_cast<size_t>(k)] *= inv;
+  }
+
+  void update(const RolloutView& r, Executor& exec, Pcg32& rng, float) override {
+    const int rows = r.rows(), d = r.obs_dim, f = target_.out();
+    constexpr int kMinibatches = 4;
+    idx_.resize(static_cast<size_t>(rows));
+    for (int i = 0; i < rows; ++i) idx_[static_cast<size_t>(i)] = i;
+    shuffle_indices(idx_, rng);
+    const int mb = std::max(1, rows / kMinibatches);
+    for (int m0 = 0; m0 + mb <= rows; m0 += mb) {
+      const float scale = 2.0f / static_cast<float>(f * mb);
+      size_t chunks = static_cast<size_t>((mb + chunk_ - 1) / chunk_);
+      if (cwork_.size() < chunks) cwork_.resize(chunks);
+      chunked_grad(exec, mb, chunk_, bufs_, grad_, [&](int c, int b0, int n, std::span<float> g) {
+        ChunkWork& cw = cwork_[static_cast<size_t>(c)];
+        cw.x.resize(n, d), cw.t.resize(n, f);
+        for (int i = 0; i < n; ++i) {
+          int row = idx_[static_cast<size_t>(m0 + b0 + i)];
+          cw.x.row(i) = ConstMatMap(x_.data() + static_cast<size_t>(row) * d, 1, d);
+          cw.t.row(i) = ConstMatMap(tgt_.data() + static_cast<size_t>(row) * f, 1, f);
+        }
+        pred_.forward(cw.x, cw.w);
+        cw.dout = (cw.w.h.back() - cw.t) * scale;
+        pred_.backward(cw.x, cw.w, cw.dout, g);
+      });
+      adam_.step(pred_.params(), grad_, static_cast<float>(lr_));
+    }
+  }
+
+ private:
+  struct ChunkWork {
+    Mat x, t, dout;
+    MlpWork w;
+  };
+  Mlp target_, pred_;
+  Adam adam_;
+  double lr_, gamma_;
+  int chunk_;
+  RunningMeanStd obs_rms_, ret_rms_;
+  std::vector<double> rff_;
+  std::vector<float> x_, tgt_, rets_, grad_;
+  std::vector<MlpWork> work_;
+  std::vector<std::vector<float>> bufs_;
+  std::vector<ChunkWork> cwork_;
+  std::vector<int> idx_;
+};
+
+class IcmModule final : public IntrinsicModule {
+ public:
+  IcmModule(double lambda, const IntrinsicConfig& c, int obs_dim, int na, int chunk, uint64_t seed)
+      : IntrinsicModule(lambda),
+        beta_(c.icm_beta),
+        lr_(c.intrinsic_lr),
+        chunk_(chunk),
+        na_(na),
+        f_(c.feature_dim),
+        obs_rms_(static_cast<size_t>(obs_dim)) {
+    feat_ = Mlp({obs_dim, 64, f_});
+    inv_ = Mlp({2 * f_, 64, na});
+    fwd_ = Mlp({f_ + na, 64, f_});
+    Pcg32 r1 = Pcg32::from(seed, 0xFEA7), r2 = Pcg32::from(seed, 0x1A7),
+          r3 = Pcg32::from(seed, 0xF3D);
+    feat_.init_orthogonal(r1, std::sqrt(2.0f), 1.0f);
+    inv_.init_orthogonal(r2, std::sqrt(2.0f), 0.01f);
+    fwd_.init_orthogonal(r3, std::sqrt(2.0f), 1.0f);
+    np_ = feat_.num_params() + inv_.num_params() + fwd_.num_params();
+    adam_ = Adam(np_);
+    grad_.assign(np_, 0.0f);
+    params_.assign(np_, 0.0f);
+  }
+  std::string name() const override { return "icm"; }
+  bool needs_obs() const override { return true; }
+
+  void on_rollout(const RolloutView& r, Executor& exec, std::span<float> out) override {
+    const int rows = r.rows(), d = r.obs_dim;
+    obs_rms_.update(r.obs, static_cast<size_t>(rows));
+    x1_.resize(static_cast<size_t>(rows) * d), x2_.resize(static_cast<size_t>(rows) * d);
+    obs_rms_.normalize(r.obs, static_cast<size_t>(rows), x1_, 5.0f);
+    obs_rms_.normalize(r.next_obs, static_cast<size_t>(rows), x2_, 5.0f);
+    const int chunks = (rows + chunk_ - 1) / chunk_;
+    if (cwork_.size() < static_cast<size_t>(chunks)) cwork_.resize(static_cast<size_t>(chunks));
+    exec.parallel_for(chunks, 1, [&](int cb, int ce) {
+      for (int c = cb; c < ce; ++c) {
+        int r0 = c * chunk_, n = std::min(chunk_, rows - r0);
+        ChunkWork& w = cwork_[static_cast<size_t>(c)];
+        forward(
+            r, r0, n, [&](int i) { return r0 + i; }, w);
+        for (int i = 0; i < n; ++i)
+          out[static_cast<size_t>(r0 + i)] =
+              0.5f * (w.wfw.h.back().row(i) - w.wf2.h.back().row(i)).squaredNorm();
+      }
+    });
+  }
+
+  void update(const RolloutView& r, Executor& exec, Pcg32& rng, float) override {
+    const int rows = r.rows();
+    constexpr int kMinibatches = 4;
+    idx_.resize(static_cast<size_t>(rows));
+    for (int i = 0; i < rows; ++i) idx_[static_cast<size_t>(i)] = i;
+    shuffle_indices(idx_, rng);
+    const int mb = std::max(1, rows / kMinibatches);
+    const size_t nf = feat_.num_params(), ni = inv_.num_params();
+    for (int m0 = 0; m0 + mb <= rows; m0 += mb) {
+      size_t chunks = static_cast<size_t>((mb + chunk_ - 1) / chunk_);
+      if (cwork_.size() < chunks) cwork_.resize(chunks);
+      chunked_grad(exec, mb, chunk_, bufs_, grad_, [&](int c, int b0, int n, std::span<float> g) {
+        ChunkWork& w = cwork_[static_cast<size_t>(c)];
+        forward(
+            r, b0, n, [&](int i) { return idx_[static_cast<size_t>(m0 + b0 + i)]; }, w);
+        const float inv_m = 1.0f / static_cast<float>(mb);
+        // Inverse model: softmax cross-entropy on a_t.
+        Mat& lg = w.wi.h.back();
+        Mat dl(n, na_);
+        for (int i = 0; i < n; ++i) {
+          float mx = lg.row(i).maxCoeff();
+          Eigen::RowVectorXf p = (lg.row(i).array() - mx).exp().matrix();
+          p /= p.sum();
+          p(w.act[static_cast<size_t>(i)]) -= 1.0f;
+          dl.row(i) = p * ((1.0f - static_cast<float>(beta_)) * inv_m);
+        }
+        std::span<float> gf = g.subspan(0, nf), gi = g.subspan(nf, ni), gw = g.subspan(nf + ni);
+        inv_.backward(w.inv_in, w.wi, dl, gi, true);
+        Mat df1 = w.wi.dx.leftCols(f_), df2 = w.wi.dx.rightCols(f_);
+        // Forward model: squared error against phi(s') held fixed.
+        Mat dp = (w.wfw.h.back() - w.wf2.h.back()) * (static_cast<float>(beta_) * inv_m);
+        fwd_.backward(w.fwd_in, w.wfw, dp, gw, true);
+        df1 += w.wfw.dx.leftCols(f_);
+        feat_.backward(w.x1, w.wf1, df1, gf);
+        feat_.backward(w.x2, w.wf2, df2, gf);
+      });
+      // One Adam over the three networks' parameters, laid end to end.
+      pack();
+      adam_.step(params_, grad_, static_cast<float>(lr_));
+      unpack();
+    }
+  }
+
+ private:
+  struct ChunkWork {
+    Mat x1, x2, inv_in, fwd_in;
+    MlpWork wf1, wf2, wi, wfw;
+    std::vector<int32_t> act;
+  };
+  template <class RowOf>
+  void forward(const RolloutView& r, int, int n, RowOf row_of, ChunkWork& w) {
+    const int d = r.obs_dim;
+    w.x1.resize(n, d), w.x2.resize(n, d);
+    w.act.resize(static_cast<size_t>(n));
+    for (int i = 0; i < n; ++i) {
+      int row = row_of(i);
+      w.x1.row(i) = ConstMatMap(x1_.data() + static_cast<size_t>(row) * d, 1, d);
+      w.x2.row(i) = ConstMatMap(x2_.data() + static_cast<size_t>(row) * d, 1, d);
+      w.act[static_cast<size_t>(i)] = r.actions[static_cast<size_t>(row)];
+    }
+    feat_.forward(w.x1, w.wf1);
+    feat_.forward(w.x2, w.wf2);
+    w.inv_in.resize(n, 2 * f_);
+    w.inv_in << w.wf1.h.back(), w.wf2.h.back();
+    inv_.forward(w.inv_in, w.wi);
+    w.fwd_in.setZero(n, f_ + na_);
+    w.fwd_in.leftCols(f_) = w.wf1.h.back();
+    for (int i = 0; i < n; ++i) w.fwd_in(i, f_ + w.act[static_cast<size_t>(i)]) = 1.0f;
+    fwd_.forward(w.fwd_in, w.wfw);
+  }
+  void pack() {
+    auto a = feat_.params(), b = inv_.params(), c = fwd_.params();
+    std::copy(a.begin(), a.end(), params_.begin());
+    std::copy(b.begin(), b.end(), params_.begin() + static_cast<ptrdiff_t>(a.size()));
+    std::copy(c.begin(), c.end(), params_.begin() + static_cast<ptrdiff_t>(a.size() + b.size()));
+  }
+  void unpack() {
+    auto a = feat_.params(), b = inv_.params(), c = fwd_.params();
+    std::copy_n(params_.begin(), a.size(), a.begin());
+    std::copy_n(params_.begin() + static_cast<ptrdiff_t>(a.size()), b.size(), b.begin());
+    std::copy_n(params_.begin() + static_cast<ptrdiff_t>(a.size() + b.size()), c.size(), c.begin());
+  }
+
+  double beta_, lr_;
+  int chunk_, na_, f_;
+  Mlp feat_, inv_, fwd_;
+  size_t np_ = 0;
+  Adam adam_;
+  RunningMeanStd obs_rms_;
+  std::vector<float> grad_, params_, x1_, x2_;
+  std::vector<std::vector<float>> bufs_;
+  std::vector<ChunkWork> cwork_;
+  std::vector<int> idx_;
+};
+
+}  // namespace
+
+std::unique_ptr<IntrinsicModule> make_count(double lambda) {
+  return std::make_unique<CountModule>(lambda);
+}
+std::unique_ptr<IntrinsicModule> make_icm(double lambda, const IntrinsicConfig& c, int obs_dim,
+                                          int na, int chunk, uint64_t seed) {
+  return std::make_unique<IcmModule>(lambda, c, obs_dim, na, chunk, seed);
+}
+std::unique_ptr<IntrinsicModule> make_rnd(double lambda, const IntrinsicConfig& c, int obs_dim,
+                                          int envs, double gamma, int chunk, uint64_t seed) {
+  return std::make_unique<RndModule>(lambda, c, obs_dim, envs, gamma, chunk, seed);
+}
+std::unique_ptr<IntrinsicModule> make_ige(double lambda, llm::RatingService& s, int envs) {
+  return std::make_unique<IgeModule>(lambda, s, envs);
+}
+
+std::vector<std::unique_ptr<IntrinsicModule>> make_modules(const TrainConfig& c, int obs_dim,
+                                                           int na, llm::RatingService* ratings) {
+  std::vector<std::unique_ptr<IntrinsicModule>> m;
+  const std::string& name = c.intrinsic.method;
+  const IntrinsicConfig& ic = c.intrinsic;
+  if (method_uses_llm(name)) {
+    IGE_ASSERT(ratings != nullptr, "IGE methods need a rating service");
+    m.push_back(make_ige(ic.lambda_ige, *ratings, c.ppo.num_envs));
+  }
+  auto has = [&](const std::string& part) { return name == part || name == "ige+" + part; };
+  if (has("count")) m.push_back(make_count(ic.lambda_count));
+  if (has("icm"))
+    m.push_back(make_icm(ic.lambda_icm, ic, obs_dim, na, c.ppo.chunk_rows, c.seed ^ 0x1C3));
+  if (has("rnd"))
+    m.push_back(make_rnd(ic.lambda_rnd, ic, obs_dim, c.ppo.num_envs, c.ppo.gamma, c.ppo.chunk_rows,
+                         c.seed ^ 0x2ED));
+  return m;
+}
+
+}  // namespace ige::train

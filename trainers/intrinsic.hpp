@@ -1,0 +1,86 @@
+#pragma once
+/// Intrinsic rewards behind one interface. A module gives a bonus per transition, either while
+/// the rollout runs (on_step: the env is still in s_t, so state keys and phi(s) are at hand:
+/// count, IGE-LLM) or over the whole rollout at its end (on_rollout: batched networks: ICM,
+/// RND), and may learn from the rollout (update). The trainer adds
+/// r_c = r_e + sum_k lambda_k * w_k * b_k, with w_k decaying linearly from 1 to 0 for IGE-LLM
+/// (the paper's w_i) and w_k = 1 for the others.
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include "engine/executor.hpp"
+#include "engine/vecenv.hpp"
+#include "trainers/config.hpp"
+#include "trainers/mlp.hpp"
+
+namespace ige::llm {
+class RatingService;
+}
+
+namespace ige::train {
+
+/// The env during step t of a rollout, before the actions are applied.
+struct StepView {
+  const VecEnv& env;
+  int t = 0;
+  std::span<const uint64_t> keys;    ///< env.state_keys() of s_t (when a module needs keys)
+  std::span<const int32_t> actions;  ///< a_t
+};
+
+/// A finished rollout, [steps x envs] rows in time-major order.
+struct RolloutView {
+  int steps = 0, envs = 0, obs_dim = 0, num_actions = 0;
+  std::span<const float> obs;       ///< raw s_t [rows x obs_dim] (when a module needs obs)
+  std::span<const float> next_obs;  ///< raw s_{t+1}, the final observation where an episode ended
+  std::span<const int32_t> actions;
+  std::span<const uint8_t> dones;  ///< an episode ended at this step
+  int rows() const { return steps * envs; }
+};
+
+class IntrinsicModule {
+ public:
+  explicit IntrinsicModule(double lambda) : lambda_(lambda) {}
+  virtual ~IntrinsicModule() = default;
+  virtual std::string name() const = 0;
+  virtual bool needs_keys() const { return false; }
+  virtual bool needs_obs() const { return false; }
+  /// Whether the weight w decays over training (IGE-LLM's w_i).
+  virtual bool decays() const { return false; }
+  /// Bonus of step t, one per env (out has num_envs values).
+  virtual void on_step(const StepView& view, Executor& exec, std::span<float> out) {}
+  /// Bonus of every transition of the rollout (out has rows() values), after it ends.
+  virtual void on_rollout(const RolloutView& r, Executor& exec, std::span<float> out) {}
+  /// Learns from the rollout.
+  virtual void update(const RolloutView& r, Executor& exec, Pcg32& rng, float progress) {}
+  double lambda() const { return lambda_; }
+
+ private:
+  double lambda_;
+};
+
+/// 1 / sqrt(N(s)) with N counted on the env's state key (s = the state the action is taken in;
+/// counts rise in env order, so the result does not depend on threads).
+std::unique_ptr<IntrinsicModule> make_count(double lambda);
+/// ICM (Pathak et al. 2017): features phi, inverse model (phi(s), phi(s')) -> a, forward model
+/// (phi(s), a) -> phi(s'); loss (1 - beta) L_inverse + beta L_forward; bonus = 0.5 |error|^2.
+std::unique_ptr<IntrinsicModule> make_icm(double lambda, const IntrinsicConfig& c, int obs_dim,
+                                          int num_actions, int chunk_rows, uint64_t seed);
+/// RND (Burda et al. 2018): a fixed random target and a trained predictor on normalised
+/// observations; bonus = prediction error / running std of the discounted intrinsic return,
+/// which is never cut at episode ends.
+std::unique_ptr<IntrinsicModule> make_rnd(double lambda, const IntrinsicConfig& c, int obs_dim,
+                                          int num_envs, double gamma, int chunk_rows,
+                                          uint64_t seed);
+/// IGE-LLM: r_i = D(s_t, a_t) from the rating service (a miss gives 0 and is counted there).
+std::unique_ptr<IntrinsicModule> make_ige(double lambda, llm::RatingService& ratings, int num_envs);
+
+/// The modules of a method ("rl" gives none).
+std::vector<std::unique_ptr<IntrinsicModule>> make_modules(const TrainConfig& c, int obs_dim,
+                                                           int num_actions,
+                                                           llm::RatingService* ratings);
+
+}  // namespace ige::train

@@ -1,0 +1,103 @@
+#pragma once
+/// Small dense networks on Eigen for batched PPO: an MLP (tanh hidden layers, linear output)
+/// whose parameters live in one flat float array (so Adam, gradient sums and norms are one loop),
+/// orthogonal initialisation, Adam, and a running mean / variance for normalisation.
+///
+/// Batches are row-major [rows x features]. Forward and backward work on a caller's workspace,
+/// so a fixed set of row chunks can run on any threads and give the same numbers.
+#include <Eigen/Dense>
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "engine/rng.hpp"
+
+namespace ige::train {
+
+using Mat = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+using MatMap = Eigen::Map<Mat>;
+using ConstMatMap = Eigen::Map<const Mat>;
+using RowVec = Eigen::Matrix<float, 1, Eigen::Dynamic>;
+
+/// Activations of one forward pass (h[0] is not stored: the input is the caller's).
+struct MlpWork {
+  std::vector<Mat> h;  ///< h[l] = output of layer l (l = 1..L), h[L] the network output
+  std::vector<Mat> d;  ///< backward scratch
+  Mat dx;              ///< gradient with respect to the input (when asked for)
+};
+
+class Mlp {
+ public:
+  Mlp() = default;
+  /// sizes = {in, hidden..., out}.
+  explicit Mlp(std::vector<int> sizes);
+
+  const std::vector<int>& sizes() const { return sizes_; }
+  int in() const { return sizes_.front(); }
+  int out() const { return sizes_.back(); }
+  size_t num_params() const { return params_.size(); }
+  std::span<float> params() { return params_; }
+  std::span<const float> params() const { return params_; }
+
+  /// Orthogonal weights (QR of a Gaussian matrix) scaled by `hidden_gain` for hidden layers and
+  /// `out_gain` for the last; zero biases.
+  void init_orthogonal(Pcg32& rng, float hidden_gain, float out_gain);
+
+  /// w.h[L] = net(x) for x [rows x in].
+  void forward(const Eigen::Ref<const Mat>& x, MlpWork& w) const;
+  /// Adds d(loss)/d(params) to `grad` (num_params floats) given dout = d(loss)/d(output) of the
+  /// last forward on `x`; with `want_dx` also fills w.dx.
+  void backward(const Eigen::Ref<const Mat>& x, MlpWork& w, const Eigen::Ref<const Mat>& dout,
+                std::span<float> grad, bool want_dx = false) const;
+
+ private:
+  ConstMatMap weight(size_t l) const;
+  Eigen::Map<const RowVec> bias(size_t l) const;
+  std::vector<int> sizes_;
+  std::vector<size_t> w_off_, b_off_;
+  std::vector<float> params_;
+};
+
+/// Adam (Kingma and Ba 2015) over a flat parameter array.
+class Adam {
+ public:
+  explicit Adam(size_t n = 0, float eps = 1e-5f) : m_(n, 0.0f), v_(n, 0.0f), eps_(eps) {}
+  void step(std::span<float> params, std::span<const float> grad, float lr, float beta1 = 0.9f,
+            float beta2 = 0.999f);
+  int64_t steps() const { return t_; }
+  std::vector<float>& m() { return m_; }
+  std::vector<float>& v() { return v_; }
+
+ private:
+  std::vector<float> m_, v_;
+  float eps_;
+  int64_t t_ = 0;
+};
+
+/// Running mean and variance per feature over batches (Chan et al.'s parallel update, in double,
+/// in row order: the same batches give the same statistics on any thread count).
+class RunningMeanStd {
+ public:
+  explicit RunningMeanStd(size_t dim = 0) : mean_(dim, 0.0), var_(dim, 1.0) {}
+  size_t dim() const { return mean_.size(); }
+  /// Adds `rows` rows of `dim()` values (row-major).
+  void update(std::span<const float> x, size_t rows);
+  /// out = clip((x - mean) / sqrt(var + eps), -clip, clip), row by row.
+  void normalize(std::span<const float> x, size_t rows, std::span<float> out, float clip) const;
+  const std::vector<double>& mean() const { return mean_; }
+  const std::vector<double>& var() const { return var_; }
+  double count() const { return count_; }
+  void set(std::vector<double> mean, std::vector<double> var, double count) {
+    mean_ = std::move(mean), var_ = std::move(var), count_ = count;
+  }
+
+ private:
+  std::vector<double> mean_, var_;
+  double count_ = 1e-4;  // as in the usual implementations: no division by zero at the start
+  std::vector<double> bm_, bv_;
+};
+
+/// sqrt(sum g^2) in index order.
+double l2_norm(std::span<const float> g);
+
+}  // namespace ige::train

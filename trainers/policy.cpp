@@ -1,0 +1,68 @@
+#include "trainers/policy.hpp"
+
+#include <cmath>
+
+namespace ige::train {
+
+ActorCritic::ActorCritic(int od, int na, const std::vector<int>& hidden, bool nobs, float clip)
+    : obs_rms(static_cast<size_t>(od)),
+      norm_obs(nobs),
+      obs_clip(clip),
+      obs_dim(od),
+      num_actions(na) {
+  std::vector<int> a{od}, c{od};
+  for (int h : hidden) a.push_back(h), c.push_back(h);
+  a.push_back(na), c.push_back(1);
+  actor = Mlp(a);
+  critic = Mlp(c);
+}
+
+void ActorCritic::init(uint64_t seed) {
+  Pcg32 ra = Pcg32::from(seed, 0xAC7042), rc = Pcg32::from(seed, 0xC217C);
+  actor.init_orthogonal(ra, std::sqrt(2.0f), 0.01f);
+  critic.init_orthogonal(rc, std::sqrt(2.0f), 1.0f);
+}
+
+void ActorCritic::normalize(std::span<const float> raw, size_t rows, std::span<float> out) const {
+  if (norm_obs)
+    obs_rms.normalize(raw, rows, out, obs_clip);
+  else
+    std::copy_n(raw.begin(), rows * static_cast<size_t>(obs_dim), out.begin());
+}
+
+void forward_batch(const ActorCritic& ac, std::span<const float> obs, int rows, int chunk_rows,
+                   Executor& exec, ForwardWork& work, std::span<float> logits,
+                   std::span<float> values, bool want_values) {
+  const int chunks = (rows + chunk_rows - 1) / chunk_rows;
+  if (static_cast<int>(work.actor.size()) < chunks) {
+    work.actor.resize(static_cast<size_t>(chunks));
+    work.critic.resize(static_cast<size_t>(chunks));
+  }
+  const int d = ac.obs_dim, a = ac.num_actions;
+  exec.parallel_for(chunks, 1, [&](int cb, int ce) {
+    for (int c = cb; c < ce; ++c) {
+      int r0 = c * chunk_rows, n = std::min(chunk_rows, rows - r0);
+      ConstMatMap x(obs.data() + static_cast<size_t>(r0) * d, n, d);
+      MlpWork& wa = work.actor[static_cast<size_t>(c)];
+      ac.actor.forward(x, wa);
+      MatMap(logits.data() + static_cast<size_t>(r0) * a, n, a) = wa.h.back();
+      if (want_values) {
+        MlpWork& wc = work.critic[static_cast<size_t>(c)];
+        ac.critic.forward(x, wc);
+        for (int i = 0; i < n; ++i) values[static_cast<size_t>(r0 + i)] = wc.h.back()(i, 0);
+      }
+    }
+  });
+}
+
+void greedy_actions(std::span<const float> logits, int rows, int a, std::span<int32_t> out) {
+  for (int i = 0; i < rows; ++i) {
+    const float* l = logits.data() + static_cast<size_t>(i) * a;
+    int best = 0;
+    for (int k = 1; k < a; ++k)
+      if (l[k] > l[best]) best = k;
+    out[static_cast<size_t>(i)] = best;
+  }
+}
+
+}  // namespace ige::train

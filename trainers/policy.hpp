@@ -1,0 +1,44 @@
+#pragma once
+/// The actor-critic: two MLPs (actor -> action logits, critic -> value) over normalised
+/// observations, and the observation normaliser. Batched and chunked: rows are cut into fixed
+/// chunks of `chunk_rows` whatever the thread count, so every number is the same on 1 or N threads.
+#include <span>
+#include <string>
+#include <vector>
+
+#include "engine/executor.hpp"
+#include "trainers/mlp.hpp"
+
+namespace ige::train {
+
+struct ActorCritic {
+  Mlp actor, critic;
+  RunningMeanStd obs_rms;
+  bool norm_obs = true;
+  float obs_clip = 5;
+  int obs_dim = 0, num_actions = 0;
+
+  ActorCritic() = default;
+  ActorCritic(int obs_dim, int num_actions, const std::vector<int>& hidden, bool norm_obs,
+              float obs_clip);
+  /// Orthogonal init: gain sqrt(2) hidden, 0.01 on the policy head, 1 on the value head.
+  void init(uint64_t seed);
+  /// Normalised observations (or a copy when norm_obs is off).
+  void normalize(std::span<const float> raw, size_t rows, std::span<float> out) const;
+};
+
+/// Per-chunk workspaces for batched forwards.
+struct ForwardWork {
+  std::vector<MlpWork> actor, critic;
+};
+
+/// logits [rows x A] and values [rows] of normalised `obs` [rows x D], chunked.
+void forward_batch(const ActorCritic& ac, std::span<const float> obs, int rows, int chunk_rows,
+                   Executor& exec, ForwardWork& work, std::span<float> logits,
+                   std::span<float> values, bool want_values = true);
+
+/// The argmax action of each row of logits (first maximum on ties).
+void greedy_actions(std::span<const float> logits, int rows, int num_actions,
+                    std::span<int32_t> out);
+
+}  // namespace ige::train

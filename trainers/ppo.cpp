@@ -1,0 +1,404 @@
+#include "trainers/ppo.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "engine/error.hpp"
+#include "systems/llm/rating_service.hpp"
+#include "trainers/chunked.hpp"
+
+namespace ige::train {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+// Samples from softmax(logits) with u in [0, 1); returns the action and its log-probability.
+inline int sample(const float* l, int a, float u, float* logp) {
+  float mx = l[0];
+  for (int k = 1; k < a; ++k) mx = std::max(mx, l[k]);
+  float p[64], sum = 0;
+  for (int k = 0; k < a; ++k) sum += (p[k] = std::exp(l[k] - mx));
+  float target = u * sum, acc = 0;
+  int pick = a - 1;
+  for (int k = 0; k < a; ++k) {
+    acc += p[k];
+    if (target < acc) {
+      pick = k;
+      break;
+    }
+  }
+  *logp = l[pick] - mx - std::log(sum);
+  return pick;
+}
+
+}  // namespace
+
+EvalResult evaluate_greedy(const ActorCritic& ac, VecEnv& env, uint64_t seed, Executor& exec,
+                           int chunk_rows) {
+  const int n = env.num_envs(), d = static_cast<int>(env.obs_dim()), a = ac.num_actions;
+  env.reset(seed);
+  std::vector<float> obs(static_cast<size_t>(n) * d), logits(static_cast<size_t>(n) * a), vals;
+  std::vector<int32_t> act(static_cast<size_t>(n));
+  std::vector<double> ret(static_cast<size_t>(n), 0.0);
+  std::vector<uint8_t> finished(static_cast<size_t>(n), 0);
+  ForwardWork work;
+  EvalResult r;
+  double sum = 0, succ = 0;
+  int done_count = 0;
+  const int max_t = env.task().max_episode_steps > 0 ? env.task().max_episode_steps + 1 : 100000;
+  for (int t = 0; t < max_t && done_count < n; ++t) {
+    ac.normalize(env.observations(), static_cast<size_t>(n), obs);
+    forward_batch(ac, obs, n, chunk_rows, exec, work, logits, vals, false);
+    greedy_actions(logits, n, a, act);
+    env.step(act);
+    auto rew = env.rewards();
+    auto term = env.terminated(), trunc = env.truncated();
+    for (int i = 0; i < n; ++i) {
+      if (finished[static_cast<size_t>(i)]) continue;
+      ret[static_cast<size_t>(i)] += rew[static_cast<size_t>(i)];
+      if (term[static_cast<size_t>(i)] | trunc[static_cast<size_t>(i)]) {
+        finished[static_cast<size_t>(i)] = 1;
+        ++done_count;
+        sum += env.normalized_return(ret[static_cast<size_t>(i)]);
+        succ += env.is_success(ret[static_cast<size_t>(i)]) ? 1 : 0;
+      }
+    }
+  }
+  // An env whose episode outran the cap counts with the return it had (no success).
+  for (int i = 0; i < n; ++i)
+    if (!finished[static_cast<size_t>(i)])
+      sum += env.normalized_return(ret[static_cast<size_t>(i)]);
+  r.episodes = n;
+  r.mean_return = sum / n;
+  r.success = succ / n;
+  return r;
+}
+
+PpoTrainer::PpoTrainer(VecEnv& env, VecEnv* eval_env, const TrainConfig& config, Executor& exec,
+                       std::vector<std::unique_ptr<IntrinsicModule>> modules,
+                       llm::RatingService* ratings)
+    : env_(env),
+      eval_env_(eval_env),
+      cfg_(config),
+      exec_(exec),
+      modules_(std::move(modules)),
+      ratings_(ratings) {
+  validate(cfg_);
+  if (env_.action_space().kind != Space::Kind::kDiscrete)
+    throw UsageError("--scene: PPO here trains discrete action spaces only");
+  if (env_.action_space().n > 64) throw UsageError("--scene: at most 64 discrete actions");
+  n_ = env_.num_envs();
+  t_ = cfg_.ppo.rollout_steps;
+  d_ = static_cast<int>(env_.obs_dim());
+  a_ = env_.action_space().n;
+  IGE_ASSERT(n_ == cfg_.ppo.num_envs, "env count must match ppo.num_envs");
+  ac_ = ActorCritic(d_, a_, cfg_.ppo.hidden, cfg_.ppo.norm_obs,
+                    static_cast<float>(cfg_.ppo.obs_clip));
+  ac_.init(cfg_.seed);
+  adam_actor_ = Adam(ac_.actor.num_params());
+  adam_critic_ = Adam(ac_.critic.num_params());
+  for (auto& m : modules_) {
+    need_keys_ = need_keys_ || m->needs_keys();
+    need_obs_ = need_obs_ || m->needs_obs();
+  }
+  const size_t rows = static_cast<size_t>(n_) * t_;
+  obs_.resize(rows * d_);
+  logits_.resize(rows * a_);
+  logp_.resize(rows), values_.resize(rows), rew_e_.resize(rows), boot_.resize(rows);
+  rew_.resize(rows), adv_.resize(rows), ret_.resize(rows), act_.resize(rows), done_.resize(rows);
+  if (need_obs_) raw_obs_.resize(rows * d_), raw_next_.resize(rows * d_);
+  bonus_.assign(modules_.size(), std::vector<float>(rows, 0.0f));
+  keys_.resize(static_cast<size_t>(n_));
+  next_value_.resize(static_cast<size_t>(n_));
+  next_obs_n_.resize(static_cast<size_t>(n_) * d_);
+  step_logits_.resize(static_cast<size_t>(n_) * a_);
+  ep_ret_.assign(static_cast<size_t>(n_), 0.0);
+  for (int i = 0; i < n_; ++i)
+    env_rng_.push_back(Pcg32::from(cfg_.seed ^ 0x5A3B1E, static_cast<uint64_t>(i)));
+  rng_ = Pcg32::from(cfg_.seed, 0x0BDA7E);
+  grad_.resize(ac_.actor.num_params() + ac_.critic.num_params());
+  idx_.resize(rows);
+}
+
+void PpoTrainer::collect(float progress) {
+  const size_t nd = static_cast<size_t>(n_) * d_;
+  auto t0 = Clock::now();
+  for (size_t m = 0; m < modules_.size(); ++m)
+    if (modules_[m]->decays())
+      w_now_ = std::max(0.0, 1.0 - progress / cfg_.intrinsic.decay_fraction);
+  for (int t = 0; t < t_; ++t) {
+    const size_t row0 = static_cast<size_t>(t) * n_;
+    auto raw = env_.observations();
+    t0 = Clock::now();
+    if (ac_.norm_obs) ac_.obs_rms.update(raw, static_cast<size_t>(n_));
+    std::span<float> on(obs_.data() + row0 * d_, nd);
+    ac_.normalize(raw, static_cast<size_t>(n_), on);
+    forward_batch(ac_, on, n_, cfg_.ppo.chunk_rows, exec_, fwork_,
+                  std::span<float>(logits_.data() + row0 * a_, static_cast<size_t>(n_) * a_),
+                  std::span<float>(values_.data() + row0, static_cast<size_t>(n_)));
+    // Sampling: env i always draws from its own stream, so the split over threads is free.
+    exec_.parallel_for(n_, 256, [&](int b, int e) {
+      for (int i = b; i < e; ++i) {
+        size_t k = row0 + static_cast<size_t>(i);
+        float u = env_rng_[static_cast<size_t>(i)].uniform();
+        act_[k] = sample(logits_.data() + k * a_, a_, u, &logp_[k]);
+      }
+    });
+    times_.inference += since(t0);
+    std::span<const int32_t> acts(act_.data() + row0, static_cast<size_t>(n_));
+    if (need_keys_) env_.state_keys(keys_);
+    for (size_t m = 0; m < modules_.size(); ++m) {
+      auto tm = Clock::now();
+      modules_[m]->on_step(StepView{env_, t, keys_, acts}, exec_,
+                           std::span<float>(bonus_[m].data() + row0, static_cast<size_t>(n_)));
+      (modules_[m]->name() == "ige" ? times_.llm : times_.intrinsic) += since(tm);
+    }
+    if (need_obs_)
+      std::copy(raw.begin(), raw.end(), raw_obs_.begin() + static_cast<ptrdiff_t>(row0 * d_));
+
+    t0 = Clock::now();
+    env_.step(acts);
+    times_.env += since(t0);
+
+    auto rew = env_.rewards();
+    auto term = env_.terminated(), trunc = env_.truncated();
+    trunc_idx_.clear();
+    for (int i = 0; i < n_; ++i) {
+      size_t k = row0 + static_cast<size_t>(i);
+      rew_e_[k] = rew[static_cast<size_t>(i)];
+      boot_[k] = 0;
+      done_[k] = term[static_cast<size_t>(i)] | trunc[static_cast<size_t>(i)];
+      ep_ret_[static_cast<size_t>(i)] += rew[static_cast<size_t>(i)];
+      if (done_[k]) {
+        train_ret_sum_ += env_.normalized_return(ep_ret_[static_cast<size_t>(i)]);
+        ++train_eps_;
+        ep_ret_[static_cast<size_t>(i)] = 0;
+        if (trunc[static_cast<size_t>(i)] && !term[static_cast<size_t>(i)]) trunc_idx_.push_back(i);
+      }
+    }
+    if (need_obs_) {
+      auto nx = env_.observations();
+      auto fin = env_.final_observations();
+      float* dst = raw_next_.data() + row0 * d_;
+      std::copy(nx.begin(), nx.end(), dst);
+      for (int i = 0; i < n_; ++i)
+        if (done_[row0 + static_cast<size_t>(i)])
+          std::copy_n(fin.begin() + static_cast<ptrdiff_t>(static_cast<size_t>(i) * d_), d_,
+                      dst + static_cast<size_t>(i) * d_);
+    }
+    // A time limit is not a real end: bootstrap with the value of the final observation.
+    if (!trunc_idx_.empty()) {
+      t0 = Clock::now();
+      const int m = static_cast<int>(trunc_idx_.size());
+      auto fin = env_.final_observations();
+      std::vector<float> raw_rows(static_cast<size_t>(m) * d_);
+      for (int j = 0; j < m; ++j)
+        std::copy_n(fin.begin() + static_cast<ptrdiff_t>(
+                                      static_cast<size_t>(trunc_idx_[static_cast<size_t>(j)]) * d_),
+                    d_, raw_rows.begin() + static_cast<ptrdiff_t>(static_cast<size_t>(j) * d_));
+      trunc_obs_.resize(raw_rows.size());
+      trunc_vals_.resize(static_cast<size_t>(m));
+      trunc_logits_.resize(static_cast<size_t>(m) * a_);
+      ac_.normalize(raw_rows, static_cast<size_t>(m), trunc_obs_);
+      ForwardWork w;
+      forward_batch(ac_, trunc_obs_, m, cfg_.ppo.chunk_rows, exec_, w, trunc_logits_, trunc_vals_);
+      for (int j = 0; j < m; ++j)
+        boot_[row0 + static_cast<size_t>(trunc_idx_[static_cast<size_t>(j)])] =
+            static_cast<float>(cfg_.ppo.gamma) * trunc_vals_[static_cast<size_t>(j)];
+      times_.inference += since(t0);
+    }
+  }
+  // V(s_T) for the bootstrap of the last step.
+  t0 = Clock::now();
+  ac_.normalize(env_.observations(), static_cast<size_t>(n_), next_obs_n_);
+  forward_batch(ac_, next_obs_n_, n_, cfg_.ppo.chunk_rows, exec_, fwork_, step_logits_,
+                next_value_);
+  times_.inference += since(t0);
+}
+
+void PpoTrainer::compute_advantages() {
+  const size_t rows = static_cast<size_t>(n_) * t_;
+  RolloutView view{t_, n_, d_, a_, raw_obs_, raw_next_, act_, done_};
+  for (size_t m = 0; m < modules_.size(); ++m) {
+    auto t0 = Clock::now();
+    modules_[m]->on_rollout(view, exec_, bonus_[m]);
+    times_.intrinsic += since(t0);
+  }
+  for (size_t k = 0; k < rows; ++k) {
+    double ri = 0;
+    for (size_t m = 0; m < modules_.size(); ++m)
+      ri += modules_[m]->lambda() * (modules_[m]->decays() ? w_now_ : 1.0) * bonus_[m][k];
+    rew_[k] = rew_e_[k] + boot_[k] + static_cast<float>(ri);
+    intrinsic_sum_ += ri;
+  }
+  intrinsic_rows_ += static_cast<int64_t>(rows);
+  const float g = static_cast<float>(cfg_.ppo.gamma), lam = static_cast<float>(cfg_.ppo.gae_lambda);
+  exec_.parallel_for(n_, 256, [&](int b, int e) {
+    for (int i = b; i < e; ++i) {
+      float gae = 0;
+      for (int t = t_ - 1; t >= 0; --t) {
+        size_t k = static_cast<size_t>(t) * n_ + i;
+        float nextv = t == t_ - 1 ? next_value_[static_cast<size_t>(i)]
+                                  : values_[k + static_cast<size_t>(n_)];
+        float nonterm = done_[k] ? 0.0f : 1.0f;
+        float delta = rew_[k] + g * nextv * nonterm - values_[k];
+        gae = delta + g * lam * nonterm * gae;
+        adv_[k] = gae;
+        ret_[k] = gae + values_[k];
+      }
+    }
+  });
+}
+
+void PpoTrainer::update(float lr) {
+  const int rows = n_ * t_;
+  const int mbs = cfg_.ppo.minibatches, chunk = cfg_.ppo.chunk_rows;
+  const size_t na = ac_.actor.num_params();
+  const float clip = static_cast<float>(cfg_.ppo.clip);
+  const float ent = static_cast<float>(cfg_.ppo.ent_coef),
+              vf = static_cast<float>(cfg_.ppo.vf_coef);
+  for (int i = 0; i < rows; ++i) idx_[static_cast<size_t>(i)] = i;
+  for (int epoch = 0; epoch < cfg_.ppo.epochs; ++epoch) {
+    shuffle_indices(idx_, rng_);
+    for (int mb = 0; mb < mbs; ++mb) {
+      const int lo = static_cast<int>(static_cast<int64_t>(rows) * mb / mbs);
+      const int hi = static_cast<int>(static_cast<int64_t>(rows) * (mb + 1) / mbs);
+      const int m = hi - lo;
+      if (m <= 0) continue;
+      double mean = 0, sq = 0;
+      for (int j = lo; j < hi; ++j) mean += adv_[static_cast<size_t>(idx_[static_cast<size_t>(j)])];
+      mean /= m;
+      for (int j = lo; j < hi; ++j) {
+        double e = adv_[static_cast<size_t>(idx_[static_cast<size_t>(j)])] - mean;
+        sq += e * e;
+      }
+      const float amean = cfg_.ppo.norm_adv ? static_cast<float>(mean) : 0.0f;
+      const float ainv = cfg_.ppo.norm_adv
+                             ? static_cast<float>(1.0 / (std::sqrt(sq / std::max(1, m - 1)) + 1e-8))
+                             : 1.0f;
+      const float inv_m = 1.0f / static_cast<float>(m);
+      const size_t chunks = static_cast<size_t>((m + chunk - 1) / chunk);
+      if (cwork_.size() < chunks) cwork_.resize(chunks);
+      chunked_grad(exec_, m, chunk, bufs_, grad_, [&](int c, int b0, int n, std::span<float> gbuf) {
+        ChunkWork& w = cwork_[static_cast<size_t>(c)];
+        w.x.resize(n, d_);
+        for (int i = 0; i < n; ++i) {
+          size_t k = static_cast<size_t>(idx_[static_cast<size_t>(lo + b0 + i)]);
+          w.x.row(i) = ConstMatMap(obs_.data() + k * d_, 1, d_);
+        }
+        ac_.actor.forward(w.x, w.wa);
+        ac_.critic.forward(w.x, w.wc);
+        const Mat& lg = w.wa.h.back();
+        const Mat& v = w.wc.h.back();
+        w.dl.resize(n, a_);
+        w.dv.resize(n, 1);
+        for (int i = 0; i < n; ++i) {
+          size_t k = static_cast<size_t>(idx_[static_cast<size_t>(lo + b0 + i)]);
+          float mx = lg.row(i).maxCoeff();
+          float p[64], lp[64], sum = 0;
+          for (int j = 0; j < a_; ++j) sum += (p[j] = std::exp(lg(i, j) - mx));
+          float lse = std::log(sum);
+          float h = 0;
+          for (int j = 0; j < a_; ++j) {
+            p[j] /= sum;
+            lp[j] = lg(i, j) - mx - lse;
+            h -= p[j] * lp[j];
+          }
+          const int act = act_[k];
+          const float adv = (adv_[k] - amean) * ainv;
+          const float ratio = std::exp(lp[act] - logp_[k]);
+          const float l1 = -adv * ratio, l2 = -adv * std::clamp(ratio, 1 - clip, 1 + clip);
+          const float dlp = (l1 >= l2 ? -adv * ratio : 0.0f) * inv_m;
+          for (int j = 0; j < a_; ++j) {
+            float dj = dlp * ((j == act ? 1.0f : 0.0f) - p[j]);
+            dj += ent * inv_m * p[j] * (lp[j] + h);  // d(-ent * H)/d logit_j
+            w.dl(i, j) = dj;
+          }
+          const float vn = v(i, 0), vo = values_[k], r = ret_[k];
+          float dvi = vn - r;
+          if (cfg_.ppo.clip_value) {
+            float vc = vo + std::clamp(vn - vo, -clip, clip);
+            if ((vc - r) * (vc - r) > (vn - r) * (vn - r)) dvi = 0;  // the clipped term is flat
+          }
+          w.dv(i, 0) = vf * dvi * inv_m;
+        }
+        ac_.actor.backward(w.x, w.wa, w.dl, gbuf.subspan(0, na));
+        ac_.critic.backward(w.x, w.wc, w.dv, gbuf.subspan(na));
+      });
+      double norm = l2_norm(grad_);
+      if (cfg_.ppo.max_grad_norm > 0 && norm > cfg_.ppo.max_grad_norm) {
+        float s = static_cast<float>(cfg_.ppo.max_grad_norm / (norm + 1e-6));
+        for (auto& x : grad_) x *= s;
+      }
+      adam_actor_.step(ac_.actor.params(), std::span<const float>(grad_).subspan(0, na), lr);
+      adam_critic_.step(ac_.critic.params(), std::span<const float>(grad_).subspan(na), lr);
+    }
+  }
+}
+
+MetricsRow PpoTrainer::make_row(double wall) {
+  MetricsRow r;
+  r.env_steps = steps_done_;
+  r.wall_s = wall;
+  r.sps = wall > 0 ? static_cast<double>(steps_done_) / wall : 0;
+  r.train_return = train_eps_ ? train_ret_sum_ / static_cast<double>(train_eps_) : 0;
+  r.intrinsic_mean = intrinsic_rows_ ? intrinsic_sum_ / static_cast<double>(intrinsic_rows_) : 0;
+  bool decays = false;
+  for (auto& m : modules_) decays = decays || m->decays();
+  r.w_i = decays ? w_now_ : 0;
+  if (ratings_) {
+    r.llm_queries = ratings_->counters().queries;
+    r.dict_hits = ratings_->counters().hits;
+    r.dict_size = ratings_->size();
+  }
+  train_ret_sum_ = 0, train_eps_ = 0, intrinsic_sum_ = 0, intrinsic_rows_ = 0;
+  return r;
+}
+
+void PpoTrainer::train(const Hooks& hooks) {
+  const auto start = Clock::now();
+  const int64_t per = static_cast<int64_t>(n_) * t_;
+  const int64_t updates = std::max<int64_t>(1, (cfg_.env_steps + per - 1) / per);
+  const int64_t total = updates * per;
+  const int64_t eval_every = std::max<int64_t>(per, total / cfg_.evals);
+  int64_t next_eval = eval_every;
+  env_.reset(cfg_.seed);
+  steps_done_ = 0;
+  for (int64_t u = 0; u < updates; ++u) {
+    const float progress =
+        static_cast<float>(static_cast<double>(steps_done_) / static_cast<double>(total));
+    const float lr = static_cast<float>(
+        cfg_.ppo.anneal_lr
+            ? cfg_.ppo.lr * (1.0 - static_cast<double>(u) / static_cast<double>(updates))
+            : cfg_.ppo.lr);
+    collect(progress);
+    auto t0 = Clock::now();
+    compute_advantages();
+    update(lr);
+    RolloutView view{t_, n_, d_, a_, raw_obs_, raw_next_, act_, done_};
+    for (auto& m : modules_) m->update(view, exec_, rng_, progress);
+    times_.update += since(t0);
+    steps_done_ += per;
+    if (hooks.on_update) hooks.on_update(steps_done_, total);
+    if (steps_done_ >= next_eval || u + 1 == updates) {
+      while (next_eval <= steps_done_) next_eval += eval_every;
+      t0 = Clock::now();
+      MetricsRow row = make_row(since(start));
+      if (eval_env_) {
+        EvalResult e =
+            evaluate_greedy(ac_, *eval_env_, cfg_.seed + 1000003, exec_, cfg_.ppo.chunk_rows);
+        row.eval_return = e.mean_return;
+        row.eval_success = e.success;
+      }
+      times_.eval += since(t0);
+      history_.push_back(row);
+      if (hooks.on_eval) hooks.on_eval(row);
+    }
+  }
+  times_.total = since(start);
+}
+
+}  // namespace ige::train

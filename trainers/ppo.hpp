@@ -1,0 +1,118 @@
+#pragma once
+/// Batched PPO over any vector env.
+///
+/// Data flow of one update: for T steps { raw obs -> running normaliser -> one batched forward
+/// of actor and critic over all envs (fixed row chunks on the executor) -> per-env sampling
+/// (each env its own Pcg32 stream) -> intrinsic on_step (count, IGE-LLM look-ups) -> env.step }
+/// -> intrinsic on_rollout (ICM, RND) -> r_c = r_e + sum lambda w b -> GAE -> epochs x
+/// minibatches of chunked GEMM gradients summed in chunk order -> grad-norm clip -> Adam.
+/// Nothing in it depends on the thread count, so 1 and N threads give the same metrics.
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <vector>
+
+#include "engine/executor.hpp"
+#include "engine/vecenv.hpp"
+#include "trainers/config.hpp"
+#include "trainers/intrinsic.hpp"
+#include "trainers/policy.hpp"
+
+namespace ige::llm {
+class RatingService;
+}
+
+namespace ige::train {
+
+/// Seconds spent in each part of training.
+struct TimeShares {
+  double env = 0, inference = 0, update = 0, llm = 0, intrinsic = 0, eval = 0, total = 0;
+};
+
+struct EvalResult {
+  double mean_return = 0;  ///< mean normalised extrinsic return over the eval episodes
+  double success = 0;      ///< share of eval episodes that reached the goal
+  int episodes = 0;
+};
+
+/// One row of metrics.csv.
+struct MetricsRow {
+  int64_t env_steps = 0;
+  double wall_s = 0, sps = 0, eval_return = 0, eval_success = 0, train_return = 0;
+  double intrinsic_mean = 0, w_i = 0;
+  int64_t llm_queries = 0, dict_hits = 0, dict_size = 0;
+};
+
+/// Greedy evaluation: every eval env runs one episode (argmax actions, extrinsic reward only).
+EvalResult evaluate_greedy(const ActorCritic& ac, VecEnv& env, uint64_t seed, Executor& exec,
+                           int chunk_rows);
+
+class PpoTrainer {
+ public:
+  /// `eval_env` may be null (no evaluation). `ratings` is the IGE-LLM service, if any (for the
+  /// llm_queries / dict columns).
+  PpoTrainer(VecEnv& env, VecEnv* eval_env, const TrainConfig& config, Executor& exec,
+             std::vector<std::unique_ptr<IntrinsicModule>> modules,
+             llm::RatingService* ratings = nullptr);
+
+  struct Hooks {
+    std::function<void(const MetricsRow&)> on_eval;  ///< after each evaluation
+    std::function<void(int64_t done, int64_t total)> on_update;
+  };
+  /// Trains for config.env_steps env steps (rounded up to whole rollouts).
+  void train(const Hooks& hooks);
+
+  const ActorCritic& model() const { return ac_; }
+  const TimeShares& times() const { return times_; }
+  int64_t env_steps() const { return steps_done_; }
+  const std::vector<MetricsRow>& history() const { return history_; }
+
+ private:
+  void collect(float progress);
+  void compute_advantages();
+  void update(float lr);
+  MetricsRow make_row(double wall);
+
+  VecEnv& env_;
+  VecEnv* eval_env_;
+  TrainConfig cfg_;
+  Executor& exec_;
+  std::vector<std::unique_ptr<IntrinsicModule>> modules_;
+  llm::RatingService* ratings_;
+  ActorCritic ac_;
+  Adam adam_actor_, adam_critic_;
+  int n_, t_, d_, a_;
+  bool need_keys_ = false, need_obs_ = false;
+  std::vector<Pcg32> env_rng_;
+  Pcg32 rng_;
+  // Rollout buffers, [T x N] rows.
+  std::vector<float> obs_, logits_, logp_, values_, rew_e_, boot_, rew_, adv_, ret_;
+  std::vector<int32_t> act_;
+  std::vector<uint8_t> done_;
+  std::vector<float> raw_obs_, raw_next_;
+  std::vector<std::vector<float>> bonus_;
+  std::vector<uint64_t> keys_;
+  std::vector<float> next_value_, next_obs_n_, step_logits_;
+  std::vector<double> ep_ret_;
+  ForwardWork fwork_;
+  // Update scratch.
+  std::vector<int> idx_;
+  std::vector<float> grad_;
+  std::vector<std::vector<float>> bufs_;
+  struct ChunkWork {
+    Mat x, dl, dv;
+    MlpWork wa, wc;
+  };
+  std::vector<ChunkWork> cwork_;
+  std::vector<float> trunc_obs_, trunc_vals_, trunc_logits_;
+  std::vector<int> trunc_idx_;
+  // Statistics since the last evaluation.
+  double train_ret_sum_ = 0, intrinsic_sum_ = 0, w_now_ = 1;
+  int64_t train_eps_ = 0, intrinsic_rows_ = 0;
+  int64_t steps_done_ = 0;
+  TimeShares times_;
+  std::vector<MetricsRow> history_;
+};
+
+}  // namespace ige::train

@@ -1,0 +1,38 @@
+#include "trainers/ratings.hpp"
+
+#include <cstdlib>
+#include <filesystem>
+
+#include "engine/error.hpp"
+
+namespace ige::train {
+
+std::unique_ptr<llm::RatingService> make_rating_service(const LlmConfig& c, const TaskInfo& task,
+                                                        const std::string& dict_path, bool cot,
+                                                        uint64_t seed) {
+  std::unique_ptr<llm::Rater> rater;
+  if (c.backend == "rules") {
+    rater = llm::make_rules_rater(c.error_rate, seed);
+  } else if (c.backend == "openai") {
+    llm::OpenAiOptions o;
+    o.base_url = c.url;
+    o.model = c.model;
+    const char* key = std::getenv("OPENAI_API_KEY");
+    o.api_key = key ? key : "";
+    o.timeout_s = c.timeout_s;
+    o.max_retries = c.retries;
+    o.max_in_flight = c.max_in_flight;
+    rater = llm::make_openai_rater(o);
+  } else if (c.backend == "replay") {
+    if (dict_path.empty() || !std::filesystem::exists(dict_path))
+      throw UsageError("--dictionary: --llm replay needs an existing dictionary file" +
+                       (dict_path.empty() ? std::string() : " ('" + dict_path + "' is missing)"));
+  } else {
+    throw UsageError("--llm: unknown backend '" + c.backend + "'; allowed: rules, openai, replay");
+  }
+  return std::make_unique<llm::RatingService>(
+      task, cot ? llm::PromptStyle::kChainOfThought : llm::PromptStyle::kDirect, std::move(rater),
+      dict_path);
+}
+
+}  // namespace ige::train

@@ -1,0 +1,19 @@
+#pragma once
+/// Making the LLM rating service from the config: the rater backend (`rules`, `openai` with its
+/// key from OPENAI_API_KEY, or `replay`) in front of the SQLite dictionary.
+#include <memory>
+#include <string>
+
+#include "engine/vecenv.hpp"
+#include "systems/llm/rating_service.hpp"
+#include "trainers/config.hpp"
+
+namespace ige::train {
+
+/// `cot` picks the chain-of-thought prompts. Throws UsageError for a missing key or URL, and for
+/// replay without a dictionary file.
+std::unique_ptr<llm::RatingService> make_rating_service(const LlmConfig& c, const TaskInfo& task,
+                                                        const std::string& dictionary_path,
+                                                        bool cot, uint64_t seed);
+
+}  // namespace ige::train
