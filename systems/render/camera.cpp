@@ -101,6 +101,27 @@ Camera frame_bounds(const Bounds& b, const float from_dir[3], float fov_y_deg, f
   return cam;
 }
 
+View default_view(std::span<const ShapeInstance> shapes, float aspect) {
+  using Cat = ShapeInstance::Category;
+  View v;
+  const Cat grid[] = {Cat::kCell, Cat::kTrap, Cat::kGoal};
+  Bounds g = bounds_of(shapes, grid);
+  if (!g.empty) {
+    Bounds all = bounds_of(shapes);
+    v.camera =
+        top_down(g.lo[0], g.lo[1], g.hi[0], g.hi[1], std::max(1.0f, 2.0f * all.hi[2] + 1.0f));
+    v.lighting.key_dir[0] = 0, v.lighting.key_dir[1] = 0, v.lighting.key_dir[2] = 1;
+    return v;
+  }
+  const Cat workspace[] = {Cat::kTable, Cat::kRobot, Cat::kObjectOfInterest};
+  Bounds w = bounds_of(shapes, workspace);
+  if (w.empty) w = bounds_of(shapes);
+  if (w.empty) return v;  // nothing to frame: the default camera
+  const float from[3] = {1.0f, -1.25f, 0.9f};
+  v.camera = frame_bounds(w, from, 45.0f, aspect);
+  return v;
+}
+
 void view_projection(const Camera& c, float aspect, float out[16]) {
   Eigen::Vector3f eye(c.eye[0], c.eye[1], c.eye[2]), target(c.target[0], c.target[1], c.target[2]);
   Eigen::Vector3f up(c.up[0], c.up[1], c.up[2]);

@@ -47,6 +47,19 @@ Camera top_down(float x0, float y0, float x1, float y1, float z_top = 10.0f);
 /// as near as it can be with every corner of the bounds inside a frame of aspect width / height.
 Camera frame_bounds(const Bounds& b, const float from_dir[3], float fov_y_deg, float aspect);
 
+/// A camera and the light that goes with it.
+struct View {
+  Camera camera;
+  Lighting lighting;
+};
+
+/// The default view of a scene from its shapes alone (no scene code needed):
+///  - a grid world (shapes of category kCell, kTrap or kGoal): straight down on the grid's bounds,
+///    filling the frame, lit from the eye so every cell shows exactly its colour;
+///  - otherwise: a perspective view from the front-left, above, of the workspace (table, robot
+///    and objects of interest; every shape when there are none of those), all of it in frame.
+View default_view(std::span<const ShapeInstance> shapes, float aspect);
+
 /// The column-major 4x4 view-projection matrix of `c` for an image of aspect width / height.
 void view_projection(const Camera& c, float aspect, float out[16]);
 

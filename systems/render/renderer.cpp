@@ -13,6 +13,11 @@
 namespace ige::render {
 namespace {
 
+// Lighting is computed per vertex (Gouraud): llvmpipe runs the fragment shader for every pixel on
+// the CPU, so a fragment shader that only writes its interpolated colour is what keeps a
+// 640 x 480 frame cheap. For flat faces (boxes, caps) under the directional key light the result
+// equals per-pixel lighting; spheres and cylinders are tessellated finely enough that it looks
+// the same.
 constexpr const char* kVertexShader = R"(#version 330 core
 layout(location = 0) in vec3 a_pos;
 layout(location = 1) in vec3 a_normal;
@@ -21,36 +26,28 @@ layout(location = 3) in vec3 i_pos;
 layout(location = 4) in vec3 i_scale;
 layout(location = 5) in vec3 i_rgb;
 uniform mat4 u_view_proj;
-out vec3 v_normal;
-out vec3 v_world;
-out vec3 v_rgb;
+uniform vec3 u_key_dir;
+uniform vec3 u_eye;
+uniform vec4 u_weights;   // ambient, key, head, orthographic (1: the eye is at infinity)
+uniform vec3 u_view_dir;  // towards the eye, for orthographic views
+out vec3 v_colour;
 vec3 qrot(vec4 q, vec3 v) { return v + 2.0 * cross(q.xyz, cross(q.xyz, v) + q.w * v); }
 void main() {
-  v_world = i_pos + qrot(i_quat, i_scale * a_pos);
+  vec3 world = i_pos + qrot(i_quat, i_scale * a_pos);
   // Normals of a scaled mesh transform by the inverse scale (the inverse transpose of R * S).
-  v_normal = qrot(i_quat, a_normal / max(i_scale, vec3(1e-6)));
-  v_rgb = i_rgb;
-  gl_Position = u_view_proj * vec4(v_world, 1.0);
+  vec3 n = normalize(qrot(i_quat, a_normal / max(i_scale, vec3(1e-6))));
+  vec3 to_eye = u_weights.w > 0.5 ? u_view_dir : normalize(u_eye - world);
+  float l = u_weights.x + u_weights.y * max(dot(n, u_key_dir), 0.0) +
+            u_weights.z * max(dot(n, to_eye), 0.0);
+  v_colour = min(i_rgb * l, vec3(1.0));
+  gl_Position = u_view_proj * vec4(world, 1.0);
 }
 )";
 
 constexpr const char* kFragmentShader = R"(#version 330 core
-in vec3 v_normal;
-in vec3 v_world;
-in vec3 v_rgb;
-uniform vec3 u_key_dir;
-uniform vec3 u_eye;
-uniform vec4 u_weights;  // ambient, key, head, orthographic (1: the eye is at infinity)
-uniform vec3 u_view_dir; // towards the eye, for orthographic views
+in vec3 v_colour;
 out vec4 o_colour;
-void main() {
-  vec3 n = normalize(v_normal);
-  vec3 to_eye = u_weights.w > 0.5 ? u_view_dir : normalize(u_eye - v_world);
-  if (dot(n, to_eye) < 0.0) n = -n;  // inner faces of open shapes are lit like outer ones
-  float l = u_weights.x + u_weights.y * max(dot(n, u_key_dir), 0.0) +
-            u_weights.z * max(dot(n, to_eye), 0.0);
-  o_colour = vec4(min(v_rgb * l, vec3(1.0)), 1.0);
-}
+void main() { o_colour = vec4(v_colour, 1.0); }
 )";
 
 struct Vertex {
@@ -274,7 +271,11 @@ Renderer::Renderer(int width, int height) : impl_(std::make_unique<Impl>()) {
   glViewport(0, 0, width, height);
   glEnable(GL_DEPTH_TEST);
   glDepthFunc(GL_LESS);
-  glDisable(GL_CULL_FACE);  // shapes may be thin or open; the shader lights both sides
+  // Every prototype is closed and wound counter-clockwise seen from outside, so back faces can go:
+  // half the fragments llvmpipe would otherwise shade and then hide.
+  glEnable(GL_CULL_FACE);
+  glCullFace(GL_BACK);
+  glFrontFace(GL_CCW);
 }
 
 Renderer::~Renderer() {

@@ -44,13 +44,12 @@ deepsea::Config paper(int n) {
   return c;
 }
 
-// The DeepSea frame as ige render draws it: top-down over [0, N] x [0, N].
+// The DeepSea frame as ige render draws it: the default view of its shapes (top-down on the grid).
 void draw_deepsea(Renderer& r, const deepsea::DeepSeaEnv& env, std::vector<ShapeInstance>& shapes) {
   env.geometry()->shapes(0, shapes);
-  const float n = static_cast<float>(env.config().size);
-  render::Lighting light;
-  light.key_dir[0] = 0, light.key_dir[1] = 0, light.key_dir[2] = 1;
-  r.draw(shapes, render::top_down(0, 0, n, n), light);
+  render::View v = render::default_view(shapes, static_cast<float>(r.width()) / r.height());
+  REQUIRE(v.camera.projection == Camera::Projection::kOrthographic);
+  r.draw(shapes, v.camera, v.lighting);
 }
 
 // Centre pixel of cell (row, col) of an N x N grid in a W x H frame.

@@ -1,0 +1,197 @@
+// `ige render`: plays episodes of one env instance and writes a PNG frame per step (or every N
+// steps) with the OSMesa renderer, then says where the frames went.
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <sstream>
+
+#include "apps/command.hpp"
+#include "engine/error.hpp"
+#include "engine/executor.hpp"
+#include "engine/rng.hpp"
+#include "scenes/deepsea/deepsea.hpp"
+#include "scenes/registry.hpp"
+#include "systems/render/camera.hpp"
+#include "systems/render/png_writer.hpp"
+#include "systems/render/renderer.hpp"
+
+namespace ige::app {
+namespace {
+
+struct RenderOptions {
+  SceneFlags scene;
+  std::string policy = "random";
+  std::string checkpoint;
+  int episodes = 1;
+  int width = 640, height = 480;
+  int every = 1;
+  std::string out;
+  uint64_t seed = 0;
+  std::string camera_pos, camera_target;
+  float fov = 0;
+  render::PngOptions png;
+};
+
+// "x,y,z" -> three floats, or a UsageError naming the flag.
+void parse_vec3(const std::string& flag, const std::string& text, float out[3]) {
+  std::istringstream in(text);
+  char c1 = 0, c2 = 0;
+  std::string rest;
+  if (!(in >> out[0] >> c1 >> out[1] >> c2 >> out[2]) || c1 != ',' || c2 != ',' || (in >> rest))
+    throw UsageError(flag + ": expected three comma-separated numbers x,y,z, got '" + text + "'");
+}
+
+// The action a policy takes in env 0. The oracle knows each scene's optimal play.
+class Policy {
+ public:
+  Policy(const std::string& name, const VecEnv& env, uint64_t seed)
+      : name_(name), env_(env), rng_(Pcg32::from(seed, 0x72656e646572ULL)) {
+    deepsea_ = dynamic_cast<const deepsea::DeepSeaEnv*>(&env);
+    if (name_ == "oracle" && !deepsea_)
+      throw UsageError("--policy oracle: no oracle for --scene " + env.task().scene +
+                       " in this build; allowed here: random");
+  }
+  int32_t act() {
+    if (name_ == "random") return static_cast<int32_t>(rng_.below(env_.action_space().n));
+    // DeepSea's optimal play: always the action that moves right (down-right in the paper's
+    // variant; in bsuite's, whichever action the cell maps to "right").
+    comp::GridPosition p = deepsea_->positions()[0];
+    return deepsea_->config().variant == deepsea::Variant::kPaper
+               ? 1
+               : deepsea_->cell(p.row, p.col).right_action;
+  }
+
+ private:
+  std::string name_;
+  const VecEnv& env_;
+  Pcg32 rng_;
+  const deepsea::DeepSeaEnv* deepsea_ = nullptr;
+};
+
+std::string frame_name(int episode, int t) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "ep%03d_t%06d.png", episode, t);
+  return buf;
+}
+
+void run_render(const RenderOptions& o) {
+  namespace fs = std::filesystem;
+  // Every flag is checked before anything is made or written.
+  render::check_frame_size(o.width, o.height);
+  render::check_png_options(o.png);
+  if (o.episodes < 1 || o.episodes > 999)
+    throw UsageError("--episodes must be 1 to 999, got " + std::to_string(o.episodes));
+  if (o.every < 1) throw UsageError("--every must be at least 1, got " + std::to_string(o.every));
+  if (o.policy != "random" && o.policy != "oracle" && o.policy != "checkpoint")
+    throw UsageError("--policy: unknown policy '" + o.policy +
+                     "'; allowed: random, oracle, checkpoint");
+  if (o.policy == "checkpoint")
+    throw UsageError(
+        "--policy checkpoint: this build has no checkpoint loader (trainers/) yet; allowed here: "
+        "random, oracle");
+  if (!o.checkpoint.empty()) throw UsageError("--checkpoint is only used with --policy checkpoint");
+  if (o.fov != 0 && (o.fov <= 0 || o.fov >= 180))
+    throw UsageError("--fov must be between 0 and 180 degrees, got " + std::to_string(o.fov));
+  float cam_pos[3], cam_target[3];
+  if (!o.camera_pos.empty()) parse_vec3("--camera-pos", o.camera_pos, cam_pos);
+  if (!o.camera_target.empty()) parse_vec3("--camera-target", o.camera_target, cam_target);
+
+  Executor exec(1);
+  auto env = make_env(o.scene.scene(), o.scene.args(), 1, exec);
+  const SceneGeometry* geometry = env->geometry();
+  if (!geometry) throw UsageError("--scene " + o.scene.scene() + " has no geometry to draw");
+  Policy policy(o.policy, *env, o.seed);
+
+  std::error_code ec;
+  fs::create_directories(o.out, ec);
+  if (ec || !fs::is_directory(o.out))
+    throw UsageError("--out: cannot create folder '" + o.out + "'" +
+                     (ec ? ": " + ec.message() : ": a file of that name exists"));
+
+  render::Renderer renderer(o.width, o.height);
+  const float aspect = static_cast<float>(o.width) / static_cast<float>(o.height);
+  std::vector<ShapeInstance> shapes;
+  render::View view;
+  bool have_view = false;
+  int frames = 0;
+  std::string first, last;
+  auto frame = [&](int episode, int t) {
+    geometry->shapes(0, shapes);
+    if (!have_view) {
+      // The camera is fixed for the whole run, from the first frame's shapes (the scene's
+      // default) unless the flags place it.
+      view = render::default_view(shapes, aspect);
+      if (!o.camera_pos.empty() || !o.camera_target.empty() || o.fov != 0) {
+        render::Camera& c = view.camera;
+        if (!o.camera_pos.empty() || !o.camera_target.empty()) {
+          c.projection = render::Camera::Projection::kPerspective;
+          c.up[0] = 0, c.up[1] = 0, c.up[2] = 1;
+          if (c.fov_y_deg <= 0) c.fov_y_deg = 45;
+          c.near_plane = 0.01f, c.far_plane = 1000.0f;
+        }
+        if (!o.camera_pos.empty()) std::copy(cam_pos, cam_pos + 3, c.eye);
+        if (!o.camera_target.empty()) std::copy(cam_target, cam_target + 3, c.target);
+        if (o.fov != 0) c.fov_y_deg = o.fov;
+      }
+      have_view = true;
+    }
+    renderer.draw(shapes, view.camera, view.lighting);
+    std::string name = frame_name(episode, t);
+    render::write_png((fs::path(o.out) / name).string(), renderer.rgba(), o.width, o.height,
+                      /*bottom_up=*/true, o.png);
+    if (frames++ == 0) first = name;
+    last = name;
+  };
+
+  for (int ep = 0; ep < o.episodes; ++ep) {
+    // Each episode starts from a reset of its own; the policy's random stream runs on.
+    env->reset(splitmix64(o.seed + static_cast<uint64_t>(ep)));
+    frame(ep, 0);
+    for (int t = 1;; ++t) {
+      int32_t a = policy.act();
+      env->step(std::span<const int32_t>(&a, 1));
+      const bool done = env->terminated()[0] || env->truncated()[0];
+      if (t % o.every == 0 || done) frame(ep, t);
+      if (done) break;
+    }
+  }
+  std::printf("ige render: %d frames of %d episode%s (%s, %dx%d) written to %s (%s .. %s)\n",
+              frames, o.episodes, o.episodes == 1 ? "" : "s", env->task().scene.c_str(), o.width,
+              o.height, fs::absolute(o.out).lexically_normal().string().c_str(), first.c_str(),
+              last.c_str());
+}
+
+CommandRegistrar reg("render", [](CLI::App& app) {
+  auto o = std::make_shared<RenderOptions>();
+  auto* cmd = app.add_subcommand(
+      "render",
+      "Play episodes of one env instance and write one PNG frame per step (or every --every "
+      "steps, and always the last) to --out as epEEE_tTTTTTT.png, drawn offscreen with OSMesa. "
+      "Turn them into a video with e.g. ffmpeg -framerate 10 -i DIR/ep000_t%06d.png out.mp4.");
+  o->scene.add_to(cmd);
+  cmd->add_option("--policy", o->policy, "random, oracle or checkpoint")->capture_default_str();
+  cmd->add_option("--checkpoint", o->checkpoint,
+                  "Run folder of a trained policy (with --policy "
+                  "checkpoint)");
+  cmd->add_option("--episodes", o->episodes, "Episodes to play, 1 to 999")->capture_default_str();
+  cmd->add_option("--width", o->width, "Frame width in pixels, 1 to 8192")->capture_default_str();
+  cmd->add_option("--height", o->height, "Frame height in pixels, 1 to 8192")
+      ->capture_default_str();
+  cmd->add_option("--every", o->every, "A frame every N steps (the first and last always)")
+      ->capture_default_str();
+  cmd->add_option("--out", o->out, "Folder for the frames (created if missing)")->required();
+  cmd->add_option("--seed", o->seed, "Seed of the env and the random policy")
+      ->capture_default_str();
+  cmd->add_option("--camera-pos", o->camera_pos, "Eye position x,y,z in metres (default: scene's)");
+  cmd->add_option("--camera-target", o->camera_target,
+                  "Point at the image centre x,y,z (default: scene's)");
+  cmd->add_option("--fov", o->fov, "Vertical field of view in degrees (default 45)");
+  cmd->add_option("--png-level", o->png.compression_level, "zlib level 0 to 9")
+      ->capture_default_str();
+  cmd->add_option("--png-filter", o->png.filter, "PNG row filter: none, sub, up, paeth, all")
+      ->capture_default_str();
+  cmd->callback([o] { run_render(*o); });
+});
+
+}  // namespace
+}  // namespace ige::app

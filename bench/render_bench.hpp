@@ -1,0 +1,31 @@
+#pragma once
+/// Rendering throughput: frames of one env instance drawn offscreen (OSMesa, llvmpipe) and
+/// written as PNG files, the time split into fetching the shapes, drawing and PNG encoding. The
+/// baseline twin in the same run writes the same frames with libpng's own defaults (zlib level 6,
+/// adaptive filters), so `png_speedup` shows what the chosen PNG settings buy.
+#include <cstdint>
+#include <string>
+
+#include "engine/vecenv.hpp"
+#include "systems/render/png_writer.hpp"
+
+namespace ige::bench {
+
+struct RenderBenchResult {
+  int width = 0, height = 0, frames = 0;
+  double frames_per_s = 0;  ///< shapes + draw + PNG, per frame (env stepping not counted)
+  double geometry_share = 0, draw_share = 0, png_share = 0;  ///< of the per-frame time, sum 1
+  double draw_ms = 0, png_ms = 0, geometry_ms = 0;           ///< per frame
+  double png_bytes = 0;                                      ///< mean file size
+  double baseline_png_ms = 0, png_speedup = 0;               ///< libpng defaults; baseline / ours
+  int shapes = 0;                                            ///< shapes in the first frame
+  std::string gl;                                            ///< what OSMesa gave
+};
+
+/// Renders `frames` frames of env 0 of `env` (reset with `seed`, stepped with random actions
+/// between frames, `steps_per_frame` steps each) at `width` x `height`, PNGs into a temporary
+/// folder that is removed afterwards.
+RenderBenchResult bench_render(VecEnv& env, int width, int height, int frames, int steps_per_frame,
+                               const render::PngOptions& png, uint64_t seed = 0);
+
+}  // namespace ige::bench

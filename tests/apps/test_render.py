@@ -1,0 +1,130 @@
+"""`ige render` end to end: DeepSea frames (names, count, colours at cell centres), the oracle
+reaching the goal, and the bad-input errors (frame size, output folder, policy, PNG options).
+Frames are read back with matplotlib's PNG reader, independent of the libpng writer under test.
+Usage: test_render.py PATH_TO_IGE
+"""
+import os
+import subprocess
+import sys
+import tempfile
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.image as mpimg  # noqa: E402
+
+IGE = sys.argv[1]
+failures = []
+
+
+def check(cond, msg):
+    if not cond:
+        failures.append(msg)
+        print("FAIL:", msg)
+
+
+def run(*args):
+    return subprocess.run([IGE, "render", *args], capture_output=True, text=True, timeout=120)
+
+
+def rgb255(img, x, y):
+    return tuple(int(round(v * 255)) for v in img[y, x, :3])
+
+
+def blue(p):
+    return p[2] > 180 and p[0] < 80 and p[1] < 120
+
+
+def green(p):
+    return p[1] > 130 and p[0] < 80 and p[2] < 100
+
+
+def red(p):
+    return p[0] > 180 and p[1] < 80 and p[2] < 80
+
+
+def light(p):
+    return min(p) > 200
+
+
+def cell(img, n, row, col):
+    h, w = img.shape[:2]
+    return rgb255(img, int((col + 0.5) * w / n), int((row + 0.5) * h / n))
+
+
+with tempfile.TemporaryDirectory() as tmp:
+    # The issue's check: at least 7 frames; first frame's top-left blue, bottom-right green,
+    # bottom-left red.
+    out = os.path.join(tmp, "random")
+    r = run("--scene", "deepsea", "--variant", "paper", "--size", "8", "--policy", "random",
+            "--episodes", "1", "--width", "256", "--height", "256", "--out", out)
+    check(r.returncode == 0, f"render exits 0, got {r.returncode}: {r.stderr}")
+    files = sorted(os.listdir(out)) if os.path.isdir(out) else []
+    check(len(files) >= 7, f"at least 7 frames, got {len(files)}")
+    check(files == [f"ep000_t{t:06d}.png" for t in range(8)], f"frame names in order: {files}")
+    check(r.stdout.count("\n") == 1 and os.path.abspath(out) in r.stdout,
+          f"one line saying where the frames went: {r.stdout!r}")
+    first = mpimg.imread(os.path.join(out, files[0]))
+    check(first.shape[:2] == (256, 256), f"256 x 256 frame, got {first.shape}")
+    check(blue(cell(first, 8, 0, 0)), f"top-left cell centre blue: {cell(first, 8, 0, 0)}")
+    check(green(cell(first, 8, 7, 7)), f"bottom-right green: {cell(first, 8, 7, 7)}")
+    check(red(cell(first, 8, 7, 0)), f"bottom-left red: {cell(first, 8, 7, 0)}")
+    check(light(cell(first, 8, 3, 4)), f"an open cell light: {cell(first, 8, 3, 4)}")
+    # In every frame the agent is in row t, and exactly one cell centre is blue.
+    for t, f in enumerate(files):
+        img = mpimg.imread(os.path.join(out, f))
+        blues = [(row, col) for row in range(8) for col in range(8) if blue(cell(img, 8, row, col))]
+        check(len(blues) == 1 and blues[0][0] == t, f"frame {t}: one blue cell in row {t}: {blues}")
+
+    # The oracle of bsuite's variant (random action mapping) reaches the goal; --every 3 keeps
+    # t = 0, 3, 6 and the last step; two episodes.
+    out = os.path.join(tmp, "oracle")
+    r = run("--scene", "deepsea", "--variant", "bsuite", "--size", "8", "--policy", "oracle",
+            "--episodes", "2", "--every", "3", "--width", "64", "--height", "48", "--out", out)
+    check(r.returncode == 0, f"oracle render exits 0: {r.stderr}")
+    files = sorted(os.listdir(out)) if os.path.isdir(out) else []
+    want = [f"ep{e:03d}_t{t:06d}.png" for e in range(2) for t in (0, 3, 6, 8)]
+    check(files == want, f"--every 3 frames {files}")
+    if files == want:
+        last = mpimg.imread(os.path.join(out, "ep000_t000008.png"))
+        check(last.shape[:2] == (48, 64), f"64 x 48 frame, got {last.shape}")
+        check(blue(cell(last, 8, 7, 7)), f"oracle ends on the goal: {cell(last, 8, 7, 7)}")
+
+    # Bad input: one line on stderr naming the flag, exit 2, nothing written.
+    blocker = os.path.join(tmp, "a_file")
+    open(blocker, "w").close()
+    bad = [
+        (["--width", "0"], "--width"),
+        (["--width", "8193"], "--width"),
+        (["--height", "0"], "--height"),
+        (["--height", "9000"], "--height"),
+        (["--policy", "greedy"], "--policy"),
+        (["--episodes", "0"], "--episodes"),
+        (["--every", "0"], "--every"),
+        (["--png-level", "12"], "--png-level"),
+        (["--png-filter", "best"], "--png-filter"),
+        (["--camera-pos", "1,2"], "--camera-pos"),
+        (["--size", "0"], "--size"),
+    ]
+    for extra, flag in bad:
+        out = os.path.join(tmp, "bad")
+        r = run("--scene", "deepsea", "--out", out, *extra)
+        check(r.returncode == 2, f"{extra}: exit 2, got {r.returncode}")
+        check(flag in r.stderr and r.stderr.count("\n") == 1, f"{extra}: one line naming {flag}: "
+              f"{r.stderr!r}")
+        check(not os.path.exists(out), f"{extra}: no output folder made")
+    # An output folder that cannot be created (under a file).
+    r = run("--scene", "deepsea", "--out", os.path.join(blocker, "frames"))
+    check(r.returncode != 0 and "--out" in r.stderr, f"uncreatable --out: {r.returncode} {r.stderr!r}")
+    # A folder that exists but cannot be written: an error, no PNG, no temporary left as a PNG.
+    if os.geteuid() != 0:  # root writes anywhere
+        ro = os.path.join(tmp, "ro")
+        os.mkdir(ro, 0o555)
+        r = run("--scene", "deepsea", "--out", ro)
+        check(r.returncode == 1 and "cannot write" in r.stderr, f"read-only --out: {r.stderr!r}")
+        check(os.listdir(ro) == [], "nothing left in a read-only folder")
+
+if failures:
+    print(f"{len(failures)} failure(s)")
+    sys.exit(1)
+print("ok")
