@@ -138,8 +138,8 @@ void DeepSeaEnv::add_systems() {
         .writes = ids<GridPosition>(),
         .fn =
             [this, n](int b, int e) {
-              GridPosition* pos = world().column<GridPosition>(agents_).data();
-              const int32_t* act = actions().data();
+              GridPosition* __restrict pos = world().column<GridPosition>(agents_).data();
+              const int32_t* __restrict act = actions().data();
               for (int i = b; i < e; ++i) {
                 pos[i].row = std::min(pos[i].row + 1, n - 1);
                 pos[i].col = std::min(pos[i].col + act[i], n - 1);
@@ -153,10 +153,12 @@ void DeepSeaEnv::add_systems() {
         .writes = ids<RewardBuffer, DoneBuffer>(),
         .fn =
             [this, n](int b, int e) {
-              const GridPosition* pos = world().column<GridPosition>(agents_).data();
-              const GridCell* bottom = world().column<GridCell>(cells_).data() + (n - 1) * n;
-              float* rew = reward_buffer().data();
-              uint8_t* term = terminated_buffer().data();
+              // __restrict: the uint8 flags could alias anything, which would stop vectorisation.
+              const GridPosition* __restrict pos = world().column<GridPosition>(agents_).data();
+              const GridCell* __restrict bottom =
+                  world().column<GridCell>(cells_).data() + (n - 1) * n;
+              float* __restrict rew = reward_buffer().data();
+              uint8_t* __restrict term = terminated_buffer().data();
               for (int i = b; i < e; ++i) {
                 bool done = pos[i].row == n - 1;
                 float r = bottom[pos[i].col].kind == CellKind::kGoal ? 1.0f : -1.0f;
@@ -173,8 +175,8 @@ void DeepSeaEnv::add_systems() {
         .writes = ids<ObservationBuffer>(),
         .fn =
             [this, inv](int b, int e) {
-              const GridPosition* pos = world().column<GridPosition>(agents_).data();
-              float* obs = obs_buffer().data();
+              const GridPosition* __restrict pos = world().column<GridPosition>(agents_).data();
+              float* __restrict obs = obs_buffer().data();
               for (int i = b; i < e; ++i) {
                 obs[4 * i + 0] = static_cast<float>(pos[i].col) * inv;
                 obs[4 * i + 1] = static_cast<float>(pos[i].row) * inv;
