@@ -31,12 +31,14 @@ namespace ige::vision {
 /// along `dir = forward + u * right + v * up` from `position`, with u, v the pixel centre on an
 /// image plane at distance 1 (so the ray parameter of a hit is its depth along `forward`).
 struct Camera {
-  Eigen::Vector3f position{1.45f, 0.0f, 1.35f};  ///< metres, world frame
-  Eigen::Vector3f target{0.45f, 0.0f, 0.55f};    ///< point looked at, metres
-  Eigen::Vector3f up{0.0f, 0.0f, 1.0f};          ///< world up hint (not parallel to the view)
-  float vfov_deg = 60.0f;                        ///< vertical field of view, degrees, (0, 180)
-  int width = 128;                               ///< pixels, >= 1
-  int height = 96;                               ///< pixels, >= 1
+  // The default looks over the robot's base (at the origin, facing +x) down onto a table-top
+  // workspace around x = 0.55 m, z = 0.45 m, about 1.3 m wide at the table.
+  Eigen::Vector3f position{-0.4f, 0.0f, 1.5f};  ///< metres, world frame
+  Eigen::Vector3f target{0.55f, 0.0f, 0.45f};   ///< point looked at, metres
+  Eigen::Vector3f up{0.0f, 0.0f, 1.0f};         ///< world up hint (not parallel to the view)
+  float vfov_deg = 60.0f;                       ///< vertical field of view, degrees, (0, 180)
+  int width = 128;                              ///< pixels, >= 1
+  int height = 96;                              ///< pixels, >= 1
 
   /// Unit forward, right and (orthogonal) up vectors of the view.
   void basis(Eigen::Vector3f& forward, Eigen::Vector3f& right, Eigen::Vector3f& true_up) const;
