@@ -22,7 +22,7 @@ CommandRegistrar reg("train", [](CLI::App& app) {
     o.scene = f->scene.scene();
     o.args = f->scene.args();
     o.config = f->resolve();
-    o.label = (f->method == "llm-argmax" || f->method == "llm-cot-argmax") ? f->method : "";
+    o.policy = (f->method == "llm-argmax" || f->method == "llm-cot-argmax") ? f->method : "";
     o.out = f->out.empty()
                 ? "runs/" + o.scene + "-" + f->method + "-seed" + std::to_string(o.config.seed)
                 : f->out;

@@ -196,8 +196,6 @@ struct Progress {
 nlohmann::json run_training(const RunOptions& o) {
   const train::TrainConfig& c = o.config;
   train::validate(c);
-  const bool llm_policy = o.label.find("llm-") != std::string::npos;
-  (void)llm_policy;
   // Everything that can reject the input happens before the first file is written.
   Executor exec(c.threads);
   auto env = make_env(o.scene, o.args, c.ppo.num_envs, exec);
@@ -222,7 +220,7 @@ nlohmann::json run_training(const RunOptions& o) {
                             {"goal", task.goal},
                             {"action_names", task.action_names},
                             {"max_episode_steps", task.max_episode_steps}}},
-                          {"policy", o.label},
+                          {"policy", o.policy.empty() ? "ppo" : o.policy},
                           {"dictionary", dict_path},
                           {"train", train::to_json(c)}};
   write_atomic(dir / "config.json", cfg_json.dump(2) + "\n");
@@ -234,7 +232,7 @@ nlohmann::json run_training(const RunOptions& o) {
   nlohmann::json summary{{"completed", false}, {"method", c.intrinsic.method}};
   Progress prog{o.progress, ::isatty(2) != 0, o.label};
   try {
-    if (o.label == "llm-argmax" || o.label == "llm-cot-argmax") {
+    if (!o.policy.empty()) {
       auto t0 = std::chrono::steady_clock::now();
       train::EvalResult e = train::evaluate_llm_argmax(*eval_env, *ratings, c.seed + 1000003, exec);
       double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -248,7 +246,7 @@ nlohmann::json run_training(const RunOptions& o) {
       metrics << csv_row(r) << std::flush;
       prog.eval(r);
       summary = {{"completed", true},
-                 {"method", o.label},
+                 {"method", o.policy},
                  {"final_eval_return", e.mean_return},
                  {"final_eval_success", e.success},
                  {"env_steps", 0},

@@ -40,6 +40,7 @@ struct RunOptions {
   train::TrainConfig config;
   std::string out;       ///< the run folder
   bool progress = true;  ///< progress on stderr (a bar on a terminal, lines otherwise)
+  std::string policy;    ///< "" (PPO), "llm-argmax" or "llm-cot-argmax" (no training)
   std::string label;     ///< prefix of progress lines
 };
 

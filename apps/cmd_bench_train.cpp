@@ -1,0 +1,57 @@
+// `ige bench train`: one JSON row of whole-training env-steps/s and its time shares.
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "apps/cmd_train_run.hpp"
+#include "bench/train_bench.hpp"
+
+namespace ige::app {
+namespace {
+
+BenchRegistrar reg("train", [](CLI::App& bench) {
+  auto f = std::make_shared<TrainFlags>();
+  auto* cmd = bench.add_subcommand(
+      "train",
+      "Whole-training env-steps/s of batched PPO (env + inference + update + LLM look-up) and "
+      "the share of time in each; the env alone with random actions as the baseline");
+  f->add_to(cmd, false);
+  auto json = std::make_shared<bool>(false);
+  cmd->add_flag("--json", *json, "one JSON row (the output is always one JSON row)");
+  cmd->callback([f, json] {
+    train::TrainConfig c = f->resolve();
+    if (!f->given("env-steps")) c.env_steps = 2000000;
+    if (!f->given("evals")) c.evals = 1;
+    auto r = bench::bench_train(f->scene.scene(), f->scene.args(), c);
+    SceneArgs a = f->scene.args();
+    nlohmann::json j{{"bench", "train"},
+                     {"scene", f->scene.scene()},
+                     {"scene_args", a},
+                     {"method", c.intrinsic.method},
+                     {"llm", train::method_uses_llm(c.intrinsic.method) ? c.llm.backend : ""},
+                     {"envs", c.ppo.num_envs},
+                     {"threads", c.threads},
+                     {"rollout_steps", c.ppo.rollout_steps},
+                     {"epochs", c.ppo.epochs},
+                     {"minibatches", c.ppo.minibatches},
+                     {"hidden", c.ppo.hidden},
+                     {"env_steps", r.env_steps},
+                     {"wall_s", r.wall_s},
+                     {"env_steps_per_s", r.env_steps_per_s},
+                     {"env_only_steps_per_s", r.env_only_steps_per_s},
+                     {"ratio", r.ratio},
+                     {"share",
+                      {{"env", r.share_env},
+                       {"inference", r.share_inference},
+                       {"update", r.share_update},
+                       {"llm", r.share_llm},
+                       {"intrinsic", r.share_intrinsic},
+                       {"other", r.share_other}}},
+                     {"llm_queries", r.llm_queries},
+                     {"dict_size", r.dict_size},
+                     {"hardware_threads", std::thread::hardware_concurrency()}};
+    print_json_line(j.dump());
+  });
+});
+
+}  // namespace
+}  // namespace ige::app

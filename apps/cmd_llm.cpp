@@ -1,0 +1,120 @@
+// `ige llm stats|dump|prefill`: the rating dictionary from the command line.
+#include <cstdio>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+
+#include "apps/cmd_train_run.hpp"
+#include "engine/error.hpp"
+#include "engine/executor.hpp"
+#include "scenes/registry.hpp"
+#include "systems/llm/dictionary.hpp"
+#include "systems/llm/prefill.hpp"
+#include "trainers/ratings.hpp"
+
+namespace ige::app {
+namespace {
+
+struct LlmOptions {
+  std::string dictionary;
+  bool json = false;
+  TrainFlags prefill;
+  long long max_states = 1000000;
+};
+
+void need_file(const std::string& path) {
+  if (path.empty()) throw UsageError("--dictionary: give the dictionary file");
+  if (!std::filesystem::exists(path)) throw UsageError("--dictionary: no such file '" + path + "'");
+}
+
+void stats(const LlmOptions& o) {
+  need_file(o.dictionary);
+  llm::Dictionary d(o.dictionary, /*read_only=*/true);
+  llm::DictStats s = d.stats();
+  nlohmann::json j{{"file", o.dictionary},
+                   {"states", s.states},
+                   {"entries", s.entries},
+                   {"contexts", s.contexts},
+                   {"backends", s.backends}};
+  if (o.json)
+    print_json_line(j.dump());
+  else
+    std::printf("%s: %lld states, %lld entries, %lld contexts\n", o.dictionary.c_str(),
+                static_cast<long long>(s.states), static_cast<long long>(s.entries),
+                static_cast<long long>(s.contexts));
+}
+
+void dump(const LlmOptions& o) {
+  need_file(o.dictionary);
+  llm::Dictionary d(o.dictionary, /*read_only=*/true);
+  d.dump([&](const llm::DictRow& r) {
+    if (o.json)
+      print_json_line(nlohmann::json{
+          {"scene", r.scene},
+          {"context", r.context},
+          {"prompt_version", r.prompt_version},
+          {"state_key", r.state_key},
+          {"state", r.state},
+          {"action", r.action},
+          {"rating", r.rating},
+          {"backend", r.backend},
+          {"model", r.model},
+          {"created_at",
+           r.created_at}}.dump());
+    else
+      std::printf("%s\t%llu\t%s\t%.3f\t%s\n", r.scene.c_str(),
+                  static_cast<unsigned long long>(r.state_key), r.action.c_str(), r.rating,
+                  r.state.c_str());
+  });
+}
+
+void prefill(const LlmOptions& o) {
+  if (o.dictionary.empty()) throw UsageError("--dictionary: give the dictionary file to fill");
+  if (o.max_states < 1) throw UsageError("--max-states: must be >= 1");
+  train::TrainConfig c = o.prefill.resolve();
+  if (c.llm.backend == "replay")
+    throw UsageError("--llm: prefill needs a rater (rules or openai), not replay");
+  Executor exec(c.threads);
+  const std::string scene = o.prefill.scene.scene();
+  const SceneArgs args = o.prefill.scene.args();
+  auto probe = make_env(scene, args, 1, exec);
+  auto svc = train::make_rating_service(c.llm, probe->task(), o.dictionary, c.llm.cot, c.seed);
+  auto r = llm::prefill([&](int n) { return make_env(scene, args, n, exec); }, *svc, c.seed,
+                        o.max_states);
+  nlohmann::json j{{"dictionary", o.dictionary},
+                   {"states_found", r.states_found},
+                   {"states_rated", r.states_rated},
+                   {"depth", r.depth},
+                   {"truncated", r.truncated},
+                   {"llm_queries", svc->counters().queries},
+                   {"llm_failures", svc->counters().failures}};
+  print_json_line(j.dump());
+}
+
+CommandRegistrar reg("llm", [](CLI::App& app) {
+  auto o = std::make_shared<LlmOptions>();
+  auto* cmd = app.add_subcommand("llm", "The LLM rating dictionary: stats, dump, prefill");
+  cmd->require_subcommand(1);
+  auto* s = cmd->add_subcommand("stats", "Counts of the dictionary: states, entries, contexts");
+  s->add_option("--dictionary", o->dictionary, "the SQLite dictionary")->required();
+  s->add_flag("--json", o->json, "one JSON line");
+  s->callback([o] { stats(*o); });
+  auto* d = cmd->add_subcommand("dump", "Every entry: state, action, rating, provenance");
+  d->add_option("--dictionary", o->dictionary, "the SQLite dictionary")->required();
+  d->add_flag("--json", o->json, "one JSON line per entry");
+  d->callback([o] { dump(*o); });
+  auto* p = cmd->add_subcommand(
+      "prefill",
+      "Rate every reachable state up front (breadth first over action prefixes from reset; exact "
+      "for deterministic scenes such as DeepSea)");
+  o->prefill.add_to(p, false);
+  p->get_option("--dictionary")->required();
+  p->add_option("--max-states", o->max_states, "stop after this many states")
+      ->capture_default_str();
+  p->callback([o] {
+    o->dictionary = o->prefill.dictionary;
+    prefill(*o);
+  });
+});
+
+}  // namespace
+}  // namespace ige::app
