@@ -307,6 +307,15 @@ VisionSystem::VisionSystem(const SceneGeometry& geometry, int num_envs, VisionCo
   slot_of_object_.assign(names_.size(), -1);
   for (size_t i = 0; i < tracked_.size(); ++i)
     slot_of_object_[tracked_[i]] = static_cast<int16_t>(i);
+  anchor_offset_.assign(tracked_.size() * 3, 0.0f);
+  for (const auto& a : cfg_.anchors) {
+    const int id = object_id(a.object);
+    if (id < 0 || slot_of_object_[static_cast<size_t>(id)] < 0)
+      throw UsageError("vision anchor object '" + a.object + "' is not a tracked object");
+    for (int k = 0; k < 3; ++k)
+      anchor_offset_[3 * static_cast<size_t>(slot_of_object_[static_cast<size_t>(id)]) +
+                     static_cast<size_t>(k)] = a.offset[k];
+  }
 
   cameras_.assign(static_cast<size_t>(num_envs_), cfg_.camera);
   pixels_ = static_cast<size_t>(cfg_.camera.width) * static_cast<size_t>(cfg_.camera.height);
@@ -669,9 +678,16 @@ void VisionSystem::update(int env_begin, int env_end, std::span<Pcg32> rngs) {
                   nz = static_cast<float>(rng.normal());
       float* p = &perceived_[(e * nt + j) * 3];
       if (anchor) {
-        p[0] = anchor->pos[0] + sigma * nx;
-        p[1] = anchor->pos[1] + sigma * ny;
-        p[2] = anchor->pos[2] + sigma * nz;
+        float a[3] = {anchor->pos[0], anchor->pos[1], anchor->pos[2]};
+        const float* off = &anchor_offset_[3 * j];
+        if (off[0] != 0.0f || off[1] != 0.0f || off[2] != 0.0f) {
+          float m[12];
+          shape_transform(anchor->pos, anchor->quat, m);
+          for (int r = 0; r < 3; ++r) a[r] += m[r] * off[0] + m[3 + r] * off[1] + m[6 + r] * off[2];
+        }
+        p[0] = a[0] + sigma * nx;
+        p[1] = a[1] + sigma * ny;
+        p[2] = a[2] + sigma * nz;
       } else {  // the object has no shape in this env: nothing to perceive
         p[0] = p[1] = p[2] = std::numeric_limits<float>::quiet_NaN();
       }

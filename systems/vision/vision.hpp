@@ -31,14 +31,15 @@ namespace ige::vision {
 /// along `dir = forward + u * right + v * up` from `position`, with u, v the pixel centre on an
 /// image plane at distance 1 (so the ray parameter of a hit is its depth along `forward`).
 struct Camera {
-  // The default looks over the robot's base (at the origin, facing +x) down onto a table-top
-  // workspace around x = 0.55 m, z = 0.45 m, about 1.3 m wide at the table.
-  Eigen::Vector3f position{-0.4f, 0.0f, 1.5f};  ///< metres, world frame
-  Eigen::Vector3f target{0.55f, 0.0f, 0.45f};   ///< point looked at, metres
-  Eigen::Vector3f up{0.0f, 0.0f, 1.0f};         ///< world up hint (not parallel to the view)
-  float vfov_deg = 60.0f;                       ///< vertical field of view, degrees, (0, 180)
-  int width = 128;                              ///< pixels, >= 1
-  int height = 96;                              ///< pixels, >= 1
+  // The default looks down onto the ROMAN workspace (robot base at the origin on the table top,
+  // x forward, z up): from 1.4 m above a point just in front of the base to the middle of the
+  // table, which takes in chest, drawer, cabinet, conveyor and button at once.
+  Eigen::Vector3f position{0.2f, 0.0f, 1.4f};  ///< metres, world frame
+  Eigen::Vector3f target{0.5f, 0.0f, 0.0f};    ///< point looked at, metres
+  Eigen::Vector3f up{0.0f, 0.0f, 1.0f};        ///< world up hint (not parallel to the view)
+  float vfov_deg = 60.0f;                      ///< vertical field of view, degrees, (0, 180)
+  int width = 128;                             ///< pixels, >= 1
+  int height = 96;                             ///< pixels, >= 1
 
   /// Unit forward, right and (orthogonal) up vectors of the view.
   void basis(Eigen::Vector3f& forward, Eigen::Vector3f& right, Eigen::Vector3f& true_up) const;
@@ -55,6 +56,14 @@ struct VisionConfig {
   /// Objects whose visibility and position are computed (names from object_names()). Empty: every
   /// object that has a shape of category kObjectOfInterest in env 0.
   std::vector<std::string> tracked;
+  /// Where an object's perceived position is taken: `offset` (metres) in the frame of the
+  /// object's first shape, so a body-fixed point such as a handle's grip or a button's top can be
+  /// the anchor. Objects not listed use offset 0 (the first shape's centre).
+  struct Anchor {
+    std::string object;
+    Eigen::Vector3f offset = Eigen::Vector3f::Zero();
+  };
+  std::vector<Anchor> anchors;
   /// Rays are dropped past this distance along the view (metres, > 0); such pixels are background.
   float far = 20.0f;
   /// Keep the id and depth images (the render debug view reads them). Off: only the per-object
@@ -109,7 +118,8 @@ class VisionSystem {
   uint32_t pixel_count(int env, int object) const;
   /// pixel_count >= min_pixels after the last update.
   bool visible(int env, int object) const { return pixel_count(env, object) >= min_pixels_u(); }
-  /// The object's anchor (the world position of its first shape in the env's shape list) plus
+  /// The object's anchor (its first shape in the env's shape list, at the configured offset in
+  /// that shape's frame; see VisionConfig::anchors) plus
   /// N(0, noise_cm) noise on each axis, drawn at the last update. Tracked objects only (asserts).
   Eigen::Vector3f perceived_position(int env, int object) const;
   /// The perceived position of the last update in which the object was visible (since the last
@@ -145,6 +155,7 @@ class VisionSystem {
   std::vector<std::string> names_;
   std::vector<uint16_t> tracked_;
   std::vector<int16_t> slot_of_object_;  // object id -> index in tracked_, or -1
+  std::vector<float> anchor_offset_;     // [tracked][3]
   std::vector<Camera> cameras_;
   size_t pixels_ = 0;
   // Per env, flat: [env * num_objects + object] etc.

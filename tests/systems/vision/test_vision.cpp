@@ -37,7 +37,6 @@ ShapeInstance shape(Kind k, Cat c, uint16_t obj, Eigen::Vector3f size, Eigen::Ve
 // open; `inside` is shut in `crate`, a hollow box of six thin walls.
 std::vector<ShapeInstance> base_scene() {
   std::vector<ShapeInstance> v;
-  const Eigen::Vector3f none(0, 0, 0);
   v.push_back(shape(Kind::kBox, Cat::kScenery, kWall, {0.1f, 0.6f, 0.6f}, {0, 0.8f, 0}));
   v.push_back(shape(Kind::kSphere, Cat::kObjectOfInterest, kHidden, {0.2f, 0, 0}, {1, 0.8f, 0},
                     Eigen::Quaternionf::Identity(), true));
@@ -61,7 +60,6 @@ std::vector<ShapeInstance> base_scene() {
             Eigen::Quaternionf(Eigen::AngleAxisf(1.5707963f, Eigen::Vector3f::UnitX())), true));
   v.push_back(shape(Kind::kCylinder, Cat::kObjectOfInterest, kCan, {0.2f, 0, 0.3f},
                     {0.1f, -2.0f, -1.0f}, Eigen::Quaternionf::Identity(), true));
-  (void)none;
   return v;
 }
 
@@ -295,6 +293,18 @@ TEST_CASE("vision: zero noise gives exact anchors, sigma gives the right spread"
       CHECK(p.y() == s.pos[1]);
       CHECK(p.z() == s.pos[2]);
     }
+  }
+  SUBCASE("an anchor offset turns with its shape") {
+    cfg.anchors = {{"cube", Eigen::Vector3f(0.25f, 0, 0)}};  // the cube is turned 30 deg about z
+    VisionSystem vis(scene, 1, cfg);
+    auto rng = streams(1);
+    vis.update(0, 1, rng);
+    const Eigen::Vector3f p = vis.perceived_position(0, kCube);
+    CHECK(p.x() == doctest::Approx(0.25 * std::cos(0.5235988)));
+    CHECK(p.y() == doctest::Approx(-0.8 + 0.25 * std::sin(0.5235988)));
+    CHECK(p.z() == doctest::Approx(1.0));
+    cfg.anchors = {{"wall", Eigen::Vector3f(0, 0, 1)}};  // not tracked
+    CHECK_THROWS_WITH_AS(VisionSystem(scene, 1, cfg), doctest::Contains("'wall'"), ige::UsageError);
   }
   SUBCASE("noise 1.5 cm") {
     cfg.noise_cm = 1.5;
