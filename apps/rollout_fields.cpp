@@ -1,6 +1,10 @@
 #include "apps/rollout_fields.hpp"
 
 #include "scenes/deepsea/deepsea.hpp"
+#if __has_include("scenes/roman/roman_env.hpp")
+#define IGE_ROLLOUT_ROMAN 1
+#include "scenes/roman/roman_env.hpp"
+#endif
 
 namespace ige::app {
 
@@ -12,6 +16,22 @@ void add_rollout_fields(const VecEnv& env, int i, nlohmann::json& row) {
     if (ds->config().variant == deepsea::Variant::kBsuite)
       row["bad_episode"] = ds->bad_episode_after_step(i);
   }
+#ifdef IGE_ROLLOUT_ROMAN
+  if (const auto* re = dynamic_cast<const roman::RomanEnv*>(&env)) {
+    // The state the step ended in (before an auto-reset): skill, OI states, visible objects.
+    row["skill"] = roman::skill_name(re->skill_after_step(i));
+    const comp::ObjectsOfInterest& oi = re->oi_after_step(i);
+    const uint8_t* bits = &oi.drawer_open;
+    nlohmann::json o = nlohmann::json::object();
+    for (int k = 0; k < roman::kNumOi; ++k) o[roman::oi_name(k)] = bits[k] != 0;
+    row["oi"] = o;
+    nlohmann::json vis = nlohmann::json::array();
+    const comp::Perception& per = re->perception_after_step(i);
+    for (int k = 0; k < comp::kNumPerceived; ++k)
+      if (per.visible[k]) vis.push_back(roman::perceived_name(k));
+    row["visible"] = vis;
+  }
+#endif
 }
 
 }  // namespace ige::app

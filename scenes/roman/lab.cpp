@@ -1,0 +1,409 @@
+#include "scenes/roman/lab.hpp"
+
+#include <cmath>
+
+#include "engine/error.hpp"
+
+namespace ige::roman {
+
+using physics::JointType;
+using physics::LinkSpec;
+using physics::MultiBodySpec;
+using physics::Primitive;
+using physics::RigidBodySpec;
+using physics::ShapeKind;
+
+const char* object_name(int obj) {
+  static const char* kNames[kNumObjects] = {
+      "table",   "robot", "drawer",      "drawer_handle", "box",      "box_cover", "vial",
+      "cabinet", "door",  "door_handle", "rack",          "conveyor", "button",    "scenery"};
+  return obj >= 0 && obj < kNumObjects ? kNames[obj] : "?";
+}
+
+const char* perceived_name(int p) {
+  return object_name(kPerceivedObject[p]);
+}
+
+namespace {
+
+// A primitive and the object it belongs to.
+struct Part {
+  Primitive prim;
+  uint16_t obj;
+};
+
+Part box(uint16_t obj, float cx, float cy, float cz, float hx, float hy, float hz) {
+  Part p{};
+  p.obj = obj;
+  p.prim.kind = ShapeKind::kBox;
+  p.prim.size[0] = hx;
+  p.prim.size[1] = hy;
+  p.prim.size[2] = hz;
+  p.prim.pos[0] = cx;
+  p.prim.pos[1] = cy;
+  p.prim.pos[2] = cz;
+  return p;
+}
+
+// A cylinder along local z, or along x / y when `along` is 'x' / 'y'.
+Part cylinder(uint16_t obj, float cx, float cy, float cz, float r, float half, char along = 'z') {
+  Part p = box(obj, cx, cy, cz, r, r, half);
+  p.prim.kind = ShapeKind::kCylinder;
+  const float s = std::sqrt(0.5f);
+  if (along == 'x') {  // z -> x: +90 degrees about y
+    p.prim.quat[1] = s;
+    p.prim.quat[3] = s;
+  } else if (along == 'y') {  // z -> y: -90 degrees about x
+    p.prim.quat[0] = -s;
+    p.prim.quat[3] = s;
+  }
+  return p;
+}
+
+void split(const std::vector<Part>& parts, std::vector<Primitive>& prims,
+           std::vector<uint16_t>& objs) {
+  prims.clear();
+  objs.clear();
+  for (const auto& p : parts) {
+    prims.push_back(p.prim);
+    objs.push_back(p.obj);
+  }
+}
+
+// Inertia of a solid box of half extents h and mass m (principal, about its centre).
+void box_inertia(float m, float hx, float hy, float hz, float out[3]) {
+  out[0] = m / 3.0f * (hy * hy + hz * hz);
+  out[1] = m / 3.0f * (hx * hx + hz * hz);
+  out[2] = m / 3.0f * (hx * hx + hy * hy);
+}
+
+}  // namespace
+
+Eigen::Matrix3f down_orientation(float yaw) {
+  return (Eigen::AngleAxisf(yaw, Eigen::Vector3f::UnitZ()) *
+          Eigen::AngleAxisf(3.14159265f, Eigen::Vector3f::UnitX()))
+      .toRotationMatrix();
+}
+
+ArmModel::ArmModel(const MultiBodySpec& panda) {
+  auto find = [&](const std::string& name) {
+    for (size_t i = 0; i < panda.links.size(); ++i)
+      if (panda.links[i].name == name) return static_cast<int>(i);
+    throw UsageError("--urdf: the robot has no link '" + name + "' (a Panda URDF is expected)");
+  };
+  for (int i = 0; i < 7; ++i)
+    joint_link[static_cast<size_t>(i)] = find("panda_link" + std::to_string(i + 1));
+  hand_link = find("panda_hand");
+  finger_link[0] = find("panda_leftfinger");
+  finger_link[1] = find("panda_rightfinger");
+  auto origin = [](const LinkSpec& l) {
+    Eigen::Isometry3f t = Eigen::Isometry3f::Identity();
+    t.translate(Eigen::Vector3f(l.origin_pos[0], l.origin_pos[1], l.origin_pos[2]));
+    t.rotate(
+        Eigen::Quaternionf(l.origin_quat[3], l.origin_quat[0], l.origin_quat[1], l.origin_quat[2]));
+    return t;
+  };
+  for (int i = 0; i < 7; ++i) {
+    const LinkSpec& l = panda.links[static_cast<size_t>(joint_link[static_cast<size_t>(i)])];
+    if (l.joint != JointType::kRevolute ||
+        l.parent != (i == 0 ? -1 : joint_link[static_cast<size_t>(i - 1)]))
+      throw UsageError("--urdf: panda_link" + std::to_string(i + 1) +
+                       " must hang on a revolute joint from the previous arm link");
+    joints_[static_cast<size_t>(i)].origin = origin(l);
+    joints_[static_cast<size_t>(i)].axis =
+        Eigen::Vector3f(l.axis[0], l.axis[1], l.axis[2]).normalized();
+    lower[static_cast<size_t>(i)] = l.lower;
+    upper[static_cast<size_t>(i)] = l.upper;
+    max_velocity[static_cast<size_t>(i)] = l.max_velocity > 0 ? l.max_velocity : 2.0f;
+  }
+  const LinkSpec& hand = panda.links[static_cast<size_t>(hand_link)];
+  if (hand.parent != joint_link[6]) throw UsageError("--urdf: panda_hand must hang on panda_link7");
+  flange_to_tcp_ = origin(hand);
+  flange_to_tcp_.translate(Eigen::Vector3f(0, 0, layout::kTcp));
+  base = Eigen::Isometry3f::Identity();
+  base.translate(Eigen::Vector3f(panda.base_pos[0], panda.base_pos[1], panda.base_pos[2]));
+}
+
+Eigen::Isometry3f ArmModel::tcp(const float q[7]) const {
+  Eigen::Isometry3f t = base;
+  for (int i = 0; i < 7; ++i) {
+    const Joint& jt = joints_[static_cast<size_t>(i)];
+    t = t * jt.origin * Eigen::AngleAxisf(q[i], jt.axis);
+  }
+  return t * flange_to_tcp_;
+}
+
+void ArmModel::jacobian(const float q[7], Eigen::Isometry3f& tcp_out,
+                        Eigen::Matrix<float, 6, 7>& j) const {
+  Eigen::Vector3f z[7], p[7];
+  Eigen::Isometry3f t = base;
+  for (int i = 0; i < 7; ++i) {
+    const Joint& jt = joints_[static_cast<size_t>(i)];
+    t = t * jt.origin;
+    z[i] = t.linear() * jt.axis;
+    p[i] = t.translation();
+    t = t * Eigen::AngleAxisf(q[i], jt.axis);
+  }
+  tcp_out = t * flange_to_tcp_;
+  const Eigen::Vector3f pe = tcp_out.translation();
+  for (int i = 0; i < 7; ++i) {
+    j.block<3, 1>(0, i) = z[i].cross(pe - p[i]);
+    j.block<3, 1>(3, i) = z[i];
+  }
+}
+
+float ArmModel::solve(const Eigen::Vector3f& pos, float yaw, const float q_seed[7],
+                      float q_out[7]) const {
+  const Eigen::Matrix3f rd = down_orientation(yaw);
+  float q[7];
+  for (int i = 0; i < 7; ++i) q[i] = q_seed[i];
+  Eigen::Isometry3f t;
+  Eigen::Matrix<float, 6, 7> j;
+  float err = 1e9f;
+  for (int it = 0; it < 300; ++it) {
+    jacobian(q, t, j);
+    Eigen::Matrix<float, 6, 1> e;
+    e.head<3>() = pos - t.translation();
+    Eigen::AngleAxisf aa(rd * t.linear().transpose());
+    e.tail<3>() = aa.angle() * aa.axis();
+    err = e.head<3>().norm();
+    if (err < 1e-4f && aa.angle() < 1e-3f) break;
+    Eigen::Matrix<float, 6, 6> a = j * j.transpose();
+    a.diagonal().array() += 0.01f;
+    Eigen::Matrix<float, 7, 1> dq = j.transpose() * a.ldlt().solve(e);
+    for (int i = 0; i < 7; ++i)
+      q[i] = std::clamp(q[i] + dq(i), lower[static_cast<size_t>(i)] + 0.02f,
+                        upper[static_cast<size_t>(i)] - 0.02f);
+  }
+  for (int i = 0; i < 7; ++i) q_out[i] = q[i];
+  return err;
+}
+
+Lab build_lab(const MultiBodySpec& panda_in) {
+  namespace L = layout;
+  Lab lab;
+  lab.arm = ArmModel(panda_in);
+  auto& spec = lab.spec;
+  std::vector<std::vector<Part>> body_parts;  // in PhysicsWorlds body order
+
+  // The Panda: shapes from its URDF, all of object "robot".
+  MultiBodySpec panda = panda_in;
+  panda.name = "panda";
+  {
+    std::vector<Part> parts;
+    for (const auto& p : panda.base_shapes) parts.push_back({p, kObjRobot});
+    body_parts.push_back(parts);
+    for (auto& l : panda.links) {
+      parts.clear();
+      for (const auto& p : l.shapes) parts.push_back({p, kObjRobot});
+      body_parts.push_back(parts);
+      l.friction = 1.0f;
+    }
+  }
+  spec.multibodies.push_back(panda);
+  lab.panda = 0;
+
+  // The drawer: a chest (fixed base) with an open front face and a top plate that keeps the hand
+  // out while it is shut; the drawer link carries the box and the handle.
+  {
+    MultiBodySpec mb;
+    mb.name = "drawer";
+    mb.base_pos[0] = L::kDrawerOrigin[0];
+    mb.base_pos[1] = L::kDrawerOrigin[1];
+    std::vector<Part> chest = {
+        box(kObjDrawer, 0, 0, L::kChestTop + 0.005f, 0.12f, 0.13f, 0.005f),
+        box(kObjDrawer, -0.115f, 0, 0.07f, 0.005f, 0.13f, 0.07f),
+        box(kObjDrawer, 0.115f, 0, 0.07f, 0.005f, 0.13f, 0.07f),
+        box(kObjDrawer, 0, 0.125f, 0.07f, 0.12f, 0.005f, 0.07f),
+    };
+    const float bx = L::kBoxLocal[0], by = L::kBoxLocal[1], wi = L::kBoxInner;
+    const float wh = (L::kBoxWallTop - 0.015f) / 2, wz = 0.015f + wh;
+    std::vector<Part> drawer = {
+        box(kObjDrawer, 0, 0, 0.01f, 0.1f, 0.12f, 0.005f),
+        box(kObjDrawer, 0, -0.13f, 0.0725f, 0.115f, 0.005f, 0.0675f),  // clear of the table
+        box(kObjDrawer, 0, 0.115f, 0.04f, 0.1f, 0.005f, 0.04f),
+        box(kObjBox, bx - wi - 0.0025f, by, wz, 0.0025f, wi + 0.005f, wh),
+        box(kObjBox, bx + wi + 0.0025f, by, wz, 0.0025f, wi + 0.005f, wh),
+        box(kObjBox, bx, by - wi - 0.0025f, wz, wi + 0.005f, 0.0025f, wh),
+        box(kObjBox, bx, by + wi + 0.0025f, wz, wi + 0.005f, 0.0025f, wh),
+        cylinder(kObjDrawerHandle, L::kDrawerHandleLocal[0], L::kDrawerHandleLocal[1],
+                 L::kDrawerHandleLocal[2], 0.008f, 0.04f, 'x'),
+        box(kObjDrawerHandle, -0.035f, -0.1675f, L::kDrawerHandleLocal[2], 0.005f, 0.0325f, 0.005f),
+        box(kObjDrawerHandle, 0.035f, -0.1675f, L::kDrawerHandleLocal[2], 0.005f, 0.0325f, 0.005f),
+    };
+    std::vector<uint16_t> dummy;
+    split(chest, mb.base_shapes, dummy);
+    LinkSpec l;
+    l.name = "drawer";
+    l.joint = JointType::kPrismatic;
+    l.axis[0] = 0;
+    l.axis[1] = -1;
+    l.axis[2] = 0;
+    l.lower = 0;
+    l.upper = L::kDrawerTravel;
+    l.max_effort = 4.0f;  // a zero-velocity motor of 4 N: the drawer's sliding friction
+    l.mass = 1.0f;
+    l.com[2] = 0.04f;
+    box_inertia(1.0f, 0.1f, 0.12f, 0.05f, l.inertia);
+    split(drawer, l.shapes, dummy);
+    l.friction = 0.6f;
+    mb.links.push_back(l);
+    spec.multibodies.push_back(mb);
+    body_parts.push_back(chest);
+    body_parts.push_back(drawer);
+  }
+  lab.drawer = 1;
+
+  // The cabinet: roofed, open towards +y, closed by a door on a vertical hinge at its far corner.
+  {
+    MultiBodySpec mb;
+    mb.name = "cabinet";
+    const float cx = 0.5f, cy = (L::kCabinetY[0] + L::kCabinetY[1]) / 2;
+    const float hy = (L::kCabinetY[1] - L::kCabinetY[0]) / 2;
+    std::vector<Part> cab = {
+        box(kObjCabinet, cx, cy, 0.495f, 0.14f, hy, 0.005f),
+        box(kObjCabinet, L::kCabinetX[0] - 0.005f, cy, 0.245f, 0.005f, hy, 0.245f),
+        box(kObjCabinet, L::kCabinetX[1] + 0.005f, cy, 0.245f, 0.005f, hy, 0.245f),
+        box(kObjCabinet, cx, L::kCabinetY[0] - 0.005f, 0.245f, 0.14f, 0.005f, 0.245f),
+    };
+    std::vector<uint16_t> dummy;
+    split(cab, mb.base_shapes, dummy);
+    const float* h = L::kDoorHandleLocal;
+    std::vector<Part> door = {
+        box(kObjDoor, -0.14f, 0, 0.25f, 0.14f, 0.005f, 0.24f),  // 1 cm above the table
+        cylinder(kObjDoorHandle, h[0], h[1], h[2], 0.008f, 0.07f),
+        box(kObjDoorHandle, h[0], 0.035f, h[2] - 0.06f, 0.005f, 0.03f, 0.005f),
+    };
+    LinkSpec l;
+    l.name = "door";
+    l.joint = JointType::kRevolute;
+    l.axis[2] = -1;
+    l.origin_pos[0] = L::kHinge[0];
+    l.origin_pos[1] = L::kHinge[1];
+    l.lower = 0;
+    l.upper = L::kDoorOpen;
+    l.max_effort = 1.0f;  // hinge friction, N m
+    l.mass = 1.5f;
+    l.com[0] = -0.14f;
+    l.com[2] = 0.245f;
+    box_inertia(1.5f, 0.14f, 0.005f, 0.245f, l.inertia);
+    split(door, l.shapes, dummy);
+    mb.links.push_back(l);
+    spec.multibodies.push_back(mb);
+    body_parts.push_back(cab);
+    body_parts.push_back(door);
+  }
+  lab.door = 2;
+
+  // The button: a housing and a spring-loaded cap on a prismatic joint (spring in the scene).
+  {
+    MultiBodySpec mb;
+    mb.name = "button";
+    mb.base_pos[0] = L::kButton[0];
+    mb.base_pos[1] = L::kButton[1];
+    std::vector<Part> housing = {cylinder(kObjButton, 0, 0, 0.01f, 0.035f, 0.01f)};
+    std::vector<Part> cap = {cylinder(kObjButton, 0, 0, L::kButtonCapTop - 0.008f, 0.022f, 0.008f)};
+    std::vector<uint16_t> dummy;
+    split(housing, mb.base_shapes, dummy);
+    LinkSpec l;
+    l.name = "button_cap";
+    l.joint = JointType::kPrismatic;
+    l.axis[2] = -1;
+    l.lower = 0;
+    l.upper = L::kButtonTravel;
+    l.mass = 0.02f;
+    l.com[2] = L::kButtonCapTop - 0.008f;
+    box_inertia(0.02f, 0.022f, 0.022f, 0.008f, l.inertia);
+    split(cap, l.shapes, dummy);
+    mb.links.push_back(l);
+    spec.multibodies.push_back(mb);
+    body_parts.push_back(housing);
+    body_parts.push_back(cap);
+  }
+  lab.button = 3;
+
+  // Loose objects.
+  auto rigid = [&](const char* name, float mass, const float pos[3], std::vector<Part> parts,
+                   float friction) {
+    RigidBodySpec r;
+    r.name = name;
+    r.mass = mass;
+    for (int k = 0; k < 3; ++k) r.pos[k] = pos[k];
+    std::vector<uint16_t> dummy;
+    split(parts, r.shapes, dummy);
+    r.friction = friction;
+    r.rolling_friction = mass > 0 ? 0.001f : 0.0f;
+    spec.bodies.push_back(r);
+    body_parts.push_back(std::move(parts));
+    return static_cast<int>(spec.bodies.size()) - 1;
+  };
+  {
+    const float z = L::kBoxWallTop + L::kCoverThick;
+    const float pos[3] = {L::kDrawerOrigin[0] + L::kBoxLocal[0],
+                          L::kDrawerOrigin[1] + L::kBoxLocal[1], z};
+    lab.cover_rb = rigid("cover", 0.1f, pos,
+                         {box(kObjBoxCover, 0, 0, 0, L::kCoverHalf, L::kCoverHalf, L::kCoverThick),
+                          box(kObjBoxCover, 0, 0, L::kKnobZ, 0.012f, 0.012f, 0.015f)},
+                         0.8f);
+  }
+  {
+    const float pos[3] = {L::kDrawerOrigin[0] + L::kBoxLocal[0],
+                          L::kDrawerOrigin[1] + L::kBoxLocal[1], 0.015f + L::kVialHalf + 0.001f};
+    lab.vial_rb =
+        rigid("vial", 0.03f, pos,
+              {box(kObjVial, 0, 0, 0, L::kVialRadius, L::kVialRadius, L::kVialHalf)}, 0.9f);
+  }
+  {
+    const float hx = L::kRackHole[0], hy = L::kRackHole[1];
+    lab.rack_rb =
+        rigid("rack", 0.2f, L::kRackStart,
+              {box(kObjRack, 0, 0, 0, 0.045f, 0.05f, 0.005f),
+               box(kObjRack, hx - 0.0195f, hy, 0.025f, 0.0025f, 0.022f, 0.02f),
+               box(kObjRack, hx + 0.0195f, hy, 0.025f, 0.0025f, 0.022f, 0.02f),
+               box(kObjRack, hx, hy - 0.0195f, 0.025f, 0.017f, 0.0025f, 0.02f),
+               box(kObjRack, hx, hy + 0.0195f, 0.025f, 0.017f, 0.0025f, 0.02f),
+               box(kObjRack, L::kRackPost[0], L::kRackPost[1], 0.06f, 0.006f, 0.006f, 0.055f),
+               box(kObjRack, L::kRackRailX + 0.004f, 0, 0.025f, 0.004f, 0.05f, 0.02f)},
+              0.5f);
+  }
+  // Static: the table, the conveyor belt (flush with the table top), a lab machine and a shelf.
+  {
+    const float zero[3] = {0, 0, 0};
+    rigid("table", 0, zero, {box(kObjTable, 0.35f, 0, -0.02f, 0.65f, 0.8f, 0.02f)}, 0.5f);
+    const float* b = L::kBelt;
+    rigid("conveyor", 0, zero,
+          {box(kObjConveyor, (b[0] + b[1]) / 2, (b[2] + b[3]) / 2, -0.004f, (b[1] - b[0]) / 2,
+               (b[3] - b[2]) / 2, 0.0045f),
+           box(kObjConveyor, (b[0] + b[1]) / 2, b[2] - 0.01f, 0.01f, (b[1] - b[0]) / 2, 0.005f,
+               0.01f),
+           box(kObjConveyor, (b[0] + b[1]) / 2, b[3] + 0.01f, 0.01f, (b[1] - b[0]) / 2, 0.005f,
+               0.01f)},
+          0.5f);
+    rigid("scenery", 0, zero,
+          {box(kObjScenery, -0.15f, 0.62f, 0.15f, 0.12f, 0.1f, 0.15f),
+           box(kObjScenery, -0.15f, -0.65f, 0.3f, 0.15f, 0.08f, 0.3f)},
+          0.5f);
+  }
+
+  // Per-body tables for geometry().
+  for (auto& parts : body_parts) {
+    std::vector<Primitive> prims;
+    std::vector<uint16_t> objs;
+    split(parts, prims, objs);
+    lab.body_prims.push_back(prims);
+    lab.body_objects.push_back(objs);
+  }
+  // Dynamic bodies: multibody links (not the fixed bases, except the robot's) and massive rigids.
+  size_t k = 0;
+  for (size_t m = 0; m < spec.multibodies.size(); ++m) {
+    lab.body_dynamic.push_back(0);
+    ++k;
+    for (size_t l = 0; l < spec.multibodies[m].links.size(); ++l, ++k)
+      lab.body_dynamic.push_back(1);
+  }
+  for (const auto& r : spec.bodies) lab.body_dynamic.push_back(r.mass > 0 ? 1 : 0);
+  IGE_ASSERT(lab.body_dynamic.size() == lab.body_prims.size(), "one entry per body");
+  return lab;
+}
+
+}  // namespace ige::roman

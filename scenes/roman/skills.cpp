@@ -1,0 +1,172 @@
+#include "scenes/roman/skills.hpp"
+
+#include <cmath>
+
+#include "engine/error.hpp"
+#include "scenes/roman/lab.hpp"
+#include "scenes/roman/roman_env.hpp"
+
+namespace ige::roman {
+namespace {
+
+using comp::PhaseKind;
+
+struct Planner {
+  comp::SkillState& s;
+  float yaw = 0;
+  float last[3] = {0, 0, 0};
+  void move(float x, float y, float z, float speed) { add(PhaseKind::kMove, x, y, z, speed); }
+  void grasp() { add(PhaseKind::kGrasp, last[0], last[1], last[2], 0.1f); }
+  void release() { add(PhaseKind::kRelease, last[0], last[1], last[2], 0.1f); }
+  void add(PhaseKind k, float x, float y, float z, float speed) {
+    IGE_ASSERT(s.num_phases < comp::kMaxWaypoints, "a skill plan fits kMaxWaypoints");
+    int i = s.num_phases++;
+    s.target[i][0] = x;
+    s.target[i][1] = y;
+    s.target[i][2] = z;
+    s.target[i][3] = yaw;
+    s.speed[i] = speed;
+    s.kind[i] = static_cast<uint8_t>(k);
+    last[0] = x;
+    last[1] = y;
+    last[2] = z;
+  }
+};
+
+}  // namespace
+
+void plan_skill(int skill, const comp::Perception& per, const comp::HandState& hand,
+                const SkillBodies& b, comp::SkillState& s) {
+  namespace L = layout;
+  s.skill = skill;
+  s.phase = 0;
+  s.num_phases = 0;
+  s.ticks_in_phase = 0;
+  s.decisions = 0;
+  s.grasp_object = -1;
+  s.grasp_rigid = 0;
+  s.gripper_closed = 0;
+  Planner p{s};
+  const float* P = nullptr;
+  switch (skill) {
+    case kPull: {  // grip the drawer handle from above, pull it out along -y, let go, lift
+      P = per.pos[kPDrawerHandle];
+      p.yaw = 0;
+      s.grasp_object = static_cast<int16_t>(b.drawer);
+      p.move(P[0], P[1], P[2] + 0.10f, 0.5f);
+      p.move(P[0], P[1], P[2], 0.25f);
+      p.grasp();
+      p.move(P[0], P[1] - L::kDrawerTravel - 0.005f, P[2], 0.15f);
+      p.release();
+      p.move(P[0], P[1] - L::kDrawerTravel, P[2] + 0.12f, 0.4f);
+      break;
+    }
+    case kPickDrop: {  // lift the cover by its knob, put it down at the unpack location
+      P = per.pos[kPBoxCover];
+      p.yaw = 0;
+      s.grasp_object = static_cast<int16_t>(b.cover);
+      s.grasp_rigid = 1;
+      const float kz = P[2] + L::kKnobZ;
+      p.move(P[0], P[1], kz + 0.10f, 0.5f);
+      p.move(P[0], P[1], kz, 0.25f);
+      p.grasp();
+      p.move(P[0], P[1], kz + 0.12f, 0.3f);
+      const float drop = L::kCoverThick + L::kKnobZ + 0.012f;
+      p.move(L::kUnpack[0], L::kUnpack[1], kz + 0.12f, 0.5f);
+      p.move(L::kUnpack[0], L::kUnpack[1], drop, 0.25f);
+      p.release();
+      p.move(L::kUnpack[0], L::kUnpack[1], drop + 0.15f, 0.4f);
+      break;
+    }
+    case kRotateOpen: {  // grip the door handle, walk it round the hinge, let go, back off
+      P = per.pos[kPDoorHandle];
+      p.yaw = 1.5707963f;
+      s.grasp_object = static_cast<int16_t>(b.door);
+      const float z = P[2] + (L::kDoorHandleTop - L::kDoorHandleLocal[2]) - 0.02f;
+      // The hinge, from the handle as perceived and the door's known shape (door shut).
+      const float hx = P[0] - L::kDoorHandleLocal[0], hy = P[1] - L::kDoorHandleLocal[1];
+      const float lx = L::kDoorHandleLocal[0], ly = L::kDoorHandleLocal[1];
+      p.move(P[0], P[1], z + 0.08f, 0.5f);
+      p.move(P[0], P[1], z, 0.2f);
+      p.grasp();
+      const int kArc = 6;
+      for (int k = 1; k <= kArc; ++k) {
+        float th = 0.97f * L::kDoorOpen * static_cast<float>(k) / kArc;
+        float c = std::cos(th), sn = std::sin(th);
+        // The hand turns with the door (about the handle's axis, the grasp pivot), so its long
+        // side never sweeps into the door leaf.
+        p.yaw = 1.5707963f - th;
+        p.move(hx + lx * c + ly * sn, hy - lx * sn + ly * c, z, 0.15f);
+      }
+      p.release();
+      p.move(p.last[0], p.last[1] + 0.03f, z + 0.12f, 0.3f);
+      break;
+    }
+    case kPickPlace: {  // reach into the cabinet for the rack's post, carry it to its location
+      P = per.pos[kPRack];
+      p.yaw = 1.5707963f;
+      s.grasp_object = static_cast<int16_t>(b.rack);
+      s.grasp_rigid = 1;
+      const float px = P[0] + L::kRackPost[0], py = P[1] + L::kRackPost[1],
+                  pz = P[2] + L::kRackPost[2];
+      p.move(px, py + 0.17f, pz + 0.10f, 0.5f);
+      p.move(px, py + 0.17f, pz, 0.3f);
+      p.move(px, py, pz, 0.15f);
+      p.grasp();
+      p.move(px, py, pz + 0.02f, 0.1f);
+      p.move(px, py + 0.17f, pz + 0.02f, 0.25f);
+      const float gx = L::kRackLocation[0] + L::kRackPost[0],
+                  gy = L::kRackLocation[1] + L::kRackPost[1];
+      const float gz = 0.005f + L::kRackPost[2] + 0.004f;
+      p.move(px, py + 0.17f, gz + 0.12f, 0.3f);
+      p.move(gx, gy, gz + 0.12f, 0.5f);
+      p.move(gx, gy, gz, 0.15f);
+      p.release();
+      p.move(gx, gy, gz + 0.12f, 0.3f);
+      break;
+    }
+    case kPickInsert: {  // pick the vial out of the box, lower it into the rack's holder
+      P = per.pos[kPVial];
+      const float* R = per.pos[kPRack];
+      p.yaw = 1.5707963f;
+      s.grasp_object = static_cast<int16_t>(b.vial);
+      s.grasp_rigid = 1;
+      const float up = 0.23f;
+      p.move(P[0], P[1], P[2] + 0.14f, 0.5f);
+      p.move(P[0], P[1], P[2] + 0.02f, 0.2f);
+      p.grasp();
+      p.move(P[0], P[1], up, 0.3f);
+      const float hx = R[0] + L::kRackHole[0], hy = R[1] + L::kRackHole[1];
+      p.move(hx, hy, up, 0.4f);
+      p.move(hx, hy, R[2] + 0.005f + L::kVialHalf + 0.006f + 0.02f, 0.1f);
+      p.release();
+      p.move(hx, hy, up, 0.3f);
+      break;
+    }
+    case kPush: {  // fingers open behind the rack's rail, push it onto the conveyor
+      P = per.pos[kPRack];
+      p.yaw = 0;
+      const float z = 0.035f;
+      const float sx = P[0] + L::kRackRailX - 0.018f;
+      p.move(sx, P[1], 0.15f, 0.5f);
+      p.move(sx, P[1], z, 0.3f);
+      p.move(L::kPushTarget[0] + L::kRackRailX - 0.007f, L::kPushTarget[1], z, 0.12f);
+      p.move(L::kPushTarget[0] + L::kRackRailX - 0.03f, L::kPushTarget[1], 0.15f, 0.3f);
+      break;
+    }
+    case kButton: {  // closed fingers press the cap past its travel, lift, go back home
+      P = per.pos[kPButton];
+      p.yaw = 0;
+      s.gripper_closed = 1;
+      p.move(P[0], P[1], P[2] + 0.10f, 0.5f);
+      p.move(P[0], P[1], P[2] + 0.005f - 0.02f, 0.1f);
+      p.move(P[0], P[1], P[2] + 0.10f, 0.3f);
+      p.move(hand.start[0], hand.start[1], hand.start[2], 0.4f);
+      break;
+    }
+    default:
+      IGE_ASSERT(false, "skill index checked by VecEnv::check_actions");
+  }
+}
+
+}  // namespace ige::roman

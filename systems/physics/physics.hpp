@@ -1,0 +1,154 @@
+#pragma once
+/// The physics system: one Bullet btMultiBodyDynamicsWorld per env instance, built from a plain
+/// description (WorldSpec), stepped at a fixed rate. Bullet stays inside this library: callers see
+/// bodies and joints as indices and exchange poses and joint states as components.
+///
+/// Worlds are independent, so different envs may be stepped from different threads at the same
+/// time; all calls for one env must come from one thread at a time. Collision shapes are built
+/// once and shared by every world (they are read-only during a step).
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "components/physics.hpp"
+
+namespace ige::physics {
+
+/// Primitive collision shapes, sized like ige::ShapeInstance: box = half extents; sphere =
+/// radius in size[0]; capsule / cylinder = radius in size[0], half length along local z in size[2].
+enum class ShapeKind : uint8_t { kBox, kSphere, kCapsule, kCylinder };
+
+struct Primitive {
+  ShapeKind kind = ShapeKind::kBox;
+  float size[3] = {0, 0, 0};
+  float pos[3] = {0, 0, 0};      ///< in the owning link / body frame, metres
+  float quat[4] = {0, 0, 0, 1};  ///< (x, y, z, w)
+};
+
+enum class JointType : uint8_t { kFixed, kRevolute, kPrismatic };
+
+/// One link of a multibody and the joint that connects it to its parent.
+struct LinkSpec {
+  std::string name;
+  int parent = -1;  ///< index of the parent link in the same multibody, -1 = the base
+  JointType joint = JointType::kFixed;
+  float axis[3] = {0, 0, 1};        ///< joint axis in this link's frame
+  float origin_pos[3] = {0, 0, 0};  ///< this link's frame in the parent's frame at q = 0
+  float origin_quat[4] = {0, 0, 0, 1};
+  float lower = 0, upper = 0;     ///< joint limits (rad or m), used when lower < upper
+  float max_velocity = 0;         ///< rad/s or m/s (0: no limit)
+  float max_effort = 0;           ///< motor effort, Nm or N (0: no motor)
+  float mass = 0;                 ///< kg
+  float com[3] = {0, 0, 0};       ///< centre of mass in the link frame
+  float inertia[3] = {0, 0, 0};   ///< principal inertia at the COM, axes of the link frame
+  std::vector<Primitive> shapes;  ///< collision shapes in the link frame
+  float friction = 0.8f;
+};
+
+/// A tree of links on a base; a fixed base (mass 0) does not move.
+struct MultiBodySpec {
+  std::string name;
+  float base_pos[3] = {0, 0, 0};
+  float base_quat[4] = {0, 0, 0, 1};
+  bool fixed_base = true;
+  float base_mass = 0;
+  float base_com[3] = {0, 0, 0};
+  float base_inertia[3] = {0, 0, 0};
+  std::vector<Primitive> base_shapes;
+  float base_friction = 0.8f;
+  std::vector<LinkSpec> links;
+};
+
+/// A single rigid body; mass 0 makes it static.
+struct RigidBodySpec {
+  std::string name;
+  float mass = 0;
+  float pos[3] = {0, 0, 0};  ///< pose of the body frame (= its centre of mass)
+  float quat[4] = {0, 0, 0, 1};
+  std::vector<Primitive> shapes;
+  float friction = 0.8f;
+  float rolling_friction = 0.0f;
+};
+
+struct WorldSpec {
+  float gravity = -9.81f;  ///< along world z
+  float dt = 0.001f;       ///< seconds per step (1 kHz by default)
+  int solver_iterations = 20;
+  std::vector<MultiBodySpec> multibodies;
+  std::vector<RigidBodySpec> bodies;
+};
+
+/// Parses a URDF file with urdfdom into a fixed-base multibody spec (links in URDF order, parents
+/// before children). Box, cylinder and sphere collisions are kept; meshes are refused. Throws
+/// ige::UsageError naming the file when it does not parse or uses what is not supported.
+MultiBodySpec load_urdf(const std::string& path);
+
+/// The physics worlds of all env instances.
+class PhysicsWorlds {
+ public:
+  PhysicsWorlds(const WorldSpec& spec, int num_envs);
+  ~PhysicsWorlds();
+  PhysicsWorlds(const PhysicsWorlds&) = delete;
+  PhysicsWorlds& operator=(const PhysicsWorlds&) = delete;
+
+  int num_envs() const;
+  float dt() const;
+  /// Bodies: every multibody's base and links (in spec order), then the rigid bodies.
+  int num_bodies() const;
+  /// Joints: one slot per multibody link (fixed ones included, they just do nothing).
+  int num_joints() const;
+  int body_index(int multibody, int link) const;  ///< link -1 = the base
+  int rigid_body_index(int body) const;
+  int joint_index(int multibody, int link) const;
+
+  /// Back to the spec's start: joints at 0 (clamped into limits), bodies at their spec poses, all
+  /// velocities, motor targets, forces and grasps cleared.
+  void restore_initial(int env);
+  void set_joint_position(int env, int joint, float q);
+  void set_body_pose(int env, int rigid_body, const float pos[3], const float quat[4]);
+  /// After set_joint_position / set_body_pose: updates the multibodies' link transforms.
+  void sync_transforms(int env);
+
+  /// Velocity target of a joint's motor (joints with max_effort > 0).
+  void set_joint_velocity_target(int env, int joint, float velocity);
+  /// A force or torque on a joint for the next step only (springs).
+  void add_joint_force(int env, int joint, float force);
+  /// Sets a rigid body's linear velocity (world frame, m/s) and wakes it.
+  void set_body_linear_velocity(int env, int rigid_body, const float v[3]);
+  void body_linear_velocity(int env, int rigid_body, float out[3]) const;
+
+  /// One step of dt.
+  void step(int env);
+  /// The bare loop a raw Bullet program would run: stepSimulation `steps` times, nothing else.
+  void raw_step(int env, int steps);
+
+  /// Link-frame world poses of every body, out[num_bodies()].
+  void read_poses(int env, comp::Pose* out) const;
+  /// Joint positions and velocities, out[num_joints()] (0 for fixed joints).
+  void read_joints(int env, comp::JointState* out) const;
+
+  /// Whether bodies a and b have a contact point (distance <= 1 mm) after the last step.
+  bool touching(int env, int body_a, int body_b) const;
+  /// Sum of the normal contact forces (N) on body `body` in the last step.
+  float contact_force(int env, int body) const;
+
+  /// Grasp: ties `object` to multibody link `holder` where they are now. A rigid grasp keeps the
+  /// relative orientation (for carried objects); a pivot grasp only ties the point `pivot`
+  /// (world) and lets the object turn about it (for handles on joints). `max_force` (N) bounds
+  /// what the grasp holds before it slips. Returns false if the env already holds a grasp.
+  bool attach(int env, int holder, int object, bool rigid, const float pivot[3], float max_force);
+  void detach(int env);
+  /// The body held by the env's grasp, or -1.
+  int attached_body(int env) const;
+
+  /// Approximate bytes of Bullet state per env (worlds, bodies, constraints).
+  size_t bytes_per_env() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace ige::physics
