@@ -2,8 +2,11 @@
 // steps) with the OSMesa renderer, then says where the frames went.
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <memory>
 #include <sstream>
+
+#include <nlohmann/json.hpp>
 
 #include "apps/command.hpp"
 #include "engine/error.hpp"
@@ -14,6 +17,7 @@
 #include "systems/render/camera.hpp"
 #include "systems/render/png_writer.hpp"
 #include "systems/render/renderer.hpp"
+#include "trainers/checkpoint.hpp"
 
 namespace ige::app {
 namespace {
@@ -41,18 +45,52 @@ void parse_vec3(const std::string& flag, const std::string& text, float out[3]) 
     throw UsageError(flag + ": expected three comma-separated numbers x,y,z, got '" + text + "'");
 }
 
+// The checkpoint records the scene and variant but not the scene's other settings (DeepSea's
+// paper observation is normalised, so a size-8 policy would load on size 16). The run folder's
+// config.json holds the task as the trainer saw it: its goal text is made from the full scene
+// config, so a different one means the checkpoint is for another scene setup.
+void check_run_task(const std::string& checkpoint, const VecEnv& env) {
+  namespace fs = std::filesystem;
+  fs::path p(checkpoint);
+  if (fs::is_regular_file(p)) p = p.parent_path();
+  for (const fs::path& dir : {p, p.parent_path()}) {
+    std::ifstream in(dir / "config.json");
+    if (!in) continue;
+    nlohmann::json j = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+    if (j.is_discarded() || !j.contains("task") || !j["task"].contains("goal")) return;
+    const nlohmann::json& t = j["task"];
+    if (t["goal"].get<std::string>() != env.task().goal ||
+        t.value("max_episode_steps", 0) != env.task().max_episode_steps)
+      throw UsageError("--checkpoint: trained on " + j.value("scene", std::string("?")) +
+                       " with flags " + j.value("scene_args", nlohmann::json::object()).dump() +
+                       ", which is not the scene given here (pass the same scene flags)");
+    return;
+  }
+}
+
 // The action a policy takes in env 0. The oracle knows each scene's optimal play.
 class Policy {
  public:
-  Policy(const std::string& name, const VecEnv& env, uint64_t seed)
+  Policy(const std::string& name, const VecEnv& env, uint64_t seed, const std::string& checkpoint)
       : name_(name), env_(env), rng_(Pcg32::from(seed, 0x72656e646572ULL)) {
     deepsea_ = dynamic_cast<const deepsea::DeepSeaEnv*>(&env);
+    if (name_ == "checkpoint") {
+      // Loads and checks against the env's scene, variant and spaces (UsageError on a mismatch).
+      trained_ = std::make_unique<train::GreedyPolicy>(train::GreedyPolicy::load(checkpoint));
+      trained_->check_env(env);
+      check_run_task(checkpoint, env);
+    }
     if (name_ == "oracle" && !deepsea_)
       throw UsageError("--policy oracle: no oracle for --scene " + env.task().scene +
                        " in this build; allowed here: random");
   }
   int32_t act() {
     if (name_ == "random") return static_cast<int32_t>(rng_.below(env_.action_space().n));
+    if (trained_) {
+      int32_t a = 0;
+      trained_->act(env_.observations().first(env_.obs_dim()), 1, std::span<int32_t>(&a, 1));
+      return a;
+    }
     // DeepSea's optimal play: always the action that moves right (down-right in the paper's
     // variant; in bsuite's, whichever action the cell maps to "right").
     comp::GridPosition p = deepsea_->positions()[0];
@@ -66,6 +104,7 @@ class Policy {
   const VecEnv& env_;
   Pcg32 rng_;
   const deepsea::DeepSeaEnv* deepsea_ = nullptr;
+  std::unique_ptr<train::GreedyPolicy> trained_;
 };
 
 std::string frame_name(int episode, int t) {
@@ -85,11 +124,10 @@ void run_render(const RenderOptions& o) {
   if (o.policy != "random" && o.policy != "oracle" && o.policy != "checkpoint")
     throw UsageError("--policy: unknown policy '" + o.policy +
                      "'; allowed: random, oracle, checkpoint");
-  if (o.policy == "checkpoint")
-    throw UsageError(
-        "--policy checkpoint: this build has no checkpoint loader (trainers/) yet; allowed here: "
-        "random, oracle");
-  if (!o.checkpoint.empty()) throw UsageError("--checkpoint is only used with --policy checkpoint");
+  if (o.policy == "checkpoint" && o.checkpoint.empty())
+    throw UsageError("--policy checkpoint needs --checkpoint DIR (a run folder of ige train)");
+  if (o.policy != "checkpoint" && !o.checkpoint.empty())
+    throw UsageError("--checkpoint is only used with --policy checkpoint");
   if (o.fov != 0 && (o.fov <= 0 || o.fov >= 180))
     throw UsageError("--fov must be between 0 and 180 degrees, got " + std::to_string(o.fov));
   float cam_pos[3], cam_target[3];
@@ -100,7 +138,7 @@ void run_render(const RenderOptions& o) {
   auto env = make_env(o.scene.scene(), o.scene.args(), 1, exec);
   const SceneGeometry* geometry = env->geometry();
   if (!geometry) throw UsageError("--scene " + o.scene.scene() + " has no geometry to draw");
-  Policy policy(o.policy, *env, o.seed);
+  Policy policy(o.policy, *env, o.seed, o.checkpoint);
 
   std::error_code ec;
   fs::create_directories(o.out, ec);

@@ -90,6 +90,36 @@ with tempfile.TemporaryDirectory() as tmp:
         check(last.shape[:2] == (48, 64), f"64 x 48 frame, got {last.shape}")
         check(blue(cell(last, 8, 7, 7)), f"oracle ends on the goal: {cell(last, 8, 7, 7)}")
 
+    # A trained checkpoint (a short `ige train` run that solves DeepSea 8) drives the frames; a
+    # checkpoint for another scene setup is refused.
+    run_dir = os.path.join(tmp, "run")
+    t = subprocess.run([IGE, "train", "--scene", "deepsea", "--size", "8", "--method", "rl",
+                        "--env-steps", "20000", "--envs", "64", "--threads", "1", "--evals", "2",
+                        "--out", run_dir, "--quiet"], capture_output=True, text=True, timeout=300)
+    check(t.returncode == 0, f"ige train for the checkpoint: {t.stderr}")
+    if t.returncode == 0:
+        out = os.path.join(tmp, "ckpt")
+        r = run("--scene", "deepsea", "--size", "8", "--policy", "checkpoint", "--checkpoint",
+                run_dir, "--width", "64", "--height", "64", "--out", out)
+        check(r.returncode == 0, f"checkpoint render: {r.stderr}")
+        files = sorted(os.listdir(out)) if os.path.isdir(out) else []
+        check(len(files) == 8, f"checkpoint episode of 8 frames: {files}")
+        if files:
+            last = mpimg.imread(os.path.join(out, files[-1]))
+            check(blue(cell(last, 8, 7, 7)), "the trained policy ends on the goal")
+        for extra in (["--size", "16"], ["--variant", "bsuite"]):
+            out = os.path.join(tmp, "ckpt_bad")
+            r = run("--scene", "deepsea", *extra, "--policy", "checkpoint", "--checkpoint", run_dir,
+                    "--out", out)
+            check(r.returncode == 2 and "--checkpoint" in r.stderr,
+                  f"checkpoint for another scene {extra}: {r.returncode} {r.stderr!r}")
+            check(not os.path.exists(out), f"{extra}: nothing written for a mismatched checkpoint")
+    r = run("--scene", "deepsea", "--policy", "checkpoint", "--checkpoint", os.path.join(tmp, "no"),
+            "--out", os.path.join(tmp, "ckpt_none"))
+    check(r.returncode == 2 and "--checkpoint" in r.stderr, f"missing checkpoint: {r.stderr!r}")
+    r = run("--scene", "deepsea", "--policy", "checkpoint", "--out", os.path.join(tmp, "x"))
+    check(r.returncode == 2 and "--checkpoint" in r.stderr, f"--policy checkpoint alone: {r.stderr!r}")
+
     # Bad input: one line on stderr naming the flag, exit 2, nothing written.
     blocker = os.path.join(tmp, "a_file")
     open(blocker, "w").close()
