@@ -38,8 +38,8 @@ struct Camera {
   Eigen::Vector3f target{0.5f, 0.0f, 0.0f};    ///< point looked at, metres
   Eigen::Vector3f up{0.0f, 0.0f, 1.0f};        ///< world up hint (not parallel to the view)
   float vfov_deg = 60.0f;                      ///< vertical field of view, degrees, (0, 180)
-  int width = 128;                             ///< pixels, >= 1
-  int height = 96;                             ///< pixels, >= 1
+  int width = 160;                             ///< pixels, >= 1
+  int height = 120;                            ///< pixels, >= 1
 
   /// Unit forward, right and (orthogonal) up vectors of the view.
   void basis(Eigen::Vector3f& forward, Eigen::Vector3f& right, Eigen::Vector3f& true_up) const;
