@@ -1,0 +1,170 @@
+// `ige experiment`: a grid of training runs (methods x sizes x lambdas x seeds) and the paper's
+// figures as PNG (matplotlib via /usr/bin/python3 and scripts/plot_experiment.py), with the CSV
+// behind each figure.
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "apps/cmd_train_run.hpp"
+#include "engine/error.hpp"
+
+namespace ige::app {
+namespace {
+namespace fs = std::filesystem;
+
+struct ExperimentOptions {
+  TrainFlags train;
+  std::string methods = "rl,ige", sizes = "8", lambdas, plot_script, python = "/usr/bin/python3";
+  int seeds = 2;
+};
+
+std::vector<std::string> split(const std::string& s, const std::string& flag) {
+  std::vector<std::string> out;
+  std::stringstream in(s);
+  std::string x;
+  while (std::getline(in, x, ','))
+    if (!x.empty()) out.push_back(x);
+  if (out.empty()) throw UsageError(flag + ": give a comma-separated list");
+  return out;
+}
+
+std::string find_script(const std::string& given) {
+  if (!given.empty()) {
+    if (!fs::exists(given)) throw UsageError("--plot-script: no such file '" + given + "'");
+    return given;
+  }
+  std::vector<fs::path> cands{"scripts/plot_experiment.py"};
+  std::error_code ec;
+  fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec)
+    for (fs::path p = exe.parent_path(); !p.empty() && p != p.root_path(); p = p.parent_path())
+      cands.push_back(p / "scripts" / "plot_experiment.py");
+  for (auto& c : cands)
+    if (fs::exists(c)) return c.string();
+  throw UsageError("--plot-script: cannot find scripts/plot_experiment.py; give its path");
+}
+
+void run(ExperimentOptions& o) {
+  auto methods = split(o.methods, "--methods");
+  auto sizes = split(o.sizes, "--sizes");
+  std::vector<std::string> lambdas =
+      o.lambdas.empty() ? std::vector<std::string>{""} : split(o.lambdas, "--lambdas");
+  if (o.seeds < 1) throw UsageError("--seeds: must be >= 1");
+  for (auto& s : sizes)
+    if (s.find_first_not_of("0123456789") != std::string::npos)
+      throw UsageError("--sizes: '" + s + "' is not a grid size");
+  for (auto& l : lambdas)
+    if (!l.empty()) {
+      char* end = nullptr;
+      double v = std::strtod(l.c_str(), &end);
+      if (*end || !(v >= 0)) throw UsageError("--lambdas: '" + l + "' is not a lambda >= 0");
+    }
+  const std::string script = find_script(o.plot_script);
+  const std::string out = o.train.out.empty() ? "runs/experiment" : o.train.out;
+  // Resolve every config first, so a bad value fails before the first run.
+  struct Run {
+    RunOptions opt;
+    std::string method, size, lambda;
+    uint64_t seed;
+  };
+  std::vector<Run> runs;
+  for (auto& size : sizes)
+    for (auto& m : methods)
+      for (auto& lam : lambdas)
+        for (int s = 1; s <= o.seeds; ++s) {
+          TrainFlags f = o.train;
+          f.method = m;
+          train::TrainConfig c = f.resolve();
+          c.intrinsic.method = (m == "llm-argmax" || m == "llm-cot-argmax") ? "ige" : m;
+          if (m == "llm-cot-argmax") c.llm.cot = true;
+          c.seed = static_cast<uint64_t>(s);
+          if (!lam.empty()) {
+            double v = std::stod(lam);
+            if (train::method_uses_llm(c.intrinsic.method))
+              c.intrinsic.lambda_ige = v;
+            else
+              c.intrinsic.lambda_count = c.intrinsic.lambda_icm = c.intrinsic.lambda_rnd = v;
+          }
+          train::validate(c);
+          Run r;
+          r.method = m, r.size = size, r.lambda = lam, r.seed = c.seed;
+          r.opt.scene = o.train.scene.scene();
+          r.opt.args = o.train.scene.args();
+          r.opt.args["size"] = size;
+          r.opt.config = c;
+          r.opt.policy = (m == "llm-argmax" || m == "llm-cot-argmax") ? m : "";
+          r.opt.out = (fs::path(out) / ("size" + size) / m /
+                       ("lambda" + (lam.empty() ? std::string("default") : lam)) /
+                       ("seed" + std::to_string(s)))
+                          .string();
+          r.opt.progress = !o.train.quiet;
+          r.opt.label = "[size " + size + " " + m + (lam.empty() ? "" : " lambda " + lam) +
+                        " seed " + std::to_string(s) + "] ";
+          runs.push_back(std::move(r));
+        }
+  fs::create_directories(out);
+  std::ofstream curves(fs::path(out) / "curves.csv"), finals(fs::path(out) / "final.csv");
+  curves << "size,method,lambda,seed,env_steps,eval_return,eval_success\n";
+  finals << "size,method,lambda,seed,final_eval_return,final_eval_success,env_steps\n";
+  for (auto& r : runs) {
+    nlohmann::json s = run_training(r.opt);
+    const double lam = r.lambda.empty() ? (train::method_uses_llm(r.opt.config.intrinsic.method)
+                                               ? r.opt.config.intrinsic.lambda_ige
+                                               : r.opt.config.intrinsic.lambda_count)
+                                        : std::stod(r.lambda);
+    std::ifstream m(fs::path(r.opt.out) / "metrics.csv");
+    std::string line;
+    std::getline(m, line);
+    while (std::getline(m, line)) {
+      std::stringstream in(line);
+      std::vector<std::string> col;
+      std::string x;
+      while (std::getline(in, x, ',')) col.push_back(x);
+      if (col.size() < 5) continue;
+      curves << r.size << "," << r.method << "," << lam << "," << r.seed << "," << col[0] << ","
+             << col[3] << "," << col[4] << "\n";
+    }
+    finals << r.size << "," << r.method << "," << lam << "," << r.seed << ","
+           << s["final_eval_return"].get<double>() << "," << s["final_eval_success"].get<double>()
+           << "," << s["env_steps"].get<long long>() << "\n";
+    curves.flush(), finals.flush();
+  }
+  curves.close(), finals.close();
+  std::string cmd = o.python + " '" + script + "' '" + out + "'";
+  int rc = std::system(cmd.c_str());
+  if (rc != 0)
+    throw RuntimeFailure("plotting failed (" + cmd + "); the CSVs are in " + out +
+                         "; is python3-matplotlib installed?");
+  std::fprintf(stderr, "experiment: %zu runs; figures and CSVs in %s\n", runs.size(), out.c_str());
+  std::printf("%s\n", nlohmann::json{{"runs", runs.size()},
+                                     {"out", out},
+                                     {"curves_csv", (fs::path(out) / "curves.csv").string()},
+                                     {"final_csv", (fs::path(out) / "final.csv").string()},
+                                     {"returns_png", (fs::path(out) / "returns.png").string()}}
+                          .dump()
+                          .c_str());
+}
+
+CommandRegistrar reg("experiment", [](CLI::App& app) {
+  auto o = std::make_shared<ExperimentOptions>();
+  auto* cmd = app.add_subcommand(
+      "experiment",
+      "A grid of `ige train` runs and the paper's figures: DIR/returns.png (normalised eval "
+      "return vs env steps, mean and std over seeds, one panel per size) from DIR/curves.csv, "
+      "DIR/lambda_sensitivity.png from DIR/final.csv when several --lambdas are given");
+  o->train.add_to(cmd);
+  cmd->add_option("--methods", o->methods, "comma-separated methods")->capture_default_str();
+  cmd->add_option("--sizes", o->sizes, "comma-separated DeepSea sizes")->capture_default_str();
+  cmd->add_option("--seeds", o->seeds, "seeds per cell (1..N)")->capture_default_str();
+  cmd->add_option("--lambdas", o->lambdas, "comma-separated lambdas (default: --lambda)");
+  cmd->add_option("--plot-script", o->plot_script, "the plotting script (default: found)");
+  cmd->add_option("--python", o->python, "the Python with matplotlib")->capture_default_str();
+  cmd->callback([o] { run(*o); });
+});
+
+}  // namespace
+}  // namespace ige::app

@@ -1,0 +1,93 @@
+#!/usr/bin/python3
+"""Figures of `ige experiment` from the CSVs it wrote into DIR.
+
+DIR/returns.png: normalised evaluation return against env steps, mean and std shading over
+seeds, one panel per size, one line per method (and lambda when several).
+DIR/lambda_sensitivity.png (when DIR/final.csv holds more than one lambda): final normalised
+return against lambda per method and size.
+"""
+import csv
+import os
+import sys
+from collections import defaultdict
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def read(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def main(out):
+    curves = read(os.path.join(out, "curves.csv"))
+    finals = read(os.path.join(out, "final.csv"))
+    sizes = sorted({int(r["size"]) for r in curves} | {int(r["size"]) for r in finals})
+    lambdas = sorted({float(r["lambda"]) for r in finals})
+    fig, axes = plt.subplots(1, len(sizes), figsize=(5 * len(sizes), 4), squeeze=False)
+    for ax, size in zip(axes[0], sizes):
+        groups = defaultdict(lambda: defaultdict(dict))
+        for r in curves:
+            if int(r["size"]) != size:
+                continue
+            label = r["method"] + (f" (lambda {float(r['lambda']):g})" if len(lambdas) > 1 else "")
+            groups[label][int(r["seed"])][int(r["env_steps"])] = float(r["eval_return"])
+        for label, seeds in sorted(groups.items()):
+            steps = sorted({s for run in seeds.values() for s in run})
+            if len(steps) == 1:  # an untrained policy: one evaluation, drawn flat
+                vals = np.array([run[steps[0]] for run in seeds.values()])
+                ax.axhline(vals.mean(), linestyle="--", label=f"{label} ({len(vals)} seeds)")
+                continue
+            # Seeds share the evaluation steps when their configs match; else the common ones.
+            common = [s for s in steps if all(s in run for run in seeds.values())]
+            y = np.array([[run[s] for s in common] for run in seeds.values()])
+            x = np.array(common)
+            m, sd = y.mean(axis=0), y.std(axis=0)
+            ax.plot(x, m, label=f"{label} ({len(seeds)} seeds)")
+            ax.fill_between(x, m - sd, m + sd, alpha=0.2)
+        ax.set_title(f"DeepSea {size} x {size}")
+        ax.set_xlabel("env steps")
+        ax.set_ylabel("normalised eval return")
+        ax.set_ylim(-0.05, 1.05)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(os.path.join(out, "returns.png"), dpi=120)
+    print(os.path.join(out, "returns.png"))
+    if len(lambdas) > 1:
+        fig, axes = plt.subplots(1, len(sizes), figsize=(5 * len(sizes), 4), squeeze=False)
+        with open(os.path.join(out, "lambda_sensitivity.csv"), "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["size", "method", "lambda", "mean_final_eval_return", "std", "seeds"])
+            for ax, size in zip(axes[0], sizes):
+                by = defaultdict(lambda: defaultdict(list))
+                for r in finals:
+                    if int(r["size"]) == size:
+                        by[r["method"]][float(r["lambda"])].append(float(r["final_eval_return"]))
+                for method, d in sorted(by.items()):
+                    ls = sorted(d)
+                    m = np.array([np.mean(d[l]) for l in ls])
+                    sd = np.array([np.std(d[l]) for l in ls])
+                    for l, a, b in zip(ls, m, sd):
+                        w.writerow([size, method, l, a, b, len(d[l])])
+                    ax.errorbar(ls, m, yerr=sd, marker="o", capsize=3, label=method)
+                ax.set_xscale("log")
+                ax.set_title(f"DeepSea {size}: lambda sensitivity")
+                ax.set_xlabel("lambda_i")
+                ax.set_ylabel("final normalised eval return")
+                ax.set_ylim(-0.05, 1.05)
+                ax.grid(alpha=0.3)
+                ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(os.path.join(out, "lambda_sensitivity.png"), dpi=120)
+        print(os.path.join(out, "lambda_sensitivity.png"))
+
+
+if __name__ == "__main__":
+    if len(sys.argv) != 2:
+        sys.exit("usage: plot_experiment.py DIR")
+    main(sys.argv[1])
