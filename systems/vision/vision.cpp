@@ -188,6 +188,7 @@ struct VisionSystem::Impl {
   RTCDevice device = nullptr;
   std::atomic<int64_t> embree_bytes{0};
   int64_t proto_bytes = 0;
+  std::mutex error_mutex;  // Embree may report from any thread
   std::string error;
 
   std::mutex proto_mutex;  // guards protos for the rare prototype made after construction
@@ -202,6 +203,7 @@ struct VisionSystem::Impl {
 
   static void on_error(void* self, RTCError code, const char* str) {
     auto* impl = static_cast<Impl*>(self);
+    std::lock_guard<std::mutex> lock(impl->error_mutex);
     if (impl->error.empty())
       impl->error =
           "Embree error " + std::to_string(static_cast<int>(code)) + ": " + (str ? str : "");
@@ -591,6 +593,11 @@ void VisionSystem::update(int env_begin, int env_end, std::span<Pcg32> rngs) {
              "vision update: env range out of bounds");
   IGE_ASSERT(rngs.size() >= static_cast<size_t>(env_end),
              "vision update: rngs must be indexed by env");
+  for (int env = env_begin; env < env_end; ++env) update_env(env, rngs[static_cast<size_t>(env)]);
+}
+
+void VisionSystem::update_env(int env, Pcg32& rng) {
+  IGE_ASSERT(env >= 0 && env < num_envs_, "vision update: env out of range");
   Impl& m = *impl_;
   const auto ns = static_cast<size_t>(m.num_shapes);
   const size_t nt = tracked_.size(), no = names_.size();
@@ -598,108 +605,104 @@ void VisionSystem::update(int env_begin, int env_end, std::span<Pcg32> rngs) {
   auto& shapes = scratch_shapes();
   auto& sums = scratch_sums();
   sums.resize(nt * 3);
+  const auto e = static_cast<size_t>(env);
+  geometry_.shapes(env, shapes);
+  IGE_ASSERT(shapes.size() == ns, "vision: an env's shape count changed after construction");
 
-  for (int env = env_begin; env < env_end; ++env) {
-    const auto e = static_cast<size_t>(env);
-    geometry_.shapes(env, shapes);
-    IGE_ASSERT(shapes.size() == ns, "vision: an env's shape count changed after construction");
-
-    // Move what moved. Comparing every pose is a few hundred bytes per env; static shapes stay
-    // equal and cost no Embree call, and a scene reset that moves "static" shapes still works.
-    bool dirty = !m.committed[e];
-    for (size_t i = 0; i < ns; ++i) {
-      const ShapeInstance& s = shapes[i];
-      float* cached = &m.poses[(e * ns + i) * 7];
-      RTCGeometry inst = m.instances[e * ns + i];
-      const ProtoKey k = key_of(s);
-      bool changed = !same_pose(cached, s);
-      if (k != m.instance_key[e * ns + i]) {  // the shape changed size: point at another prototype
-        rtcSetGeometryInstancedScene(inst, m.proto_for(s));
-        m.instance_key[e * ns + i] = k;
-        changed = true;
-      }
-      if (!changed) continue;
-      float xfm[12];
-      shape_transform(s.pos, s.quat, xfm);
-      rtcSetGeometryTransform(inst, 0, RTC_FORMAT_FLOAT3X4_COLUMN_MAJOR, xfm);
-      rtcCommitGeometry(inst);
-      std::memcpy(cached, s.pos, 3 * sizeof(float));
-      std::memcpy(cached + 3, s.quat, 4 * sizeof(float));
-      dirty = true;
+  // Move what moved. Comparing every pose is a few hundred bytes per env; static shapes stay
+  // equal and cost no Embree call, and a scene reset that moves "static" shapes still works.
+  bool dirty = !m.committed[e];
+  for (size_t i = 0; i < ns; ++i) {
+    const ShapeInstance& s = shapes[i];
+    float* cached = &m.poses[(e * ns + i) * 7];
+    RTCGeometry inst = m.instances[e * ns + i];
+    const ProtoKey k = key_of(s);
+    bool changed = !same_pose(cached, s);
+    if (k != m.instance_key[e * ns + i]) {  // the shape changed size: point at another prototype
+      rtcSetGeometryInstancedScene(inst, m.proto_for(s));
+      m.instance_key[e * ns + i] = k;
+      changed = true;
     }
-    RTCScene scene = m.scenes[e];
-    if (dirty) {
-      rtcCommitScene(scene);
-      m.committed[e] = 1;
-    }
+    if (!changed) continue;
+    float xfm[12];
+    shape_transform(s.pos, s.quat, xfm);
+    rtcSetGeometryTransform(inst, 0, RTC_FORMAT_FLOAT3X4_COLUMN_MAJOR, xfm);
+    rtcCommitGeometry(inst);
+    std::memcpy(cached, s.pos, 3 * sizeof(float));
+    std::memcpy(cached + 3, s.quat, 4 * sizeof(float));
+    dirty = true;
+  }
+  RTCScene scene = m.scenes[e];
+  if (dirty) {
+    rtcCommitScene(scene);
+    m.committed[e] = 1;
+  }
 
-    const Camera& cam = cameras_[e];
-    Frame f;
-    f.scene = scene;
-    f.shapes = shapes.data();
-    f.width = cam.width, f.height = cam.height;
-    f.far = cfg_.far;
-    f.org = cam.position;
-    cam.basis(f.fwd, f.right, f.up);
-    f.sy = std::tan(0.5f * cam.vfov_deg * 3.14159265f / 180.0f);
-    f.sx = f.sy * static_cast<float>(cam.width) / static_cast<float>(cam.height);
-    f.ids = cfg_.store_images ? &ids_[e * pixels_] : nullptr;
-    f.depth = cfg_.store_images ? &depth_[e * pixels_] : nullptr;
-    f.counts = &counts_[e * no];
-    f.slot = slot_of_object_.data();
-    f.sums = sums.data();
-    std::fill_n(f.counts, no, 0u);
-    std::fill(sums.begin(), sums.end(), 0.0);
+  const Camera& cam = cameras_[e];
+  Frame f;
+  f.scene = scene;
+  f.shapes = shapes.data();
+  f.width = cam.width, f.height = cam.height;
+  f.far = cfg_.far;
+  f.org = cam.position;
+  cam.basis(f.fwd, f.right, f.up);
+  f.sy = std::tan(0.5f * cam.vfov_deg * 3.14159265f / 180.0f);
+  f.sx = f.sy * static_cast<float>(cam.width) / static_cast<float>(cam.height);
+  f.ids = cfg_.store_images ? &ids_[e * pixels_] : nullptr;
+  f.depth = cfg_.store_images ? &depth_[e * pixels_] : nullptr;
+  f.counts = &counts_[e * no];
+  f.slot = slot_of_object_.data();
+  f.sums = sums.data();
+  std::fill_n(f.counts, no, 0u);
+  std::fill(sums.begin(), sums.end(), 0.0);
 
-    switch (cfg_.packet) {
-      case 16:
-        rays_[e] += cast_packets<16>(f);
-        break;
-      case 8:
-        rays_[e] += cast_packets<8>(f);
-        break;
-      case 4:
-        rays_[e] += cast_packets<4>(f);
-        break;
-      default:
-        rays_[e] += cast_single(f);
-        break;
-    }
+  switch (cfg_.packet) {
+    case 16:
+      rays_[e] += cast_packets<16>(f);
+      break;
+    case 8:
+      rays_[e] += cast_packets<8>(f);
+      break;
+    case 4:
+      rays_[e] += cast_packets<4>(f);
+      break;
+    default:
+      rays_[e] += cast_single(f);
+      break;
+  }
 
-    // Perception. Every tracked object draws its noise whether or not it is seen, in tracked
-    // order, so an env's stream does not depend on what its camera saw.
-    Pcg32& rng = rngs[e];
-    for (size_t j = 0; j < nt; ++j) {
-      const uint16_t obj = tracked_[j];
-      const ShapeInstance* anchor = nullptr;
-      for (size_t i = 0; i < ns && !anchor; ++i)
-        if (shapes[i].object == obj) anchor = &shapes[i];
-      const float nx = static_cast<float>(rng.normal()), ny = static_cast<float>(rng.normal()),
-                  nz = static_cast<float>(rng.normal());
-      float* p = &perceived_[(e * nt + j) * 3];
-      if (anchor) {
-        float a[3] = {anchor->pos[0], anchor->pos[1], anchor->pos[2]};
-        const float* off = &anchor_offset_[3 * j];
-        if (off[0] != 0.0f || off[1] != 0.0f || off[2] != 0.0f) {
-          float m[12];
-          shape_transform(anchor->pos, anchor->quat, m);
-          for (int r = 0; r < 3; ++r) a[r] += m[r] * off[0] + m[3 + r] * off[1] + m[6 + r] * off[2];
-        }
-        p[0] = a[0] + sigma * nx;
-        p[1] = a[1] + sigma * ny;
-        p[2] = a[2] + sigma * nz;
-      } else {  // the object has no shape in this env: nothing to perceive
-        p[0] = p[1] = p[2] = std::numeric_limits<float>::quiet_NaN();
+  // Perception. Every tracked object draws its noise whether or not it is seen, in tracked
+  // order, so an env's stream does not depend on what its camera saw.
+  for (size_t j = 0; j < nt; ++j) {
+    const uint16_t obj = tracked_[j];
+    const ShapeInstance* anchor = nullptr;
+    for (size_t i = 0; i < ns && !anchor; ++i)
+      if (shapes[i].object == obj) anchor = &shapes[i];
+    const float nx = static_cast<float>(rng.normal()), ny = static_cast<float>(rng.normal()),
+                nz = static_cast<float>(rng.normal());
+    float* p = &perceived_[(e * nt + j) * 3];
+    if (anchor) {
+      float a[3] = {anchor->pos[0], anchor->pos[1], anchor->pos[2]};
+      const float* off = &anchor_offset_[3 * j];
+      if (off[0] != 0.0f || off[1] != 0.0f || off[2] != 0.0f) {
+        float m[12];
+        shape_transform(anchor->pos, anchor->quat, m);
+        for (int r = 0; r < 3; ++r) a[r] += m[r] * off[0] + m[3 + r] * off[1] + m[6 + r] * off[2];
       }
-      const uint32_t c = f.counts[obj];
-      float* cen = &centroid_[(e * nt + j) * 3];
-      for (int a = 0; a < 3; ++a)
-        cen[a] = c ? static_cast<float>(sums[3 * j + static_cast<size_t>(a)] / c)
-                   : std::numeric_limits<float>::quiet_NaN();
-      if (c >= min_pixels_u()) {
-        std::copy(p, p + 3, &last_seen_[(e * nt + j) * 3]);
-        seen_[e * nt + j] = 1;
-      }
+      p[0] = a[0] + sigma * nx;
+      p[1] = a[1] + sigma * ny;
+      p[2] = a[2] + sigma * nz;
+    } else {  // the object has no shape in this env: nothing to perceive
+      p[0] = p[1] = p[2] = std::numeric_limits<float>::quiet_NaN();
+    }
+    const uint32_t c = f.counts[obj];
+    float* cen = &centroid_[(e * nt + j) * 3];
+    for (int a = 0; a < 3; ++a)
+      cen[a] = c ? static_cast<float>(sums[3 * j + static_cast<size_t>(a)] / c)
+                 : std::numeric_limits<float>::quiet_NaN();
+    if (c >= min_pixels_u()) {
+      std::copy(p, p + 3, &last_seen_[(e * nt + j) * 3]);
+      seen_[e * nt + j] = 1;
     }
   }
 }

@@ -12,6 +12,12 @@
 /// prototypes are read-only after construction); nothing an env computes depends on which
 /// thread computes it, so results are identical for any thread count.
 ///
+/// Use from a scene (e.g. the gating env's perception, once per decision):
+///   VisionSystem vision(*env.geometry(), num_envs, cfg);      // after the shapes exist
+///   vision.update_env(env, rng);                              // in the per-env system
+///   if (vision.visible(env, id)) pos = vision.perceived_position(env, id);
+///   vision.reset_env(env);                                    // when the env resets
+///
 /// Embree lives only in vision.cpp; this header exposes plain types.
 #include <Eigen/Core>
 #include <cstdint>
@@ -97,6 +103,8 @@ class VisionSystem {
   /// `rngs[env]` (indexed by env, size >= env_end) whether or not the object is visible, so the
   /// streams advance the same way in every episode. Call from a system fused per env range.
   void update(int env_begin, int env_end, std::span<Pcg32> rngs);
+  /// update() of the single env `env`, drawing from `rng` (that env's stream).
+  void update_env(int env, Pcg32& rng);
   /// update() over all envs, split over the executor's threads.
   void update_all(Executor& exec, std::span<Pcg32> rngs);
   /// Forgets what env `env` has seen (call when the env resets).
