@@ -45,7 +45,7 @@ class GreedyPolicy {
  private:
   ActorCritic ac_;
   CheckpointInfo info_;
-  std::vector<float> norm_, logits_;
+  FloatVec norm_, logits_;
   MlpWork work_;
 };
 

@@ -8,13 +8,14 @@
 
 #include "engine/executor.hpp"
 #include "engine/rng.hpp"
+#include "trainers/mlp.hpp"
 
 namespace ige::train {
 
 /// fn(chunk, first_row, rows, grad_of_chunk) for each chunk of `chunk_rows` rows of [0, rows);
 /// `grad` (zeroed here) gets the ordered sum.
 template <class Fn>
-void chunked_grad(Executor& exec, int rows, int chunk_rows, std::vector<std::vector<float>>& bufs,
+void chunked_grad(Executor& exec, int rows, int chunk_rows, std::vector<FloatVec>& bufs,
                   std::span<float> grad, Fn fn) {
   const int chunks = (rows + chunk_rows - 1) / chunk_rows;
   if (static_cast<int>(bufs.size()) < chunks) bufs.resize(static_cast<size_t>(chunks));

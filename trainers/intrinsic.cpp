@@ -44,7 +44,7 @@ class IgeModule final : public IntrinsicModule {
 
  private:
   llm::RatingService& svc_;
-  std::vector<float> ratings_;
+  FloatVec ratings_;
   std::vector<uint8_t> found_;
 };
 
@@ -144,9 +144,9 @@ class RndModule final : public IntrinsicModule {
   int chunk_;
   RunningMeanStd obs_rms_, ret_rms_;
   std::vector<double> rff_;
-  std::vector<float> x_, tgt_, rets_, grad_;
+  FloatVec x_, tgt_, rets_, grad_;
   std::vector<MlpWork> work_;
-  std::vector<std::vector<float>> bufs_;
+  std::vector<FloatVec> bufs_;
   std::vector<ChunkWork> cwork_;
   std::vector<int> idx_;
 };
@@ -287,8 +287,8 @@ class IcmModule final : public IntrinsicModule {
   size_t np_ = 0;
   Adam adam_;
   RunningMeanStd obs_rms_;
-  std::vector<float> grad_, params_, x1_, x2_;
-  std::vector<std::vector<float>> bufs_;
+  FloatVec grad_, params_, x1_, x2_;
+  std::vector<FloatVec> bufs_;
   std::vector<ChunkWork> cwork_;
   std::vector<int> idx_;
 };

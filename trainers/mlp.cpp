@@ -8,12 +8,14 @@ namespace ige::train {
 
 Mlp::Mlp(std::vector<int> sizes) : sizes_(std::move(sizes)) {
   IGE_ASSERT(sizes_.size() >= 2, "an MLP needs an input and an output size");
+  // Every weight and bias block starts on a 64-byte boundary (16 floats), like the buffer.
+  auto pad = [](size_t x) { return (x + 15) / 16 * 16; };
   size_t off = 0;
   for (size_t l = 0; l + 1 < sizes_.size(); ++l) {
     w_off_.push_back(off);
-    off += static_cast<size_t>(sizes_[l]) * static_cast<size_t>(sizes_[l + 1]);
+    off = pad(off + static_cast<size_t>(sizes_[l]) * static_cast<size_t>(sizes_[l + 1]));
     b_off_.push_back(off);
-    off += static_cast<size_t>(sizes_[l + 1]);
+    off = pad(off + static_cast<size_t>(sizes_[l + 1]));
   }
   params_.assign(off, 0.0f);
 }

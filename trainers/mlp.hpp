@@ -18,6 +18,9 @@ using Mat = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor
 using MatMap = Eigen::Map<Mat>;
 using ConstMatMap = Eigen::Map<const Mat>;
 using RowVec = Eigen::Matrix<float, 1, Eigen::Dynamic>;
+/// Float buffers that Eigen maps: 64-byte aligned, so Eigen takes the same (alignment-dependent)
+/// code path for a buffer whichever thread allocated it; results then match across thread counts.
+using FloatVec = std::vector<float, Eigen::aligned_allocator<float>>;
 
 /// Activations of one forward pass (h[0] is not stored: the input is the caller's).
 struct MlpWork {
@@ -55,7 +58,7 @@ class Mlp {
   Eigen::Map<const RowVec> bias(size_t l) const;
   std::vector<int> sizes_;
   std::vector<size_t> w_off_, b_off_;
-  std::vector<float> params_;
+  FloatVec params_;
 };
 
 /// Adam (Kingma and Ba 2015) over a flat parameter array.

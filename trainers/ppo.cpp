@@ -40,7 +40,7 @@ EvalResult evaluate_greedy(const ActorCritic& ac, VecEnv& env, uint64_t seed, Ex
                            int chunk_rows) {
   const int n = env.num_envs(), d = static_cast<int>(env.obs_dim()), a = ac.num_actions;
   env.reset(seed);
-  std::vector<float> obs(static_cast<size_t>(n) * d), logits(static_cast<size_t>(n) * a), vals;
+  FloatVec obs(static_cast<size_t>(n) * d), logits(static_cast<size_t>(n) * a), vals;
   std::vector<int32_t> act(static_cast<size_t>(n));
   std::vector<double> ret(static_cast<size_t>(n), 0.0);
   std::vector<uint8_t> finished(static_cast<size_t>(n), 0);
@@ -110,7 +110,7 @@ PpoTrainer::PpoTrainer(VecEnv& env, VecEnv* eval_env, const TrainConfig& config,
   logp_.resize(rows), values_.resize(rows), rew_e_.resize(rows), boot_.resize(rows);
   rew_.resize(rows), adv_.resize(rows), ret_.resize(rows), act_.resize(rows), done_.resize(rows);
   if (need_obs_) raw_obs_.resize(rows * d_), raw_next_.resize(rows * d_);
-  bonus_.assign(modules_.size(), std::vector<float>(rows, 0.0f));
+  bonus_.assign(modules_.size(), FloatVec(rows, 0.0f));
   keys_.resize(static_cast<size_t>(n_));
   next_value_.resize(static_cast<size_t>(n_));
   next_obs_n_.resize(static_cast<size_t>(n_) * d_);
@@ -194,7 +194,7 @@ void PpoTrainer::collect(float progress) {
       t0 = Clock::now();
       const int m = static_cast<int>(trunc_idx_.size());
       auto fin = env_.final_observations();
-      std::vector<float> raw_rows(static_cast<size_t>(m) * d_);
+      FloatVec raw_rows(static_cast<size_t>(m) * d_);
       for (int j = 0; j < m; ++j)
         std::copy_n(fin.begin() + static_cast<ptrdiff_t>(
                                       static_cast<size_t>(trunc_idx_[static_cast<size_t>(j)]) * d_),

@@ -87,25 +87,25 @@ class PpoTrainer {
   std::vector<Pcg32> env_rng_;
   Pcg32 rng_;
   // Rollout buffers, [T x N] rows.
-  std::vector<float> obs_, logits_, logp_, values_, rew_e_, boot_, rew_, adv_, ret_;
+  FloatVec obs_, logits_, logp_, values_, rew_e_, boot_, rew_, adv_, ret_;
   std::vector<int32_t> act_;
   std::vector<uint8_t> done_;
-  std::vector<float> raw_obs_, raw_next_;
-  std::vector<std::vector<float>> bonus_;
+  FloatVec raw_obs_, raw_next_;
+  std::vector<FloatVec> bonus_;
   std::vector<uint64_t> keys_;
-  std::vector<float> next_value_, next_obs_n_, step_logits_;
+  FloatVec next_value_, next_obs_n_, step_logits_;
   std::vector<double> ep_ret_;
   ForwardWork fwork_;
   // Update scratch.
   std::vector<int> idx_;
-  std::vector<float> grad_;
-  std::vector<std::vector<float>> bufs_;
+  FloatVec grad_;
+  std::vector<FloatVec> bufs_;
   struct ChunkWork {
     Mat x, dl, dv;
     MlpWork wa, wc;
   };
   std::vector<ChunkWork> cwork_;
-  std::vector<float> trunc_obs_, trunc_vals_, trunc_logits_;
+  FloatVec trunc_obs_, trunc_vals_, trunc_logits_;
   std::vector<int> trunc_idx_;
   // Statistics since the last evaluation.
   double train_ret_sum_ = 0, intrinsic_sum_ = 0, w_now_ = 1;

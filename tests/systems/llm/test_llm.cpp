@@ -1,0 +1,252 @@
+// The LLM system: reply parser, prompts, the rules rater, the SQLite dictionary and the rating
+// service (cache, de-duplicated misses, replay).
+#include <doctest/doctest.h>
+#include <sqlite3.h>
+#include <unistd.h>
+
+#include <filesystem>
+
+#include "engine/error.hpp"
+#include "engine/executor.hpp"
+#include "scenes/registry.hpp"
+#include "systems/llm/dictionary.hpp"
+#include "systems/llm/prefill.hpp"
+#include "systems/llm/prompt.hpp"
+#include "systems/llm/rater.hpp"
+#include "systems/llm/rating_service.hpp"
+#include "systems/llm/reply.hpp"
+
+using namespace ige;
+using namespace ige::llm;
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::vector<std::string> kDeep = {"down", "down-right"};
+const std::vector<std::string> kRoman = {"Pull",       "PickDrop", "RotateOpen", "PickPlace",
+                                         "PickInsert", "Push",     "Button"};
+
+std::string tmp_file(const std::string& name) {
+  fs::path p = fs::temp_directory_path() / ("ige-test-" + std::to_string(::getpid()) + "-" + name);
+  for (const char* s : {"", "-wal", "-shm"}) fs::remove(p.string() + s);
+  return p.string();
+}
+
+TaskInfo deep_task(int n) {
+  Executor exec(1);
+  auto env = make_env("deepsea", {{"size", std::to_string(n)}}, 1, exec);
+  return env->task();
+}
+
+TaskInfo roman_task() {
+  TaskInfo t;
+  t.scene = "roman";
+  t.variant = "case7";
+  t.goal = "Run the seven sub-tasks in order.";
+  t.action_names = kRoman;
+  return t;
+}
+
+std::string roman_state(int done) {
+  static const char* names[] = {"drawer_open",  "cover_removed",    "door_open",     "rack_placed",
+                                "vial_in_rack", "rack_on_conveyor", "button_pressed"};
+  std::string s = "Hand at (0.30, 0.10, 0.40) m. ";
+  for (int k = 0; k < 7; ++k)
+    s += std::string(names[k]) + "=" + (k < done ? "true" : "false") + " ";
+  return s + "visible=drawer,box,door";
+}
+
+}  // namespace
+
+TEST_CASE("parse_reply finds the ratings in bare JSON, prose and code fences") {
+  auto r = parse_reply(R"({"ratings": {"down": 0.2, "down-right": 1}})", kDeep);
+  REQUIRE(r.ok);
+  CHECK(r.ratings == std::vector<float>{0.2f, 1.0f});
+  r = parse_reply(
+      "Sure! Here you go:\n```json\n{\"ratings\": {\"down-right\": 0.9, \"down\": 0.1}}\n```\nGood "
+      "luck {:",
+      kDeep);
+  REQUIRE(r.ok);
+  CHECK(r.ratings == std::vector<float>{0.1f, 0.9f});
+  // Chain of thought with a brace in the reasoning: the last object with "ratings" wins.
+  r = parse_reply(
+      "Think: set {a, b} matters. {\"note\": 1}\n{\"ratings\": {\"down\": 0, \"down-right\": 1, "
+      "\"extra\": 5}}",
+      kDeep);
+  REQUIRE(r.ok);
+  CHECK(r.ratings == std::vector<float>{0.0f, 1.0f});
+}
+
+TEST_CASE("parse_reply rejects prose, a missing action, out-of-range and non-numbers") {
+  CHECK_FALSE(parse_reply("I think down-right is best.", kDeep).ok);
+  auto r = parse_reply(R"({"ratings": {"down": 0.5}})", kDeep);
+  CHECK_FALSE(r.ok);
+  CHECK(r.error.find("down-right") != std::string::npos);
+  CHECK_FALSE(parse_reply(R"({"ratings": {"down": 1.5, "down-right": 0}})", kDeep).ok);
+  CHECK_FALSE(parse_reply(R"({"ratings": {"down": -0.1, "down-right": 0}})", kDeep).ok);
+  CHECK_FALSE(parse_reply(R"({"ratings": {"down": "high", "down-right": 0}})", kDeep).ok);
+  CHECK_FALSE(parse_reply(R"({"ratings": [0, 1]})", kDeep).ok);
+  CHECK_FALSE(parse_reply(R"({"rating": {"down": 0, "down-right": 1}})", kDeep).ok);
+}
+
+TEST_CASE("prompts name every action and carry phi(s); versions differ by style") {
+  TaskInfo t = deep_task(8);
+  std::string p = state_prompt(t, "Agent position: x=0, y=0.", PromptStyle::kDirect);
+  CHECK(p.find("- down\n") != std::string::npos);
+  CHECK(p.find("- down-right") != std::string::npos);
+  CHECK(p.find("Agent position: x=0, y=0.") != std::string::npos);
+  CHECK(system_prompt(t, PromptStyle::kDirect).find(t.goal) != std::string::npos);
+  CHECK(system_prompt(t, PromptStyle::kChainOfThought).find("step by step") != std::string::npos);
+  CHECK(prompt_version(PromptStyle::kDirect) != prompt_version(PromptStyle::kChainOfThought));
+}
+
+TEST_CASE("the rules rater reads DeepSea states from the prompt text") {
+  TaskInfo t = deep_task(8);
+  Executor exec(1);
+  auto env = make_env("deepsea", {{"size", "8"}}, 1, exec);
+  env->reset(0);
+  auto rater = make_rules_rater(0.0, 1);
+  std::vector<RateRequest> req{
+      {system_prompt(t, PromptStyle::kDirect),
+       state_prompt(t, env->state_text(0), PromptStyle::kDirect)},
+      {"", state_prompt(t, "Grid size: 8 x 8. Agent position: x=0, y=3. Goal position: x=7, y=7.",
+                        PromptStyle::kDirect)},
+      {"", state_prompt(t, "Grid size: 8 x 8. Agent position: x=7, y=5. Goal position: x=7, y=7.",
+                        PromptStyle::kChainOfThought)}};
+  std::vector<RateReply> rep(req.size());
+  rater->rate(req, kDeep, rep);
+  REQUIRE(rep[0].ok);
+  CHECK(rep[0].ratings == std::vector<float>{0.0f, 1.0f});  // on the diagonal: down-right
+  REQUIRE(rep[1].ok);
+  CHECK(rep[1].ratings == std::vector<float>{0.0f, 0.0f});  // the goal is out of reach
+  REQUIRE(rep[2].ok);
+  CHECK(rep[2].ratings == std::vector<float>{1.0f, 1.0f});  // in the goal column
+  CHECK(rep[2].text.find('\n') != std::string::npos);       // CoT: reasoning, then JSON
+}
+
+TEST_CASE("the rules rater rates ROMAN: the first unfinished sub-task's skill") {
+  TaskInfo t = roman_task();
+  auto rater = make_rules_rater(0.0, 1);
+  for (int done = 0; done <= 7; ++done) {
+    std::vector<RateRequest> req{{"", state_prompt(t, roman_state(done), PromptStyle::kDirect)}};
+    std::vector<RateReply> rep(1);
+    rater->rate(req, kRoman, rep);
+    REQUIRE(rep[0].ok);
+    for (int k = 0; k < 7; ++k)
+      CHECK(rep[0].ratings[static_cast<size_t>(k)] == (k == done ? 1.0f : 0.0f));
+  }
+}
+
+TEST_CASE("the rules rater's error rate flips about that share of states, the same every time") {
+  TaskInfo t = deep_task(64);
+  auto rater = make_rules_rater(0.3, 7);
+  std::vector<RateRequest> req;
+  for (int y = 0; y < 63; ++y)
+    for (int x = 0; x <= y; ++x)
+      req.push_back({"", state_prompt(t,
+                                      "Agent position: x=" + std::to_string(x) + ", y=" +
+                                          std::to_string(y) + ". Goal position: x=63, y=63.",
+                                      PromptStyle::kDirect)});
+  std::vector<RateReply> a(req.size()), b(req.size());
+  rater->rate(req, kDeep, a);
+  auto clean = make_rules_rater(0.0, 7);
+  clean->rate(req, kDeep, b);
+  int flipped = 0;
+  for (size_t i = 0; i < req.size(); ++i) {
+    REQUIRE(a[i].ok);
+    if (a[i].ratings != b[i].ratings) ++flipped;
+    CHECK(rules_reply_text(req[i], 0.3, 7) == a[i].text);
+  }
+  double share = static_cast<double>(flipped) / static_cast<double>(req.size());
+  CHECK(share > 0.25);
+  CHECK(share < 0.35);
+}
+
+TEST_CASE("dictionary: stores, reloads, counts; rejects out-of-range ratings") {
+  std::string path = tmp_file("dict.sqlite");
+  DictKey key{"deepsea/paper", "abc", "v1"};
+  {
+    Dictionary d(path);
+    d.add_context(key, "system");
+    d.insert(key, kDeep, {{5, "s5", {0.0f, 1.0f}}, {9, "s9", {0.5f, 0.25f}}}, "rules", "rules-v1");
+    CHECK_THROWS_AS(d.insert(key, kDeep, {{11, "s11", {2.0f, 0.0f}}}, "rules", "rules-v1"),
+                    RuntimeFailure);
+  }
+  Dictionary d(path, true);
+  DictStats s = d.stats();
+  CHECK(s.states == 2);
+  CHECK(s.entries == 4);
+  std::map<uint64_t, std::vector<float>> got;
+  d.load(key, kDeep, [&](uint64_t k, const std::vector<float>& r) { got[k] = r; });
+  CHECK(got.size() == 2);
+  CHECK(got[9] == std::vector<float>{0.5f, 0.25f});
+  int rows = 0;
+  d.dump([&](const DictRow& r) {
+    ++rows;
+    CHECK(r.backend == "rules");
+  });
+  CHECK(rows == 4);
+  CHECK_THROWS_AS(Dictionary(tmp_file("missing.sqlite"), true), RuntimeFailure);
+}
+
+TEST_CASE("rating service: de-duplicated misses, one query per state, replay counts misses") {
+  std::string path = tmp_file("svc.sqlite");
+  Executor exec(2);
+  auto env = make_env("deepsea", {{"size", "8"}}, 64, exec);
+  env->reset(3);
+  std::vector<uint64_t> keys(64);
+  std::vector<float> r(128);
+  std::vector<uint8_t> found(64);
+  {
+    RatingService svc(env->task(), PromptStyle::kDirect, make_rules_rater(0, 1), path);
+    env->state_keys(keys);
+    svc.lookup(*env, keys, exec, r, found);
+    CHECK(svc.counters().queries == 1);  // 64 envs, one start state
+    CHECK(svc.counters().hits == 0);
+    for (int i = 0; i < 64; ++i) CHECK(found[static_cast<size_t>(i)] == 1);
+    CHECK(r[1] == 1.0f);
+    std::vector<int32_t> act(64);
+    for (int i = 0; i < 64; ++i) act[static_cast<size_t>(i)] = i % 2;
+    env->step(act);
+    env->state_keys(keys);
+    svc.lookup(*env, keys, exec, r, found);
+    CHECK(svc.counters().queries == 3);  // two new states
+    CHECK(svc.size() == 3);
+  }
+  // A second service on the same file answers everything from D.
+  env->reset(3);
+  RatingService again(env->task(), PromptStyle::kDirect, make_rules_rater(0, 1), path);
+  CHECK(again.size() == 3);
+  env->state_keys(keys);
+  again.lookup(*env, keys, exec, r, found);
+  CHECK(again.counters().queries == 0);
+  CHECK(again.counters().hits == 64);
+  // Replay: no rater; an unseen state is a miss, never invented.
+  RatingService replay(env->task(), PromptStyle::kDirect, nullptr, path);
+  std::vector<int32_t> down(64, 0);
+  for (int s = 0; s < 3; ++s) env->step(down);
+  env->state_keys(keys);
+  replay.lookup(*env, keys, exec, r, found);
+  CHECK(replay.counters().misses == 64);
+  CHECK(found[0] == 0);
+  // A different size is another context: nothing shared.
+  auto env16 = make_env("deepsea", {{"size", "16"}}, 1, exec);
+  RatingService other(env16->task(), PromptStyle::kDirect, make_rules_rater(0, 1), path);
+  CHECK(other.size() == 0);
+}
+
+TEST_CASE("prefill rates every reachable DeepSea state") {
+  std::string path = tmp_file("prefill.sqlite");
+  Executor exec(1);
+  auto env = make_env("deepsea", {{"size", "10"}}, 1, exec);
+  RatingService svc(env->task(), PromptStyle::kDirect, make_rules_rater(0, 1), path);
+  auto r = prefill(
+      [&](int n) {
+        return make_env("deepsea", {{"size", "10"}}, n, exec);
+      },
+      svc, 1, 100000);
+  // Rows 0..8 are decision states (the bottom row ends the episode): x <= y there.
+  CHECK(r.states_found == 9 * 10 / 2);
+  CHECK(r.states_rated == 45);
+  CHECK(svc.counters().queries == 45);
+}

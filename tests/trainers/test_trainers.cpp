@@ -1,0 +1,274 @@
+// Trainers: MLP gradients, Adam, normalisers, PPO determinism over thread counts and learning,
+// intrinsic modules, checkpoints.
+#include <doctest/doctest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include "engine/error.hpp"
+#include "engine/executor.hpp"
+#include "scenes/registry.hpp"
+#include "systems/llm/rating_service.hpp"
+#include "trainers/checkpoint.hpp"
+#include "trainers/config.hpp"
+#include "trainers/intrinsic.hpp"
+#include "trainers/mlp.hpp"
+#include "trainers/ppo.hpp"
+#include "trainers/ratings.hpp"
+
+using namespace ige;
+using namespace ige::train;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string tmp_dir(const std::string& name) {
+  fs::path p =
+      fs::temp_directory_path() / ("ige-train-test-" + std::to_string(::getpid()) + "-" + name);
+  fs::remove_all(p);
+  fs::create_directories(p);
+  return p.string();
+}
+
+TrainConfig small_config(int envs, int64_t steps) {
+  TrainConfig c;
+  c.ppo.num_envs = envs;
+  c.ppo.rollout_steps = 8;
+  c.ppo.chunk_rows = 32;
+  c.env_steps = steps;
+  c.eval_envs = 4;
+  c.evals = 3;
+  return c;
+}
+
+struct RunOut {
+  std::vector<MetricsRow> history;
+  std::vector<float> actor;
+};
+
+RunOut run(const std::string& method, int threads, int size, int64_t steps) {
+  Executor exec(threads);
+  TrainConfig c = small_config(64, steps);
+  c.intrinsic.method = method;
+  c.threads = threads;
+  SceneArgs a{{"size", std::to_string(size)}};
+  auto env = make_env("deepsea", a, c.ppo.num_envs, exec);
+  auto eval = make_env("deepsea", a, c.eval_envs, exec);
+  std::unique_ptr<llm::RatingService> svc;
+  if (method_uses_llm(method)) svc = make_rating_service(c.llm, env->task(), "", false, c.seed);
+  auto mods = make_modules(c, static_cast<int>(env->obs_dim()), env->action_space().n, svc.get());
+  PpoTrainer t(*env, eval.get(), c, exec, std::move(mods), svc.get());
+  t.train({});
+  RunOut o;
+  o.history = t.history();
+  auto p = t.model().actor.params();
+  o.actor.assign(p.begin(), p.end());
+  return o;
+}
+
+}  // namespace
+
+TEST_CASE("MLP backward matches finite differences") {
+  Mlp net({3, 5, 4, 2});
+  Pcg32 rng = Pcg32::from(1, 2);
+  net.init_orthogonal(rng, 1.0f, 1.0f);
+  for (auto& p : net.params()) p += 0.1f * static_cast<float>(rng.normal());
+  Mat x(4, 3);
+  for (int i = 0; i < x.size(); ++i) x.data()[i] = static_cast<float>(rng.normal());
+  Mat target(4, 2);
+  target.setConstant(0.3f);
+  auto loss = [&](const Mlp& m) {
+    MlpWork w;
+    m.forward(x, w);
+    return 0.5 * static_cast<double>((w.h.back() - target).squaredNorm());
+  };
+  MlpWork w;
+  net.forward(x, w);
+  Mat dout = w.h.back() - target;
+  std::vector<float> g(net.num_params(), 0.0f);
+  net.backward(x, w, dout, g, true);
+  for (size_t k = 0; k < net.num_params(); k += 3) {
+    Mlp p = net, m = net;
+    p.params()[k] += 1e-3f;
+    m.params()[k] -= 1e-3f;
+    double num = (loss(p) - loss(m)) / 2e-3;
+    CHECK(g[k] == doctest::Approx(num).epsilon(0.02).scale(1.0));
+  }
+  // Input gradient too (ICM backpropagates through its feature net with it).
+  Mat xp = x;
+  xp(1, 2) += 1e-3f;
+  MlpWork wp;
+  net.forward(xp, wp);
+  double lp = 0.5 * static_cast<double>((wp.h.back() - target).squaredNorm());
+  CHECK(w.dx(1, 2) == doctest::Approx((lp - loss(net)) / 1e-3).epsilon(0.03).scale(1.0));
+}
+
+TEST_CASE("orthogonal init gives orthonormal columns scaled by the gain") {
+  Mlp net({64, 16});
+  Pcg32 rng = Pcg32::from(3, 4);
+  net.init_orthogonal(rng, 1.0f, 2.0f);
+  ConstMatMap w(net.params().data(), 64, 16);
+  Mat wtw = w.transpose() * w;
+  for (int i = 0; i < 16; ++i)
+    for (int j = 0; j < 16; ++j)
+      CHECK(wtw(i, j) == doctest::Approx(i == j ? 4.0 : 0.0).epsilon(1e-4).scale(1.0));
+}
+
+TEST_CASE("Adam minimises a quadratic; RunningMeanStd matches the batch statistics") {
+  std::vector<float> p{5.0f, -3.0f}, g(2);
+  Adam adam(2);
+  for (int i = 0; i < 2000; ++i) {
+    g[0] = 2 * (p[0] - 1), g[1] = 2 * (p[1] + 2);
+    adam.step(p, g, 0.05f);
+  }
+  CHECK(p[0] == doctest::Approx(1.0).epsilon(1e-2));
+  CHECK(p[1] == doctest::Approx(-2.0).epsilon(1e-2));
+  RunningMeanStd rms(2);
+  std::vector<float> a{1, 10, 3, 20}, b{5, 30, 7, 40};
+  rms.update(a, 2);
+  rms.update(b, 2);
+  CHECK(rms.mean()[0] == doctest::Approx(4.0).epsilon(1e-3));
+  CHECK(rms.mean()[1] == doctest::Approx(25.0).epsilon(1e-3));
+  CHECK(rms.var()[0] == doctest::Approx(5.0).epsilon(1e-3));    // var of 1, 3, 5, 7
+  CHECK(rms.var()[1] == doctest::Approx(125.0).epsilon(1e-3));  // var of 10 .. 40
+}
+
+TEST_CASE("PPO gives the same metrics and weights with 1 and 2 threads") {
+  for (const char* m : {"rl", "ige+rnd", "icm", "count"}) {
+    CAPTURE(m);
+    RunOut a = run(m, 1, 6, 12000), b = run(m, 2, 6, 12000);
+    REQUIRE(a.history.size() == b.history.size());
+    for (size_t i = 0; i < a.history.size(); ++i) {
+      CHECK(a.history[i].eval_return == b.history[i].eval_return);
+      CHECK(a.history[i].train_return == b.history[i].train_return);
+      CHECK(a.history[i].intrinsic_mean == b.history[i].intrinsic_mean);
+    }
+    CHECK(a.actor == b.actor);
+  }
+}
+
+TEST_CASE("PPO solves DeepSea 6 with extrinsic reward alone") {
+  RunOut o = run("rl", 2, 6, 120000);
+  CHECK(o.history.back().eval_return == doctest::Approx(1.0));
+}
+
+TEST_CASE("IGE-LLM with the rules rater solves DeepSea 20, where plain RL does not") {
+  RunOut ige = run("ige", 2, 20, 300000);
+  CHECK(ige.history.back().eval_return == doctest::Approx(1.0));
+  // One query per visited decision state (x <= y < 19), never more.
+  CHECK(ige.history.back().llm_queries > 0);
+  CHECK(ige.history.back().llm_queries == ige.history.back().dict_size);
+  CHECK(ige.history.back().llm_queries <= 20 * 19 / 2);
+  RunOut rl = run("rl", 2, 20, 300000);
+  CHECK(rl.history.back().eval_return == doctest::Approx(0.0));
+}
+
+TEST_CASE("w_i decays linearly to 0 over the decay fraction") {
+  Executor exec(1);
+  TrainConfig c = small_config(16, 16 * 8 * 10);
+  c.intrinsic.method = "ige";
+  c.intrinsic.decay_fraction = 0.5;
+  c.evals = 10;
+  auto env = make_env("deepsea", {{"size", "5"}}, 16, exec);
+  auto svc = make_rating_service(c.llm, env->task(), "", false, 1);
+  PpoTrainer t(*env, nullptr, c, exec, make_modules(c, 4, 2, svc.get()), svc.get());
+  t.train({});
+  const auto& h = t.history();
+  REQUIRE(h.size() == 10);
+  CHECK(h[0].w_i == doctest::Approx(1.0));        // first rollout at progress 0
+  CHECK(h[2].w_i == doctest::Approx(1.0 - 0.4));  // third rollout at progress 0.2
+  CHECK(h[5].w_i == doctest::Approx(0.0));        // from progress 0.5 on
+}
+
+TEST_CASE("count bonus is 1/sqrt(N(s))") {
+  auto m = make_count(1.0);
+  Executor exec(1);
+  auto env = make_env("deepsea", {{"size", "4"}}, 3, exec);
+  std::vector<uint64_t> keys{7, 7, 9};
+  std::vector<int32_t> act{0, 0, 0};
+  std::vector<float> out(3);
+  m->on_step(StepView{*env, 0, keys, act}, exec, out);
+  CHECK(out[0] == doctest::Approx(1.0));
+  CHECK(out[1] == doctest::Approx(1.0 / std::sqrt(2.0)));
+  CHECK(out[2] == doctest::Approx(1.0));
+}
+
+TEST_CASE("RND and ICM bonuses fall on transitions they were trained on") {
+  IntrinsicConfig ic;
+  const int steps = 4, envs = 64, d = 4, rows = steps * envs;
+  std::vector<float> obs(static_cast<size_t>(rows) * d), next(obs.size());
+  std::vector<int32_t> act(static_cast<size_t>(rows));
+  std::vector<uint8_t> done(static_cast<size_t>(rows), 0);
+  Pcg32 rng = Pcg32::from(1, 1);
+  for (int r = 0; r < rows; ++r) {
+    int x = static_cast<int>(rng.below(8)), y = static_cast<int>(rng.below(8));
+    int a = static_cast<int>(rng.below(2));
+    float o[4] = {x / 7.0f, y / 7.0f, 1, 1},
+          n[4] = {std::min(7, x + a) / 7.0f, std::min(7, y + 1) / 7.0f, 1, 1};
+    std::copy(o, o + 4, obs.begin() + r * d);
+    std::copy(n, n + 4, next.begin() + r * d);
+    act[static_cast<size_t>(r)] = a;
+  }
+  RolloutView v{steps, envs, d, 2, obs, next, act, done};
+  Executor exec(2);
+  for (int which = 0; which < 2; ++which) {
+    auto m = which == 0 ? make_rnd(1.0, ic, d, envs, 0.99, 64, 5) : make_icm(1.0, ic, d, 2, 64, 5);
+    CAPTURE(m->name());
+    std::vector<float> b0(static_cast<size_t>(rows)), b1(static_cast<size_t>(rows));
+    m->on_rollout(v, exec, b0);
+    Pcg32 r2 = Pcg32::from(2, 2);
+    for (int e = 0; e < 200; ++e) m->update(v, exec, r2, 0);
+    m->on_rollout(v, exec, b1);
+    double s0 = 0, s1 = 0;
+    for (int r = 0; r < rows; ++r)
+      s0 += b0[static_cast<size_t>(r)], s1 += b1[static_cast<size_t>(r)];
+    CHECK(s1 < 0.5 * s0);
+  }
+}
+
+TEST_CASE("checkpoints round-trip and GreedyPolicy checks the env") {
+  Executor exec(1);
+  TrainConfig c = small_config(16, 16 * 8 * 4);
+  auto env = make_env("deepsea", {{"size", "6"}}, 16, exec);
+  PpoTrainer t(*env, nullptr, c, exec, {});
+  t.train({});
+  std::string dir = tmp_dir("ckpt");
+  save_checkpoint(dir, t.model(),
+                  {"deepsea", "paper", {"down", "down-right"}, t.env_steps(), "rl"});
+  CHECK(fs::exists(fs::path(dir) / "checkpoint" / "policy.json"));
+  CHECK_FALSE(fs::exists(fs::path(dir) / "checkpoint" / "policy.json.tmp"));
+  GreedyPolicy p = GreedyPolicy::load(dir);
+  p.check_env(*env);
+  std::vector<int32_t> a(16), b(16);
+  p.act(env->observations(), 16, a);
+  // The same as the trainer's own greedy forward.
+  std::vector<float> norm(16 * 4), logits(32), vals(16);
+  t.model().normalize(env->observations(), 16, norm);
+  ForwardWork w;
+  forward_batch(t.model(), norm, 16, 8, exec, w, logits, vals);
+  greedy_actions(logits, 16, 2, b);
+  CHECK(a == b);
+  auto bsuite = make_env("deepsea", {{"variant", "bsuite"}, {"size", "6"}}, 1, exec);
+  CHECK_THROWS_AS(p.check_env(*bsuite), UsageError);
+  CHECK_THROWS_AS(GreedyPolicy::load(tmp_dir("empty")), UsageError);
+}
+
+TEST_CASE("config: JSON round trip, unknown keys and bad values are rejected") {
+  TrainConfig c;
+  c.ppo.lr = 0.01;
+  c.intrinsic.method = "ige+icm";
+  TrainConfig d;
+  from_json(to_json(c), d);
+  CHECK(to_json(d) == to_json(c));
+  CHECK_THROWS_AS(from_json(nlohmann::json{{"ppo", {{"learning_rate", 1}}}}, d), UsageError);
+  TrainConfig bad;
+  bad.intrinsic.method = "magic";
+  CHECK_THROWS_AS(validate(bad), UsageError);
+  bad = TrainConfig{};
+  bad.intrinsic.lambda_ige = -1;
+  CHECK_THROWS_AS(validate(bad), UsageError);
+  bad = TrainConfig{};
+  bad.env_steps = 0;
+  CHECK_THROWS_AS(validate(bad), UsageError);
+}
