@@ -1,0 +1,73 @@
+// Vision on the ROMAN lab: what the camera sees at the start of every task case agrees with the
+// scene's own ground truth (the vial shut in the drawer, the rack behind the cabinet door ...).
+// The ground truth knows enclosures but not the arm, which can stand between the camera and an
+// object; so the check is exact on the scene without the robot's shapes, and with the robot
+// vision may only lose objects, never see one the ground truth calls hidden.
+#include <string>
+#include <vector>
+
+#include "engine/executor.hpp"
+#include "engine/rng.hpp"
+#include "scenes/roman/roman_env.hpp"
+#include "systems/vision/vision.hpp"
+#include "tests/common/helpers.hpp"
+
+namespace {
+
+// The scene's shapes less the robot's.
+class WithoutRobot : public ige::SceneGeometry {
+ public:
+  explicit WithoutRobot(const ige::SceneGeometry& base) : base_(base) {}
+  void shapes(int env, std::vector<ige::ShapeInstance>& out) const override {
+    base_.shapes(env, out);
+    std::erase_if(out, [](const ige::ShapeInstance& s) {
+      return s.category == ige::ShapeInstance::Category::kRobot;
+    });
+  }
+  std::vector<std::string> object_names() const override { return base_.object_names(); }
+
+ private:
+  const ige::SceneGeometry& base_;
+};
+
+}  // namespace
+
+TEST_CASE("vision on the ROMAN lab: visibility matches the scene's ground truth in cases 1-7") {
+  const int envs = 3;  // three randomised hand starts per case
+  for (int case_id = 1; case_id <= 7; ++case_id) {
+    CAPTURE(case_id);
+    ige::Executor exec(1);
+    ige::roman::Config cfg;
+    cfg.case_id = case_id;
+    ige::roman::RomanEnv env(cfg, envs, exec);
+    env.reset(11);
+    ige::vision::VisionConfig vc;  // the default camera is made for this workspace
+    for (int k = 0; k < ige::comp::kNumPerceived; ++k)
+      vc.tracked.emplace_back(ige::roman::perceived_name(k));
+    ige::vision::VisionSystem vis(*env.geometry(), envs, vc);
+    WithoutRobot bare_geometry(*env.geometry());
+    ige::vision::VisionSystem bare(bare_geometry, envs, vc);
+    std::vector<ige::Pcg32> rngs;
+    for (int e = 0; e < envs; ++e) rngs.push_back(ige::Pcg32::from(5, static_cast<uint64_t>(e)));
+    vis.update(0, envs, rngs);
+    bare.update(0, envs, rngs);
+    int seen = 0;
+    for (int e = 0; e < envs; ++e) {
+      uint8_t truth[ige::comp::kNumPerceived];
+      env.true_visibility(e, truth);
+      for (int k = 0; k < ige::comp::kNumPerceived; ++k) {
+        CAPTURE(e);
+        CAPTURE(std::string(ige::roman::perceived_name(k)));
+        const uint16_t obj = vis.tracked()[static_cast<size_t>(k)];
+        CHECK(bare.visible(e, obj) == (truth[k] != 0));
+        if (!truth[k]) CHECK_FALSE(vis.visible(e, obj));
+        seen += vis.visible(e, obj);
+      }
+    }
+    CHECK(seen >= envs * 3);  // the arm hides a few things, not most
+    if (case_id == 7) {       // everything shut: not one pixel of the vial, the cover or the rack
+      for (const char* hidden : {"vial", "box_cover", "rack"})
+        for (int e = 0; e < envs; ++e) CHECK(vis.pixel_count(e, vis.object_id(hidden)) == 0);
+    }
+  }
+}
