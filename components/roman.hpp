@@ -41,7 +41,7 @@ struct HandState {
 };
 static_assert(sizeof(HandState) == 48);
 
-inline constexpr int kMaxWaypoints = 12;
+inline constexpr int kMaxWaypoints = 16;
 
 /// One step of a skill's plan.
 enum class PhaseKind : uint8_t { kMove = 0, kGrasp = 1, kRelease = 2 };
@@ -61,7 +61,7 @@ struct SkillState {
   int16_t grasp_object = -1;            ///< body the skill grasps (physics body index), -1 none
   int32_t decisions = 0;                ///< decisions this skill has run for
 };
-static_assert(sizeof(SkillState) == 276);
+static_assert(sizeof(SkillState) == 360);
 
 /// Per-env task bookkeeping: the case, and ROMAN's dense progress value.
 struct TaskProgress {

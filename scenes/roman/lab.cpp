@@ -208,6 +208,7 @@ Lab build_lab(const MultiBodySpec& panda_in) {
   {
     MultiBodySpec mb;
     mb.name = "drawer";
+    mb.can_sleep = true;
     mb.base_pos[0] = L::kDrawerOrigin[0];
     mb.base_pos[1] = L::kDrawerOrigin[1];
     std::vector<Part> chest = {
@@ -226,6 +227,11 @@ Lab build_lab(const MultiBodySpec& panda_in) {
         box(kObjBox, bx + wi + 0.0025f, by, wz, 0.0025f, wi + 0.005f, wh),
         box(kObjBox, bx, by - wi - 0.0025f, wz, wi + 0.005f, 0.0025f, wh),
         box(kObjBox, bx, by + wi + 0.0025f, wz, wi + 0.005f, 0.0025f, wh),
+        // The box's insert: a low collar that keeps the vial upright while the drawer moves.
+        box(kObjBox, bx - 0.0195f, by, 0.03f, 0.0025f, 0.022f, 0.015f),
+        box(kObjBox, bx + 0.0195f, by, 0.03f, 0.0025f, 0.022f, 0.015f),
+        box(kObjBox, bx, by - 0.0195f, 0.03f, 0.017f, 0.0025f, 0.015f),
+        box(kObjBox, bx, by + 0.0195f, 0.03f, 0.017f, 0.0025f, 0.015f),
         cylinder(kObjDrawerHandle, L::kDrawerHandleLocal[0], L::kDrawerHandleLocal[1],
                  L::kDrawerHandleLocal[2], 0.008f, 0.04f, 'x'),
         box(kObjDrawerHandle, -0.035f, -0.1675f, L::kDrawerHandleLocal[2], 0.005f, 0.0325f, 0.005f),
@@ -258,7 +264,9 @@ Lab build_lab(const MultiBodySpec& panda_in) {
   {
     MultiBodySpec mb;
     mb.name = "cabinet";
-    const float cx = 0.5f, cy = (L::kCabinetY[0] + L::kCabinetY[1]) / 2;
+    mb.can_sleep = true;
+    const float cx = (L::kCabinetX[0] + L::kCabinetX[1]) / 2;
+    const float cy = (L::kCabinetY[0] + L::kCabinetY[1]) / 2;
     const float hy = (L::kCabinetY[1] - L::kCabinetY[0]) / 2;
     std::vector<Part> cab = {
         box(kObjCabinet, cx, cy, 0.495f, 0.14f, hy, 0.005f),
@@ -270,7 +278,7 @@ Lab build_lab(const MultiBodySpec& panda_in) {
     split(cab, mb.base_shapes, dummy);
     const float* h = L::kDoorHandleLocal;
     std::vector<Part> door = {
-        box(kObjDoor, -0.14f, 0, 0.25f, 0.14f, 0.005f, 0.24f),  // 1 cm above the table
+        box(kObjDoor, -0.14f, 0, 0.26f, 0.14f, 0.005f, 0.23f),  // 3 cm above the table
         cylinder(kObjDoorHandle, h[0], h[1], h[2], 0.008f, 0.07f),
         box(kObjDoorHandle, h[0], 0.035f, h[2] - 0.06f, 0.005f, 0.03f, 0.005f),
     };
@@ -282,10 +290,10 @@ Lab build_lab(const MultiBodySpec& panda_in) {
     l.origin_pos[1] = L::kHinge[1];
     l.lower = 0;
     l.upper = L::kDoorOpen;
-    l.max_effort = 1.0f;  // hinge friction, N m
+    l.max_effort = 3.0f;  // hinge friction, N m
     l.mass = 1.5f;
     l.com[0] = -0.14f;
-    l.com[2] = 0.245f;
+    l.com[2] = 0.26f;
     box_inertia(1.5f, 0.14f, 0.005f, 0.245f, l.inertia);
     split(door, l.shapes, dummy);
     mb.links.push_back(l);
@@ -299,6 +307,7 @@ Lab build_lab(const MultiBodySpec& panda_in) {
   {
     MultiBodySpec mb;
     mb.name = "button";
+    mb.can_sleep = true;
     mb.base_pos[0] = L::kButton[0];
     mb.base_pos[1] = L::kButton[1];
     std::vector<Part> housing = {cylinder(kObjButton, 0, 0, 0.01f, 0.035f, 0.01f)};
@@ -332,7 +341,7 @@ Lab build_lab(const MultiBodySpec& panda_in) {
     std::vector<uint16_t> dummy;
     split(parts, r.shapes, dummy);
     r.friction = friction;
-    r.rolling_friction = mass > 0 ? 0.001f : 0.0f;
+    r.can_sleep = true;
     spec.bodies.push_back(r);
     body_parts.push_back(std::move(parts));
     return static_cast<int>(spec.bodies.size()) - 1;

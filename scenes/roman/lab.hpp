@@ -56,20 +56,20 @@ inline constexpr float kCoverHalf = 0.08f, kCoverThick = 0.004f;
 inline constexpr float kKnobZ = 0.019f;  // knob centre above the cover's centre
 inline constexpr float kVialRadius = 0.012f, kVialHalf = 0.035f;
 inline constexpr float kUnpack[2] = {0.27f, 0.30f};         // where the cover goes
-inline constexpr float kHinge[3] = {0.64f, -0.285f, 0.0f};  // door hinge (axis -z)
+inline constexpr float kHinge[3] = {0.60f, -0.395f, 0.0f};  // door hinge (axis -z), far corner
 inline constexpr float kDoorHandleLocal[3] = {-0.18f, 0.065f, 0.35f};
 inline constexpr float kDoorHandleTop = 0.42f;
 inline constexpr float kDoorOpen = 1.5707963f;  // fully open
-inline constexpr float kCabinetX[2] = {0.37f, 0.63f}, kCabinetY[2] = {-0.50f, -0.29f};
-inline constexpr float kRackStart[3] = {0.5f, -0.40f, 0.005f};  // rack frame = base plate centre
-inline constexpr float kRackHole[2] = {0.0f, -0.01f};           // holder centre in the rack frame
-inline constexpr float kRackPost[3] = {0.0f, 0.035f, 0.10f};    // grasp point in the rack frame
-inline constexpr float kRackRailX = -0.045f;                    // back face of the push rail
-inline constexpr float kRackLocation[2] = {0.40f, 0.0f};
-inline constexpr float kBelt[4] = {0.51f, 0.83f, -0.07f, 0.07f};  // x0, x1, y0, y1, top z = 0
-inline constexpr float kPushTarget[2] = {0.58f, 0.0f};
+inline constexpr float kCabinetX[2] = {0.33f, 0.59f}, kCabinetY[2] = {-0.61f, -0.40f};
+inline constexpr float kRackStart[3] = {0.46f, -0.51f, 0.005f};  // rack frame = base plate centre
+inline constexpr float kRackHole[2] = {0.0f, -0.01f};            // holder centre in the rack frame
+inline constexpr float kRackPost[3] = {0.0f, 0.035f, 0.10f};     // grasp point in the rack frame
+inline constexpr float kRackRailX = -0.045f;                     // back face of the push rail
+inline constexpr float kRackLocation[2] = {0.40f, -0.04f};
+inline constexpr float kBelt[4] = {0.51f, 0.83f, -0.11f, 0.03f};  // x0, x1, y0, y1, top z = 0
+inline constexpr float kPushTarget[2] = {0.58f, -0.04f};
 inline constexpr float kBeltSpeed = 0.05f;  // m/s once the button is pressed
-inline constexpr float kButton[3] = {0.28f, -0.18f, 0.0f};
+inline constexpr float kButton[3] = {0.25f, 0.12f, 0.0f};
 inline constexpr float kButtonTravel = 0.012f;
 inline constexpr float kButtonCapTop = 0.038f;
 inline constexpr float kHandNominal[3] = {0.35f, 0.0f, 0.40f};

@@ -547,8 +547,11 @@ void RomanEnv::compute_oi(int env, ObjectsOfInterest& oi) const {
                        rack[1] > L::kBelt[2] + 0.01f && rack[1] < L::kBelt[3] - 0.01f &&
                        rack[2] < 0.03f;
   oi.rack_on_conveyor = on_belt && held != rack_body_;
-  oi.rack_placed =
-      held != rack_body_ && rack[2] < 0.03f && (dist_xy(rack, L::kRackLocation) < 0.04f || on_belt);
+  // Placed: at the rack location, or further along the push line towards and onto the belt.
+  const bool on_push_line = std::abs(rack[1] - L::kRackLocation[1]) < 0.04f &&
+                            rack[0] > L::kRackLocation[0] - 0.04f && rack[0] < L::kBelt[1];
+  oi.rack_placed = held != rack_body_ && rack[2] < 0.03f &&
+                   (dist_xy(rack, L::kRackLocation) < 0.04f || on_push_line || on_belt);
   Eigen::Quaternionf rq(rp.quat[3], rp.quat[0], rp.quat[1], rp.quat[2]);
   Eigen::Vector3f hole = Eigen::Vector3f(rack[0], rack[1], rack[2]) +
                          rq * Eigen::Vector3f(L::kRackHole[0], L::kRackHole[1], 0);

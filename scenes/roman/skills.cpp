@@ -1,5 +1,6 @@
 #include "scenes/roman/skills.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "engine/error.hpp"
@@ -48,6 +49,17 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
   s.gripper_closed = 0;
   Planner p{s};
   const float* P = nullptr;
+  // Transit: a hand beyond the plane of the open cabinet door (where RotateOpen leaves it) goes
+  // round the door's free edge first, so no plan sweeps the hand through the door leaf.
+  if (hand.pos[0] > L::kHinge[0] - 0.02f && hand.pos[1] < -0.08f && hand.pos[1] > L::kHinge[1]) {
+    // Out along the open door's normal first: a handle between the fingers slides out of them.
+    const float out = std::max(hand.pos[0] + 0.05f, L::kHinge[0] + 0.1f);
+    p.yaw = 0;
+    p.move(out, hand.pos[1], hand.pos[2], 0.3f);
+    p.yaw = 1.5707963f;  // long side of the hand along x, clear of the door's free edge
+    p.move(out, -0.04f, hand.pos[2], 0.4f);
+    p.move(0.5f, -0.04f, hand.pos[2], 0.4f);
+  }
   switch (skill) {
     case kPull: {  // grip the drawer handle from above, pull it out along -y, let go, lift
       P = per.pos[kPDrawerHandle];
@@ -80,18 +92,22 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
     }
     case kRotateOpen: {  // grip the door handle, walk it round the hinge, let go, back off
       P = per.pos[kPDoorHandle];
-      p.yaw = 1.5707963f;
       s.grasp_object = static_cast<int16_t>(b.door);
       const float z = P[2] + (L::kDoorHandleTop - L::kDoorHandleLocal[2]) - 0.02f;
-      // The hinge, from the handle as perceived and the door's known shape (door shut).
-      const float hx = P[0] - L::kDoorHandleLocal[0], hy = P[1] - L::kDoorHandleLocal[1];
+      // The hinge is part of the (static) cabinet, known from the lab's map; the door's present
+      // angle comes from where the handle is perceived.
+      const float hx = L::kHinge[0], hy = L::kHinge[1];
       const float lx = L::kDoorHandleLocal[0], ly = L::kDoorHandleLocal[1];
+      const float th0 =
+          std::clamp(std::atan2(ly, lx) - std::atan2(P[1] - hy, P[0] - hx), 0.0f, L::kDoorOpen);
+      p.yaw = 1.5707963f - th0;
       p.move(P[0], P[1], z + 0.08f, 0.5f);
       p.move(P[0], P[1], z, 0.2f);
       p.grasp();
-      const int kArc = 6;
-      for (int k = 1; k <= kArc; ++k) {
-        float th = 0.97f * L::kDoorOpen * static_cast<float>(k) / kArc;
+      const float th1 = 0.97f * L::kDoorOpen;
+      const int arc = std::max(1, static_cast<int>(std::ceil((th1 - th0) / 0.27f)));
+      for (int k = 1; k <= arc; ++k) {
+        float th = th0 + (th1 - th0) * static_cast<float>(k) / static_cast<float>(arc);
         float c = std::cos(th), sn = std::sin(th);
         // The hand turns with the door (about the handle's axis, the grasp pivot), so its long
         // side never sweeps into the door leaf.
@@ -99,7 +115,8 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
         p.move(hx + lx * c + ly * sn, hy - lx * sn + ly * c, z, 0.15f);
       }
       p.release();
-      p.move(p.last[0], p.last[1] + 0.03f, z + 0.12f, 0.3f);
+      // Out along the open door's normal: the handle slides out between the fingers.
+      p.move(p.last[0] + 0.05f * std::sin(th1), p.last[1] + 0.05f * std::cos(th1), z, 0.3f);
       break;
     }
     case kPickPlace: {  // reach into the cabinet for the rack's post, carry it to its location

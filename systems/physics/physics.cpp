@@ -115,7 +115,7 @@ void PhysicsWorlds::Impl::build_env(EnvWorld& w) {
     const MultiBodySpec& ms = spec.multibodies[m];
     const int n = static_cast<int>(ms.links.size());
     auto mb = std::make_unique<btMultiBody>(n, ms.base_mass, v3(ms.base_inertia), ms.fixed_base,
-                                            /*canSleep=*/false);
+                                            ms.can_sleep);
     btTransform base(q4(ms.base_quat), v3(ms.base_pos));
     mb->setBaseWorldTransform(base * btTransform(btQuaternion::getIdentity(), v3(ms.base_com)));
     for (int i = 0; i < n; ++i) {
@@ -199,7 +199,7 @@ void PhysicsWorlds::Impl::build_env(EnvWorld& w) {
     info.m_rollingFriction = rs.rolling_friction;
     auto rb = std::make_unique<btRigidBody>(info);
     rb->setUserIndex(body);
-    rb->setActivationState(DISABLE_DEACTIVATION);
+    if (!rs.can_sleep) rb->setActivationState(DISABLE_DEACTIVATION);
     if (rs.mass > 0)
       w.world->addRigidBody(rb.get());
     else
@@ -300,6 +300,7 @@ void PhysicsWorlds::restore_initial(int env) {
     }
     mb->clearForcesAndTorques();
     mb->clearVelocities();
+    mb->wakeUp();
   }
   for (auto* m : w.motors)
     if (m) m->setVelocityTarget(0);
@@ -336,6 +337,7 @@ void PhysicsWorlds::set_body_pose(int env, int r, const float pos[3], const floa
   rb->setInterpolationLinearVelocity(btVector3(0, 0, 0));
   rb->setInterpolationAngularVelocity(btVector3(0, 0, 0));
   rb->clearForces();
+  rb->activate(true);
 }
 
 void PhysicsWorlds::sync_transforms(int env) {
@@ -372,6 +374,7 @@ void PhysicsWorlds::add_joint_force(int env, int joint, float f) {
 
 void PhysicsWorlds::set_body_linear_velocity(int env, int r, const float v[3]) {
   btRigidBody* rb = impl_->envs[static_cast<size_t>(env)]->rigids[static_cast<size_t>(r)].get();
+  rb->activate(true);
   rb->setLinearVelocity(v3(v));
 }
 
@@ -488,6 +491,7 @@ bool PhysicsWorlds::attach(int env, int holder, int object, bool rigid, const fl
   std::unique_ptr<btMultiBodyConstraint> c;
   if (object >= s.rigid_body_offset) {
     btRigidBody* rb = w.rigids[static_cast<size_t>(object - s.rigid_body_offset)].get();
+    rb->activate(true);
     const btTransform& tb = rb->getWorldTransform();
     if (rigid) {
       btMatrix3x3 frame_a = ta.getBasis().transpose() * tb.getBasis();
@@ -508,6 +512,7 @@ bool PhysicsWorlds::attach(int env, int holder, int object, bool rigid, const fl
       }
     }
     IGE_ASSERT(mbb && lb >= 0, "a grasped multibody part is a link");
+    mbb->wakeUp();
     const btTransform tb = mbb->getLink(lb).m_cachedWorldTransform;
     if (rigid) {
       btMatrix3x3 frame_a = ta.getBasis().transpose() * tb.getBasis();

@@ -59,6 +59,8 @@ struct MultiBodySpec {
   std::vector<Primitive> base_shapes;
   float base_friction = 0.8f;
   std::vector<LinkSpec> links;
+  /// May fall asleep when at rest (Bullet's island deactivation); contacts and grasps wake it.
+  bool can_sleep = false;
 };
 
 /// A single rigid body; mass 0 makes it static.
@@ -70,12 +72,14 @@ struct RigidBodySpec {
   std::vector<Primitive> shapes;
   float friction = 0.8f;
   float rolling_friction = 0.0f;
+  /// May fall asleep when at rest; contacts, grasps and set_body_linear_velocity wake it.
+  bool can_sleep = false;
 };
 
 struct WorldSpec {
   float gravity = -9.81f;  ///< along world z
   float dt = 0.001f;       ///< seconds per step (1 kHz by default)
-  int solver_iterations = 20;
+  int solver_iterations = 10;
   std::vector<MultiBodySpec> multibodies;
   std::vector<RigidBodySpec> bodies;
 };

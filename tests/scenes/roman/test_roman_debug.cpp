@@ -95,7 +95,7 @@ TEST_CASE("debug physics timing" * doctest::skip(std::getenv("ROMAN_PTIME") == n
       what = "panda no shapes";
     }
     physics::PhysicsWorlds w(spec, 1);
-    w.raw_step(0, 200);
+    w.raw_step(0, 3000);
     auto t0 = std::chrono::steady_clock::now();
     w.raw_step(0, 2000);
     auto t1 = std::chrono::steady_clock::now();
