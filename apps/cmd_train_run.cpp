@@ -52,6 +52,9 @@ void TrainFlags::add_to(CLI::App* c, bool with_out) {
       ->capture_default_str();
   c->add_option("--llm-max-in-flight", llm_max_in_flight, "openai: requests at once")
       ->capture_default_str();
+  c->add_option("--llm-backoff", llm_backoff,
+                "openai: first retry delay in s, doubled per retry (429 honours Retry-After)")
+      ->capture_default_str();
   c->add_flag("--llm-cot", llm_cot, "chain-of-thought prompts for ige (llm-cot-argmax always)");
   c->add_option(
       "--dictionary", dictionary,
@@ -109,6 +112,7 @@ train::TrainConfig TrainFlags::resolve() const {
   if (given("llm-model")) c.llm.model = llm_model;
   if (given("llm-timeout")) c.llm.timeout_s = llm_timeout;
   if (given("llm-retries")) c.llm.retries = llm_retries;
+  if (given("llm-backoff")) c.llm.backoff_s = llm_backoff;
   if (given("llm-max-in-flight")) c.llm.max_in_flight = llm_max_in_flight;
   if (llm_cot || method == "llm-cot-argmax") c.llm.cot = true;
   if (given("dictionary")) c.llm.dictionary = dictionary;

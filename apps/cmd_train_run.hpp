@@ -18,7 +18,7 @@ struct TrainFlags {
   std::string method = "rl", llm = "rules", llm_url, llm_model = "gpt-4", dictionary, config_file;
   std::string out;
   double lambda = 0.1, lambda_count = 0.1, lambda_icm = 0.1, lambda_rnd = 0.1;
-  double llm_error_rate = 0, llm_timeout = 30, decay_fraction = 1, lr = 1e-3;
+  double llm_error_rate = 0, llm_backoff = 0.5, llm_timeout = 30, decay_fraction = 1, lr = 1e-3;
   int llm_retries = 5, llm_max_in_flight = 8, envs = 1024, threads = 2, eval_envs = 32, evals = 20;
   int rollout_steps = 16, epochs = 4, minibatches = 4;
   long long env_steps = 2000000;

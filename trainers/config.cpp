@@ -68,6 +68,7 @@ nlohmann::json to_json(const TrainConfig& c) {
                           {"timeout_s", l.timeout_s},
                           {"retries", l.retries},
                           {"max_in_flight", l.max_in_flight},
+                          {"backoff_s", l.backoff_s},
                           {"cot", l.cot},
                           {"dictionary", l.dictionary}}},
                         {"env_steps", c.env_steps},
@@ -136,7 +137,8 @@ void from_json(const nlohmann::json& j, TrainConfig& c) {
     take(p, "llm.", "backend", o.backend), take(p, "llm.", "error_rate", o.error_rate);
     take(p, "llm.", "url", o.url), take(p, "llm.", "model", o.model);
     take(p, "llm.", "timeout_s", o.timeout_s), take(p, "llm.", "retries", o.retries);
-    take(p, "llm.", "max_in_flight", o.max_in_flight), take(p, "llm.", "cot", o.cot);
+    take(p, "llm.", "max_in_flight", o.max_in_flight), take(p, "llm.", "backoff_s", o.backoff_s),
+        take(p, "llm.", "cot", o.cot);
     take(p, "llm.", "dictionary", o.dictionary);
   }
   take(j, "", "env_steps", c.env_steps), take(j, "", "seed", c.seed);
@@ -180,6 +182,7 @@ void validate(const TrainConfig& c) {
                      "'; allowed: rules, openai, replay");
   if (!(c.llm.timeout_s > 0)) throw UsageError("--llm-timeout: must be > 0 seconds");
   if (c.llm.retries < 0) throw UsageError("--llm-retries: must be >= 0");
+  if (!(c.llm.backoff_s >= 0)) throw UsageError("--llm-backoff: must be >= 0 seconds");
   if (c.llm.max_in_flight < 1) throw UsageError("--llm-max-in-flight: must be >= 1");
 }
 

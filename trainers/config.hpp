@@ -54,6 +54,7 @@ struct LlmConfig {
   double timeout_s = 30;
   int retries = 5;
   int max_in_flight = 8;
+  double backoff_s = 0.5;  ///< first retry delay, doubled per retry
   bool cot = false;        ///< chain-of-thought prompts
   std::string dictionary;  ///< file; empty: DIR/dictionary.sqlite
 };

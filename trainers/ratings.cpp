@@ -22,6 +22,7 @@ std::unique_ptr<llm::RatingService> make_rating_service(const LlmConfig& c, cons
     o.timeout_s = c.timeout_s;
     o.max_retries = c.retries;
     o.max_in_flight = c.max_in_flight;
+    o.backoff_s = c.backoff_s;
     rater = llm::make_openai_rater(o);
   } else if (c.backend == "replay") {
     if (dict_path.empty() || !std::filesystem::exists(dict_path))

@@ -48,12 +48,23 @@ class OpenAiRater final : public Rater {
   std::string model() const override { return o_.model; }
 
   void rate(std::span<const RateRequest> requests, const std::vector<std::string>& actions,
-            std::span<RateReply> out) override {
+            std::span<RateReply> out, const ReplyCallback& on_reply) override {
     std::atomic<size_t> next{0};
+    std::mutex done;
+    std::exception_ptr failure;
     auto worker = [&] {
       CURL* curl = curl_easy_init();
-      for (size_t i = next++; i < requests.size(); i = next++)
+      for (size_t i = next++; i < requests.size(); i = next++) {
         out[i] = rate_one(curl, requests[i], actions);
+        if (on_reply) {
+          std::lock_guard<std::mutex> lock(done);
+          try {
+            on_reply(i, out[i]);
+          } catch (...) {
+            if (!failure) failure = std::current_exception();
+          }
+        }
+      }
       curl_easy_cleanup(curl);
     };
     size_t n =
@@ -62,6 +73,7 @@ class OpenAiRater final : public Rater {
     for (size_t t = 1; t < n; ++t) pool.emplace_back(worker);
     if (n > 0) worker();
     for (auto& t : pool) t.join();
+    if (failure) std::rethrow_exception(failure);
   }
 
  private:

@@ -3,6 +3,7 @@
 /// the process), `openai` (any OpenAI-compatible chat-completions endpoint over HTTP). Every
 /// backend's reply text goes through parse_reply, so only validated ratings come out.
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <span>
 #include <string>
@@ -23,15 +24,20 @@ struct RateReply {
   int attempts = 0;            ///< requests sent for this prompt (1 = no retry)
 };
 
+/// Called once per request as soon as its reply is final (from the thread that got it, one call
+/// at a time), so a caller can commit each rating the moment it exists.
+struct RateReply;
+using ReplyCallback = std::function<void(size_t index, const RateReply& reply)>;
+
 class Rater {
  public:
   virtual ~Rater() = default;
   virtual std::string backend() const = 0;  ///< "rules" or "openai"
   virtual std::string model() const = 0;    ///< e.g. "rules-v1", "gpt-4"
   /// Answers every request; out[i] belongs to requests[i]. `actions` are the names every reply
-  /// must rate. May work on several requests at once.
+  /// must rate. May work on several requests at once; calls `on_reply` (if set) per reply.
   virtual void rate(std::span<const RateRequest> requests, const std::vector<std::string>& actions,
-                    std::span<RateReply> out) = 0;
+                    std::span<RateReply> out, const ReplyCallback& on_reply = {}) = 0;
 };
 
 /// The offline rater: reads phi(s) back out of the prompt text and answers from task knowledge

@@ -114,7 +114,7 @@ class RulesRater final : public Rater {
   std::string backend() const override { return "rules"; }
   std::string model() const override { return "rules-v1"; }
   void rate(std::span<const RateRequest> requests, const std::vector<std::string>& actions,
-            std::span<RateReply> out) override {
+            std::span<RateReply> out, const ReplyCallback& on_reply) override {
     for (size_t i = 0; i < requests.size(); ++i) {
       RateReply& r = out[i];
       r.attempts = 1;
@@ -123,6 +123,7 @@ class RulesRater final : public Rater {
       r.ok = p.ok;
       r.ratings = std::move(p.ratings);
       r.error = p.ok ? "" : "rules rater: " + p.error + " (reply: " + r.text + ")";
+      if (on_reply) on_reply(i, r);
     }
   }
 

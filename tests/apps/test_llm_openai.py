@@ -1,0 +1,221 @@
+"""The openai backend against a loopback chat-completions server of this test's own.
+
+The server speaks the protocol (POST /v1/chat/completions, bearer key checked) and injects, in
+turn, 429 (with Retry-After), 500, prose without JSON, an out-of-range rating and a reply slower
+than --llm-timeout, before every valid answer. Checks: the run completes, the dictionary holds
+only the valid ratings the server sent, the key is in no file and no output; and after kill -9
+mid-run, `ige llm dump` holds every state whose reply came back well before the kill.
+
+Usage: test_llm_openai.py path/to/ige
+"""
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+
+IGE = sys.argv[1]
+KEY = "sk-test-" + os.urandom(12).hex()
+FAULTS = ["429", "500", "prose", "range", "slow"]
+
+
+def answer(prompt):
+    """The correct ratings for a DeepSea paper-variant state prompt."""
+    x, y = map(int, re.search(r"Agent position: x=(\d+), y=(\d+)", prompt).groups())
+    gx, gy = map(int, re.search(r"Goal position: x=(\d+), y=(\d+)", prompt).groups())
+    cols, rows = gx - x, gy - y
+    if cols <= 0:
+        return {"down": 1.0, "down-right": 1.0}
+    if cols == rows:
+        return {"down": 0.0, "down-right": 1.0}
+    if cols < rows:
+        return {"down": 0.25, "down-right": 0.75}
+    return {"down": 0.0, "down-right": 0.0}
+
+
+class Server:
+    def __init__(self, faults=True, delay=0.0):
+        self.faults, self.delay = faults, delay
+        self.lock = threading.Lock()
+        self.tries = {}
+        self.seen = {f: 0 for f in FAULTS}
+        self.valid = {}  # state text -> (ratings, time sent)
+        self.bad_auth = 0
+        outer = self
+
+        class Handler(BaseHTTPRequestHandler):
+            def log_message(self, *a):
+                pass
+
+            def reply(self, code, body, headers=()):
+                data = body.encode()
+                try:
+                    self.send_response(code)
+                    for k, v in headers:
+                        self.send_header(k, v)
+                    self.send_header("Content-Type", "application/json")
+                    self.send_header("Content-Length", str(len(data)))
+                    self.end_headers()
+                    self.wfile.write(data)
+                except (BrokenPipeError, ConnectionResetError):
+                    pass
+
+            def do_POST(self):
+                body = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
+                if self.path != "/v1/chat/completions":
+                    return self.reply(404, "{}")
+                if self.headers.get("Authorization") != "Bearer " + KEY:
+                    outer.bad_auth += 1
+                    return self.reply(401, '{"error": "bad key"}')
+                user = body["messages"][1]["content"]
+                state = user.split("State:\n", 1)[1].split("\nActions:", 1)[0]
+                # Every state gets each fault once (429, 500, prose, out of range, too slow),
+                # then its valid answer: with --llm-retries >= 5 every state must end rated.
+                with outer.lock:
+                    k = outer.tries.get(state, 0)
+                    outer.tries[state] = k + 1
+                kind = FAULTS[k] if outer.faults and k < len(FAULTS) else "ok"
+                if kind == "429":
+                    outer.seen[kind] += 1
+                    return self.reply(429, '{"error": "slow down"}', [("Retry-After", "0")])
+                if kind == "500":
+                    outer.seen[kind] += 1
+                    return self.reply(500, '{"error": "boom"}')
+                if kind == "slow":
+                    outer.seen[kind] += 1
+                    time.sleep(2.5)  # beyond --llm-timeout 1
+                    content = json.dumps({"ratings": answer(user)})
+                elif kind == "prose":
+                    outer.seen[kind] += 1
+                    content = "Moving down-right looks best here, I would say."
+                elif kind == "range":
+                    outer.seen[kind] += 1
+                    content = json.dumps({"ratings": {"down": 1.7, "down-right": -0.2}})
+                else:
+                    if outer.delay:
+                        time.sleep(outer.delay)
+                    r = answer(user)
+                    content = "Reasoning first.\n```json\n" + json.dumps({"ratings": r}) + "\n```"
+                chat = {"id": "x", "object": "chat.completion",
+                        "choices": [{"index": 0, "message": {"role": "assistant", "content": content},
+                                     "finish_reason": "stop"}]}
+                self.reply(200, json.dumps(chat))
+                if kind == "ok":
+                    with outer.lock:
+                        outer.valid[state] = (r, time.time())
+
+        self.httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.httpd.daemon_threads = True
+        self.url = "http://127.0.0.1:%d/v1" % self.httpd.server_address[1]
+        threading.Thread(target=self.httpd.serve_forever, daemon=True).start()
+
+
+def dump(dictionary):
+    out = subprocess.run([IGE, "llm", "dump", "--dictionary", dictionary, "--json"],
+                         capture_output=True, text=True, check=True).stdout
+    return [json.loads(line) for line in out.splitlines()]
+
+
+def files_contain(root, needle):
+    for dirpath, _, names in os.walk(root):
+        for n in names:
+            with open(os.path.join(dirpath, n), "rb") as f:
+                if needle.encode() in f.read():
+                    return os.path.join(dirpath, n)
+    return None
+
+
+def test_faulty_server(tmp):
+    srv = Server(faults=True)
+    out = os.path.join(tmp, "run")
+    env = dict(os.environ, OPENAI_API_KEY=KEY)
+    p = subprocess.run(
+        [IGE, "train", "--scene", "deepsea", "--size", "6", "--method", "ige", "--llm", "openai",
+         "--llm-url", srv.url, "--llm-model", "test-model", "--llm-timeout", "1",
+         "--llm-retries", "6", "--llm-backoff", "0.01", "--llm-max-in-flight", "4",
+         "--env-steps", "20000", "--envs", "64", "--evals", "2", "--out", out],
+        capture_output=True, text=True, env=env, timeout=300)
+    assert p.returncode == 0, p.stderr
+    summary = json.load(open(os.path.join(out, "summary.json")))
+    assert summary["completed"] is True
+    assert all(srv.seen[f] > 0 for f in FAULTS), srv.seen
+    assert srv.bad_auth == 0
+    rows = dump(os.path.join(out, "dictionary.sqlite"))
+    assert rows, "no ratings stored"
+    states = {}
+    for r in rows:
+        assert 0.0 <= r["rating"] <= 1.0
+        assert r["backend"] == "openai" and r["model"] == "test-model"
+        states.setdefault(r["state"], {})[r["action"]] = r["rating"]
+    for s, ratings in states.items():
+        assert s in srv.valid, "stored a state the server never answered validly: " + s
+        assert ratings == srv.valid[s][0], (s, ratings, srv.valid[s][0])
+    assert summary["llm_queries"] == len(states), (summary, len(states))
+    assert files_contain(tmp, KEY) is None, "the key was written to " + str(files_contain(tmp, KEY))
+    assert KEY not in p.stdout and KEY not in p.stderr
+    srv.httpd.shutdown()
+
+
+def test_kill_minus_9(tmp):
+    srv = Server(faults=False, delay=0.03)
+    out = os.path.join(tmp, "kill")
+    env = dict(os.environ, OPENAI_API_KEY=KEY)
+    p = subprocess.Popen(
+        [IGE, "train", "--scene", "deepsea", "--size", "200", "--method", "ige", "--llm", "openai",
+         "--llm-url", srv.url, "--llm-model", "m", "--llm-max-in-flight", "2",
+         "--env-steps", "100000000", "--envs", "256", "--quiet", "--out", out],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    deadline = time.time() + 60
+    while len(srv.valid) < 40 and time.time() < deadline:
+        time.sleep(0.05)
+    assert len(srv.valid) >= 40, "the run sent too few requests"
+    time.sleep(1.0)
+    kill_time = time.time()
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    with srv.lock:
+        before = {s for s, (_, t) in srv.valid.items() if t < kill_time - 0.5}
+    st = json.loads(subprocess.run([IGE, "llm", "stats", "--dictionary",
+                                    os.path.join(out, "dictionary.sqlite"), "--json"],
+                                   capture_output=True, text=True, check=True).stdout)
+    stored = {r["state"] for r in dump(os.path.join(out, "dictionary.sqlite"))}
+    missing = before - stored
+    assert not missing, "lost %d committed states, e.g. %s" % (len(missing), next(iter(missing)))
+    assert st["states"] == len(stored) and st["entries"] == 2 * len(stored)
+    assert not os.path.exists(os.path.join(out, "summary.json"))
+    srv.httpd.shutdown()
+
+
+def test_endpoint_errors(tmp):
+    env = dict(os.environ)
+    env.pop("OPENAI_API_KEY", None)
+    base = [IGE, "train", "--scene", "deepsea", "--size", "5", "--method", "ige", "--llm", "openai",
+            "--env-steps", "5000", "--envs", "16"]
+    p = subprocess.run(base + ["--llm-url", "http://127.0.0.1:9/v1", "--out", os.path.join(tmp, "nokey")],
+                       capture_output=True, text=True, env=env)
+    assert p.returncode == 2 and "OPENAI_API_KEY" in p.stderr, p.stderr
+    assert not os.path.exists(os.path.join(tmp, "nokey", "summary.json"))
+    env["OPENAI_API_KEY"] = KEY
+    p = subprocess.run(base + ["--out", os.path.join(tmp, "nourl")], capture_output=True, text=True, env=env)
+    assert p.returncode == 2 and "--llm-url" in p.stderr, p.stderr
+    # Nothing listens on port 9 (discard) on loopback here: refused, retried, then a clear error.
+    p = subprocess.run(base + ["--llm-url", "http://127.0.0.1:9/v1", "--llm-retries", "1",
+                               "--llm-backoff", "0.01", "--out", os.path.join(tmp, "down")],
+                       capture_output=True, text=True, env=env, timeout=120)
+    assert p.returncode == 1, (p.returncode, p.stderr)
+    assert "127.0.0.1:9" in p.stderr and KEY not in p.stderr
+    s = json.load(open(os.path.join(tmp, "down", "summary.json")))
+    assert s["completed"] is False
+
+
+if __name__ == "__main__":
+    with tempfile.TemporaryDirectory() as tmp:
+        test_endpoint_errors(tmp)
+        test_faulty_server(tmp)
+        test_kill_minus_9(tmp)
+    print("ok")

@@ -1,0 +1,142 @@
+"""`ige train`, `ige llm`, `ige experiment`, `ige bench train` from the command line.
+
+Usage: test_train_cli.py path/to/ige
+"""
+import csv
+import json
+import os
+import subprocess
+import sys
+import tempfile
+
+IGE = sys.argv[1]
+HEADER = ["env_steps", "wall_s", "sps", "eval_return", "eval_success", "train_return",
+          "intrinsic_mean", "w_i", "llm_queries", "dict_hits", "dict_size"]
+
+
+def ige(*args, ok=True):
+    p = subprocess.run([IGE, *args], capture_output=True, text=True, timeout=300)
+    if ok:
+        assert p.returncode == 0, (args, p.returncode, p.stderr)
+    return p
+
+
+def train(out, *extra):
+    ige("train", "--scene", "deepsea", "--variant", "paper", "--out", out, "--quiet", *extra)
+    return json.load(open(os.path.join(out, "summary.json")))
+
+
+def metrics(out):
+    with open(os.path.join(out, "metrics.csv")) as f:
+        rows = list(csv.reader(f))
+    assert rows[0] == HEADER, rows[0]
+    return rows[1:]
+
+
+def test_bad_input(tmp):
+    cases = [
+        (["--method", "magic"], "--method"),
+        (["--method", "ige", "--lambda", "-1"], "--lambda"),
+        (["--env-steps", "0"], "--env-steps"),
+        (["--llm", "gpt"], "--llm"),
+        (["--llm-error-rate", "2", "--method", "ige"], "--llm-error-rate"),
+        (["--size", "0"], "--size"),
+        (["--variant", "cube"], "--variant"),
+        (["--method", "ige", "--llm", "replay", "--dictionary", os.path.join(tmp, "none.sqlite")], "--dictionary"),
+    ]
+    for args, flag in cases:
+        out = os.path.join(tmp, "bad")
+        p = ige("train", "--scene", "deepsea", "--out", out, "--env-steps", "1000", *args, ok=False)
+        assert p.returncode == 2, (args, p.returncode, p.stderr)
+        assert flag in p.stderr and len(p.stderr.strip().splitlines()) == 1, (args, p.stderr)
+        assert not os.path.exists(os.path.join(out, "summary.json")), args
+    p = ige("llm", "stats", "--dictionary", os.path.join(tmp, "nope.sqlite"), ok=False)
+    assert p.returncode == 2 and "--dictionary" in p.stderr
+
+
+def test_outputs_and_threads(tmp):
+    a = os.path.join(tmp, "t1")
+    b = os.path.join(tmp, "t2")
+    common = ["--size", "6", "--method", "ige+count", "--env-steps", "40000", "--envs", "128",
+              "--evals", "4", "--seed", "3"]
+    sa = train(a, *common, "--threads", "1")
+    sb = train(b, *common, "--threads", "2")
+    for s in (sa, sb):
+        assert s["completed"] is True and s["env_steps"] >= 40000
+        for k in ("final_eval_return", "sps_mean", "llm_queries", "dictionary_entries"):
+            assert k in s
+    ma, mb = metrics(a), metrics(b)
+    assert len(ma) == 4
+    timed = {HEADER.index(c) for c in ("wall_s", "sps")}
+    for ra, rb in zip(ma, mb):
+        assert [x for i, x in enumerate(ra) if i not in timed] == \
+               [x for i, x in enumerate(rb) if i not in timed], (ra, rb)
+    cfg = json.load(open(os.path.join(a, "config.json")))
+    assert cfg["train"]["intrinsic"]["method"] == "ige+count" and cfg["train"]["seed"] == 3
+    assert os.path.exists(os.path.join(a, "checkpoint", "policy.json"))
+    # The resolved config works as a config file.
+    c = os.path.join(tmp, "t3")
+    sc = train(c, "--size", "6", "--config", os.path.join(a, "config.json"), "--threads", "2")
+    assert sc["completed"]
+    assert [r[3:] for r in metrics(c)] == [r[3:] for r in ma]
+
+
+def test_dictionary_reuse_and_llm_commands(tmp):
+    d = os.path.join(tmp, "shared.sqlite")
+    s1 = train(os.path.join(tmp, "d1"), "--size", "8", "--method", "ige", "--env-steps", "30000",
+               "--envs", "64", "--dictionary", d)
+    assert s1["llm_queries"] > 0
+    s2 = train(os.path.join(tmp, "d2"), "--size", "8", "--method", "ige", "--env-steps", "30000",
+               "--envs", "64", "--dictionary", d, "--seed", "9")
+    st = json.loads(ige("llm", "stats", "--dictionary", d, "--json").stdout)
+    assert st["states"] >= s1["dictionary_states"] and st["entries"] == 2 * st["states"]
+    # Prefill rates every reachable state; a run on it then asks the rater nothing.
+    pf = json.loads(ige("llm", "prefill", "--scene", "deepsea", "--size", "8", "--dictionary", d).stdout)
+    assert pf["states_found"] == 8 * 7 // 2
+    s3 = train(os.path.join(tmp, "d3"), "--size", "8", "--method", "ige", "--env-steps", "30000",
+               "--envs", "64", "--dictionary", d, "--seed", "11")
+    assert s3["llm_queries"] == 0 and s3["dictionary_states"] == 28
+    rows = [json.loads(l) for l in ige("llm", "dump", "--dictionary", d, "--json").stdout.splitlines()]
+    assert len(rows) == 56 and all({"state", "action", "rating"} <= set(r) for r in rows)
+    assert all(r["backend"] == "rules" for r in rows)
+    # Replay: the dictionary alone.
+    s4 = train(os.path.join(tmp, "d4"), "--size", "8", "--method", "ige", "--llm", "replay",
+               "--env-steps", "30000", "--envs", "64", "--dictionary", d)
+    assert s4["llm_queries"] == 0 and s4["llm_misses"] == 0
+    assert s2["completed"]
+
+
+def test_llm_policies(tmp):
+    s = train(os.path.join(tmp, "p1"), "--size", "10", "--method", "llm-argmax")
+    assert s["completed"] and s["final_eval_return"] == 1.0 and s["env_steps"] == 0
+    s = train(os.path.join(tmp, "p2"), "--size", "10", "--method", "llm-cot-argmax",
+              "--llm-error-rate", "0.5", "--seed", "2")
+    assert s["completed"] and s["final_eval_return"] < 1.0  # a wrong state derails the argmax
+
+
+def test_experiment_and_bench(tmp):
+    out = os.path.join(tmp, "exp")
+    p = ige("experiment", "--scene", "deepsea", "--sizes", "5", "--methods", "rl,ige", "--seeds", "2",
+            "--lambdas", "0.01,0.1", "--env-steps", "20000", "--envs", "64", "--evals", "3",
+            "--out", out, "--quiet")
+    for f in ("returns.png", "lambda_sensitivity.png", "curves.csv", "final.csv"):
+        assert os.path.getsize(os.path.join(out, f)) > 0, f
+    with open(os.path.join(out, "returns.png"), "rb") as f:
+        assert f.read(8) == b"\x89PNG\r\n\x1a\n"
+    with open(os.path.join(out, "final.csv")) as f:
+        assert len(list(csv.DictReader(f))) == 2 * 2 * 2
+    row = json.loads(ige("bench", "train", "--scene", "deepsea", "--size", "8", "--envs", "64",
+                         "--threads", "1", "--env-steps", "20000", "--method", "ige").stdout)
+    assert row["env_steps_per_s"] > 0 and row["env_steps"] >= 20000
+    shares = row["share"]
+    assert abs(sum(shares.values()) - 1.0) < 1e-6 and shares["update"] > 0
+
+
+if __name__ == "__main__":
+    with tempfile.TemporaryDirectory() as tmp:
+        test_bad_input(tmp)
+        test_outputs_and_threads(tmp)
+        test_dictionary_reuse_and_llm_commands(tmp)
+        test_llm_policies(tmp)
+        test_experiment_and_bench(tmp)
+    print("ok")
