@@ -303,6 +303,8 @@ VisionSystem::VisionSystem(const SceneGeometry& geometry, int num_envs, VisionCo
         throw UsageError("vision tracked object '" + n + "' is not in the scene (objects: " + all +
                          ")");
       }
+      if (std::find(tracked_.begin(), tracked_.end(), id) != tracked_.end())
+        throw UsageError("vision tracked object '" + n + "' is listed twice");
       tracked_.push_back(static_cast<uint16_t>(id));
     }
   }
@@ -351,7 +353,13 @@ VisionSystem::VisionSystem(const SceneGeometry& geometry, int num_envs, VisionCo
       throw UsageError("vision: env " + std::to_string(e) + " lists " +
                        std::to_string(shapes.size()) + " shapes, env 0 lists " +
                        std::to_string(m.num_shapes) + "; every env must list the same shapes");
-    for (const auto& s : shapes) m.proto_for(s);
+    for (const auto& s : shapes) {
+      if (s.object >= names_.size())
+        throw UsageError("vision: env " + std::to_string(e) + " has a shape of object " +
+                         std::to_string(s.object) + " but the scene names only " +
+                         std::to_string(names_.size()) + " objects");
+      m.proto_for(s);
+    }
   }
   m.proto_bytes = m.embree_bytes.load();
   const auto ns = static_cast<size_t>(m.num_shapes);
@@ -614,6 +622,7 @@ void VisionSystem::update_env(int env, Pcg32& rng) {
   bool dirty = !m.committed[e];
   for (size_t i = 0; i < ns; ++i) {
     const ShapeInstance& s = shapes[i];
+    IGE_ASSERT(s.object < no, "vision: a shape's object id is not in object_names()");
     float* cached = &m.poses[(e * ns + i) * 7];
     RTCGeometry inst = m.instances[e * ns + i];
     const ProtoKey k = key_of(s);

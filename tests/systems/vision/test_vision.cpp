@@ -394,6 +394,8 @@ TEST_CASE("vision: bad configuration is a usage error naming the field") {
   cfg.tracked = {"ball", "unicorn"};
   CHECK_THROWS_WITH_AS(VisionSystem(scene, 1, cfg), doctest::Contains("'unicorn'"),
                        ige::UsageError);
+  cfg.tracked = {"ball", "ball"};
+  CHECK_THROWS_WITH_AS(VisionSystem(scene, 1, cfg), doctest::Contains("twice"), ige::UsageError);
   cfg = test_config();
   cfg.camera.width = 0;
   CHECK_THROWS_AS(VisionSystem(scene, 1, cfg), ige::UsageError);
