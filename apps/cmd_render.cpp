@@ -14,6 +14,7 @@
 #include "engine/rng.hpp"
 #include "scenes/deepsea/deepsea.hpp"
 #include "scenes/registry.hpp"
+#include "scenes/roman/roman_env.hpp"
 #include "systems/render/camera.hpp"
 #include "systems/render/png_writer.hpp"
 #include "systems/render/renderer.hpp"
@@ -28,7 +29,8 @@ struct RenderOptions {
   std::string checkpoint;
   int episodes = 1;
   int width = 640, height = 480;
-  int every = 1;
+  int every = 0;
+  CLI::Option* every_opt = nullptr;  // unset: a frame every env step
   std::string out;
   uint64_t seed = 0;
   std::string camera_pos, camera_target;
@@ -74,13 +76,14 @@ class Policy {
   Policy(const std::string& name, const VecEnv& env, uint64_t seed, const std::string& checkpoint)
       : name_(name), env_(env), rng_(Pcg32::from(seed, 0x72656e646572ULL)) {
     deepsea_ = dynamic_cast<const deepsea::DeepSeaEnv*>(&env);
+    roman_ = dynamic_cast<const roman::RomanEnv*>(&env);
     if (name_ == "checkpoint") {
       // Loads and checks against the env's scene, variant and spaces (UsageError on a mismatch).
       trained_ = std::make_unique<train::GreedyPolicy>(train::GreedyPolicy::load(checkpoint));
       trained_->check_env(env);
       check_run_task(checkpoint, env);
     }
-    if (name_ == "oracle" && !deepsea_)
+    if (name_ == "oracle" && !deepsea_ && !roman_)
       throw UsageError("--policy oracle: no oracle for --scene " + env.task().scene +
                        " in this build; allowed here: random");
   }
@@ -91,6 +94,8 @@ class Policy {
       trained_->act(env_.observations().first(env_.obs_dim()), 1, std::span<int32_t>(&a, 1));
       return a;
     }
+    // ROMAN's oracle (the scene's own): the next skill the case needs, from the true OI states.
+    if (roman_) return roman::oracle_action(roman_->oi(0));
     // DeepSea's optimal play: always the action that moves right (down-right in the paper's
     // variant; in bsuite's, whichever action the cell maps to "right").
     comp::GridPosition p = deepsea_->positions()[0];
@@ -104,6 +109,7 @@ class Policy {
   const VecEnv& env_;
   Pcg32 rng_;
   const deepsea::DeepSeaEnv* deepsea_ = nullptr;
+  const roman::RomanEnv* roman_ = nullptr;
   std::unique_ptr<train::GreedyPolicy> trained_;
 };
 
@@ -120,7 +126,9 @@ void run_render(const RenderOptions& o) {
   render::check_png_options(o.png);
   if (o.episodes < 1 || o.episodes > 999)
     throw UsageError("--episodes must be 1 to 999, got " + std::to_string(o.episodes));
-  if (o.every < 1) throw UsageError("--every must be at least 1, got " + std::to_string(o.every));
+  const bool every_given = o.every_opt && o.every_opt->count() > 0;
+  if (every_given && o.every < 1)
+    throw UsageError("--every must be at least 1, got " + std::to_string(o.every));
   if (o.policy != "random" && o.policy != "oracle" && o.policy != "checkpoint")
     throw UsageError("--policy: unknown policy '" + o.policy +
                      "'; allowed: random, oracle, checkpoint");
@@ -139,6 +147,22 @@ void run_render(const RenderOptions& o) {
   const SceneGeometry* geometry = env->geometry();
   if (!geometry) throw UsageError("--scene " + o.scene.scene() + " has no geometry to draw");
   Policy policy(o.policy, *env, o.seed, o.checkpoint);
+  // Frames are named by the step count of the scene's clock: env steps for DeepSea, physics steps
+  // for ROMAN, whose env step (one gating decision) runs --decision-steps physics steps. The
+  // scene gives no hook inside a decision, so ROMAN frames come at decision boundaries and
+  // --every must be a multiple of --decision-steps (lower that for finer frames: ROMAN's own
+  // scenes decide every 100 steps).
+  int clock_per_step = 1;
+  if (const auto* r = dynamic_cast<const roman::RomanEnv*>(env.get()))
+    clock_per_step = r->config().decision_steps;
+  const int every = every_given ? o.every : clock_per_step;
+  if (every % clock_per_step != 0)
+    throw UsageError("--every " + std::to_string(every) +
+                     ": roman frames come once per decision, every --decision-steps (" +
+                     std::to_string(clock_per_step) +
+                     ") physics steps; give a multiple of it, or lower --decision-steps (e.g. "
+                     "--decision-steps 100 --every 100)");
+  const int every_steps = every / clock_per_step;
 
   std::error_code ec;
   fs::create_directories(o.out, ec);
@@ -189,7 +213,7 @@ void run_render(const RenderOptions& o) {
       int32_t a = policy.act();
       env->step(std::span<const int32_t>(&a, 1));
       const bool done = env->terminated()[0] || env->truncated()[0];
-      if (t % o.every == 0 || done) frame(ep, t);
+      if (t % every_steps == 0 || done) frame(ep, t * clock_per_step);
       if (done) break;
     }
   }
@@ -215,8 +239,10 @@ CommandRegistrar reg("render", [](CLI::App& app) {
   cmd->add_option("--width", o->width, "Frame width in pixels, 1 to 8192")->capture_default_str();
   cmd->add_option("--height", o->height, "Frame height in pixels, 1 to 8192")
       ->capture_default_str();
-  cmd->add_option("--every", o->every, "A frame every N steps (the first and last always)")
-      ->capture_default_str();
+  o->every_opt = cmd->add_option("--every", o->every,
+                                 "A frame every N steps (roman: physics steps, a multiple of "
+                                 "--decision-steps; default: "
+                                 "every env step); the first and last always");
   cmd->add_option("--out", o->out, "Folder for the frames (created if missing)")->required();
   cmd->add_option("--seed", o->seed, "Seed of the env and the random policy")
       ->capture_default_str();

@@ -68,7 +68,6 @@ Camera top_down(float x0, float y0, float x1, float y1, float z_top) {
 
 Camera frame_bounds(const Bounds& b, const float from_dir[3], float fov_y_deg, float aspect) {
   Eigen::Vector3f lo(b.lo[0], b.lo[1], b.lo[2]), hi(b.hi[0], b.hi[1], b.hi[2]);
-  Eigen::Vector3f centre = 0.5f * (lo + hi);
   Eigen::Vector3f dir = Eigen::Vector3f(from_dir[0], from_dir[1], from_dir[2]).normalized();
   // The camera basis: right s, up u, looking along -dir (as view_projection builds it).
   Eigen::Vector3f f = -dir, up = Eigen::Vector3f::UnitZ();
@@ -76,26 +75,32 @@ Camera frame_bounds(const Bounds& b, const float from_dir[3], float fov_y_deg, f
   if (s.squaredNorm() < 1e-12f) s = f.cross(Eigen::Vector3f::UnitY());
   s.normalize();
   Eigen::Vector3f u = s.cross(f);
-  const float tan_v = std::tan(0.5f * fov_y_deg * static_cast<float>(M_PI) / 180.0f);
+  // A small margin: fit into a slightly narrower frustum.
+  const float tan_v = std::tan(0.5f * fov_y_deg * static_cast<float>(M_PI) / 180.0f) / 1.04f;
   const float tan_h = tan_v * aspect;
-  // The nearest eye distance at which every corner of the bounds is inside the frustum: a corner
-  // at offset c from the centre is at depth d - c.dir, and must satisfy |c.s| <= tan_h * depth
-  // and |c.u| <= tan_v * depth.
-  float dist = 1e-3f, radius = std::max(0.5f * (hi - lo).norm(), 1e-3f);
+  // The tightest fit with this orientation: each side plane of the frustum touches the corner
+  // that sticks out most towards it. With a corner at lateral a = p.s, height c = p.u and depth
+  // coordinate d = p.dir, the right plane is a + tan_h d = const; the eye sits where the left and
+  // right planes meet (and the top and bottom ones), the farther back of the two pairs.
+  float right = -1e30f, left = -1e30f, top = -1e30f, bottom = -1e30f;
   for (int i = 0; i < 8; ++i) {
-    Eigen::Vector3f corner((i & 1) ? hi.x() : lo.x(), (i & 2) ? hi.y() : lo.y(),
-                           (i & 4) ? hi.z() : lo.z());
-    Eigen::Vector3f c = corner - centre;
-    float along = c.dot(dir);
-    dist = std::max(dist, along + std::abs(c.dot(s)) / tan_h);
-    dist = std::max(dist, along + std::abs(c.dot(u)) / tan_v);
+    Eigen::Vector3f p((i & 1) ? hi.x() : lo.x(), (i & 2) ? hi.y() : lo.y(),
+                      (i & 4) ? hi.z() : lo.z());
+    float a = p.dot(s), c = p.dot(u), d = p.dot(dir);
+    right = std::max(right, a + tan_h * d), left = std::max(left, -a + tan_h * d);
+    top = std::max(top, c + tan_v * d), bottom = std::max(bottom, -c + tan_v * d);
   }
-  dist *= 1.05f;  // a small margin round the workspace
-  Eigen::Vector3f eye = centre + dist * dir;
+  const float a_eye = 0.5f * (right - left), c_eye = 0.5f * (top - bottom);
+  const float d_eye = std::max((right + left) / (2 * tan_h), (top + bottom) / (2 * tan_v));
+  Eigen::Vector3f eye = a_eye * s + c_eye * u + d_eye * dir;
+  Eigen::Vector3f centre = 0.5f * (lo + hi);
+  const float radius = std::max(0.5f * (hi - lo).norm(), 1e-3f);
+  const float dist = std::max(d_eye - centre.dot(dir), 1e-3f);  // eye to the centre's depth
+  Eigen::Vector3f target = eye - dist * dir;
   Camera cam;
   cam.projection = Camera::Projection::kPerspective;
   cam.fov_y_deg = fov_y_deg;
-  for (int k = 0; k < 3; ++k) cam.eye[k] = eye[k], cam.target[k] = centre[k];
+  for (int k = 0; k < 3; ++k) cam.eye[k] = eye[k], cam.target[k] = target[k];
   cam.near_plane = std::max(1e-3f, dist - 1.5f * radius);
   cam.far_plane = dist + 1.5f * radius;
   return cam;
@@ -104,20 +109,23 @@ Camera frame_bounds(const Bounds& b, const float from_dir[3], float fov_y_deg, f
 View default_view(std::span<const ShapeInstance> shapes, float aspect) {
   using Cat = ShapeInstance::Category;
   View v;
+  const Cat cells[] = {Cat::kCell};
   const Cat grid[] = {Cat::kCell, Cat::kTrap, Cat::kGoal};
   Bounds g = bounds_of(shapes, grid);
-  if (!g.empty) {
+  if (!bounds_of(shapes, cells).empty) {
     Bounds all = bounds_of(shapes);
     v.camera =
         top_down(g.lo[0], g.lo[1], g.hi[0], g.hi[1], std::max(1.0f, 2.0f * all.hi[2] + 1.0f));
     v.lighting.key_dir[0] = 0, v.lighting.key_dir[1] = 0, v.lighting.key_dir[2] = 1;
     return v;
   }
-  const Cat workspace[] = {Cat::kTable, Cat::kRobot, Cat::kObjectOfInterest};
+  const Cat workspace[] = {Cat::kRobot, Cat::kObjectOfInterest, Cat::kGoal};
   Bounds w = bounds_of(shapes, workspace);
   if (w.empty) w = bounds_of(shapes);
   if (w.empty) return v;  // nothing to frame: the default camera
-  const float from[3] = {1.0f, -1.25f, 0.9f};
+  // From behind the robot's left shoulder (robots face +x in our scenes), above: the arm and what
+  // it works on stay in view instead of hiding behind the workspace's furniture.
+  const float from[3] = {-1.0f, -1.2f, 1.5f};
   v.camera = frame_bounds(w, from, 45.0f, aspect);
   return v;
 }
