@@ -3,6 +3,7 @@
 #include <doctest/doctest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdlib>
@@ -13,6 +14,7 @@
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
 #include "scenes/deepsea/deepsea.hpp"
+#include "scenes/registry.hpp"
 #include "systems/render/camera.hpp"
 #include "systems/render/png_writer.hpp"
 #include "systems/render/renderer.hpp"
@@ -332,4 +334,48 @@ TEST_CASE("PNG: round trip, rows flipped from GL order, nothing left on failure"
   int rw = 0, rh = 0;
   CHECK_THROWS_AS(render::read_png_rgb((dir / "none.png").string(), rgba, rw, rh), RuntimeFailure);
   fs::remove_all(dir);
+}
+
+TEST_CASE("a real ROMAN frame: the default view shows table, robot and objects, and moves") {
+  Executor exec(1);
+  auto env = make_env("roman", SceneArgs{{"case", "1"}}, 1, exec);
+  REQUIRE(env->geometry() != nullptr);
+  env->reset(0);
+  std::vector<ShapeInstance> shapes;
+  env->geometry()->shapes(0, shapes);
+  Renderer r(320, 240);
+  r.set_background(0, 0, 0);
+  render::View v = render::default_view(shapes, 320.0f / 240.0f);
+  r.draw(shapes, v.camera, v.lighting);
+  const size_t total = 320 * 240;
+  auto count = [&](auto pred) {
+    size_t c = 0;
+    for (int y = 0; y < 240; ++y)
+      for (int x = 0; x < 320; ++x) c += pred(r.pixel(x, y)) ? 1 : 0;
+    return c;
+  };
+  if (const char* dump = std::getenv("IGE_RENDER_TEST_DUMP"))
+    render::write_png(std::string(dump) + "/roman.png", r.rgba(), 320, 240, true);
+  size_t covered = count([](Rgb p) { return p[0] + p[1] + p[2] > 0; });
+  size_t brown = count([](Rgb p) { return p[0] > p[1] + 15 && p[1] > p[2] + 15; });
+  size_t white = count([](Rgb p) { return p[0] > 150 && p[1] > 150 && p[2] > 150; });
+  CAPTURE(covered);
+  CAPTURE(brown);
+  CAPTURE(white);
+  CHECK(covered > total * 3 / 10);  // the workspace fills the frame
+  CHECK(brown > total / 10);        // the table
+  CHECK(white > total / 100);       // the Panda's links
+  std::vector<uint8_t> before(r.rgba(), r.rgba() + total * 4);
+  // Two decisions of the case's skill (Button): the arm moves, so the frame changes.
+  const auto& names = env->task().action_names;
+  auto it = std::find_if(names.begin(), names.end(),
+                         [](const std::string& n) { return n.find("utton") != std::string::npos; });
+  REQUIRE(it != names.end());
+  std::vector<int32_t> button{static_cast<int32_t>(it - names.begin())};
+  for (int k = 0; k < 2; ++k) env->step(button);
+  env->geometry()->shapes(0, shapes);
+  r.draw(shapes, v.camera, v.lighting);
+  size_t changed = 0;
+  for (size_t i = 0; i < total * 4; ++i) changed += before[i] != r.rgba()[i];
+  CHECK(changed > total / 100);
 }
