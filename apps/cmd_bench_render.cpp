@@ -14,7 +14,7 @@ namespace {
 
 struct Options {
   SceneFlags scene;
-  int width = 640, height = 480, frames = 200, steps_per_frame = 1;
+  int width = 640, height = 480, frames = 100, steps_per_frame = 1;
   render::PngOptions png;
   bool json = false;
 };

@@ -12,8 +12,10 @@ struct PngOptions {
   /// zlib level 0 (store) .. 9 (smallest). 1 is the default: rendered frames are mostly flat
   /// colour, so the fastest level already shrinks them well (see bench/README.md, Rendering).
   int compression_level = 1;
-  /// libpng row filters: "none", "sub", "up", "paeth" or "all" (libpng's adaptive choice).
-  std::string filter = "sub";
+  /// libpng row filters: "none", "sub", "up", "paeth" or "all" (libpng's adaptive choice). "none"
+  /// is the default: on flat-shaded frames at level 1 it gives files within 1 % of "sub" and
+  /// encodes about 25 % faster (bench/README.md, Rendering).
+  std::string filter = "none";
 };
 
 /// Throws UsageError naming --png-level / --png-filter for values outside the lists above.

@@ -154,6 +154,25 @@ with tempfile.TemporaryDirectory() as tmp:
         check(r.returncode == 1 and "cannot write" in r.stderr, f"read-only --out: {r.stderr!r}")
         check(os.listdir(ro) == [], "nothing left in a read-only folder")
 
+# `ige bench render`: one JSON row with frames/s and the shares of the frame time.
+import json  # noqa: E402
+
+r = subprocess.run([IGE, "bench", "render", "--scene", "deepsea", "--size", "8", "--width", "64",
+                    "--height", "48", "--frames", "5", "--json"], capture_output=True, text=True,
+                   timeout=120)
+check(r.returncode == 0, f"bench render exits 0: {r.stderr}")
+if r.returncode == 0:
+    row = json.loads(r.stdout)
+    check(row["frames_per_s"] > 0 and row["frames"] == 5, f"bench row: {row}")
+    shares = row["draw_share"] + row["png_share"] + row["geometry_share"]
+    check(abs(shares - 1) < 1e-6, f"shares sum to 1: {shares}")
+    check(row["png_bytes"] > 0 and "Core Profile" in row["gl"], f"bench row: {row}")
+for extra, flag in ((["--width", "0"], "--width"), (["--height", "8193"], "--height"),
+                    (["--frames", "0"], "--frames"), (["--png-level", "-1"], "--png-level")):
+    r = subprocess.run([IGE, "bench", "render", "--scene", "deepsea", *extra],
+                       capture_output=True, text=True, timeout=60)
+    check(r.returncode == 2 and flag in r.stderr, f"bench {extra}: {r.returncode} {r.stderr!r}")
+
 if failures:
     print(f"{len(failures)} failure(s)")
     sys.exit(1)
