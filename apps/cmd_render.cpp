@@ -206,8 +206,9 @@ void run_render(const RenderOptions& o) {
   };
 
   for (int ep = 0; ep < o.episodes; ++ep) {
-    // Each episode starts from a reset of its own; the policy's random stream runs on.
-    env->reset(splitmix64(o.seed + static_cast<uint64_t>(ep)));
+    // Each episode starts from a reset of its own (seeded as `ige eval` seeds its rounds, so
+    // episode 0 is eval's first); the policy's random stream runs on.
+    env->reset(o.seed + static_cast<uint64_t>(ep) * 1000003ull);
     frame(ep, 0);
     for (int t = 1;; ++t) {
       int32_t a = policy.act();
