@@ -381,7 +381,8 @@ Lab build_lab(const MultiBodySpec& panda_in) {
     rigid("table", 0, zero, {box(kObjTable, 0.35f, 0, -0.02f, 0.65f, 0.8f, 0.02f)}, 0.5f);
     const float* b = L::kBelt;
     rigid("conveyor", 0, zero,
-          {box(kObjConveyor, (b[0] + b[1]) / 2, (b[2] + b[3]) / 2, -0.004f, (b[1] - b[0]) / 2,
+          // The belt's top a hair under the table top, so a pushed rack cannot catch on its edge.
+          {box(kObjConveyor, (b[0] + b[1]) / 2, (b[2] + b[3]) / 2, -0.0047f, (b[1] - b[0]) / 2,
                (b[3] - b[2]) / 2, 0.0045f),
            box(kObjConveyor, (b[0] + b[1]) / 2, b[2] - 0.01f, 0.01f, (b[1] - b[0]) / 2, 0.005f,
                0.01f),

@@ -391,8 +391,9 @@ void RomanEnv::control(int env) {
       switch (static_cast<PhaseKind>(s.kind[ph])) {
         case PhaseKind::kMove: {
           float d = (tp - x).norm();
-          bool stalled = s.ticks_in_phase > 30 && v_now.norm() < 0.005f;
-          next = d < kTolerance || stalled || s.ticks_in_phase > 400;
+          // Blocked (pressing the button home, a drawer at its stop): give up after 0.3 s still.
+          bool stalled = s.ticks_in_phase > 30 && v_now.norm() < 0.01f;
+          next = d < kTolerance || stalled || s.ticks_in_phase > 300;
           break;
         }
         case PhaseKind::kGrasp:

@@ -39,6 +39,8 @@ struct Planner {
 void plan_skill(int skill, const comp::Perception& per, const comp::HandState& hand,
                 const SkillBodies& b, comp::SkillState& s) {
   namespace L = layout;
+  const bool had_plan = s.skill >= 0 && s.num_phases > 0;
+  const float prev_yaw = had_plan ? s.target[std::min(s.phase, s.num_phases - 1)][3] : 0.0f;
   s.skill = skill;
   s.phase = 0;
   s.num_phases = 0;
@@ -49,16 +51,24 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
   s.gripper_closed = 0;
   Planner p{s};
   const float* P = nullptr;
+  // Lift clear first: an interrupted skill may have left the fingers round a handle or beside an
+  // object, and sliding sideways would drag it along (close the drawer, swing the door).
+  float hz = hand.pos[2];
+  if (had_plan && hz < 0.45f) {
+    p.yaw = prev_yaw;
+    hz = std::min(hz + 0.08f, 0.48f);
+    p.move(hand.pos[0], hand.pos[1], hz, 0.3f);
+  }
   // Transit: a hand beyond the plane of the open cabinet door (where RotateOpen leaves it) goes
   // round the door's free edge first, so no plan sweeps the hand through the door leaf.
   if (hand.pos[0] > L::kHinge[0] - 0.02f && hand.pos[1] < -0.08f && hand.pos[1] > L::kHinge[1]) {
     // Out along the open door's normal first: a handle between the fingers slides out of them.
     const float out = std::max(hand.pos[0] + 0.05f, L::kHinge[0] + 0.1f);
     p.yaw = 0;
-    p.move(out, hand.pos[1], hand.pos[2], 0.3f);
+    p.move(out, hand.pos[1], hz, 0.3f);
     p.yaw = 1.5707963f;  // long side of the hand along x, clear of the door's free edge
-    p.move(out, -0.04f, hand.pos[2], 0.4f);
-    p.move(0.5f, -0.04f, hand.pos[2], 0.4f);
+    p.move(out, -0.04f, hz, 0.4f);
+    p.move(0.5f, -0.04f, hz, 0.4f);
   }
   switch (skill) {
     case kPull: {  // grip the drawer handle from above, pull it out along -y, let go, lift

@@ -103,3 +103,43 @@ TEST_CASE("debug physics timing" * doctest::skip(std::getenv("ROMAN_PTIME") == n
                 std::chrono::duration<double>(t1 - t0).count() / 2000 * 1e6);
   }
 }
+TEST_CASE("debug roman multi" * doctest::skip(std::getenv("ROMAN_MULTI") == nullptr)) {
+  Executor exec(2);
+  roman::Config cfg;
+  cfg.case_id = std::atoi(std::getenv("ROMAN_CASE") ? std::getenv("ROMAN_CASE") : "7");
+  const int n = std::atoi(std::getenv("ROMAN_MULTI"));
+  const int maxd = std::getenv("ROMAN_MAXD") ? std::atoi(std::getenv("ROMAN_MAXD")) : 70;
+  roman::RomanEnv env(cfg, n, exec);
+  env.reset(std::getenv("ROMAN_SEED") ? std::atoi(std::getenv("ROMAN_SEED")) : 0);
+  std::vector<int> done(n, 0);
+  std::vector<std::string> trace(n);
+  std::vector<int32_t> act(n);
+  for (int t = 0; t < maxd; ++t) {
+    for (int i = 0; i < n; ++i) act[i] = roman::oracle_action(env.oi(i));
+    env.step(act);
+    for (int i = 0; i < n; ++i) {
+      if (done[i]) continue;
+      trace[i] += std::to_string(act[i]);
+      if (env.terminated()[i]) done[i] = t + 1;
+    }
+  }
+  for (int i = 0; i < n; ++i) {
+    const auto& o = env.oi(i);
+    auto poses = env.body_poses(i);
+    int rack = env.physics().rigid_body_index(env.lab().rack_rb);
+    int vial = env.physics().rigid_body_index(env.lab().vial_rb);
+    const auto& h = env.hand(i);
+    const auto& sk = env.skill(i);
+    std::printf(
+        "   rack=(%.3f %.3f %.3f q %.2f %.2f %.2f %.2f) vial=(%.3f %.3f %.3f) hand=(%.3f %.3f "
+        "%.3f) phase %d/%d start (%.2f %.2f %.2f)\n",
+        poses[rack].pos[0], poses[rack].pos[1], poses[rack].pos[2], poses[rack].quat[0],
+        poses[rack].quat[1], poses[rack].quat[2], poses[rack].quat[3], poses[vial].pos[0],
+        poses[vial].pos[1], poses[vial].pos[2], h.pos[0], h.pos[1], h.pos[2], sk.phase,
+        sk.num_phases, h.start[0], h.start[1], h.start[2]);
+    std::printf("env %d: %s %s oi=%d%d%d%d%d%d%d\n", i,
+                done[i] ? ("OK at " + std::to_string(done[i])).c_str() : "FAIL", trace[i].c_str(),
+                o.drawer_open, o.cover_removed, o.door_open, o.rack_placed, o.vial_in_rack,
+                o.rack_on_conveyor, o.button_pressed);
+  }
+}
