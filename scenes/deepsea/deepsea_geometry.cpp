@@ -5,9 +5,11 @@
 // camera framing [0, N] x [0, N] maps cell (row, col) to the pixel columns col * W / N to
 // (col + 1) * W / N and rows row * H / N to (row + 1) * H / N of a W x H frame.
 //
-// Shapes are flat boxes stacked in z so a top-down view shows the right one: the open rows (one
-// box per row: a box per cell would be N^2 shapes per frame, 16 million at N = 4096, for the same
-// picture), then the traps and the goal, then the agent on top.
+// Shapes are flat boxes, the agent on top. The grid is static, so its boxes are made once: each
+// row is cut into runs of cells of one kind, and consecutive rows cut the same way share one box
+// per run. DeepSea's grid is then three boxes (the open rows, the traps, the goal) at any N,
+// instead of N^2 cells (16 million at N = 4096): llvmpipe sets up every triangle on the CPU, so
+// the box count is what the frame time grows with (384 boxes took 6 ms at 640 x 480, 4 take 1.5).
 #include <mutex>
 
 #include "scenes/deepsea/deepsea.hpp"
@@ -44,24 +46,54 @@ ShapeInstance flat_box(float x0, float y0, float x1, float y1, float z, ShapeIns
 
 class DeepSeaGeometry final : public SceneGeometry {
  public:
-  explicit DeepSeaGeometry(const DeepSeaEnv& env) : env_(env) {}
+  explicit DeepSeaGeometry(const DeepSeaEnv& env) : env_(env) {
+    using comp::CellKind;
+    const int n = env.config().size;
+    const float fn = static_cast<float>(n);
+    struct Run {
+      int c0, c1;
+      CellKind kind;
+      bool operator==(const Run&) const = default;
+    };
+    auto row_runs = [&](int r) {
+      std::vector<Run> runs;
+      for (int c = 0; c < n; ++c) {
+        CellKind k = env.cell(r, c).kind;
+        if (runs.empty() || runs.back().kind != k)
+          runs.push_back(Run{c, c + 1, k});
+        else
+          runs.back().c1 = c + 1;
+      }
+      return runs;
+    };
+    for (int r0 = 0; r0 < n;) {
+      std::vector<Run> runs = row_runs(r0);
+      int r1 = r0 + 1;
+      while (r1 < n && row_runs(r1) == runs) ++r1;
+      // Rows r0 .. r1 - 1 span y in [N - r1, N - r0].
+      for (const Run& run : runs) {
+        const float* rgb = run.kind == CellKind::kGoal   ? kGoalRgb
+                           : run.kind == CellKind::kTrap ? kTrapRgb
+                                                         : kOpenRgb;
+        ShapeInstance::Category cat = run.kind == CellKind::kGoal ? ShapeInstance::Category::kGoal
+                                      : run.kind == CellKind::kTrap
+                                          ? ShapeInstance::Category::kTrap
+                                          : ShapeInstance::Category::kCell;
+        uint16_t obj = run.kind == CellKind::kGoal   ? kGoal
+                       : run.kind == CellKind::kTrap ? kTraps
+                                                     : kCells;
+        grid_.push_back(flat_box(static_cast<float>(run.c0), fn - static_cast<float>(r1),
+                                 static_cast<float>(run.c1), fn - static_cast<float>(r0), 0.0f, cat,
+                                 obj, rgb));
+      }
+      r0 = r1;
+    }
+  }
 
   void shapes(int env, std::vector<ShapeInstance>& out) const override {
-    using Cat = ShapeInstance::Category;
     const int n = env_.config().size;
     const float fn = static_cast<float>(n);
-    out.clear();
-    out.reserve(static_cast<size_t>(2 * n + 2));
-    for (int r = 0; r < n - 1; ++r) {
-      float y0 = fn - 1.0f - static_cast<float>(r);
-      out.push_back(flat_box(0.0f, y0, fn, y0 + 1.0f, 0.0f, Cat::kCell, kCells, kOpenRgb));
-    }
-    for (int c = 0; c < n; ++c) {
-      const bool goal = env_.cell(n - 1, c).kind == comp::CellKind::kGoal;
-      float x0 = static_cast<float>(c);
-      out.push_back(flat_box(x0, 0.0f, x0 + 1.0f, 1.0f, 0.0f, goal ? Cat::kGoal : Cat::kTrap,
-                             goal ? kGoal : kTraps, goal ? kGoalRgb : kTrapRgb));
-    }
+    out.assign(grid_.begin(), grid_.end());
     // Where the last step left the agent: the terminal cell of a finished episode (before the
     // automatic reset), so an episode's last frame shows how it ended. bsuite's row N (after its
     // last step) is drawn on the bottom row.
@@ -69,8 +101,8 @@ class DeepSeaGeometry final : public SceneGeometry {
     const int row = std::min(p.row, n - 1);
     const float half = n >= kBigAgentSize ? 2.0f : 0.5f;
     const float cx = static_cast<float>(p.col) + 0.5f, cy = fn - static_cast<float>(row) - 0.5f;
-    ShapeInstance agent =
-        flat_box(cx - half, cy - half, cx + half, cy + half, 0.05f, Cat::kAgent, kAgent, kAgentRgb);
+    ShapeInstance agent = flat_box(cx - half, cy - half, cx + half, cy + half, 0.05f,
+                                   ShapeInstance::Category::kAgent, kAgent, kAgentRgb);
     agent.dynamic = true;
     out.push_back(agent);
   }
@@ -81,6 +113,7 @@ class DeepSeaGeometry final : public SceneGeometry {
 
  private:
   const DeepSeaEnv& env_;
+  std::vector<ShapeInstance> grid_;  // the static boxes, made once
 };
 
 }  // namespace
