@@ -24,7 +24,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 // The flat twin refits its moving primitives (true) or rebuilds its scene (false); see RawFlat.
-constexpr bool kFlatRefit = true;
+constexpr bool kFlatRefit = false;
 
 using Kind = ShapeInstance::Kind;
 
@@ -232,9 +232,10 @@ class RawInstanced {
 // The second twin: per env one flat Embree scene in world coordinates. Its primitives are split
 // into six geometries, {triangles (boxes, cylinders), sphere points, round curves (capsules)} x
 // {static, dynamic}: the static ones are written once; the dynamic ones are rewritten every frame
-// and refitted (RTC_BUILD_QUALITY_REFIT) rather than rebuilt, the cheapest update Embree offers
-// for primitives whose count does not change. Measured against a full rebuild of one flat
-// geometry per type (bench/README.md), refitting was the faster baseline.
+// and the scene rebuilt (build quality low), or, with `refit`, their trees refitted
+// (RTC_BUILD_QUALITY_REFIT). On the ROMAN geometry (16 envs, 1 thread) the two gave the same
+// speed relative to twin 1 in the same run (0.60 rebuilt; 0.45 to 0.60 refitted); rebuilding is
+// kept because a refitted tree degrades when things move far, as the arm does in a decision.
 class RawFlat {
  public:
   RawFlat(const SceneGeometry& geo, int envs, const vision::Camera& cam, float far, bool refit)

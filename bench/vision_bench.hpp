@@ -21,7 +21,7 @@ struct VisionBenchResult {
   int envs = 0, threads = 0, frames = 0, width = 0, height = 0;
   double rays_per_s = 0;  ///< VisionSystem, rays cast per second over all envs
   /// The faster of the two raw-Embree twins (rays per second): the same two-level instancing in
-  /// plain calls, and a flat world-space scene per env whose moving primitives are refitted.
+  /// plain calls, and a flat world-space scene per env rebuilt when its primitives move.
   double baseline_rays_per_s = 0;
   double instanced_baseline_rays_per_s = 0, flat_baseline_rays_per_s = 0;
   double vision_ratio = 0;   ///< rays_per_s / baseline_rays_per_s
