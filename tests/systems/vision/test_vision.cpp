@@ -408,3 +408,28 @@ TEST_CASE("vision: bad configuration is a usage error naming the field") {
   CHECK(vis.tracked().size() == 1);
   CHECK_ASSERT_FIRES(vis.perceived_position(0, kCube));
 }
+
+TEST_CASE("vision: per-env cameras, and counts without stored images") {
+  TestScene scene(2);
+  VisionConfig cfg = test_config(32, 24);
+  VisionSystem vis(scene, 2, cfg);
+  Camera turned = cfg.camera;
+  turned.target = {0, 3, 0};  // env 1 looks away to the left, past the rod
+  vis.set_camera(1, turned);
+  Camera wrong_size = cfg.camera;
+  wrong_size.width = 31;
+  CHECK_THROWS_AS(vis.set_camera(1, wrong_size), ige::UsageError);
+  auto rng = streams(2);
+  vis.update(0, 2, rng);
+  CHECK(vis.visible(0, kBall));
+  CHECK_FALSE(vis.visible(1, kBall));
+
+  cfg.store_images = false;
+  VisionSystem lean(scene, 2, cfg);
+  lean.update(0, 2, rng);
+  CHECK(lean.id_image(0).empty());
+  CHECK(lean.depth_image(0).empty());
+  for (int obj = 0; obj < kNumObjects; ++obj)
+    CHECK(lean.pixel_count(0, obj) == vis.pixel_count(0, obj));
+  CHECK(lean.bytes_per_env() < vis.bytes_per_env());
+}
