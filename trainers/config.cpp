@@ -17,6 +17,15 @@ bool method_uses_llm(const std::string& m) {
 }
 
 void apply_scene_defaults(TrainConfig& c, const std::string& scene) {
+  if (scene == "deepsea") {
+    // Long rollouts and Monte-Carlo advantages (GAE lambda 1): with T = 16 and lambda = 0.95 the
+    // advantages lean on the critic's value at the rollout end, and its spurious slope in x
+    // (x and y are correlated in the visited states) drives the policy to "down" everywhere
+    // before the sparse signal is found; measured on 128 x 128: collapse at T = 16 (with lambda
+    // 0.95 or 1), solved in 4M env steps at T = 64, lambda 1.
+    c.ppo.rollout_steps = 64;
+    c.ppo.gae_lambda = 1.0;
+  }
   if (scene == "roman") {
     // Seconds of physics per decision: far fewer, longer-lived envs than DeepSea.
     c.ppo.num_envs = 64;

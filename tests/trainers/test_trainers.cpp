@@ -272,3 +272,24 @@ TEST_CASE("config: JSON round trip, unknown keys and bad values are rejected") {
   bad.env_steps = 0;
   CHECK_THROWS_AS(validate(bad), UsageError);
 }
+
+TEST_CASE("IGE-LLM bonus is D(s_t, a_t) for the action taken in the state it was taken in") {
+  Executor exec(1);
+  auto env = make_env("deepsea", {{"size", "128"}}, 4, exec);
+  env->reset(1);
+  LlmConfig lc;
+  auto svc = make_rating_service(lc, env->task(), "", false, 1);
+  auto m = make_ige(1.0, *svc, 4);
+  std::vector<int32_t> act{0, 1, 0, 1};
+  // t = 0: all at (0, 0), on the diagonal: down-right (1) is rated 1, down (0) is rated 0.
+  // t = 1: envs 0, 2 went down (off the diagonal: both 0); envs 1, 3 are at (1, 1).
+  const float want[2][4] = {{0, 1, 0, 1}, {0, 1, 0, 1}};
+  for (int t = 0; t < 2; ++t) {
+    std::vector<uint64_t> keys(4);
+    env->state_keys(keys);
+    std::vector<float> out(4);
+    m->on_step(StepView{*env, t, keys, act}, exec, out);
+    for (int i = 0; i < 4; ++i) CHECK(out[static_cast<size_t>(i)] == want[t][i]);
+    env->step(act);
+  }
+}
