@@ -1,5 +1,6 @@
 // `ige render`: plays episodes of one env instance and writes a PNG frame per step (or every N
 // steps) with the OSMesa renderer, then says where the frames went.
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -18,6 +19,7 @@
 #include "systems/render/camera.hpp"
 #include "systems/render/png_writer.hpp"
 #include "systems/render/renderer.hpp"
+#include "systems/vision/vision.hpp"
 #include "trainers/checkpoint.hpp"
 
 namespace ige::app {
@@ -36,7 +38,61 @@ struct RenderOptions {
   std::string camera_pos, camera_target;
   float fov = 0;
   render::PngOptions png;
+  bool vision_debug = false;
 };
+
+// The vision system's own camera as a render camera: the same pinhole (vertical field of view,
+// aspect width / height), so the two images line up pixel for pixel.
+render::Camera render_camera(const vision::Camera& v, float far) {
+  render::Camera c;
+  c.projection = render::Camera::Projection::kPerspective;
+  for (int k = 0; k < 3; ++k)
+    c.eye[k] = v.position[k], c.target[k] = v.target[k], c.up[k] = v.up[k];
+  c.fov_y_deg = v.vfov_deg;
+  c.near_plane = 0.01f;
+  c.far_plane = far;
+  return c;
+}
+
+// An id image as colours: each object id its own hue (golden-ratio steps round the colour
+// wheel, so neighbouring ids differ), background black. RGBA rows top-down.
+void colour_ids(std::span<const uint16_t> ids, std::vector<uint8_t>& rgba) {
+  rgba.resize(ids.size() * 4);
+  for (size_t i = 0; i < ids.size(); ++i) {
+    uint8_t* p = &rgba[4 * i];
+    p[3] = 255;
+    if (ids[i] == vision::VisionSystem::kNoObject) {
+      p[0] = p[1] = p[2] = 0;
+      continue;
+    }
+    float h = std::fmod(0.618034f * static_cast<float>(ids[i] + 1), 1.0f) * 6.0f;
+    float x = 1.0f - std::abs(std::fmod(h, 2.0f) - 1.0f);
+    float r = 0, g = 0, b = 0;
+    switch (static_cast<int>(h)) {
+      case 0:
+        r = 1, g = x;
+        break;
+      case 1:
+        r = x, g = 1;
+        break;
+      case 2:
+        g = 1, b = x;
+        break;
+      case 3:
+        g = x, b = 1;
+        break;
+      case 4:
+        r = x, b = 1;
+        break;
+      default:
+        r = 1, b = x;
+        break;
+    }
+    p[0] = static_cast<uint8_t>(40 + 215 * r);
+    p[1] = static_cast<uint8_t>(40 + 215 * g);
+    p[2] = static_cast<uint8_t>(40 + 215 * b);
+  }
+}
 
 // "x,y,z" -> three floats, or a UsageError naming the flag.
 void parse_vec3(const std::string& flag, const std::string& text, float out[3]) {
@@ -170,6 +226,27 @@ void run_render(const RenderOptions& o) {
     throw UsageError("--out: cannot create folder '" + o.out + "'" +
                      (ec ? ": " + ec.message() : ": a file of that name exists"));
 
+  // --vision-debug: what the robot's ray-cast camera sees (systems/vision over the same shapes),
+  // drawn from that camera, and its object-id image, into OUT/vision/.
+  std::unique_ptr<vision::VisionSystem> vis;
+  std::unique_ptr<render::Renderer> vis_renderer;
+  std::vector<Pcg32> vis_rng{Pcg32::from(o.seed, 0x766973696f6eULL)};
+  std::vector<uint8_t> id_rgba;
+  const fs::path vis_dir = fs::path(o.out) / "vision";
+  if (o.vision_debug && !dynamic_cast<const roman::RomanEnv*>(env.get()))
+    throw UsageError("--vision-debug: only --scene roman has a vision camera");
+  if (o.vision_debug) {
+    vision::VisionConfig vc;
+    vc.store_images = true;
+    vis = std::make_unique<vision::VisionSystem>(*geometry, 1, vc);
+    vis_renderer = std::make_unique<render::Renderer>(vc.camera.width, vc.camera.height);
+  }
+  if (vis) {
+    fs::create_directories(vis_dir, ec);
+    if (ec)
+      throw UsageError("--out: cannot create folder '" + vis_dir.string() + "': " + ec.message());
+  }
+
   render::Renderer renderer(o.width, o.height);
   const float aspect = static_cast<float>(o.width) / static_cast<float>(o.height);
   std::vector<ShapeInstance> shapes;
@@ -201,6 +278,17 @@ void run_render(const RenderOptions& o) {
     std::string name = frame_name(episode, t);
     render::write_png((fs::path(o.out) / name).string(), renderer.rgba(), o.width, o.height,
                       /*bottom_up=*/true, o.png);
+    if (vis) {
+      vis->update(0, 1, vis_rng);
+      const vision::Camera& vcam = vis->camera(0);
+      vis_renderer->draw(shapes, render_camera(vcam, vis->config().far), view.lighting);
+      const std::string stem = name.substr(0, name.size() - 4);
+      render::write_png((vis_dir / (stem + "_view.png")).string(), vis_renderer->rgba(), vcam.width,
+                        vcam.height, /*bottom_up=*/true, o.png);
+      colour_ids(vis->id_image(0), id_rgba);
+      render::write_png((vis_dir / (stem + "_ids.png")).string(), id_rgba.data(), vcam.width,
+                        vcam.height, /*bottom_up=*/false, o.png);
+    }
     if (frames++ == 0) first = name;
     last = name;
   };
@@ -222,6 +310,9 @@ void run_render(const RenderOptions& o) {
               frames, o.episodes, o.episodes == 1 ? "" : "s", env->task().scene.c_str(), o.width,
               o.height, fs::absolute(o.out).lexically_normal().string().c_str(), first.c_str(),
               last.c_str());
+  if (vis)
+    std::printf("ige render: the vision camera's view and object-id image of each frame in %s\n",
+                fs::absolute(vis_dir).lexically_normal().string().c_str());
 }
 
 CommandRegistrar reg("render", [](CLI::App& app) {
@@ -255,6 +346,9 @@ CommandRegistrar reg("render", [](CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--png-filter", o->png.filter, "PNG row filter: none, sub, up, paeth, all")
       ->capture_default_str();
+  cmd->add_flag("--vision-debug", o->vision_debug,
+                "Also write, per frame, the vision camera's view and its object-id image to "
+                "OUT/vision/ (EEE_tTTTTTT_view.png, _ids.png)");
   cmd->callback([o] { run_render(*o); });
 });
 

@@ -120,6 +120,32 @@ with tempfile.TemporaryDirectory() as tmp:
     r = run("--scene", "deepsea", "--policy", "checkpoint", "--out", os.path.join(tmp, "x"))
     check(r.returncode == 2 and "--checkpoint" in r.stderr, f"--policy checkpoint alone: {r.stderr!r}")
 
+    # ROMAN: the oracle's case-1 episode, frames named by physics step (one per 1 s decision),
+    # with the vision camera's view and id image beside each frame.
+    out = os.path.join(tmp, "roman")
+    r = run("--scene", "roman", "--case", "1", "--policy", "oracle", "--width", "160",
+            "--height", "120", "--vision-debug", "--out", out)
+    check(r.returncode == 0, f"roman render: {r.stderr}")
+    files = sorted(f for f in os.listdir(out) if f.endswith(".png")) if os.path.isdir(out) else []
+    check(len(files) >= 2 and files[0] == "ep000_t000000.png" and
+          all(f == f"ep000_t{1000 * i:06d}.png" for i, f in enumerate(files)),
+          f"roman frames every 1000 physics steps: {files}")
+    if len(files) >= 2:
+        a = mpimg.imread(os.path.join(out, files[0]))
+        b = mpimg.imread(os.path.join(out, files[-1]))
+        bg = a[0, 0, :3]
+        covered = (abs(a[:, :, :3] - bg).max(axis=2) > 2 / 255).mean()
+        changed = (abs(a[:, :, :3] - b[:, :, :3]).max(axis=2) > 2 / 255).mean()
+        check(covered > 0.3, f"roman frame not blank: {covered:.2f} of pixels drawn")
+        check(changed > 0.01, f"roman frames change over the episode: {changed:.3f}")
+        vis = sorted(os.listdir(os.path.join(out, "vision")))
+        check(len(vis) == 2 * len(files) and vis[0] == "ep000_t000000_ids.png",
+              f"vision debug frames: {vis[:4]}")
+    r = run("--scene", "roman", "--every", "500", "--out", os.path.join(tmp, "roman_bad"))
+    check(r.returncode == 2 and "--every" in r.stderr, f"roman --every 500: {r.stderr!r}")
+    r = run("--scene", "deepsea", "--vision-debug", "--out", os.path.join(tmp, "ds_vis"))
+    check(r.returncode == 2 and "--vision-debug" in r.stderr, f"deepsea --vision-debug: {r.stderr!r}")
+
     # Bad input: one line on stderr naming the flag, exit 2, nothing written.
     blocker = os.path.join(tmp, "a_file")
     open(blocker, "w").close()

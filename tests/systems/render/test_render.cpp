@@ -18,6 +18,7 @@
 #include "systems/render/camera.hpp"
 #include "systems/render/png_writer.hpp"
 #include "systems/render/renderer.hpp"
+#include "systems/vision/vision.hpp"
 
 using namespace ige;
 using render::Camera;
@@ -378,4 +379,42 @@ TEST_CASE("a real ROMAN frame: the default view shows table, robot and objects, 
   size_t changed = 0;
   for (size_t i = 0; i < total * 4; ++i) changed += before[i] != r.rgba()[i];
   CHECK(changed > total / 100);
+}
+
+TEST_CASE("drawn from the vision camera, a ROMAN frame covers the pixels its id image covers") {
+  // Two independent pictures of the same shapes: OpenGL rasterising our meshes, and Embree
+  // casting rays at vision's. With the same pinhole they must agree on almost every pixel.
+  Executor exec(1);
+  auto env = make_env("roman", SceneArgs{{"case", "3"}}, 1, exec);
+  env->reset(0);
+  vision::VisionConfig vc;
+  vision::VisionSystem vis(*env->geometry(), 1, vc);
+  std::vector<Pcg32> rng{Pcg32::from(0, 0)};
+  vis.update(0, 1, rng);
+  const vision::Camera& vcam = vis.camera(0);
+  Renderer r(vcam.width, vcam.height);
+  r.set_background(0, 0, 0);
+  Camera c;
+  for (int k = 0; k < 3; ++k)
+    c.eye[k] = vcam.position[k], c.target[k] = vcam.target[k], c.up[k] = vcam.up[k];
+  c.fov_y_deg = vcam.vfov_deg;
+  c.far_plane = vc.far;
+  std::vector<ShapeInstance> shapes;
+  env->geometry()->shapes(0, shapes);
+  r.draw(shapes, c);
+  auto ids = vis.id_image(0);
+  size_t agree = 0, hits = 0;
+  for (int y = 0; y < vcam.height; ++y)
+    for (int x = 0; x < vcam.width; ++x) {
+      Rgb p = r.pixel(x, y);
+      bool drawn = p[0] + p[1] + p[2] > 0;
+      bool hit = ids[static_cast<size_t>(y) * vcam.width + x] != vision::VisionSystem::kNoObject;
+      agree += drawn == hit;
+      hits += hit;
+    }
+  const size_t total = static_cast<size_t>(vcam.width) * vcam.height;
+  CAPTURE(agree);
+  CAPTURE(hits);
+  CHECK(hits > total / 4);
+  CHECK(agree > total * 99 / 100);  // measured: every pixel agrees
 }
