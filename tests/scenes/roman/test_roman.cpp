@@ -1,0 +1,183 @@
+// The ROMAN lab: the arm model against Bullet, bad flags, each skill from randomised starts, the
+// physical order of the task, ground-truth visibility, and thread-count independence.
+#include <doctest/doctest.h>
+
+#include <cstring>
+
+#include "engine/error.hpp"
+#include "scenes/roman/roman_env.hpp"
+#include "systems/physics/physics.hpp"
+
+using namespace ige;
+using roman::RomanEnv;
+
+namespace {
+
+const uint8_t* bits(const comp::ObjectsOfInterest& o) { return &o.drawer_open; }
+
+// Runs `skill` in every env for up to `decisions` decisions (1 s each), stopping early once all
+// envs have its OI state; returns how many did.
+int run_skill(RomanEnv& env, int skill, int decisions) {
+  const int n = env.num_envs();
+  std::vector<int32_t> act(static_cast<size_t>(n), skill);
+  std::vector<uint8_t> ok(static_cast<size_t>(n), 0);
+  for (int d = 0; d < decisions; ++d) {
+    env.step(act);
+    int done = 0;
+    for (int i = 0; i < n; ++i) {
+      if (bits(env.oi_after_step(i))[skill]) ok[static_cast<size_t>(i)] = 1;
+      done += ok[static_cast<size_t>(i)];
+    }
+    if (done == n) break;
+  }
+  int c = 0;
+  for (auto v : ok) c += v;
+  return c;
+}
+
+}  // namespace
+
+TEST_CASE("the arm model's forward kinematics matches the Bullet multibody built from the URDF") {
+  Executor exec(1);
+  roman::Config cfg;
+  RomanEnv env(cfg, 1, exec);
+  env.reset(3);
+  // reset() put the TCP at the randomised start by IK; Bullet's hand link must agree with the
+  // Eigen chain to a fraction of a millimetre.
+  const auto& lab = env.lab();
+  const int hand = env.physics().body_index(lab.panda, lab.arm.hand_link);
+  const comp::Pose& hp = env.body_poses(0)[static_cast<size_t>(hand)];
+  Eigen::Quaternionf q(hp.quat[3], hp.quat[0], hp.quat[1], hp.quat[2]);
+  Eigen::Vector3f tcp = Eigen::Vector3f(hp.pos[0], hp.pos[1], hp.pos[2]) +
+                        q * Eigen::Vector3f(0, 0, roman::layout::kTcp);
+  const auto& h = env.hand(0);
+  for (int i = 0; i < 3; ++i) CHECK(tcp[i] == doctest::Approx(h.start[i]).epsilon(1e-3));
+  // Gripper pointing down.
+  Eigen::Vector3f z = q * Eigen::Vector3f::UnitZ();
+  CHECK(z[2] < -0.99f);
+}
+
+TEST_CASE("bad roman flags are usage errors naming the flag") {
+  auto expect = [](SceneArgs a, const char* flag) {
+    try {
+      roman::parse_config(a);
+      FAIL("no error for " << flag);
+    } catch (const UsageError& e) {
+      CHECK(std::string(e.what()).find(flag) != std::string::npos);
+    }
+  };
+  expect({{"case", "0"}}, "--case");
+  expect({{"case", "8"}}, "--case");
+  expect({{"noise-cm", "-0.5"}}, "--noise-cm");
+  expect({{"noise-cm", "3"}}, "--noise-cm");
+  expect({{"decision-steps", "0"}}, "--decision-steps");
+  Executor exec(1);
+  CHECK_THROWS_AS(make_roman_env({{"urdf", "/nonexistent.urdf"}}, 1, exec), UsageError);
+  // An unknown skill index is refused before it reaches the env.
+  auto env = make_roman_env({}, 1, exec);
+  int32_t bad = 7;
+  CHECK_FALSE(env->check_actions(std::span<const int32_t>(&bad, 1)).empty());
+}
+
+TEST_CASE("each skill alone does its sub-task from >= 95 % of 20 randomised starts within 10 s") {
+  Executor exec(2);
+  for (int skill = 0; skill < roman::kNumSkills; ++skill) {
+    CAPTURE(roman::skill_name(skill));
+    roman::Config cfg;
+    cfg.case_id = roman::kNumSkills - skill;  // the earlier sub-tasks are done, this one is next
+    RomanEnv env(cfg, 20, exec);
+    env.reset(100 + static_cast<uint64_t>(skill));
+    for (int i = 0; i < 20; ++i) REQUIRE_FALSE(bits(env.oi(i))[skill]);
+    CHECK(run_skill(env, skill, 10) >= 19);
+  }
+}
+
+TEST_CASE("a skill run out of order fails physically") {
+  Executor exec(2);
+  roman::Config cfg;  // case 7: drawer shut, cover on, door shut
+  RomanEnv env(cfg, 4, exec);
+  env.reset(7);
+  const auto& lab = env.lab();
+  const int vial = env.physics().rigid_body_index(lab.vial_rb);
+  const int rack = env.physics().rigid_body_index(lab.rack_rb);
+  float vial0[3], rack0[3];
+  std::memcpy(vial0, env.body_poses(0)[static_cast<size_t>(vial)].pos, sizeof vial0);
+  std::memcpy(rack0, env.body_poses(1)[static_cast<size_t>(rack)].pos, sizeof rack0);
+  // Envs 0, 2: PickInsert with the drawer shut; envs 1, 3: PickPlace with the door shut.
+  std::vector<int32_t> act = {roman::kPickInsert, roman::kPickPlace, roman::kPickInsert,
+                              roman::kPickPlace};
+  for (int d = 0; d < 10; ++d) env.step(act);
+  for (int i : {0, 2}) {
+    CHECK_FALSE(env.oi(i).vial_in_rack);
+    const float* v = env.body_poses(i)[static_cast<size_t>(vial)].pos;
+    CHECK(std::abs(v[0] - vial0[0]) + std::abs(v[1] - vial0[1]) < 0.01f);  // still in the box
+    CHECK(v[2] < 0.1f);
+  }
+  for (int i : {1, 3}) {
+    CHECK_FALSE(env.oi(i).rack_placed);
+    const float* r = env.body_poses(i)[static_cast<size_t>(rack)].pos;
+    CHECK(std::abs(r[0] - rack0[0]) + std::abs(r[1] - rack0[1]) < 0.02f);  // still in the cabinet
+  }
+}
+
+TEST_CASE("visibility follows the scene: hidden in the shut drawer and cabinet, seen when out") {
+  Executor exec(1);
+  roman::Config c7;
+  RomanEnv shut(c7, 1, exec);
+  shut.reset(1);
+  uint8_t vis[comp::kNumPerceived];
+  shut.true_visibility(0, vis);
+  CHECK_FALSE(vis[roman::kPVial]);
+  CHECK_FALSE(vis[roman::kPBoxCover]);
+  CHECK_FALSE(vis[roman::kPRack]);
+  CHECK(vis[roman::kPDrawerHandle]);
+  CHECK(vis[roman::kPDoorHandle]);
+  CHECK(vis[roman::kPButton]);
+  for (int k = 0; k < comp::kNumPerceived; ++k) CHECK(shut.perception(0).visible[k] == vis[k]);
+  roman::Config c2;
+  c2.case_id = 2;  // drawer open, cover off, rack out with the vial in it
+  RomanEnv open(c2, 1, exec);
+  open.reset(1);
+  open.true_visibility(0, vis);
+  for (int k = 0; k < comp::kNumPerceived; ++k) CHECK(vis[k]);
+  CHECK(open.oi(0).vial_in_rack);
+  CHECK_FALSE(open.oi(0).rack_on_conveyor);
+  CHECK(open.state_text(0).find("vial_in_rack=true") != std::string::npos);
+  CHECK(open.state_text(0).find("button_pressed=false") != std::string::npos);
+  CHECK(open.state_text(0).find("visible=vial,rack,drawer_handle,box_cover,door_handle,button") !=
+        std::string::npos);
+}
+
+TEST_CASE("the same seed gives the same state hash with 1 and 2 threads") {
+  auto run = [](int threads) {
+    Executor exec(threads);
+    roman::Config cfg;
+    cfg.noise_cm = 1.0;
+    RomanEnv env(cfg, 4, exec);
+    env.reset(11);
+    std::vector<int32_t> act = {0, 2, 6, 3};
+    for (int d = 0; d < 3; ++d) env.step(act);
+    return env.state_hash();
+  };
+  CHECK(run(1) == run(2));
+}
+
+TEST_CASE("geometry lists every shape with the object names vision and render need") {
+  Executor exec(1);
+  roman::Config cfg;
+  RomanEnv env(cfg, 2, exec);
+  env.reset(0);
+  const SceneGeometry* g = env.geometry();
+  REQUIRE(g);
+  auto names = g->object_names();
+  for (const char* n : {"vial", "rack", "drawer_handle", "box_cover", "door_handle", "button"})
+    CHECK(std::find(names.begin(), names.end(), n) != names.end());
+  std::vector<ShapeInstance> a, b;
+  g->shapes(0, a);
+  g->shapes(1, b);
+  CHECK(a.size() == b.size());
+  CHECK(a.size() > 40);
+  bool robot = false;
+  for (const auto& s : a) robot |= s.category == ShapeInstance::Category::kRobot;
+  CHECK(robot);
+}
