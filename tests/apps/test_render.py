@@ -4,6 +4,8 @@ Frames are read back with matplotlib's PNG reader, independent of the libpng wri
 Usage: test_render.py PATH_TO_IGE
 """
 import os
+import resource
+import signal
 import subprocess
 import sys
 import tempfile
@@ -172,6 +174,21 @@ with tempfile.TemporaryDirectory() as tmp:
     # An output folder that cannot be created (under a file).
     r = run("--scene", "deepsea", "--out", os.path.join(blocker, "frames"))
     check(r.returncode != 0 and "--out" in r.stderr, f"uncreatable --out: {r.returncode} {r.stderr!r}")
+    # A disk that fills up mid-frame (a 3000-byte file size limit; a 640 x 480 DeepSea frame is
+    # about 5.6 KB): exit 1 naming the file, and no PNG, whole or partial, nor temporary left.
+    def small_files():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # write() then fails with EFBIG
+        resource.setrlimit(resource.RLIMIT_FSIZE, (3000, 3000))
+
+    full = os.path.join(tmp, "full")
+    os.mkdir(full)
+    r = subprocess.run([IGE, "render", "--scene", "deepsea", "--width", "640", "--height", "480",
+                        "--out", full], capture_output=True, text=True, timeout=60,
+                       preexec_fn=small_files)
+    check(r.returncode == 1 and "cannot write" in r.stderr and "ep000_t000000.png" in r.stderr,
+          f"full disk: exit 1 naming the frame: {r.returncode} {r.stderr!r}")
+    check(os.listdir(full) == [], f"full disk: nothing left behind: {os.listdir(full)}")
+
     # A folder that exists but cannot be written: an error, no PNG, no temporary left as a PNG.
     if os.geteuid() != 0:  # root writes anywhere
         ro = os.path.join(tmp, "ro")
