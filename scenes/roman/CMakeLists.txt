@@ -5,4 +5,8 @@ target_link_libraries(ige_scene_roman PUBLIC ige_engine ige_components ige_scene
                       Eigen3::Eigen)
 target_compile_definitions(ige_scene_roman
                            PRIVATE IGE_PANDA_URDF="${PROJECT_SOURCE_DIR}/assets/panda/panda.urdf")
+if(TARGET ige_vision)
+  target_link_libraries(ige_scene_roman PUBLIC ige_vision)
+  target_compile_definitions(ige_scene_roman PRIVATE IGE_ROMAN_VISION)
+endif()
 ige_setup_target(ige_scene_roman)

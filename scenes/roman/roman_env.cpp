@@ -8,6 +8,9 @@
 #include "engine/hash.hpp"
 #include "scenes/roman/skills.hpp"
 #include "systems/physics/physics.hpp"
+#ifdef IGE_ROMAN_VISION
+#include "systems/vision/vision.hpp"
+#endif
 
 namespace ige::roman {
 
@@ -203,6 +206,18 @@ RomanEnv::RomanEnv(const Config& config, int num_envs, Executor& exec)
   last_skill_.assign(n, -1);
   steps_taken_.assign(n, 0);
   geometry_ = std::make_unique<Geometry>(*this);
+#ifdef IGE_ROMAN_VISION
+  if (cfg_.use_vision) {
+    // One camera per env over the workspace; the perceived point of each object is its grasp
+    // point (handle bars, cover plate, vial, rack plate) or, for the button, the cap's top.
+    vision::VisionConfig vc;
+    vc.noise_cm = cfg_.noise_cm;
+    vc.store_images = false;
+    for (int p = 0; p < comp::kNumPerceived; ++p) vc.tracked.emplace_back(perceived_name(p));
+    vc.anchors.push_back({"button", Eigen::Vector3f(0, 0, L::kButtonCapTop - 0.01f)});
+    vision_ = std::make_unique<vision::VisionSystem>(*geometry_, num_envs, vc);
+  }
+#endif
   add_systems();
 
   std::vector<std::string> labels = {"hand_x",  "hand_y",  "hand_z",         "hand_vx",
@@ -243,7 +258,9 @@ RomanEnv::RomanEnv(const Config& config, int num_envs, Executor& exec)
   finalize(std::move(obs), Space::discrete(kNumSkills, names), std::move(task));
 }
 
-RomanEnv::~RomanEnv() = default;
+RomanEnv::~RomanEnv() {
+  vision_.reset();  // it reads geometry_, which goes after it
+}
 
 const SceneGeometry* RomanEnv::geometry() const {
   return geometry_.get();
@@ -498,6 +515,19 @@ void RomanEnv::true_visibility(int env, uint8_t out[comp::kNumPerceived]) const 
 
 void RomanEnv::perceive(int env, Pcg32& rng) {
   Perception& per = world().column<Perception>(robot_)[static_cast<size_t>(env)];
+#ifdef IGE_ROMAN_VISION
+  if (vision_) {
+    vision_->update_env(env, rng);
+    for (int o = 0; o < comp::kNumPerceived; ++o) {
+      const int obj = kPerceivedObject[o];
+      per.visible[o] = vision_->visible(env, obj) ? 1 : 0;
+      if (!per.visible[o]) continue;  // unseen: keep the last estimate
+      Eigen::Vector3f v = vision_->perceived_position(env, obj);
+      for (int i = 0; i < 3; ++i) per.pos[o][i] = v[i];
+    }
+    return;
+  }
+#endif
   float p[comp::kNumPerceived][3];
   true_positions(env, p);
   true_visibility(env, per.visible);
@@ -691,6 +721,12 @@ void RomanEnv::reset_env(int env, Pcg32& rng) {
     for (int i = 0; i < 3; ++i)
       per.pos[o][i] = p[o][i] + static_cast<float>(sigma > 0 ? sigma * rng.normal() : 0.0);
   true_visibility(env, per.visible);
+#ifdef IGE_ROMAN_VISION
+  if (vision_) {
+    vision_->reset_env(env);
+    perceive(env, rng);  // what the camera sees of the start state
+  }
+#endif
   observe(env);
 }
 

@@ -33,6 +33,9 @@
 namespace ige::physics {
 class PhysicsWorlds;
 }
+namespace ige::vision {
+class VisionSystem;
+}
 
 namespace ige::roman {
 
@@ -54,6 +57,9 @@ struct Config {
   bool dense_reward = false;  ///< add 0.1 per sub-task newly done (ROMAN's dense term)
   double episode_s = 240;     ///< episode limit, simulated seconds
   std::string urdf;           ///< the Panda URDF (default: assets/panda/panda.urdf)
+  /// Perceive with the Embree ray-cast camera (systems/vision) when this build has it; false:
+  /// the ground-truth seam (true_visibility) with the same noise model.
+  bool use_vision = true;
   int max_episode_steps() const;
 };
 
@@ -102,6 +108,8 @@ class RomanEnv final : public BatchEnv {
   std::span<const comp::Pose> body_poses(int env) const;
 
   physics::PhysicsWorlds& physics() { return *phys_; }
+  /// The ray-cast camera system, or null (not built, or use_vision off).
+  const vision::VisionSystem* vision() const { return vision_.get(); }
   const Lab& lab() const { return lab_; }
 
   /// Runs `steps` raw Bullet steps on every world (the bench's baseline), in parallel.
@@ -126,6 +134,7 @@ class RomanEnv final : public BatchEnv {
   Lab lab_;
   std::unique_ptr<physics::PhysicsWorlds> phys_;
   std::unique_ptr<Geometry> geometry_;
+  std::unique_ptr<vision::VisionSystem> vision_;
   TableId bodies_ = 0, joints_ = 0, robot_ = 0;
   int nb_ = 0, nj_ = 0;
   // Physics indices the controllers need.

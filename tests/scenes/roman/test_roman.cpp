@@ -13,7 +13,9 @@ using roman::RomanEnv;
 
 namespace {
 
-const uint8_t* bits(const comp::ObjectsOfInterest& o) { return &o.drawer_open; }
+const uint8_t* bits(const comp::ObjectsOfInterest& o) {
+  return &o.drawer_open;
+}
 
 // Runs `skill` in every env for up to `decisions` decisions (1 s each), stopping early once all
 // envs have its OI state; returns how many did.
@@ -140,6 +142,9 @@ TEST_CASE("visibility follows the scene: hidden in the shut drawer and cabinet, 
   open.reset(1);
   open.true_visibility(0, vis);
   for (int k = 0; k < comp::kNumPerceived; ++k) CHECK(vis[k]);
+  // The ray-cast camera agrees with the ground truth in both states.
+  CHECK(shut.vision() != nullptr);
+  for (int k = 0; k < comp::kNumPerceived; ++k) CHECK(open.perception(0).visible[k] == vis[k]);
   CHECK(open.oi(0).vial_in_rack);
   CHECK_FALSE(open.oi(0).rack_on_conveyor);
   CHECK(open.state_text(0).find("vial_in_rack=true") != std::string::npos);

@@ -15,7 +15,9 @@
 using namespace ige;
 
 namespace {
-std::string panda_urdf() { return "assets/panda/panda.urdf"; }
+std::string panda_urdf() {
+  return "assets/panda/panda.urdf";
+}
 
 physics::WorldSpec falling_box_world() {
   physics::WorldSpec w;
@@ -31,7 +33,8 @@ physics::WorldSpec falling_box_world() {
 }
 }  // namespace
 
-TEST_CASE("the Panda URDF parses into 7 revolute arm joints, a fixed hand and 2 prismatic fingers") {
+TEST_CASE(
+    "the Panda URDF parses into 7 revolute arm joints, a fixed hand and 2 prismatic fingers") {
   physics::MultiBodySpec p = physics::load_urdf(panda_urdf());
   REQUIRE(p.links.size() == 10);
   int revolute = 0, prismatic = 0, fixed = 0;
