@@ -219,6 +219,31 @@ void run_render(const RenderOptions& o) {
                      ") physics steps; give a multiple of it, or lower --decision-steps (e.g. "
                      "--decision-steps 100 --every 100)");
   const int every_steps = every / clock_per_step;
+  if (o.vision_debug && !dynamic_cast<const roman::RomanEnv*>(env.get()))
+    throw UsageError("--vision-debug: only --scene roman has a vision camera");
+
+  // The camera is fixed for the whole run: the scene's default view of its start state, unless
+  // the flags place it.
+  env->reset(o.seed);
+  std::vector<ShapeInstance> shapes;
+  geometry->shapes(0, shapes);
+  const float aspect = static_cast<float>(o.width) / static_cast<float>(o.height);
+  render::View view = render::default_view(shapes, aspect);
+  render::Camera& cam = view.camera;
+  if (!o.camera_pos.empty() || !o.camera_target.empty()) {
+    cam.projection = render::Camera::Projection::kPerspective;
+    cam.up[0] = 0, cam.up[1] = 0, cam.up[2] = 1;
+    cam.near_plane = 0.01f, cam.far_plane = 1000.0f;
+    if (!o.camera_pos.empty()) std::copy(cam_pos, cam_pos + 3, cam.eye);
+    if (!o.camera_target.empty()) std::copy(cam_target, cam_target + 3, cam.target);
+  }
+  if (o.fov != 0) {
+    if (cam.projection == render::Camera::Projection::kOrthographic)
+      throw UsageError(
+          "--fov: the default " + env->task().scene +
+          " view is orthographic (top-down); give --camera-pos for a perspective view");
+    cam.fov_y_deg = o.fov;
+  }
 
   std::error_code ec;
   fs::create_directories(o.out, ec);
@@ -233,8 +258,6 @@ void run_render(const RenderOptions& o) {
   std::vector<Pcg32> vis_rng{Pcg32::from(o.seed, 0x766973696f6eULL)};
   std::vector<uint8_t> id_rgba;
   const fs::path vis_dir = fs::path(o.out) / "vision";
-  if (o.vision_debug && !dynamic_cast<const roman::RomanEnv*>(env.get()))
-    throw UsageError("--vision-debug: only --scene roman has a vision camera");
   if (o.vision_debug) {
     vision::VisionConfig vc;
     vc.store_images = true;
@@ -248,32 +271,10 @@ void run_render(const RenderOptions& o) {
   }
 
   render::Renderer renderer(o.width, o.height);
-  const float aspect = static_cast<float>(o.width) / static_cast<float>(o.height);
-  std::vector<ShapeInstance> shapes;
-  render::View view;
-  bool have_view = false;
   int frames = 0;
   std::string first, last;
   auto frame = [&](int episode, int t) {
     geometry->shapes(0, shapes);
-    if (!have_view) {
-      // The camera is fixed for the whole run, from the first frame's shapes (the scene's
-      // default) unless the flags place it.
-      view = render::default_view(shapes, aspect);
-      if (!o.camera_pos.empty() || !o.camera_target.empty() || o.fov != 0) {
-        render::Camera& c = view.camera;
-        if (!o.camera_pos.empty() || !o.camera_target.empty()) {
-          c.projection = render::Camera::Projection::kPerspective;
-          c.up[0] = 0, c.up[1] = 0, c.up[2] = 1;
-          if (c.fov_y_deg <= 0) c.fov_y_deg = 45;
-          c.near_plane = 0.01f, c.far_plane = 1000.0f;
-        }
-        if (!o.camera_pos.empty()) std::copy(cam_pos, cam_pos + 3, c.eye);
-        if (!o.camera_target.empty()) std::copy(cam_target, cam_target + 3, c.target);
-        if (o.fov != 0) c.fov_y_deg = o.fov;
-      }
-      have_view = true;
-    }
     renderer.draw(shapes, view.camera, view.lighting);
     std::string name = frame_name(episode, t);
     render::write_png((fs::path(o.out) / name).string(), renderer.rgba(), o.width, o.height,
@@ -297,6 +298,7 @@ void run_render(const RenderOptions& o) {
     // Each episode starts from a reset of its own (seeded as `ige eval` seeds its rounds, so
     // episode 0 is eval's first); the policy's random stream runs on.
     env->reset(o.seed + static_cast<uint64_t>(ep) * 1000003ull);
+    if (vis) vis->reset_env(0);
     frame(ep, 0);
     for (int t = 1;; ++t) {
       int32_t a = policy.act();

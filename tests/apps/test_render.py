@@ -145,8 +145,20 @@ with tempfile.TemporaryDirectory() as tmp:
               f"vision debug frames: {vis[:4]}")
     r = run("--scene", "roman", "--every", "500", "--out", os.path.join(tmp, "roman_bad"))
     check(r.returncode == 2 and "--every" in r.stderr, f"roman --every 500: {r.stderr!r}")
-    r = run("--scene", "deepsea", "--vision-debug", "--out", os.path.join(tmp, "ds_vis"))
-    check(r.returncode == 2 and "--vision-debug" in r.stderr, f"deepsea --vision-debug: {r.stderr!r}")
+    for extra, flag in ((["--vision-debug"], "--vision-debug"), (["--fov", "30"], "--fov")):
+        r = run("--scene", "deepsea", *extra, "--out", os.path.join(tmp, "ds_bad"))
+        check(r.returncode == 2 and flag in r.stderr, f"deepsea {extra}: {r.stderr!r}")
+        check(not os.path.exists(os.path.join(tmp, "ds_bad")), f"deepsea {extra}: no folder made")
+    # A camera placed by the flags gives another picture of the same start state.
+    out = os.path.join(tmp, "roman_cam")
+    r = run("--scene", "roman", "--case", "1", "--policy", "oracle", "--width", "160",
+            "--height", "120", "--camera-pos", "1.8,0.9,1.4", "--camera-target", "0.5,0,0.4",
+            "--fov", "60", "--every", "100000", "--out", out)
+    check(r.returncode == 0, f"roman with camera flags: {r.stderr}")
+    if r.returncode == 0 and files:
+        c = mpimg.imread(os.path.join(out, "ep000_t000000.png"))
+        d = mpimg.imread(os.path.join(tmp, "roman", "ep000_t000000.png"))
+        check((abs(c - d).max(axis=2) > 2 / 255).mean() > 0.1, "camera flags move the camera")
 
     # Bad input: one line on stderr naming the flag, exit 2, nothing written.
     blocker = os.path.join(tmp, "a_file")
