@@ -4,6 +4,7 @@
 
 #include "apps/cmd_train_run.hpp"
 #include "bench/train_bench.hpp"
+#include "engine/error.hpp"
 
 namespace ige::app {
 namespace {
@@ -16,12 +17,20 @@ BenchRegistrar reg("train", [](CLI::App& bench) {
       "the share of time in each; the env alone with random actions as the baseline");
   f->add_to(cmd, false);
   auto json = std::make_shared<bool>(false);
+  auto repeats = std::make_shared<int>(1);
+  cmd->add_option("--repeats", *repeats, "timed runs, the fastest kept (the machine is shared)")
+      ->capture_default_str();
   cmd->add_flag("--json", *json, "one JSON row (the output is always one JSON row)");
-  cmd->callback([f, json] {
+  cmd->callback([f, json, repeats] {
     train::TrainConfig c = f->resolve();
     if (!f->given("env-steps")) c.env_steps = 2000000;
     if (!f->given("evals")) c.evals = 1;
+    if (*repeats < 1) throw UsageError("--repeats: must be >= 1");
     auto r = bench::bench_train(f->scene.scene(), f->scene.args(), c);
+    for (int i = 1; i < *repeats; ++i) {
+      auto again = bench::bench_train(f->scene.scene(), f->scene.args(), c);
+      if (again.env_steps_per_s > r.env_steps_per_s) r = again;
+    }
     SceneArgs a = f->scene.args();
     nlohmann::json j{{"bench", "train"},
                      {"scene", f->scene.scene()},
@@ -29,6 +38,7 @@ BenchRegistrar reg("train", [](CLI::App& bench) {
                      {"method", c.intrinsic.method},
                      {"llm", train::method_uses_llm(c.intrinsic.method) ? c.llm.backend : ""},
                      {"envs", c.ppo.num_envs},
+                     {"repeats", *repeats},
                      {"threads", c.threads},
                      {"rollout_steps", c.ppo.rollout_steps},
                      {"epochs", c.ppo.epochs},

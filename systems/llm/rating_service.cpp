@@ -84,13 +84,17 @@ int64_t RatingService::rate_states(const std::vector<uint64_t>& keys,
   }
   if (req.empty()) return 0;
   std::vector<RateReply> rep(req.size());
-  // Each valid rating is committed the moment its reply is in (its own transaction), so a kill
-  // loses at most the replies still in flight.
-  rater_->rate(req, actions_, rep, [&](size_t j, const RateReply& r) {
-    if (r.ok && dict_)
-      dict_->insert(key_, actions_, {DictEntry{keys[which[j]], texts[which[j]], r.ratings}},
-                    rater_->backend(), rater_->model());
-  });
+  // A remote rater's ratings are committed one by one as they arrive (so a kill loses only the
+  // replies in flight); the in-process rules rater answers at once, so its batch is one commit.
+  const bool remote = rater_->backend() != "rules";
+  ReplyCallback commit_one;
+  if (remote && dict_)
+    commit_one = [&](size_t j, const RateReply& r) {
+      if (r.ok)
+        dict_->insert(key_, actions_, {DictEntry{keys[which[j]], texts[which[j]], r.ratings}},
+                      rater_->backend(), rater_->model());
+    };
+  rater_->rate(req, actions_, rep, commit_one);
   std::vector<DictEntry> good;
   for (size_t j = 0; j < rep.size(); ++j) {
     counters_.queries += 1;
@@ -105,7 +109,8 @@ int64_t RatingService::rate_states(const std::vector<uint64_t>& keys,
   if (good.empty() && !rep.empty())
     throw RuntimeFailure("the " + rater_->backend() + " rater gave no valid rating for " +
                          std::to_string(rep.size()) + " state(s); last error: " + last_error_);
-  // Committed above; only now served: what the run used is what the file holds.
+  if (!remote && dict_) dict_->insert(key_, actions_, good, rater_->backend(), rater_->model());
+  // Committed before served: what the run used is what the file holds.
   for (auto& e : good) {
     slot_[e.state_key] = static_cast<uint32_t>(slot_.size());
     ratings_.insert(ratings_.end(), e.ratings.begin(), e.ratings.end());
