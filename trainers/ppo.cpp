@@ -194,7 +194,8 @@ void PpoTrainer::collect(float progress) {
       t0 = Clock::now();
       const int m = static_cast<int>(trunc_idx_.size());
       auto fin = env_.final_observations();
-      FloatVec raw_rows(static_cast<size_t>(m) * d_);
+      FloatVec& raw_rows = trunc_raw_;
+      raw_rows.resize(static_cast<size_t>(m) * d_);
       for (int j = 0; j < m; ++j)
         std::copy_n(fin.begin() + static_cast<ptrdiff_t>(
                                       static_cast<size_t>(trunc_idx_[static_cast<size_t>(j)]) * d_),
@@ -203,8 +204,8 @@ void PpoTrainer::collect(float progress) {
       trunc_vals_.resize(static_cast<size_t>(m));
       trunc_logits_.resize(static_cast<size_t>(m) * a_);
       ac_.normalize(raw_rows, static_cast<size_t>(m), trunc_obs_);
-      ForwardWork w;
-      forward_batch(ac_, trunc_obs_, m, cfg_.ppo.chunk_rows, exec_, w, trunc_logits_, trunc_vals_);
+      forward_batch(ac_, trunc_obs_, m, cfg_.ppo.chunk_rows, exec_, trunc_work_, trunc_logits_,
+                    trunc_vals_);
       for (int j = 0; j < m; ++j)
         boot_[row0 + static_cast<size_t>(trunc_idx_[static_cast<size_t>(j)])] =
             static_cast<float>(cfg_.ppo.gamma) * trunc_vals_[static_cast<size_t>(j)];

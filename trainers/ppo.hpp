@@ -105,7 +105,8 @@ class PpoTrainer {
     MlpWork wa, wc;
   };
   std::vector<ChunkWork> cwork_;
-  FloatVec trunc_obs_, trunc_vals_, trunc_logits_;
+  FloatVec trunc_obs_, trunc_vals_, trunc_logits_, trunc_raw_;
+  ForwardWork trunc_work_;
   std::vector<int> trunc_idx_;
   // Statistics since the last evaluation.
   double train_ret_sum_ = 0, intrinsic_sum_ = 0, w_now_ = 1;
