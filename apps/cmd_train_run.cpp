@@ -61,17 +61,17 @@ void TrainFlags::add_to(CLI::App* c, bool with_out) {
       "the rating dictionary (SQLite) to share or reuse (default: DIR/dictionary.sqlite)");
   c->add_option("--seed", seed, "seed of the run")->capture_default_str();
   c->add_option("--env-steps", env_steps, "env steps to train for")->capture_default_str();
-  c->add_option("--envs", envs, "env instances")->capture_default_str();
+  c->add_option("--envs", envs, "env instances (default 1024; roman 64)");
   c->add_option("--threads", threads, "threads")->capture_default_str();
-  c->add_option("--eval-envs", eval_envs, "separate evaluation envs (one episode each)")
-      ->capture_default_str();
+  c->add_option("--eval-envs", eval_envs,
+                "separate evaluation envs, one episode each (default 32; roman 16)");
   c->add_option("--evals", evals, "evaluations over the run (rows of metrics.csv)")
       ->capture_default_str();
-  c->add_option("--rollout-steps", rollout_steps, "PPO steps per env per update")
-      ->capture_default_str();
+  c->add_option("--rollout-steps", rollout_steps,
+                "PPO steps per env per update (default 16; deepsea and roman 64)");
   c->add_option("--epochs", epochs, "PPO epochs per update")->capture_default_str();
   c->add_option("--minibatches", minibatches, "PPO minibatches per epoch")->capture_default_str();
-  c->add_option("--lr", lr, "Adam learning rate (annealed to 0)")->capture_default_str();
+  c->add_option("--lr", lr, "Adam learning rate, annealed to 0 (default 1e-3; roman 3e-4)");
   c->add_option("--config", config_file, "JSON file with any keys of DIR/config.json's \"train\"");
   if (with_out) c->add_option("--out", out, "run folder (default runs/SCENE-METHOD-seedN)");
   c->add_flag("--quiet", quiet, "no progress output");
