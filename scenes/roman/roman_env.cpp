@@ -1,6 +1,7 @@
 #include "scenes/roman/roman_env.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstring>
 
@@ -58,6 +59,10 @@ constexpr float kKp = 6.0f, kKr = 4.0f, kDamping2 = 0.0025f, kNullGain = 0.5f;
 constexpr float kFingerSpeed = 0.1f;   // m/s
 constexpr float kGraspForce = 150.0f;  // N the grasp constraint holds before it slips
 constexpr float kTolerance = 0.006f;   // m, waypoint reached
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
 constexpr float kButtonK = 300.0f, kButtonPreload = 0.005f, kButtonDamping = 1.0f;
 
 }  // namespace
@@ -205,6 +210,8 @@ RomanEnv::RomanEnv(const Config& config, int num_envs, Executor& exec)
   last_per_.resize(n);
   last_skill_.assign(n, -1);
   steps_taken_.assign(n, 0);
+  physics_seconds_.assign(n, 0.0);
+  work_seconds_.assign(n, 0.0);
   geometry_ = std::make_unique<Geometry>(*this);
 #ifdef IGE_ROMAN_VISION
   if (cfg_.use_vision) {
@@ -277,8 +284,10 @@ void RomanEnv::add_systems() {
           [this](int b, int e) {
             const int32_t* act = actions().data();
             for (int i = b; i < e; ++i) {
+              auto t0 = std::chrono::steady_clock::now();
               start_skill(i, act[i]);
               simulate(i);
+              if (time_physics_) work_seconds_[static_cast<size_t>(i)] += seconds_since(t0);
             }
           },
       .grain = 1,
@@ -291,28 +300,27 @@ void RomanEnv::add_systems() {
       .fn =
           [this](int b, int e) {
             Pcg32* rng = rngs().data();
-            for (int i = b; i < e; ++i) perceive(i, rng[i]);
+            for (int i = b; i < e; ++i) {
+              auto t0 = std::chrono::steady_clock::now();
+              perceive(i, rng[i]);
+              if (time_physics_) work_seconds_[static_cast<size_t>(i)] += seconds_since(t0);
+            }
           },
       .grain = 1,
   });
-  // evaluate: OI states from the physics, reward and termination.
+  // evaluate: OI states from the physics, reward and termination, then the observation row.
   schedule().add(SystemDesc{
       .name = "evaluate",
       .reads = ids<Pose, JointState, HandState>(),
-      .writes = ids<ObjectsOfInterest, TaskProgress, RewardBuffer, DoneBuffer>(),
+      .writes = ids<ObjectsOfInterest, TaskProgress, RewardBuffer, DoneBuffer, ObservationBuffer>(),
       .fn =
           [this](int b, int e) {
-            for (int i = b; i < e; ++i) evaluate(i);
-          },
-      .grain = 1,
-  });
-  schedule().add(SystemDesc{
-      .name = "observe",
-      .reads = ids<HandState, Perception, ObjectsOfInterest>(),
-      .writes = ids<ObservationBuffer>(),
-      .fn =
-          [this](int b, int e) {
-            for (int i = b; i < e; ++i) observe(i);
+            for (int i = b; i < e; ++i) {
+              auto t0 = std::chrono::steady_clock::now();
+              evaluate(i);
+              observe(i);
+              if (time_physics_) work_seconds_[static_cast<size_t>(i)] += seconds_since(t0);
+            }
           },
       .grain = 1,
   });
@@ -359,7 +367,13 @@ void RomanEnv::simulate(int env) {
         }
       }
     }
-    phys_->step(env);
+    if (time_physics_) {
+      auto t0 = std::chrono::steady_clock::now();
+      phys_->step(env);
+      physics_seconds_[u] += seconds_since(t0);
+    } else {
+      phys_->step(env);
+    }
     read_back(env);
     if (js[button_joint_].q >= 0.8f * L::kButtonTravel) oi.button_pressed = 1;
   }
@@ -799,13 +813,29 @@ int RomanEnv::skill_after_step(int env) const {
 }
 
 double RomanEnv::bytes_per_env() const {
-  return BatchEnv::bytes_per_env() + static_cast<double>(phys_->bytes_per_env());
+  double b = BatchEnv::bytes_per_env() + static_cast<double>(phys_->bytes_per_env());
+#ifdef IGE_ROMAN_VISION
+  if (vision_) b += vision_->bytes_per_env();
+#endif
+  return b;
 }
 
 void RomanEnv::raw_physics_steps(int steps) {
   executor().parallel_for(num_envs(), 1, [&](int b, int e) {
     for (int i = b; i < e; ++i) phys_->raw_step(i, steps);
   });
+}
+
+double RomanEnv::env_work_seconds() const {
+  double s = 0;
+  for (double v : work_seconds_) s += v;
+  return s;
+}
+
+double RomanEnv::physics_seconds() const {
+  double s = 0;
+  for (double v : physics_seconds_) s += v;
+  return s;
 }
 
 uint64_t RomanEnv::physics_steps() const {

@@ -116,6 +116,13 @@ class RomanEnv final : public BatchEnv {
   void raw_physics_steps(int steps);
   /// Physics steps taken by all envs since construction.
   uint64_t physics_steps() const;
+  /// Time each env's Bullet step (the bench's share of raw stepping in the engine's own run).
+  void set_physics_timing(bool on) { time_physics_ = on; }
+  /// Seconds spent inside Bullet's stepSimulation, summed over envs, since timing was switched on.
+  double physics_seconds() const;
+  /// Seconds of all per-env work of the scene's systems (skills, physics, perception, OI states,
+  /// observation), summed over envs, since timing was switched on.
+  double env_work_seconds() const;
 
  private:
   void reset_env(int env, Pcg32& rng) override;
@@ -145,6 +152,8 @@ class RomanEnv final : public BatchEnv {
   std::vector<comp::Perception> last_per_;
   std::vector<int32_t> last_skill_;
   std::vector<uint64_t> steps_taken_;
+  std::vector<double> physics_seconds_, work_seconds_;
+  bool time_physics_ = false;
 };
 
 }  // namespace ige::roman
