@@ -1,0 +1,79 @@
+"""`ige rollout --scene roman` and `ige eval --scene roman`: the task order seen from outside,
+the JSON fields, and the bad-input errors (one line on stderr, exit code 2).
+Usage: test_roman_cli.py PATH_TO_IGE
+"""
+import json
+import subprocess
+import sys
+
+IGE = sys.argv[1]
+OI = ["drawer_open", "cover_removed", "door_open", "rack_placed", "vial_in_rack",
+      "rack_on_conveyor", "button_pressed"]
+failures = []
+
+
+def check(cond, msg):
+    if not cond:
+        failures.append(msg)
+        print("FAIL:", msg)
+
+
+def rows(args):
+    p = subprocess.run([IGE] + args, capture_output=True, text=True, timeout=300)
+    check(p.returncode == 0, f"{args}: exit {p.returncode}: {p.stderr.strip()}")
+    return [json.loads(line) for line in p.stdout.splitlines() if line.strip()]
+
+
+# PickInsert first, with the drawer shut: the vial is neither racked nor visible.
+r = rows(["rollout", "--scene", "roman", "--case", "7", "--actions", "4", "--json"])
+check(len(r) == 1, "one row per decision")
+row = r[0]
+for key in ["t", "reward", "terminated", "truncated", "skill", "oi", "visible"]:
+    check(key in row, f"rollout row has {key}")
+check(row["skill"] == "PickInsert", "skill by name")
+check(sorted(row["oi"].keys()) == sorted(OI), "the seven OI states by name")
+check(not row["oi"]["vial_in_rack"], "vial not racked out of order")
+check("vial" not in row["visible"], "vial not visible in the shut drawer")
+check(not any(row["oi"].values()), "nothing done")
+
+# Ten decisions of Pull, then ten of PickDrop: drawer open, cover off, the vial in view.
+r = rows(["rollout", "--scene", "roman", "--case", "7", "--actions",
+          ",".join(["0"] * 10 + ["1"] * 10), "--json"])
+check(len(r) == 20, "twenty rows")
+check(r[9]["oi"]["drawer_open"], "Pull opened the drawer within 10 s")
+check("vial" not in r[9]["visible"], "vial still under the cover after Pull")
+last = r[-1]
+check(last["oi"]["drawer_open"] and last["oi"]["cover_removed"], "drawer open, cover removed")
+check("vial" in last["visible"] and "box_cover" in last["visible"], "vial and cover visible")
+check(all(x["reward"] == 0 for x in r), "no reward before the whole sequence")
+
+# Case 1 (only the button left): the oracle succeeds; eval reports its fields.
+e = rows(["eval", "--scene", "roman", "--policy", "oracle", "--case", "1", "--episodes", "2",
+          "--json"])
+check(len(e) == 1, "one eval row")
+if e:
+    for key in ["success_rate", "mean_return", "mean_decisions", "episodes"]:
+        check(key in e[0], f"eval row has {key}")
+    check(e[0]["success_rate"] == 1.0 and e[0]["episodes"] == 2, "oracle solves case 1")
+
+# Bad input: one line on stderr naming the flag, exit 2, nothing on stdout.
+for args, flag in [
+    (["rollout", "--scene", "roman", "--case", "8", "--actions", "0"], "--case"),
+    (["rollout", "--scene", "roman", "--case", "0", "--actions", "0"], "--case"),
+    (["rollout", "--scene", "roman", "--noise-cm", "-1", "--actions", "0"], "--noise-cm"),
+    (["rollout", "--scene", "roman", "--actions", "7"], "--actions"),
+    (["rollout", "--scene", "roman", "--urdf", "/nonexistent/panda.urdf", "--actions", "0"],
+     "--urdf"),
+    (["eval", "--scene", "roman", "--policy", "greedy"], "--policy"),
+    (["eval", "--scene", "roman", "--case", "12"], "--case"),
+]:
+    p = subprocess.run([IGE] + args, capture_output=True, text=True, timeout=60)
+    check(p.returncode == 2, f"{args}: exit 2, got {p.returncode}")
+    check(flag in p.stderr and len(p.stderr.strip().splitlines()) == 1,
+          f"{args}: one line naming {flag}: {p.stderr!r}")
+    check(p.stdout == "", f"{args}: nothing on stdout")
+
+if failures:
+    print(f"{len(failures)} failure(s)")
+    sys.exit(1)
+print("ok")
