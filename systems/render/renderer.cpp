@@ -6,6 +6,7 @@
 #include <GL/osmesa.h>
 
 #include <cmath>
+#include <cstddef>
 #include <vector>
 
 #include "engine/error.hpp"

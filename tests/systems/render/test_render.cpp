@@ -357,15 +357,30 @@ TEST_CASE("a real ROMAN frame: the default view shows table, robot and objects, 
   };
   if (const char* dump = std::getenv("IGE_RENDER_TEST_DUMP"))
     render::write_png(std::string(dump) + "/roman.png", r.rgba(), 320, 240, true);
+  // A pixel shows a category when its colour is that category's display colour times a light
+  // level (same proportions), so the check follows the scene's own colours.
+  auto shows = [&](ShapeInstance::Category cat) {
+    auto it = std::find_if(shapes.begin(), shapes.end(),
+                           [cat](const ShapeInstance& s) { return s.category == cat; });
+    REQUIRE(it != shapes.end());
+    const float* c = it->rgb;
+    const float cn = c[0] + c[1] + c[2];
+    return count([&](Rgb p) {
+      const float pn = static_cast<float>(p[0] + p[1] + p[2]);
+      if (pn < 30) return false;
+      for (int k = 0; k < 3; ++k)
+        if (std::abs(static_cast<float>(p[k]) / pn - c[k] / cn) > 0.01f) return false;
+      return true;
+    });
+  };
   size_t covered = count([](Rgb p) { return p[0] + p[1] + p[2] > 0; });
-  size_t brown = count([](Rgb p) { return p[0] > p[1] + 15 && p[1] > p[2] + 15; });
-  size_t white = count([](Rgb p) { return p[0] > 150 && p[1] > 150 && p[2] > 150; });
+  size_t table = shows(Cat::kTable), robot = shows(Cat::kRobot);
   CAPTURE(covered);
-  CAPTURE(brown);
-  CAPTURE(white);
+  CAPTURE(table);
+  CAPTURE(robot);
   CHECK(covered > total * 3 / 10);  // the workspace fills the frame
-  CHECK(brown > total / 10);        // the table
-  CHECK(white > total / 100);       // the Panda's links
+  CHECK(table > total / 10);
+  CHECK(robot > total / 100);  // the Panda's links
   std::vector<uint8_t> before(r.rgba(), r.rgba() + total * 4);
   // Two decisions of the case's skill (Button): the arm moves, so the frame changes.
   const auto& names = env->task().action_names;
