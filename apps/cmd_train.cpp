@@ -28,6 +28,11 @@ CommandRegistrar reg("train", [](CLI::App& app) {
                 : f->out;
     o.progress = !f->quiet;
     nlohmann::json s = run_training(o);
+    if (s.value("llm_misses", int64_t{0}) > 0)
+      std::fprintf(stderr,
+                   "train: %lld look-ups found no rating in the dictionary (rated 0, not "
+                   "invented); see llm_misses in summary.json\n",
+                   static_cast<long long>(s["llm_misses"].get<int64_t>()));
     std::printf("%s\n", s.dump().c_str());
     std::fprintf(stderr, "train: results in %s (summary.json, metrics.csv, config.json%s)\n",
                  o.out.c_str(), s.contains("checkpoint") ? ", checkpoint/" : "");

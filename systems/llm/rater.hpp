@@ -41,10 +41,11 @@ class Rater {
 };
 
 /// The offline rater: reads phi(s) back out of the prompt text and answers from task knowledge
-/// (DeepSea: stay on the diagonal to the goal; ROMAN: the first skill whose sub-task is not
-/// done) in exactly the reply format an LLM is asked for. With probability `error_rate`
-/// (decided by a hash of `seed` and the prompt, so it is the same whatever the order) it answers
-/// a state wrongly (every rating r becomes 1 - r), to model LLM inaccuracy.
+/// (DeepSea: stay on the diagonal to the goal; ROMAN: the first skill of the task case, read
+/// from "Task case N" in the system prompt, whose sub-task is not done) in exactly the reply format
+/// an LLM is asked for. With probability `error_rate` (decided by a hash of `seed` and the prompt,
+/// so it is the same whatever the order) it answers a state wrongly (every rating r becomes 1 - r),
+/// to model LLM inaccuracy.
 std::unique_ptr<Rater> make_rules_rater(double error_rate, uint64_t seed);
 
 /// The rules rater's raw reply text for one prompt (what rate() parses); for tests.

@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <cstdio>
 #include <regex>
 #include <sstream>
@@ -74,7 +75,9 @@ Answer rate_grid(const std::smatch& agent, const std::smatch& goal,
   return a;
 }
 
-Answer rate_roman(const std::string& state, const std::vector<std::string>& actions) {
+// `first`: the case's first sub-task (case c runs the last c skills; the earlier sub-tasks are
+// done at the start and are not the agent's business, even if a skill disturbs them).
+Answer rate_roman(const std::string& state, const std::vector<std::string>& actions, int first) {
   Answer a;
   int next = -1;
   for (int k = 0; k < 7; ++k) {
@@ -85,7 +88,7 @@ Answer rate_roman(const std::string& state, const std::vector<std::string>& acti
       return a;
     }
     bool done = state.compare(i + tok.size(), 4, "true") == 0;
-    if (!done && next < 0) next = k;
+    if (!done && next < 0 && k >= first) next = k;
   }
   if (next < 0)
     a.reasoning = "Every sub-task is done; the hand returns home and no skill is needed.";
@@ -144,9 +147,14 @@ std::string rules_reply_text(const RateRequest& request, double error_rate, uint
   Answer a;
   if (std::regex_search(state, agent, agent_re) && std::regex_search(state, goal, goal_re))
     a = rate_grid(agent, goal, actions);
-  else if (state.find("drawer_open=") != std::string::npos)
-    a = rate_roman(state, actions);
-  else
+  else if (state.find("drawer_open=") != std::string::npos) {
+    static const std::regex case_re(R"(Task case (\d))");
+    std::smatch m;
+    int first = 0;
+    if (std::regex_search(request.system, m, case_re))
+      first = std::clamp(7 - std::stoi(m[1]), 0, 6);
+    a = rate_roman(state, actions, first);
+  } else
     a.error = "the rules rater knows DeepSea and ROMAN states only";
   if (!a.error.empty()) return "I cannot rate this state: " + a.error + ".";
   // The modelled inaccuracy: a fixed share of states is answered the wrong way round.

@@ -137,6 +137,24 @@ TEST_CASE("the rules rater rates ROMAN: the first unfinished sub-task's skill") 
   }
 }
 
+TEST_CASE("the rules rater rates ROMAN within the task case named in the system prompt") {
+  TaskInfo t = roman_task();
+  auto rater = make_rules_rater(0.0, 1);
+  // Case 2 (Push, Button): a disturbed drawer is not the case's business; Push is next.
+  std::string s = roman_state(5);
+  s.replace(s.find("drawer_open=true"), 16, "drawer_open=false");
+  std::vector<RateRequest> req{{"... Task case 2 starts with the earlier sub-tasks already done.",
+                                state_prompt(t, s, PromptStyle::kDirect)},
+                               {"", state_prompt(t, s, PromptStyle::kDirect)}};
+  std::vector<RateReply> rep(2);
+  rater->rate(req, kRoman, rep);
+  REQUIRE(rep[0].ok);
+  CHECK(rep[0].ratings[5] == 1.0f);  // Push
+  CHECK(rep[0].ratings[0] == 0.0f);
+  REQUIRE(rep[1].ok);
+  CHECK(rep[1].ratings[0] == 1.0f);  // no case given: the whole chain, Pull first
+}
+
 TEST_CASE("the rules rater's error rate flips about that share of states, the same every time") {
   TaskInfo t = deep_task(64);
   auto rater = make_rules_rater(0.3, 7);
