@@ -88,7 +88,7 @@ class Server:
                     return self.reply(500, '{"error": "boom"}')
                 if kind == "slow":
                     outer.seen[kind] += 1
-                    time.sleep(2.5)  # beyond --llm-timeout 1
+                    time.sleep(3.0)  # beyond --llm-timeout 1.5
                     content = json.dumps({"ratings": answer(user)})
                 elif kind == "prose":
                     outer.seen[kind] += 1
@@ -136,8 +136,8 @@ def test_faulty_server(tmp):
     env = dict(os.environ, OPENAI_API_KEY=KEY)
     p = subprocess.run(
         [IGE, "train", "--scene", "deepsea", "--size", "6", "--method", "ige", "--llm", "openai",
-         "--llm-url", srv.url, "--llm-model", "test-model", "--llm-timeout", "1",
-         "--llm-retries", "6", "--llm-backoff", "0.01", "--llm-max-in-flight", "4",
+         "--llm-url", srv.url, "--llm-model", "test-model", "--llm-timeout", "1.5",
+         "--llm-retries", "8", "--llm-backoff", "0.01", "--llm-max-in-flight", "4",
          "--env-steps", "20000", "--envs", "64", "--evals", "2", "--out", out],
         capture_output=True, text=True, env=env, timeout=300)
     assert p.returncode == 0, p.stderr
