@@ -67,8 +67,10 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
     p.yaw = 0;
     p.move(out, hand.pos[1], hz, 0.3f);
     p.yaw = 1.5707963f;  // long side of the hand along x, clear of the door's free edge
-    p.move(out, -0.04f, hz, 0.4f);
-    p.move(0.5f, -0.04f, hz, 0.4f);
+    // Past the free edge (never beyond y = -0.115 once the door is 85 % open), then in at x = 0.40,
+    // clear of a door left short of fully open.
+    p.move(out, -0.02f, hz, 0.4f);
+    p.move(0.40f, -0.02f, hz, 0.4f);
   }
   switch (skill) {
     case kPull: {  // grip the drawer handle from above, pull it out along -y, let go, lift
