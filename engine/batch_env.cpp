@@ -29,8 +29,15 @@ void BatchEnv::finalize(Space obs_space, Space act_space, TaskInfo task) {
   terminated_.assign(n, 0);
   truncated_.assign(n, 0);
 
+  // The engine's two systems cost about a nanosecond per env: they never lower the chunk size the
+  // scene's own systems ask for (a fused pass uses the smallest grain of its systems).
+  constexpr int kEngineGrain = 1024;
+  auto add = [this](SystemDesc s) {
+    s.grain = kEngineGrain;
+    schedule_.add(std::move(s));
+  };
   // Time limit: counts the step and truncates an episode that reaches the limit unterminated.
-  schedule_.add(SystemDesc{
+  add(SystemDesc{
       .name = "time_limit",
       .reads = ids<DoneBuffer>(),
       .writes = ids<EpisodeClock>(),
@@ -55,7 +62,7 @@ void BatchEnv::finalize(Space obs_space, Space act_space, TaskInfo task) {
           },
   });
   // Auto-reset: keeps the last observation of a finished episode, then starts a new one.
-  schedule_.add(SystemDesc{
+  add(SystemDesc{
       .name = "auto_reset",
       .reads = ids<>(),
       .writes = ids<ObservationBuffer, EpisodeClock, Pcg32, DoneBuffer>(),

@@ -130,9 +130,13 @@ DeepSeaEnv::DeepSeaEnv(const Config& config, int num_envs, Executor& exec)
 // (move -> {reward_done, observe} side by side -> the engine's time_limit -> auto_reset).
 void DeepSeaEnv::add_systems() {
   const int n = cfg_.size;
+  auto add = [this](SystemDesc s) {
+    s.grain = kGrain;
+    schedule().add(std::move(s));
+  };
   if (cfg_.variant == Variant::kPaper) {
     // move: 0 = down, 1 = down-right; both move one row down, down-right clamps at the edge.
-    schedule().add(SystemDesc{
+    add(SystemDesc{
         .name = "move",
         .reads = ids<ActionBuffer>(),
         .writes = ids<GridPosition>(),
@@ -147,7 +151,7 @@ void DeepSeaEnv::add_systems() {
             },
     });
     // reward_done: entering the bottom row ends the episode; the bottom cell's kind says +1 / -1.
-    schedule().add(SystemDesc{
+    add(SystemDesc{
         .name = "reward_done",
         .reads = ids<GridPosition, GridCell>(),
         .writes = ids<RewardBuffer, DoneBuffer>(),
@@ -169,7 +173,7 @@ void DeepSeaEnv::add_systems() {
     });
     // observe: write the agent's normalised x, y in place (the goal's half never changes).
     const float inv = n > 1 ? 1.0f / static_cast<float>(n - 1) : 0.0f;
-    schedule().add(SystemDesc{
+    add(SystemDesc{
         .name = "observe",
         .reads = ids<GridPosition>(),
         .writes = ids<ObservationBuffer>(),
@@ -189,7 +193,7 @@ void DeepSeaEnv::add_systems() {
   // bsuite. move: remap the action through the cell, pay for right moves, find the treasure.
   const bool stochastic = cfg_.stochastic;
   const float move_cost = static_cast<float>(cfg_.unscaled_move_cost / n);
-  schedule().add(SystemDesc{
+  add(SystemDesc{
       .name = "move",
       .reads = ids<ActionBuffer, GridCell>(),
       .writes = ids<GridPosition, BadEpisode, RewardBuffer, Pcg32>(),
@@ -222,7 +226,7 @@ void DeepSeaEnv::add_systems() {
             }
           },
   });
-  schedule().add(SystemDesc{
+  add(SystemDesc{
       .name = "done",
       .reads = ids<GridPosition>(),
       .writes = ids<DoneBuffer>(),
@@ -234,7 +238,7 @@ void DeepSeaEnv::add_systems() {
           },
   });
   // observe: move the single 1 of the one-hot grid (all zeros once the agent has left the grid).
-  schedule().add(SystemDesc{
+  add(SystemDesc{
       .name = "observe",
       .reads = ids<GridPosition>(),
       .writes = ids<ObservationBuffer, OneHotIndex>(),

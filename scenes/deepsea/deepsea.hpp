@@ -41,6 +41,10 @@ struct Config {
   int max_episode_steps = 0;         ///< time limit (0: none; episodes end by themselves)
 };
 inline constexpr int kMaxSize = 4096;
+/// Smallest env range worth a task: a DeepSea step costs about a nanosecond per env, so below
+/// this a thread's share costs less than TBB's fork and join (measured: 1024 envs ran slower on
+/// 2 threads than on 1 with 64).
+inline constexpr int kGrain = 2048;
 
 /// Reads --variant, --size, --randomize-actions, --mapping-seed, --stochastic, --max-steps.
 Config parse_config(const SceneArgs& args);
