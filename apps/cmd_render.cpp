@@ -275,7 +275,10 @@ void run_render(const RenderOptions& o) {
   std::string first, last;
   auto frame = [&](int episode, int t) {
     geometry->shapes(0, shapes);
+    const size_t scene_shapes = shapes.size();
+    shapes.insert(shapes.end(), view.floor.begin(), view.floor.end());
     renderer.draw(shapes, view.camera, view.lighting);
+    shapes.resize(scene_shapes);  // the vision camera sees the scene's shapes only
     std::string name = frame_name(episode, t);
     render::write_png((fs::path(o.out) / name).string(), renderer.rgba(), o.width, o.height,
                       /*bottom_up=*/true, o.png);

@@ -54,6 +54,7 @@ RenderBenchResult bench_render(VecEnv& env, int width, int height, int frames, i
     const std::string path = (dir / ("f" + std::to_string(f) + ".png")).string();
     auto t0 = Clock::now();
     geometry->shapes(0, shapes);
+    shapes.insert(shapes.end(), view.floor.begin(), view.floor.end());  // as `ige render` draws
     auto t1 = Clock::now();
     renderer.draw(shapes, view.camera, view.lighting);
     auto t2 = Clock::now();

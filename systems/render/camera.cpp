@@ -127,6 +127,26 @@ View default_view(std::span<const ShapeInstance> shapes, float aspect) {
   // it works on stay in view instead of hiding behind the workspace's furniture.
   const float from[3] = {-1.0f, -1.2f, 1.5f};
   v.camera = frame_bounds(w, from, 45.0f, aspect);
+  // The floor: 0.75 m (a lab bench's height) under the lowest shape, 12 m square, blue-grey. The far
+  // plane moves back to take it in (depth precision is ample at these distances).
+  Bounds all = bounds_of(shapes);
+  ShapeInstance floor;
+  floor.kind = ShapeInstance::Kind::kBox;
+  floor.category = Cat::kScenery;
+  floor.size[0] = 6.0f, floor.size[1] = 6.0f, floor.size[2] = 0.005f;
+  floor.pos[0] = 0.5f * (all.lo[0] + all.hi[0]);
+  floor.pos[1] = 0.5f * (all.lo[1] + all.hi[1]);
+  floor.pos[2] = all.lo[2] - 0.75f - floor.size[2];
+  floor.rgb[0] = 0.38f, floor.rgb[1] = 0.42f, floor.rgb[2] = 0.50f;
+  v.floor.push_back(floor);
+  float far = v.camera.far_plane;
+  for (int i = 0; i < 4; ++i) {
+    float dx = floor.pos[0] + ((i & 1) ? 6.0f : -6.0f) - v.camera.eye[0];
+    float dy = floor.pos[1] + ((i & 2) ? 6.0f : -6.0f) - v.camera.eye[1];
+    float dz = floor.pos[2] - v.camera.eye[2];
+    far = std::max(far, std::sqrt(dx * dx + dy * dy + dz * dz));
+  }
+  v.camera.far_plane = far;
   return v;
 }
 

@@ -3,6 +3,7 @@
 /// data, so a command line or a scene can build one; helpers frame a grid from above or a set of
 /// shapes in perspective.
 #include <span>
+#include <vector>
 
 #include "engine/geometry.hpp"
 
@@ -51,6 +52,9 @@ Camera frame_bounds(const Bounds& b, const float from_dir[3], float fov_y_deg, f
 struct View {
   Camera camera;
   Lighting lighting;
+  /// A floor to draw under a 3-D scene (the lab's floor, a table height under the lowest shape),
+  /// so the frame shows the room instead of empty background; none for grid worlds.
+  std::vector<ShapeInstance> floor;
 };
 
 /// The default view of a scene from its shapes alone (no scene code needed):
