@@ -36,45 +36,51 @@ inline int sample(const float* l, int a, float u, float* logp) {
 
 }  // namespace
 
-EvalResult evaluate_greedy(const ActorCritic& ac, VecEnv& env, uint64_t seed, Executor& exec,
-                           int chunk_rows) {
-  const int n = env.num_envs(), d = static_cast<int>(env.obs_dim()), a = ac.num_actions;
+EvalResult evaluate_episodes(VecEnv& env, uint64_t seed,
+                             const std::function<void(std::span<int32_t>)>& choose) {
+  const int n = env.num_envs();
   env.reset(seed);
-  FloatVec obs(static_cast<size_t>(n) * d), logits(static_cast<size_t>(n) * a), vals;
   std::vector<int32_t> act(static_cast<size_t>(n));
   std::vector<double> ret(static_cast<size_t>(n), 0.0);
   std::vector<uint8_t> finished(static_cast<size_t>(n), 0);
-  ForwardWork work;
-  EvalResult r;
   double sum = 0, succ = 0;
   int done_count = 0;
   const int max_t = env.task().max_episode_steps > 0 ? env.task().max_episode_steps + 1 : 100000;
   for (int t = 0; t < max_t && done_count < n; ++t) {
-    ac.normalize(env.observations(), static_cast<size_t>(n), obs);
-    forward_batch(ac, obs, n, chunk_rows, exec, work, logits, vals, false);
-    greedy_actions(logits, n, a, act);
+    choose(act);
     env.step(act);
     auto rew = env.rewards();
     auto term = env.terminated(), trunc = env.truncated();
-    for (int i = 0; i < n; ++i) {
-      if (finished[static_cast<size_t>(i)]) continue;
-      ret[static_cast<size_t>(i)] += rew[static_cast<size_t>(i)];
-      if (term[static_cast<size_t>(i)] | trunc[static_cast<size_t>(i)]) {
-        finished[static_cast<size_t>(i)] = 1;
+    for (size_t i = 0; i < static_cast<size_t>(n); ++i) {
+      if (finished[i]) continue;
+      ret[i] += rew[i];
+      if (term[i] | trunc[i]) {
+        finished[i] = 1;
         ++done_count;
-        sum += env.normalized_return(ret[static_cast<size_t>(i)]);
-        succ += env.is_success(ret[static_cast<size_t>(i)]) ? 1 : 0;
+        sum += env.normalized_return(ret[i]);
+        succ += env.is_success(ret[i]) ? 1 : 0;
       }
     }
   }
-  // An env whose episode outran the cap counts with the return it had (no success).
-  for (int i = 0; i < n; ++i)
-    if (!finished[static_cast<size_t>(i)])
-      sum += env.normalized_return(ret[static_cast<size_t>(i)]);
+  for (size_t i = 0; i < static_cast<size_t>(n); ++i)
+    if (!finished[i]) sum += env.normalized_return(ret[i]);
+  EvalResult r;
   r.episodes = n;
   r.mean_return = sum / n;
   r.success = succ / n;
   return r;
+}
+
+EvalResult evaluate_greedy(const ActorCritic& ac, VecEnv& env, uint64_t seed, Executor& exec,
+                           int chunk_rows) {
+  const int n = env.num_envs(), d = static_cast<int>(env.obs_dim()), a = ac.num_actions;
+  FloatVec obs(static_cast<size_t>(n) * d), logits(static_cast<size_t>(n) * a), vals;
+  ForwardWork work;
+  return evaluate_episodes(env, seed, [&](std::span<int32_t> act) {
+    ac.normalize(env.observations(), static_cast<size_t>(n), obs);
+    forward_batch(ac, obs, n, chunk_rows, exec, work, logits, vals, false);
+    greedy_actions(logits, n, a, act);
+  });
 }
 
 PpoTrainer::PpoTrainer(VecEnv& env, VecEnv* eval_env, const TrainConfig& config, Executor& exec,

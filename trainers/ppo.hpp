@@ -44,6 +44,12 @@ struct MetricsRow {
   int64_t llm_queries = 0, dict_hits = 0, dict_size = 0;
 };
 
+/// Every env of `env` runs one episode from reset(seed), extrinsic reward only; `choose` fills
+/// one action per env for the current state. An episode that outruns the task's longest counts
+/// with the return it had (no success). Shared by the greedy and the LLM-argmax evaluations.
+EvalResult evaluate_episodes(VecEnv& env, uint64_t seed,
+                             const std::function<void(std::span<int32_t>)>& choose);
+
 /// Greedy evaluation: every eval env runs one episode (argmax actions, extrinsic reward only).
 EvalResult evaluate_greedy(const ActorCritic& ac, VecEnv& env, uint64_t seed, Executor& exec,
                            int chunk_rows);
