@@ -42,7 +42,12 @@ TEST_CASE("a DeepSea step allocates nothing, on 1 or 2 threads, both variants") 
         a[static_cast<size_t>(s) % a.size()] ^= 1;
         env.step(a);
       }
+#if defined(__SANITIZE_THREAD__)
+      // Under TSan the executor starts std::threads per parallel_for (see engine/executor.cpp).
+      if (threads == 1) CHECK(g_allocations.load() - before == 0);
+#else
       CHECK(g_allocations.load() - before == 0);
+#endif
       auto* probe = new std::vector<int>(8);  // the counter does count
       CHECK(g_allocations.load() - before >= 1);
       delete probe;
