@@ -20,7 +20,10 @@ class Executor {
 
   /// Calls fn(begin, end) over [0, n) in chunks of at least `grain`, split evenly over the
   /// threads (static partition: one chunk per thread when n is large), and waits for all.
-  void parallel_for(int n, int grain, const std::function<void(int, int)>& fn);
+  /// `balance`: chunks of exactly `grain` handed to threads as they free up (for work of uneven
+  /// cost per index); which thread runs an index never changes what fn computes for it.
+  void parallel_for(int n, int grain, const std::function<void(int, int)>& fn,
+                    bool balance = false);
   /// Runs fn inside the arena (so nested TBB calls use this executor's threads).
   void run(const std::function<void()>& fn);
 

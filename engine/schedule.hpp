@@ -10,8 +10,10 @@
 /// they only read). When every system is env-local, the whole schedule runs as one parallel pass:
 /// each env chunk runs the stages in order, which keeps every dependency (all are within an env)
 /// and pays one fork/join per step instead of one per stage.
+#include <atomic>
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -27,6 +29,11 @@ struct SystemDesc {
   std::function<void(int env_begin, int env_end)> fn;
   bool env_local = true;
   int grain = 64;  ///< smallest env chunk worth a task
+  /// Envs of uneven cost (a robot in different skills): chunks of `grain` envs are handed out to
+  /// threads as they free up instead of one fixed share per thread. Results do not change.
+  bool balance = false;
+  /// Inside a substep loop (Schedule::add_substeps): runs on substeps k with k % every == 0.
+  int every = 1;
 };
 
 template <class... Cs>
@@ -39,9 +46,19 @@ bool conflicts(const SystemDesc& a, const SystemDesc& b);
 
 class Schedule {
  public:
+  Schedule() = default;
+  Schedule(const Schedule&) = delete;  // substep loops point back into their schedule
+  Schedule& operator=(const Schedule&) = delete;
+
   /// Systems in the order their effects must appear (a later system sees an earlier one's writes
   /// when they conflict).
   void add(SystemDesc system);
+  /// A substep loop as one node of the schedule: per env, `count` substeps, each running `body`
+  /// in order (a member with `every` = m only on substeps k with k % m == 0). The node reads and
+  /// writes the union of its members' components; it is env-local when all members are. Each env
+  /// runs all its substeps before the next env starts (one physics world stays in cache), which
+  /// keeps every dependency: members only touch their own env's rows.
+  void add_substeps(std::string name, int count, std::vector<SystemDesc> body);
   /// Computes the stages; called by run() if needed.
   void build();
 
@@ -51,6 +68,16 @@ class Schedule {
   /// stages()[k] lists the indices of the systems in stage k.
   const std::vector<std::vector<int>>& stages();
   const std::vector<SystemDesc>& systems() const { return systems_; }
+  /// The members of a substep loop, by the loop node's index in systems(); empty for others.
+  const std::vector<SystemDesc>& substep_members(int system) const;
+
+  /// Profiling: with it on, every system call (substep members included) adds its wall time to
+  /// the system's total (summed over threads). For benches; it costs two clock reads per call.
+  void set_profiling(bool on) { profiling_ = on; }
+  void reset_profile();
+  /// Seconds per system name since the last reset_profile(), in schedule order (loop members
+  /// after their loop node, which counts their total).
+  std::vector<std::pair<std::string, double>> profile() const;
   bool fused() {
     build();
     return fused_;
@@ -62,7 +89,23 @@ class Schedule {
   }
 
  private:
+  struct Loop {
+    int count = 1;
+    std::vector<SystemDesc> members;
+    std::vector<int> slot;  // profile slot per member
+  };
+  void call(const SystemDesc& s, int slot, int b, int e) const;
+  void run_loop(const Loop& loop, int b, int e) const;
+  int new_slot(const std::string& name);
+
   std::vector<SystemDesc> systems_;
+  std::vector<int> slot_of_system_;           // profile slot per system
+  std::vector<int> loop_of_system_;           // index into loops_, or -1
+  std::vector<std::unique_ptr<Loop>> loops_;  // stable addresses
+  std::vector<std::string> slot_names_;
+  std::unique_ptr<std::atomic<int64_t>[]> slot_ns_;  // nanoseconds per slot
+  int slot_capacity_ = 0;
+  bool profiling_ = false;
   std::vector<std::vector<int>> stages_;
   bool built_ = false;
   bool fused_ = false;

@@ -40,6 +40,11 @@ class World {
   std::span<T> column(TableId id) {
     return tables_[id]->column<T>();
   }
+  /// Read-only column T of table `id`, all envs.
+  template <class T>
+  std::span<const T> column(TableId id) const {
+    return static_cast<const Table&>(*tables_[id]).column<T>();
+  }
 
   const EntityRegistry& entities() const { return registry_; }
   /// The entity at a table row, and back.

@@ -47,12 +47,15 @@ uint64_t run_chain(int threads, bool fusion, int envs) {
   s.set_fusion(fusion);
   s.add({.name = "a", .reads = {}, .writes = ids<A>(), .fn = [&](int b, int e) {
            auto a = w.column<A>(t);
-           for (int i = b; i < e; ++i) a[i].v = static_cast<int32_t>(static_cast<uint32_t>(a[i].v) * 3u + static_cast<uint32_t>(i));
+           for (int i = b; i < e; ++i)
+             a[i].v = static_cast<int32_t>(static_cast<uint32_t>(a[i].v) * 3u +
+                                           static_cast<uint32_t>(i));
          }});
   s.add({.name = "b", .reads = ids<A>(), .writes = ids<B>(), .fn = [&](int b, int e) {
            auto a = w.column<A>(t);
            auto bb = w.column<B>(t);
-           for (int i = b; i < e; ++i) bb[i].v = bb[i].v ^ static_cast<int32_t>(static_cast<uint32_t>(a[i].v) * 7u);
+           for (int i = b; i < e; ++i)
+             bb[i].v = bb[i].v ^ static_cast<int32_t>(static_cast<uint32_t>(a[i].v) * 7u);
          }});
   s.add({.name = "c", .reads = ids<A>(), .writes = ids<C>(), .fn = [&](int b, int e) {
            auto a = w.column<A>(t);
@@ -91,4 +94,91 @@ TEST_CASE("the executor covers every index exactly once") {
     });
     for (auto& h : hits) CHECK(h.load() == 1);
   }
+}
+
+TEST_CASE("a substep loop runs its members in order per substep, `every` thins a member") {
+  for (int threads : {1, 2})
+    for (bool fusion : {true, false}) {
+      const int envs = 37, count = 10;
+      World w(envs);
+      TableId t = w.create_table<A, B>("t", 1);
+      Schedule s;
+      s.set_fusion(fusion);
+      std::vector<SystemDesc> body;
+      // B counts the substeps on which A was already incremented: the order must hold.
+      body.push_back({.name = "incA", .reads = {}, .writes = ids<A>(), .fn = [&](int b, int e) {
+                        auto a = w.column<A>(t);
+                        for (int i = b; i < e; ++i) ++a[static_cast<size_t>(i)].v;
+                      }});
+      body.push_back({.name = "everyThird",
+                      .reads = ids<A>(),
+                      .writes = ids<B>(),
+                      .fn =
+                          [&](int b, int e) {
+                            auto a = w.column<A>(t);
+                            auto bb = w.column<B>(t);
+                            for (int i = b; i < e; ++i)
+                              bb[static_cast<size_t>(i)].v =
+                                  bb[static_cast<size_t>(i)].v * 100 + a[static_cast<size_t>(i)].v;
+                          },
+                      .every = 3});
+      s.add_substeps("loop", count, std::move(body));
+      REQUIRE(s.systems().size() == 1);
+      CHECK(s.systems()[0].writes == ids<A, B>());
+      CHECK(s.systems()[0].reads.empty());  // A is written by the loop, so not listed as read
+      Executor exec(threads);
+      s.run(exec, envs);
+      auto a = w.column<A>(t);
+      auto bb = w.column<B>(t);
+      for (int i = 0; i < envs; ++i) {
+        CHECK(a[static_cast<size_t>(i)].v == count);
+        // Substeps 0, 3, 6, 9 see A = 1, 4, 7, 10 after incA ran.
+        CHECK(bb[static_cast<size_t>(i)].v == ((1 * 100 + 4) * 100 + 7) * 100 + 10);
+      }
+    }
+}
+
+TEST_CASE("a balanced parallel_for covers every index once, in chunks of the grain") {
+  for (int threads : {1, 2, 3}) {
+    Executor exec(threads);
+    std::vector<std::atomic<int>> hits(101);
+    std::atomic<int> oversize{0};
+    exec.parallel_for(
+        101, 4,
+        [&](int b, int e) {
+          if (e - b > 4) ++oversize;
+          for (int i = b; i < e; ++i) ++hits[static_cast<size_t>(i)];
+        },
+        /*balance=*/true);
+    for (auto& h : hits) CHECK(h.load() == 1);
+    if (threads > 1) CHECK(oversize.load() == 0);
+  }
+}
+
+TEST_CASE("profiling counts time per system and per substep member") {
+  World w(8);
+  Schedule s;
+  std::vector<SystemDesc> body;
+  body.push_back({.name = "member", .reads = {}, .writes = ids<A>(), .fn = [](int, int) {
+                    volatile int x = 0;
+                    for (int k = 0; k < 1000; ++k) x = x + k;
+                  }});
+  s.add_substeps("loop", 5, std::move(body));
+  s.add({.name = "after", .reads = ids<A>(), .writes = ids<B>(), .fn = [](int, int) {}});
+  Executor exec(1);
+  s.run(exec, 8);  // profiling off: nothing counted
+  for (const auto& [name, sec] : s.profile()) CHECK(sec == 0.0);
+  s.set_profiling(true);
+  s.run(exec, 8);
+  auto p = s.profile();
+  REQUIRE(p.size() == 3);
+  CHECK(p[0].first == "loop");
+  CHECK(p[1].first == "member");
+  CHECK(p[2].first == "after");
+  CHECK(p[1].second > 0.0);
+  CHECK(p[0].second >= p[1].second);  // the loop's time includes its members'
+  CHECK(s.substep_members(0).size() == 1);
+  CHECK(s.substep_members(1).empty());
+  s.reset_profile();
+  for (const auto& [name, sec] : s.profile()) CHECK(sec == 0.0);
 }
