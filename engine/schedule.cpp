@@ -55,7 +55,8 @@ void Schedule::add_substeps(std::string name, int count, std::vector<SystemDesc>
   node.grain = 1 << 30;
   for (const SystemDesc& s : body) {
     IGE_ASSERT(static_cast<bool>(s.fn), "a system needs a function");
-    IGE_ASSERT(s.every >= 1, "a substep member's `every` is >= 1");
+    IGE_ASSERT(s.every >= 1 && s.offset >= 0 && s.offset < s.every,
+               "a substep member runs every >= 1 substeps at an offset in [0, every)");
     add_unique(node.reads, s.reads);
     add_unique(node.writes, s.writes);
     node.env_local = node.env_local && s.env_local;
@@ -102,7 +103,7 @@ void Schedule::run_loop(const Loop& loop, int b, int e) const {
     for (int k = 0; k < loop.count; ++k)
       for (size_t j = 0; j < m; ++j) {
         const SystemDesc& s = loop.members[j];
-        if (k % s.every == 0) call(s, loop.slot[j], i, i + 1);
+        if (k % s.every == s.offset) call(s, loop.slot[j], i, i + 1);
       }
 }
 

@@ -32,8 +32,10 @@ struct SystemDesc {
   /// Envs of uneven cost (a robot in different skills): chunks of `grain` envs are handed out to
   /// threads as they free up instead of one fixed share per thread. Results do not change.
   bool balance = false;
-  /// Inside a substep loop (Schedule::add_substeps): runs on substeps k with k % every == 0.
+  /// Inside a substep loop (Schedule::add_substeps): runs on substeps k with
+  /// k % every == offset (so every = 100, offset = 99 runs after the 100th, 200th, ... substep).
   int every = 1;
+  int offset = 0;
 };
 
 template <class... Cs>

@@ -101,7 +101,7 @@ TEST_CASE("a substep loop runs its members in order per substep, `every` thins a
     for (bool fusion : {true, false}) {
       const int envs = 37, count = 10;
       World w(envs);
-      TableId t = w.create_table<A, B>("t", 1);
+      TableId t = w.create_table<A, B, C>("t", 1);
       Schedule s;
       s.set_fusion(fusion);
       std::vector<SystemDesc> body;
@@ -122,9 +122,23 @@ TEST_CASE("a substep loop runs its members in order per substep, `every` thins a
                                   bb[static_cast<size_t>(i)].v * 100 + a[static_cast<size_t>(i)].v;
                           },
                       .every = 3});
+      // And one at an offset: substeps 1, 5, 9 (k % 4 == 1) see A = 2, 6, 10.
+      body.push_back({.name = "offset",
+                      .reads = ids<A>(),
+                      .writes = ids<C>(),
+                      .fn =
+                          [&](int b, int e) {
+                            auto a = w.column<A>(t);
+                            auto cc = w.column<C>(t);
+                            for (int i = b; i < e; ++i)
+                              cc[static_cast<size_t>(i)].v = cc[static_cast<size_t>(i)].v * 100 +
+                                                             a[static_cast<size_t>(i)].v;
+                          },
+                      .every = 4,
+                      .offset = 1});
       s.add_substeps("loop", count, std::move(body));
       REQUIRE(s.systems().size() == 1);
-      CHECK(s.systems()[0].writes == ids<A, B>());
+      CHECK(s.systems()[0].writes == ids<A, B, C>());
       CHECK(s.systems()[0].reads.empty());  // A is written by the loop, so not listed as read
       Executor exec(threads);
       s.run(exec, envs);
@@ -134,6 +148,7 @@ TEST_CASE("a substep loop runs its members in order per substep, `every` thins a
         CHECK(a[static_cast<size_t>(i)].v == count);
         // Substeps 0, 3, 6, 9 see A = 1, 4, 7, 10 after incA ran.
         CHECK(bb[static_cast<size_t>(i)].v == ((1 * 100 + 4) * 100 + 7) * 100 + 10);
+        CHECK(w.column<C>(t)[static_cast<size_t>(i)].v == (2 * 100 + 6) * 100 + 10);
       }
     }
 }
