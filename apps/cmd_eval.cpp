@@ -1,5 +1,6 @@
 // `ige eval`: runs a fixed policy (oracle or random) for a number of episodes and prints the
 // success rate, mean extrinsic return and mean episode length (decisions).
+#include <map>
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -41,6 +42,7 @@ void run_eval(const EvalOptions& o) {
   // Rounds of `envs` episodes, one per env, each round from its own seed, so the result depends
   // on the seed and --envs but not on --threads.
   int done_total = 0, successes = 0;
+  std::map<std::string, int> stuck;
   double return_sum = 0, decision_sum = 0;
   std::vector<int32_t> actions(static_cast<size_t>(envs));
   std::vector<Pcg32> policy_rng(static_cast<size_t>(envs));
@@ -70,6 +72,9 @@ void run_eval(const EvalOptions& o) {
         if (env->terminated()[u] || env->truncated()[u]) {
           finished[u] = 1;
           --remaining;
+          // Where a failed ROMAN episode stuck: the first sub-task its last state had not done.
+          if (roman_env && !env->is_success(ret[u]))
+            ++stuck[roman::skill_name(roman::oracle_action(roman_env->oi_after_step(i)))];
         }
       }
     }
@@ -93,6 +98,10 @@ void run_eval(const EvalOptions& o) {
   if (roman_env) {
     row["case"] = roman_env->config().case_id;
     row["noise_cm"] = roman_env->config().noise_cm;
+    row["skill_noise_cm"] = roman_env->config().skill_noise_cm;
+    row["arm"] = roman::arm_mode_name(roman_env->config().arm);
+    row["perception"] = roman_env->config().use_vision ? "camera" : "truth";
+    row["failed_at"] = stuck;  // failed episodes by the sub-task they did not get done
   }
   if (o.json)
     print_json_line(row.dump());

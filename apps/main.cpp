@@ -30,7 +30,12 @@ void SceneFlags::add_to(CLI::App* cmd, const std::string& default_scene) {
       {"max-steps", "time limit in steps that sets truncated (default: none)"},
       {"case", "roman: task case 1 to 7 (default 7)"},
       {"noise-cm",
-       "roman: std of the Gaussian noise on perceived positions, 0 to 2 cm (default 0)"},
+       "roman: the robustness test's noise: std of the Gaussian noise on the object positions of "
+       "the gating network's observation, fresh every decision, 0 to 2 cm (default 0)"},
+      {"skill-noise-cm",
+       "roman: std of the noise on what the skills perceive, 0 to 2 cm (default 0.5, ROMAN's)"},
+      {"arm", "roman: kinematic (fast, default) or dynamic (full Bullet multibody) arm"},
+      {"perception", "roman: camera (Embree ray casts, default) or truth (ground-truth rule)"},
       {"decision-steps", "roman: physics steps per decision (default 1000)"},
       {"physics-hz", "roman: physics rate in Hz (default 1000)"},
       {"dense-reward", "roman: add the dense progress term, true|false (default false)"},

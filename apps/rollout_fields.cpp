@@ -21,15 +21,19 @@ void add_rollout_fields(const VecEnv& env, int i, nlohmann::json& row) {
     // The state the step ended in (before an auto-reset): skill, OI states, visible objects.
     row["skill"] = roman::skill_name(re->skill_after_step(i));
     const comp::ObjectsOfInterest& oi = re->oi_after_step(i);
-    const uint8_t* bits = &oi.drawer_open;
     nlohmann::json o = nlohmann::json::object();
-    for (int k = 0; k < roman::kNumOi; ++k) o[roman::oi_name(k)] = bits[k] != 0;
+    for (int k = 0; k < roman::kNumOi; ++k) o[roman::oi_name(k)] = roman::oi_bit(oi, k) != 0;
     row["oi"] = o;
     nlohmann::json vis = nlohmann::json::array();
     const comp::Perception& per = re->perception_after_step(i);
     for (int k = 0; k < comp::kNumPerceived; ++k)
       if (per.visible[k]) vis.push_back(roman::perceived_name(k));
     row["visible"] = vis;
+    // The gating observation exactly as the policy sees it (the last one of a finished episode).
+    const size_t d = env.observation_space().flat_size(), u = static_cast<size_t>(i);
+    const bool done = env.terminated()[u] || env.truncated()[u];
+    auto obs = (done ? env.final_observations() : env.observations()).subspan(u * d, d);
+    row["obs"] = std::vector<float>(obs.begin(), obs.end());
   }
 #endif
 }

@@ -1,7 +1,8 @@
 #pragma once
 /// Physics components: what the physics system writes back from Bullet after every step and what
-/// controllers write for it to apply. Plain data; a Bullet body or joint is an index into the
-/// env's physics world, never a pointer.
+/// controllers write for it to apply. Plain data; a Bullet body or joint is a row index into the
+/// env's physics world (row b of an env's "bodies" table is PhysicsWorlds body b, row j of its
+/// "joints" table joint slot j), never a pointer.
 #include <cstdint>
 
 namespace ige::comp {
@@ -13,12 +14,6 @@ struct Pose {
   float quat[4] = {0, 0, 0, 1};
 };
 static_assert(sizeof(Pose) == 28);
-
-/// Which body of the env's physics world an entity is (PhysicsWorlds::body_index).
-struct BodyHandle {
-  int32_t index = -1;
-};
-static_assert(sizeof(BodyHandle) == 4);
 
 /// A one-degree-of-freedom joint: position (rad or m) and velocity (rad/s or m/s).
 struct JointState {
@@ -33,11 +28,5 @@ struct JointCommand {
   float velocity = 0;
 };
 static_assert(sizeof(JointCommand) == 4);
-
-/// Which joint of the env's physics world an entity is (PhysicsWorlds::joint_index).
-struct JointHandle {
-  int32_t index = -1;
-};
-static_assert(sizeof(JointHandle) == 4);
 
 }  // namespace ige::comp

@@ -1,7 +1,10 @@
 #pragma once
-/// ROMAN lab components: the task's objects of interest, what the robot perceives, the hand, and
-/// the skill controller's progress. Plain data, no padding (the state hash reads the bytes).
+/// ROMAN lab components: the task's objects of interest, what the robot perceives, the hand, the
+/// skill controller's progress and the gating network's own noise stream. Plain data, no padding
+/// (the state hash reads the bytes).
 #include <cstdint>
+
+#include "engine/rng.hpp"
 
 namespace ige::comp {
 
@@ -18,17 +21,38 @@ struct ObjectsOfInterest {
 };
 static_assert(sizeof(ObjectsOfInterest) == 8);
 
-/// The six perceived objects, in this order everywhere (names in roman_env.hpp).
+/// The six perceived objects, in this order everywhere (names in scenes/roman/lab.hpp).
 inline constexpr int kNumPerceived = 6;
 
-/// What the robot knows of the objects: noisy positions (m, world) from the last time each was
-/// seen (or the lab's map before that), and which are visible now.
+/// What the robot knows of the objects. `pos`: the skills' estimate of each object's position
+/// (m, world): the mean of the noisy measurements since it last moved (the lab's map plus noise
+/// before it was seen), over `samples` measurements. `seen`: the true position at the last frame
+/// that showed the object (the lab's map before), the gating network's exteroceptive state before
+/// its own noise. `visible`: what the last camera frame shows.
 struct Perception {
   float pos[kNumPerceived][3] = {};
+  float seen[kNumPerceived][3] = {};
+  uint16_t samples[kNumPerceived] = {};
   uint8_t visible[kNumPerceived] = {};
   uint8_t pad[2] = {};
 };
-static_assert(sizeof(Perception) == kNumPerceived * 12 + 8);
+static_assert(sizeof(Perception) == kNumPerceived * 27 + 2);
+
+/// The camera's raw output per perceived object at its last frame: pixels that show it (0 when
+/// perception runs on the ground-truth back end, which has no image).
+struct CameraView {
+  uint32_t pixels[kNumPerceived] = {};
+  uint32_t frames = 0;   ///< frames taken this episode
+  uint32_t updates = 0;  ///< perception updates this episode (a frame every frame_every)
+};
+static_assert(sizeof(CameraView) == 4 * kNumPerceived + 8);
+
+/// The gating network's observation-noise stream (the robustness test's sigma), apart from the
+/// env's main stream so that observation noise never changes what the skills perceive.
+struct GatingNoise {
+  Pcg32 rng;
+};
+static_assert(sizeof(GatingNoise) == 16);
 
 /// The hand (tool centre point): position (m) and velocity (m/s), finger contact forces (N), and
 /// where the episode started it (for "back home" and ROMAN's distance-to-start value).
@@ -46,30 +70,40 @@ inline constexpr int kMaxWaypoints = 16;
 /// One step of a skill's plan.
 enum class PhaseKind : uint8_t { kMove = 0, kGrasp = 1, kRelease = 2 };
 
-/// The skill controller of one env: the skill running, its plan (waypoints computed from the
-/// perceived positions when the skill started) and how far it got.
+/// The skill controller of one env: the skill running, its plan and how far it got. Waypoints
+/// with `relative` = k + 1 were planned from the estimate `basis[k]` of perceived object
+/// `tracked[k]` (k = 0: the object the skill takes hold of; k = 1: where it puts it); when that
+/// estimate moves, they move with it (closed loop). A grasp that closes on nothing, or loses its
+/// object on the way, sends the plan back to `retry_phase` (at most kMaxRetries times).
 struct SkillState {
   int32_t skill = -1;  ///< 0..6, -1 = none yet
   int32_t phase = 0;   ///< index of the current waypoint, == num_phases when finished
   int32_t num_phases = 0;
-  int32_t ticks_in_phase = 0;           ///< control ticks spent in the current phase
-  float target[kMaxWaypoints][4] = {};  ///< x, y, z (m), yaw of the gripper (rad)
-  float speed[kMaxWaypoints] = {};      ///< m/s cap while moving to the waypoint
-  uint8_t kind[kMaxWaypoints] = {};     ///< PhaseKind
-  uint8_t gripper_closed = 0;           ///< binary gripper command
-  uint8_t grasp_rigid = 0;              ///< the skill's grasp keeps orientation (carried objects)
-  int16_t grasp_object = -1;            ///< body the skill grasps (physics body index), -1 none
-  int32_t decisions = 0;                ///< decisions this skill has run for
+  int32_t ticks_in_phase = 0;            ///< control ticks spent in the current phase
+  float target[kMaxWaypoints][4] = {};   ///< x, y, z (m), yaw of the gripper (rad)
+  float speed[kMaxWaypoints] = {};       ///< m/s cap while moving to the waypoint
+  uint8_t kind[kMaxWaypoints] = {};      ///< PhaseKind
+  uint8_t relative[kMaxWaypoints] = {};  ///< 0: fixed; k + 1: follows tracked[k]'s estimate
+  float basis[2][3] = {};                ///< the estimates the relative waypoints were planned from
+  int8_t tracked[2] = {-1, -1};          ///< perceived objects (Perception index), -1 none
+  int8_t retry_phase = -1;               ///< where a missed grasp starts again, -1 none
+  uint8_t retries = 0;                   ///< grasp retries so far in this skill
+  uint8_t gripper_closed = 0;            ///< binary gripper command
+  uint8_t grasp_rigid = 0;               ///< the skill's grasp keeps orientation (carried objects)
+  uint8_t held = 0;                      ///< the current grasp attempt closed on its object
+  uint8_t pad = 0;
+  int32_t grasp_object = -1;  ///< body the skill grasps (physics body index), -1 none
+  int32_t decisions = 0;      ///< decisions this skill has run for
 };
-static_assert(sizeof(SkillState) == 360);
+static_assert(sizeof(SkillState) == 408);
+inline constexpr int kMaxRetries = 3;
 
 /// Per-env task bookkeeping: the case, and ROMAN's dense progress value.
 struct TaskProgress {
   int32_t case_id = 7;
   float progress = 0;  ///< sub-tasks done, for the optional dense term
-  float push_start_distance = 0;
   int32_t success = 0;
 };
-static_assert(sizeof(TaskProgress) == 16);
+static_assert(sizeof(TaskProgress) == 12);
 
 }  // namespace ige::comp

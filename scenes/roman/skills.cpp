@@ -5,7 +5,7 @@
 
 #include "engine/error.hpp"
 #include "scenes/roman/lab.hpp"
-#include "scenes/roman/roman_env.hpp"
+#include "scenes/roman/task.hpp"
 
 namespace ige::roman {
 namespace {
@@ -15,6 +15,7 @@ using comp::PhaseKind;
 struct Planner {
   comp::SkillState& s;
   float yaw = 0;
+  uint8_t rel = 0;  // the next waypoints follow tracked[rel - 1]'s estimate (0: fixed)
   float last[3] = {0, 0, 0};
   void move(float x, float y, float z, float speed) { add(PhaseKind::kMove, x, y, z, speed); }
   void grasp() { add(PhaseKind::kGrasp, last[0], last[1], last[2], 0.1f); }
@@ -28,6 +29,7 @@ struct Planner {
     s.target[i][3] = yaw;
     s.speed[i] = speed;
     s.kind[i] = static_cast<uint8_t>(k);
+    s.relative[i] = rel;
     last[0] = x;
     last[1] = y;
     last[2] = z;
@@ -49,8 +51,21 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
   s.grasp_object = -1;
   s.grasp_rigid = 0;
   s.gripper_closed = 0;
+  s.held = 0;
+  s.retries = 0;
+  s.retry_phase = -1;
+  s.tracked[0] = s.tracked[1] = -1;
+  for (int i = 0; i < comp::kMaxWaypoints; ++i) s.relative[i] = 0;
   Planner p{s};
   const float* P = nullptr;
+  // From here on the plan works on perceived object `o`: its waypoints follow the estimate.
+  auto track = [&](int o) {
+    P = per.pos[o];
+    s.tracked[0] = static_cast<int8_t>(o);
+    for (int i = 0; i < 3; ++i) s.basis[0][i] = P[i];
+    s.retry_phase = static_cast<int8_t>(s.num_phases);  // the approach, where a retry starts
+    p.rel = 1;
+  };
   // Lift clear first: an interrupted skill may have left the fingers round a handle or beside an
   // object, and sliding sideways would drag it along (close the drawer, swing the door).
   float hz = hand.pos[2];
@@ -74,9 +89,9 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
   }
   switch (skill) {
     case kPull: {  // grip the drawer handle from above, pull it out along -y, let go, lift
-      P = per.pos[kPDrawerHandle];
+      track(kPDrawerHandle);
       p.yaw = 0;
-      s.grasp_object = static_cast<int16_t>(b.drawer);
+      s.grasp_object = b.drawer;
       p.move(P[0], P[1], P[2] + 0.10f, 0.5f);
       p.move(P[0], P[1], P[2], 0.25f);
       p.grasp();
@@ -86,14 +101,15 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
       break;
     }
     case kPickDrop: {  // lift the cover by its knob, put it down at the unpack location
-      P = per.pos[kPBoxCover];
+      track(kPBoxCover);
       p.yaw = 0;
-      s.grasp_object = static_cast<int16_t>(b.cover);
+      s.grasp_object = b.cover;
       s.grasp_rigid = 1;
       const float kz = P[2] + L::kKnobZ;
       p.move(P[0], P[1], kz + 0.10f, 0.5f);
       p.move(P[0], P[1], kz, 0.25f);
       p.grasp();
+      p.rel = 0;  // carried: the cover moves with the hand
       p.move(P[0], P[1], kz + 0.12f, 0.3f);
       const float drop = L::kCoverThick + L::kKnobZ + 0.012f;
       p.move(L::kUnpack[0], L::kUnpack[1], kz + 0.12f, 0.5f);
@@ -103,8 +119,8 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
       break;
     }
     case kRotateOpen: {  // grip the door handle, walk it round the hinge, let go, back off
-      P = per.pos[kPDoorHandle];
-      s.grasp_object = static_cast<int16_t>(b.door);
+      track(kPDoorHandle);
+      s.grasp_object = b.door;
       const float z = P[2] + (L::kDoorHandleTop - L::kDoorHandleLocal[2]) - 0.02f;
       // The hinge is part of the (static) cabinet, known from the lab's map; the door's present
       // angle comes from where the handle is perceived.
@@ -116,6 +132,7 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
       p.move(P[0], P[1], z + 0.08f, 0.5f);
       p.move(P[0], P[1], z, 0.2f);
       p.grasp();
+      p.rel = 0;  // the arc is about the hinge, from the lab's map
       const float th1 = 0.97f * L::kDoorOpen;
       const int arc = std::max(1, static_cast<int>(std::ceil((th1 - th0) / 0.27f)));
       for (int k = 1; k <= arc; ++k) {
@@ -132,9 +149,9 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
       break;
     }
     case kPickPlace: {  // reach into the cabinet for the rack's post, carry it to its location
-      P = per.pos[kPRack];
+      track(kPRack);
       p.yaw = 1.5707963f;
-      s.grasp_object = static_cast<int16_t>(b.rack);
+      s.grasp_object = b.rack;
       s.grasp_rigid = 1;
       const float px = P[0] + L::kRackPost[0], py = P[1] + L::kRackPost[1],
                   pz = P[2] + L::kRackPost[2];
@@ -142,6 +159,7 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
       p.move(px, py + 0.17f, pz, 0.3f);
       p.move(px, py, pz, 0.15f);
       p.grasp();
+      p.rel = 0;
       p.move(px, py, pz + 0.02f, 0.1f);
       p.move(px, py + 0.17f, pz + 0.02f, 0.25f);
       const float gx = L::kRackLocation[0] + L::kRackPost[0],
@@ -155,16 +173,21 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
       break;
     }
     case kPickInsert: {  // pick the vial out of the box, lower it into the rack's holder
-      P = per.pos[kPVial];
       const float* R = per.pos[kPRack];
+      track(kPVial);
       p.yaw = 1.5707963f;
-      s.grasp_object = static_cast<int16_t>(b.vial);
+      s.grasp_object = b.vial;
       s.grasp_rigid = 1;
       const float up = 0.23f;
       p.move(P[0], P[1], P[2] + 0.14f, 0.5f);
       p.move(P[0], P[1], P[2] + 0.02f, 0.2f);
       p.grasp();
+      p.rel = 0;
       p.move(P[0], P[1], up, 0.3f);
+      // Into the holder: these waypoints follow the rack's estimate.
+      s.tracked[1] = kPRack;
+      for (int i = 0; i < 3; ++i) s.basis[1][i] = R[i];
+      p.rel = 2;
       const float hx = R[0] + L::kRackHole[0], hy = R[1] + L::kRackHole[1];
       p.move(hx, hy, up, 0.4f);
       p.move(hx, hy, R[2] + 0.005f + L::kVialHalf + 0.006f + 0.02f, 0.1f);
@@ -173,29 +196,63 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
       break;
     }
     case kPush: {  // fingers open behind the rack's rail, push it onto the conveyor
-      P = per.pos[kPRack];
+      track(kPRack);
       p.yaw = 0;
       const float z = 0.035f;
       const float sx = P[0] + L::kRackRailX - 0.018f;
       p.move(sx, P[1], 0.15f, 0.5f);
       p.move(sx, P[1], z, 0.3f);
+      p.rel = 0;
       p.move(L::kPushTarget[0] + L::kRackRailX - 0.007f, L::kPushTarget[1], z, 0.12f);
       p.move(L::kPushTarget[0] + L::kRackRailX - 0.03f, L::kPushTarget[1], 0.15f, 0.3f);
       break;
     }
     case kButton: {  // closed fingers press the cap past its travel, lift, go back home
-      P = per.pos[kPButton];
+      track(kPButton);
       p.yaw = 0;
       s.gripper_closed = 1;
       p.move(P[0], P[1], P[2] + 0.10f, 0.5f);
       p.move(P[0], P[1], P[2] + 0.005f - 0.02f, 0.1f);
       p.move(P[0], P[1], P[2] + 0.10f, 0.3f);
+      p.rel = 0;
       p.move(hand.start[0], hand.start[1], hand.start[2], 0.4f);
       break;
     }
     default:
       IGE_ASSERT(false, "skill index checked by VecEnv::check_actions");
   }
+  if (s.grasp_object < 0) s.retry_phase = -1;  // nothing to grasp, nothing to retry
+}
+
+int grasp_phase(const comp::SkillState& s) {
+  for (int i = 0; i < s.num_phases; ++i)
+    if (s.kind[i] == static_cast<uint8_t>(PhaseKind::kGrasp)) return i;
+  return -1;
+}
+
+bool follow_estimate(const comp::Perception& per, comp::SkillState& s) {
+  if (s.phase >= s.num_phases) return false;
+  bool moved = false;
+  for (int k = 0; k < 2; ++k) {
+    if (s.tracked[k] < 0) continue;
+    // The object to take hold of stops steering the plan once the grasp closed on it.
+    if (k == 0 && s.held) continue;
+    const float* e = per.pos[s.tracked[k]];
+    const float d[3] = {e[0] - s.basis[k][0], e[1] - s.basis[k][1], e[2] - s.basis[k][2]};
+    // Below a millimetre the plan stands (a settled mean moves by less).
+    if (d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < 1e-6f) continue;
+    const uint8_t tag = static_cast<uint8_t>(k + 1);
+    bool ahead = false;
+    for (int i = s.phase; i < s.num_phases; ++i)
+      if (s.relative[i] == tag) {
+        ahead = true;
+        for (int a = 0; a < 3; ++a) s.target[i][a] += d[a];
+      }
+    if (!ahead) continue;
+    for (int a = 0; a < 3; ++a) s.basis[k][a] = e[a];
+    moved = true;
+  }
+  return moved;
 }
 
 }  // namespace ige::roman

@@ -1,9 +1,10 @@
 #pragma once
 /// The seven skills of ROMAN as scripted controllers. A skill's plan is a list of waypoints for
 /// the tool centre point (plus gripper yaw and a speed cap) and gripper events, computed from the
-/// *perceived* object positions when the skill starts, so perception noise makes them miss as it
-/// would on a robot. The controller (roman_env.cpp) tracks the waypoints with a damped
-/// least-squares IK velocity command and closes / opens the binary gripper at the events.
+/// skills' *perceived* object positions (scenes/roman/perception.hpp). Plans are closed loop: the
+/// waypoints that depend on the object the skill works on follow its estimate while the skill
+/// approaches it (follow_estimate), and a grasp that closes on nothing goes back to the approach
+/// (the controller, scenes/roman/controller.cpp, does the retry).
 #include "components/roman.hpp"
 
 namespace ige::roman {
@@ -16,5 +17,13 @@ struct SkillBodies {
 /// Fills `s` with the plan of `skill` (0..6) from what the robot perceives now.
 void plan_skill(int skill, const comp::Perception& per, const comp::HandState& hand,
                 const SkillBodies& bodies, comp::SkillState& s);
+
+/// Closed loop: while the skill has not taken hold of its object, moves its object-relative
+/// waypoints (from the current one on) by how far the object's estimate moved since they were
+/// planned. Returns true when it moved them.
+bool follow_estimate(const comp::Perception& per, comp::SkillState& s);
+
+/// Index of the first grasp phase of the plan, or -1.
+int grasp_phase(const comp::SkillState& s);
 
 }  // namespace ige::roman

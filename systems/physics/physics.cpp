@@ -3,6 +3,7 @@
 
 #include <btBulletDynamicsCommon.h>
 
+#include <BulletDynamics/ConstraintSolver/btFixedConstraint.h>
 #include <BulletDynamics/Featherstone/btMultiBody.h>
 #include <BulletDynamics/Featherstone/btMultiBodyConstraintSolver.h>
 #include <BulletDynamics/Featherstone/btMultiBodyDynamicsWorld.h>
@@ -63,7 +64,22 @@ struct EnvWorld {
   std::vector<btMultiBodyJointMotor*> motors;  // per joint slot, null without a motor
   std::vector<std::unique_ptr<btMultiBodyJointMotor>> motor_store;
   std::vector<btCollisionObject*> body_objects;  // per body index
+  // Kinematic multibodies: one kinematic rigid body per base / link with shapes (per body index,
+  // null elsewhere); their btMultiBody is not in the world, it only does the forward kinematics.
+  std::vector<std::unique_ptr<btRigidBody>> kin_store;
+  std::vector<btRigidBody*> kin_body;
+  // Per joint slot of a kinematic multibody: velocity target, velocity integrated in the last
+  // step, and the contact force along the joint axis on its link in the last step (grippers).
+  std::vector<float> kin_target, kin_qd, kin_push;
+  // The grasp: a multibody constraint (dynamic holder, or a dynamic multibody link held by a
+  // kinematic holder through a world target moved with it every step), or a rigid-body
+  // constraint (a rigid body held by a kinematic holder).
   std::unique_ptr<btMultiBodyConstraint> grasp;
+  std::unique_ptr<btTypedConstraint> grasp_typed;
+  btRigidBody* grasp_follow = nullptr;  // kinematic holder that moves grasp's world target
+  btVector3 grasp_pivot_in_holder{0, 0, 0};
+  btMatrix3x3 grasp_frame_in_holder = btMatrix3x3::getIdentity();
+  bool grasp_rigid = false;
   int grasp_body = -1;
   btAlignedObjectArray<btQuaternion> scratch_q;
   btAlignedObjectArray<btVector3> scratch_m;
@@ -80,6 +96,27 @@ struct PhysicsWorlds::Impl {
   std::vector<btCollisionShape*> body_shape;  // per body index, may be null (no collision)
   std::vector<btVector3> body_com;            // link-frame COM offset per body index
   std::vector<std::unique_ptr<EnvWorld>> envs;
+  bool any_kinematic = false;
+  // Per body index: the joint slot of a force-limited kinematic prismatic link, else -1.
+  std::vector<int> gripper_slot;
+  bool any_gripper = false;
+
+  // Multibody and link of a body index (link -1 = base); false past the multibodies.
+  bool locate(int body, int& m, int& link) const {
+    for (size_t k = 0; k < mb_body_offset.size(); ++k) {
+      int local = body - mb_body_offset[k] - 1;
+      if (local >= -1 && local < static_cast<int>(spec.multibodies[k].links.size())) {
+        m = static_cast<int>(k);
+        link = local;
+        return true;
+      }
+    }
+    return false;
+  }
+  bool kinematic_body(int body) const {
+    int m = 0, link = 0;
+    return locate(body, m, link) && spec.multibodies[static_cast<size_t>(m)].kinematic;
+  }
 
   btCollisionShape* make_compound(const std::vector<Primitive>& prims, const float* com) {
     if (prims.empty()) return nullptr;
@@ -95,6 +132,13 @@ struct PhysicsWorlds::Impl {
   }
 
   void build_env(EnvWorld& w);
+  // A kinematic multibody's bodies at its present joint positions; `teleport`: also as their
+  // previous pose, so Bullet sees no motion in the next step.
+  void place_kinematic(EnvWorld& w, size_t m, bool teleport) const;
+  // Before a step: kinematic joints integrated, their bodies and a followed grasp target moved.
+  void kinematic_prestep(EnvWorld& w) const;
+  // After a step: grasps held by kinematic links re-armed, gripper contact forces measured.
+  void kinematic_poststep(EnvWorld& w) const;
 };
 
 void PhysicsWorlds::Impl::build_env(EnvWorld& w) {
@@ -107,7 +151,11 @@ void PhysicsWorlds::Impl::build_env(EnvWorld& w) {
   w.world->setGravity(btVector3(0, 0, spec.gravity));
   w.world->getSolverInfo().m_numIterations = spec.solver_iterations;
   w.body_objects.assign(static_cast<size_t>(bodies), nullptr);
+  w.kin_body.assign(static_cast<size_t>(bodies), nullptr);
   w.motors.assign(static_cast<size_t>(joints), nullptr);
+  w.kin_target.assign(static_cast<size_t>(joints), 0.0f);
+  w.kin_qd.assign(static_cast<size_t>(joints), 0.0f);
+  w.kin_push.assign(static_cast<size_t>(joints), 0.0f);
 
   const int kStatic = btBroadphaseProxy::StaticFilter;
   const int kAll = btBroadphaseProxy::AllFilter;
@@ -147,6 +195,28 @@ void PhysicsWorlds::Impl::build_env(EnvWorld& w) {
     mb->setLinearDamping(0.0f);
     mb->setAngularDamping(0.0f);
     mb->setMaxCoordinateVelocity(20.0f);
+    if (ms.kinematic) {
+      // Kinematic bodies collide with dynamic ones only: against static or kinematic bodies no
+      // contact could move anything.
+      const int kKin = btBroadphaseProxy::KinematicFilter;
+      for (int i = -1; i < n; ++i) {
+        int body = mb_body_offset[m] + 1 + i;
+        btCollisionShape* shape = body_shape[static_cast<size_t>(body)];
+        if (!shape) continue;
+        btRigidBody::btRigidBodyConstructionInfo info(0, nullptr, shape);
+        info.m_friction = i < 0 ? ms.base_friction : ms.links[static_cast<size_t>(i)].friction;
+        auto rb = std::make_unique<btRigidBody>(info);
+        rb->setCollisionFlags(rb->getCollisionFlags() | btCollisionObject::CF_KINEMATIC_OBJECT);
+        rb->setActivationState(DISABLE_DEACTIVATION);
+        rb->setUserIndex(body);
+        w.world->addRigidBody(rb.get(), kKin, kAll ^ (kStatic | kKin));
+        w.body_objects[static_cast<size_t>(body)] = rb.get();
+        w.kin_body[static_cast<size_t>(body)] = rb.get();
+        w.kin_store.push_back(std::move(rb));
+      }
+      w.mbs.push_back(std::move(mb));
+      continue;
+    }
     w.world->addMultiBody(mb.get());
 
     // Colliders: the base and every link with shapes.
@@ -239,6 +309,18 @@ PhysicsWorlds::PhysicsWorlds(const WorldSpec& spec, int num_envs)
     s.body_com.push_back(btVector3(0, 0, 0));
     ++s.bodies;
   }
+  s.gripper_slot.assign(static_cast<size_t>(s.bodies), -1);
+  for (size_t m = 0; m < spec.multibodies.size(); ++m) {
+    const MultiBodySpec& ms = spec.multibodies[m];
+    if (!ms.kinematic) continue;
+    s.any_kinematic = true;
+    for (size_t i = 0; i < ms.links.size(); ++i)
+      if (ms.links[i].joint == JointType::kPrismatic && ms.links[i].max_effort > 0) {
+        s.gripper_slot[static_cast<size_t>(s.mb_body_offset[m] + 1) + i] =
+            s.mb_joint_offset[m] + static_cast<int>(i);
+        s.any_gripper = true;
+      }
+  }
   s.envs.resize(static_cast<size_t>(num_envs));
   for (auto& e : s.envs) {
     e = std::make_unique<EnvWorld>();
@@ -250,11 +332,14 @@ PhysicsWorlds::PhysicsWorlds(const WorldSpec& spec, int num_envs)
 PhysicsWorlds::~PhysicsWorlds() {
   for (auto& w : impl_->envs) {
     if (w->grasp) w->world->removeMultiBodyConstraint(w->grasp.get());
+    if (w->grasp_typed) w->world->removeConstraint(w->grasp_typed.get());
+    for (auto& r : w->kin_store) w->world->removeRigidBody(r.get());
     for (auto& m : w->motor_store) w->world->removeMultiBodyConstraint(m.get());
     for (auto& l : w->limits) w->world->removeMultiBodyConstraint(l.get());
     for (auto& r : w->rigids) w->world->removeRigidBody(r.get());
     for (auto& c : w->colliders) w->world->removeCollisionObject(c.get());
-    for (auto& m : w->mbs) w->world->removeMultiBody(m.get());
+    for (size_t m = 0; m < w->mbs.size(); ++m)
+      if (!impl_->spec.multibodies[m].kinematic) w->world->removeMultiBody(w->mbs[m].get());
   }
 }
 
@@ -300,10 +385,15 @@ void PhysicsWorlds::restore_initial(int env) {
     }
     mb->clearForcesAndTorques();
     mb->clearVelocities();
+    mb->setCanSleep(ms.can_sleep);
     mb->wakeUp();
   }
+
   for (auto* m : w.motors)
     if (m) m->setVelocityTarget(0);
+  std::fill(w.kin_target.begin(), w.kin_target.end(), 0.0f);
+  std::fill(w.kin_qd.begin(), w.kin_qd.end(), 0.0f);
+  std::fill(w.kin_push.begin(), w.kin_push.end(), 0.0f);
   for (size_t r = 0; r < w.rigids.size(); ++r) {
     const RigidBodySpec& rs = s.spec.bodies[r];
     set_body_pose(env, static_cast<int>(r), rs.pos, rs.quat);
@@ -319,6 +409,7 @@ void PhysicsWorlds::set_joint_position(int env, int joint, float q) {
     if (local >= 0 && local < w.mbs[m]->getNumLinks()) {
       w.mbs[m]->setJointPos(local, q);
       w.mbs[m]->setJointVel(local, 0);
+      w.kin_qd[static_cast<size_t>(joint)] = 0;
       return;
     }
   }
@@ -340,11 +431,36 @@ void PhysicsWorlds::set_body_pose(int env, int r, const float pos[3], const floa
   rb->activate(true);
 }
 
+void PhysicsWorlds::Impl::place_kinematic(EnvWorld& w, size_t m, bool teleport) const {
+  btMultiBody* mb = w.mbs[m].get();
+  mb->forwardKinematics(w.scratch_q, w.scratch_m);
+  const int first = mb_body_offset[m];
+  for (int i = -1; i < mb->getNumLinks(); ++i) {
+    btRigidBody* rb = w.kin_body[static_cast<size_t>(first + 1 + i)];
+    if (!rb) continue;
+    const btTransform& t =
+        i < 0 ? mb->getBaseWorldTransform() : mb->getLink(i).m_cachedWorldTransform;
+    rb->setWorldTransform(t);
+    if (teleport) {
+      rb->setInterpolationWorldTransform(t);
+      rb->setLinearVelocity(btVector3(0, 0, 0));
+      rb->setAngularVelocity(btVector3(0, 0, 0));
+      rb->setInterpolationLinearVelocity(btVector3(0, 0, 0));
+      rb->setInterpolationAngularVelocity(btVector3(0, 0, 0));
+    }
+  }
+}
+
 void PhysicsWorlds::sync_transforms(int env) {
-  EnvWorld& w = *impl_->envs[static_cast<size_t>(env)];
-  for (auto& mb : w.mbs) {
-    mb->forwardKinematics(w.scratch_q, w.scratch_m);
-    mb->updateCollisionObjectWorldTransforms(w.scratch_q, w.scratch_m);
+  Impl& s = *impl_;
+  EnvWorld& w = *s.envs[static_cast<size_t>(env)];
+  for (size_t m = 0; m < w.mbs.size(); ++m) {
+    if (s.spec.multibodies[m].kinematic) {
+      s.place_kinematic(w, m, true);
+      continue;
+    }
+    w.mbs[m]->forwardKinematics(w.scratch_q, w.scratch_m);
+    w.mbs[m]->updateCollisionObjectWorldTransforms(w.scratch_q, w.scratch_m);
   }
   // Teleported bodies: stale contact points would push them on the first step.
   for (auto* o : w.body_objects)
@@ -355,9 +471,10 @@ void PhysicsWorlds::sync_transforms(int env) {
 }
 
 void PhysicsWorlds::set_joint_velocity_target(int env, int joint, float v) {
-  btMultiBodyJointMotor* m =
-      impl_->envs[static_cast<size_t>(env)]->motors[static_cast<size_t>(joint)];
+  EnvWorld& w = *impl_->envs[static_cast<size_t>(env)];
+  btMultiBodyJointMotor* m = w.motors[static_cast<size_t>(joint)];
   if (m) m->setVelocityTarget(v);
+  w.kin_target[static_cast<size_t>(joint)] = v;  // read only for kinematic joints
 }
 
 void PhysicsWorlds::add_joint_force(int env, int joint, float f) {
@@ -366,7 +483,7 @@ void PhysicsWorlds::add_joint_force(int env, int joint, float f) {
   for (size_t m = 0; m < w.mbs.size(); ++m) {
     int local = joint - s.mb_joint_offset[m];
     if (local >= 0 && local < w.mbs[m]->getNumLinks()) {
-      w.mbs[m]->addJointTorque(local, f);
+      if (!s.spec.multibodies[m].kinematic) w.mbs[m]->addJointTorque(local, f);
       return;
     }
   }
@@ -387,9 +504,101 @@ void PhysicsWorlds::body_linear_velocity(int env, int r, float out[3]) const {
   out[2] = v.z();
 }
 
+void PhysicsWorlds::Impl::kinematic_prestep(EnvWorld& w) const {
+  const float h = spec.dt;
+  for (size_t m = 0; m < w.mbs.size(); ++m) {
+    const MultiBodySpec& ms = spec.multibodies[m];
+    if (!ms.kinematic) continue;
+    btMultiBody* mb = w.mbs[m].get();
+    bool moved = false;
+    for (int i = 0; i < mb->getNumLinks(); ++i) {
+      const LinkSpec& l = ms.links[static_cast<size_t>(i)];
+      if (l.joint == JointType::kFixed) continue;
+      const size_t slot = static_cast<size_t>(mb_joint_offset[m] + i);
+      float v = w.kin_target[slot];
+      if (l.max_velocity > 0) v = std::clamp(v, -l.max_velocity, l.max_velocity);
+      // A force-limited gripper does not push on against more than its effort: it backs off,
+      // faster the further the contact force is above the effort (against a kinematic pad a
+      // squeezed object's penetration would otherwise keep growing the force).
+      const float push = w.kin_push[slot];
+      if (l.joint == JointType::kPrismatic && l.max_effort > 0 && v * push < 0 &&
+          std::abs(push) > l.max_effort)
+        v = -v * std::min(1.0f, (std::abs(push) - l.max_effort) / l.max_effort);
+      const float q = static_cast<float>(mb->getJointPos(i));
+      float qn = q + v * h;
+      if (l.lower < l.upper) qn = std::clamp(qn, l.lower, l.upper);
+      w.kin_qd[slot] = (qn - q) / h;
+      if (qn != q) {
+        mb->setJointPos(i, qn);
+        moved = true;
+      }
+    }
+    // Unmoved links keep their pose; Bullet then gives them zero velocity.
+    if (moved) place_kinematic(w, m, false);
+  }
+  if (w.grasp_follow) {
+    const btTransform& t = w.grasp_follow->getWorldTransform();
+    btVector3 pivot = t * w.grasp_pivot_in_holder;
+    if (w.grasp_rigid) {
+      auto* c = static_cast<btMultiBodyFixedConstraint*>(w.grasp.get());
+      c->setPivotInB(pivot);
+      c->setFrameInB(t.getBasis() * w.grasp_frame_in_holder);
+    } else {
+      static_cast<btMultiBodyPoint2Point*>(w.grasp.get())->setPivotInB(pivot);
+    }
+  }
+}
+
+void PhysicsWorlds::Impl::kinematic_poststep(EnvWorld& w) const {
+  // Bullet disables a rigid-body constraint whose row reached its breaking threshold, after
+  // clamping the row there; re-enabling it keeps the clamp and drops the break (a grasp slips).
+  if (w.grasp_typed && !w.grasp_typed->isEnabled()) w.grasp_typed->setEnabled(true);
+  for (size_t j = 0; j < w.kin_push.size(); ++j) w.kin_push[j] = 0;
+  btDispatcher* d = w.world->getDispatcher();
+  const int n = d->getNumManifolds();
+  for (int i = 0; i < n; ++i) {
+    const btPersistentManifold* pm = d->getManifoldByIndexInternal(i);
+    if (pm->getNumContacts() == 0) continue;
+    // A kinematic body touching a sleeping multibody: Bullet activates the link's collider but
+    // not the btMultiBody, which is then not pushed (a sleeping button would not go down); wake
+    // it, as a dynamic arm's common island would.
+    const btCollisionObject* o0 = pm->getBody0();
+    const btCollisionObject* o1 = pm->getBody1();
+    if (o0->isKinematicObject() != o1->isKinematicObject()) {
+      int m = 0, link = 0;
+      const int other = (o0->isKinematicObject() ? o1 : o0)->getUserIndex();
+      if (other >= 0 && locate(other, m, link) &&
+          !spec.multibodies[static_cast<size_t>(m)].kinematic)
+        w.mbs[static_cast<size_t>(m)]->wakeUp();
+    }
+    if (!any_gripper) continue;
+    for (int side = 0; side < 2; ++side) {
+      const btCollisionObject* o = side == 0 ? o0 : o1;
+      const int body = o->getUserIndex();
+      if (body < 0 || body >= bodies) continue;
+      const int slot = gripper_slot[static_cast<size_t>(body)];
+      if (slot < 0) continue;
+      int m = 0, link = 0;
+      locate(body, m, link);
+      const LinkSpec& l = spec.multibodies[static_cast<size_t>(m)].links[static_cast<size_t>(link)];
+      const btVector3 axis = o->getWorldTransform().getBasis() * v3(l.axis);
+      // The normal points from body 1 to body 0: it pushes body 0 along it, body 1 against it.
+      float f = 0;
+      for (int c = 0; c < pm->getNumContacts(); ++c) {
+        const btManifoldPoint& cp = pm->getContactPoint(c);
+        f += cp.getAppliedImpulse() * cp.m_normalWorldOnB.dot(axis);
+      }
+      w.kin_push[static_cast<size_t>(slot)] += (side == 0 ? f : -f) / spec.dt;
+    }
+  }
+}
+
 void PhysicsWorlds::step(int env) {
-  EnvWorld& w = *impl_->envs[static_cast<size_t>(env)];
-  w.world->stepSimulation(impl_->spec.dt, 0, impl_->spec.dt);
+  Impl& s = *impl_;
+  EnvWorld& w = *s.envs[static_cast<size_t>(env)];
+  if (s.any_kinematic) s.kinematic_prestep(w);
+  w.world->stepSimulation(s.spec.dt, 0, s.spec.dt);
+  if (s.any_kinematic) s.kinematic_poststep(w);
 }
 
 void PhysicsWorlds::raw_step(int env, int steps) {
@@ -436,7 +645,10 @@ void PhysicsWorlds::read_joints(int env, comp::JointState* out) const {
       bool moving = mb->getLink(i).m_jointType == btMultibodyLink::eRevolute ||
                     mb->getLink(i).m_jointType == btMultibodyLink::ePrismatic;
       j.q = moving ? static_cast<float>(mb->getJointPos(i)) : 0.0f;
-      j.qd = moving ? static_cast<float>(mb->getJointVel(i)) : 0.0f;
+      const float qd = s.spec.multibodies[m].kinematic
+                           ? w.kin_qd[static_cast<size_t>(s.mb_joint_offset[m] + i)]
+                           : static_cast<float>(mb->getJointVel(i));
+      j.qd = moving ? qd : 0.0f;
     }
   }
 }
@@ -473,26 +685,40 @@ bool PhysicsWorlds::attach(int env, int holder, int object, bool rigid, const fl
                            float max_force) {
   Impl& s = *impl_;
   EnvWorld& w = *s.envs[static_cast<size_t>(env)];
-  if (w.grasp) return false;
-  // Find the holder's multibody link.
-  btMultiBody* mba = nullptr;
-  int la = 0;
-  for (size_t m = 0; m < w.mbs.size(); ++m) {
-    int local = holder - s.mb_body_offset[m] - 1;
-    if (local >= -1 && local < w.mbs[m]->getNumLinks()) {
-      mba = w.mbs[m].get();
-      la = local;
-      break;
-    }
-  }
-  IGE_ASSERT(mba && la >= 0, "a grasp holder is a multibody link");
+  if (w.grasp || w.grasp_typed) return false;
+  int ma = 0, la = 0;
+  IGE_ASSERT(s.locate(holder, ma, la) && la >= 0, "a grasp holder is a multibody link");
+  btMultiBody* mba = w.mbs[static_cast<size_t>(ma)].get();
+  const bool kinematic = s.spec.multibodies[static_cast<size_t>(ma)].kinematic;
   const btTransform ta = mba->getLink(la).m_cachedWorldTransform;
-  btVector3 p = v3(pivot);
+  const btVector3 p = v3(pivot);
+  const btScalar max_impulse = max_force * s.spec.dt;
   std::unique_ptr<btMultiBodyConstraint> c;
   if (object >= s.rigid_body_offset) {
     btRigidBody* rb = w.rigids[static_cast<size_t>(object - s.rigid_body_offset)].get();
     rb->activate(true);
     const btTransform& tb = rb->getWorldTransform();
+    if (kinematic) {
+      // Rigid body and kinematic link: a rigid-body constraint (Bullet's multibody constraints
+      // need a multibody); it is kept awake while held, as a dynamic holder's island would.
+      btRigidBody* ra = w.kin_body[static_cast<size_t>(holder)];
+      IGE_ASSERT(ra, "a kinematic grasp holder has a shape");
+      std::unique_ptr<btTypedConstraint> tc;
+      if (rigid) {
+        btTransform at_pivot(btQuaternion::getIdentity(), p);
+        tc = std::make_unique<btFixedConstraint>(*ra, *rb, ta.inverse() * at_pivot,
+                                                 tb.inverse() * at_pivot);
+      } else {
+        tc = std::make_unique<btPoint2PointConstraint>(*ra, *rb, ta.invXform(p), tb.invXform(p));
+      }
+      tc->setBreakingImpulseThreshold(max_impulse);  // also clamps each row there
+      rb->setActivationState(DISABLE_DEACTIVATION);
+      w.world->addConstraint(tc.get(), false);
+      w.grasp_typed = std::move(tc);
+      w.grasp_body = object;
+      w.grasp_rigid = rigid;
+      return true;
+    }
     if (rigid) {
       btMatrix3x3 frame_a = ta.getBasis().transpose() * tb.getBasis();
       c = std::make_unique<btMultiBodyFixedConstraint>(mba, la, rb, ta.invXform(p), tb.invXform(p),
@@ -501,20 +727,29 @@ bool PhysicsWorlds::attach(int env, int holder, int object, bool rigid, const fl
       c = std::make_unique<btMultiBodyPoint2Point>(mba, la, rb, ta.invXform(p), tb.invXform(p));
     }
   } else {
-    btMultiBody* mbb = nullptr;
-    int lb = 0;
-    for (size_t m = 0; m < w.mbs.size(); ++m) {
-      int local = object - s.mb_body_offset[m] - 1;
-      if (local >= -1 && local < w.mbs[m]->getNumLinks()) {
-        mbb = w.mbs[m].get();
-        lb = local;
-        break;
-      }
-    }
-    IGE_ASSERT(mbb && lb >= 0, "a grasped multibody part is a link");
+    int mb_index = 0, lb = 0;
+    IGE_ASSERT(s.locate(object, mb_index, lb) && lb >= 0, "a grasped multibody part is a link");
+    btMultiBody* mbb = w.mbs[static_cast<size_t>(mb_index)].get();
+    IGE_ASSERT(!s.spec.multibodies[static_cast<size_t>(mb_index)].kinematic,
+               "a grasped multibody is dynamic");
     mbb->wakeUp();
     const btTransform tb = mbb->getLink(lb).m_cachedWorldTransform;
-    if (rigid) {
+    if (kinematic) {
+      // The object's link held to a world target that moves with the kinematic holder (a
+      // kinematic rigid body cannot be the other side of a multibody constraint: the solver has
+      // no solver body for it outside its contacts). It stays awake while held.
+      w.grasp_follow = w.kin_body[static_cast<size_t>(holder)];
+      IGE_ASSERT(w.grasp_follow, "a kinematic grasp holder has a shape");
+      w.grasp_pivot_in_holder = ta.invXform(p);
+      w.grasp_frame_in_holder = ta.getBasis().transpose();
+      if (rigid)
+        c = std::make_unique<btMultiBodyFixedConstraint>(mbb, lb, nullptr, tb.invXform(p), p,
+                                                         tb.getBasis().transpose(),
+                                                         btMatrix3x3::getIdentity());
+      else
+        c = std::make_unique<btMultiBodyPoint2Point>(mbb, lb, nullptr, tb.invXform(p), p);
+      mbb->setCanSleep(false);
+    } else if (rigid) {
       btMatrix3x3 frame_a = ta.getBasis().transpose() * tb.getBasis();
       c = std::make_unique<btMultiBodyFixedConstraint>(
           mba, la, mbb, lb, ta.invXform(p), tb.invXform(p), frame_a, btMatrix3x3::getIdentity());
@@ -523,18 +758,35 @@ bool PhysicsWorlds::attach(int env, int holder, int object, bool rigid, const fl
                                                    tb.invXform(p));
     }
   }
-  c->setMaxAppliedImpulse(max_force * s.spec.dt);
+  c->setMaxAppliedImpulse(max_impulse);
   w.world->addMultiBodyConstraint(c.get());
   w.grasp = std::move(c);
   w.grasp_body = object;
+  w.grasp_rigid = rigid;
   return true;
 }
 
 void PhysicsWorlds::detach(int env) {
-  EnvWorld& w = *impl_->envs[static_cast<size_t>(env)];
-  if (!w.grasp) return;
-  w.world->removeMultiBodyConstraint(w.grasp.get());
-  w.grasp.reset();
+  Impl& s = *impl_;
+  EnvWorld& w = *s.envs[static_cast<size_t>(env)];
+  if (w.grasp_typed) {
+    w.world->removeConstraint(w.grasp_typed.get());
+    w.grasp_typed.reset();
+    btRigidBody* rb = w.rigids[static_cast<size_t>(w.grasp_body - s.rigid_body_offset)].get();
+    if (s.spec.bodies[static_cast<size_t>(w.grasp_body - s.rigid_body_offset)].can_sleep)
+      rb->forceActivationState(ACTIVE_TAG);
+  }
+  if (w.grasp) {
+    w.world->removeMultiBodyConstraint(w.grasp.get());
+    w.grasp.reset();
+    if (w.grasp_follow) {
+      int m = 0, link = 0;
+      s.locate(w.grasp_body, m, link);
+      w.mbs[static_cast<size_t>(m)]->setCanSleep(
+          s.spec.multibodies[static_cast<size_t>(m)].can_sleep);
+    }
+  }
+  w.grasp_follow = nullptr;
   w.grasp_body = -1;
 }
 
@@ -553,6 +805,7 @@ size_t PhysicsWorlds::bytes_per_env() const {
     b += sizeof(btMultiBody) + static_cast<size_t>(mb->getNumLinks()) * sizeof(btMultibodyLink);
   b += w.colliders.size() * sizeof(btMultiBodyLinkCollider);
   b += w.rigids.size() * (sizeof(btRigidBody) + sizeof(btDefaultMotionState));
+  b += w.kin_store.size() * sizeof(btRigidBody);
   b += w.motor_store.size() * sizeof(btMultiBodyJointMotor);
   b += w.limits.size() * sizeof(btMultiBodyJointLimitConstraint);
   b += static_cast<size_t>(w.world->getDispatcher()->getNumManifolds()) *

@@ -61,6 +61,16 @@ struct MultiBodySpec {
   std::vector<LinkSpec> links;
   /// May fall asleep when at rest (Bullet's island deactivation); contacts and grasps wake it.
   bool can_sleep = false;
+  /// Not dynamically simulated: each step every revolute / prismatic joint moves by its velocity
+  /// target (set_joint_velocity_target, clamped to max_velocity) times dt, clamped into [lower,
+  /// upper]; the base stays where it was put. Revolute joints are position-exact. A prismatic
+  /// joint with max_effort > 0 is a force-limited gripper: it stops advancing in the commanded
+  /// direction while the contact force on its link against that direction exceeds max_effort.
+  /// The links are kinematic bodies (infinite mass; Bullet takes their velocity from the pose
+  /// change, so contacts push dynamic bodies), with no contacts with static bodies or other
+  /// kinematic ones (neither could respond) and no joint forces (add_joint_force is ignored).
+  /// read_joints reports the velocity actually integrated (0 at a limit or a stopped finger).
+  bool kinematic = false;
 };
 
 /// A single rigid body; mass 0 makes it static.
@@ -125,7 +135,8 @@ class PhysicsWorlds {
 
   /// One step of dt.
   void step(int env);
-  /// The bare loop a raw Bullet program would run: stepSimulation `steps` times, nothing else.
+  /// The bare loop a raw Bullet program would run: stepSimulation `steps` times, nothing else
+  /// (kinematic joints do not move).
   void raw_step(int env, int steps);
 
   /// Link-frame world poses of every body, out[num_bodies()].
@@ -141,7 +152,11 @@ class PhysicsWorlds {
   /// Grasp: ties `object` to multibody link `holder` where they are now. A rigid grasp keeps the
   /// relative orientation (for carried objects); a pivot grasp only ties the point `pivot`
   /// (world) and lets the object turn about it (for handles on joints). `max_force` (N) bounds
-  /// what the grasp holds before it slips. Returns false if the env already holds a grasp.
+  /// what the grasp holds: each constraint row is clamped at max_force (N, or N m for the
+  /// orientation rows), beyond it the object slips; the grasp never breaks by itself, so
+  /// attached_body() stays the object until detach. The holder may be a link of a kinematic
+  /// multibody; the object is a rigid body or a link of a dynamic multibody. Returns false if
+  /// the env already holds a grasp.
   bool attach(int env, int holder, int object, bool rigid, const float pivot[3], float max_force);
   void detach(int env);
   /// The body held by the env's grasp, or -1.

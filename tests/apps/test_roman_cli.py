@@ -47,6 +47,23 @@ check(last["oi"]["drawer_open"] and last["oi"]["cover_removed"], "drawer open, c
 check("vial" in last["visible"] and "box_cover" in last["visible"], "vial and cover visible")
 check(all(x["reward"] == 0 for x in r), "no reward before the whole sequence")
 
+# The gating observation as the policy sees it: with --noise-cm 2 its 18 object-position values
+# differ from the --noise-cm 0 ones by about sigma; nothing else in the row changes.
+acts = ",".join(["6"] * 4)
+quiet = rows(["rollout", "--scene", "roman", "--case", "2", "--actions", acts, "--json"])
+noisy = rows(["rollout", "--scene", "roman", "--case", "2", "--noise-cm", "2", "--actions", acts,
+              "--json"])
+check(len(quiet) == 4 and len(noisy) == 4 and all(len(x["obs"]) == 41 for x in quiet + noisy),
+      "rollout rows carry the 41-value obs")
+if len(quiet) == 4 and len(noisy) == 4:
+    d = [b - a for q, n in zip(quiet, noisy) for a, b in zip(q["obs"][8:26], n["obs"][8:26])]
+    rms = (sum(x * x for x in d) / len(d)) ** 0.5
+    check(0.012 < rms < 0.03, f"position values differ by about 2 cm (rms {rms:.4f} m)")
+    same = all(q["obs"][:8] + q["obs"][26:] == n["obs"][:8] + n["obs"][26:]
+               for q, n in zip(quiet, noisy))
+    check(same, "hand, forces, flags, OI states and visibility are the same")
+    check(all(q["oi"] == n["oi"] for q, n in zip(quiet, noisy)), "the skills did the same")
+
 # Case 1 (only the button left): the oracle succeeds; eval reports its fields.
 e = rows(["eval", "--scene", "roman", "--policy", "oracle", "--case", "1", "--episodes", "2",
           "--json"])
@@ -61,6 +78,9 @@ for args, flag in [
     (["rollout", "--scene", "roman", "--case", "8", "--actions", "0"], "--case"),
     (["rollout", "--scene", "roman", "--case", "0", "--actions", "0"], "--case"),
     (["rollout", "--scene", "roman", "--noise-cm", "-1", "--actions", "0"], "--noise-cm"),
+    (["rollout", "--scene", "roman", "--skill-noise-cm", "3", "--actions", "0"],
+     "--skill-noise-cm"),
+    (["rollout", "--scene", "roman", "--arm", "soft", "--actions", "0"], "--arm"),
     (["rollout", "--scene", "roman", "--actions", "7"], "--actions"),
     (["rollout", "--scene", "roman", "--urdf", "/nonexistent/panda.urdf", "--actions", "0"],
      "--urdf"),

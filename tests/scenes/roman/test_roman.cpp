@@ -13,9 +13,6 @@ using roman::RomanEnv;
 
 namespace {
 
-const uint8_t* bits(const comp::ObjectsOfInterest& o) {
-  return &o.drawer_open;
-}
 
 // Runs `skill` in every env for up to `decisions` decisions (1 s each), stopping early once all
 // envs have its OI state; returns how many did.
@@ -27,7 +24,7 @@ int run_skill(RomanEnv& env, int skill, int decisions) {
     env.step(act);
     int done = 0;
     for (int i = 0; i < n; ++i) {
-      if (bits(env.oi_after_step(i))[skill]) ok[static_cast<size_t>(i)] = 1;
+      if (roman::oi_bit(env.oi_after_step(i), skill)) ok[static_cast<size_t>(i)] = 1;
       done += ok[static_cast<size_t>(i)];
     }
     if (done == n) break;
@@ -73,6 +70,9 @@ TEST_CASE("bad roman flags are usage errors naming the flag") {
   expect({{"noise-cm", "-0.5"}}, "--noise-cm");
   expect({{"noise-cm", "3"}}, "--noise-cm");
   expect({{"decision-steps", "0"}}, "--decision-steps");
+  expect({{"skill-noise-cm", "2.5"}}, "--skill-noise-cm");
+  expect({{"arm", "soft"}}, "--arm");
+  expect({{"perception", "lidar"}}, "--perception");
   Executor exec(1);
   CHECK_THROWS_AS(make_roman_env({{"urdf", "/nonexistent.urdf"}}, 1, exec), UsageError);
   // An unknown skill index is refused before it reaches the env.
@@ -89,7 +89,7 @@ TEST_CASE("each skill alone does its sub-task from >= 95 % of 20 randomised star
     cfg.case_id = roman::kNumSkills - skill;  // the earlier sub-tasks are done, this one is next
     RomanEnv env(cfg, 20, exec);
     env.reset(100 + static_cast<uint64_t>(skill));
-    for (int i = 0; i < 20; ++i) REQUIRE_FALSE(bits(env.oi(i))[skill]);
+    for (int i = 0; i < 20; ++i) REQUIRE_FALSE(roman::oi_bit(env.oi(i), skill));
     CHECK(run_skill(env, skill, 10) >= 19);
   }
 }

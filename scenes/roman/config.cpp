@@ -1,0 +1,56 @@
+#include "scenes/roman/config.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "engine/error.hpp"
+
+namespace ige::roman {
+
+const char* arm_mode_name(ArmMode m) {
+  return m == ArmMode::kKinematic ? "kinematic" : "dynamic";
+}
+
+int Config::max_episode_steps() const {
+  double decisions = episode_s * physics_hz / decision_steps;
+  return std::max(1, static_cast<int>(std::floor(decisions + 1e-9)));
+}
+
+std::string default_urdf_path() {
+  return IGE_PANDA_URDF;
+}
+
+Config parse_config(const SceneArgs& args) {
+  Config c;
+  c.case_id = static_cast<int>(arg_int(args, "case", c.case_id, 1, 7));
+  c.noise_cm = arg_double(args, "noise-cm", c.noise_cm, 0.0, 2.0);
+  c.skill_noise_cm = arg_double(args, "skill-noise-cm", c.skill_noise_cm, 0.0, 2.0);
+  c.decision_steps = static_cast<int>(arg_int(args, "decision-steps", c.decision_steps, 1, 100000));
+  c.physics_hz = static_cast<int>(arg_int(args, "physics-hz", c.physics_hz, 100, 10000));
+  c.dense_reward = arg_bool(args, "dense-reward", c.dense_reward);
+  c.episode_s = arg_double(args, "episode-s", c.episode_s, 0.001, 1e6);
+  c.urdf = arg_string(args, "urdf", default_urdf_path());
+  const std::string arm = arg_string(args, "arm", arm_mode_name(c.arm));
+  if (arm == "kinematic")
+    c.arm = ArmMode::kKinematic;
+  else if (arm == "dynamic")
+    c.arm = ArmMode::kDynamic;
+  else
+    throw UsageError("--arm: '" + arm + "' is not an arm model; allowed: kinematic, dynamic");
+  const std::string per = arg_string(args, "perception", c.use_vision ? "camera" : "truth");
+  if (per != "camera" && per != "truth")
+    throw UsageError("--perception: '" + per + "' is not a back end; allowed: camera, truth");
+  c.use_vision = per == "camera";
+  // The controller at 100 Hz and perception at 10 Hz of simulated time, whatever the physics rate.
+  c.control_every = std::max(1, c.physics_hz / 100);
+  c.perceive_every = std::max(1, c.physics_hz / 10);
+  for (const auto& [k, v] : args)
+    if (k == "variant" || k == "size" || k == "randomize-actions" || k == "mapping-seed" ||
+        k == "stochastic")
+      throw UsageError("--" + k + " belongs to --scene deepsea, not roman");
+  if (args.count("max-steps"))
+    throw UsageError("--max-steps: roman's episode limit is --episode-s (simulated seconds)");
+  return c;
+}
+
+}  // namespace ige::roman

@@ -1,0 +1,41 @@
+#pragma once
+/// The ROMAN scene's configuration: a struct of defaults that flags override.
+#include <string>
+
+#include "scenes/scene_args.hpp"
+
+namespace ige::roman {
+
+/// How the Panda is simulated. kDynamic: a Bullet multibody driven by joint velocity motors
+/// within their rated efforts (the full model). kKinematic: the joints integrate the same
+/// velocity commands within their limits and the links move as kinematic bodies, objects stay
+/// dynamic (the fast model, validated against the full one; bench/README.md).
+enum class ArmMode { kDynamic, kKinematic };
+const char* arm_mode_name(ArmMode m);
+
+struct Config {
+  int case_id = 7;            ///< 1..7 (ROMAN.md's task cases)
+  double noise_cm = 0;        ///< gating observation noise (the robustness axis), 0..2 cm
+  double skill_noise_cm = 0.5;  ///< noise on what the skills perceive (ROMAN's 0.5 cm), 0..2 cm
+  int decision_steps = 1000;  ///< physics steps per decision
+  int physics_hz = 1000;      ///< physics rate
+  int control_every = 10;     ///< physics steps per controller update (100 Hz by default)
+  int perceive_every = 100;   ///< physics steps per perception update (10 Hz by default)
+  int frame_every = 5;        ///< perception updates per camera frame (2 Hz), plus one per decision
+  bool dense_reward = false;  ///< add 0.1 per sub-task newly done (ROMAN's dense term)
+  double episode_s = 240;     ///< episode limit, simulated seconds
+  ArmMode arm = ArmMode::kKinematic;
+  std::string urdf;           ///< the Panda URDF (default: assets/panda/panda.urdf)
+  /// Perceive visibility with the Embree ray-cast camera (systems/vision) when this build has it;
+  /// false: the ground-truth rule (perception.hpp), the same anchors and noise.
+  bool use_vision = true;
+  int max_episode_steps() const;
+};
+
+/// Reads --case, --noise-cm, --skill-noise-cm, --arm, --perception, --decision-steps,
+/// --physics-hz, --dense-reward, --episode-s, --urdf; refuses DeepSea's flags.
+Config parse_config(const SceneArgs& args);
+/// The URDF shipped in the repository.
+std::string default_urdf_path();
+
+}  // namespace ige::roman

@@ -1,0 +1,144 @@
+#include "scenes/roman/controller.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "scenes/roman/skills.hpp"
+
+namespace ige::roman {
+
+using comp::PhaseKind;
+
+namespace {
+// Controller gains: position (1/s), orientation (1/s), DLS damping, null-space pull to "ready".
+constexpr float kKp = 6.0f, kKr = 4.0f, kDamping2 = 0.0025f, kNullGain = 0.5f;
+constexpr float kFingerSpeed = 0.1f;   // m/s
+constexpr float kGraspForce = 150.0f;  // N the grasp constraint holds before it slips
+constexpr float kTolerance = 0.006f;   // m, waypoint reached
+
+// Back to the approach of the grasp with the gripper open: a grasp that closed on nothing, or an
+// object lost on the way. False when no retry is left (the plan goes on and fails physically).
+bool retry(comp::SkillState& s, physics::PhysicsWorlds& phys, int env) {
+  if (s.retry_phase < 0 || s.retries >= comp::kMaxRetries) return false;
+  phys.detach(env);
+  ++s.retries;
+  s.held = 0;
+  s.gripper_closed = 0;
+  s.phase = s.retry_phase;
+  s.ticks_in_phase = 0;
+  return true;
+}
+}  // namespace
+
+Eigen::Vector3f tcp_position(const Lab& lab, const LabIds& ids, const comp::JointState* joints) {
+  float q[7];
+  for (int i = 0; i < 7; ++i) q[i] = joints[ids.arm_joint[i]].q;
+  return lab.arm.tcp(q).translation();
+}
+
+void control_tick(const Lab& lab, const LabIds& ids, physics::PhysicsWorlds& phys, int env,
+                  const comp::JointState* js, const comp::Perception& per, comp::SkillState& s,
+                  comp::HandState& hand, comp::JointCommand* cmd) {
+  float q[7], qd[7];
+  for (int i = 0; i < 7; ++i) {
+    q[i] = js[ids.arm_joint[i]].q;
+    qd[i] = js[ids.arm_joint[i]].qd;
+  }
+  Eigen::Isometry3f tcp;
+  Eigen::Matrix<float, 6, 7> jac;
+  lab.arm.jacobian(q, tcp, jac);
+  Eigen::Vector3f x = tcp.translation();
+  Eigen::Vector3f v_now = jac.topRows<3>() * Eigen::Map<const Eigen::Matrix<float, 7, 1>>(qd);
+  for (int i = 0; i < 3; ++i) {
+    hand.pos[i] = x[i];
+    hand.vel[i] = v_now[i];
+  }
+
+  // Waypoint logic.
+  Eigen::Vector3f target(hand.start[0], hand.start[1], hand.start[2]);
+  float yaw = 0, speed = 0.4f;
+  if (s.skill >= 0 && s.num_phases > 0) {
+    follow_estimate(per, s);
+    const bool holding = phys.attached_body(env) >= 0;
+    // The object slipped out of a carrying grasp: start the grasp again.
+    if (s.held && !holding && s.phase < s.num_phases &&
+        s.kind[s.phase] != static_cast<uint8_t>(PhaseKind::kRelease))
+      retry(s, phys, env);
+    int ph = std::min(s.phase, s.num_phases - 1);
+    if (s.phase < s.num_phases) {
+      ++s.ticks_in_phase;
+      const float* t = s.target[ph];
+      Eigen::Vector3f tp(t[0], t[1], t[2]);
+      bool next = false;
+      switch (static_cast<PhaseKind>(s.kind[ph])) {
+        case PhaseKind::kMove: {
+          float d = (tp - x).norm();
+          // Blocked (pressing the button home, a drawer at its stop): give up after 0.3 s still.
+          bool stalled = s.ticks_in_phase > 30 && v_now.norm() < 0.01f;
+          next = d < kTolerance || stalled || s.ticks_in_phase > 300;
+          break;
+        }
+        case PhaseKind::kGrasp:
+          s.gripper_closed = 1;
+          if (!holding && s.grasp_object >= 0 &&
+              phys.touching(env, ids.finger_body[0], s.grasp_object) &&
+              phys.touching(env, ids.finger_body[1], s.grasp_object)) {
+            float pivot[3] = {x[0], x[1], x[2]};
+            phys.attach(env, ids.hand_body, s.grasp_object, s.grasp_rigid != 0, pivot,
+                        kGraspForce);
+            s.held = 1;
+            s.ticks_in_phase = std::max(s.ticks_in_phase, 70);  // settle 0.1 s, then go on
+          }
+          // Closed on nothing after 0.8 s: open, back to the approach, grasp again.
+          if (s.ticks_in_phase > 80 && !s.held && retry(s, phys, env)) break;
+          next = s.ticks_in_phase > 80;
+          break;
+        case PhaseKind::kRelease:
+          s.gripper_closed = 0;
+          s.held = 0;
+          phys.detach(env);
+          next = s.ticks_in_phase > 30;
+          break;
+      }
+      if (next) {
+        ++s.phase;
+        s.ticks_in_phase = 0;
+      }
+    }
+    ph = std::min(s.phase, s.num_phases - 1);
+    target = Eigen::Vector3f(s.target[ph][0], s.target[ph][1], s.target[ph][2]);
+    yaw = s.target[ph][3];
+    speed = s.speed[ph];
+  }
+
+  // TCP twist towards the target, orientation held pointing down at the phase's yaw.
+  Eigen::Matrix<float, 6, 1> twist;
+  Eigen::Vector3f v = kKp * (target - x);
+  float vn = v.norm();
+  if (vn > speed) v *= speed / vn;
+  Eigen::AngleAxisf aa(down_orientation(yaw) * tcp.linear().transpose());
+  float ang = aa.angle();
+  Eigen::Vector3f w = kKr * ang * aa.axis();
+  if (w.norm() > 1.5f) w *= 1.5f / w.norm();
+  twist.head<3>() = v;
+  twist.tail<3>() = w;
+  Eigen::Matrix<float, 6, 6> a = jac * jac.transpose();
+  a.diagonal().array() += kDamping2;
+  Eigen::Matrix<float, 6, 7> jpinv_t = a.ldlt().solve(jac);  // (J J^T + l^2)^-1 J
+  Eigen::Matrix<float, 7, 1> dq = jpinv_t.transpose() * twist;
+  Eigen::Matrix<float, 7, 1> rest;
+  for (int i = 0; i < 7; ++i) rest(i) = kNullGain * (kArmReady[i] - q[i]);
+  rest(6) = 0;  // the last joint sets the gripper's yaw; leave it to the task
+  dq += rest - jpinv_t.transpose() * (jac * rest);
+  float scale = 1.0f;
+  for (int i = 0; i < 7; ++i) {
+    const float lim = 0.8f * lab.arm.max_velocity[static_cast<size_t>(i)];
+    if (std::abs(dq(i)) * scale > lim) scale = lim / std::abs(dq(i));
+  }
+  for (int i = 0; i < 7; ++i) cmd[ids.arm_joint[i]].velocity = dq(i) * scale;
+  const float fv = s.gripper_closed ? -kFingerSpeed : kFingerSpeed;
+  cmd[ids.finger_joint[0]].velocity = fv;
+  cmd[ids.finger_joint[1]].velocity = fv;
+}
+
+}  // namespace ige::roman

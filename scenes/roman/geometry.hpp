@@ -1,0 +1,24 @@
+#pragma once
+/// The lab's shapes as data for vision and render (engine/geometry.hpp): every primitive of every
+/// body at the body's pose, read from the env's "bodies" table, so neither system sees Bullet.
+#include "engine/geometry.hpp"
+#include "engine/world.hpp"
+#include "scenes/roman/lab.hpp"
+
+namespace ige::roman {
+
+class LabGeometry final : public SceneGeometry {
+ public:
+  /// `lab` and `world` must outlive it; `bodies` is the physics' "bodies" table (Pose per body).
+  LabGeometry(const Lab& lab, const World& world, TableId bodies, int num_bodies);
+  void shapes(int env, std::vector<ShapeInstance>& out) const override;
+  std::vector<std::string> object_names() const override;
+
+ private:
+  const Lab& lab_;
+  const World& world_;
+  TableId bodies_;
+  int num_bodies_;
+};
+
+}  // namespace ige::roman

@@ -1,0 +1,81 @@
+#pragma once
+/// What the robot perceives (ROMAN.md, Noise): one anchor table (the point of each perceived
+/// object the skills aim at), two back ends for visibility (the Embree ray-cast camera of
+/// systems/vision, or the ground-truth rule below), and one place where the skills' perception
+/// noise is drawn. Each update measures every visible object's anchor with N(0, sigma) noise per
+/// axis and folds it into that object's estimate: a running mean while the object stays put
+/// (independent noise averages out over frames), restarted when a measurement jumps past the
+/// noise (the object moved). Unseen objects keep their estimate.
+///
+/// The gating network's exteroceptive state is apart from the skills' estimates: the true position
+/// at the last frame that showed each object (Perception::seen). Its own noise (--noise-cm) is not
+/// drawn here: the env adds it to the observation only (roman_env.cpp), so it never reaches the
+/// skills, and the skills' noise never reaches the observation.
+#include <memory>
+
+#include "components/physics.hpp"
+#include "components/roman.hpp"
+#include "engine/geometry.hpp"
+#include "engine/rng.hpp"
+#include "scenes/roman/task.hpp"
+
+namespace ige::vision {
+class VisionSystem;
+}
+
+namespace ige::roman {
+
+/// A perceived object's anchor: a point fixed in one body's link frame.
+struct Anchor {
+  int body = 0;
+  float local[3] = {0, 0, 0};
+};
+/// The anchors of the six perceived objects (comp::Perception order).
+void perceived_anchors(const LabIds& ids, Anchor out[comp::kNumPerceived]);
+/// Their true world positions in one env's body poses.
+void anchor_positions(const Anchor* anchors, const comp::Pose* poses,
+                      float out[comp::kNumPerceived][3]);
+/// The ground-truth visibility rule (the camera's stand-in): the box and what is in it cannot be
+/// seen inside the chest, the vial not under the cover, the rack not in the cabinet behind a door
+/// less than half open.
+void true_visibility(const float pos[comp::kNumPerceived][3], float door_q,
+                     uint8_t out[comp::kNumPerceived]);
+
+enum class Backend { kCamera, kTruth };
+
+class Perceiver {
+ public:
+  /// `geometry` (for the camera) must outlive the perceiver. `sigma_cm`: the skills' noise.
+  Perceiver(const LabIds& ids, const SceneGeometry& geometry, int num_envs, Backend backend,
+            double sigma_cm);
+  ~Perceiver();
+  Perceiver(const Perceiver&) = delete;
+  Perceiver& operator=(const Perceiver&) = delete;
+
+  Backend backend() const { return backend_; }
+  const Anchor* anchors() const { return anchors_; }
+
+  /// One perception update of env `env` from its poses and joints: a camera frame when `frame`
+  /// (else the last frame's visibility stands), then a measurement of every visible object.
+  void update(int env, bool frame, const comp::Pose* poses, const comp::JointState* joints,
+              comp::Perception& per, comp::CameraView& view, Pcg32& rng) const;
+  /// At an env's reset: every estimate from the lab's map (true anchors plus one draw of noise,
+  /// 0 samples, so the first measurement replaces it), then one update with a frame.
+  void reset(int env, const comp::Pose* poses, const comp::JointState* joints,
+             comp::Perception& per, comp::CameraView& view, Pcg32& rng) const;
+
+  /// The camera system, or null on the ground-truth back end.
+  const vision::VisionSystem* vision() const { return vision_.get(); }
+  double bytes_per_env() const;
+
+ private:
+  void measure(const float truth[comp::kNumPerceived][3], comp::Perception& per, Pcg32& rng) const;
+
+  LabIds ids_;
+  Anchor anchors_[comp::kNumPerceived];
+  Backend backend_;
+  float sigma_;  // metres
+  std::unique_ptr<vision::VisionSystem> vision_;
+};
+
+}  // namespace ige::roman

@@ -1,0 +1,162 @@
+#include "scenes/roman/task.hpp"
+
+#include <Eigen/Geometry>
+#include <cmath>
+
+#include "engine/error.hpp"
+
+namespace ige::roman {
+
+using comp::ObjectsOfInterest;
+namespace L = layout;
+
+const char* skill_name(int skill) {
+  static const char* kNames[kNumSkills] = {"Pull",       "PickDrop", "RotateOpen", "PickPlace",
+                                           "PickInsert", "Push",     "Button"};
+  return skill >= 0 && skill < kNumSkills ? kNames[skill] : "none";
+}
+
+const char* oi_name(int k) {
+  static const char* kNames[kNumOi] = {"drawer_open",   "cover_removed", "door_open",
+                                       "rack_placed",   "vial_in_rack",  "rack_on_conveyor",
+                                       "button_pressed"};
+  return k >= 0 && k < kNumOi ? kNames[k] : "?";
+}
+
+uint8_t oi_bit(const ObjectsOfInterest& oi, int k) {
+  switch (k) {
+    case 0:
+      return oi.drawer_open;
+    case 1:
+      return oi.cover_removed;
+    case 2:
+      return oi.door_open;
+    case 3:
+      return oi.rack_placed;
+    case 4:
+      return oi.vial_in_rack;
+    case 5:
+      return oi.rack_on_conveyor;
+    case 6:
+      return oi.button_pressed;
+    default:
+      IGE_ASSERT(false, "OI index in 0..6");
+      return 0;
+  }
+}
+
+int oi_count(const ObjectsOfInterest& oi) {
+  int n = 0;
+  for (int k = 0; k < kNumOi; ++k) n += oi_bit(oi, k) != 0;
+  return n;
+}
+
+LabIds lab_ids(const Lab& lab, const physics::PhysicsWorlds& phys) {
+  LabIds d;
+  for (int i = 0; i < 7; ++i)
+    d.arm_joint[i] = phys.joint_index(lab.panda, lab.arm.joint_link[static_cast<size_t>(i)]);
+  for (int i = 0; i < 2; ++i) {
+    d.finger_joint[i] = phys.joint_index(lab.panda, lab.arm.finger_link[static_cast<size_t>(i)]);
+    d.finger_body[i] = phys.body_index(lab.panda, lab.arm.finger_link[static_cast<size_t>(i)]);
+  }
+  d.hand_body = phys.body_index(lab.panda, lab.arm.hand_link);
+  d.drawer_joint = phys.joint_index(lab.drawer, 0);
+  d.door_joint = phys.joint_index(lab.door, 0);
+  d.button_joint = phys.joint_index(lab.button, 0);
+  d.drawer_body = phys.body_index(lab.drawer, 0);
+  d.door_body = phys.body_index(lab.door, 0);
+  d.button_body = phys.body_index(lab.button, 0);
+  d.cover_body = phys.rigid_body_index(lab.cover_rb);
+  d.vial_body = phys.rigid_body_index(lab.vial_rb);
+  d.rack_body = phys.rigid_body_index(lab.rack_rb);
+  return d;
+}
+
+namespace {
+float dist_xy(const float* a, const float* b) {
+  return std::hypot(a[0] - b[0], a[1] - b[1]);
+}
+}  // namespace
+
+void compute_oi(const LabIds& ids, const comp::Pose* poses, const comp::JointState* joints,
+                int held, const comp::HandState& hand, ObjectsOfInterest& oi) {
+  const float* cover = poses[ids.cover_body].pos;
+  const float* vial = poses[ids.vial_body].pos;
+  const comp::Pose& rp = poses[ids.rack_body];
+  const float* rack = rp.pos;
+  const float dq = joints[ids.drawer_joint].q;
+  const float box[2] = {L::kDrawerOrigin[0] + L::kBoxLocal[0],
+                        L::kDrawerOrigin[1] + L::kBoxLocal[1] - dq};
+  oi.drawer_open = dq >= 0.95f * L::kDrawerTravel;
+  oi.cover_removed = dist_xy(cover, box) > 0.1f && cover[2] < 0.05f && held != ids.cover_body;
+  oi.door_open = joints[ids.door_joint].q >= 0.85f * L::kDoorOpen;
+  const bool on_belt = rack[0] > L::kBelt[0] + 0.01f && rack[0] < L::kBelt[1] - 0.01f &&
+                       rack[1] > L::kBelt[2] + 0.01f && rack[1] < L::kBelt[3] - 0.01f &&
+                       rack[2] < 0.03f;
+  oi.rack_on_conveyor = on_belt && held != ids.rack_body;
+  // Placed: at the rack location, or further along the push line towards and onto the belt.
+  const bool on_push_line = std::abs(rack[1] - L::kRackLocation[1]) < 0.04f &&
+                            rack[0] > L::kRackLocation[0] - 0.04f && rack[0] < L::kBelt[1];
+  oi.rack_placed = held != ids.rack_body && rack[2] < 0.03f &&
+                   (dist_xy(rack, L::kRackLocation) < 0.04f || on_push_line || on_belt);
+  Eigen::Quaternionf rq(rp.quat[3], rp.quat[0], rp.quat[1], rp.quat[2]);
+  Eigen::Vector3f hole = Eigen::Vector3f(rack[0], rack[1], rack[2]) +
+                         rq * Eigen::Vector3f(L::kRackHole[0], L::kRackHole[1], 0);
+  oi.vial_in_rack = held != ids.vial_body &&
+                    std::hypot(vial[0] - hole[0], vial[1] - hole[1]) < 0.012f &&
+                    vial[2] < rack[2] + 0.06f && vial[2] > rack[2];
+  oi.home = hand.start_distance < 0.05f;
+}
+
+float task_reward(const ObjectsOfInterest& oi, bool dense, comp::TaskProgress& tp,
+                  bool& success) {
+  const int done = oi_count(oi);
+  success = done == kNumOi && (tp.case_id != 7 || oi.home);
+  float r = success ? 1.0f : 0.0f;
+  if (dense) r += 0.1f * (static_cast<float>(done) - tp.progress);
+  tp.progress = static_cast<float>(done);
+  tp.success = success;
+  return r;
+}
+
+void apply_case_layout(physics::PhysicsWorlds& phys, const Lab& lab, const LabIds& ids, int env,
+                       int case_id) {
+  const int done = 7 - case_id;  // sub-tasks done before the case's first skill
+  const float dq = done >= 1 ? L::kDrawerTravel : 0.0f;
+  phys.set_joint_position(env, ids.drawer_joint, dq);
+  phys.set_joint_position(env, ids.door_joint, done >= 3 ? L::kDoorOpen : 0.0f);
+  const float ident[4] = {0, 0, 0, 1};
+  const float bx = L::kDrawerOrigin[0] + L::kBoxLocal[0],
+              by = L::kDrawerOrigin[1] + L::kBoxLocal[1] - dq;
+  float cover[3] = {bx, by, L::kBoxWallTop + L::kCoverThick};
+  if (done >= 2) {
+    cover[0] = L::kUnpack[0];
+    cover[1] = L::kUnpack[1];
+    cover[2] = L::kCoverThick;
+  }
+  phys.set_body_pose(env, lab.cover_rb, cover, ident);
+  float rack[3] = {L::kRackStart[0], L::kRackStart[1], L::kRackStart[2]};
+  if (done >= 6) {
+    rack[0] = L::kPushTarget[0];
+    rack[1] = L::kPushTarget[1];
+  } else if (done >= 4) {
+    rack[0] = L::kRackLocation[0];
+    rack[1] = L::kRackLocation[1];
+  }
+  phys.set_body_pose(env, lab.rack_rb, rack, ident);
+  float vial[3] = {bx, by, 0.015f + L::kVialHalf + 0.001f};
+  if (done >= 5) {
+    vial[0] = rack[0] + L::kRackHole[0];
+    vial[1] = rack[1] + L::kRackHole[1];
+    vial[2] = rack[2] + 0.005f + L::kVialHalf + 0.001f;
+  }
+  phys.set_body_pose(env, lab.vial_rb, vial, ident);
+}
+
+int oracle_action(const ObjectsOfInterest& oi) {
+  for (int k = 0; k < kNumOi; ++k)
+    if (!oi_bit(oi, k)) return k;
+  return kButton;  // all done: Button's plan ends at home
+}
+
+}  // namespace ige::roman

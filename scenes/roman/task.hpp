@@ -1,0 +1,50 @@
+#pragma once
+/// The ROMAN task: the skills' and OI states' names, the physics indices every part of the scene
+/// shares, the OI states read off the physics, reward and termination, the start layout of each
+/// task case, and the oracle policy. Nothing here draws noise: the task is judged on true state.
+#include <cstdint>
+
+#include "components/physics.hpp"
+#include "components/roman.hpp"
+#include "scenes/roman/lab.hpp"
+
+namespace ige::roman {
+
+inline constexpr int kNumSkills = 7;
+enum Skill { kPull, kPickDrop, kRotateOpen, kPickPlace, kPickInsert, kPush, kButton };
+const char* skill_name(int skill);
+/// The OI state names, in comp::ObjectsOfInterest order.
+inline constexpr int kNumOi = 7;
+const char* oi_name(int k);
+/// OI state k (0..6, kNumOi order) by name, not by pointer arithmetic over the struct.
+uint8_t oi_bit(const comp::ObjectsOfInterest& oi, int k);
+int oi_count(const comp::ObjectsOfInterest& oi);
+
+/// Physics indices (PhysicsWorlds numbering) of what the scene's systems touch.
+struct LabIds {
+  int arm_joint[7] = {}, finger_joint[2] = {}, hand_body = 0, finger_body[2] = {};
+  int drawer_joint = 0, door_joint = 0, button_joint = 0;
+  int drawer_body = 0, door_body = 0, button_body = 0;
+  int cover_body = 0, vial_body = 0, rack_body = 0;
+};
+LabIds lab_ids(const Lab& lab, const physics::PhysicsWorlds& phys);
+
+/// The true OI states from one env's body poses, joint states, the body its grasp holds (-1 none)
+/// and the hand; button_pressed is latched, so it is kept from `oi`.
+void compute_oi(const LabIds& ids, const comp::Pose* poses, const comp::JointState* joints,
+                int held_body, const comp::HandState& hand, comp::ObjectsOfInterest& oi);
+
+/// Reward and termination of a decision: +1 once the case's chain is done (case 7: and the hand
+/// home), plus 0.1 per newly done sub-task with `dense`. Updates `tp`.
+float task_reward(const comp::ObjectsOfInterest& oi, bool dense, comp::TaskProgress& tp,
+                  bool& success);
+
+/// Puts env `env`'s objects where task case `case_id` starts (its earlier sub-tasks done).
+void apply_case_layout(physics::PhysicsWorlds& phys, const Lab& lab, const LabIds& ids, int env,
+                       int case_id);
+
+/// The skill ROMAN's task needs next in this state (the oracle policy, from true OI states): the
+/// first sub-task of the chain that is not done, then Button again (which returns home).
+int oracle_action(const comp::ObjectsOfInterest& oi);
+
+}  // namespace ige::roman

@@ -1,0 +1,177 @@
+// The ROMAN lab's two noise channels, the skills' closed loop, and the fast arm model against the
+// full one.
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <vector>
+
+#include "scenes/roman/perception.hpp"
+#include "scenes/roman/roman_env.hpp"
+
+using namespace ige;
+using roman::RomanEnv;
+
+namespace {
+
+// Oracle decisions on every env; returns the observations after each decision.
+std::vector<std::vector<float>> run_oracle(RomanEnv& env, int decisions) {
+  std::vector<int32_t> act(static_cast<size_t>(env.num_envs()));
+  std::vector<std::vector<float>> obs;
+  for (int d = 0; d < decisions; ++d) {
+    for (int i = 0; i < env.num_envs(); ++i)
+      act[static_cast<size_t>(i)] = roman::oracle_action(env.oi(i));
+    env.step(act);
+    obs.emplace_back(env.observations().begin(), env.observations().end());
+  }
+  return obs;
+}
+
+// Everything the skills and the physics hold for env i (not the observation).
+std::vector<float> physical_state(const RomanEnv& env, int i) {
+  std::vector<float> v;
+  for (const auto& p : env.body_poses(i)) v.insert(v.end(), p.pos, p.pos + 3);
+  const auto& per = env.perception(i);
+  for (int o = 0; o < comp::kNumPerceived; ++o) v.insert(v.end(), per.pos[o], per.pos[o] + 3);
+  v.push_back(static_cast<float>(env.skill(i).phase));
+  return v;
+}
+
+// Obs indices of the 18 object-position values (after hand pos, vel and two forces).
+constexpr int kPosBegin = 8, kPosEnd = 26;
+
+}  // namespace
+
+TEST_CASE("gating noise reaches the observation's object positions only, about sigma each") {
+  Executor exec(2);
+  roman::Config quiet, noisy;
+  noisy.noise_cm = 2.0;
+  RomanEnv a(quiet, 4, exec), b(noisy, 4, exec);
+  a.reset(5);
+  b.reset(5);
+  auto oa = run_oracle(a, 6), ob = run_oracle(b, 6);
+  // The skills and the physics never saw it: same states, same perception, same OI states.
+  for (int i = 0; i < 4; ++i) {
+    CHECK(physical_state(a, i) == physical_state(b, i));
+    CHECK(roman::oi_count(a.oi(i)) == roman::oi_count(b.oi(i)));
+  }
+  double sq = 0;
+  int n = 0;
+  for (size_t d = 0; d < oa.size(); ++d)
+    for (int i = 0; i < 4; ++i)
+      for (int k = 0; k < roman::kObsDim; ++k) {
+        const size_t j = static_cast<size_t>(i * roman::kObsDim + k);
+        const double diff = ob[d][j] - oa[d][j];
+        if (k >= kPosBegin && k < kPosEnd) {
+          sq += diff * diff;
+          ++n;
+        } else {
+          CHECK(diff == 0.0);  // hand, forces, flags, OI states, visibility: untouched
+        }
+      }
+  const double rms = std::sqrt(sq / n);
+  CHECK(rms > 0.017);  // sigma = 0.02 m, 432 draws
+  CHECK(rms < 0.023);
+  // Fresh at every decision: consecutive observations differ.
+  CHECK(ob[4][kPosBegin] != ob[5][kPosBegin]);
+}
+
+TEST_CASE("skill noise reaches the skills' estimates only, not the observation") {
+  Executor exec(2);
+  roman::Config clean, noisy;
+  clean.skill_noise_cm = 0;
+  noisy.skill_noise_cm = 1.0;
+  clean.case_id = noisy.case_id = 2;  // Push then Button: the rack and the button are in view
+  RomanEnv a(clean, 4, exec), b(noisy, 4, exec);
+  a.reset(9);
+  b.reset(9);
+  // Before anything moved: the observation holds where the camera saw each object, no noise.
+  for (int i = 0; i < 4; ++i) {
+    float truth[comp::kNumPerceived][3];
+    b.true_positions(i, truth);
+    const auto& per = b.perception(i);
+    double err = 0;
+    for (int o = 0; o < comp::kNumPerceived; ++o)
+      for (int k = 0; k < 3; ++k) {
+        if (per.visible[o]) CHECK(per.seen[o][k] == truth[o][k]);
+        err += std::abs(per.pos[o][k] - truth[o][k]);
+      }
+    CHECK(err > 0.005);  // the estimates carry the 1 cm noise
+    for (int k = 0; k < roman::kObsDim; ++k)
+      CHECK(a.observations()[static_cast<size_t>(i * roman::kObsDim + k)] ==
+            b.observations()[static_cast<size_t>(i * roman::kObsDim + k)]);
+  }
+}
+
+TEST_CASE("the estimate of a resting object averages the camera's noise out over frames") {
+  Executor exec(1);
+  roman::Config cfg;
+  cfg.case_id = 1;  // Button only: nothing else moves
+  cfg.skill_noise_cm = 2.0;
+  RomanEnv env(cfg, 8, exec);
+  env.reset(3);
+  auto err = [&] {
+    double s = 0;
+    for (int i = 0; i < 8; ++i) {
+      float truth[comp::kNumPerceived][3];
+      env.true_positions(i, truth);
+      const auto& p = env.perception(i).pos[roman::kPRack];
+      s += std::hypot(p[0] - truth[roman::kPRack][0], p[1] - truth[roman::kPRack][1],
+                      p[2] - truth[roman::kPRack][2]);
+    }
+    return s / 8;
+  };
+  const double first = err();  // one measurement: about sigma * 1.6 (3-D)
+  std::vector<int32_t> act(8, roman::kButton);
+  for (int d = 0; d < 3; ++d) env.step(act);  // 30 more measurements
+  CHECK(env.perception(0).samples[roman::kPRack] >= 30);
+  CHECK(err() < 0.5 * first);
+}
+
+TEST_CASE("closed loop: PickInsert from a 2 cm wrong vial estimate still inserts it") {
+  Executor exec(2);
+  roman::Config cfg;
+  cfg.case_id = 3;  // PickInsert is next, the vial in view
+  RomanEnv env(cfg, 20, exec);
+  env.reset(21);
+  // A stale estimate: 2 cm off along x and y, as if from one bad frame. The plan starts from it;
+  // the camera's measurements must pull the approach back onto the vial.
+  for (int i = 0; i < 20; ++i) {
+    auto& per = const_cast<comp::Perception&>(env.perception(i));
+    per.pos[roman::kPVial][0] += 0.02f;
+    per.pos[roman::kPVial][1] -= 0.02f;
+    per.samples[roman::kPVial] = 1;
+  }
+  std::vector<int32_t> act(20, roman::kPickInsert);
+  std::vector<uint8_t> ok(20, 0);
+  for (int d = 0; d < 10; ++d) {
+    env.step(act);
+    for (int i = 0; i < 20; ++i) ok[static_cast<size_t>(i)] |= env.oi_after_step(i).vial_in_rack;
+  }
+  int n = 0;
+  for (auto v : ok) n += v;
+  CHECK(n >= 19);
+}
+
+TEST_CASE("the kinematic arm model does what the dynamic one does: the oracle over cases 1-7") {
+  Executor exec(2);
+  for (int c = 1; c <= 7; ++c) {
+    CAPTURE(c);
+    for (roman::ArmMode arm : {roman::ArmMode::kKinematic, roman::ArmMode::kDynamic}) {
+      CAPTURE(roman::arm_mode_name(arm));
+      roman::Config cfg;
+      cfg.case_id = c;
+      cfg.arm = arm;
+      RomanEnv env(cfg, 2, exec);
+      env.reset(40 + static_cast<uint64_t>(c));
+      std::vector<int32_t> act(2);
+      std::vector<uint8_t> ok(2, 0);
+      for (int d = 0; d < 80 && !(ok[0] && ok[1]); ++d) {
+        for (int i = 0; i < 2; ++i) act[static_cast<size_t>(i)] = roman::oracle_action(env.oi(i));
+        env.step(act);
+        for (int i = 0; i < 2; ++i) ok[static_cast<size_t>(i)] |= env.terminated()[static_cast<size_t>(i)];
+      }
+      CHECK(ok[0]);
+      CHECK(ok[1]);
+    }
+  }
+}
