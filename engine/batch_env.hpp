@@ -74,7 +74,7 @@ class BatchEnv : public VecEnv {
   std::span<const int32_t> actions() const { return actions_; }
   std::span<Pcg32> rngs() { return world_.column<Pcg32>(episode_table_); }
   std::span<const EpisodeClock> clocks() const {
-    return const_cast<World&>(world_).column<EpisodeClock>(episode_table_);
+    return world_.column<EpisodeClock>(episode_table_);
   }
   Executor& executor() { return exec_; }
 

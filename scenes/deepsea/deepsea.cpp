@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+#include <utility>
 
 #include "engine/error.hpp"
 
@@ -127,7 +128,9 @@ DeepSeaEnv::DeepSeaEnv(const Config& config, int num_envs, Executor& exec)
 
 // The systems of one step, in the order their effects must appear. Each is a free-standing loop
 // over the env range it is given; reads and writes are declared so the schedule can order them
-// (move -> {reward_done, observe} side by side -> the engine's time_limit -> auto_reset).
+// (move -> {reward_done, observe} side by side -> the engine's time_limit -> auto_reset). The
+// declarations are checked while a system runs: what it only reads it takes through the const
+// World::column (std::as_const(world())), what it writes through the mutable one.
 void DeepSeaEnv::add_systems() {
   const int n = cfg_.size;
   auto add = [this](SystemDesc s) {
@@ -158,9 +161,9 @@ void DeepSeaEnv::add_systems() {
         .fn =
             [this, n](int b, int e) {
               // __restrict: the uint8 flags could alias anything, which would stop vectorisation.
-              const GridPosition* __restrict pos = world().column<GridPosition>(agents_).data();
-              const GridCell* __restrict bottom =
-                  world().column<GridCell>(cells_).data() + (n - 1) * n;
+              const World& w = std::as_const(world());
+              const GridPosition* __restrict pos = w.column<GridPosition>(agents_).data();
+              const GridCell* __restrict bottom = w.column<GridCell>(cells_).data() + (n - 1) * n;
               float* __restrict rew = reward_buffer().data();
               uint8_t* __restrict term = terminated_buffer().data();
               for (int i = b; i < e; ++i) {
@@ -179,7 +182,8 @@ void DeepSeaEnv::add_systems() {
         .writes = ids<ObservationBuffer>(),
         .fn =
             [this, inv](int b, int e) {
-              const GridPosition* __restrict pos = world().column<GridPosition>(agents_).data();
+              const GridPosition* __restrict pos =
+                  std::as_const(world()).column<GridPosition>(agents_).data();
               float* __restrict obs = obs_buffer().data();
               for (int i = b; i < e; ++i) {
                 obs[4 * i + 0] = static_cast<float>(pos[i].col) * inv;
@@ -201,7 +205,7 @@ void DeepSeaEnv::add_systems() {
           [this, n, stochastic, move_cost](int b, int e) {
             GridPosition* pos = world().column<GridPosition>(agents_).data();
             BadEpisode* bad = world().column<BadEpisode>(agents_).data();
-            const GridCell* cells = world().column<GridCell>(cells_).data();
+            const GridCell* cells = std::as_const(world()).column<GridCell>(cells_).data();
             const int32_t* act = actions().data();
             float* rew = reward_buffer().data();
             Pcg32* rng = rngs().data();
@@ -232,7 +236,7 @@ void DeepSeaEnv::add_systems() {
       .writes = ids<DoneBuffer>(),
       .fn =
           [this, n](int b, int e) {
-            const GridPosition* pos = world().column<GridPosition>(agents_).data();
+            const GridPosition* pos = std::as_const(world()).column<GridPosition>(agents_).data();
             uint8_t* term = terminated_buffer().data();
             for (int i = b; i < e; ++i) term[i] = static_cast<uint8_t>(pos[i].row == n);
           },
@@ -244,7 +248,7 @@ void DeepSeaEnv::add_systems() {
       .writes = ids<ObservationBuffer, OneHotIndex>(),
       .fn =
           [this, n](int b, int e) {
-            const GridPosition* pos = world().column<GridPosition>(agents_).data();
+            const GridPosition* pos = std::as_const(world()).column<GridPosition>(agents_).data();
             OneHotIndex* hot = world().column<OneHotIndex>(agents_).data();
             float* obs = obs_buffer().data();
             const size_t nn = static_cast<size_t>(n) * static_cast<size_t>(n);
@@ -282,7 +286,7 @@ void DeepSeaEnv::reset_env(int env, Pcg32& /*rng*/) {
 }
 
 std::span<const GridPosition> DeepSeaEnv::positions() const {
-  return const_cast<World&>(world()).column<GridPosition>(agents_);
+  return world().column<GridPosition>(agents_);
 }
 
 comp::GridPosition DeepSeaEnv::position_after_step(int env) const {
@@ -293,12 +297,11 @@ comp::GridPosition DeepSeaEnv::position_after_step(int env) const {
 bool DeepSeaEnv::bad_episode_after_step(int env) const {
   size_t u = static_cast<size_t>(env);
   if (terminated()[u] | truncated()[u]) return last_bad_[u] != 0;
-  return const_cast<World&>(world()).column<BadEpisode>(agents_)[u].value != 0;
+  return world().column<BadEpisode>(agents_)[u].value != 0;
 }
 
 const GridCell& DeepSeaEnv::cell(int row, int col) const {
-  return const_cast<World&>(world()).column<GridCell>(
-      cells_)[static_cast<size_t>(row * cfg_.size + col)];
+  return world().column<GridCell>(cells_)[static_cast<size_t>(row * cfg_.size + col)];
 }
 
 double DeepSeaEnv::normalized_return(double ret) const {
