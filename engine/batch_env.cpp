@@ -40,7 +40,7 @@ void BatchEnv::finalize(Space obs_space, Space act_space, TaskInfo task) {
   add(SystemDesc{
       .name = "time_limit",
       .reads = ids<DoneBuffer>(),
-      .writes = ids<EpisodeClock>(),
+      .writes = ids<EpisodeClock, TruncatedBuffer>(),
       .fn =
           [this](int b, int e) {
             // Raw restrict pointers: the loop vectorises (it runs once per env per step).
@@ -61,11 +61,13 @@ void BatchEnv::finalize(Space obs_space, Space act_space, TaskInfo task) {
             }
           },
   });
-  // Auto-reset: keeps the last observation of a finished episode, then starts a new one.
+  // Auto-reset: keeps the last observation of a finished episode, then starts a new one. It is
+  // exclusive: the scene's reset_env rewrites every component of the env, which no list names
+  // (the lists below only say what the engine's own part touches).
   add(SystemDesc{
       .name = "auto_reset",
-      .reads = ids<>(),
-      .writes = ids<ObservationBuffer, EpisodeClock, Pcg32, DoneBuffer>(),
+      .reads = ids<DoneBuffer, TruncatedBuffer>(),
+      .writes = ids<ObservationBuffer, EpisodeClock, Pcg32>(),
       .fn =
           [this](int b, int e) {
             const uint8_t* __restrict term = terminated_.data();
@@ -83,6 +85,7 @@ void BatchEnv::finalize(Space obs_space, Space act_space, TaskInfo task) {
             for (; i < e; ++i)
               if (term[i] | trunc[i]) finish_episode(i);
           },
+      .exclusive = true,
   });
 }
 

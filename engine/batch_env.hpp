@@ -25,10 +25,11 @@ struct EpisodeClock {
 static_assert(sizeof(EpisodeClock) == 4);
 
 /// Tags for the output buffers, so systems can declare them in reads / writes.
-struct ObservationBuffer {};
-struct RewardBuffer {};
-struct DoneBuffer {};
-struct ActionBuffer {};
+struct ObservationBuffer {};  ///< observations (obs_row, obs_buffer, observations())
+struct RewardBuffer {};       ///< rewards
+struct DoneBuffer {};         ///< the terminated flags (the scene's own episode ends)
+struct TruncatedBuffer {};    ///< the truncated flags (written by the engine's time limit)
+struct ActionBuffer {};       ///< this step's actions (read-only)
 
 class BatchEnv : public VecEnv {
  public:

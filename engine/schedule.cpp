@@ -21,8 +21,8 @@ constexpr int kMaxSlots = 256;
 }  // namespace
 
 bool conflicts(const SystemDesc& a, const SystemDesc& b) {
-  return intersects(a.writes, b.writes) || intersects(a.writes, b.reads) ||
-         intersects(a.reads, b.writes);
+  return a.exclusive || b.exclusive || intersects(a.writes, b.writes) ||
+         intersects(a.writes, b.reads) || intersects(a.reads, b.writes);
 }
 
 int Schedule::new_slot(const std::string& name) {
@@ -60,6 +60,7 @@ void Schedule::add_substeps(std::string name, int count, std::vector<SystemDesc>
     add_unique(node.writes, s.writes);
     node.env_local = node.env_local && s.env_local;
     node.balance = node.balance || s.balance;
+    node.exclusive = node.exclusive || s.exclusive;
     node.grain = std::min(node.grain, s.grain);
   }
   // A component both read and written by the loop is a write.

@@ -34,6 +34,12 @@ struct SystemDesc {
   bool balance = false;
   /// Inside a substep loop (Schedule::add_substeps): runs on substeps k with k % every == 0.
   int every = 1;
+  /// The system may touch every component and output buffer (of its env range, when env-local):
+  /// it conflicts with every other system, so it runs in a stage of its own after every earlier
+  /// system and before every later one. For systems that hand an env to code that rewrites all of
+  /// it (BatchEnv's auto-reset calls the scene's reset_env). `reads` / `writes` then only document
+  /// it.
+  bool exclusive = false;
 };
 
 template <class... Cs>
@@ -41,7 +47,7 @@ std::vector<ComponentId> ids() {
   return {component_id<Cs>()...};
 }
 
-/// True when a and b may not run side by side.
+/// True when a and b may not run side by side (always when either is exclusive).
 bool conflicts(const SystemDesc& a, const SystemDesc& b);
 
 class Schedule {
@@ -55,9 +61,9 @@ class Schedule {
   void add(SystemDesc system);
   /// A substep loop as one node of the schedule: per env, `count` substeps, each running `body`
   /// in order (a member with `every` = m only on substeps k with k % m == 0). The node reads and
-  /// writes the union of its members' components; it is env-local when all members are. Each env
-  /// runs all its substeps before the next env starts (one physics world stays in cache), which
-  /// keeps every dependency: members only touch their own env's rows.
+  /// writes the union of its members' components; it is env-local when all members are and
+  /// exclusive when any is. Each env runs all its substeps before the next env starts (one physics
+  /// world stays in cache), which keeps every dependency: members only touch their own env's rows.
   void add_substeps(std::string name, int count, std::vector<SystemDesc> body);
   /// Computes the stages; called by run() if needed.
   void build();
