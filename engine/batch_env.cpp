@@ -45,8 +45,8 @@ void BatchEnv::finalize(Space obs_space, Space act_space, TaskInfo task) {
           [this](int b, int e) {
             // Raw restrict pointers: the loop vectorises (it runs once per env per step).
             int32_t* __restrict steps = &world_.column<EpisodeClock>(episode_table_).data()->steps;
-            uint8_t* __restrict trunc = truncated_.data();
-            const uint8_t* __restrict term = terminated_.data();
+            uint8_t* __restrict trunc = truncated_buffer().data();
+            const uint8_t* __restrict term = terminated().data();
             const int limit = max_episode_steps_;
             if (limit <= 0) {
               for (int i = b; i < e; ++i) {

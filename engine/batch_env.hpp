@@ -24,7 +24,9 @@ struct EpisodeClock {
 };
 static_assert(sizeof(EpisodeClock) == 4);
 
-/// Tags for the output buffers, so systems can declare them in reads / writes.
+/// Tags for the output buffers, so systems can declare them in reads / writes. The accessors
+/// below check them like columns (engine/access.hpp): inside a system, a mutable buffer needs its
+/// tag in the system's writes, a read-only one in its reads or writes.
 struct ObservationBuffer {};  ///< observations (obs_row, obs_buffer, observations())
 struct RewardBuffer {};       ///< rewards
 struct DoneBuffer {};         ///< the terminated flags (the scene's own episode ends)
@@ -44,11 +46,27 @@ class BatchEnv : public VecEnv {
   void reset(uint64_t seed) override;
   void step(std::span<const int32_t> actions) override;
 
-  std::span<const float> observations() const override { return obs_; }
-  std::span<const float> final_observations() const override { return final_obs_; }
-  std::span<const float> rewards() const override { return reward_; }
-  std::span<const uint8_t> terminated() const override { return terminated_; }
-  std::span<const uint8_t> truncated() const override { return truncated_; }
+  // Read-only views; inside a system they need the buffer's tag in its reads or writes.
+  std::span<const float> observations() const override {
+    check_access<ObservationBuffer>(false);
+    return obs_;
+  }
+  std::span<const float> final_observations() const override {
+    check_access<ObservationBuffer>(false);
+    return final_obs_;
+  }
+  std::span<const float> rewards() const override {
+    check_access<RewardBuffer>(false);
+    return reward_;
+  }
+  std::span<const uint8_t> terminated() const override {
+    check_access<DoneBuffer>(false);
+    return terminated_;
+  }
+  std::span<const uint8_t> truncated() const override {
+    check_access<TruncatedBuffer>(false);
+    return truncated_;
+  }
 
   uint64_t state_hash() const override;
   double bytes_per_env() const override;
@@ -65,15 +83,36 @@ class BatchEnv : public VecEnv {
   /// Call at the end of the scene's constructor: sizes the buffers, adds the engine systems.
   void finalize(Space obs_space, Space act_space, TaskInfo task);
 
+  // Mutable buffers; inside a system each needs its tag in the system's writes.
   std::span<float> obs_row(int env) {
+    check_access<ObservationBuffer>(true);
     return std::span<float>(obs_).subspan(static_cast<size_t>(env) * obs_dim_, obs_dim_);
   }
-  std::span<float> obs_buffer() { return obs_; }
-  std::span<float> reward_buffer() { return reward_; }
-  std::span<uint8_t> terminated_buffer() { return terminated_; }
-  std::span<uint8_t> truncated_buffer() { return truncated_; }
-  std::span<const int32_t> actions() const { return actions_; }
+  std::span<float> obs_buffer() {
+    check_access<ObservationBuffer>(true);
+    return obs_;
+  }
+  std::span<float> reward_buffer() {
+    check_access<RewardBuffer>(true);
+    return reward_;
+  }
+  std::span<uint8_t> terminated_buffer() {
+    check_access<DoneBuffer>(true);
+    return terminated_;
+  }
+  /// The engine's time limit writes these; a scene that truncates by itself declares the tag.
+  std::span<uint8_t> truncated_buffer() {
+    check_access<TruncatedBuffer>(true);
+    return truncated_;
+  }
+  /// This step's actions; inside a system it needs ActionBuffer in its reads.
+  std::span<const int32_t> actions() const {
+    check_access<ActionBuffer>(false);
+    return actions_;
+  }
+  /// The per-env RNG streams: a write of the Pcg32 column (declare Pcg32 in writes).
   std::span<Pcg32> rngs() { return world_.column<Pcg32>(episode_table_); }
+  /// The per-env step clocks: a read of the EpisodeClock column.
   std::span<const EpisodeClock> clocks() const {
     return world_.column<EpisodeClock>(episode_table_);
   }

@@ -25,7 +25,7 @@ bool conflicts(const SystemDesc& a, const SystemDesc& b) {
          intersects(a.writes, b.reads) || intersects(a.reads, b.writes);
 }
 
-int Schedule::new_slot(const std::string& name) {
+int Schedule::new_slot(const SystemDesc& system) {
   if (!slot_ns_) {
     slot_ns_ = std::make_unique<std::atomic<int64_t>[]>(kMaxSlots);
     slot_capacity_ = kMaxSlots;
@@ -33,13 +33,14 @@ int Schedule::new_slot(const std::string& name) {
   }
   IGE_ASSERT(static_cast<int>(slot_names_.size()) < slot_capacity_,
              "a schedule holds at most 256 systems and substep members");
-  slot_names_.push_back(name);
+  slot_names_.push_back(system.name);
+  slot_access_.emplace_back(system.name, system.reads, system.writes, system.exclusive);
   return static_cast<int>(slot_names_.size()) - 1;
 }
 
 void Schedule::add(SystemDesc system) {
   IGE_ASSERT(static_cast<bool>(system.fn), "a system needs a function");
-  slot_of_system_.push_back(new_slot(system.name));
+  slot_of_system_.push_back(new_slot(system));
   loop_of_system_.push_back(-1);
   systems_.push_back(std::move(system));
   built_ = false;
@@ -70,7 +71,7 @@ void Schedule::add_substeps(std::string name, int count, std::vector<SystemDesc>
   const Loop* l = loop.get();
   node.fn = [this, l](int b, int e) { run_loop(*l, b, e); };
   add(std::move(node));  // the node's slot comes before its members'
-  for (const SystemDesc& s : body) loop->slot.push_back(new_slot(s.name));
+  for (const SystemDesc& s : body) loop->slot.push_back(new_slot(s));
   loop->members = std::move(body);
   loop_of_system_.back() = static_cast<int>(loops_.size());
   loops_.push_back(std::move(loop));
@@ -82,7 +83,10 @@ const std::vector<SystemDesc>& Schedule::substep_members(int system) const {
   return l < 0 ? kNone : loops_[static_cast<size_t>(l)]->members;
 }
 
+// Every system call goes through here: the thread names the running system (its slot's access
+// set) for the access check, and restores the caller's (a substep loop's node) afterwards.
 void Schedule::call(const SystemDesc& s, int slot, int b, int e) const {
+  RunningSystemScope running(&slot_access_[static_cast<size_t>(slot)]);
   if (!profiling_) {
     s.fn(b, e);
     return;

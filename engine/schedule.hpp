@@ -10,6 +10,11 @@
 /// they only read). When every system is env-local, the whole schedule runs as one parallel pass:
 /// each env chunk runs the stages in order, which keeps every dependency (all are within an env)
 /// and pays one fork/join per step instead of one per stage.
+///
+/// The declarations are checked: while a system runs, every column and output buffer it touches
+/// must be in its `writes` (mutable access) or in its `reads` or `writes` (const access); an
+/// undeclared access fails through IGE_ASSERT, naming the system and the component
+/// (engine/access.hpp). A substep loop's members are each checked against their own declaration.
 #include <atomic>
 #include <cstdint>
 #include <functional>
@@ -17,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include "engine/access.hpp"
 #include "engine/component.hpp"
 #include "engine/executor.hpp"
 
@@ -35,10 +41,10 @@ struct SystemDesc {
   /// Inside a substep loop (Schedule::add_substeps): runs on substeps k with k % every == 0.
   int every = 1;
   /// The system may touch every component and output buffer (of its env range, when env-local):
-  /// it conflicts with every other system, so it runs in a stage of its own after every earlier
-  /// system and before every later one. For systems that hand an env to code that rewrites all of
-  /// it (BatchEnv's auto-reset calls the scene's reset_env). `reads` / `writes` then only document
-  /// it.
+  /// the access check lets it through, and it conflicts with every other system, so it runs in a
+  /// stage of its own after every earlier system and before every later one. For systems that
+  /// hand an env to code that rewrites all of it (BatchEnv's auto-reset calls the scene's
+  /// reset_env). `reads` / `writes` then only document it.
   bool exclusive = false;
 };
 
@@ -62,8 +68,9 @@ class Schedule {
   /// A substep loop as one node of the schedule: per env, `count` substeps, each running `body`
   /// in order (a member with `every` = m only on substeps k with k % m == 0). The node reads and
   /// writes the union of its members' components; it is env-local when all members are and
-  /// exclusive when any is. Each env runs all its substeps before the next env starts (one physics
-  /// world stays in cache), which keeps every dependency: members only touch their own env's rows.
+  /// exclusive when any is. Each member is access-checked against its own declaration. Each env
+  /// runs all its substeps before the next env starts (one physics world stays in cache), which
+  /// keeps every dependency: members only touch their own env's rows.
   void add_substeps(std::string name, int count, std::vector<SystemDesc> body);
   /// Computes the stages; called by run() if needed.
   void build();
@@ -102,13 +109,14 @@ class Schedule {
   };
   void call(const SystemDesc& s, int slot, int b, int e) const;
   void run_loop(const Loop& loop, int b, int e) const;
-  int new_slot(const std::string& name);
+  int new_slot(const SystemDesc& system);
 
   std::vector<SystemDesc> systems_;
   std::vector<int> slot_of_system_;           // profile slot per system
   std::vector<int> loop_of_system_;           // index into loops_, or -1
   std::vector<std::unique_ptr<Loop>> loops_;  // stable addresses
   std::vector<std::string> slot_names_;
+  std::vector<AccessSet> slot_access_;  // what the system or member of each slot may touch
   std::unique_ptr<std::atomic<int64_t>[]> slot_ns_;  // nanoseconds per slot
   int slot_capacity_ = 0;
   bool profiling_ = false;

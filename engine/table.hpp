@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "engine/access.hpp"
 #include "engine/component.hpp"
 #include "engine/entity.hpp"
 #include "engine/error.hpp"
@@ -34,18 +35,22 @@ class Table {
   bool has(ComponentId id) const { return column_index(id) >= 0; }
   const std::vector<ComponentId>& components() const { return components_; }
 
-  /// The whole column of component T (asserts the table has it).
+  /// The whole column of component T (asserts the table has it). Inside a system, T must be in
+  /// the system's writes (engine/access.hpp).
   template <class T>
   std::span<T> column() {
-    int c = column_index(component_id<T>());
-    IGE_ASSERT(c >= 0, "table has no such component column");
-    return {reinterpret_cast<T*>(columns_[static_cast<size_t>(c)].get()), rows_};
+    const ComponentId id = component_id<T>();
+    check_access(id, /*write=*/true);
+    return {column_data<T>(id), rows_};
   }
+  /// Read-only column T. Inside a system, T must be in the system's reads or writes.
   template <class T>
   std::span<const T> column() const {
-    return const_cast<Table*>(this)->column<T>();
+    const ComponentId id = component_id<T>();
+    check_access(id, /*write=*/false);
+    return {column_data<T>(id), rows_};
   }
-  /// The slice of column T owned by envs [env_begin, env_end).
+  /// The slice of column T owned by envs [env_begin, env_end) (checked like column<T>()).
   template <class T>
   std::span<T> env_slice(int env_begin, int env_end) {
     auto all = column<T>();
@@ -67,6 +72,12 @@ class Table {
     void operator()(std::byte* p) const;
   };
   int column_index(ComponentId id) const;
+  template <class T>
+  T* column_data(ComponentId id) const {
+    int c = column_index(id);
+    IGE_ASSERT(c >= 0, "table has no such component column");
+    return reinterpret_cast<T*>(columns_[static_cast<size_t>(c)].get());
+  }
 
   std::string name_;
   std::vector<ComponentId> components_;  // sorted

@@ -35,12 +35,13 @@ class World {
   const Table& table(TableId id) const { return *tables_[id]; }
   size_t table_count() const { return tables_.size(); }
 
-  /// Column T of table `id`, all envs.
+  /// Column T of table `id`, all envs. Inside a system (Schedule::run) T must be in the system's
+  /// writes; read through the const overload what it only reads (engine/access.hpp).
   template <class T>
   std::span<T> column(TableId id) {
     return tables_[id]->column<T>();
   }
-  /// Read-only column T of table `id`, all envs.
+  /// Read-only column T of table `id`, all envs. Inside a system T must be in its reads or writes.
   template <class T>
   std::span<const T> column(TableId id) const {
     return static_cast<const Table&>(*tables_[id]).column<T>();

@@ -1,6 +1,7 @@
 #include <doctest/doctest.h>
 
 #include <atomic>
+#include <utility>
 #include <vector>
 
 #include "engine/executor.hpp"
@@ -52,13 +53,13 @@ uint64_t run_chain(int threads, bool fusion, int envs) {
                                            static_cast<uint32_t>(i));
          }});
   s.add({.name = "b", .reads = ids<A>(), .writes = ids<B>(), .fn = [&](int b, int e) {
-           auto a = w.column<A>(t);
+           auto a = std::as_const(w).column<A>(t);
            auto bb = w.column<B>(t);
            for (int i = b; i < e; ++i)
              bb[i].v = bb[i].v ^ static_cast<int32_t>(static_cast<uint32_t>(a[i].v) * 7u);
          }});
   s.add({.name = "c", .reads = ids<A>(), .writes = ids<C>(), .fn = [&](int b, int e) {
-           auto a = w.column<A>(t);
+           auto a = std::as_const(w).column<A>(t);
            auto c = w.column<C>(t);
            for (int i = b; i < e; ++i) c[i].v += a[i].v % 13;
          }});
@@ -115,7 +116,7 @@ TEST_CASE("a substep loop runs its members in order per substep, `every` thins a
                       .writes = ids<B>(),
                       .fn =
                           [&](int b, int e) {
-                            auto a = w.column<A>(t);
+                            auto a = std::as_const(w).column<A>(t);
                             auto bb = w.column<B>(t);
                             for (int i = b; i < e; ++i)
                               bb[static_cast<size_t>(i)].v =
