@@ -40,13 +40,13 @@ void BatchEnv::finalize(Space obs_space, Space act_space, TaskInfo task) {
   add(SystemDesc{
       .name = "time_limit",
       .reads = ids<DoneBuffer>(),
-      .writes = ids<EpisodeClock>(),
+      .writes = ids<EpisodeClock, TruncatedBuffer>(),
       .fn =
           [this](int b, int e) {
             // Raw restrict pointers: the loop vectorises (it runs once per env per step).
             int32_t* __restrict steps = &world_.column<EpisodeClock>(episode_table_).data()->steps;
-            uint8_t* __restrict trunc = truncated_.data();
-            const uint8_t* __restrict term = terminated_.data();
+            uint8_t* __restrict trunc = truncated_buffer().data();
+            const uint8_t* __restrict term = terminated().data();
             const int limit = max_episode_steps_;
             if (limit <= 0) {
               for (int i = b; i < e; ++i) {
@@ -61,11 +61,13 @@ void BatchEnv::finalize(Space obs_space, Space act_space, TaskInfo task) {
             }
           },
   });
-  // Auto-reset: keeps the last observation of a finished episode, then starts a new one.
+  // Auto-reset: keeps the last observation of a finished episode, then starts a new one. It is
+  // exclusive: the scene's reset_env rewrites every component of the env, which no list names
+  // (the lists below only say what the engine's own part touches).
   add(SystemDesc{
       .name = "auto_reset",
-      .reads = ids<>(),
-      .writes = ids<ObservationBuffer, EpisodeClock, Pcg32, DoneBuffer>(),
+      .reads = ids<DoneBuffer, TruncatedBuffer>(),
+      .writes = ids<ObservationBuffer, EpisodeClock, Pcg32>(),
       .fn =
           [this](int b, int e) {
             const uint8_t* __restrict term = terminated_.data();
@@ -83,6 +85,7 @@ void BatchEnv::finalize(Space obs_space, Space act_space, TaskInfo task) {
             for (; i < e; ++i)
               if (term[i] | trunc[i]) finish_episode(i);
           },
+      .exclusive = true,
   });
 }
 
