@@ -106,13 +106,11 @@ const vision::VisionSystem* RomanEnv::vision() const {
   return perceiver_->vision();
 }
 
-Pose* RomanEnv::poses(int env) {
-  return world().column<Pose>(pt_.bodies).data() +
-         static_cast<size_t>(env) * static_cast<size_t>(phys_->num_bodies());
+const Pose* RomanEnv::poses(int env) const {
+  return body_poses(env).data();
 }
-JointState* RomanEnv::joints(int env) {
-  return world().column<JointState>(pt_.joints).data() +
-         static_cast<size_t>(env) * static_cast<size_t>(phys_->num_joints());
+const JointState* RomanEnv::joints(int env) const {
+  return joint_states(env).data();
 }
 std::span<const Pose> RomanEnv::body_poses(int env) const {
   const size_t nb = static_cast<size_t>(phys_->num_bodies());
@@ -276,9 +274,10 @@ void RomanEnv::evaluate(int env) {
 // stream: nothing else reads that stream, so the skills never see it (nor it their noise).
 void RomanEnv::observe(int env) {
   const size_t u = static_cast<size_t>(env);
-  const HandState& hand = world().column<HandState>(robot_)[u];
-  const Perception& per = world().column<Perception>(robot_)[u];
-  const ObjectsOfInterest& oi = world().column<ObjectsOfInterest>(robot_)[u];
+  const World& w = world();
+  const HandState& hand = w.column<HandState>(robot_)[u];
+  const Perception& per = w.column<Perception>(robot_)[u];
+  const ObjectsOfInterest& oi = w.column<ObjectsOfInterest>(robot_)[u];
   Pcg32& rng = world().column<GatingNoise>(robot_)[u].rng;
   const float sigma = static_cast<float>(cfg_.noise_cm * 0.01);
   auto o = obs_row(env);

@@ -92,8 +92,9 @@ class RomanEnv final : public BatchEnv {
   void add_systems();
   void evaluate(int env);
   void observe(int env);
-  comp::Pose* poses(int env);
-  comp::JointState* joints(int env);
+  // Read-only views of an env's physics rows (only the physics' write-back writes them).
+  const comp::Pose* poses(int env) const;
+  const comp::JointState* joints(int env) const;
 
   Config cfg_;
   Lab lab_;

@@ -129,7 +129,7 @@ TEST_CASE("a substep loop runs its members in order per substep, `every` thins a
                       .writes = ids<C>(),
                       .fn =
                           [&](int b, int e) {
-                            auto a = w.column<A>(t);
+                            auto a = std::as_const(w).column<A>(t);
                             auto cc = w.column<C>(t);
                             for (int i = b; i < e; ++i)
                               cc[static_cast<size_t>(i)].v = cc[static_cast<size_t>(i)].v * 100 +

@@ -105,7 +105,7 @@ TEST_CASE("skill noise reaches the skills' estimates only, not the observation")
 TEST_CASE("the estimate of a resting object averages the camera's noise out over frames") {
   Executor exec(1);
   roman::Config cfg;
-  cfg.case_id = 1;  // Button only: nothing else moves
+  cfg.case_id = 1;  // Button only: the door handle stays put
   cfg.skill_noise_cm = 2.0;
   RomanEnv env(cfg, 8, exec);
   env.reset(3);
@@ -114,16 +114,16 @@ TEST_CASE("the estimate of a resting object averages the camera's noise out over
     for (int i = 0; i < 8; ++i) {
       float truth[comp::kNumPerceived][3];
       env.true_positions(i, truth);
-      const auto& p = env.perception(i).pos[roman::kPRack];
-      s += std::hypot(p[0] - truth[roman::kPRack][0], p[1] - truth[roman::kPRack][1],
-                      p[2] - truth[roman::kPRack][2]);
+      const auto& p = env.perception(i).pos[roman::kPDoorHandle];
+      s += std::hypot(p[0] - truth[roman::kPDoorHandle][0], p[1] - truth[roman::kPDoorHandle][1],
+                      p[2] - truth[roman::kPDoorHandle][2]);
     }
     return s / 8;
   };
   const double first = err();  // one measurement: about sigma * 1.6 (3-D)
   std::vector<int32_t> act(8, roman::kButton);
   for (int d = 0; d < 3; ++d) env.step(act);  // 30 more measurements
-  CHECK(env.perception(0).samples[roman::kPRack] >= 30);
+  CHECK(env.perception(0).samples[roman::kPDoorHandle] >= 30);
   CHECK(err() < 0.5 * first);
 }
 
