@@ -23,6 +23,7 @@ bool retry(comp::SkillState& s, physics::PhysicsWorlds& phys, int env) {
   phys.detach(env);
   ++s.retries;
   s.held = 0;
+  s.lost_ticks = 0;
   s.gripper_closed = 0;
   s.phase = s.retry_phase;
   s.ticks_in_phase = 0;
@@ -60,10 +61,15 @@ void control_tick(const Lab& lab, const LabIds& ids, physics::PhysicsWorlds& phy
   if (s.skill >= 0 && s.num_phases > 0) {
     follow_estimate(per, s);
     const bool holding = phys.attached_body(env) >= 0;
-    // The object slipped out of a carrying grasp: start the grasp again.
-    if (s.held && !holding && s.phase < s.num_phases &&
-        s.kind[s.phase] != static_cast<uint8_t>(PhaseKind::kRelease))
-      retry(s, phys, env);
+    // The object slipped out of a carrying grasp (the grasp let go, or neither pad has felt it
+    // for 0.2 s): start the grasp again.
+    if (s.held && s.phase < s.num_phases &&
+        s.kind[s.phase] != static_cast<uint8_t>(PhaseKind::kRelease)) {
+      const bool felt = holding && (phys.touching(env, ids.finger_body[0], s.grasp_object) ||
+                                    phys.touching(env, ids.finger_body[1], s.grasp_object));
+      s.lost_ticks = felt ? 0 : static_cast<uint8_t>(std::min(255, s.lost_ticks + 1));
+      if (!holding || s.lost_ticks > 20) retry(s, phys, env);
+    }
     int ph = std::min(s.phase, s.num_phases - 1);
     if (s.phase < s.num_phases) {
       ++s.ticks_in_phase;
@@ -136,7 +142,10 @@ void control_tick(const Lab& lab, const LabIds& ids, physics::PhysicsWorlds& phy
     if (std::abs(dq(i)) * scale > lim) scale = lim / std::abs(dq(i));
   }
   for (int i = 0; i < 7; ++i) cmd[ids.arm_joint[i]].velocity = dq(i) * scale;
-  const float fv = s.gripper_closed ? -kFingerSpeed : kFingerSpeed;
+  // Once the grasp holds the object the fingers stop where they are: squeezing on would push a
+  // small object around inside the grasp (one pad harder than the other).
+  const bool holding = s.held && phys.attached_body(env) >= 0;
+  const float fv = holding ? 0.0f : s.gripper_closed ? -kFingerSpeed : kFingerSpeed;
   cmd[ids.finger_joint[0]].velocity = fv;
   cmd[ids.finger_joint[1]].velocity = fv;
 }

@@ -105,12 +105,15 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
       p.yaw = 0;
       s.grasp_object = b.cover;
       s.grasp_rigid = 1;
-      const float kz = P[2] + L::kKnobZ;
+      // The knob's upper half: the fingertips stay clear of the plate (a stiff arm pressing a
+      // tip onto the cover wedges it on the box).
+      const float kz = P[2] + L::kKnobZ + 0.004f;
       p.move(P[0], P[1], kz + 0.10f, 0.5f);
       p.move(P[0], P[1], kz, 0.25f);
       p.grasp();
       p.rel = 0;  // carried: the cover moves with the hand
-      p.move(P[0], P[1], kz + 0.12f, 0.3f);
+      // Up and away from the chest, whose top plate overhangs the cover's back edge.
+      p.move(P[0], P[1] - 0.02f, kz + 0.12f, 0.3f);
       const float drop = L::kCoverThick + L::kKnobZ + 0.012f;
       p.move(L::kUnpack[0], L::kUnpack[1], kz + 0.12f, 0.5f);
       p.move(L::kUnpack[0], L::kUnpack[1], drop, 0.25f);
