@@ -77,8 +77,7 @@ RomanBenchResult bench_roman(const roman::Config& cfg, int envs, int threads, in
   // Vision on the lab's own shapes (the state the timed decisions left), against raw Embree.
   if (with_vision_bench) {
     vision::VisionConfig vc;
-    for (int p = 0; p < comp::kNumPerceived; ++p)
-      vc.tracked.emplace_back(roman::perceived_name(p));
+    for (int p = 0; p < comp::kNumPerceived; ++p) vc.tracked.emplace_back(roman::perceived_name(p));
     VisionBenchResult v = bench_vision(*env.geometry(), envs, threads, vc);
     r.rays_per_s = v.rays_per_s;
     r.baseline_rays_per_s = v.baseline_rays_per_s;

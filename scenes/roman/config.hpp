@@ -14,18 +14,18 @@ enum class ArmMode { kDynamic, kKinematic };
 const char* arm_mode_name(ArmMode m);
 
 struct Config {
-  int case_id = 7;            ///< 1..7 (ROMAN.md's task cases)
-  double noise_cm = 0;        ///< gating observation noise (the robustness axis), 0..2 cm
+  int case_id = 7;              ///< 1..7 (ROMAN.md's task cases)
+  double noise_cm = 0;          ///< gating observation noise (the robustness axis), 0..2 cm
   double skill_noise_cm = 0.5;  ///< noise on what the skills perceive (ROMAN's 0.5 cm), 0..2 cm
-  int decision_steps = 1000;  ///< physics steps per decision
-  int physics_hz = 1000;      ///< physics rate
-  int control_every = 10;     ///< physics steps per controller update (100 Hz by default)
-  int perceive_every = 100;   ///< physics steps per perception update (10 Hz by default)
+  int decision_steps = 1000;    ///< physics steps per decision
+  int physics_hz = 1000;        ///< physics rate
+  int control_every = 10;       ///< physics steps per controller update (100 Hz by default)
+  int perceive_every = 100;     ///< physics steps per perception update (10 Hz by default)
   int frame_every = 5;        ///< perception updates per camera frame (2 Hz), plus one per decision
   bool dense_reward = false;  ///< add 0.1 per sub-task newly done (ROMAN's dense term)
   double episode_s = 240;     ///< episode limit, simulated seconds
   ArmMode arm = ArmMode::kKinematic;
-  std::string urdf;           ///< the Panda URDF (default: assets/panda/panda.urdf)
+  std::string urdf;  ///< the Panda URDF (default: assets/panda/panda.urdf)
   /// Perceive visibility with the Embree ray-cast camera (systems/vision) when this build has it;
   /// false: the ground-truth rule (perception.hpp), the same anchors and noise.
   bool use_vision = true;

@@ -90,8 +90,7 @@ void control_tick(const Lab& lab, const LabIds& ids, physics::PhysicsWorlds& phy
               phys.touching(env, ids.finger_body[0], s.grasp_object) &&
               phys.touching(env, ids.finger_body[1], s.grasp_object)) {
             float pivot[3] = {x[0], x[1], x[2]};
-            phys.attach(env, ids.hand_body, s.grasp_object, s.grasp_rigid != 0, pivot,
-                        kGraspForce);
+            phys.attach(env, ids.hand_body, s.grasp_object, s.grasp_rigid != 0, pivot, kGraspForce);
             s.held = 1;
             s.ticks_in_phase = std::max(s.ticks_in_phase, 70);  // settle 0.1 s, then go on
           }

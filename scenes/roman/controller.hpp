@@ -14,8 +14,8 @@ namespace ige::roman {
 /// One controller tick of env `env`: reads its joints and perception, updates its skill and hand,
 /// writes its joint commands (`cmd` indexed by joint slot), and makes or drops the grasp.
 void control_tick(const Lab& lab, const LabIds& ids, physics::PhysicsWorlds& phys, int env,
-                  const comp::JointState* joints, const comp::Perception& per,
-                  comp::SkillState& s, comp::HandState& hand, comp::JointCommand* cmd);
+                  const comp::JointState* joints, const comp::Perception& per, comp::SkillState& s,
+                  comp::HandState& hand, comp::JointCommand* cmd);
 
 /// The TCP position of the arm's joint positions (m), from the arm model.
 Eigen::Vector3f tcp_position(const Lab& lab, const LabIds& ids, const comp::JointState* joints);

@@ -19,21 +19,22 @@ void perceived_anchors(const LabIds& ids, Anchor out[kNumPerceived]) {
   // centre), the cover's centre, the two handle bars, the top of the button's cap.
   out[kPVial] = Anchor{ids.vial_body, {0, 0, 0}};
   out[kPRack] = Anchor{ids.rack_body, {0, 0, 0}};
-  out[kPDrawerHandle] = Anchor{
-      ids.drawer_body, {L::kDrawerHandleLocal[0], L::kDrawerHandleLocal[1], L::kDrawerHandleLocal[2]}};
+  out[kPDrawerHandle] =
+      Anchor{ids.drawer_body,
+             {L::kDrawerHandleLocal[0], L::kDrawerHandleLocal[1], L::kDrawerHandleLocal[2]}};
   out[kPBoxCover] = Anchor{ids.cover_body, {0, 0, 0}};
   out[kPDoorHandle] = Anchor{
       ids.door_body, {L::kDoorHandleLocal[0], L::kDoorHandleLocal[1], L::kDoorHandleLocal[2]}};
   out[kPButton] = Anchor{ids.button_body, {0, 0, L::kButtonCapTop}};
 }
 
-void anchor_positions(const Anchor* anchors, const comp::Pose* poses,
-                      float out[kNumPerceived][3]) {
+void anchor_positions(const Anchor* anchors, const comp::Pose* poses, float out[kNumPerceived][3]) {
   for (int o = 0; o < kNumPerceived; ++o) {
     const comp::Pose& p = poses[anchors[o].body];
     const float* l = anchors[o].local;
     Eigen::Quaternionf q(p.quat[3], p.quat[0], p.quat[1], p.quat[2]);
-    Eigen::Vector3f w = Eigen::Vector3f(p.pos[0], p.pos[1], p.pos[2]) + q * Eigen::Vector3f(l[0], l[1], l[2]);
+    Eigen::Vector3f w =
+        Eigen::Vector3f(p.pos[0], p.pos[1], p.pos[2]) + q * Eigen::Vector3f(l[0], l[1], l[2]);
     for (int i = 0; i < 3; ++i) out[o][i] = w[i];
   }
 }
@@ -43,8 +44,8 @@ void true_visibility(const float p[kNumPerceived][3], float door_q, uint8_t out[
   const float* vial = p[kPVial];
   const float* rack = p[kPRack];
   const bool cover_out = cover[1] + 0.5f * L::kCoverHalf < L::kChestFrontY || cover[2] < 0.05f;
-  const bool covered = std::hypot(cover[0] - vial[0], cover[1] - vial[1]) < L::kCoverHalf &&
-                       cover[2] > vial[2];
+  const bool covered =
+      std::hypot(cover[0] - vial[0], cover[1] - vial[1]) < L::kCoverHalf && cover[2] > vial[2];
   const bool vial_in_chest = vial[1] > L::kChestFrontY - 0.02f && vial[0] > 0.38f &&
                              vial[0] < 0.62f && vial[2] < L::kChestTop;
   const bool rack_in_cabinet = rack[0] > L::kCabinetX[0] && rack[0] < L::kCabinetX[1] &&
@@ -93,8 +94,9 @@ void Perceiver::measure(const float truth[kNumPerceived][3], comp::Perception& p
       z[i] = truth[o][i] + (sigma_ > 0 ? sigma_ * static_cast<float>(rng.normal()) : 0.0f);
     if (!per.visible[o]) continue;
     float* est = per.pos[o];
-    const float d = std::sqrt((z[0] - est[0]) * (z[0] - est[0]) + (z[1] - est[1]) * (z[1] - est[1]) +
-                              (z[2] - est[2]) * (z[2] - est[2]));
+    const float d =
+        std::sqrt((z[0] - est[0]) * (z[0] - est[0]) + (z[1] - est[1]) * (z[1] - est[1]) +
+                  (z[2] - est[2]) * (z[2] - est[2]));
     if (per.samples[o] == 0 || d > gate) {
       std::copy(z, z + 3, est);
       per.samples[o] = 1;
@@ -106,9 +108,8 @@ void Perceiver::measure(const float truth[kNumPerceived][3], comp::Perception& p
   }
 }
 
-void Perceiver::update(int env, bool frame, const comp::Pose* poses,
-                       const comp::JointState* joints, comp::Perception& per,
-                       comp::CameraView& view, Pcg32& rng) const {
+void Perceiver::update(int env, bool frame, const comp::Pose* poses, const comp::JointState* joints,
+                       comp::Perception& per, comp::CameraView& view, Pcg32& rng) const {
   float truth[kNumPerceived][3];
   anchor_positions(anchors_, poses, truth);
   if (frame) {

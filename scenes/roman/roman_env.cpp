@@ -39,33 +39,28 @@ RomanEnv::RomanEnv(const Config& config, int num_envs, Executor& exec)
   if (cfg_.urdf.empty()) cfg_.urdf = default_urdf_path();
   lab_ = build_lab(physics::load_urdf(cfg_.urdf));
   lab_.spec.dt = 1.0f / static_cast<float>(cfg_.physics_hz);
-  lab_.spec.multibodies[static_cast<size_t>(lab_.panda)].kinematic = cfg_.arm == ArmMode::kKinematic;
+  // The fast model: besides the kinematic arm, 5 solver iterations instead of 10 (both validated
+  // against the full model in tests and bench/README.md).
+  if (cfg_.arm == ArmMode::kKinematic) lab_.spec.solver_iterations = 5;
+  lab_.spec.multibodies[static_cast<size_t>(lab_.panda)].kinematic =
+      cfg_.arm == ArmMode::kKinematic;
   phys_ = std::make_unique<physics::PhysicsWorlds>(lab_.spec, num_envs);
   ids_ = lab_ids(lab_, *phys_);
   pt_ = physics::register_tables(world(), *phys_);
-  robot_ = world().create_table<HandState, SkillState, Perception, CameraView, ObjectsOfInterest,
-                                TaskProgress, GatingNoise>("robot", 1);
+  robot_ = world()
+               .create_table<HandState, SkillState, Perception, CameraView, ObjectsOfInterest,
+                             TaskProgress, GatingNoise>("robot", 1);
   final_ = world().create_table<ObjectsOfInterest, Perception, SkillState>("robot_final", 1);
   geometry_ = std::make_unique<LabGeometry>(lab_, world(), pt_.bodies, phys_->num_bodies());
   bool camera = cfg_.use_vision;
 #ifndef IGE_ROMAN_VISION
   camera = false;  // no Embree in this build: the ground-truth rule
 #endif
-  perceiver_ = std::make_unique<Perceiver>(ids_, *geometry_, num_envs,
-                                           camera ? Backend::kCamera : Backend::kTruth,
-                                           cfg_.skill_noise_cm);
+  perceiver_ = std::make_unique<Perceiver>(
+      ids_, *geometry_, num_envs, camera ? Backend::kCamera : Backend::kTruth, cfg_.skill_noise_cm);
   add_systems();
 
-  std::vector<std::string> labels = {"hand_x",  "hand_y",  "hand_z",         "hand_vx",
-                                     "hand_vy", "hand_vz", "finger_force_l", "finger_force_r"};
-  for (const char* o : {"drawer_handle", "box_cover", "door_handle", "rack", "vial", "button"})
-    for (const char* a : {"_x", "_y", "_z"}) labels.push_back(std::string(o) + a);
-  labels.push_back("button_flag");
-  labels.push_back("start_distance");
-  for (int k = 0; k < kNumOi; ++k) labels.emplace_back(oi_name(k));
-  for (int p = 0; p < comp::kNumPerceived; ++p)
-    labels.push_back(std::string("visible_") + perceived_name(p));
-  Space obs = Space::box({kObsDim}, -2.0f, 2.0f, labels);
+  Space obs = Space::box({kObsDim}, -2.0f, 2.0f, observation_labels());
   TaskInfo task;
   task.scene = "roman";
   task.variant = "case" + std::to_string(cfg_.case_id);
@@ -73,24 +68,7 @@ RomanEnv::RomanEnv(const Config& config, int num_envs, Executor& exec)
   for (int k = 0; k < kNumSkills; ++k) names.emplace_back(skill_name(k));
   task.action_names = names;
   task.max_episode_steps = cfg_.max_episode_steps();
-  task.goal =
-      "You control a Franka Panda robot arm in a laboratory by choosing one of seven skills each "
-      "second: Pull (pull the drawer open by its handle), PickDrop (pick the box cover and drop "
-      "it at the unpack location), RotateOpen (open the cabinet door by its handle), PickPlace "
-      "(take the rack out of the cabinet to the rack location), PickInsert (pick the vial and "
-      "insert it into the rack), Push (push the rack onto the conveyor belt), Button (press the "
-      "button that starts the conveyor, then return the hand to its start). The vial lies in a "
-      "box with a cover, the box is inside the shut drawer, and the rack stands in a cabinet "
-      "behind a closed door, so the order matters: the drawer must be open before the cover can "
-      "be removed, the cover removed before the vial can be picked, the door open before the rack "
-      "can be taken, the rack placed before the vial can be inserted, the vial in the rack before "
-      "the rack is pushed onto the conveyor, and the rack on the conveyor before the button is "
-      "pressed. Task case " +
-      std::to_string(cfg_.case_id) +
-      (cfg_.case_id == 7 ? " needs the whole sequence and the hand back at its start."
-                         : " starts with the earlier sub-tasks already done.") +
-      " Success (+1) comes only when the whole sequence is done; an episode lasts at most " +
-      std::to_string(static_cast<int>(cfg_.episode_s)) + " s.";
+  task.goal = task_goal(cfg_.case_id, cfg_.episode_s);
   finalize(std::move(obs), Space::discrete(kNumSkills, names), std::move(task));
 }
 
@@ -179,7 +157,8 @@ void RomanEnv::add_systems() {
             const JointState& bj = joints(i)[ids_.button_joint];
             phys_->add_joint_force(i, ids_.button_joint,
                                    -kButtonK * (bj.q + kButtonPreload) - kButtonDamping * bj.qd);
-            if (!std::as_const(world()).column<ObjectsOfInterest>(robot_)[static_cast<size_t>(i)]
+            if (!std::as_const(world())
+                     .column<ObjectsOfInterest>(robot_)[static_cast<size_t>(i)]
                      .button_pressed)
               return;
             const int held = phys_->attached_body(i);
@@ -221,8 +200,8 @@ void RomanEnv::add_systems() {
             const size_t u = static_cast<size_t>(i);
             CameraView& view = world().column<CameraView>(robot_)[u];
             const bool frame = ++view.updates % static_cast<uint32_t>(cfg_.frame_every) == 0;
-            perceiver_->update(i, frame, poses(i), joints(i),
-                               world().column<Perception>(robot_)[u], view, rngs()[u]);
+            perceiver_->update(i, frame, poses(i), joints(i), world().column<Perception>(robot_)[u],
+                               view, rngs()[u]);
           },
       .grain = 1,
       .every = cfg_.perceive_every,
@@ -264,8 +243,8 @@ void RomanEnv::evaluate(int env) {
   ObjectsOfInterest& oi = world().column<ObjectsOfInterest>(robot_)[u];
   compute_oi(ids_, poses(env), joints(env), phys_->attached_body(env), hand, oi);
   bool success = false;
-  reward_buffer()[u] = task_reward(oi, cfg_.dense_reward,
-                                   world().column<TaskProgress>(robot_)[u], success);
+  reward_buffer()[u] =
+      task_reward(oi, cfg_.dense_reward, world().column<TaskProgress>(robot_)[u], success);
   terminated_buffer()[u] = static_cast<uint8_t>(success);
 }
 

@@ -71,7 +71,7 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
   float hz = hand.pos[2];
   if (had_plan && hz < 0.45f) {
     p.yaw = prev_yaw;
-    hz = std::min(hz + 0.08f, 0.48f);
+    hz = std::min(std::max(hz + 0.08f, 0.30f), 0.48f);  // fingertips well above the rack and vial
     p.move(hand.pos[0], hand.pos[1], hz, 0.3f);
   }
   // Transit: a hand beyond the plane of the open cabinet door (where RotateOpen leaves it) goes

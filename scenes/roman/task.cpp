@@ -108,8 +108,7 @@ void compute_oi(const LabIds& ids, const comp::Pose* poses, const comp::JointSta
   oi.home = hand.start_distance < 0.05f;
 }
 
-float task_reward(const ObjectsOfInterest& oi, bool dense, comp::TaskProgress& tp,
-                  bool& success) {
+float task_reward(const ObjectsOfInterest& oi, bool dense, comp::TaskProgress& tp, bool& success) {
   const int done = oi_count(oi);
   success = done == kNumOi && (tp.case_id != 7 || oi.home);
   float r = success ? 1.0f : 0.0f;
@@ -151,6 +150,42 @@ void apply_case_layout(physics::PhysicsWorlds& phys, const Lab& lab, const LabId
     vial[2] = rack[2] + 0.005f + L::kVialHalf + 0.001f;
   }
   phys.set_body_pose(env, lab.vial_rb, vial, ident);
+}
+
+std::vector<std::string> observation_labels() {
+  std::vector<std::string> labels = {"hand_x",  "hand_y",  "hand_z",         "hand_vx",
+                                     "hand_vy", "hand_vz", "finger_force_l", "finger_force_r"};
+  for (const char* o : {"drawer_handle", "box_cover", "door_handle", "rack", "vial", "button"})
+    for (const char* a : {"_x", "_y", "_z"}) labels.push_back(std::string(o) + a);
+  labels.push_back("button_flag");
+  labels.push_back("start_distance");
+  for (int k = 0; k < kNumOi; ++k) labels.emplace_back(oi_name(k));
+  for (int p = 0; p < comp::kNumPerceived; ++p)
+    labels.push_back(std::string("visible_") + perceived_name(p));
+  return labels;
+}
+
+std::string task_goal(int case_id, double episode_s) {
+  return "You control a Franka Panda robot arm in a laboratory by choosing one of seven skills "
+         "each "
+         "second: Pull (pull the drawer open by its handle), PickDrop (pick the box cover and drop "
+         "it at the unpack location), RotateOpen (open the cabinet door by its handle), PickPlace "
+         "(take the rack out of the cabinet to the rack location), PickInsert (pick the vial and "
+         "insert it into the rack), Push (push the rack onto the conveyor belt), Button (press the "
+         "button that starts the conveyor, then return the hand to its start). The vial lies in a "
+         "box with a cover, the box is inside the shut drawer, and the rack stands in a cabinet "
+         "behind a closed door, so the order matters: the drawer must be open before the cover can "
+         "be removed, the cover removed before the vial can be picked, the door open before the "
+         "rack "
+         "can be taken, the rack placed before the vial can be inserted, the vial in the rack "
+         "before "
+         "the rack is pushed onto the conveyor, and the rack on the conveyor before the button is "
+         "pressed. Task case " +
+         std::to_string(case_id) +
+         (case_id == 7 ? " needs the whole sequence and the hand back at its start."
+                       : " starts with the earlier sub-tasks already done.") +
+         " Success (+1) comes only when the whole sequence is done; an episode lasts at most " +
+         std::to_string(static_cast<int>(episode_s)) + " s.";
 }
 
 int oracle_action(const ObjectsOfInterest& oi) {

@@ -3,6 +3,8 @@
 /// shares, the OI states read off the physics, reward and termination, the start layout of each
 /// task case, and the oracle policy. Nothing here draws noise: the task is judged on true state.
 #include <cstdint>
+#include <string>
+#include <vector>
 
 #include "components/physics.hpp"
 #include "components/roman.hpp"
@@ -42,6 +44,11 @@ float task_reward(const comp::ObjectsOfInterest& oi, bool dense, comp::TaskProgr
 /// Puts env `env`'s objects where task case `case_id` starts (its earlier sub-tasks done).
 void apply_case_layout(physics::PhysicsWorlds& phys, const Lab& lab, const LabIds& ids, int env,
                        int case_id);
+
+/// The 41 observation labels (roman_env.hpp lists the layout).
+std::vector<std::string> observation_labels();
+/// The task's goal for the LLM's system prompt (phi's context).
+std::string task_goal(int case_id, double episode_s);
 
 /// The skill ROMAN's task needs next in this state (the oracle policy, from true OI states): the
 /// first sub-task of the chain that is not done, then Button again (which returns home).

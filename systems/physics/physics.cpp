@@ -81,6 +81,9 @@ struct EnvWorld {
   btMatrix3x3 grasp_frame_in_holder = btMatrix3x3::getIdentity();
   bool grasp_rigid = false;
   int grasp_body = -1;
+  // Steps skipped by the quiet fast path (PhysicsWorlds::step), and whether the last step was one.
+  uint64_t skipped = 0;
+  bool quiet = false;
   btAlignedObjectArray<btQuaternion> scratch_q;
   btAlignedObjectArray<btVector3> scratch_m;
 };
@@ -97,6 +100,7 @@ struct PhysicsWorlds::Impl {
   std::vector<btVector3> body_com;            // link-frame COM offset per body index
   std::vector<std::unique_ptr<EnvWorld>> envs;
   bool any_kinematic = false;
+  bool skip_quiet = true;  // spec.skip_quiet_steps
   // Per body index: the joint slot of a force-limited kinematic prismatic link, else -1.
   std::vector<int> gripper_slot;
   bool any_gripper = false;
@@ -137,6 +141,8 @@ struct PhysicsWorlds::Impl {
   void place_kinematic(EnvWorld& w, size_t m, bool teleport) const;
   // Before a step: kinematic joints integrated, their bodies and a followed grasp target moved.
   void kinematic_prestep(EnvWorld& w) const;
+  bool quiet(const EnvWorld& w) const;
+  void quiet_step(EnvWorld& w) const;
   // After a step: grasps held by kinematic links re-armed, gripper contact forces measured.
   void kinematic_poststep(EnvWorld& w) const;
 };
@@ -164,6 +170,7 @@ void PhysicsWorlds::Impl::build_env(EnvWorld& w) {
     const int n = static_cast<int>(ms.links.size());
     auto mb = std::make_unique<btMultiBody>(n, ms.base_mass, v3(ms.base_inertia), ms.fixed_base,
                                             ms.can_sleep);
+    mb->setSleepTimeout(spec.sleep_after_s);
     btTransform base(q4(ms.base_quat), v3(ms.base_pos));
     mb->setBaseWorldTransform(base * btTransform(btQuaternion::getIdentity(), v3(ms.base_com)));
     for (int i = 0; i < n; ++i) {
@@ -283,12 +290,16 @@ void PhysicsWorlds::Impl::build_env(EnvWorld& w) {
 PhysicsWorlds::PhysicsWorlds(const WorldSpec& spec, int num_envs)
     : impl_(std::make_unique<Impl>()) {
   static std::once_flag once;
-  std::call_once(once, [] {
+  std::call_once(once, [&spec] {
     btSetCustomEnterProfileZoneFunc(no_profile_enter);
     btSetCustomLeaveProfileZoneFunc(no_profile_leave);
+    gDeactivationTime = spec.sleep_after_s;
   });
+  IGE_ASSERT(gDeactivationTime == spec.sleep_after_s,
+             "every PhysicsWorlds of a process uses one sleep_after_s (Bullet keeps it global)");
   Impl& s = *impl_;
   s.spec = spec;
+  s.skip_quiet = spec.skip_quiet_steps;
   s.num_envs = num_envs;
   for (const auto& ms : spec.multibodies) {
     s.mb_body_offset.push_back(s.bodies);
@@ -593,12 +604,81 @@ void PhysicsWorlds::Impl::kinematic_poststep(EnvWorld& w) const {
   }
 }
 
+// Nothing can happen in this step but the kinematic bodies moving: every dynamic body and
+// multibody asleep, no grasp, and no kinematic link's box (grown by a margin) overlapping a
+// dynamic body's. A Bullet step would then only move the kinematic links and find no contact.
+bool PhysicsWorlds::Impl::quiet(const EnvWorld& w) const {
+  if (w.grasp || w.grasp_typed) return false;
+  for (size_t m = 0; m < w.mbs.size(); ++m)
+    if (!spec.multibodies[m].kinematic && w.mbs[m]->getNumLinks() > 0 && w.mbs[m]->isAwake())
+      return false;
+  for (const auto& r : w.rigids)
+    if (r->getInvMass() > 0 && r->getActivationState() != ISLAND_SLEEPING) return false;
+  constexpr btScalar kMargin = 0.02;  // m: 20 steps at 1 m/s before a contact could start
+  const btVector3 grow(kMargin, kMargin, kMargin);
+  for (const btRigidBody* k : w.kin_body) {
+    if (!k) continue;
+    btVector3 kmin, kmax;
+    k->getCollisionShape()->getAabb(k->getWorldTransform(), kmin, kmax);
+    kmin -= grow;
+    kmax += grow;
+    for (const btCollisionObject* o : w.body_objects) {
+      if (!o || o->isStaticOrKinematicObject() || !o->getBroadphaseHandle()) continue;
+      const btBroadphaseProxy* h = o->getBroadphaseHandle();
+      if (TestAabbAgainstAabb2(kmin, kmax, h->m_aabbMin, h->m_aabbMax)) return false;
+    }
+  }
+  return true;
+}
+
+// The quiet step: the kinematic links are where prestep put them, with the one-step velocity
+// Bullet would have given them; contacts of kinematic links are gone (none is within reach).
+void PhysicsWorlds::Impl::quiet_step(EnvWorld& w) const {
+  for (btRigidBody* k : w.kin_body)
+    if (k) k->saveKinematicState(spec.dt);
+  if (!w.quiet) {  // entering: drop the manifolds of kinematic links from before
+    btDispatcher* d = w.world->getDispatcher();
+    for (int i = d->getNumManifolds() - 1; i >= 0; --i) {
+      btPersistentManifold* pm = d->getManifoldByIndexInternal(i);
+      if (pm->getBody0()->isKinematicObject() || pm->getBody1()->isKinematicObject())
+        pm->clearManifold();
+    }
+  }
+  for (auto& mb : w.mbs) mb->clearForcesAndTorques();  // forces given for this step lapse
+  std::fill(w.kin_push.begin(), w.kin_push.end(), 0.0f);
+  w.quiet = true;
+  ++w.skipped;
+}
+
 void PhysicsWorlds::step(int env) {
   Impl& s = *impl_;
   EnvWorld& w = *s.envs[static_cast<size_t>(env)];
-  if (s.any_kinematic) s.kinematic_prestep(w);
+  if (s.any_kinematic) {
+    s.kinematic_prestep(w);
+    if (s.skip_quiet && s.quiet(w)) {
+      s.quiet_step(w);
+      return;
+    }
+  }
+  w.quiet = false;
   w.world->stepSimulation(s.spec.dt, 0, s.spec.dt);
-  if (s.any_kinematic) s.kinematic_poststep(w);
+  if (s.any_kinematic) {
+    s.kinematic_poststep(w);
+    // An infinite-mass link that wedges an object against the furniture makes the contact solver
+    // push it out at any speed (seen: a rack thrown 100 m by a push). Nothing in a lab moves
+    // faster than this; clamp what the solver gave.
+    constexpr btScalar kMaxSpeed = 3.0, kMaxSpin = 30.0;
+    for (auto& r : w.rigids) {
+      if (r->getInvMass() == 0) continue;
+      const btScalar v = r->getLinearVelocity().length(), a = r->getAngularVelocity().length();
+      if (v > kMaxSpeed) r->setLinearVelocity(r->getLinearVelocity() * (kMaxSpeed / v));
+      if (a > kMaxSpin) r->setAngularVelocity(r->getAngularVelocity() * (kMaxSpin / a));
+    }
+  }
+}
+
+uint64_t PhysicsWorlds::quiet_steps(int env) const {
+  return impl_->envs[static_cast<size_t>(env)]->skipped;
 }
 
 void PhysicsWorlds::raw_step(int env, int steps) {

@@ -90,6 +90,14 @@ struct WorldSpec {
   float gravity = -9.81f;  ///< along world z
   float dt = 0.001f;       ///< seconds per step (1 kHz by default)
   int solver_iterations = 10;
+  /// Seconds a body must stay at rest before it may fall asleep (Bullet's default is 2 s). The
+  /// rigid bodies' timer is Bullet's process-wide gDeactivationTime: every PhysicsWorlds of a
+  /// process must use the same value (asserted).
+  float sleep_after_s = 2.0f;
+  /// With a kinematic multibody: a step in which every dynamic body is asleep, nothing is grasped
+  /// and no kinematic link is within 2 cm of a dynamic body only moves the kinematic links (no
+  /// Bullet step; the result is what the step would give: no contact can start there).
+  bool skip_quiet_steps = true;
   std::vector<MultiBodySpec> multibodies;
   std::vector<RigidBodySpec> bodies;
 };
@@ -135,6 +143,8 @@ class PhysicsWorlds {
 
   /// One step of dt.
   void step(int env);
+  /// Steps of env `env` that took the quiet path (WorldSpec::skip_quiet_steps).
+  uint64_t quiet_steps(int env) const;
   /// The bare loop a raw Bullet program would run: stepSimulation `steps` times, nothing else
   /// (kinematic joints do not move).
   void raw_step(int env, int steps);

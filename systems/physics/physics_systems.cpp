@@ -1,6 +1,9 @@
 #include "systems/physics/physics_systems.hpp"
 
+#include <cmath>
 #include <utility>
+
+#include "engine/error.hpp"
 
 namespace ige::physics {
 
@@ -56,7 +59,15 @@ std::vector<SystemDesc> substep_systems(PhysicsWorlds& phys, World& world, Physi
       .writes = ids<Pose, JointState>(),
       .fn =
           [&phys, &world, t](int b, int e) {
-            for (int i = b; i < e; ++i) write_back(phys, world, t, i);
+            for (int i = b; i < e; ++i) {
+              write_back(phys, world, t, i);
+              // A body thrown to infinity would otherwise surface as a broken BVH in vision.
+              const comp::Pose* p = std::as_const(world).column<Pose>(t.bodies).data() +
+                                    static_cast<size_t>(i) * phys.num_bodies();
+              for (int k = 0; k < phys.num_bodies(); ++k)
+                IGE_ASSERT(std::isfinite(p[k].pos[0] + p[k].pos[1] + p[k].pos[2]),
+                           "a body's pose is not finite: the simulation blew up");
+            }
           },
       .grain = 1,
   });

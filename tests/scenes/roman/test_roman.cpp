@@ -13,7 +13,6 @@ using roman::RomanEnv;
 
 namespace {
 
-
 // Runs `skill` in every env for up to `decisions` decisions (1 s each), stopping early once all
 // envs have its OI state; returns how many did.
 int run_skill(RomanEnv& env, int skill, int decisions) {
@@ -84,7 +83,8 @@ TEST_CASE("bad roman flags are usage errors naming the flag") {
 TEST_CASE("each skill alone does its sub-task from >= 95 % of 20 randomised starts within 10 s") {
   Executor exec(2);
   for (int skill = 0; skill < roman::kNumSkills; ++skill) {
-    CAPTURE(roman::skill_name(skill));
+    const std::string name = roman::skill_name(skill);
+    CAPTURE(name);
     roman::Config cfg;
     cfg.case_id = roman::kNumSkills - skill;  // the earlier sub-tasks are done, this one is next
     RomanEnv env(cfg, 20, exec);

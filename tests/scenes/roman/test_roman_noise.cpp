@@ -157,7 +157,8 @@ TEST_CASE("the kinematic arm model does what the dynamic one does: the oracle ov
   for (int c = 1; c <= 7; ++c) {
     CAPTURE(c);
     for (roman::ArmMode arm : {roman::ArmMode::kKinematic, roman::ArmMode::kDynamic}) {
-      CAPTURE(roman::arm_mode_name(arm));
+      const std::string mode = roman::arm_mode_name(arm);
+      CAPTURE(mode);
       roman::Config cfg;
       cfg.case_id = c;
       cfg.arm = arm;
@@ -168,7 +169,8 @@ TEST_CASE("the kinematic arm model does what the dynamic one does: the oracle ov
       for (int d = 0; d < 80 && !(ok[0] && ok[1]); ++d) {
         for (int i = 0; i < 2; ++i) act[static_cast<size_t>(i)] = roman::oracle_action(env.oi(i));
         env.step(act);
-        for (int i = 0; i < 2; ++i) ok[static_cast<size_t>(i)] |= env.terminated()[static_cast<size_t>(i)];
+        for (int i = 0; i < 2; ++i)
+          ok[static_cast<size_t>(i)] |= env.terminated()[static_cast<size_t>(i)];
       }
       CHECK(ok[0]);
       CHECK(ok[1]);
