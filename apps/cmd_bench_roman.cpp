@@ -12,7 +12,7 @@ namespace {
 
 struct Options {
   SceneFlags scene;
-  int envs = 0, threads = 0, decisions = 2;
+  int envs = 0, threads = 0, decisions = 20;
   uint64_t seed = 0;
   bool json = false;
 };
@@ -96,7 +96,10 @@ BenchRegistrar reg("roman", [](CLI::App& bench) {
   o->scene.add_to(cmd, "roman");
   cmd->add_option("--envs", o->envs, "Env instances (default: sweep)");
   cmd->add_option("--threads", o->threads, "Threads (default: sweep 1, 2)");
-  cmd->add_option("--decisions", o->decisions, "Timed decisions")->capture_default_str();
+  cmd->add_option("--decisions", o->decisions,
+                  "Timed decisions (the first ones after a reset, with nothing asleep yet, cost "
+                  "the most)")
+      ->capture_default_str();
   cmd->add_option("--seed", o->seed, "Seed")->capture_default_str();
   cmd->add_flag("--json", o->json, "One JSON row per run");
   cmd->callback([o] { run(*o); });

@@ -34,7 +34,9 @@ void SceneFlags::add_to(CLI::App* cmd, const std::string& default_scene) {
        "the gating network's observation, fresh every decision, 0 to 2 cm (default 0)"},
       {"skill-noise-cm",
        "roman: std of the noise on what the skills perceive, 0 to 2 cm (default 0.5, ROMAN's)"},
-      {"arm", "roman: kinematic (fast, default) or dynamic (full Bullet multibody) arm"},
+      {"arm",
+       "roman: dynamic (the full Bullet multibody, default) or kinematic (about 4x faster; its "
+       "links pass through static furniture, see the README)"},
       {"perception", "roman: camera (Embree ray casts, default) or truth (ground-truth rule)"},
       {"decision-steps", "roman: physics steps per decision (default 1000)"},
       {"physics-hz", "roman: physics rate in Hz (default 1000)"},

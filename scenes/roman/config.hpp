@@ -6,10 +6,11 @@
 
 namespace ige::roman {
 
-/// How the Panda is simulated. kDynamic: a Bullet multibody driven by joint velocity motors
-/// within their rated efforts (the full model). kKinematic: the joints integrate the same
+/// How the Panda is simulated. kDynamic (default): a Bullet multibody driven by joint velocity
+/// motors within their rated efforts (the full model). kKinematic: the joints integrate the same
 /// velocity commands within their limits and the links move as kinematic bodies, objects stay
-/// dynamic (the fast model, validated against the full one; bench/README.md).
+/// dynamic (the fast model, about 4x the decisions/s; it is not the default because its links
+/// pass through static furniture and shove what they touch: README.md, ROMAN lab).
 enum class ArmMode { kDynamic, kKinematic };
 const char* arm_mode_name(ArmMode m);
 
@@ -24,7 +25,7 @@ struct Config {
   int frame_every = 5;        ///< perception updates per camera frame (2 Hz), plus one per decision
   bool dense_reward = false;  ///< add 0.1 per sub-task newly done (ROMAN's dense term)
   double episode_s = 240;     ///< episode limit, simulated seconds
-  ArmMode arm = ArmMode::kKinematic;
+  ArmMode arm = ArmMode::kDynamic;
   std::string urdf;  ///< the Panda URDF (default: assets/panda/panda.urdf)
   /// Perceive visibility with the Embree ray-cast camera (systems/vision) when this build has it;
   /// false: the ground-truth rule (perception.hpp), the same anchors and noise.

@@ -185,7 +185,7 @@ Lab build_lab(const MultiBodySpec& panda_in) {
   lab.arm = ArmModel(panda_in);
   auto& spec = lab.spec;
   // Objects a skill let go of settle within a few tenths of a second; 0.3 s at rest (Bullet's
-  // default: 2 s) lets them sleep soon after (measured: 2.2x decisions/s, bench/README.md).
+  // own default: 2 s) lets them sleep soon after (measured: 2.2x decisions/s, bench/README.md).
   spec.sleep_after_s = 0.3f;
   std::vector<std::vector<Part>> body_parts;  // in PhysicsWorlds body order
 

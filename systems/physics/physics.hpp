@@ -90,10 +90,10 @@ struct WorldSpec {
   float gravity = -9.81f;  ///< along world z
   float dt = 0.001f;       ///< seconds per step (1 kHz by default)
   int solver_iterations = 10;
-  /// Seconds a body must stay at rest before it may fall asleep (Bullet's default is 2 s). The
+  /// Seconds a body must stay at rest before it may fall asleep (Bullet's own default: 2 s). The
   /// rigid bodies' timer is Bullet's process-wide gDeactivationTime: every PhysicsWorlds of a
   /// process must use the same value (asserted).
-  float sleep_after_s = 2.0f;
+  float sleep_after_s = 0.3f;
   /// With a kinematic multibody: a step in which every dynamic body is asleep, nothing is grasped
   /// and no kinematic link is within 2 cm of a dynamic body only moves the kinematic links (no
   /// Bullet step; the result is what the step would give: no contact can start there).
