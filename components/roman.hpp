@@ -91,7 +91,7 @@ struct SkillState {
   uint8_t gripper_closed = 0;            ///< binary gripper command
   uint8_t grasp_rigid = 0;               ///< the skill's grasp keeps orientation (carried objects)
   uint8_t held = 0;                      ///< the current grasp attempt closed on its object
-  uint8_t lost_ticks = 0;                ///< control ticks the held object went unfelt
+  uint8_t pad = 0;
   int32_t grasp_object = -1;             ///< body the skill grasps (physics body index), -1 none
   int32_t decisions = 0;                 ///< decisions this skill has run for
 };

@@ -23,7 +23,6 @@ bool retry(comp::SkillState& s, physics::PhysicsWorlds& phys, int env) {
   phys.detach(env);
   ++s.retries;
   s.held = 0;
-  s.lost_ticks = 0;
   s.gripper_closed = 0;
   s.phase = s.retry_phase;
   s.ticks_in_phase = 0;
@@ -61,15 +60,10 @@ void control_tick(const Lab& lab, const LabIds& ids, physics::PhysicsWorlds& phy
   if (s.skill >= 0 && s.num_phases > 0) {
     follow_estimate(per, s);
     const bool holding = phys.attached_body(env) >= 0;
-    // The object slipped out of a carrying grasp (the grasp let go, or neither pad has felt it
-    // for 0.2 s): start the grasp again.
-    if (s.held && s.phase < s.num_phases &&
-        s.kind[s.phase] != static_cast<uint8_t>(PhaseKind::kRelease)) {
-      const bool felt = holding && (phys.touching(env, ids.finger_body[0], s.grasp_object) ||
-                                    phys.touching(env, ids.finger_body[1], s.grasp_object));
-      s.lost_ticks = felt ? 0 : static_cast<uint8_t>(std::min(255, s.lost_ticks + 1));
-      if (!holding || s.lost_ticks > 20) retry(s, phys, env);
-    }
+    // The object slipped out of the grasp (the grasp let go): start the grasp again.
+    if (s.held && !holding && s.phase < s.num_phases &&
+        s.kind[s.phase] != static_cast<uint8_t>(PhaseKind::kRelease))
+      retry(s, phys, env);
     int ph = std::min(s.phase, s.num_phases - 1);
     if (s.phase < s.num_phases) {
       ++s.ticks_in_phase;
