@@ -203,6 +203,15 @@ Lab build_lab(const MultiBodySpec& panda_in) {
       l.friction = 1.0f;
     }
   }
+  // In the kinematic arm model, the hand, the fingers and the forearm's last three links stall
+  // the arm where they meet the furniture (the chest's top plate over a shut drawer, the cabinet's
+  // walls, a door against its stop), as they would stop the dynamic arm; the links nearer the
+  // base never reach it.
+  panda.links[static_cast<size_t>(lab.arm.hand_link)].stops_at_static = true;
+  for (int f : lab.arm.finger_link) panda.links[static_cast<size_t>(f)].stops_at_static = true;
+  for (int j = 4; j < 7; ++j)
+    panda.links[static_cast<size_t>(lab.arm.joint_link[static_cast<size_t>(j)])].stops_at_static =
+        true;
   spec.multibodies.push_back(panda);
   lab.panda = 0;
 

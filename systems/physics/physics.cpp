@@ -71,6 +71,7 @@ struct EnvWorld {
   // Per joint slot of a kinematic multibody: velocity target, velocity integrated in the last
   // step, and the contact force along the joint axis on its link in the last step (grippers).
   std::vector<float> kin_target, kin_qd, kin_push;
+  std::vector<float> kin_prev;  // joint positions before the step's motion (to undo it)
   // The grasp: a multibody constraint (dynamic holder, or a dynamic multibody link held by a
   // kinematic holder through a world target moved with it every step), or a rigid-body
   // constraint (a rigid body held by a kinematic holder).
@@ -84,6 +85,7 @@ struct EnvWorld {
   // Steps skipped by the quiet fast path (PhysicsWorlds::step), and whether the last step was one.
   uint64_t skipped = 0;
   bool quiet = false;
+  uint64_t stalls = 0;  // steps a stopping kinematic link was sent back from static geometry
   btAlignedObjectArray<btQuaternion> scratch_q;
   btAlignedObjectArray<btVector3> scratch_m;
 };
@@ -100,7 +102,8 @@ struct PhysicsWorlds::Impl {
   std::vector<btVector3> body_com;            // link-frame COM offset per body index
   std::vector<std::unique_ptr<EnvWorld>> envs;
   bool any_kinematic = false;
-  bool skip_quiet = true;  // spec.skip_quiet_steps
+  bool skip_quiet = true;        // spec.skip_quiet_steps
+  bool any_static_stop = false;  // a kinematic link has stops_at_static
   // Per body index: the joint slot of a force-limited kinematic prismatic link, else -1.
   std::vector<int> gripper_slot;
   bool any_gripper = false;
@@ -162,6 +165,7 @@ void PhysicsWorlds::Impl::build_env(EnvWorld& w) {
   w.kin_target.assign(static_cast<size_t>(joints), 0.0f);
   w.kin_qd.assign(static_cast<size_t>(joints), 0.0f);
   w.kin_push.assign(static_cast<size_t>(joints), 0.0f);
+  w.kin_prev.assign(static_cast<size_t>(joints), 0.0f);
 
   const int kStatic = btBroadphaseProxy::StaticFilter;
   const int kAll = btBroadphaseProxy::AllFilter;
@@ -216,7 +220,8 @@ void PhysicsWorlds::Impl::build_env(EnvWorld& w) {
         rb->setCollisionFlags(rb->getCollisionFlags() | btCollisionObject::CF_KINEMATIC_OBJECT);
         rb->setActivationState(DISABLE_DEACTIVATION);
         rb->setUserIndex(body);
-        w.world->addRigidBody(rb.get(), kKin, kAll ^ (kStatic | kKin));
+        const bool stops = i >= 0 && ms.links[static_cast<size_t>(i)].stops_at_static;
+        w.world->addRigidBody(rb.get(), kKin, stops ? kAll ^ kKin : kAll ^ (kStatic | kKin));
         w.body_objects[static_cast<size_t>(body)] = rb.get();
         w.kin_body[static_cast<size_t>(body)] = rb.get();
         w.kin_store.push_back(std::move(rb));
@@ -325,6 +330,7 @@ PhysicsWorlds::PhysicsWorlds(const WorldSpec& spec, int num_envs)
     const MultiBodySpec& ms = spec.multibodies[m];
     if (!ms.kinematic) continue;
     s.any_kinematic = true;
+    for (const auto& l : ms.links) s.any_static_stop = s.any_static_stop || l.stops_at_static;
     for (size_t i = 0; i < ms.links.size(); ++i)
       if (ms.links[i].joint == JointType::kPrismatic && ms.links[i].max_effort > 0) {
         s.gripper_slot[static_cast<size_t>(s.mb_body_offset[m] + 1) + i] =
@@ -536,6 +542,7 @@ void PhysicsWorlds::Impl::kinematic_prestep(EnvWorld& w) const {
           std::abs(push) > l.max_effort)
         v = -v * std::min(1.0f, (std::abs(push) - l.max_effort) / l.max_effort);
       const float q = static_cast<float>(mb->getJointPos(i));
+      w.kin_prev[slot] = q;
       float qn = q + v * h;
       if (l.lower < l.upper) qn = std::clamp(qn, l.lower, l.upper);
       w.kin_qd[slot] = (qn - q) / h;
@@ -564,6 +571,66 @@ void PhysicsWorlds::Impl::kinematic_poststep(EnvWorld& w) const {
   // Bullet disables a rigid-body constraint whose row reached its breaking threshold, after
   // clamping the row there; re-enabling it keeps the clamp and drops the break (a grasp slips).
   if (w.grasp_typed && !w.grasp_typed->isEnabled()) w.grasp_typed->setEnabled(true);
+  // A stopping link inside static geometry: the chain goes back to where it was (stalled).
+  if (any_static_stop) {
+    btDispatcher* d = w.world->getDispatcher();
+    for (int i = 0; i < d->getNumManifolds(); ++i) {
+      const btPersistentManifold* pm = d->getManifoldByIndexInternal(i);
+      const btCollisionObject* o0 = pm->getBody0();
+      const btCollisionObject* o1 = pm->getBody1();
+      const btCollisionObject* kin = o0->isKinematicObject() ? o0 : o1;
+      const btCollisionObject* other = kin == o0 ? o1 : o0;
+      // Static by its broadphase group (a fixed multibody base's collider has no static flag). A
+      // dynamic body the link has pushed 4 mm deep into could not get out of the way (a door
+      // against its stop): that stalls the arm too, as its motors would.
+      const btBroadphaseProxy* oh = other->getBroadphaseHandle();
+      if (!kin->isKinematicObject() || !oh || other->isKinematicObject()) continue;
+      const bool fixed = (oh->m_collisionFilterGroup & btBroadphaseProxy::StaticFilter) != 0;
+      const btScalar limit = fixed ? -0.001 : -0.004;
+      // Only a link moving further in stalls: one backing out of a contact goes free.
+      const btRigidBody* kb = btRigidBody::upcast(kin);
+      auto approaching = [&](const btManifoldPoint& cp) {
+        const btVector3 p = kin == o0 ? cp.getPositionWorldOnA() : cp.getPositionWorldOnB();
+        const btVector3 v = kb->getVelocityInLocalPoint(p - kb->getCenterOfMassPosition());
+        const btScalar vn = v.dot(cp.m_normalWorldOnB);  // B's normal points from B to A
+        return kin == o0 ? vn < 0 : vn > 0;
+      };
+      bool in = false;
+      for (int c = 0; c < pm->getNumContacts() && !in; ++c)
+        in = approaching(pm->getContactPoint(c));
+      if (!in) continue;
+      bool deep = false;
+      for (int c = 0; c < pm->getNumContacts() && !deep; ++c)
+        deep = pm->getContactPoint(c).getDistance() < limit;
+      // A jointed body pushed past its joint's limit (a door shoved against its stop, which an
+      // infinite-mass link always wins) stalls the arm the same way.
+      int om = 0, olink = 0;
+      if (!deep && pm->getNumContacts() > 0 && !fixed && locate(other->getUserIndex(), om, olink) &&
+          olink >= 0 && !spec.multibodies[static_cast<size_t>(om)].kinematic) {
+        const LinkSpec& ol =
+            spec.multibodies[static_cast<size_t>(om)].links[static_cast<size_t>(olink)];
+        const float q = static_cast<float>(w.mbs[static_cast<size_t>(om)]->getJointPos(olink));
+        deep = ol.lower < ol.upper && (q < ol.lower - 0.01f || q > ol.upper + 0.01f);
+      }
+      int m = 0, link = 0;
+      if (!deep || !locate(kin->getUserIndex(), m, link)) continue;
+      if (link < 0 || !spec.multibodies[static_cast<size_t>(m)]
+                           .links[static_cast<size_t>(link)]
+                           .stops_at_static)
+        continue;
+      btMultiBody* mb = w.mbs[static_cast<size_t>(m)].get();
+      for (int j = 0; j < mb->getNumLinks(); ++j) {
+        if (spec.multibodies[static_cast<size_t>(m)].links[static_cast<size_t>(j)].joint ==
+            JointType::kFixed)
+          continue;
+        const size_t slot = static_cast<size_t>(mb_joint_offset[static_cast<size_t>(m)] + j);
+        mb->setJointPos(j, w.kin_prev[slot]);
+        w.kin_qd[slot] = 0;
+      }
+      place_kinematic(w, static_cast<size_t>(m), true);
+      ++w.stalls;
+    }
+  }
   for (size_t j = 0; j < w.kin_push.size(); ++j) w.kin_push[j] = 0;
   btDispatcher* d = w.world->getDispatcher();
   const int n = d->getNumManifolds();
@@ -622,8 +689,14 @@ bool PhysicsWorlds::Impl::quiet(const EnvWorld& w) const {
     k->getCollisionShape()->getAabb(k->getWorldTransform(), kmin, kmax);
     kmin -= grow;
     kmax += grow;
+    const bool stops =
+        k->getBroadphaseHandle() &&
+        (k->getBroadphaseHandle()->m_collisionFilterMask & btBroadphaseProxy::StaticFilter) != 0;
     for (const btCollisionObject* o : w.body_objects) {
-      if (!o || o->isStaticOrKinematicObject() || !o->getBroadphaseHandle()) continue;
+      if (!o || o->isKinematicObject() || !o->getBroadphaseHandle()) continue;
+      const bool fixed =
+          (o->getBroadphaseHandle()->m_collisionFilterGroup & btBroadphaseProxy::StaticFilter) != 0;
+      if (fixed && !stops) continue;
       const btBroadphaseProxy* h = o->getBroadphaseHandle();
       if (TestAabbAgainstAabb2(kmin, kmax, h->m_aabbMin, h->m_aabbMax)) return false;
     }

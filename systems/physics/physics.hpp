@@ -45,6 +45,11 @@ struct LinkSpec {
   float inertia[3] = {0, 0, 0};   ///< principal inertia at the COM, axes of the link frame
   std::vector<Primitive> shapes;  ///< collision shapes in the link frame
   float friction = 0.8f;
+  /// Kinematic multibodies: this link meeting static geometry (deeper than 1 mm), or a dynamic
+  /// body that could not get out of its way (4 mm deep: a door against its stop), undoes its
+  /// multibody's joint motion of that step, so the chain stalls there as furniture would stop a
+  /// dynamic arm (a kinematic link otherwise passes through static bodies).
+  bool stops_at_static = false;
 };
 
 /// A tree of links on a base; a fixed base (mass 0) does not move.

@@ -94,31 +94,36 @@ TEST_CASE("each skill alone does its sub-task from >= 95 % of 20 randomised star
   }
 }
 
-TEST_CASE("a skill run out of order fails physically") {
+TEST_CASE("a skill run out of order fails physically, with either arm model") {
   Executor exec(2);
-  roman::Config cfg;  // case 7: drawer shut, cover on, door shut
-  RomanEnv env(cfg, 4, exec);
-  env.reset(7);
-  const auto& lab = env.lab();
-  const int vial = env.physics().rigid_body_index(lab.vial_rb);
-  const int rack = env.physics().rigid_body_index(lab.rack_rb);
-  float vial0[3], rack0[3];
-  std::memcpy(vial0, env.body_poses(0)[static_cast<size_t>(vial)].pos, sizeof vial0);
-  std::memcpy(rack0, env.body_poses(1)[static_cast<size_t>(rack)].pos, sizeof rack0);
-  // Envs 0, 2: PickInsert with the drawer shut; envs 1, 3: PickPlace with the door shut.
-  std::vector<int32_t> act = {roman::kPickInsert, roman::kPickPlace, roman::kPickInsert,
-                              roman::kPickPlace};
-  for (int d = 0; d < 10; ++d) env.step(act);
-  for (int i : {0, 2}) {
-    CHECK_FALSE(env.oi(i).vial_in_rack);
-    const float* v = env.body_poses(i)[static_cast<size_t>(vial)].pos;
-    CHECK(std::abs(v[0] - vial0[0]) + std::abs(v[1] - vial0[1]) < 0.01f);  // still in the box
-    CHECK(v[2] < 0.1f);
-  }
-  for (int i : {1, 3}) {
-    CHECK_FALSE(env.oi(i).rack_placed);
-    const float* r = env.body_poses(i)[static_cast<size_t>(rack)].pos;
-    CHECK(std::abs(r[0] - rack0[0]) + std::abs(r[1] - rack0[1]) < 0.02f);  // still in the cabinet
+  for (roman::ArmMode arm : {roman::ArmMode::kDynamic, roman::ArmMode::kKinematic}) {
+    const std::string mode = roman::arm_mode_name(arm);
+    CAPTURE(mode);
+    roman::Config cfg;  // case 7: drawer shut, cover on, door shut
+    cfg.arm = arm;
+    RomanEnv env(cfg, 4, exec);
+    env.reset(7);
+    const auto& lab = env.lab();
+    const int vial = env.physics().rigid_body_index(lab.vial_rb);
+    const int rack = env.physics().rigid_body_index(lab.rack_rb);
+    float vial0[3], rack0[3];
+    std::memcpy(vial0, env.body_poses(0)[static_cast<size_t>(vial)].pos, sizeof vial0);
+    std::memcpy(rack0, env.body_poses(1)[static_cast<size_t>(rack)].pos, sizeof rack0);
+    // Envs 0, 2: PickInsert with the drawer shut; envs 1, 3: PickPlace with the door shut.
+    std::vector<int32_t> act = {roman::kPickInsert, roman::kPickPlace, roman::kPickInsert,
+                                roman::kPickPlace};
+    for (int d = 0; d < 10; ++d) env.step(act);
+    for (int i : {0, 2}) {
+      CHECK_FALSE(env.oi(i).vial_in_rack);
+      const float* v = env.body_poses(i)[static_cast<size_t>(vial)].pos;
+      CHECK(std::abs(v[0] - vial0[0]) + std::abs(v[1] - vial0[1]) < 0.01f);  // still in the box
+      CHECK(v[2] < 0.1f);
+    }
+    for (int i : {1, 3}) {
+      CHECK_FALSE(env.oi(i).rack_placed);
+      const float* r = env.body_poses(i)[static_cast<size_t>(rack)].pos;
+      CHECK(std::abs(r[0] - rack0[0]) + std::abs(r[1] - rack0[1]) < 0.02f);  // still in the cabinet
+    }
   }
 }
 
