@@ -116,7 +116,9 @@ void RomanEnv::add_systems() {
             for (int i = b; i < e; ++i) {
               const size_t u = static_cast<size_t>(i);
               SkillState& s = skills[u];
-              if (s.skill == act[i]) {  // selected again: go on where it was
+              // Selected again while its plan runs: go on where it was. A finished plan starts
+              // afresh (a press that missed the button is tried again).
+              if (s.skill == act[i] && s.phase < s.num_phases) {
                 ++s.decisions;
                 continue;
               }
