@@ -116,9 +116,8 @@ void RomanEnv::add_systems() {
             for (int i = b; i < e; ++i) {
               const size_t u = static_cast<size_t>(i);
               SkillState& s = skills[u];
-              // Selected again while its plan runs: go on where it was. A finished plan starts
-              // afresh (a press that missed the button is tried again).
-              if (s.skill == act[i] && s.phase < s.num_phases) {
+              // Selected again: go on where it was (a finished plan stays finished).
+              if (s.skill == act[i]) {
                 ++s.decisions;
                 continue;
               }
