@@ -227,12 +227,6 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
   if (s.grasp_object < 0) s.retry_phase = -1;  // nothing to grasp, nothing to retry
 }
 
-int grasp_phase(const comp::SkillState& s) {
-  for (int i = 0; i < s.num_phases; ++i)
-    if (s.kind[i] == static_cast<uint8_t>(PhaseKind::kGrasp)) return i;
-  return -1;
-}
-
 bool follow_estimate(const comp::Perception& per, comp::SkillState& s) {
   if (s.phase >= s.num_phases) return false;
   bool moved = false;

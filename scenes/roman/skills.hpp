@@ -23,7 +23,4 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
 /// planned. Returns true when it moved them.
 bool follow_estimate(const comp::Perception& per, comp::SkillState& s);
 
-/// Index of the first grasp phase of the plan, or -1.
-int grasp_phase(const comp::SkillState& s);
-
 }  // namespace ige::roman

@@ -82,10 +82,8 @@ struct EnvWorld {
   btMatrix3x3 grasp_frame_in_holder = btMatrix3x3::getIdentity();
   bool grasp_rigid = false;
   int grasp_body = -1;
-  // Steps skipped by the quiet fast path (PhysicsWorlds::step), and whether the last step was one.
-  uint64_t skipped = 0;
+  // Whether the last step took the quiet path (PhysicsWorlds::step).
   bool quiet = false;
-  uint64_t stalls = 0;  // steps a stopping kinematic link was sent back from static geometry
   btAlignedObjectArray<btQuaternion> scratch_q;
   btAlignedObjectArray<btVector3> scratch_m;
 };
@@ -102,7 +100,6 @@ struct PhysicsWorlds::Impl {
   std::vector<btVector3> body_com;            // link-frame COM offset per body index
   std::vector<std::unique_ptr<EnvWorld>> envs;
   bool any_kinematic = false;
-  bool skip_quiet = true;        // spec.skip_quiet_steps
   bool any_static_stop = false;  // a kinematic link has stops_at_static
   // Per body index: the joint slot of a force-limited kinematic prismatic link, else -1.
   std::vector<int> gripper_slot;
@@ -304,7 +301,6 @@ PhysicsWorlds::PhysicsWorlds(const WorldSpec& spec, int num_envs)
              "every PhysicsWorlds of a process uses one sleep_after_s (Bullet keeps it global)");
   Impl& s = *impl_;
   s.spec = spec;
-  s.skip_quiet = spec.skip_quiet_steps;
   s.num_envs = num_envs;
   for (const auto& ms : spec.multibodies) {
     s.mb_body_offset.push_back(s.bodies);
@@ -628,7 +624,6 @@ void PhysicsWorlds::Impl::kinematic_poststep(EnvWorld& w) const {
         w.kin_qd[slot] = 0;
       }
       place_kinematic(w, static_cast<size_t>(m), true);
-      ++w.stalls;
     }
   }
   for (size_t j = 0; j < w.kin_push.size(); ++j) w.kin_push[j] = 0;
@@ -720,7 +715,6 @@ void PhysicsWorlds::Impl::quiet_step(EnvWorld& w) const {
   for (auto& mb : w.mbs) mb->clearForcesAndTorques();  // forces given for this step lapse
   std::fill(w.kin_push.begin(), w.kin_push.end(), 0.0f);
   w.quiet = true;
-  ++w.skipped;
 }
 
 void PhysicsWorlds::step(int env) {
@@ -728,7 +722,7 @@ void PhysicsWorlds::step(int env) {
   EnvWorld& w = *s.envs[static_cast<size_t>(env)];
   if (s.any_kinematic) {
     s.kinematic_prestep(w);
-    if (s.skip_quiet && s.quiet(w)) {
+    if (s.spec.skip_quiet_steps && s.quiet(w)) {
       s.quiet_step(w);
       return;
     }
@@ -750,9 +744,6 @@ void PhysicsWorlds::step(int env) {
   }
 }
 
-uint64_t PhysicsWorlds::quiet_steps(int env) const {
-  return impl_->envs[static_cast<size_t>(env)]->skipped;
-}
 
 void PhysicsWorlds::raw_step(int env, int steps) {
   btMultiBodyDynamicsWorld* world = impl_->envs[static_cast<size_t>(env)]->world.get();

@@ -148,8 +148,6 @@ class PhysicsWorlds {
 
   /// One step of dt.
   void step(int env);
-  /// Steps of env `env` that took the quiet path (WorldSpec::skip_quiet_steps).
-  uint64_t quiet_steps(int env) const;
   /// The bare loop a raw Bullet program would run: stepSimulation `steps` times, nothing else
   /// (kinematic joints do not move).
   void raw_step(int env, int steps);
