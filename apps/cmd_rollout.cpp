@@ -4,8 +4,10 @@
 #include "apps/actions_arg.hpp"
 #include "apps/command.hpp"
 #include "apps/rollout_fields.hpp"
+#include "engine/error.hpp"
 #include "engine/executor.hpp"
 #include "scenes/registry.hpp"
+#include "scenes/roman/roman_env.hpp"
 
 namespace ige::app {
 namespace {
@@ -13,6 +15,7 @@ namespace {
 struct RolloutOptions {
   SceneFlags scene;
   std::string actions;
+  std::string policy = "actions";
   uint64_t seed = 0;
   bool json = false;
 };
@@ -20,10 +23,22 @@ struct RolloutOptions {
 void run_rollout(const RolloutOptions& o) {
   Executor exec(1);
   auto env = make_env(o.scene.scene(), o.scene.args(), 1, exec);
-  auto actions = parse_actions(o.actions, env->action_space().n, env->task().action_names);
+  const auto* roman_env = dynamic_cast<const roman::RomanEnv*>(env.get());
+  const bool oracle = o.policy == "oracle";
+  if (!oracle && o.policy != "actions")
+    throw UsageError("--policy: unknown policy '" + o.policy + "'; allowed: actions, oracle");
+  if (oracle && !roman_env)
+    throw UsageError("--policy oracle: only --scene roman has an oracle; use --actions");
+  if (oracle && !o.actions.empty())
+    throw UsageError("--policy oracle plays one episode by itself; drop --actions");
+  if (!oracle && o.actions.empty())
+    throw UsageError("--actions is required (or --policy oracle with --scene roman)");
+  std::vector<int32_t> actions;
+  if (!oracle) actions = parse_actions(o.actions, env->action_space().n, env->task().action_names);
   env->reset(o.seed);
   int t = 0, episode = 0;
-  for (int32_t a : actions) {
+  for (size_t k = 0; oracle ? episode == 0 : k < actions.size(); ++k) {
+    const int32_t a = oracle ? roman::oracle_action(roman_env->oi(0)) : actions[k];
     env->step(std::span<const int32_t>(&a, 1));
     ++t;
     nlohmann::json row;
@@ -53,10 +68,14 @@ CommandRegistrar reg("rollout", [](CLI::App& app) {
       "rollout",
       "Play one env instance through --actions and print one line per step: t (steps into the "
       "episode after this step), reward, terminated, truncated and the scene's state after the "
-      "step (deepsea: row, col). A finished episode restarts and the list goes on.");
+      "step (deepsea: row, col). A finished episode restarts and the list goes on. With --policy "
+      "oracle (roman) the oracle plays one episode instead.");
   o->scene.add_to(cmd);
-  cmd->add_option("--actions", o->actions, "Comma-separated action indices, e.g. 1,0,1")
-      ->required();
+  cmd->add_option("--actions", o->actions, "Comma-separated action indices, e.g. 1,0,1");
+  cmd->add_option("--policy", o->policy,
+                  "actions (play --actions) or oracle (roman: the next skill the case needs, "
+                  "from the true OI states, for one episode)")
+      ->capture_default_str();
   cmd->add_option("--seed", o->seed, "Seed of the env's random stream")->capture_default_str();
   cmd->add_flag("--json", o->json, "One JSON object per line");
   cmd->callback([o] { run_rollout(*o); });

@@ -35,8 +35,8 @@ void SceneFlags::add_to(CLI::App* cmd, const std::string& default_scene) {
       {"skill-noise-cm",
        "roman: std of the noise on what the skills perceive, 0 to 2 cm (default 0.5, ROMAN's)"},
       {"arm",
-       "roman: dynamic (the full Bullet multibody, default) or kinematic (about 4x faster; its "
-       "links pass through static furniture, see the README)"},
+       "roman: dynamic (the full Bullet multibody, default) or kinematic (about 4x faster; "
+       "stiff joints integrated from the IK command, validated against dynamic in the README)"},
       {"perception", "roman: camera (Embree ray casts, default) or truth (ground-truth rule)"},
       {"decision-steps", "roman: physics steps per decision (default 1000)"},
       {"physics-hz", "roman: physics rate in Hz (default 1000)"},

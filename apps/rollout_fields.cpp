@@ -34,6 +34,15 @@ void add_rollout_fields(const VecEnv& env, int i, nlohmann::json& row) {
     const bool done = env.terminated()[u] || env.truncated()[u];
     auto obs = (done ? env.final_observations() : env.observations()).subspan(u * d, d);
     row["obs"] = std::vector<float>(obs.begin(), obs.end());
+    // The true anchor positions (m); not on an episode's last step (the env has reset by then).
+    if (!done) {
+      float pos[comp::kNumPerceived][3];
+      re->true_positions(i, pos);
+      nlohmann::json tp = nlohmann::json::object();
+      for (int k = 0; k < comp::kNumPerceived; ++k)
+        tp[roman::perceived_name(k)] = {pos[k][0], pos[k][1], pos[k][2]};
+      row["true_pos"] = tp;
+    }
   }
 #endif
 }

@@ -103,7 +103,7 @@ void RomanEnv::add_systems() {
   // act: start the chosen skill (a new one lets go of what the last one held) or go on with it.
   schedule().add(SystemDesc{
       .name = "act",
-      .reads = ids<ActionBuffer, Perception, HandState>(),
+      .reads = ids<ActionBuffer, Perception, HandState, ObjectsOfInterest>(),
       .writes = ids<SkillState, BulletState>(),
       .fn =
           [this](int b, int e) {
@@ -111,13 +111,17 @@ void RomanEnv::add_systems() {
             auto skills = world().column<SkillState>(robot_);
             const auto per = std::as_const(world()).column<Perception>(robot_);
             const auto hand = std::as_const(world()).column<HandState>(robot_);
+            const auto oi = std::as_const(world()).column<ObjectsOfInterest>(robot_);
             const SkillBodies bodies{ids_.drawer_body, ids_.door_body, ids_.cover_body,
                                      ids_.vial_body, ids_.rack_body};
             for (int i = b; i < e; ++i) {
               const size_t u = static_cast<size_t>(i);
               SkillState& s = skills[u];
-              // Selected again: go on where it was (a finished plan stays finished).
-              if (s.skill == act[i]) {
+              // Selected again: go on where it was. A finished plan whose sub-task is still not
+              // done (skill k does OI state k) starts afresh from what the camera sees now, as
+              // a robot tries a missed press or a dropped vial again; a done one stays finished.
+              const bool finished = s.phase >= s.num_phases;
+              if (s.skill == act[i] && !(finished && !oi_bit(oi[u], act[i]))) {
                 ++s.decisions;
                 continue;
               }

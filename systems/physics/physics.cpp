@@ -568,6 +568,10 @@ void PhysicsWorlds::Impl::kinematic_poststep(EnvWorld& w) const {
   // clamping the row there; re-enabling it keeps the clamp and drops the break (a grasp slips).
   if (w.grasp_typed && !w.grasp_typed->isEnabled()) w.grasp_typed->setEnabled(true);
   // A stopping link inside static geometry: the chain goes back to where it was (stalled).
+  // The rigid body a kinematic link holds stalls its chain the same way: the held object is
+  // pushed by an infinite-mass hand, so without this it would be crushed into what it meets
+  // and squeezed out of the grasp, where a dynamic arm would stop against it.
+  const btCollisionObject* held = w.grasp_typed ? &w.grasp_typed->getRigidBodyB() : nullptr;
   if (any_static_stop) {
     btDispatcher* d = w.world->getDispatcher();
     for (int i = 0; i < d->getNumManifolds(); ++i) {
@@ -575,16 +579,19 @@ void PhysicsWorlds::Impl::kinematic_poststep(EnvWorld& w) const {
       const btCollisionObject* o0 = pm->getBody0();
       const btCollisionObject* o1 = pm->getBody1();
       const btCollisionObject* kin = o0->isKinematicObject() ? o0 : o1;
+      if (held && !kin->isKinematicObject() && (o0 == held || o1 == held)) kin = held;
       const btCollisionObject* other = kin == o0 ? o1 : o0;
+      const bool by_held = kin == held;
       // Static by its broadphase group (a fixed multibody base's collider has no static flag). A
       // dynamic body the link has pushed 4 mm deep into could not get out of the way (a door
       // against its stop): that stalls the arm too, as its motors would.
       const btBroadphaseProxy* oh = other->getBroadphaseHandle();
-      if (!kin->isKinematicObject() || !oh || other->isKinematicObject()) continue;
+      if ((!kin->isKinematicObject() && !by_held) || !oh || other->isKinematicObject()) continue;
       const bool fixed = (oh->m_collisionFilterGroup & btBroadphaseProxy::StaticFilter) != 0;
       const btScalar limit = fixed ? -0.001 : -0.004;
-      // Only a link moving further in stalls: one backing out of a contact goes free.
-      const btRigidBody* kb = btRigidBody::upcast(kin);
+      // Only a link moving further in stalls: one backing out of a contact goes free. A held
+      // object moves with its holder.
+      const btRigidBody* kb = by_held ? &w.grasp_typed->getRigidBodyA() : btRigidBody::upcast(kin);
       auto approaching = [&](const btManifoldPoint& cp) {
         const btVector3 p = kin == o0 ? cp.getPositionWorldOnA() : cp.getPositionWorldOnB();
         const btVector3 v = kb->getVelocityInLocalPoint(p - kb->getCenterOfMassPosition());
@@ -609,7 +616,7 @@ void PhysicsWorlds::Impl::kinematic_poststep(EnvWorld& w) const {
         deep = ol.lower < ol.upper && (q < ol.lower - 0.01f || q > ol.upper + 0.01f);
       }
       int m = 0, link = 0;
-      if (!deep || !locate(kin->getUserIndex(), m, link)) continue;
+      if (!deep || !locate(kb->getUserIndex(), m, link)) continue;
       if (link < 0 || !spec.multibodies[static_cast<size_t>(m)]
                            .links[static_cast<size_t>(link)]
                            .stops_at_static)
@@ -743,7 +750,6 @@ void PhysicsWorlds::step(int env) {
     }
   }
 }
-
 
 void PhysicsWorlds::raw_step(int env, int steps) {
   btMultiBodyDynamicsWorld* world = impl_->envs[static_cast<size_t>(env)]->world.get();

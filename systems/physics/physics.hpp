@@ -48,7 +48,8 @@ struct LinkSpec {
   /// Kinematic multibodies: this link meeting static geometry (deeper than 1 mm), or a dynamic
   /// body that could not get out of its way (4 mm deep: a door against its stop), undoes its
   /// multibody's joint motion of that step, so the chain stalls there as furniture would stop a
-  /// dynamic arm (a kinematic link otherwise passes through static bodies).
+  /// dynamic arm (a kinematic link otherwise passes through static bodies). A rigid body this
+  /// link holds by a grasp counts as part of it (a held vial pressed onto a holder's rim).
   bool stops_at_static = false;
 };
 

@@ -127,6 +127,35 @@ TEST_CASE("a skill run out of order fails physically, with either arm model") {
   }
 }
 
+TEST_CASE("a finished skill selected again starts afresh until its sub-task is done") {
+  Executor exec(2);
+  roman::Config cfg;  // case 7: PickInsert with the drawer shut cannot succeed
+  cfg.arm = roman::ArmMode::kKinematic;
+  RomanEnv env(cfg, 2, exec);
+  env.reset(3);
+  std::vector<int32_t> act = {roman::kPickInsert, roman::kPickInsert};
+  env.step(act);
+  REQUIRE(env.skill(0).num_phases > 0);
+  int d = 0;
+  for (; d < 40 && env.skill(0).phase < env.skill(0).num_phases; ++d) env.step(act);
+  REQUIRE(env.skill(0).phase >= env.skill(0).num_phases);  // the plan ran out, vial not racked
+  REQUIRE_FALSE(env.oi(0).vial_in_rack);
+  env.step(act);
+  CHECK(env.skill(0).decisions == 1);  // planned again from what the camera sees now
+  CHECK(env.skill(0).phase < env.skill(0).num_phases);
+
+  // Pull opens the drawer: once its plan ran out, selecting it again goes on doing nothing.
+  std::vector<int32_t> pull = {roman::kPull, roman::kPull};
+  for (d = 0; d < 20 && !(env.oi(1).drawer_open && env.skill(1).phase >= env.skill(1).num_phases);
+       ++d)
+    env.step(pull);
+  REQUIRE(env.oi(1).drawer_open);
+  REQUIRE(env.skill(1).phase >= env.skill(1).num_phases);
+  const int before = env.skill(1).decisions;
+  env.step(pull);
+  CHECK(env.skill(1).decisions == before + 1);  // done: it stays finished
+}
+
 TEST_CASE("visibility follows the scene: hidden in the shut drawer and cabinet, seen when out") {
   Executor exec(1);
   roman::Config c7;
