@@ -82,8 +82,12 @@ struct EnvWorld {
   btMatrix3x3 grasp_frame_in_holder = btMatrix3x3::getIdentity();
   bool grasp_rigid = false;
   int grasp_body = -1;
-  // Whether the last step took the quiet path (PhysicsWorlds::step).
+  // Whether the last step took the quiet path (PhysicsWorlds::step); with `carry`, a carry step,
+  // the held body at `carry_rel` in its holder's frame.
   bool quiet = false;
+  bool carry = false;
+  btTransform carry_rel = btTransform::getIdentity();
+  uint64_t skipped = 0;  // steps that took the quiet path
   btAlignedObjectArray<btQuaternion> scratch_q;
   btAlignedObjectArray<btVector3> scratch_m;
 };
@@ -143,6 +147,10 @@ struct PhysicsWorlds::Impl {
   void kinematic_prestep(EnvWorld& w) const;
   bool quiet(const EnvWorld& w) const;
   void quiet_step(EnvWorld& w) const;
+  // The body a kinematic link holds rigidly (a rigid body), or null.
+  const btRigidBody* rigid_held(const EnvWorld& w) const {
+    return w.grasp_typed && w.grasp_rigid ? &w.grasp_typed->getRigidBodyB() : nullptr;
+  }
   // After a step: grasps held by kinematic links re-armed, gripper contact forces measured.
   void kinematic_poststep(EnvWorld& w) const;
 };
@@ -677,14 +685,38 @@ void PhysicsWorlds::Impl::kinematic_poststep(EnvWorld& w) const {
 // multibody asleep, no grasp, and no kinematic link's box (grown by a margin) overlapping a
 // dynamic body's. A Bullet step would then only move the kinematic links and find no contact.
 bool PhysicsWorlds::Impl::quiet(const EnvWorld& w) const {
-  if (w.grasp || w.grasp_typed) return false;
+  const btRigidBody* held = rigid_held(w);
+  if (w.grasp || (w.grasp_typed && !held)) return false;
   for (size_t m = 0; m < w.mbs.size(); ++m)
     if (!spec.multibodies[m].kinematic && w.mbs[m]->getNumLinks() > 0 && w.mbs[m]->isAwake())
       return false;
   for (const auto& r : w.rigids)
-    if (r->getInvMass() > 0 && r->getActivationState() != ISLAND_SLEEPING) return false;
+    if (r.get() != held && r->getInvMass() > 0 && r->getActivationState() != ISLAND_SLEEPING)
+      return false;
   constexpr btScalar kMargin = 0.02;  // m: 20 steps at 1 m/s before a contact could start
   const btVector3 grow(kMargin, kMargin, kMargin);
+  if (held) {
+    // Carried: the held body must sit still in the grasp (it then moves as a part of its holder)
+    // and be clear of everything but its holder's links, static bodies included.
+    const btRigidBody& holder = w.grasp_typed->getRigidBodyA();
+    if (!w.carry) {
+      const btVector3 rel = held->getLinearVelocity() -
+                            holder.getVelocityInLocalPoint(held->getCenterOfMassPosition() -
+                                                           holder.getCenterOfMassPosition());
+      if (rel.length2() > 1e-4 ||
+          (held->getAngularVelocity() - holder.getAngularVelocity()).length2() > 1e-2)
+        return false;
+    }
+    btVector3 hmin, hmax;
+    held->getCollisionShape()->getAabb(held->getWorldTransform(), hmin, hmax);
+    hmin -= grow;
+    hmax += grow;
+    for (const btCollisionObject* o : w.body_objects) {
+      if (!o || o == held || o->isKinematicObject() || !o->getBroadphaseHandle()) continue;
+      const btBroadphaseProxy* h = o->getBroadphaseHandle();
+      if (TestAabbAgainstAabb2(hmin, hmax, h->m_aabbMin, h->m_aabbMax)) return false;
+    }
+  }
   for (const btRigidBody* k : w.kin_body) {
     if (!k) continue;
     btVector3 kmin, kmax;
@@ -695,7 +727,7 @@ bool PhysicsWorlds::Impl::quiet(const EnvWorld& w) const {
         k->getBroadphaseHandle() &&
         (k->getBroadphaseHandle()->m_collisionFilterMask & btBroadphaseProxy::StaticFilter) != 0;
     for (const btCollisionObject* o : w.body_objects) {
-      if (!o || o->isKinematicObject() || !o->getBroadphaseHandle()) continue;
+      if (!o || o == held || o->isKinematicObject() || !o->getBroadphaseHandle()) continue;
       const bool fixed =
           (o->getBroadphaseHandle()->m_collisionFilterGroup & btBroadphaseProxy::StaticFilter) != 0;
       if (fixed && !stops) continue;
@@ -707,21 +739,42 @@ bool PhysicsWorlds::Impl::quiet(const EnvWorld& w) const {
 }
 
 // The quiet step: the kinematic links are where prestep put them, with the one-step velocity
-// Bullet would have given them; contacts of kinematic links are gone (none is within reach).
+// Bullet would have given them; contacts of kinematic links are gone (none is within reach). A
+// rigidly held body moves with its holder as if welded to it (the grasp's fixed constraint
+// holds it there), at the holder's velocity; its contacts with the fingers stay as they were.
 void PhysicsWorlds::Impl::quiet_step(EnvWorld& w) const {
   for (btRigidBody* k : w.kin_body)
     if (k) k->saveKinematicState(spec.dt);
-  if (!w.quiet) {  // entering: drop the manifolds of kinematic links from before
+  btRigidBody* held = const_cast<btRigidBody*>(rigid_held(w));
+  if (!w.quiet || w.carry != (held != nullptr)) {
+    // Entering: drop the manifolds of kinematic links from before, but the held body's.
     btDispatcher* d = w.world->getDispatcher();
     for (int i = d->getNumManifolds() - 1; i >= 0; --i) {
       btPersistentManifold* pm = d->getManifoldByIndexInternal(i);
+      if (held && (pm->getBody0() == held || pm->getBody1() == held)) continue;
       if (pm->getBody0()->isKinematicObject() || pm->getBody1()->isKinematicObject())
         pm->clearManifold();
     }
+    if (held)
+      w.carry_rel =
+          w.grasp_typed->getRigidBodyA().getWorldTransform().inverse() * held->getWorldTransform();
+  }
+  if (held) {
+    const btRigidBody& holder = w.grasp_typed->getRigidBodyA();
+    const btTransform t = holder.getWorldTransform() * w.carry_rel;
+    held->setWorldTransform(t);
+    held->setInterpolationWorldTransform(t);
+    held->setLinearVelocity(
+        holder.getVelocityInLocalPoint(t.getOrigin() - holder.getCenterOfMassPosition()));
+    held->setAngularVelocity(holder.getAngularVelocity());
+    held->setInterpolationLinearVelocity(held->getLinearVelocity());
+    held->setInterpolationAngularVelocity(held->getAngularVelocity());
   }
   for (auto& mb : w.mbs) mb->clearForcesAndTorques();  // forces given for this step lapse
   std::fill(w.kin_push.begin(), w.kin_push.end(), 0.0f);
   w.quiet = true;
+  w.carry = held != nullptr;
+  ++w.skipped;
 }
 
 void PhysicsWorlds::step(int env) {
@@ -735,6 +788,7 @@ void PhysicsWorlds::step(int env) {
     }
   }
   w.quiet = false;
+  w.carry = false;
   w.world->stepSimulation(s.spec.dt, 0, s.spec.dt);
   if (s.any_kinematic) {
     s.kinematic_poststep(w);
@@ -749,6 +803,10 @@ void PhysicsWorlds::step(int env) {
       if (a > kMaxSpin) r->setAngularVelocity(r->getAngularVelocity() * (kMaxSpin / a));
     }
   }
+}
+
+uint64_t PhysicsWorlds::skipped_steps(int env) const {
+  return impl_->envs[static_cast<size_t>(env)]->skipped;
 }
 
 void PhysicsWorlds::raw_step(int env, int steps) {

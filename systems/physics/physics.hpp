@@ -102,7 +102,9 @@ struct WorldSpec {
   float sleep_after_s = 0.3f;
   /// With a kinematic multibody: a step in which every dynamic body is asleep, nothing is grasped
   /// and no kinematic link is within 2 cm of a dynamic body only moves the kinematic links (no
-  /// Bullet step; the result is what the step would give: no contact can start there).
+  /// Bullet step; the result is what the step would give: no contact can start there). The same
+  /// when the grasp is a kinematic link's rigid grasp of a rigid body that sits still in it and
+  /// is 2 cm clear of every other body (carried): the body then moves welded to its holder.
   bool skip_quiet_steps = true;
   std::vector<MultiBodySpec> multibodies;
   std::vector<RigidBodySpec> bodies;
@@ -149,6 +151,8 @@ class PhysicsWorlds {
 
   /// One step of dt.
   void step(int env);
+  /// Steps of env `env` so far that took the quiet path (WorldSpec::skip_quiet_steps).
+  uint64_t skipped_steps(int env) const;
   /// The bare loop a raw Bullet program would run: stepSimulation `steps` times, nothing else
   /// (kinematic joints do not move).
   void raw_step(int env, int steps);

@@ -308,6 +308,48 @@ TEST_CASE("a grasped box follows the hand and falls when released, in both modes
   }
 }
 
+TEST_CASE(
+    "a box carried clear of everything skips Bullet's step and ends where a full step puts it") {
+  float end[2][7];
+  uint64_t skipped[2];
+  for (int skip = 0; skip < 2; ++skip) {
+    CAPTURE(skip);
+    WorldSpec spec = lab_spec(true);
+    spec.skip_quiet_steps = skip != 0;
+    Lab lab(spec);
+    lab.place(0, 0, 0, 0.09f);
+    lab.steps(0, 600);  // the drawer and the button fall asleep
+    lab.velocity(0, kLeft, -0.1f);
+    lab.velocity(0, kRight, -0.1f);
+    lab.steps(0, 300);
+    lab.velocity(0, kLeft, 0);
+    lab.velocity(0, kRight, 0);
+    const float pivot[3] = {0, 0, 0.03f};
+    REQUIRE(lab.w.attach(0, lab.body(kHand), lab.box(), true, pivot, 150));
+    const uint64_t before = lab.w.skipped_steps(0);
+    lab.velocity(0, kZ, 0.2f);
+    lab.steps(0, 500);  // 10 cm up
+    lab.velocity(0, kZ, 0);
+    lab.velocity(0, kX, 0.2f);
+    lab.velocity(0, kYaw, 1.0f);
+    lab.steps(0, 500);  // 10 cm along x, turning half a radian
+    lab.velocity(0, kX, 0);
+    lab.velocity(0, kYaw, 0);
+    lab.steps(0, 100);
+    skipped[skip] = lab.w.skipped_steps(0) - before;
+    std::memcpy(end[skip], lab.pose(lab.box()).pos, 3 * sizeof(float));
+    std::memcpy(end[skip] + 3, lab.pose(lab.box()).quat, 4 * sizeof(float));
+    CHECK(end[skip][2] == doctest::Approx(0.12f).epsilon(0.05));
+    CHECK(end[skip][0] == doctest::Approx(0.1f).epsilon(0.1));
+  }
+  CHECK(skipped[0] == 0);
+  CHECK(skipped[1] > 800);  // the carry, once 2 cm clear of the ground
+  for (int k = 0; k < 3; ++k) CHECK(std::abs(end[1][k] - end[0][k]) < 0.002f);
+  float dot = 0;
+  for (int k = 0; k < 4; ++k) dot += end[0][3 + k] * end[1][3 + k];
+  CHECK(std::abs(dot) > 0.9995f);  // within 3 degrees
+}
+
 TEST_CASE("a grasp holds no more than max_force: beyond it the object slips, still attached") {
   for (bool kinematic : {true, false}) {
     CAPTURE(mode_name(kinematic));
