@@ -76,10 +76,13 @@ Answer rate_grid(const std::smatch& agent, const std::smatch& goal,
 }
 
 // `first`: the case's first sub-task (case c runs the last c skills; the earlier sub-tasks are
-// done at the start and are not the agent's business, even if a skill disturbs them).
+// done at the start and are not the agent's business, even if a skill disturbs them). Once the
+// case's sub-tasks are all done the episode is not over until the whole chain is (and, in case 7,
+// the hand is home), so the skill rated then is the oracle's (scenes/roman/task.cpp): the first
+// unfinished sub-task of the whole chain, or Button, whose plan ends with the hand back home.
 Answer rate_roman(const std::string& state, const std::vector<std::string>& actions, int first) {
   Answer a;
-  int next = -1;
+  int next = -1, any = -1;
   for (int k = 0; k < 7; ++k) {
     std::string tok = std::string(kRomanStates[k]) + "=";
     size_t i = state.find(tok);
@@ -89,10 +92,18 @@ Answer rate_roman(const std::string& state, const std::vector<std::string>& acti
     }
     bool done = state.compare(i + tok.size(), 4, "true") == 0;
     if (!done && next < 0 && k >= first) next = k;
+    if (!done && any < 0) any = k;
   }
-  if (next < 0)
-    a.reasoning = "Every sub-task is done; the hand returns home and no skill is needed.";
-  else
+  if (next < 0 && any >= 0) {
+    next = any;
+    a.reasoning = std::string("The case's sub-tasks are done, but ") + kRomanStates[next] +
+                  " was undone; the " + kRomanSkills[next] + " skill does it again.";
+  } else if (next < 0) {
+    next = 6;
+    a.reasoning =
+        "Every sub-task is done; the episode ends once the hand is back at its start, which the "
+        "Button skill's plan ends with.";
+  } else
     a.reasoning = std::string("The first unfinished sub-task is ") + kRomanStates[next] +
                   ", which the " + kRomanSkills[next] + " skill does.";
   for (const auto& name : actions) {

@@ -127,7 +127,7 @@ TEST_CASE("the rules rater reads DeepSea states from the prompt text") {
 TEST_CASE("the rules rater rates ROMAN: the first unfinished sub-task's skill") {
   TaskInfo t = roman_task();
   auto rater = make_rules_rater(0.0, 1);
-  for (int done = 0; done <= 7; ++done) {
+  for (int done = 0; done < 7; ++done) {
     std::vector<RateRequest> req{{"", state_prompt(t, roman_state(done), PromptStyle::kDirect)}};
     std::vector<RateReply> rep(1);
     rater->rate(req, kRoman, rep);
@@ -135,6 +135,34 @@ TEST_CASE("the rules rater rates ROMAN: the first unfinished sub-task's skill") 
     for (int k = 0; k < 7; ++k)
       CHECK(rep[0].ratings[static_cast<size_t>(k)] == (k == done ? 1.0f : 0.0f));
   }
+}
+
+TEST_CASE("the rules rater rates Button once every sub-task is done but the hand is not home") {
+  // Case 7's last step: all seven OI states true, the hand away from its start. The oracle
+  // (scenes/roman/task.cpp) picks Button, whose plan ends at home; a rater that rated every skill
+  // 0 here left LLM-argmax a seven-way tie and IGE no guidance.
+  TaskInfo t = roman_task();
+  auto rater = make_rules_rater(0.0, 1);
+  const std::string sys = "... Task case 7 starts with no sub-task done.";
+  std::vector<RateRequest> req{{sys, state_prompt(t, roman_state(7), PromptStyle::kDirect)},
+                               {"", state_prompt(t, roman_state(7), PromptStyle::kChainOfThought)}};
+  std::vector<RateReply> rep(req.size());
+  rater->rate(req, kRoman, rep);
+  for (const auto& r : rep) {
+    REQUIRE(r.ok);
+    for (int k = 0; k < 7; ++k)
+      CHECK(r.ratings[static_cast<size_t>(k)] == (k == 6 ? 1.0f : 0.0f));  // Button
+  }
+  // A case whose own sub-tasks are done while an earlier one was undone: the oracle redoes it.
+  std::string s = roman_state(7);
+  s.replace(s.find("drawer_open=true"), 16, "drawer_open=false");
+  std::vector<RateRequest> req2{{"... Task case 2 starts with the earlier sub-tasks already done.",
+                                 state_prompt(t, s, PromptStyle::kDirect)}};
+  std::vector<RateReply> rep2(1);
+  rater->rate(req2, kRoman, rep2);
+  REQUIRE(rep2[0].ok);
+  for (int k = 0; k < 7; ++k)
+    CHECK(rep2[0].ratings[static_cast<size_t>(k)] == (k == 0 ? 1.0f : 0.0f));  // Pull
 }
 
 TEST_CASE("the rules rater rates ROMAN within the task case named in the system prompt") {
