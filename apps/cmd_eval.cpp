@@ -52,7 +52,7 @@ void run_eval(const EvalOptions& o) {
     for (int i = 0; i < envs; ++i)
       policy_rng[static_cast<size_t>(i)] =
           Pcg32::from(o.seed ^ 0x9E3779B97F4A7C15ull, static_cast<uint64_t>(round * envs + i));
-    std::vector<uint8_t> finished(static_cast<size_t>(envs), 0);
+    std::vector<uint8_t> finished(static_cast<size_t>(envs), 0), success(finished);
     std::vector<double> ret(static_cast<size_t>(envs), 0.0);
     std::vector<int> len(static_cast<size_t>(envs), 0);
     int remaining = want;
@@ -72,15 +72,17 @@ void run_eval(const EvalOptions& o) {
         if (env->terminated()[u] || env->truncated()[u]) {
           finished[u] = 1;
           --remaining;
+          // Judged now: the scene may look at the state the episode ended in.
+          success[u] = env->is_success(i, ret[u]) ? 1 : 0;
           // Where a failed ROMAN episode stuck: the first sub-task its last state had not done.
-          if (roman_env && !env->is_success(ret[u]))
+          if (roman_env && !success[u])
             ++stuck[roman::skill_name(roman::oracle_action(roman_env->oi_after_step(i)))];
         }
       }
     }
     for (int i = 0; i < want; ++i) {
       size_t u = static_cast<size_t>(i);
-      successes += env->is_success(ret[u]) ? 1 : 0;
+      successes += success[u];
       return_sum += ret[u];
       decision_sum += len[u];
     }

@@ -81,8 +81,10 @@ class VecEnv {
 
   /// An episode's extrinsic return mapped to [0, 1]: 1 = optimal, 0 = worst.
   virtual double normalized_return(double episode_return) const = 0;
-  /// Whether an episode with this return reached the task's goal.
-  virtual bool is_success(double episode_return) const = 0;
+  /// Whether env `env`'s episode, which ended in the last step with this extrinsic return,
+  /// reached the task's goal. Call it right after that step (before the next one): a scene may
+  /// judge by the state the episode ended in rather than by the return.
+  virtual bool is_success(int env, double episode_return) const = 0;
 
   /// A key per env of its current state (the state the next action is taken in), for counts and
   /// the LLM dictionary. Equal keys mean equal task states.

@@ -58,7 +58,7 @@ EvalResult evaluate_episodes(VecEnv& env, uint64_t seed,
         finished[i] = 1;
         ++done_count;
         sum += env.normalized_return(ret[i]);
-        succ += env.is_success(ret[i]) ? 1 : 0;
+        succ += env.is_success(static_cast<int>(i), ret[i]) ? 1 : 0;
       }
     }
   }

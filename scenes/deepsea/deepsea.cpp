@@ -309,7 +309,7 @@ double DeepSeaEnv::normalized_return(double ret) const {
   return std::clamp((ret - worst_) / (optimal_ - worst_), 0.0, 1.0);
 }
 
-bool DeepSeaEnv::is_success(double ret) const {
+bool DeepSeaEnv::is_success(int, double ret) const {
   return ret > 0.5;
 }
 

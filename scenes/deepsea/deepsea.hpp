@@ -60,7 +60,7 @@ class DeepSeaEnv final : public BatchEnv {
   const Config& config() const { return cfg_; }
 
   double normalized_return(double episode_return) const override;
-  bool is_success(double episode_return) const override;
+  bool is_success(int env, double episode_return) const override;
   void state_keys(std::span<uint64_t> out) const override;
   std::string state_text(int env) const override;
   /// The grid as flat boxes (deepsea_geometry.cpp): open rows light, traps red, the goal green,

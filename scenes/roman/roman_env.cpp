@@ -317,8 +317,8 @@ void RomanEnv::reset_env(int env, Pcg32& rng) {
 double RomanEnv::normalized_return(double ret) const {
   return std::clamp(ret, 0.0, 1.0);
 }
-bool RomanEnv::is_success(double ret) const {
-  return ret > 0.5;
+bool RomanEnv::is_success(int env, double) const {
+  return task_success(oi_after_step(env), cfg_.case_id);
 }
 
 void RomanEnv::state_keys(std::span<uint64_t> out) const {

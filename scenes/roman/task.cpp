@@ -108,9 +108,13 @@ void compute_oi(const LabIds& ids, const comp::Pose* poses, const comp::JointSta
   oi.home = hand.start_distance < 0.05f;
 }
 
+bool task_success(const ObjectsOfInterest& oi, int case_id) {
+  return oi_count(oi) == kNumOi && (case_id != 7 || oi.home);
+}
+
 float task_reward(const ObjectsOfInterest& oi, bool dense, comp::TaskProgress& tp, bool& success) {
   const int done = oi_count(oi);
-  success = done == kNumOi && (tp.case_id != 7 || oi.home);
+  success = task_success(oi, tp.case_id);
   float r = success ? 1.0f : 0.0f;
   if (dense) r += 0.1f * (static_cast<float>(done) - tp.progress);
   tp.progress = static_cast<float>(done);

@@ -36,6 +36,10 @@ LabIds lab_ids(const Lab& lab, const physics::PhysicsWorlds& phys);
 void compute_oi(const LabIds& ids, const comp::Pose* poses, const comp::JointState* joints,
                 int held_body, const comp::HandState& hand, comp::ObjectsOfInterest& oi);
 
+/// Whether the case's goal is reached in this (true) state: its whole chain done and, in case 7,
+/// the hand home. Every sub-task counts, also those the case starts with done.
+bool task_success(const comp::ObjectsOfInterest& oi, int case_id);
+
 /// Reward and termination of a decision: +1 once the case's chain is done (case 7: and the hand
 /// home), plus 0.1 per newly done sub-task with `dense`. Updates `tp`.
 float task_reward(const comp::ObjectsOfInterest& oi, bool dense, comp::TaskProgress& tp,
