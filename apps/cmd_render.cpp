@@ -135,7 +135,8 @@ class Policy {
     roman_ = dynamic_cast<const roman::RomanEnv*>(&env);
     if (name_ == "checkpoint") {
       // Loads and checks against the env's scene, variant and spaces (UsageError on a mismatch).
-      trained_ = std::make_unique<train::GreedyPolicy>(train::GreedyPolicy::load(checkpoint));
+      trained_ =
+          std::make_unique<train::CheckpointPolicy>(train::CheckpointPolicy::load(checkpoint));
       trained_->check_env(env);
       check_run_task(checkpoint, env);
     }
@@ -166,7 +167,7 @@ class Policy {
   Pcg32 rng_;
   const deepsea::DeepSeaEnv* deepsea_ = nullptr;
   const roman::RomanEnv* roman_ = nullptr;
-  std::unique_ptr<train::GreedyPolicy> trained_;
+  std::unique_ptr<train::CheckpointPolicy> trained_;
 };
 
 std::string frame_name(int episode, int t) {

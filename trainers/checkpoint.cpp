@@ -16,8 +16,9 @@ namespace fs = std::filesystem;
 
 namespace {
 constexpr const char* kFormat = "ige-actor-critic-v1";
+}  // namespace
 
-std::string resolve(const std::string& dir) {
+std::string checkpoint_path(const std::string& dir) {
   fs::path p(dir);
   if (fs::is_regular_file(p)) return p.string();
   if (fs::is_regular_file(p / "policy.json")) return (p / "policy.json").string();
@@ -26,7 +27,6 @@ std::string resolve(const std::string& dir) {
   throw UsageError("--checkpoint: no checkpoint in '" + dir +
                    "' (expected DIR/checkpoint/policy.json written by `ige train`)");
 }
-}  // namespace
 
 void save_checkpoint(const std::string& dir, const ActorCritic& ac, const CheckpointInfo& info) {
   nlohmann::json j{
@@ -70,7 +70,7 @@ void save_checkpoint(const std::string& dir, const ActorCritic& ac, const Checkp
 }
 
 ActorCritic load_checkpoint(const std::string& dir, CheckpointInfo* info) {
-  std::string path = resolve(dir);
+  std::string path = checkpoint_path(dir);
   std::ifstream in(path);
   nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
   if (j.is_discarded() || !j.is_object() || j.value("format", "") != kFormat)
@@ -105,15 +105,16 @@ ActorCritic load_checkpoint(const std::string& dir, CheckpointInfo* info) {
   }
 }
 
-GreedyPolicy GreedyPolicy::load(const std::string& dir) {
-  GreedyPolicy p;
+CheckpointPolicy CheckpointPolicy::load(const std::string& dir) {
+  CheckpointPolicy p;
   p.ac_ = load_checkpoint(dir, &p.info_);
   return p;
 }
 
-void GreedyPolicy::check_env(const VecEnv& env) const {
+void CheckpointPolicy::check_env(const VecEnv& env, bool any_variant) const {
   const TaskInfo& t = env.task();
-  if (!info_.scene.empty() && (t.scene != info_.scene || t.variant != info_.variant))
+  if (!info_.scene.empty() &&
+      (t.scene != info_.scene || (!any_variant && t.variant != info_.variant)))
     throw UsageError("--checkpoint: trained on " + info_.scene + "/" + info_.variant +
                      ", but the env is " + t.scene + "/" + t.variant);
   if (env.obs_dim() != static_cast<size_t>(ac_.obs_dim))
@@ -125,13 +126,29 @@ void GreedyPolicy::check_env(const VecEnv& env) const {
                      " actions, the env " + std::to_string(env.action_space().n));
 }
 
-void GreedyPolicy::act(std::span<const float> obs, int rows, std::span<int32_t> actions) {
+void CheckpointPolicy::logits(std::span<const float> obs, int rows) {
   norm_.resize(static_cast<size_t>(rows) * static_cast<size_t>(ac_.obs_dim));
   ac_.normalize(obs, static_cast<size_t>(rows), norm_);
   ac_.actor.forward(ConstMatMap(norm_.data(), rows, ac_.obs_dim), work_);
   const Mat& l = work_.h.back();
   logits_.assign(l.data(), l.data() + l.size());
+}
+
+void CheckpointPolicy::act(std::span<const float> obs, int rows, std::span<int32_t> actions) {
+  logits(obs, rows);
   greedy_actions(logits_, rows, ac_.num_actions, actions);
+}
+
+void CheckpointPolicy::sample(std::span<const float> obs, int rows, std::span<Pcg32> rngs,
+                              std::span<int32_t> actions) {
+  logits(obs, rows);
+  const int a = ac_.num_actions;
+  for (int i = 0; i < rows; ++i) {
+    const size_t u = static_cast<size_t>(i);
+    float logp = 0;
+    actions[u] =
+        sample_softmax(logits_.data() + u * static_cast<size_t>(a), a, rngs[u].uniform(), &logp);
+  }
 }
 
 }  // namespace ige::train

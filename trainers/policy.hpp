@@ -2,6 +2,8 @@
 /// The actor-critic: two MLPs (actor -> action logits, critic -> value) over normalised
 /// observations, and the observation normaliser. Batched and chunked: rows are cut into fixed
 /// chunks of `chunk_rows` whatever the thread count, so every number is the same on 1 or N threads.
+#include <algorithm>
+#include <cmath>
 #include <span>
 #include <string>
 #include <vector>
@@ -36,6 +38,26 @@ struct ForwardWork {
 void forward_batch(const ActorCritic& ac, std::span<const float> obs, int rows, int chunk_rows,
                    Executor& exec, ForwardWork& work, std::span<float> logits,
                    std::span<float> values, bool want_values = true);
+
+/// Samples from softmax(logits[0..a)) with u uniform in [0, 1) (a <= 64); returns the action and
+/// its log-probability.
+inline int sample_softmax(const float* l, int a, float u, float* logp) {
+  float mx = l[0];
+  for (int k = 1; k < a; ++k) mx = std::max(mx, l[k]);
+  float p[64], sum = 0;
+  for (int k = 0; k < a; ++k) sum += (p[k] = std::exp(l[k] - mx));
+  float target = u * sum, acc = 0;
+  int pick = a - 1;
+  for (int k = 0; k < a; ++k) {
+    acc += p[k];
+    if (target < acc) {
+      pick = k;
+      break;
+    }
+  }
+  *logp = l[pick] - mx - std::log(sum);
+  return pick;
+}
 
 /// The argmax action of each row of logits (first maximum on ties).
 void greedy_actions(std::span<const float> logits, int rows, int num_actions,

@@ -15,25 +15,6 @@ double since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
 }
 
-// Samples from softmax(logits) with u in [0, 1); returns the action and its log-probability.
-inline int sample(const float* l, int a, float u, float* logp) {
-  float mx = l[0];
-  for (int k = 1; k < a; ++k) mx = std::max(mx, l[k]);
-  float p[64], sum = 0;
-  for (int k = 0; k < a; ++k) sum += (p[k] = std::exp(l[k] - mx));
-  float target = u * sum, acc = 0;
-  int pick = a - 1;
-  for (int k = 0; k < a; ++k) {
-    acc += p[k];
-    if (target < acc) {
-      pick = k;
-      break;
-    }
-  }
-  *logp = l[pick] - mx - std::log(sum);
-  return pick;
-}
-
 }  // namespace
 
 EvalResult evaluate_episodes(VecEnv& env, uint64_t seed,
@@ -150,7 +131,7 @@ void PpoTrainer::collect(float progress) {
       for (int i = b; i < e; ++i) {
         size_t k = row0 + static_cast<size_t>(i);
         float u = env_rng_[static_cast<size_t>(i)].uniform();
-        act_[k] = sample(logits_.data() + k * a_, a_, u, &logp_[k]);
+        act_[k] = sample_softmax(logits_.data() + k * a_, a_, u, &logp_[k]);
       }
     });
     times_.inference += since(t0);

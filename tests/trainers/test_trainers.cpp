@@ -227,7 +227,7 @@ TEST_CASE("RND and ICM bonuses fall on transitions they were trained on") {
   }
 }
 
-TEST_CASE("checkpoints round-trip and GreedyPolicy checks the env") {
+TEST_CASE("checkpoints round-trip and CheckpointPolicy checks the env") {
   Executor exec(1);
   TrainConfig c = small_config(16, 16 * 8 * 4);
   auto env = make_env("deepsea", {{"size", "6"}}, 16, exec);
@@ -238,7 +238,7 @@ TEST_CASE("checkpoints round-trip and GreedyPolicy checks the env") {
                   {"deepsea", "paper", {"down", "down-right"}, t.env_steps(), "rl"});
   CHECK(fs::exists(fs::path(dir) / "checkpoint" / "policy.json"));
   CHECK_FALSE(fs::exists(fs::path(dir) / "checkpoint" / "policy.json.tmp"));
-  GreedyPolicy p = GreedyPolicy::load(dir);
+  CheckpointPolicy p = CheckpointPolicy::load(dir);
   p.check_env(*env);
   std::vector<int32_t> a(16), b(16);
   p.act(env->observations(), 16, a);
@@ -249,9 +249,26 @@ TEST_CASE("checkpoints round-trip and GreedyPolicy checks the env") {
   forward_batch(t.model(), norm, 16, 8, exec, w, logits, vals);
   greedy_actions(logits, 16, 2, b);
   CHECK(a == b);
+  // Sampling: row i draws one uniform from its own stream through the softmax of its logits.
+  std::vector<Pcg32> rngs, copy;
+  for (uint64_t i = 0; i < 16; ++i) rngs.push_back(Pcg32::from(5, i));
+  copy = rngs;
+  p.sample(env->observations(), 16, rngs, a);
+  for (size_t i = 0; i < 16; ++i) {
+    float logp = 0;
+    CHECK(a[i] == sample_softmax(logits.data() + 2 * i, 2, copy[i].uniform(), &logp));
+    CHECK(rngs[i].state == copy[i].state);
+  }
   auto bsuite = make_env("deepsea", {{"variant", "bsuite"}, {"size", "6"}}, 1, exec);
   CHECK_THROWS_AS(p.check_env(*bsuite), UsageError);
-  CHECK_THROWS_AS(GreedyPolicy::load(tmp_dir("empty")), UsageError);
+  CHECK_THROWS_AS(p.check_env(*bsuite, true), UsageError);  // 36 observation values, not 4
+  // Another variant with the same spaces (as a ROMAN case is): refused unless asked for.
+  std::string other = tmp_dir("ckpt-other");
+  save_checkpoint(other, t.model(), {"deepsea", "other", {"down", "down-right"}, 0, "rl"});
+  CheckpointPolicy q = CheckpointPolicy::load(other);
+  CHECK_THROWS_AS(q.check_env(*env), UsageError);
+  q.check_env(*env, true);
+  CHECK_THROWS_AS(CheckpointPolicy::load(tmp_dir("empty")), UsageError);
 }
 
 TEST_CASE("config: JSON round trip, unknown keys and bad values are rejected") {
