@@ -36,14 +36,19 @@ struct BenchRegistrar {
 /// Only flags the user gave reach the scene, so each scene applies its own defaults.
 class SceneFlags {
  public:
-  /// Adds the flags to `cmd`; `default_scene` is --scene's default.
-  void add_to(CLI::App* cmd, const std::string& default_scene = "deepsea");
+  /// Adds the flags to `cmd`; `default_scene` is --scene's default. Flags named in `leave_out`
+  /// (without dashes, "scene" included) are not added, for a command that has its own.
+  void add_to(CLI::App* cmd, const std::string& default_scene = "deepsea",
+              const std::vector<std::string>& leave_out = {});
   const std::string& scene() const { return scene_; }
+  /// Whether the user gave --scene.
+  bool scene_given() const { return scene_opt_ && scene_opt_->count() > 0; }
   /// The given scene flags by name without dashes.
   SceneArgs args() const;
 
  private:
   std::string scene_;
+  CLI::Option* scene_opt_ = nullptr;
   struct Flag {
     std::string name;
     std::string value;

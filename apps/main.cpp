@@ -1,4 +1,5 @@
 // ige: the command line. Commands live in apps/cmd_*.cpp and register themselves.
+#include <algorithm>
 #include <cstdio>
 #include <exception>
 
@@ -16,9 +17,16 @@ std::vector<Registration>& bench_targets() {
   return v;
 }
 
-void SceneFlags::add_to(CLI::App* cmd, const std::string& default_scene) {
+void SceneFlags::add_to(CLI::App* cmd, const std::string& default_scene,
+                        const std::vector<std::string>& leave_out) {
+  auto left_out = [&](const std::string& name) {
+    return std::find(leave_out.begin(), leave_out.end(), name) != leave_out.end();
+  };
   scene_ = default_scene;
-  cmd->add_option("--scene", scene_, "Scene: deepsea or roman")->capture_default_str();
+  scene_opt_ = nullptr;
+  if (!left_out("scene"))
+    scene_opt_ =
+        cmd->add_option("--scene", scene_, "Scene: deepsea or roman")->capture_default_str();
   // name, help. Scenes validate the values themselves and name the flag in their errors.
   static const std::pair<const char*, const char*> kFlags[] = {
       {"variant", "deepsea: bsuite or paper (default paper)"},
@@ -46,7 +54,8 @@ void SceneFlags::add_to(CLI::App* cmd, const std::string& default_scene) {
   };
   flags_.clear();
   flags_.reserve(std::size(kFlags));
-  for (const auto& [name, help] : kFlags) flags_.push_back(Flag{name, "", nullptr});
+  for (const auto& [name, help] : kFlags)
+    if (!left_out(name)) flags_.push_back(Flag{name, "", nullptr});
   for (auto& f : flags_) {
     const char* help = "";
     for (const auto& [n, h] : kFlags)

@@ -1,0 +1,175 @@
+#include "apps/eval_run.hpp"
+
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <vector>
+
+#include "engine/error.hpp"
+#include "engine/rng.hpp"
+#include "scenes/roman/roman_env.hpp"
+
+namespace ige::app {
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string hex_fnv1a(const std::string& s) {
+  uint64_t h = 1469598103934665603ull;
+  for (unsigned char c : s) h = (h ^ c) * 1099511628211ull;
+  char buf[17];
+  std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
+  return buf;
+}
+
+// Messages from the checkpoint loader name --checkpoint; `ige robustness` takes runs by --runs.
+[[noreturn]] void rethrow_as(const UsageError& e, const std::string& flag) {
+  std::string m = e.what();
+  const std::string from = "--checkpoint";
+  if (flag != from && m.rfind(from, 0) == 0) m = flag + m.substr(from.size());
+  throw UsageError(m);
+}
+
+}  // namespace
+
+TrainedRun load_run(const std::string& dir, const std::string& flag) {
+  TrainedRun r;
+  r.dir = dir;
+  train::CheckpointInfo info;
+  std::string path;
+  try {
+    path = train::checkpoint_path(dir);
+    r.policy = std::make_shared<train::CheckpointPolicy>(train::CheckpointPolicy::load(path));
+  } catch (const UsageError& e) {
+    rethrow_as(e, flag);
+  }
+  info = r.policy->info();
+  r.scene = info.scene;
+  r.variant = info.variant;
+  r.method = info.method;
+  r.env_steps = info.env_steps;
+  {
+    std::ifstream in(path, std::ios::binary);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    r.model_id = hex_fnv1a(ss.str());
+  }
+  // DIR/checkpoint/policy.json -> DIR/config.json, written by the same `ige train`.
+  fs::path cfg = fs::path(path).parent_path().parent_path() / "config.json";
+  if (fs::is_regular_file(cfg)) {
+    std::ifstream in(cfg);
+    nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
+    if (j.is_discarded() || !j.is_object())
+      throw UsageError(flag + ": '" + cfg.string() + "' is not valid JSON");
+    try {
+      if (j.contains("scene") && j["scene"].get<std::string>() != r.scene)
+        throw UsageError(flag + ": '" + cfg.string() + "' names scene " +
+                         j["scene"].get<std::string>() + " but its checkpoint " + r.scene);
+      if (j.contains("scene_args"))
+        r.scene_args = j["scene_args"].get<std::map<std::string, std::string>>();
+      if (j.contains("train") && j["train"].contains("seed"))
+        r.seed = std::to_string(j["train"]["seed"].get<uint64_t>());
+      if (j.contains("train") && j["train"].contains("intrinsic"))
+        r.method = j["train"]["intrinsic"].value("method", r.method);
+    } catch (const nlohmann::json::exception& e) {
+      throw UsageError(flag + ": '" + cfg.string() + "' is damaged: " + e.what());
+    }
+  }
+  return r;
+}
+
+SceneArgs run_scene_args(const TrainedRun& run, const std::string& scene, const SceneArgs& given) {
+  if (!scene.empty() && !run.scene.empty() && scene != run.scene)
+    throw UsageError("--scene " + scene + ": the checkpoint in '" + run.dir +
+                     "' was trained on --scene " + run.scene + " (" + run.scene + "/" +
+                     run.variant + ", " + std::to_string(run.policy->obs_dim()) +
+                     " observation values, " + std::to_string(run.policy->num_actions()) +
+                     " actions); evaluate it with --scene " + run.scene);
+  SceneArgs a = run.scene_args;
+  for (const auto& [k, v] : given) a[k] = v;
+  return a;
+}
+
+int eval_env_count(int envs, int episodes) {
+  if (envs < 0) throw UsageError("--envs must be at least 1 (0: one per episode, up to 64)");
+  return envs > 0 ? std::min(envs, episodes) : std::min(episodes, 64);
+}
+
+EvalStats run_episodes(VecEnv& env, const EvalSpec& o) {
+  if (o.episodes < 1) throw UsageError("--episodes must be at least 1");
+  const auto* roman_env = dynamic_cast<const roman::RomanEnv*>(&env);
+  if (o.policy == "oracle" && !roman_env)
+    throw UsageError("--policy oracle: only --scene roman has an oracle; use --policy random");
+  if (o.policy == "checkpoint") {
+    IGE_ASSERT(o.checkpoint != nullptr, "policy checkpoint needs a checkpoint");
+    o.checkpoint->check_env(env, /*any_variant=*/true);
+  } else if (o.policy != "oracle" && o.policy != "random") {
+    throw UsageError("--policy: unknown policy '" + o.policy +
+                     "'; allowed: oracle, random, checkpoint");
+  }
+  const int envs = env.num_envs();
+  const size_t n = static_cast<size_t>(envs);
+  const uint32_t num_actions = static_cast<uint32_t>(env.action_space().n);
+
+  // Rounds of `envs` episodes, one per env, each round from its own seed, so the result depends
+  // on the seed and the env count but not on the thread count.
+  EvalStats s;
+  std::vector<int32_t> actions(n);
+  std::vector<Pcg32> policy_rng(n);
+  std::vector<uint8_t> finished(n), success(n);
+  std::vector<double> ret(n);
+  std::vector<int> len(n);
+  for (int round = 0; s.episodes < o.episodes; ++round) {
+    const int want = std::min(envs, o.episodes - s.episodes);
+    env.reset(o.seed + static_cast<uint64_t>(round) * 1000003ull);
+    for (int i = 0; i < envs; ++i)
+      policy_rng[static_cast<size_t>(i)] =
+          Pcg32::from(o.seed ^ 0x9E3779B97F4A7C15ull, static_cast<uint64_t>(round * envs + i));
+    std::fill(finished.begin(), finished.end(), 0);
+    std::fill(success.begin(), success.end(), 0);
+    std::fill(ret.begin(), ret.end(), 0.0);
+    std::fill(len.begin(), len.end(), 0);
+    int remaining = want;
+    while (remaining > 0) {
+      if (o.policy == "checkpoint") {
+        if (o.greedy)
+          o.checkpoint->act(env.observations(), envs, actions);
+        else
+          o.checkpoint->sample(env.observations(), envs, policy_rng, actions);
+      } else {
+        for (size_t u = 0; u < n; ++u)
+          actions[u] = o.policy == "oracle"
+                           ? roman::oracle_action(roman_env->oi(static_cast<int>(u)))
+                           : static_cast<int32_t>(policy_rng[u].below(num_actions));
+      }
+      env.step(actions);
+      for (int i = 0; i < want; ++i) {
+        const size_t u = static_cast<size_t>(i);
+        if (finished[u]) continue;
+        ret[u] += env.rewards()[u];
+        ++len[u];
+        if (env.terminated()[u] || env.truncated()[u]) {
+          finished[u] = 1;
+          --remaining;
+          // Judged now: the scene may look at the state the episode ended in.
+          success[u] = env.is_success(i, ret[u]) ? 1 : 0;
+          // Where a failed ROMAN episode stuck: the first sub-task its last state had not done.
+          if (roman_env && !success[u])
+            ++s.failed_at[roman::skill_name(roman::oracle_action(roman_env->oi_after_step(i)))];
+          if (o.progress) o.progress(s.episodes + want - remaining, o.episodes);
+        }
+      }
+    }
+    for (size_t u = 0; u < static_cast<size_t>(want); ++u) {  // in env order: fixed sums
+      s.successes += success[u];
+      s.return_sum += ret[u];
+      s.decision_sum += len[u];
+    }
+    s.episodes += want;
+  }
+  return s;
+}
+
+}  // namespace ige::app

@@ -1,0 +1,67 @@
+#pragma once
+/// The evaluation loop that `ige eval` and `ige robustness` share: a policy (the ROMAN oracle,
+/// uniform random, or a trained checkpoint, greedy or sampled) over a number of episodes, and the
+/// trained run as evaluation sees it (its checkpoint and the setup its config.json records).
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "engine/vecenv.hpp"
+#include "scenes/scene_args.hpp"
+#include "trainers/checkpoint.hpp"
+
+namespace ige::app {
+
+/// An `ige train --out DIR` run: its checkpoint and what DIR/config.json says of its setup.
+struct TrainedRun {
+  std::string dir;
+  std::string scene;      ///< the scene it was trained on (the checkpoint's)
+  std::string variant;    ///< e.g. "paper", "case7"
+  SceneArgs scene_args;   ///< the scene flags it was trained with (empty without config.json)
+  std::string method;     ///< e.g. "rl", "ige"
+  std::string seed;       ///< the training seed as text ("" without config.json)
+  int64_t env_steps = 0;  ///< env steps behind the checkpoint
+  std::string model_id;   ///< hash of policy.json: equal ids, equal models
+  std::shared_ptr<train::CheckpointPolicy> policy;
+};
+
+/// Loads DIR/checkpoint/policy.json and DIR/config.json (when there). Throws UsageError naming
+/// --checkpoint (or `flag`) when there is no checkpoint or a file is damaged.
+TrainedRun load_run(const std::string& dir, const std::string& flag = "--checkpoint");
+
+/// The scene flags to evaluate `run` with: the run's own, overridden by `given`. `scene` is the
+/// scene asked for ("" when not asked); another scene than the run's throws UsageError naming it.
+SceneArgs run_scene_args(const TrainedRun& run, const std::string& scene, const SceneArgs& given);
+
+/// What to evaluate. policy: "oracle" (ROMAN only), "random" or "checkpoint" (`checkpoint` set).
+struct EvalSpec {
+  std::string policy = "oracle";
+  train::CheckpointPolicy* checkpoint = nullptr;
+  bool greedy = false;  ///< checkpoint: argmax instead of sampling
+  int episodes = 20;
+  uint64_t seed = 0;
+  /// Called after every step with the episodes finished so far and `episodes`.
+  std::function<void(int done, int total)> progress;
+};
+
+struct EvalStats {
+  int episodes = 0, successes = 0;
+  double return_sum = 0, decision_sum = 0;
+  std::map<std::string, int> failed_at;  ///< ROMAN: failed episodes by the sub-task not done
+  double success_rate() const { return episodes ? static_cast<double>(successes) / episodes : 0; }
+};
+
+/// The env count for `episodes` episodes: `envs` (at most `episodes`), or 0 for one env per
+/// episode up to 64. Throws UsageError on a negative count.
+int eval_env_count(int envs, int episodes);
+
+/// Runs `spec` on `env` in rounds of one episode per env (the last round may use fewer), each
+/// round from its own seed and each episode's policy draws from its own stream, so the result
+/// depends on spec.seed and env.num_envs() but not on the thread count. A checkpoint is checked
+/// against the env first (UsageError naming the mismatch; another variant or ROMAN case is fine).
+EvalStats run_episodes(VecEnv& env, const EvalSpec& spec);
+
+}  // namespace ige::app
