@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "apps/cmd_train_run.hpp"
+#include "apps/plot_script.hpp"
 #include "engine/error.hpp"
 
 namespace ige::app {
@@ -32,22 +33,6 @@ std::vector<std::string> split(const std::string& s, const std::string& flag) {
   return out;
 }
 
-std::string find_script(const std::string& given) {
-  if (!given.empty()) {
-    if (!fs::exists(given)) throw UsageError("--plot-script: no such file '" + given + "'");
-    return given;
-  }
-  std::vector<fs::path> cands{"scripts/plot_experiment.py"};
-  std::error_code ec;
-  fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec)
-    for (fs::path p = exe.parent_path(); !p.empty() && p != p.root_path(); p = p.parent_path())
-      cands.push_back(p / "scripts" / "plot_experiment.py");
-  for (auto& c : cands)
-    if (fs::exists(c)) return c.string();
-  throw UsageError("--plot-script: cannot find scripts/plot_experiment.py; give its path");
-}
-
 void run(ExperimentOptions& o) {
   auto methods = split(o.methods, "--methods");
   auto sizes = split(o.sizes, "--sizes");
@@ -63,7 +48,7 @@ void run(ExperimentOptions& o) {
       double v = std::strtod(l.c_str(), &end);
       if (*end || !(v >= 0)) throw UsageError("--lambdas: '" + l + "' is not a lambda >= 0");
     }
-  const std::string script = find_script(o.plot_script);
+  const std::string script = find_script("plot_experiment.py", o.plot_script);
   const std::string out = o.train.out.empty() ? "runs/experiment" : o.train.out;
   // Resolve every config first, so a bad value fails before the first run.
   struct Run {
@@ -134,11 +119,7 @@ void run(ExperimentOptions& o) {
     curves.flush(), finals.flush();
   }
   curves.close(), finals.close();
-  std::string cmd = o.python + " '" + script + "' '" + out + "'";
-  int rc = std::system(cmd.c_str());
-  if (rc != 0)
-    throw RuntimeFailure("plotting failed (" + cmd + "); the CSVs are in " + out +
-                         "; is python3-matplotlib installed?");
+  run_plot(o.python, script, out);
   std::fprintf(stderr, "experiment: %zu runs; figures and CSVs in %s\n", runs.size(), out.c_str());
   std::printf("%s\n", nlohmann::json{{"runs", runs.size()},
                                      {"out", out},

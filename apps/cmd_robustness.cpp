@@ -1,0 +1,396 @@
+// `ige robustness`: every model (trained ROMAN runs, and the oracle or random policy by name) over
+// a grid of task cases x gating-observation noise, as the paper's robustness figure.
+//
+// Each cell is `ige eval` (apps/eval_run.cpp) on a fresh env set. Finished cells go to a journal,
+// DIR/robustness.cells.jsonl, one line each, written and fsync'ed before the next cell starts; a
+// rerun reuses every journal cell whose key (the model's checkpoint hash, case, noise, episodes,
+// seed, env count, greedy, scene flags) matches and computes the rest. DIR/robustness.csv is
+// rewritten from the journal in grid order after every cell (temporary file, fsync, rename), so a
+// killed and resumed grid gives the same CSV as an unbroken one.
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <charconv>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+
+#include "apps/command.hpp"
+#include "apps/eval_run.hpp"
+#include "apps/plot_script.hpp"
+#include "engine/error.hpp"
+#include "engine/executor.hpp"
+#include "scenes/registry.hpp"
+#include "scenes/roman/config.hpp"
+#include "scenes/roman/roman_env.hpp"
+
+namespace ige::app {
+namespace {
+namespace fs = std::filesystem;
+
+constexpr const char* kCsv = "robustness.csv";
+constexpr const char* kJournal = "robustness.cells.jsonl";
+constexpr const char* kHeader =
+    "run,method,seed,case,noise,episodes,successes,success_rate,mean_decisions\n";
+
+struct RobustnessOptions {
+  SceneFlags scene;  // without --scene, --case and --noise-cm, which the grid sets
+  std::vector<std::string> runs;
+  std::string cases = "1-7", noise = "0,0.5,1,1.5,2", out = "runs/robustness";
+  std::string plot_script, python = "/usr/bin/python3";
+  int episodes = 100, envs = 0, threads = 2;
+  uint64_t seed = 0;
+  bool greedy = false, quiet = false;
+};
+
+// The shortest text that reads back as the same double (0.5 -> "0.5").
+std::string shortest(double v) {
+  char buf[64];
+  auto r = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, r.ptr);
+}
+
+std::vector<std::string> split(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream in(s);
+  std::string x;
+  while (std::getline(in, x, ','))
+    if (!x.empty()) out.push_back(x);
+  return out;
+}
+
+std::vector<int> parse_cases(const std::string& s) {
+  std::vector<int> out;
+  auto num = [&](const std::string& t) {
+    int v = 0;
+    auto r = std::from_chars(t.data(), t.data() + t.size(), v);
+    if (t.empty() || r.ec != std::errc() || r.ptr != t.data() + t.size() || v < 1 || v > 7)
+      throw UsageError("--cases: '" + t + "' is not a case 1 to 7 (give e.g. 1-7 or 2,4,7)");
+    return v;
+  };
+  for (const auto& tok : split(s)) {
+    size_t dash = tok.find('-');
+    int a = num(tok.substr(0, dash)), b = dash == std::string::npos ? a : num(tok.substr(dash + 1));
+    if (b < a) throw UsageError("--cases: '" + tok + "' runs backwards");
+    for (int c = a; c <= b; ++c) {
+      if (std::find(out.begin(), out.end(), c) != out.end())
+        throw UsageError("--cases: case " + std::to_string(c) + " is given twice");
+      out.push_back(c);
+    }
+  }
+  if (out.empty()) throw UsageError("--cases: give cases 1 to 7, e.g. 1-7 or 2,4,7");
+  return out;
+}
+
+std::vector<std::string> parse_noise(const std::string& s) {
+  std::vector<std::string> out;
+  for (const auto& tok : split(s)) {
+    double v = 0;
+    auto r = std::from_chars(tok.data(), tok.data() + tok.size(), v);
+    if (r.ec != std::errc() || r.ptr != tok.data() + tok.size() || !(v >= 0 && v <= 2))
+      throw UsageError("--noise-cm: '" + tok + "' is not a noise level 0 to 2 (cm)");
+    std::string n = shortest(v);
+    if (std::find(out.begin(), out.end(), n) != out.end())
+      throw UsageError("--noise-cm: " + n + " is given twice");
+    out.push_back(n);
+  }
+  if (out.empty()) throw UsageError("--noise-cm: give noise levels in cm, e.g. 0,0.5,1,1.5,2");
+  return out;
+}
+
+// A model of the grid: a trained run, or the oracle / random policy by name.
+struct Model {
+  std::string name;  // as given in --runs: the CSV's run column
+  std::string method, seed;
+  SceneArgs args;  // scene flags without case and noise-cm
+  std::string id;  // the journal's model key
+  TrainedRun run;  // policy set for trained runs
+};
+
+struct Cell {
+  size_t model;
+  int case_id;
+  std::string noise;
+  std::string key;  // canonical JSON of what decides the result
+  bool done = false;
+  int episodes = 0, successes = 0;
+  double decision_sum = 0;
+};
+
+void write_file_durably(const fs::path& path, const std::string& text) {
+  fs::path tmp = path;
+  tmp += ".tmp";
+  int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  if (fd < 0) throw RuntimeFailure("cannot write " + tmp.string());
+  size_t off = 0;
+  while (off < text.size()) {
+    ssize_t w = ::write(fd, text.data() + off, text.size() - off);
+    if (w <= 0) {
+      ::close(fd);
+      throw RuntimeFailure("cannot write " + tmp.string());
+    }
+    off += static_cast<size_t>(w);
+  }
+  if (::fsync(fd) != 0 || ::close(fd) != 0) throw RuntimeFailure("cannot write " + tmp.string());
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  if (ec) throw RuntimeFailure("cannot rename " + tmp.string() + ": " + ec.message());
+}
+
+// The journal: one JSON line per finished cell, appended with write + fsync.
+class Journal {
+ public:
+  explicit Journal(const fs::path& path) : path_(path) {
+    fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_APPEND, 0644);
+    if (fd_ < 0) throw UsageError("--out: cannot write " + path.string());
+    if (::flock(fd_, LOCK_EX | LOCK_NB) != 0)
+      throw UsageError("--out: another `ige robustness` is writing " + path.string());
+    std::ifstream in(path, std::ios::binary);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    std::string text = ss.str();
+    // A line cut short by a kill has no newline: drop it, so the next line starts clean.
+    size_t keep = text.rfind('\n');
+    keep = keep == std::string::npos ? 0 : keep + 1;
+    if (keep < text.size() && ::ftruncate(fd_, static_cast<off_t>(keep)) != 0)
+      throw RuntimeFailure("cannot truncate " + path.string());
+    std::stringstream lines(text.substr(0, keep));
+    std::string line;
+    while (std::getline(lines, line)) {
+      nlohmann::json j = nlohmann::json::parse(line, nullptr, false);
+      if (j.is_discarded() || !j.contains("key") || !j.contains("successes")) continue;
+      cells_[j["key"].dump()] = j;
+    }
+  }
+  ~Journal() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  Journal(const Journal&) = delete;
+  Journal& operator=(const Journal&) = delete;
+
+  const nlohmann::json* find(const std::string& key) const {
+    auto it = cells_.find(key);
+    return it == cells_.end() ? nullptr : &it->second;
+  }
+  void append(const nlohmann::json& j) {
+    std::string line = j.dump() + "\n";
+    size_t off = 0;
+    while (off < line.size()) {
+      ssize_t w = ::write(fd_, line.data() + off, line.size() - off);
+      if (w <= 0) throw RuntimeFailure("cannot append to " + path_.string());
+      off += static_cast<size_t>(w);
+    }
+    if (::fsync(fd_) != 0) throw RuntimeFailure("cannot sync " + path_.string());
+    cells_[j["key"].dump()] = j;
+  }
+
+ private:
+  fs::path path_;
+  int fd_ = -1;
+  std::map<std::string, nlohmann::json> cells_;
+};
+
+std::string csv_text(const std::vector<Model>& models, const std::vector<Cell>& cells) {
+  std::string s = kHeader;
+  for (const Cell& c : cells) {
+    if (!c.done) continue;
+    const Model& m = models[c.model];
+    char buf[160];
+    std::snprintf(buf, sizeof buf, ",%d,%s,%d,%d,%.4f,%.3f\n", c.case_id, c.noise.c_str(),
+                  c.episodes, c.successes, static_cast<double>(c.successes) / c.episodes,
+                  c.decision_sum / c.episodes);
+    s += m.name + "," + m.method + "," + m.seed + buf;
+  }
+  return s;
+}
+
+void run(const RobustnessOptions& o) {
+  if (o.runs.empty())
+    throw UsageError("--runs: give one or more `ige train --scene roman` run folders (or oracle)");
+  if (o.episodes < 1) throw UsageError("--episodes must be at least 1");
+  if (o.threads < 1) throw UsageError("--threads must be at least 1");
+  const int envs = eval_env_count(o.envs, o.episodes);
+  const std::vector<int> cases = parse_cases(o.cases);
+  const std::vector<std::string> noises = parse_noise(o.noise);
+  const SceneArgs given = o.scene.args();
+
+  // Every model and its setup, checked before anything is written.
+  std::vector<Model> models;
+  std::set<std::string> names;
+  for (const std::string& r : o.runs) {
+    if (r.find_first_of(",\"\n\r") != std::string::npos)
+      throw UsageError("--runs: '" + r + "': a run's name cannot hold a comma, quote or newline");
+    if (!names.insert(r).second) throw UsageError("--runs: '" + r + "' is given twice");
+    Model m;
+    m.name = r;
+    if (r == "oracle" || r == "random") {
+      m.method = m.id = r;
+      m.args = given;
+    } else {
+      m.run = load_run(r, "--runs");
+      if (m.run.scene != "roman")
+        throw UsageError("--runs: '" + r + "' was trained on --scene " + m.run.scene +
+                         "; ige robustness evaluates ROMAN runs");
+      if (m.run.policy->obs_dim() != roman::kObsDim ||
+          m.run.policy->num_actions() != roman::kNumSkills)
+        throw UsageError("--runs: '" + r + "' takes " + std::to_string(m.run.policy->obs_dim()) +
+                         " observation values and " + std::to_string(m.run.policy->num_actions()) +
+                         " actions; ROMAN gives " + std::to_string(roman::kObsDim) + " and " +
+                         std::to_string(roman::kNumSkills));
+      m.method = m.run.method;
+      m.seed = m.run.seed;
+      m.id = m.run.model_id;
+      m.args = run_scene_args(m.run, "roman", given);
+    }
+    m.args.erase("case");
+    m.args.erase("noise-cm");
+    SceneArgs probe = m.args;
+    probe["case"] = std::to_string(cases.front());
+    probe["noise-cm"] = noises.front();
+    roman::parse_config(probe);  // a bad scene flag fails here, naming it
+    models.push_back(std::move(m));
+  }
+
+  // The grid in its fixed order: model, then noise, then case.
+  std::vector<Cell> cells;
+  for (size_t mi = 0; mi < models.size(); ++mi)
+    for (const std::string& noise : noises)
+      for (int c : cases) {
+        const Model& m = models[mi];
+        const bool trained = !m.run.dir.empty();
+        nlohmann::json key{{"model", m.id},
+                           {"case", c},
+                           {"noise", noise},
+                           {"episodes", o.episodes},
+                           {"seed", o.seed},
+                           {"envs", envs},
+                           {"greedy", trained && o.greedy},
+                           {"scene_args", m.args}};
+        cells.push_back(Cell{mi, c, noise, key.dump()});
+      }
+
+  const fs::path dir(o.out);
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) throw UsageError("--out: cannot create '" + dir.string() + "': " + ec.message());
+  const std::string script = find_script("plot_robustness.py", o.plot_script);
+  Journal journal(dir / kJournal);
+  int reused = 0;
+  for (Cell& c : cells)
+    if (const nlohmann::json* j = journal.find(c.key)) {
+      c.done = true;
+      c.episodes = j->at("episodes").get<int>();
+      c.successes = j->at("successes").get<int>();
+      c.decision_sum = j->at("decision_sum").get<double>();
+      ++reused;
+    }
+  const bool tty = ::isatty(2) != 0;
+  const bool progress = !o.quiet;
+  if (progress && reused > 0)
+    std::fprintf(stderr, "robustness: %d of %zu cells already in %s; computing the other %zu\n",
+                 reused, cells.size(), (dir / kJournal).c_str(), cells.size() - reused);
+  write_file_durably(dir / kCsv, csv_text(models, cells));
+
+  using Clock = std::chrono::steady_clock;
+  const auto start = Clock::now();
+  Executor exec(o.threads);
+  int computed = 0;
+  const int todo = static_cast<int>(cells.size()) - reused;
+  for (Cell& c : cells) {
+    if (c.done) continue;
+    const Model& m = models[c.model];
+    SceneArgs args = m.args;
+    args["case"] = std::to_string(c.case_id);
+    args["noise-cm"] = c.noise;
+    auto env = make_env("roman", args, envs, exec);
+    EvalSpec spec;
+    spec.policy = m.run.dir.empty() ? m.method : "checkpoint";
+    spec.checkpoint = m.run.policy.get();
+    spec.greedy = o.greedy;
+    spec.episodes = o.episodes;
+    spec.seed = o.seed;
+    char label[256];
+    std::snprintf(label, sizeof label, "robustness [%d/%d] %s case %d noise %s cm", computed + 1,
+                  todo, m.name.c_str(), c.case_id, c.noise.c_str());
+    const auto t0 = Clock::now();
+    double last_draw = -1;
+    if (progress && tty)
+      spec.progress = [&](int done, int total) {
+        double t = std::chrono::duration<double>(Clock::now() - t0).count();
+        if (t - last_draw < 0.2 && done < total) return;
+        last_draw = t;
+        std::fprintf(stderr, "\r%s: %d/%d episodes, %.0f s   ", label, done, total, t);
+      };
+    EvalStats s = run_episodes(*env, spec);
+    c.done = true;
+    c.episodes = s.episodes;
+    c.successes = s.successes;
+    c.decision_sum = s.decision_sum;
+    journal.append(nlohmann::json{{"key", nlohmann::json::parse(c.key)},
+                                  {"run", m.name},
+                                  {"episodes", s.episodes},
+                                  {"successes", s.successes},
+                                  {"decision_sum", s.decision_sum},
+                                  {"return_sum", s.return_sum},
+                                  {"failed_at", s.failed_at}});
+    write_file_durably(dir / kCsv, csv_text(models, cells));
+    ++computed;
+    if (progress) {
+      double cell_s = std::chrono::duration<double>(Clock::now() - t0).count();
+      double all_s = std::chrono::duration<double>(Clock::now() - start).count();
+      std::fprintf(stderr, "%s%s: success %.3f (%d/%d), mean decisions %.1f, %.1f s; %.0f s left\n",
+                   tty ? "\r" : "", label, s.success_rate(), s.successes, s.episodes,
+                   s.decision_sum / s.episodes, cell_s,
+                   all_s / computed * static_cast<double>(todo - computed));
+    }
+  }
+  run_plot(o.python, script, o.out);
+  std::printf("%s\n", nlohmann::json{{"cells", cells.size()},
+                                     {"computed", computed},
+                                     {"reused", reused},
+                                     {"csv", (dir / kCsv).string()},
+                                     {"png", (dir / "robustness.png").string()}}
+                          .dump()
+                          .c_str());
+}
+
+CommandRegistrar reg("robustness", [](CLI::App& app) {
+  auto o = std::make_shared<RobustnessOptions>();
+  auto* cmd = app.add_subcommand(
+      "robustness",
+      "ROMAN: every model over task cases x gating-observation noise. Writes DIR/robustness.csv "
+      "(run, method, seed, case, noise, episodes, successes, success_rate, mean_decisions) and "
+      "DIR/robustness.png (one heatmap per model). Resumable: finished cells are kept in "
+      "DIR/robustness.cells.jsonl and a rerun computes only the missing ones.");
+  cmd->add_option("--runs", o->runs,
+                  "`ige train --scene roman --out DIR` run folders; `oracle` and `random` name "
+                  "those fixed policies")
+      ->expected(1, -1);
+  cmd->add_option("--cases", o->cases, "task cases, e.g. 1-7 or 2,4,7")->capture_default_str();
+  cmd->add_option("--noise-cm", o->noise,
+                  "gating-observation noise levels in cm (std on the observation's object "
+                  "positions), 0 to 2")
+      ->capture_default_str();
+  cmd->add_option("--episodes", o->episodes, "episodes per cell")->capture_default_str();
+  cmd->add_option("--envs", o->envs, "env instances per cell (default: one per episode, up to 64)");
+  cmd->add_option("--threads", o->threads, "threads")->capture_default_str();
+  cmd->add_option("--seed", o->seed, "evaluation seed")->capture_default_str();
+  cmd->add_flag("--greedy", o->greedy, "trained runs: argmax actions instead of sampling");
+  cmd->add_option("--out", o->out, "output folder")->capture_default_str();
+  cmd->add_option("--plot-script", o->plot_script, "the plotting script (default: found)");
+  cmd->add_option("--python", o->python, "the Python with matplotlib")->capture_default_str();
+  cmd->add_flag("--quiet", o->quiet, "no progress output");
+  // The runs' own scene flags apply; these override them for every model.
+  o->scene.add_to(cmd, "roman", {"scene", "case", "noise-cm"});
+  cmd->callback([o] { run(*o); });
+});
+
+}  // namespace
+}  // namespace ige::app

@@ -1,0 +1,69 @@
+#!/usr/bin/python3
+"""The figure of `ige robustness` from DIR/robustness.csv: DIR/robustness.png.
+
+One heatmap per model (the CSV's run column, in its order): x the task case (1..7, the horizon),
+y the gating-observation noise in cm, growing from top to bottom, each cell's text its success
+rate. Cells the grid has not finished yet stay blank.
+
+Usage: plot_robustness.py DIR
+"""
+import csv
+import math
+import os
+import sys
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def main(out):
+    with open(os.path.join(out, "robustness.csv"), newline="") as f:
+        rows = list(csv.DictReader(f))
+    models = []
+    for r in rows:
+        if r["run"] not in models:
+            models.append(r["run"])
+    if not models:
+        sys.exit("plot_robustness.py: robustness.csv has no rows")
+    cases = sorted({int(r["case"]) for r in rows})
+    noises = sorted({float(r["noise"]) for r in rows})
+    cols = min(len(models), 3)
+    nrows = math.ceil(len(models) / cols)
+    fig, axes = plt.subplots(nrows, cols, squeeze=False, constrained_layout=True,
+                             figsize=(0.8 * len(cases) * cols + 2, 0.55 * len(noises) * nrows + 1.5))
+    image = None
+    for k, model in enumerate(models):
+        ax = axes[k // cols][k % cols]
+        grid = np.full((len(noises), len(cases)), np.nan)
+        info = ""
+        for r in rows:
+            if r["run"] != model:
+                continue
+            grid[noises.index(float(r["noise"])), cases.index(int(r["case"]))] = float(r["success_rate"])
+            info = r["method"] + (f", seed {r['seed']}" if r["seed"] else "") + f", {r['episodes']} episodes"
+        image = ax.imshow(grid, vmin=0, vmax=1, cmap="RdYlGn", aspect="auto")
+        for i in range(len(noises)):
+            for j in range(len(cases)):
+                if not np.isnan(grid[i, j]):
+                    ax.text(j, i, f"{grid[i, j]:.2f}", ha="center", va="center", fontsize=8)
+        ax.set_xticks(range(len(cases)), [str(c) for c in cases])
+        ax.set_yticks(range(len(noises)), [f"{n:g}" for n in noises])
+        ax.set_xlabel("task case (horizon)")
+        if k % cols == 0:
+            ax.set_ylabel("gating noise (cm)")
+        ax.set_title(f"{os.path.basename(model.rstrip('/')) or model}\n({info})", fontsize=9)
+    for k in range(len(models), nrows * cols):
+        axes[k // cols][k % cols].axis("off")
+    fig.colorbar(image, ax=axes.ravel().tolist(), shrink=0.8, label="success rate")
+    path = os.path.join(out, "robustness.png")
+    fig.savefig(path, dpi=120)
+    print(path, file=sys.stderr)
+
+
+if __name__ == "__main__":
+    if len(sys.argv) != 2:
+        sys.exit(__doc__)
+    main(sys.argv[1])
