@@ -23,6 +23,7 @@ nlohmann::json mode_json(const bench::RomanBenchResult& r) {
   return {{"arm", roman::arm_mode_name(r.arm)},
           {"decisions_per_s", r.decisions_per_s},
           {"physics_steps_per_s", r.physics_steps_per_s},
+          {"skipped_share", r.skipped_share},
           {"physics_ratio", r.physics_ratio},
           {"utilisation", r.utilisation},
           {"raw_steps_per_s", r.raw_steps_per_s},
@@ -76,11 +77,11 @@ void run(const Options& o) {
       }
       for (const auto& m : rs)
         std::printf(
-            "envs=%4d threads=%d arm=%-9s %.3g decisions/s  %.3g physics steps/s  physics_ratio "
-            "%.2f  utilisation %.2f  raw twin %.3g (%.2f)  %.0f B/env  hash %s\n",
+            "envs=%4d threads=%d arm=%-9s %.3g decisions/s  %.3g physics steps/s  skipped %.2f  "
+            "physics_ratio %.2f  utilisation %.2f  raw twin %.3g (%.2f)  %.0f B/env  hash %s\n",
             m.envs, m.threads, roman::arm_mode_name(m.arm), m.decisions_per_s,
-            m.physics_steps_per_s, m.physics_ratio, m.utilisation, m.raw_steps_per_s,
-            m.raw_twin_ratio, m.bytes_per_env, std::to_string(m.hash).c_str());
+            m.physics_steps_per_s, m.skipped_share, m.physics_ratio, m.utilisation,
+            m.raw_steps_per_s, m.raw_twin_ratio, m.bytes_per_env, std::to_string(m.hash).c_str());
       std::printf("  vision: %.3g rays/s, vision_ratio %.2f\n", r.rays_per_s, r.vision_ratio);
     }
 }

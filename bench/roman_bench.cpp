@@ -34,12 +34,19 @@ RomanBenchResult bench_roman(const roman::Config& cfg, int envs, int threads, in
   roman::RomanEnv env(cfg, envs, exec);
   env.reset(seed);
   std::vector<int32_t> act(static_cast<size_t>(envs));
+  auto skipped = [&] {
+    double n = 0;
+    for (int i = 0; i < envs; ++i) n += static_cast<double>(env.physics().skipped_steps(i));
+    return n;
+  };
+  const double skipped0 = skipped();
   auto t0 = Clock::now();
   oracle_decisions(env, decisions, act);
   const double engine_s = seconds_since(t0);
   const double steps = static_cast<double>(envs) * decisions * cfg.decision_steps;
   r.decisions_per_s = static_cast<double>(envs) * decisions / engine_s;
   r.physics_steps_per_s = steps / engine_s;
+  r.skipped_share = (skipped() - skipped0) / steps;
   r.hash = env.state_hash();
   r.bytes_per_env = env.bytes_per_env();
 

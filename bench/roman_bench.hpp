@@ -24,6 +24,9 @@ struct RomanBenchResult {
   roman::ArmMode arm = roman::ArmMode::kKinematic;
   int envs = 0, threads = 0, decisions = 0, decision_steps = 0;
   double decisions_per_s = 0, physics_steps_per_s = 0;
+  /// Of the timed physics steps, the share that took the quiet path (nothing awake near the arm,
+  /// or a held object carried clear of everything: no Bullet step).
+  double skipped_share = 0;
   double physics_ratio = 0;    ///< share of system time inside Bullet's step (see above)
   double utilisation = 0;      ///< system time / (threads x wall time), profiled pass
   double raw_steps_per_s = 0;  ///< the raw twin's physics steps/s
