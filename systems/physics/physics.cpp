@@ -685,7 +685,7 @@ void PhysicsWorlds::Impl::kinematic_poststep(EnvWorld& w) const {
 // multibody asleep, no grasp, and no kinematic link's box (grown by a margin) overlapping a
 // dynamic body's. A Bullet step would then only move the kinematic links and find no contact.
 bool PhysicsWorlds::Impl::quiet(const EnvWorld& w) const {
-  const btRigidBody* held = rigid_held(w);
+  const btRigidBody* held = spec.skip_carry_steps ? rigid_held(w) : nullptr;
   if (w.grasp || (w.grasp_typed && !held)) return false;
   for (size_t m = 0; m < w.mbs.size(); ++m)
     if (!spec.multibodies[m].kinematic && w.mbs[m]->getNumLinks() > 0 && w.mbs[m]->isAwake())
@@ -745,7 +745,7 @@ bool PhysicsWorlds::Impl::quiet(const EnvWorld& w) const {
 void PhysicsWorlds::Impl::quiet_step(EnvWorld& w) const {
   for (btRigidBody* k : w.kin_body)
     if (k) k->saveKinematicState(spec.dt);
-  btRigidBody* held = const_cast<btRigidBody*>(rigid_held(w));
+  btRigidBody* held = spec.skip_carry_steps ? const_cast<btRigidBody*>(rigid_held(w)) : nullptr;
   if (!w.quiet || w.carry != (held != nullptr)) {
     // Entering: drop the manifolds of kinematic links from before, but the held body's.
     btDispatcher* d = w.world->getDispatcher();

@@ -102,10 +102,13 @@ struct WorldSpec {
   float sleep_after_s = 0.3f;
   /// With a kinematic multibody: a step in which every dynamic body is asleep, nothing is grasped
   /// and no kinematic link is within 2 cm of a dynamic body only moves the kinematic links (no
-  /// Bullet step; the result is what the step would give: no contact can start there). The same
-  /// when the grasp is a kinematic link's rigid grasp of a rigid body that sits still in it and
-  /// is 2 cm clear of every other body (carried): the body then moves welded to its holder.
+  /// Bullet step; the result is what the step would give: no contact can start there).
   bool skip_quiet_steps = true;
+  /// With skip_quiet_steps: also skip the step when the grasp is a kinematic link's rigid grasp
+  /// of a rigid body that sits still in it and is 2 cm clear of every other body (carried): the
+  /// body then moves welded to its holder. Off by default: in the ROMAN lab's bench it never fired
+  /// (the same hash and skipped share with it on or off; bench/README.md).
+  bool skip_carry_steps = false;
   std::vector<MultiBodySpec> multibodies;
   std::vector<RigidBodySpec> bodies;
 };

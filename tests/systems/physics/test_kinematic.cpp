@@ -316,6 +316,7 @@ TEST_CASE(
     CAPTURE(skip);
     WorldSpec spec = lab_spec(true);
     spec.skip_quiet_steps = skip != 0;
+    spec.skip_carry_steps = skip != 0;
     Lab lab(spec);
     lab.place(0, 0, 0, 0.09f);
     lab.steps(0, 600);  // the drawer and the button fall asleep
