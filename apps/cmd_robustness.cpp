@@ -25,6 +25,7 @@
 #include "apps/command.hpp"
 #include "apps/eval_run.hpp"
 #include "apps/plot_script.hpp"
+#include "engine/durable_file.hpp"
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
 #include "scenes/registry.hpp"
@@ -123,26 +124,6 @@ struct Cell {
   int episodes = 0, successes = 0;
   double decision_sum = 0;
 };
-
-void write_file_durably(const fs::path& path, const std::string& text) {
-  fs::path tmp = path;
-  tmp += ".tmp";
-  int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  if (fd < 0) throw RuntimeFailure("cannot write " + tmp.string());
-  size_t off = 0;
-  while (off < text.size()) {
-    ssize_t w = ::write(fd, text.data() + off, text.size() - off);
-    if (w <= 0) {
-      ::close(fd);
-      throw RuntimeFailure("cannot write " + tmp.string());
-    }
-    off += static_cast<size_t>(w);
-  }
-  if (::fsync(fd) != 0 || ::close(fd) != 0) throw RuntimeFailure("cannot write " + tmp.string());
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) throw RuntimeFailure("cannot rename " + tmp.string() + ": " + ec.message());
-}
 
 // The journal: one JSON line per finished cell, appended with write + fsync.
 class Journal {
@@ -302,7 +283,7 @@ void run(const RobustnessOptions& o) {
   const auto start = Clock::now();
   Executor exec(o.threads);
   int computed = 0;
-  const int todo = static_cast<int>(cells.size()) - reused;
+  const int pending = static_cast<int>(cells.size()) - reused;
   for (Cell& c : cells) {
     if (c.done) continue;
     const Model& m = models[c.model];
@@ -318,7 +299,7 @@ void run(const RobustnessOptions& o) {
     spec.seed = o.seed;
     char label[256];
     std::snprintf(label, sizeof label, "robustness [%d/%d] %s case %d noise %s cm", computed + 1,
-                  todo, m.name.c_str(), c.case_id, c.noise.c_str());
+                  pending, m.name.c_str(), c.case_id, c.noise.c_str());
     const auto t0 = Clock::now();
     double last_draw = -1;
     if (progress && tty)
@@ -348,7 +329,7 @@ void run(const RobustnessOptions& o) {
       std::fprintf(stderr, "%s%s: success %.3f (%d/%d), mean decisions %.1f, %.1f s; %.0f s left\n",
                    tty ? "\r" : "", label, s.success_rate(), s.successes, s.episodes,
                    s.decision_sum / s.episodes, cell_s,
-                   all_s / computed * static_cast<double>(todo - computed));
+                   all_s / computed * static_cast<double>(pending - computed));
     }
   }
   run_plot(o.python, script, o.out);

@@ -1,14 +1,12 @@
 #include "trainers/checkpoint.hpp"
 
-#include <fcntl.h>
-#include <unistd.h>
-
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "engine/durable_file.hpp"
 #include "engine/error.hpp"
 
 namespace ige::train {
@@ -50,23 +48,7 @@ void save_checkpoint(const std::string& dir, const ActorCritic& ac, const Checkp
   fs::path d = fs::path(dir) / "checkpoint";
   std::error_code ec;
   fs::create_directories(d, ec);
-  fs::path tmp = d / "policy.json.tmp", fin = d / "policy.json";
-  std::string text = j.dump();
-  int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  if (fd < 0) throw RuntimeFailure("cannot write " + tmp.string());
-  size_t off = 0;
-  while (off < text.size()) {
-    ssize_t w = ::write(fd, text.data() + off, text.size() - off);
-    if (w <= 0) {
-      ::close(fd);
-      throw RuntimeFailure("cannot write " + tmp.string());
-    }
-    off += static_cast<size_t>(w);
-  }
-  ::fsync(fd);
-  ::close(fd);
-  fs::rename(tmp, fin, ec);
-  if (ec) throw RuntimeFailure("cannot rename " + tmp.string() + ": " + ec.message());
+  write_file_durably(d / "policy.json", j.dump());
 }
 
 ActorCritic load_checkpoint(const std::string& dir, CheckpointInfo* info) {

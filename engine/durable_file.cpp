@@ -1,0 +1,30 @@
+#include "engine/durable_file.hpp"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include "engine/error.hpp"
+
+namespace ige {
+
+void write_file_durably(const std::filesystem::path& path, const std::string& text) {
+  std::filesystem::path tmp = path;
+  tmp += ".tmp";
+  int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  if (fd < 0) throw RuntimeFailure("cannot write " + tmp.string());
+  size_t off = 0;
+  while (off < text.size()) {
+    ssize_t w = ::write(fd, text.data() + off, text.size() - off);
+    if (w <= 0) {
+      ::close(fd);
+      throw RuntimeFailure("cannot write " + tmp.string());
+    }
+    off += static_cast<size_t>(w);
+  }
+  if (::fsync(fd) != 0 || ::close(fd) != 0) throw RuntimeFailure("cannot write " + tmp.string());
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) throw RuntimeFailure("cannot rename " + tmp.string() + ": " + ec.message());
+}
+
+}  // namespace ige

@@ -1,0 +1,12 @@
+#pragma once
+/// Writing a whole file so that a crash or kill leaves either the old file or the new one, never
+/// a torn one: the text goes to PATH.tmp, is fsync'ed, and is renamed over PATH.
+#include <filesystem>
+#include <string>
+
+namespace ige {
+
+/// Throws ige::RuntimeFailure naming the file when writing, syncing or renaming fails.
+void write_file_durably(const std::filesystem::path& path, const std::string& text);
+
+}  // namespace ige
