@@ -82,6 +82,10 @@ struct EnvWorld {
   btMatrix3x3 grasp_frame_in_holder = btMatrix3x3::getIdentity();
   bool grasp_rigid = false;
   int grasp_body = -1;
+  int grasp_holder_mb = -1;  // the holder's multibody
+  // A kinematic holder's rigid grasp of a rigid body: the held body and the holder's links that
+  // touched it when the grasp closed (tagged kGraspPart; grasp_near_callback skips their pairs).
+  std::vector<btCollisionObject*> grasp_parts;
   // Whether the last step took the quiet path (PhysicsWorlds::step); with `carry`, a carry step,
   // the held body at `carry_rel` in its holder's frame.
   bool quiet = false;
@@ -155,9 +159,26 @@ struct PhysicsWorlds::Impl {
   void kinematic_poststep(EnvWorld& w) const;
 };
 
+namespace {
+// While a kinematic link holds a rigid body rigidly, the fixed constraint alone carries it, as a
+// welded grasp: contacts between the infinite-mass fingers and the held body would fight the
+// constraint every step (the body jitters in the grasp, the constraint's rows hit their limit)
+// and squeeze it out of the hand, where a dynamic gripper's fingers give way. The pairs of
+// objects tagged kGraspPart (user index 3) are not collided.
+constexpr int kGraspPart = 1;
+void grasp_near_callback(btBroadphasePair& pair, btCollisionDispatcher& d,
+                         const btDispatcherInfo& info) {
+  const auto* a = static_cast<const btCollisionObject*>(pair.m_pProxy0->m_clientObject);
+  const auto* b = static_cast<const btCollisionObject*>(pair.m_pProxy1->m_clientObject);
+  if (a->getUserIndex3() == kGraspPart && b->getUserIndex3() == kGraspPart) return;
+  btCollisionDispatcher::defaultNearCallback(pair, d, info);
+}
+}  // namespace
+
 void PhysicsWorlds::Impl::build_env(EnvWorld& w) {
   w.config = std::make_unique<btDefaultCollisionConfiguration>();
   w.dispatcher = std::make_unique<btCollisionDispatcher>(w.config.get());
+  w.dispatcher->setNearCallback(grasp_near_callback);
   w.broadphase = std::make_unique<btDbvtBroadphase>();
   w.solver = std::make_unique<btMultiBodyConstraintSolver>();
   w.world = std::make_unique<btMultiBodyDynamicsWorld>(w.dispatcher.get(), w.broadphase.get(),
@@ -896,6 +917,7 @@ bool PhysicsWorlds::attach(int env, int holder, int object, bool rigid, const fl
   if (w.grasp || w.grasp_typed) return false;
   int ma = 0, la = 0;
   IGE_ASSERT(s.locate(holder, ma, la) && la >= 0, "a grasp holder is a multibody link");
+  w.grasp_holder_mb = ma;
   btMultiBody* mba = w.mbs[static_cast<size_t>(ma)].get();
   const bool kinematic = s.spec.multibodies[static_cast<size_t>(ma)].kinematic;
   const btTransform ta = mba->getLink(la).m_cachedWorldTransform;
@@ -922,6 +944,29 @@ bool PhysicsWorlds::attach(int env, int holder, int object, bool rigid, const fl
       tc->setBreakingImpulseThreshold(max_impulse);  // also clamps each row there
       rb->setActivationState(DISABLE_DEACTIVATION);
       w.world->addConstraint(tc.get(), false);
+      if (rigid) {
+        // The holder and the links touching the body now (the fingers) stop colliding with it
+        // (grasp_near_callback), their contact points from before dropped.
+        btDispatcher* d = w.world->getDispatcher();
+        w.grasp_parts.push_back(rb);
+        for (int i = 0; i < d->getNumManifolds(); ++i) {
+          btPersistentManifold* pm = d->getManifoldByIndexInternal(i);
+          const btCollisionObject* o0 = pm->getBody0();
+          const btCollisionObject* o1 = pm->getBody1();
+          if (o0 != rb && o1 != rb) continue;
+          const btCollisionObject* other = o0 == rb ? o1 : o0;
+          int om = 0, ol = 0;
+          if (other != ra &&
+              !(other->isKinematicObject() && s.locate(other->getUserIndex(), om, ol) && om == ma &&
+                touching(env, other->getUserIndex(), object)))
+            continue;
+          w.grasp_parts.push_back(const_cast<btCollisionObject*>(other));
+          d->clearManifold(pm);
+        }
+        if (std::find(w.grasp_parts.begin(), w.grasp_parts.end(), ra) == w.grasp_parts.end())
+          w.grasp_parts.push_back(ra);
+        for (btCollisionObject* o : w.grasp_parts) o->setUserIndex3(kGraspPart);
+      }
       w.grasp_typed = std::move(tc);
       w.grasp_body = object;
       w.grasp_rigid = rigid;
@@ -980,6 +1025,8 @@ void PhysicsWorlds::detach(int env) {
   if (w.grasp_typed) {
     w.world->removeConstraint(w.grasp_typed.get());
     w.grasp_typed.reset();
+    for (btCollisionObject* o : w.grasp_parts) o->setUserIndex3(-1);
+    w.grasp_parts.clear();
     btRigidBody* rb = w.rigids[static_cast<size_t>(w.grasp_body - s.rigid_body_offset)].get();
     if (s.spec.bodies[static_cast<size_t>(w.grasp_body - s.rigid_body_offset)].can_sleep)
       rb->forceActivationState(ACTIVE_TAG);
@@ -1000,6 +1047,28 @@ void PhysicsWorlds::detach(int env) {
 
 int PhysicsWorlds::attached_body(int env) const {
   return impl_->envs[static_cast<size_t>(env)]->grasp_body;
+}
+
+float PhysicsWorlds::held_support_force(int env) const {
+  const Impl& s = *impl_;
+  const EnvWorld& w = *s.envs[static_cast<size_t>(env)];
+  if (w.grasp_body < 0) return 0;
+  btDispatcher* d = w.world->getDispatcher();
+  float up = 0;
+  for (int i = 0; i < d->getNumManifolds(); ++i) {
+    const btPersistentManifold* pm = d->getManifoldByIndexInternal(i);
+    const int b0 = pm->getBody0()->getUserIndex(), b1 = pm->getBody1()->getUserIndex();
+    if (b0 != w.grasp_body && b1 != w.grasp_body) continue;
+    int m = 0, link = 0;
+    if (s.locate(b0 == w.grasp_body ? b1 : b0, m, link) && m == w.grasp_holder_mb) continue;
+    // The normal points from body 1 to body 0: it pushes body 0 along it, body 1 against it.
+    const float sign = b0 == w.grasp_body ? 1.0f : -1.0f;
+    for (int c = 0; c < pm->getNumContacts(); ++c) {
+      const btManifoldPoint& cp = pm->getContactPoint(c);
+      up += sign * static_cast<float>(cp.getAppliedImpulse() * cp.m_normalWorldOnB.z());
+    }
+  }
+  return up / s.spec.dt;
 }
 
 size_t PhysicsWorlds::bytes_per_env() const {

@@ -182,6 +182,10 @@ class PhysicsWorlds {
   void detach(int env);
   /// The body held by the env's grasp, or -1.
   int attached_body(int env) const;
+  /// The upward push (N, world z) on the held body in the last step from every body but its
+  /// holder's multibody: what a wrist force sensor feels when the held object is set down on
+  /// something. 0 without a grasp.
+  float held_support_force(int env) const;
 
   /// Approximate bytes of Bullet state per env (worlds, bodies, constraints).
   size_t bytes_per_env() const;

@@ -3,6 +3,7 @@
 // simulated dynamically; a drawer, a spring button and loose boxes stay dynamic.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <string>
@@ -349,6 +350,56 @@ TEST_CASE(
   float dot = 0;
   for (int k = 0; k < 4; ++k) dot += end[0][3 + k] * end[1][3 + k];
   CHECK(std::abs(dot) > 0.9995f);  // within 3 degrees
+}
+
+TEST_CASE("a held box feels what it is set down on (held_support_force), not its holder") {
+  for (bool kinematic : {true, false}) {
+    CAPTURE(mode_name(kinematic));
+    Lab lab(lab_spec(kinematic, 0.5f));
+    lab.place(0, 0, 0, 0.09f);
+    CHECK(lab.w.held_support_force(0) == 0);  // no grasp
+    lab.velocity(0, kLeft, -0.1f);
+    lab.velocity(0, kRight, -0.1f);
+    lab.steps(0, 300);
+    lab.velocity(0, kLeft, 0);
+    lab.velocity(0, kRight, 0);
+    const float pivot[3] = {0, 0, 0.03f};
+    REQUIRE(lab.w.attach(0, lab.body(kHand), lab.box(), true, pivot, 150));
+    lab.velocity(0, kZ, 0.2f);
+    lab.steps(0, 300);  // 6 cm up
+    lab.velocity(0, kZ, 0);
+    lab.steps(0, 100);
+    // Carried: nothing but the hand touches it. With a kinematic hand the fingers no longer
+    // collide with it (the grasp's constraint carries it), so it sits still between them.
+    float carried = 0, dy = 0;
+    for (int k = 0; k < 50; ++k) {
+      lab.steps(0, 1);
+      carried = std::max(carried, std::abs(lab.w.held_support_force(0)));
+      dy = std::max(dy, std::abs(lab.pose(lab.box()).pos[1]));
+    }
+    CHECK(carried < 0.5f);
+    CHECK(dy < 0.003f);
+    if (kinematic) CHECK_FALSE(lab.w.touching(0, lab.body(kLeft), lab.box()));
+    // Released, the fingers collide with it again; grasped again, they stop.
+    lab.w.detach(0);
+    CHECK(lab.w.held_support_force(0) == 0);
+    lab.steps(0, 1);
+    CHECK(lab.w.touching(0, lab.body(kLeft), lab.box()));
+    const float at[3] = {lab.pose(lab.box()).pos[0], lab.pose(lab.box()).pos[1],
+                         lab.pose(lab.box()).pos[2]};
+    REQUIRE(lab.w.attach(0, lab.body(kHand), lab.box(), true, at, 150));
+    // Set down and pressed on the ground: the ground pushes it up by more than its weight.
+    lab.velocity(0, kZ, -0.1f);
+    float pressed = 0;
+    for (int k = 0; k < 800; ++k) {
+      lab.steps(0, 1);
+      pressed = std::max(pressed, lab.w.held_support_force(0));
+    }
+    MESSAGE("support force pressed on the ground ", pressed);
+    CHECK(pressed > 0.5f * 9.81f);
+    lab.w.detach(0);
+    CHECK(lab.w.held_support_force(0) == 0);
+  }
 }
 
 TEST_CASE("a grasp holds no more than max_force: beyond it the object slips, still attached") {
