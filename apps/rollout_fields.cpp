@@ -29,6 +29,11 @@ void add_rollout_fields(const VecEnv& env, int i, nlohmann::json& row) {
     for (int k = 0; k < comp::kNumPerceived; ++k)
       if (per.visible[k]) vis.push_back(roman::perceived_name(k));
     row["visible"] = vis;
+    // What the skills perceive: the filtered camera estimate of each anchor (m).
+    nlohmann::json est = nlohmann::json::object();
+    for (int k = 0; k < comp::kNumPerceived; ++k)
+      est[roman::perceived_name(k)] = {per.pos[k][0], per.pos[k][1], per.pos[k][2]};
+    row["perceived_pos"] = est;
     // The gating observation exactly as the policy sees it (the last one of a finished episode).
     const size_t d = env.observation_space().flat_size(), u = static_cast<size_t>(i);
     const bool done = env.terminated()[u] || env.truncated()[u];

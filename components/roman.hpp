@@ -28,15 +28,19 @@ inline constexpr int kNumPerceived = 6;
 /// (m, world): the mean of the noisy measurements since it last moved (the lab's map plus noise
 /// before it was seen), over `samples` measurements. `seen`: the true position at the last frame
 /// that showed the object (the lab's map before), the gating network's exteroceptive state before
-/// its own noise. `visible`: what the last camera frame shows.
+/// its own noise. `visible`: what the last camera frame shows. `in_hand`: the object the hand
+/// holds (-1 none), whose estimate is filtered in the hand's frame (`in_hand_rel`, m): it moves
+/// with the hand, so its measurements keep averaging while it is carried, seen or not.
 struct Perception {
   float pos[kNumPerceived][3] = {};
   float seen[kNumPerceived][3] = {};
+  float in_hand_rel[3] = {};
   uint16_t samples[kNumPerceived] = {};
   uint8_t visible[kNumPerceived] = {};
-  uint8_t pad[2] = {};
+  int8_t in_hand = -1;
+  uint8_t pad = 0;
 };
-static_assert(sizeof(Perception) == kNumPerceived * 27 + 2);
+static_assert(sizeof(Perception) == kNumPerceived * 27 + 14);
 
 /// The camera's raw output per perceived object at its last frame: pixels that show it (0 when
 /// perception runs on the ground-truth back end, which has no image).
@@ -73,8 +77,13 @@ enum class PhaseKind : uint8_t { kMove = 0, kGrasp = 1, kRelease = 2 };
 /// The skill controller of one env: the skill running, its plan and how far it got. Waypoints
 /// with `relative` = k + 1 were planned from the estimate `basis[k]` of perceived object
 /// `tracked[k]` (k = 0: the object the skill takes hold of; k = 1: where it puts it); when that
-/// estimate moves, they move with it (closed loop). A grasp that closes on nothing, or loses its
-/// object on the way, sends the plan back to `retry_phase` (at most kMaxRetries times).
+/// estimate moves, they move with it (closed loop). While a rigid grasp holds tracked[0], the
+/// waypoints following tracked[1] also move against the held object's perceived offset from the
+/// tool centre point, so the object, not the hand, ends over its goal; a held object blocked on
+/// its way down onto the goal (on a holder's rim) is lifted and lowered again a few millimetres
+/// aside, up to kMaxSearches times (a search, as a real insertion does). A grasp that closes on
+/// nothing, or loses its object on the way, sends the plan back to `retry_phase` (at most
+/// kMaxRetries times).
 struct SkillState {
   int32_t skill = -1;  ///< 0..6, -1 = none yet
   int32_t phase = 0;   ///< index of the current waypoint, == num_phases when finished
@@ -91,12 +100,16 @@ struct SkillState {
   uint8_t gripper_closed = 0;            ///< binary gripper command
   uint8_t grasp_rigid = 0;               ///< the skill's grasp keeps orientation (carried objects)
   uint8_t held = 0;                      ///< the current grasp attempt closed on its object
-  uint8_t pad = 0;
+  uint8_t searches = 0;                  ///< placements tried again a little aside (blocked)
   int32_t grasp_object = -1;             ///< body the skill grasps (physics body index), -1 none
   int32_t decisions = 0;                 ///< decisions this skill has run for
+  /// The held object's perceived offset from the tool centre point (x, y; m) that the waypoints
+  /// following tracked[1] were last shifted against (0: planned with the object centred).
+  float held_offset[2] = {0, 0};
 };
-static_assert(sizeof(SkillState) == 408);
+static_assert(sizeof(SkillState) == 416);
 inline constexpr int kMaxRetries = 3;
+inline constexpr int kMaxSearches = 8;
 
 /// Per-env task bookkeeping: the case, and ROMAN's dense progress value.
 struct TaskProgress {

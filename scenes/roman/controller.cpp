@@ -15,6 +15,32 @@ constexpr float kKp = 6.0f, kKr = 4.0f, kDamping2 = 0.0025f, kNullGain = 0.5f;
 constexpr float kFingerSpeed = 0.1f;   // m/s
 constexpr float kGraspForce = 150.0f;  // N the grasp constraint holds before it slips
 constexpr float kTolerance = 0.006f;   // m, waypoint reached
+constexpr float kBlockedN = 2.0f;      // N up on a held object: it rests on something
+// Where a blocked placement tries next, relative to the plan (m): 4 mm steps round the goal,
+// then 8 mm, the size of the error a grasp made from a poor estimate leaves in the hand.
+constexpr float kSearch[comp::kMaxSearches][2] = {{0, 0.004f},  {0, -0.004f}, {0.004f, 0},
+                                                  {-0.004f, 0}, {0, 0.008f},  {0, -0.008f},
+                                                  {0.008f, 0},  {-0.008f, 0}};
+
+// A move onto the place of a held object (the waypoint before a release, following the place's
+// estimate) pushed up short of it: the object rests on something (a holder's rim). Lift 3 cm and
+// lower it again at the next search offset. False when no search is left.
+bool search_aside(comp::SkillState& s, int ph, float z_now) {
+  if (s.searches >= comp::kMaxSearches || ph < 1 || s.relative[ph] != 2 || ph + 1 >= s.num_phases ||
+      s.kind[ph + 1] != static_cast<uint8_t>(PhaseKind::kRelease))
+    return false;
+  const float* now = kSearch[s.searches];
+  const float zero[2] = {0, 0};
+  const float* before = s.searches > 0 ? kSearch[s.searches - 1] : zero;
+  ++s.searches;
+  for (int i = ph - 1; i < s.num_phases; ++i)
+    if (s.relative[i] == 2)
+      for (int a = 0; a < 2; ++a) s.target[i][a] += now[a] - before[a];
+  s.target[ph - 1][2] = std::min(s.target[ph - 1][2], z_now + 0.03f);
+  s.phase = ph - 1;
+  s.ticks_in_phase = 0;
+  return true;
+}
 
 // Back to the approach of the grasp with the gripper open: a grasp that closed on nothing, or an
 // object lost on the way. False when no retry is left (the plan goes on and fails physically).
@@ -58,7 +84,7 @@ void control_tick(const Lab& lab, const LabIds& ids, physics::PhysicsWorlds& phy
   Eigen::Vector3f target(hand.start[0], hand.start[1], hand.start[2]);
   float yaw = 0, speed = 0.4f;
   if (s.skill >= 0 && s.num_phases > 0) {
-    follow_estimate(per, s);
+    follow_estimate(per, hand.pos, s);
     const bool holding = phys.attached_body(env) >= 0;
     // The object slipped out of the grasp (the grasp let go): start the grasp again.
     if (s.held && !holding && s.phase < s.num_phases &&
@@ -75,6 +101,11 @@ void control_tick(const Lab& lab, const LabIds& ids, physics::PhysicsWorlds& phy
           float d = (tp - x).norm();
           // Blocked (pressing the button home, a drawer at its stop): give up after 0.3 s still.
           bool stalled = s.ticks_in_phase > 30 && v_now.norm() < 0.01f;
+          // Set down on something 8 mm or more above the place (a wrist sensor's reading of
+          // several times the object's weight): not over the goal, try aside.
+          if (s.held && x[2] - tp[2] > 0.008f && phys.held_support_force(env) > kBlockedN &&
+              search_aside(s, ph, x[2]))
+            break;
           next = d < kTolerance || stalled || s.ticks_in_phase > 300;
           break;
         }

@@ -82,16 +82,54 @@ Perceiver::Perceiver(const LabIds& ids, const SceneGeometry& geometry, int num_e
 
 Perceiver::~Perceiver() = default;
 
-void Perceiver::measure(const float truth[kNumPerceived][3], comp::Perception& per,
-                        Pcg32& rng) const {
+void Perceiver::measure(const float truth[kNumPerceived][3], const comp::Pose* poses, int held_body,
+                        comp::Perception& per, Pcg32& rng) const {
   // A jump past ~4 sigma of the estimate (plus 5 mm for what the mean has not settled) means the
   // object moved: the estimate restarts from the new measurement.
   constexpr uint16_t kMaxSamples = 64;
   const float gate = 4.0f * sigma_ + 0.005f;
+  // The held object: its estimate lives in the hand's frame while held (the hand's pose is
+  // proprioception, exact), starting from the world estimate it had when the grasp closed.
+  int held = -1;
+  for (int o = 0; o < kNumPerceived && held_body >= 0; ++o)
+    if (anchors_[o].body == held_body) held = o;
+  const comp::Pose& hp = poses[ids_.hand_body];
+  const Eigen::Quaternionf hq(hp.quat[3], hp.quat[0], hp.quat[1], hp.quat[2]);
+  const Eigen::Vector3f hx(hp.pos[0], hp.pos[1], hp.pos[2]);
+  if (held != per.in_hand) {
+    per.in_hand = static_cast<int8_t>(held);
+    if (held >= 0) {
+      const Eigen::Vector3f r =
+          hq.conjugate() * (Eigen::Map<const Eigen::Vector3f>(per.pos[held]) - hx);
+      for (int i = 0; i < 3; ++i) per.in_hand_rel[i] = r[i];
+      // Closing fingers shift the object by millimetres: the estimate from before the grasp
+      // counts as two measurements, so the ones taken in the hand soon outweigh it.
+      per.samples[held] = std::min<uint16_t>(per.samples[held], 2);
+    }
+  }
   for (int o = 0; o < kNumPerceived; ++o) {
     float z[3];
     for (int i = 0; i < 3; ++i)
       z[i] = truth[o][i] + (sigma_ > 0 ? sigma_ * static_cast<float>(rng.normal()) : 0.0f);
+    if (o == held) {
+      float* rel = per.in_hand_rel;
+      if (per.visible[o]) {
+        const Eigen::Vector3f zl = hq.conjugate() * (Eigen::Map<const Eigen::Vector3f>(z) - hx);
+        const float d = (zl - Eigen::Map<const Eigen::Vector3f>(rel)).norm();
+        if (per.samples[o] == 0 || d > gate) {  // slipped in the grasp: start again
+          for (int i = 0; i < 3; ++i) rel[i] = zl[i];
+          per.samples[o] = 1;
+        } else {
+          const uint16_t n =
+              std::min<uint16_t>(static_cast<uint16_t>(per.samples[o] + 1), kMaxSamples);
+          for (int i = 0; i < 3; ++i) rel[i] += (zl[i] - rel[i]) / static_cast<float>(n);
+          per.samples[o] = n;
+        }
+      }
+      const Eigen::Vector3f w = hx + hq * Eigen::Map<const Eigen::Vector3f>(rel);
+      for (int i = 0; i < 3; ++i) per.pos[o][i] = w[i];
+      continue;
+    }
     if (!per.visible[o]) continue;
     float* est = per.pos[o];
     const float d =
@@ -109,7 +147,8 @@ void Perceiver::measure(const float truth[kNumPerceived][3], comp::Perception& p
 }
 
 void Perceiver::update(int env, bool frame, const comp::Pose* poses, const comp::JointState* joints,
-                       comp::Perception& per, comp::CameraView& view, Pcg32& rng) const {
+                       int held_body, comp::Perception& per, comp::CameraView& view,
+                       Pcg32& rng) const {
   float truth[kNumPerceived][3];
   anchor_positions(anchors_, poses, truth);
   if (frame) {
@@ -127,7 +166,7 @@ void Perceiver::update(int env, bool frame, const comp::Pose* poses, const comp:
       if (per.visible[o]) std::copy(truth[o], truth[o] + 3, per.seen[o]);
     ++view.frames;
   }
-  measure(truth, per, rng);
+  measure(truth, poses, held_body, per, rng);
 }
 
 void Perceiver::reset(int env, const comp::Pose* poses, const comp::JointState* joints,
@@ -144,7 +183,7 @@ void Perceiver::reset(int env, const comp::Pose* poses, const comp::JointState* 
 #ifdef IGE_ROMAN_VISION
   if (vision_) vision_->reset_env(env);
 #endif
-  update(env, true, poses, joints, per, view, rng);
+  update(env, true, poses, joints, -1, per, view, rng);
 }
 
 double Perceiver::bytes_per_env() const {

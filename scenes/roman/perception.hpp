@@ -5,7 +5,9 @@
 /// noise is drawn. Each update measures every visible object's anchor with N(0, sigma) noise per
 /// axis and folds it into that object's estimate: a running mean while the object stays put
 /// (independent noise averages out over frames), restarted when a measurement jumps past the
-/// noise (the object moved). Unseen objects keep their estimate.
+/// noise (the object moved). Unseen objects keep their estimate. The object the hand holds is
+/// filtered in the hand's frame instead, so its estimate goes on averaging while it is carried
+/// and follows the hand when the camera cannot see it.
 ///
 /// The gating network's exteroceptive state is apart from the skills' estimates: the true position
 /// at the last frame that showed each object (Perception::seen). Its own noise (--noise-cm) is not
@@ -57,8 +59,9 @@ class Perceiver {
 
   /// One perception update of env `env` from its poses and joints: a camera frame when `frame`
   /// (else the last frame's visibility stands), then a measurement of every visible object.
+  /// `held_body`: the body the hand holds (physics body index), -1 none.
   void update(int env, bool frame, const comp::Pose* poses, const comp::JointState* joints,
-              comp::Perception& per, comp::CameraView& view, Pcg32& rng) const;
+              int held_body, comp::Perception& per, comp::CameraView& view, Pcg32& rng) const;
   /// At an env's reset: every estimate from the lab's map (true anchors plus one draw of noise,
   /// 0 samples, so the first measurement replaces it), then one update with a frame.
   void reset(int env, const comp::Pose* poses, const comp::JointState* joints,
@@ -69,7 +72,8 @@ class Perceiver {
   double bytes_per_env() const;
 
  private:
-  void measure(const float truth[comp::kNumPerceived][3], comp::Perception& per, Pcg32& rng) const;
+  void measure(const float truth[comp::kNumPerceived][3], const comp::Pose* poses, int held_body,
+               comp::Perception& per, Pcg32& rng) const;
 
   LabIds ids_;
   Anchor anchors_[comp::kNumPerceived];

@@ -198,15 +198,15 @@ void RomanEnv::add_systems() {
   // frame_every updates; the last update of a decision sees the state the decision ends in.
   loop.push_back(SystemDesc{
       .name = "perceive",
-      .reads = ids<Pose, JointState>(),
+      .reads = ids<Pose, JointState, BulletState>(),
       .writes = ids<Perception, CameraView, Pcg32>(),
       .fn =
           [this](int i, int) {
             const size_t u = static_cast<size_t>(i);
             CameraView& view = world().column<CameraView>(robot_)[u];
             const bool frame = ++view.updates % static_cast<uint32_t>(cfg_.frame_every) == 0;
-            perceiver_->update(i, frame, poses(i), joints(i), world().column<Perception>(robot_)[u],
-                               view, rngs()[u]);
+            perceiver_->update(i, frame, poses(i), joints(i), phys_->attached_body(i),
+                               world().column<Perception>(robot_)[u], view, rngs()[u]);
           },
       .grain = 1,
       .every = cfg_.perceive_every,

@@ -53,8 +53,10 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
   s.gripper_closed = 0;
   s.held = 0;
   s.retries = 0;
+  s.searches = 0;
   s.retry_phase = -1;
   s.tracked[0] = s.tracked[1] = -1;
+  s.held_offset[0] = s.held_offset[1] = 0;
   for (int i = 0; i < comp::kMaxWaypoints; ++i) s.relative[i] = 0;
   Planner p{s};
   const float* P = nullptr;
@@ -227,9 +229,24 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
   if (s.grasp_object < 0) s.retry_phase = -1;  // nothing to grasp, nothing to retry
 }
 
-bool follow_estimate(const comp::Perception& per, comp::SkillState& s) {
+bool follow_estimate(const comp::Perception& per, const float tcp[3], comp::SkillState& s) {
   if (s.phase >= s.num_phases) return false;
   bool moved = false;
+  // The object held rigidly sits where the grasp closed on it, not on the tool centre point: the
+  // place's waypoints move against its perceived offset (filtered in the hand's frame while held).
+  // Only once a few measurements in the hand outweigh the estimate from before the grasp.
+  if (s.held && s.grasp_rigid && s.tracked[0] >= 0 && s.tracked[1] >= 0 &&
+      per.in_hand == s.tracked[0] && per.samples[s.tracked[0]] >= 5) {
+    const float* e = per.pos[s.tracked[0]];
+    const float d[2] = {e[0] - tcp[0] - s.held_offset[0], e[1] - tcp[1] - s.held_offset[1]};
+    if (d[0] * d[0] + d[1] * d[1] >= 1e-6f) {
+      for (int i = s.phase; i < s.num_phases; ++i)
+        if (s.relative[i] == 2)
+          for (int a = 0; a < 2; ++a) s.target[i][a] -= d[a];
+      for (int a = 0; a < 2; ++a) s.held_offset[a] += d[a];
+      moved = true;
+    }
+  }
   for (int k = 0; k < 2; ++k) {
     if (s.tracked[k] < 0) continue;
     // The object to take hold of stops steering the plan once the grasp closed on it.

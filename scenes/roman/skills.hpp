@@ -20,7 +20,9 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
 
 /// Closed loop: while the skill has not taken hold of its object, moves its object-relative
 /// waypoints (from the current one on) by how far the object's estimate moved since they were
-/// planned. Returns true when it moved them.
-bool follow_estimate(const comp::Perception& per, comp::SkillState& s);
+/// planned; the waypoints of where it puts the object follow that place's estimate, and while a
+/// rigid grasp holds the object, they also move against its perceived offset from the tool
+/// centre point `tcp` (x, y), so the object ends over the place. Returns true when it moved them.
+bool follow_estimate(const comp::Perception& per, const float tcp[3], comp::SkillState& s);
 
 }  // namespace ige::roman

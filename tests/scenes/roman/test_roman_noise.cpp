@@ -152,6 +152,41 @@ TEST_CASE("closed loop: PickInsert from a 2 cm wrong vial estimate still inserts
   CHECK(n >= 19);
 }
 
+TEST_CASE("a vial grasped 8 mm off centre, set down on the holder's rim, is searched into it") {
+  // A confident wrong estimate (64 samples, 8 mm off along y, inside the noise gate, so the
+  // camera's frames barely move it): the hand grasps the vial off its
+  // centre, and the vial's bottom lands on the holder's wall instead of in it. The skill feels it
+  // set down short of its goal and tries again a few millimetres aside. In both arm models.
+  Executor exec(2);
+  for (auto arm : {roman::ArmMode::kKinematic, roman::ArmMode::kDynamic}) {
+    CAPTURE(arm == roman::ArmMode::kKinematic);
+    roman::Config cfg;
+    cfg.case_id = 3;  // PickInsert is next, the vial in view
+    cfg.arm = arm;
+    constexpr int n = 10;
+    RomanEnv env(cfg, n, exec);
+    env.reset(5);
+    for (int i = 0; i < n; ++i) {
+      auto& per = const_cast<comp::Perception&>(env.perception(i));
+      per.pos[roman::kPVial][1] += 0.008f;
+      per.samples[roman::kPVial] = 64;
+    }
+    std::vector<int32_t> act(n, roman::kPickInsert);
+    std::vector<uint8_t> ok(n, 0);
+    int searched = 0;
+    for (int d = 0; d < 20; ++d) {
+      env.step(act);
+      for (int i = 0; i < n; ++i) ok[static_cast<size_t>(i)] |= env.oi_after_step(i).vial_in_rack;
+    }
+    for (int i = 0; i < n; ++i) searched += env.skill(i).searches > 0;
+    int in = 0;
+    for (auto v : ok) in += v;
+    CAPTURE(searched);
+    CHECK(in >= n - 1);
+    CHECK(searched >= 2);  // the error was there to be found (closing fingers centre some)
+  }
+}
+
 TEST_CASE("the kinematic arm model against the dynamic one: the oracle over cases 1-7") {
   // Four episodes per case and model from the same seeds. The fast model may miss where the full
   // one does not (README: it shoves what it touches), but by little.
