@@ -229,6 +229,14 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
   if (s.grasp_object < 0) s.retry_phase = -1;  // nothing to grasp, nothing to retry
 }
 
+namespace {
+bool past_grasp(const comp::SkillState& s) {
+  for (int i = 0; i < s.phase && i < s.num_phases; ++i)
+    if (s.kind[i] == static_cast<uint8_t>(PhaseKind::kGrasp)) return true;
+  return false;
+}
+}  // namespace
+
 bool follow_estimate(const comp::Perception& per, const float tcp[3], comp::SkillState& s) {
   if (s.phase >= s.num_phases) return false;
   bool moved = false;
@@ -249,8 +257,10 @@ bool follow_estimate(const comp::Perception& per, const float tcp[3], comp::Skil
   }
   for (int k = 0; k < 2; ++k) {
     if (s.tracked[k] < 0) continue;
-    // The object to take hold of stops steering the plan once the grasp closed on it.
-    if (k == 0 && s.held) continue;
+    // The object to take hold of stops steering the plan once the grasp closed on it, also
+    // after the release (a pulled drawer's handle has moved with the hand; the lift that
+    // follows must not chase it). A retry goes back before the grasp and follows it again.
+    if (k == 0 && (s.held || past_grasp(s))) continue;
     const float* e = per.pos[s.tracked[k]];
     const float d[3] = {e[0] - s.basis[k][0], e[1] - s.basis[k][1], e[2] - s.basis[k][2]};
     // Below a millimetre the plan stands (a settled mean moves by less).
