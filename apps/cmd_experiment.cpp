@@ -1,6 +1,7 @@
-// `ige experiment`: a grid of training runs (methods x sizes x lambdas x seeds) and the paper's
-// figures as PNG (matplotlib via /usr/bin/python3 and scripts/plot_experiment.py), with the CSV
-// behind each figure.
+// `ige experiment`: a grid of training runs (methods x sizes x lambdas x seeds; roman: methods x
+// lambdas x seeds of one case) and the paper's figures as PNG (matplotlib via /usr/bin/python3
+// and scripts/plot_experiment.py), with the CSV behind each figure. A run whose folder holds a
+// completed summary of the same config is kept, so a killed experiment resumes.
 #include <unistd.h>
 
 #include <cstdio>
@@ -33,14 +34,33 @@ std::vector<std::string> split(const std::string& s, const std::string& flag) {
   return out;
 }
 
+// The run in `dir` finished with exactly this config (scene, its flags, policy, training).
+bool finished(const fs::path& dir, const RunOptions& r) {
+  std::ifstream sf(dir / "summary.json"), cf(dir / "config.json");
+  if (!sf || !cf) return false;
+  nlohmann::json s = nlohmann::json::parse(sf, nullptr, false);
+  nlohmann::json c = nlohmann::json::parse(cf, nullptr, false);
+  if (s.is_discarded() || c.is_discarded() || !s.value("completed", false)) return false;
+  return c.value("scene", "") == r.scene && c.value("scene_args", nlohmann::json()) == r.args &&
+         c.value("policy", "") == (r.policy.empty() ? "ppo" : r.policy) &&
+         c.value("train", nlohmann::json()) == train::to_json(r.config);
+}
+
 void run(ExperimentOptions& o) {
   auto methods = split(o.methods, "--methods");
-  auto sizes = split(o.sizes, "--sizes");
+  // DeepSea's panels are grid sizes; ROMAN has one, its task case.
+  const bool roman = o.train.scene.scene() == "roman";
+  if (roman && o.train.given("sizes"))
+    throw UsageError("--sizes belongs to --scene deepsea; roman trains one --case");
+  auto sizes = roman ? std::vector<std::string>{"case" + (o.train.scene.args().count("case")
+                                                              ? o.train.scene.args().at("case")
+                                                              : std::string("7"))}
+                     : split(o.sizes, "--sizes");
   std::vector<std::string> lambdas =
       o.lambdas.empty() ? std::vector<std::string>{""} : split(o.lambdas, "--lambdas");
   if (o.seeds < 1) throw UsageError("--seeds: must be >= 1");
   for (auto& s : sizes)
-    if (s.find_first_not_of("0123456789") != std::string::npos)
+    if (!roman && s.find_first_not_of("0123456789") != std::string::npos)
       throw UsageError("--sizes: '" + s + "' is not a grid size");
   for (auto& l : lambdas)
     if (!l.empty()) {
@@ -79,24 +99,33 @@ void run(ExperimentOptions& o) {
           r.method = m, r.size = size, r.lambda = lam, r.seed = c.seed;
           r.opt.scene = o.train.scene.scene();
           r.opt.args = o.train.scene.args();
-          r.opt.args["size"] = size;
+          if (!roman) r.opt.args["size"] = size;
           r.opt.config = c;
           r.opt.policy = (m == "llm-argmax" || m == "llm-cot-argmax") ? m : "";
-          r.opt.out = (fs::path(out) / ("size" + size) / m /
+          r.opt.out = (fs::path(out) / (roman ? size : "size" + size) / m /
                        ("lambda" + (lam.empty() ? std::string("default") : lam)) /
                        ("seed" + std::to_string(s)))
                           .string();
           r.opt.progress = !o.train.quiet;
-          r.opt.label = "[size " + size + " " + m + (lam.empty() ? "" : " lambda " + lam) +
-                        " seed " + std::to_string(s) + "] ";
+          r.opt.label = "[" + (roman ? size : "size " + size) + " " + m +
+                        (lam.empty() ? "" : " lambda " + lam) + " seed " + std::to_string(s) + "] ";
           runs.push_back(std::move(r));
         }
   fs::create_directories(out);
   std::ofstream curves(fs::path(out) / "curves.csv"), finals(fs::path(out) / "final.csv");
   curves << "size,method,lambda,seed,env_steps,eval_return,eval_success\n";
   finals << "size,method,lambda,seed,final_eval_return,final_eval_success,env_steps\n";
+  int kept = 0;
   for (auto& r : runs) {
-    nlohmann::json s = run_training(r.opt);
+    nlohmann::json s;
+    if (finished(r.opt.out, r.opt)) {
+      std::ifstream sf(fs::path(r.opt.out) / "summary.json");
+      s = nlohmann::json::parse(sf);
+      ++kept;
+      if (!o.train.quiet) std::fprintf(stderr, "%sfinished before, kept\n", r.opt.label.c_str());
+    } else {
+      s = run_training(r.opt);
+    }
     const double lam = r.lambda.empty() ? (train::method_uses_llm(r.opt.config.intrinsic.method)
                                                ? r.opt.config.intrinsic.lambda_ige
                                                : r.opt.config.intrinsic.lambda_count)
@@ -120,8 +149,10 @@ void run(ExperimentOptions& o) {
   }
   curves.close(), finals.close();
   run_plot(o.python, script, out);
-  std::fprintf(stderr, "experiment: %zu runs; figures and CSVs in %s\n", runs.size(), out.c_str());
+  std::fprintf(stderr, "experiment: %zu runs (%d kept from before); figures and CSVs in %s\n",
+               runs.size(), kept, out.c_str());
   std::printf("%s\n", nlohmann::json{{"runs", runs.size()},
+                                     {"kept", kept},
                                      {"out", out},
                                      {"curves_csv", (fs::path(out) / "curves.csv").string()},
                                      {"final_csv", (fs::path(out) / "final.csv").string()},
@@ -135,8 +166,9 @@ CommandRegistrar reg("experiment", [](CLI::App& app) {
   auto* cmd = app.add_subcommand(
       "experiment",
       "A grid of `ige train` runs and the paper's figures: DIR/returns.png (normalised eval "
-      "return vs env steps, mean and std over seeds, one panel per size) from DIR/curves.csv, "
-      "DIR/lambda_sensitivity.png from DIR/final.csv when several --lambdas are given");
+      "return vs env steps, mean and std over seeds, one panel per DeepSea size or the ROMAN "
+      "case) from DIR/curves.csv, DIR/lambda_sensitivity.png from DIR/final.csv when several "
+      "--lambdas are given. Runs already finished with the same config are kept (resume)");
   o->train.add_to(cmd);
   cmd->add_option("--methods", o->methods, "comma-separated methods")->capture_default_str();
   cmd->add_option("--sizes", o->sizes, "comma-separated DeepSea sizes")->capture_default_str();

@@ -2,7 +2,8 @@
 """Figures of `ige experiment` from the CSVs it wrote into DIR.
 
 DIR/returns.png: normalised evaluation return against env steps, mean and std shading over
-seeds, one panel per size, one line per method (and lambda when several).
+seeds, one panel per DeepSea size (the `size` column; for ROMAN it holds the task case, e.g.
+"case7"), one line per method (and lambda when several).
 DIR/lambda_sensitivity.png (when DIR/final.csv holds more than one lambda): final normalised
 return against lambda per method and size.
 """
@@ -23,16 +24,24 @@ def read(path):
         return list(csv.DictReader(f))
 
 
+def panel_key(p):
+    return (0, int(p), "") if p.isdigit() else (1, 0, p)
+
+
+def title(p):
+    return f"DeepSea {p} x {p}" if p.isdigit() else f"ROMAN {p.replace('case', 'case ')}"
+
+
 def main(out):
     curves = read(os.path.join(out, "curves.csv"))
     finals = read(os.path.join(out, "final.csv"))
-    sizes = sorted({int(r["size"]) for r in curves} | {int(r["size"]) for r in finals})
+    sizes = sorted({r["size"] for r in curves} | {r["size"] for r in finals}, key=panel_key)
     lambdas = sorted({float(r["lambda"]) for r in finals})
     fig, axes = plt.subplots(1, len(sizes), figsize=(5 * len(sizes), 4), squeeze=False)
     for ax, size in zip(axes[0], sizes):
         groups = defaultdict(lambda: defaultdict(dict))
         for r in curves:
-            if int(r["size"]) != size:
+            if r["size"] != size:
                 continue
             label = r["method"] + (f" (lambda {float(r['lambda']):g})" if len(lambdas) > 1 else "")
             groups[label][int(r["seed"])][int(r["env_steps"])] = float(r["eval_return"])
@@ -49,7 +58,7 @@ def main(out):
             m, sd = y.mean(axis=0), y.std(axis=0)
             ax.plot(x, m, label=f"{label} ({len(seeds)} seeds)")
             ax.fill_between(x, m - sd, m + sd, alpha=0.2)
-        ax.set_title(f"DeepSea {size} x {size}")
+        ax.set_title(title(size))
         ax.set_xlabel("env steps")
         ax.set_ylabel("normalised eval return")
         ax.set_ylim(-0.05, 1.05)
@@ -66,7 +75,7 @@ def main(out):
             for ax, size in zip(axes[0], sizes):
                 by = defaultdict(lambda: defaultdict(list))
                 for r in finals:
-                    if int(r["size"]) == size:
+                    if r["size"] == size:
                         by[r["method"]][float(r["lambda"])].append(float(r["final_eval_return"]))
                 for method, d in sorted(by.items()):
                     ls = sorted(d)
@@ -76,7 +85,7 @@ def main(out):
                         w.writerow([size, method, l, a, b, len(d[l])])
                     ax.errorbar(ls, m, yerr=sd, marker="o", capsize=3, label=method)
                 ax.set_xscale("log")
-                ax.set_title(f"DeepSea {size}: lambda sensitivity")
+                ax.set_title(f"{title(size)}: lambda sensitivity")
                 ax.set_xlabel("lambda_i")
                 ax.set_ylabel("final normalised eval return")
                 ax.set_ylim(-0.05, 1.05)

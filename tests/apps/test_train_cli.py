@@ -124,7 +124,41 @@ def test_experiment_and_bench(tmp):
     with open(os.path.join(out, "returns.png"), "rb") as f:
         assert f.read(8) == b"\x89PNG\r\n\x1a\n"
     with open(os.path.join(out, "final.csv")) as f:
-        assert len(list(csv.DictReader(f))) == 2 * 2 * 2
+        finals = f.read()
+    assert len(list(csv.DictReader(finals.splitlines()))) == 2 * 2 * 2
+    assert json.loads(p.stdout.strip().splitlines()[-1])["kept"] == 0
+    # Again: every run finished with the same config is kept, the CSVs are the same.
+    for gone in ("final.csv", "curves.csv", "returns.png"):
+        os.remove(os.path.join(out, gone))
+    p = ige("experiment", "--scene", "deepsea", "--sizes", "5", "--methods", "rl,ige", "--seeds", "2",
+            "--lambdas", "0.01,0.1", "--env-steps", "20000", "--envs", "64", "--evals", "3",
+            "--out", out, "--quiet")
+    assert json.loads(p.stdout.strip().splitlines()[-1])["kept"] == 8
+    with open(os.path.join(out, "final.csv")) as f:
+        assert f.read() == finals
+    # A run whose summary says it did not finish is trained again.
+    s = os.path.join(out, "size5", "rl", "lambda0.01", "seed1", "summary.json")
+    with open(s) as f:
+        summ = json.load(f)
+    summ["completed"] = False
+    with open(s, "w") as f:
+        json.dump(summ, f)
+    p = ige("experiment", "--scene", "deepsea", "--sizes", "5", "--methods", "rl,ige", "--seeds", "2",
+            "--lambdas", "0.01,0.1", "--env-steps", "20000", "--envs", "64", "--evals", "3",
+            "--out", out, "--quiet")
+    assert json.loads(p.stdout.strip().splitlines()[-1])["kept"] == 7
+    # ROMAN: one panel, the case; --sizes is refused.
+    rout = os.path.join(tmp, "rexp")
+    p = ige("experiment", "--scene", "roman", "--case", "1", "--methods", "rl", "--seeds", "1",
+            "--arm", "kinematic", "--perception", "truth", "--episode-s", "8", "--env-steps", "64",
+            "--envs", "4", "--eval-envs", "2", "--evals", "1", "--rollout-steps", "16",
+            "--out", rout, "--quiet")
+    with open(os.path.join(rout, "final.csv")) as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 1 and rows[0]["size"] == "case1", rows
+    assert os.path.isfile(os.path.join(rout, "case1", "rl", "lambdadefault", "seed1", "summary.json"))
+    p = ige("experiment", "--scene", "roman", "--sizes", "8", "--out", rout, "--quiet", ok=False)
+    assert p.returncode == 2 and "--sizes" in p.stderr, p.stderr
     row = json.loads(ige("bench", "train", "--scene", "deepsea", "--size", "8", "--envs", "64",
                          "--threads", "1", "--env-steps", "20000", "--method", "ige").stdout)
     assert row["env_steps_per_s"] > 0 and row["env_steps"] >= 20000
