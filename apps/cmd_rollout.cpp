@@ -1,13 +1,16 @@
 // `ige rollout`: plays one env instance through a given action list, one JSON line per step.
 #include <nlohmann/json.hpp>
+#include <optional>
 
 #include "apps/actions_arg.hpp"
 #include "apps/command.hpp"
 #include "apps/rollout_fields.hpp"
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
+#include "engine/rng.hpp"
 #include "scenes/registry.hpp"
 #include "scenes/roman/roman_env.hpp"
+#include "trainers/checkpoint.hpp"
 
 namespace ige::app {
 namespace {
@@ -15,30 +18,52 @@ namespace {
 struct RolloutOptions {
   SceneFlags scene;
   std::string actions;
-  std::string policy = "actions";
+  std::string policy = "actions", checkpoint;
   uint64_t seed = 0;
-  bool json = false;
+  bool json = false, greedy = false;
 };
 
 void run_rollout(const RolloutOptions& o) {
   Executor exec(1);
   auto env = make_env(o.scene.scene(), o.scene.args(), 1, exec);
   const auto* roman_env = dynamic_cast<const roman::RomanEnv*>(env.get());
-  const bool oracle = o.policy == "oracle";
-  if (!oracle && o.policy != "actions")
-    throw UsageError("--policy: unknown policy '" + o.policy + "'; allowed: actions, oracle");
+  const bool oracle = o.policy == "oracle", model = o.policy == "checkpoint";
+  if (!oracle && !model && o.policy != "actions")
+    throw UsageError("--policy: unknown policy '" + o.policy +
+                     "'; allowed: actions, oracle, checkpoint");
   if (oracle && !roman_env)
     throw UsageError("--policy oracle: only --scene roman has an oracle; use --actions");
-  if (oracle && !o.actions.empty())
-    throw UsageError("--policy oracle plays one episode by itself; drop --actions");
-  if (!oracle && o.actions.empty())
-    throw UsageError("--actions is required (or --policy oracle with --scene roman)");
+  if ((oracle || model) && !o.actions.empty())
+    throw UsageError("--policy " + o.policy + " plays one episode by itself; drop --actions");
+  if (!oracle && !model && o.actions.empty())
+    throw UsageError("--actions is required (or --policy oracle|checkpoint)");
+  if (model != !o.checkpoint.empty())
+    throw UsageError(model ? "--policy checkpoint needs --checkpoint DIR"
+                           : "--checkpoint goes with --policy checkpoint");
+  std::optional<train::CheckpointPolicy> net;
+  if (model) {
+    net = train::CheckpointPolicy::load(o.checkpoint);
+    net->check_env(*env, true);
+  }
+  Pcg32 policy_rng = Pcg32::from(o.seed ^ 0x9E3779B97F4A7C15ull, 0);
   std::vector<int32_t> actions;
-  if (!oracle) actions = parse_actions(o.actions, env->action_space().n, env->task().action_names);
+  if (!oracle && !model)
+    actions = parse_actions(o.actions, env->action_space().n, env->task().action_names);
   env->reset(o.seed);
   int t = 0, episode = 0;
-  for (size_t k = 0; oracle ? episode == 0 : k < actions.size(); ++k) {
-    const int32_t a = oracle ? roman::oracle_action(roman_env->oi(0)) : actions[k];
+  for (size_t k = 0; (oracle || model) ? episode == 0 : k < actions.size(); ++k) {
+    int32_t a = 0;
+    if (oracle) {
+      a = roman::oracle_action(roman_env->oi(0));
+    } else if (model) {
+      if (o.greedy)
+        net->act(env->observations(), 1, std::span<int32_t>(&a, 1));
+      else
+        net->sample(env->observations(), 1, std::span<Pcg32>(&policy_rng, 1),
+                    std::span<int32_t>(&a, 1));
+    } else {
+      a = actions[k];
+    }
     env->step(std::span<const int32_t>(&a, 1));
     ++t;
     nlohmann::json row;
@@ -69,13 +94,17 @@ CommandRegistrar reg("rollout", [](CLI::App& app) {
       "Play one env instance through --actions and print one line per step: t (steps into the "
       "episode after this step), reward, terminated, truncated and the scene's state after the "
       "step (deepsea: row, col). A finished episode restarts and the list goes on. With --policy "
-      "oracle (roman) the oracle plays one episode instead.");
+      "oracle (roman) the oracle plays one episode instead, with --policy checkpoint "
+      "--checkpoint DIR a trained model (sampled, or --greedy).");
   o->scene.add_to(cmd);
   cmd->add_option("--actions", o->actions, "Comma-separated action indices, e.g. 1,0,1");
   cmd->add_option("--policy", o->policy,
-                  "actions (play --actions) or oracle (roman: the next skill the case needs, "
-                  "from the true OI states, for one episode)")
+                  "actions (play --actions), oracle (roman: the next skill the case needs, "
+                  "from the true OI states, for one episode) or checkpoint (a trained run's "
+                  "model, for one episode)")
       ->capture_default_str();
+  cmd->add_option("--checkpoint", o->checkpoint, "--policy checkpoint: the run folder");
+  cmd->add_flag("--greedy", o->greedy, "--policy checkpoint: argmax actions instead of sampling");
   cmd->add_option("--seed", o->seed, "Seed of the env's random stream")->capture_default_str();
   cmd->add_flag("--json", o->json, "One JSON object per line");
   cmd->callback([o] { run_rollout(*o); });
