@@ -73,6 +73,19 @@ with tempfile.TemporaryDirectory() as tmp:
     check(s.get("scene_args") == {"size": "9"} and s.get("mean_decisions") == 8.0,
           f"--size 9 reaches the env: {s}")
 
+    # `ige rollout --policy checkpoint`: one episode of the model, one row per step; greedy is
+    # the same every time on DeepSea's fixed start; a model of another scene is refused.
+    def rollout(*args):
+        p = ige("rollout", "--scene", "deepsea", "--size", "8", "--policy", "checkpoint",
+                "--checkpoint", run, "--json", *args)
+        check(p.returncode == 0, f"rollout {args}: exit {p.returncode}: {p.stderr.strip()}")
+        return [json.loads(l) for l in p.stdout.splitlines() if l.strip()]
+    r1, r2 = rollout("--greedy"), rollout("--greedy")
+    check(len(r1) == 7 and all(r["episode"] == 0 for r in r1), f"one 7-step episode: {r1}")
+    check(r1 == r2 and (r1[-1]["terminated"] or r1[-1]["truncated"]), f"greedy rollout: {r1}")
+    p = ige("rollout", "--scene", "roman", "--policy", "checkpoint", "--checkpoint", run)
+    check(p.returncode == 2 and "roman" in p.stderr, f"rollout on roman: {p.stderr}")
+
     # Refusals: another scene, another setup, missing or bad arguments.
     refused(["--scene", "roman", "--policy", "checkpoint", "--checkpoint", run],
             "--scene roman", "deepsea")
