@@ -189,7 +189,8 @@ TEST_CASE("a vial grasped 8 mm off centre, set down on the holder's rim, is sear
 
 TEST_CASE("the kinematic arm model against the dynamic one: the oracle over cases 1-7") {
   // Four episodes per case and model from the same seeds. The fast model may miss where the full
-  // one does not (README: it shoves what it touches), but by little.
+  // one does not (it shoves what it touches), but by little: the README's 100-episode grid has
+  // them within 0.01 per case.
   Executor exec(2);
   int wins[2] = {0, 0};
   for (int c = 1; c <= 7; ++c)
@@ -214,5 +215,5 @@ TEST_CASE("the kinematic arm model against the dynamic one: the oracle over case
   CAPTURE(wins[0]);
   CAPTURE(wins[1]);
   CHECK(wins[1] >= 27);           // the full model: 28 episodes
-  CHECK(wins[0] >= wins[1] - 3);  // the fast one within about 0.1
+  CHECK(wins[0] >= wins[1] - 1);  // the fast one within about 0.05
 }
