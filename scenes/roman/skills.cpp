@@ -97,9 +97,13 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
       p.move(P[0], P[1], P[2] + 0.10f, 0.5f);
       p.move(P[0], P[1], P[2], 0.25f);
       p.grasp();
-      p.move(P[0], P[1] - L::kDrawerTravel - 0.005f, P[2], 0.15f);
+      // To the rail's open end (the lab's map) from wherever the handle is: a Pull started again
+      // on a half-open drawer must not pull the full travel, past the stop (the hand slips off).
+      const float open_y = L::kDrawerOrigin[1] + L::kDrawerHandleLocal[1] - L::kDrawerTravel;
+      const float pull_y = std::max(P[1] - L::kDrawerTravel, open_y) - 0.005f;
+      p.move(P[0], pull_y, P[2], 0.15f);
       p.release();
-      p.move(P[0], P[1] - L::kDrawerTravel, P[2] + 0.12f, 0.4f);
+      p.move(P[0], pull_y + 0.005f, P[2] + 0.12f, 0.4f);
       break;
     }
     case kPickDrop: {  // lift the cover by its knob, put it down at the unpack location

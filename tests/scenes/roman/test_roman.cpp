@@ -2,6 +2,7 @@
 // physical order of the task, ground-truth visibility, and thread-count independence.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cstring>
 
 #include "engine/error.hpp"
@@ -154,6 +155,45 @@ TEST_CASE("a finished skill selected again starts afresh until its sub-task is d
   const int before = env.skill(1).decisions;
   env.step(pull);
   CHECK(env.skill(1).decisions == before + 1);  // done: it stays finished
+}
+
+TEST_CASE("Pull started again on a half-open drawer opens it without pulling past the stop") {
+  // A gating network may interrupt Pull and come back to it (a trained one did): the plan then
+  // starts from the half-open drawer and must end at the rail's open end, not a full travel on.
+  Executor exec(2);
+  for (auto arm : {roman::ArmMode::kKinematic, roman::ArmMode::kDynamic}) {
+    CAPTURE(arm == roman::ArmMode::kKinematic);
+    roman::Config cfg;  // case 7: the drawer shut
+    cfg.arm = arm;
+    constexpr int n = 4;
+    RomanEnv env(cfg, n, exec);
+    env.reset(11);
+    const size_t d = env.observation_space().flat_size();
+    std::vector<int32_t> pull(n, roman::kPull), drop(n, roman::kPickDrop);
+    for (int k = 0; k < 3; ++k) env.step(pull);  // grasped and pulling
+    float pos[comp::kNumPerceived][3];
+    for (int i = 0; i < n; ++i) {
+      env.true_positions(i, pos);
+      CAPTURE(i);
+      REQUIRE(pos[roman::kPDrawerHandle][1] < 0.27f);  // on its way out
+      REQUIRE_FALSE(env.oi(i).drawer_open);
+    }
+    env.step(drop);  // interrupted: it lets go and lifts
+    float min_y = 1;
+    std::vector<uint8_t> open(n, 0);
+    for (int k = 0; k < 8; ++k) {
+      env.step(pull);
+      for (int i = 0; i < n; ++i) {
+        min_y = std::min(min_y, env.observations()[static_cast<size_t>(i) * d + 1]);  // hand y
+        open[static_cast<size_t>(i)] |= env.oi(i).drawer_open;
+      }
+    }
+    const float open_y = roman::layout::kDrawerOrigin[1] + roman::layout::kDrawerHandleLocal[1] -
+                         roman::layout::kDrawerTravel;
+    CAPTURE(min_y);
+    CHECK(min_y > open_y - 0.015f);  // the hand stayed at the handle, not beyond the stop
+    for (int i = 0; i < n; ++i) CHECK(open[static_cast<size_t>(i)]);
+  }
 }
 
 TEST_CASE("visibility follows the scene: hidden in the shut drawer and cabinet, seen when out") {
