@@ -4,6 +4,7 @@
 
 #include "apps/actions_arg.hpp"
 #include "apps/command.hpp"
+#include "apps/eval_run.hpp"
 #include "apps/rollout_fields.hpp"
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
@@ -45,7 +46,7 @@ void run_rollout(const RolloutOptions& o) {
     net = train::CheckpointPolicy::load(o.checkpoint);
     net->check_env(*env, true);
   }
-  Pcg32 policy_rng = Pcg32::from(o.seed ^ 0x9E3779B97F4A7C15ull, 0);
+  Pcg32 policy_rng = eval_policy_stream(o.seed, 0);
   std::vector<int32_t> actions;
   if (!oracle && !model)
     actions = parse_actions(o.actions, env->action_space().n, env->task().action_names);

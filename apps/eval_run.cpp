@@ -126,7 +126,7 @@ EvalStats run_episodes(VecEnv& env, const EvalSpec& o) {
     env.reset(o.seed + static_cast<uint64_t>(round) * 1000003ull);
     for (int i = 0; i < envs; ++i)
       policy_rng[static_cast<size_t>(i)] =
-          Pcg32::from(o.seed ^ 0x9E3779B97F4A7C15ull, static_cast<uint64_t>(round * envs + i));
+          eval_policy_stream(o.seed, static_cast<uint64_t>(round * envs + i));
     std::fill(finished.begin(), finished.end(), 0);
     std::fill(success.begin(), success.end(), 0);
     std::fill(ret.begin(), ret.end(), 0.0);

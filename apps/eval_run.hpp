@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "engine/rng.hpp"
 #include "engine/vecenv.hpp"
 #include "scenes/scene_args.hpp"
 #include "trainers/checkpoint.hpp"
@@ -35,6 +36,12 @@ TrainedRun load_run(const std::string& dir, const std::string& flag = "--checkpo
 /// The scene flags to evaluate `run` with: the run's own, overridden by `given`. `scene` is the
 /// scene asked for ("" when not asked); another scene than the run's throws UsageError naming it.
 SceneArgs run_scene_args(const TrainedRun& run, const std::string& scene, const SceneArgs& given);
+
+/// The stream a sampled checkpoint policy draws its actions from in evaluation episode `episode`
+/// of an evaluation seeded `seed` (`ige eval`, `ige robustness`; `ige rollout` plays episode 0).
+inline Pcg32 eval_policy_stream(uint64_t seed, uint64_t episode) {
+  return Pcg32::from(seed ^ 0x9E3779B97F4A7C15ull, episode);
+}
 
 /// What to evaluate. policy: "oracle" (ROMAN only), "random" or "checkpoint" (`checkpoint` set).
 struct EvalSpec {

@@ -22,13 +22,16 @@ constexpr float kSearch[comp::kMaxSearches][2] = {{0, 0.004f},  {0, -0.004f}, {0
                                                   {-0.004f, 0}, {0, 0.008f},  {0, -0.008f},
                                                   {0.008f, 0},  {-0.008f, 0}};
 
-// A move onto the place of a held object (the waypoint before a release, following the place's
-// estimate) pushed up short of it: the object rests on something (a holder's rim). Lift 3 cm and
-// lower it again at the next search offset. False when no search is left.
-bool search_aside(comp::SkillState& s, int ph, float z_now) {
-  if (s.searches >= comp::kMaxSearches || ph < 1 || s.relative[ph] != 2 || ph + 1 >= s.num_phases ||
-      s.kind[ph + 1] != static_cast<uint8_t>(PhaseKind::kRelease))
-    return false;
+// Phase `ph` moves a held object onto its place (the waypoint before a release, following the
+// place's estimate) and a search is left.
+bool can_search(const comp::SkillState& s, int ph) {
+  return s.held && s.searches < comp::kMaxSearches && ph >= 1 && s.relative[ph] == 2 &&
+         ph + 1 < s.num_phases && s.kind[ph + 1] == static_cast<uint8_t>(PhaseKind::kRelease);
+}
+
+// The placement (can_search) was pushed up short of its place: the object rests on something (a
+// holder's rim). Lift 3 cm and lower it again at the next search offset.
+void search_aside(comp::SkillState& s, int ph, float z_now) {
   const float* now = kSearch[s.searches];
   const float zero[2] = {0, 0};
   const float* before = s.searches > 0 ? kSearch[s.searches - 1] : zero;
@@ -39,7 +42,6 @@ bool search_aside(comp::SkillState& s, int ph, float z_now) {
   s.target[ph - 1][2] = std::min(s.target[ph - 1][2], z_now + 0.03f);
   s.phase = ph - 1;
   s.ticks_in_phase = 0;
-  return true;
 }
 
 // Back to the approach of the grasp with the gripper open: a grasp that closed on nothing, or an
@@ -103,9 +105,12 @@ void control_tick(const Lab& lab, const LabIds& ids, physics::PhysicsWorlds& phy
           bool stalled = s.ticks_in_phase > 30 && v_now.norm() < 0.01f;
           // Set down on something 8 mm or more above the place (a wrist sensor's reading of
           // several times the object's weight): not over the goal, try aside.
-          if (s.held && x[2] - tp[2] > 0.008f && phys.held_support_force(env) > kBlockedN &&
-              search_aside(s, ph, x[2]))
+          // The contact scan only where a search could follow.
+          if (can_search(s, ph) && x[2] - tp[2] > 0.008f &&
+              phys.held_support_force(env) > kBlockedN) {
+            search_aside(s, ph, x[2]);
             break;
+          }
           next = d < kTolerance || stalled || s.ticks_in_phase > 300;
           break;
         }

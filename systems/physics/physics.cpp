@@ -1043,6 +1043,7 @@ void PhysicsWorlds::detach(int env) {
   }
   w.grasp_follow = nullptr;
   w.grasp_body = -1;
+  w.grasp_holder_mb = -1;
 }
 
 int PhysicsWorlds::attached_body(int env) const {

@@ -165,6 +165,17 @@ struct Lab {
   }
   const comp::Pose& pose(int body) const { return poses[static_cast<size_t>(body)]; }
   const comp::JointState& js(int link) const { return joints[static_cast<size_t>(joint(link))]; }
+  // Fingers closed on the box for 0.3 s and stopped there; then a rigid grasp of it (150 N) at
+  // the palm's height above the box centre. Returns attach()'s answer.
+  bool close_and_grasp(int env) {
+    velocity(env, kLeft, -0.1f);
+    velocity(env, kRight, -0.1f);
+    steps(env, 300);
+    velocity(env, kLeft, 0);
+    velocity(env, kRight, 0);
+    const float pivot[3] = {0, 0, 0.03f};
+    return w.attach(env, body(kHand), box(), true, pivot, 150);
+  }
 };
 
 std::string mode_name(bool kinematic) {
@@ -321,13 +332,7 @@ TEST_CASE(
     Lab lab(spec);
     lab.place(0, 0, 0, 0.09f);
     lab.steps(0, 600);  // the drawer and the button fall asleep
-    lab.velocity(0, kLeft, -0.1f);
-    lab.velocity(0, kRight, -0.1f);
-    lab.steps(0, 300);
-    lab.velocity(0, kLeft, 0);
-    lab.velocity(0, kRight, 0);
-    const float pivot[3] = {0, 0, 0.03f};
-    REQUIRE(lab.w.attach(0, lab.body(kHand), lab.box(), true, pivot, 150));
+    REQUIRE(lab.close_and_grasp(0));
     const uint64_t before = lab.w.skipped_steps(0);
     lab.velocity(0, kZ, 0.2f);
     lab.steps(0, 500);  // 10 cm up
@@ -358,13 +363,7 @@ TEST_CASE("a held box feels what it is set down on (held_support_force), not its
     Lab lab(lab_spec(kinematic, 0.5f));
     lab.place(0, 0, 0, 0.09f);
     CHECK(lab.w.held_support_force(0) == 0);  // no grasp
-    lab.velocity(0, kLeft, -0.1f);
-    lab.velocity(0, kRight, -0.1f);
-    lab.steps(0, 300);
-    lab.velocity(0, kLeft, 0);
-    lab.velocity(0, kRight, 0);
-    const float pivot[3] = {0, 0, 0.03f};
-    REQUIRE(lab.w.attach(0, lab.body(kHand), lab.box(), true, pivot, 150));
+    REQUIRE(lab.close_and_grasp(0));
     lab.velocity(0, kZ, 0.2f);
     lab.steps(0, 300);  // 6 cm up
     lab.velocity(0, kZ, 0);
