@@ -22,6 +22,7 @@ struct EvalOptions {
   std::string policy = "oracle";
   std::string checkpoint;
   bool greedy = false;
+  double epsilon = 0;
   int episodes = 20;
   int envs = 0;
   int threads = 2;
@@ -58,6 +59,7 @@ void run_eval(const EvalOptions& o) {
   spec.policy = o.policy;
   spec.checkpoint = run.policy.get();
   spec.greedy = o.greedy;
+  spec.epsilon = o.epsilon;
   spec.episodes = o.episodes;
   spec.seed = o.seed;
   EvalStats s = run_episodes(*env, spec);
@@ -71,6 +73,7 @@ void run_eval(const EvalOptions& o) {
                      {"mean_return", s.return_sum / n},
                      {"mean_decisions", s.decision_sum / n},
                      {"seed", o.seed}};
+  if (o.policy == "oracle") row["epsilon"] = o.epsilon;
   if (o.policy == "checkpoint") {
     row["checkpoint"] = o.checkpoint;
     row["greedy"] = o.greedy;
@@ -111,6 +114,10 @@ CommandRegistrar reg("eval", [](CLI::App& app) {
   cmd->add_option("--checkpoint", o->checkpoint,
                   "--policy checkpoint: the run folder (DIR/checkpoint/policy.json)");
   cmd->add_flag("--greedy", o->greedy, "--policy checkpoint: argmax actions instead of sampling");
+  cmd->add_option("--epsilon", o->epsilon,
+                  "--policy oracle: the share of decisions that take a uniformly random skill "
+                  "instead (how well the skills recover from a learning policy's stray choices)")
+      ->capture_default_str();
   cmd->add_option("--episodes", o->episodes, "Episodes to run")->capture_default_str();
   cmd->add_option("--envs", o->envs,
                   "Env instances run side by side (default: one per episode, up to 64)");

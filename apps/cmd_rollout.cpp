@@ -1,6 +1,5 @@
 // `ige rollout`: plays one env instance through a given action list, one JSON line per step.
 #include <nlohmann/json.hpp>
-#include <optional>
 
 #include "apps/actions_arg.hpp"
 #include "apps/command.hpp"
@@ -22,13 +21,25 @@ struct RolloutOptions {
   std::string policy = "actions", checkpoint;
   uint64_t seed = 0;
   bool json = false, greedy = false;
+  double epsilon = 0;
 };
 
 void run_rollout(const RolloutOptions& o) {
-  Executor exec(1);
-  auto env = make_env(o.scene.scene(), o.scene.args(), 1, exec);
-  const auto* roman_env = dynamic_cast<const roman::RomanEnv*>(env.get());
   const bool oracle = o.policy == "oracle", model = o.policy == "checkpoint";
+  // A checkpoint plays on its run's scene and scene flags unless flags say otherwise (as in eval).
+  std::string scene = o.scene.scene();
+  SceneArgs args = o.scene.args();
+  TrainedRun run;
+  if (model && !o.checkpoint.empty()) {
+    run = load_run(o.checkpoint);
+    args = run_scene_args(run, o.scene.scene_given() ? o.scene.scene() : "", args);
+    scene = run.scene;
+  }
+  Executor exec(1);
+  auto env = make_env(scene, args, 1, exec);
+  const auto* roman_env = dynamic_cast<const roman::RomanEnv*>(env.get());
+  if (!(o.epsilon >= 0 && o.epsilon <= 1)) throw UsageError("--epsilon must be in [0, 1]");
+  if (o.epsilon > 0 && !oracle) throw UsageError("--epsilon: only with --policy oracle");
   if (!oracle && !model && o.policy != "actions")
     throw UsageError("--policy: unknown policy '" + o.policy +
                      "'; allowed: actions, oracle, checkpoint");
@@ -41,11 +52,8 @@ void run_rollout(const RolloutOptions& o) {
   if (model != !o.checkpoint.empty())
     throw UsageError(model ? "--policy checkpoint needs --checkpoint DIR"
                            : "--checkpoint goes with --policy checkpoint");
-  std::optional<train::CheckpointPolicy> net;
-  if (model) {
-    net = train::CheckpointPolicy::load(o.checkpoint);
-    net->check_env(*env, true);
-  }
+  train::CheckpointPolicy* net = run.policy.get();
+  if (model) net->check_env(*env, true);
   Pcg32 policy_rng = eval_policy_stream(o.seed, 0);
   std::vector<int32_t> actions;
   if (!oracle && !model)
@@ -55,7 +63,10 @@ void run_rollout(const RolloutOptions& o) {
   for (size_t k = 0; (oracle || model) ? episode == 0 : k < actions.size(); ++k) {
     int32_t a = 0;
     if (oracle) {
-      a = roman::oracle_action(roman_env->oi(0));
+      // As in `ige eval --epsilon`: a share of the decisions take a uniformly random skill.
+      a = o.epsilon > 0 && policy_rng.uniform_double() < o.epsilon
+              ? static_cast<int32_t>(policy_rng.below(env->action_space().n))
+              : roman::oracle_action(roman_env->oi(0));
     } else if (model) {
       if (o.greedy)
         net->act(env->observations(), 1, std::span<int32_t>(&a, 1));
@@ -106,6 +117,9 @@ CommandRegistrar reg("rollout", [](CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--checkpoint", o->checkpoint, "--policy checkpoint: the run folder");
   cmd->add_flag("--greedy", o->greedy, "--policy checkpoint: argmax actions instead of sampling");
+  cmd->add_option("--epsilon", o->epsilon,
+                  "--policy oracle: the share of decisions that take a uniformly random skill")
+      ->capture_default_str();
   cmd->add_option("--seed", o->seed, "Seed of the env's random stream")->capture_default_str();
   cmd->add_flag("--json", o->json, "One JSON object per line");
   cmd->callback([o] { run_rollout(*o); });

@@ -109,6 +109,9 @@ EvalStats run_episodes(VecEnv& env, const EvalSpec& o) {
     throw UsageError("--policy: unknown policy '" + o.policy +
                      "'; allowed: oracle, random, checkpoint");
   }
+  if (!(o.epsilon >= 0 && o.epsilon <= 1)) throw UsageError("--epsilon must be in [0, 1]");
+  if (o.epsilon > 0 && o.policy != "oracle")
+    throw UsageError("--epsilon: only with --policy oracle");
   const int envs = env.num_envs();
   const size_t n = static_cast<size_t>(envs);
   const uint32_t num_actions = static_cast<uint32_t>(env.action_space().n);
@@ -139,10 +142,12 @@ EvalStats run_episodes(VecEnv& env, const EvalSpec& o) {
         else
           o.checkpoint->sample(env.observations(), envs, policy_rng, actions);
       } else {
-        for (size_t u = 0; u < n; ++u)
-          actions[u] = o.policy == "oracle"
-                           ? roman::oracle_action(roman_env->oi(static_cast<int>(u)))
-                           : static_cast<int32_t>(policy_rng[u].below(num_actions));
+        for (size_t u = 0; u < n; ++u) {
+          const bool stray =
+              o.policy != "oracle" || (o.epsilon > 0 && policy_rng[u].uniform_double() < o.epsilon);
+          actions[u] = stray ? static_cast<int32_t>(policy_rng[u].below(num_actions))
+                             : roman::oracle_action(roman_env->oi(static_cast<int>(u)));
+        }
       }
       env.step(actions);
       for (int i = 0; i < want; ++i) {

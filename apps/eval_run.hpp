@@ -48,6 +48,9 @@ struct EvalSpec {
   std::string policy = "oracle";
   train::CheckpointPolicy* checkpoint = nullptr;
   bool greedy = false;  ///< checkpoint: argmax instead of sampling
+  /// oracle: the share of decisions that take a uniformly random skill instead (a learning
+  /// policy's stray choices: how well the skills recover from one another's interruptions).
+  double epsilon = 0;
   int episodes = 20;
   uint64_t seed = 0;
   /// Called after every step with the episodes finished so far and `episodes`.

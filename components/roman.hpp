@@ -72,7 +72,9 @@ static_assert(sizeof(HandState) == 48);
 inline constexpr int kMaxWaypoints = 16;
 
 /// One step of a skill's plan.
-enum class PhaseKind : uint8_t { kMove = 0, kGrasp = 1, kRelease = 2 };
+/// kSetDown: down at the waypoint's speed until what the hand holds rests on something (or the
+/// arm stalls), for an object a new skill found in the hand.
+enum class PhaseKind : uint8_t { kMove = 0, kGrasp = 1, kRelease = 2, kSetDown = 3 };
 
 /// The skill controller of one env: the skill running, its plan and how far it got. Waypoints
 /// with `relative` = k + 1 were planned from the estimate `basis[k]` of perceived object

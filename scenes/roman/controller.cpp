@@ -128,6 +128,17 @@ void control_tick(const Lab& lab, const LabIds& ids, physics::PhysicsWorlds& phy
           if (s.ticks_in_phase > 80 && !s.held && retry(s, phys, env)) break;
           next = s.ticks_in_phase > 80;
           break;
+        case PhaseKind::kSetDown: {
+          // Rests on something (a wrist sensor's reading of several times its weight), the arm
+          // stopped against it, or nothing held any more.
+          bool stalled = s.ticks_in_phase > 30 && v_now.norm() < 0.01f;
+          next = !holding || phys.held_support_force(env) > kBlockedN || stalled ||
+                 s.ticks_in_phase > 300 || (tp - x).norm() < kTolerance;
+          // Let go where the hand stopped, not at the set-down's floor.
+          if (next && ph + 1 < s.num_phases)
+            for (int a = 0; a < 3; ++a) s.target[ph + 1][a] = x[a];
+          break;
+        }
         case PhaseKind::kRelease:
           s.gripper_closed = 0;
           s.held = 0;

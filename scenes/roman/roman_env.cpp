@@ -125,8 +125,10 @@ void RomanEnv::add_systems() {
                 ++s.decisions;
                 continue;
               }
-              phys_->detach(i);
-              plan_skill(act[i], per[u], hand[u], bodies, s);
+              // A rigidly held object stays in the hand: the new plan sets it down first.
+              const bool carrying = s.held && s.grasp_rigid && phys_->attached_body(i) >= 0;
+              if (!carrying) phys_->detach(i);
+              plan_skill(act[i], per[u], hand[u], bodies, s, carrying);
               s.decisions = 1;
             }
           },

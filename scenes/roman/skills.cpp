@@ -39,7 +39,7 @@ struct Planner {
 }  // namespace
 
 void plan_skill(int skill, const comp::Perception& per, const comp::HandState& hand,
-                const SkillBodies& b, comp::SkillState& s) {
+                const SkillBodies& b, comp::SkillState& s, bool carrying) {
   namespace L = layout;
   const bool had_plan = s.skill >= 0 && s.num_phases > 0;
   const float prev_yaw = had_plan ? s.target[std::min(s.phase, s.num_phases - 1)][3] : 0.0f;
@@ -71,6 +71,13 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
   // Lift clear first: an interrupted skill may have left the fingers round a handle or beside an
   // object, and sliding sideways would drag it along (close the drawer, swing the door).
   float hz = hand.pos[2];
+  if (carrying) {
+    // Straight down until it rests on something, let go, and back up to where the hand was.
+    p.yaw = prev_yaw;
+    p.add(PhaseKind::kSetDown, hand.pos[0], hand.pos[1], 0.0f, 0.15f);
+    p.release();
+    p.move(hand.pos[0], hand.pos[1], hz, 0.3f);
+  }
   if (had_plan && hz < 0.45f) {
     p.yaw = prev_yaw;
     hz = std::min(std::max(hz + 0.08f, 0.30f), 0.48f);  // fingertips well above the rack and vial
@@ -137,12 +144,20 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
       const float lx = L::kDoorHandleLocal[0], ly = L::kDoorHandleLocal[1];
       const float th0 =
           std::clamp(std::atan2(ly, lx) - std::atan2(P[1] - hy, P[0] - hx), 0.0f, L::kDoorOpen);
+      const float th1 = 0.97f * L::kDoorOpen;
+      // Open already (to within the estimate's error): nothing to turn. Reaching for the handle
+      // from inside would sweep the hand through the door leaf.
+      if (th0 >= th1 - 0.08f) {
+        s.grasp_object = -1;
+        p.rel = 0;
+        if (s.num_phases == 0) p.move(hand.pos[0], hand.pos[1], hand.pos[2], 0.3f);  // stay
+        break;
+      }
       p.yaw = 1.5707963f - th0;
       p.move(P[0], P[1], z + 0.08f, 0.5f);
       p.move(P[0], P[1], z, 0.2f);
       p.grasp();
       p.rel = 0;  // the arc is about the hinge, from the lab's map
-      const float th1 = 0.97f * L::kDoorOpen;
       const int arc = std::max(1, static_cast<int>(std::ceil((th1 - th0) / 0.27f)));
       for (int k = 1; k <= arc; ++k) {
         float th = th0 + (th1 - th0) * static_cast<float>(k) / static_cast<float>(arc);
@@ -164,17 +179,21 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
       s.grasp_rigid = 1;
       const float px = P[0] + L::kRackPost[0], py = P[1] + L::kRackPost[1],
                   pz = P[2] + L::kRackPost[2];
-      p.move(px, py + 0.17f, pz + 0.10f, 0.5f);
-      p.move(px, py + 0.17f, pz, 0.3f);
+      // In the cabinet (under its roof) the post is reached from the open front, 17 cm out;
+      // a rack set down elsewhere (its skill interrupted) from straight above.
+      const bool in_cabinet = P[1] < L::kCabinetY[1] + 0.05f;
+      const float out = in_cabinet ? 0.17f : 0.0f;
+      p.move(px, py + out, pz + 0.10f, 0.5f);
+      if (in_cabinet) p.move(px, py + out, pz, 0.3f);
       p.move(px, py, pz, 0.15f);
       p.grasp();
       p.rel = 0;
       p.move(px, py, pz + 0.02f, 0.1f);
-      p.move(px, py + 0.17f, pz + 0.02f, 0.25f);
+      if (in_cabinet) p.move(px, py + out, pz + 0.02f, 0.25f);
       const float gx = L::kRackLocation[0] + L::kRackPost[0],
                   gy = L::kRackLocation[1] + L::kRackPost[1];
       const float gz = 0.005f + L::kRackPost[2] + 0.004f;
-      p.move(px, py + 0.17f, gz + 0.12f, 0.3f);
+      p.move(px, py + out, gz + 0.12f, 0.3f);
       p.move(gx, gy, gz + 0.12f, 0.5f);
       p.move(gx, gy, gz, 0.15f);
       p.release();

@@ -14,9 +14,11 @@ struct SkillBodies {
   int drawer = -1, door = -1, cover = -1, vial = -1, rack = -1;
 };
 
-/// Fills `s` with the plan of `skill` (0..6) from what the robot perceives now.
+/// Fills `s` with the plan of `skill` (0..6) from what the robot perceives now. `carrying`: the
+/// hand still holds what the interrupted skill carried (a rigid grasp); the plan first sets it
+/// down below the hand and lets go, as dropping it from the air would tip it over.
 void plan_skill(int skill, const comp::Perception& per, const comp::HandState& hand,
-                const SkillBodies& bodies, comp::SkillState& s);
+                const SkillBodies& bodies, comp::SkillState& s, bool carrying = false);
 
 /// Closed loop: while the skill has not taken hold of its object, moves its object-relative
 /// waypoints (from the current one on) by how far the object's estimate moved since they were

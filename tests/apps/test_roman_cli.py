@@ -72,6 +72,17 @@ if e:
     for key in ["success_rate", "mean_return", "mean_decisions", "episodes"]:
         check(key in e[0], f"eval row has {key}")
     check(e[0]["success_rate"] == 1.0 and e[0]["episodes"] == 2, "oracle solves case 1")
+    check(e[0].get("epsilon") == 0, "eval row has the oracle's epsilon")
+
+# --epsilon: a share of the oracle's decisions take a random skill instead, from the policy's
+# stream: the same seed gives the same episode, epsilon 1 plays no oracle skill at all.
+def skills(args):
+    return [x["skill"] for x in rows(["rollout", "--scene", "roman", "--case", "2", "--arm",
+                                      "kinematic", "--policy", "oracle", "--json"] + args)]
+a, b = skills(["--epsilon", "0.5", "--seed", "4"]), skills(["--epsilon", "0.5", "--seed", "4"])
+check(a == b and len(a) > 0, "--epsilon: same seed, same choices")
+check(any(x not in ("Push", "Button") for x in a), f"--epsilon 0.5 strays off case 2's skills: {a}")
+check(all(x in ("Push", "Button") for x in skills([])), "no --epsilon: the oracle's skills only")
 
 # Bad input: one line on stderr naming the flag, exit 2, nothing on stdout.
 for args, flag in [
@@ -86,6 +97,9 @@ for args, flag in [
      "--urdf"),
     (["eval", "--scene", "roman", "--policy", "greedy"], "--policy"),
     (["eval", "--scene", "roman", "--case", "12"], "--case"),
+    (["eval", "--scene", "roman", "--epsilon", "1.5"], "--epsilon"),
+    (["eval", "--scene", "roman", "--policy", "random", "--epsilon", "0.1"], "--epsilon"),
+    (["rollout", "--scene", "roman", "--epsilon", "0.1", "--actions", "0"], "--epsilon"),
 ]:
     p = subprocess.run([IGE] + args, capture_output=True, text=True, timeout=60)
     check(p.returncode == 2, f"{args}: exit 2, got {p.returncode}")

@@ -196,6 +196,54 @@ TEST_CASE("Pull started again on a half-open drawer opens it without pulling pas
   }
 }
 
+TEST_CASE("a skill interrupted while it carries an object: set down, taken up again, finished") {
+  // A learning gating network switches skills at any decision. What the hand carries is set down
+  // below it (dropped from the air the vial tips over and cannot be picked again), and the
+  // interrupted skill, selected again, picks it up where it now stands. A rack set down outside
+  // the cabinet is taken from above; RotateOpen on an open door leaves it as it is.
+  Executor exec(2);
+  for (auto arm : {roman::ArmMode::kKinematic, roman::ArmMode::kDynamic}) {
+    CAPTURE(arm == roman::ArmMode::kKinematic);
+    for (int skill : {roman::kPickInsert, roman::kPickPlace}) {
+      CAPTURE(skill);
+      roman::Config cfg;
+      cfg.case_id = skill == roman::kPickInsert ? 3 : 4;
+      cfg.arm = arm;
+      constexpr int n = 3;
+      RomanEnv env(cfg, n, exec);
+      env.reset(21);
+      INFO("seed 21, 3 envs");
+      const int obj = skill == roman::kPickInsert ? roman::kPVial : roman::kPRack;
+      std::vector<int32_t> act(n, skill), pull(n, roman::kPull), rot(n, roman::kRotateOpen);
+      float pos[comp::kNumPerceived][3];
+      std::vector<uint8_t> lifted(n, 0);
+      for (int k = 0; k < 10; ++k) {
+        bool all = true;
+        for (int i = 0; i < n; ++i) {
+          env.true_positions(i, pos);
+          lifted[static_cast<size_t>(i)] |= pos[obj][2] > (obj == roman::kPVial ? 0.15f : 0.06f);
+          all = all && lifted[static_cast<size_t>(i)];
+        }
+        if (all) break;
+        env.step(act);
+      }
+      for (int i = 0; i < n; ++i) REQUIRE(lifted[static_cast<size_t>(i)]);  // carried
+      for (int k = 0; k < 3; ++k) env.step(pull);                           // interrupted: set down
+      for (int k = 0; k < 2; ++k) env.step(rot);
+      for (int i = 0; i < n; ++i) {
+        CAPTURE(i);
+        env.true_positions(i, pos);
+        CHECK(pos[obj][2] < 0.1f);  // let go of
+        CHECK(env.oi(i).door_open);
+        CHECK_FALSE(roman::oi_bit(env.oi(i), skill));
+      }
+      // One of the kinematic arm's vials lands between the box and the drawer's front, where the
+      // fingers cannot reach down round it (noted in the README).
+      CHECK(run_skill(env, skill, 20) >= n - 1);
+    }
+  }
+}
+
 TEST_CASE("visibility follows the scene: hidden in the shut drawer and cabinet, seen when out") {
   Executor exec(1);
   roman::Config c7;
