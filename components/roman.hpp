@@ -69,12 +69,13 @@ struct HandState {
 };
 static_assert(sizeof(HandState) == 48);
 
-inline constexpr int kMaxWaypoints = 16;
+inline constexpr int kMaxWaypoints = 24;
 
 /// One step of a skill's plan.
 /// kSetDown: down at the waypoint's speed until what the hand holds rests on something (or the
-/// arm stalls), for an object a new skill found in the hand.
-enum class PhaseKind : uint8_t { kMove = 0, kGrasp = 1, kRelease = 2, kSetDown = 3 };
+/// arm stalls), for an object a new skill found in the hand. kClose: close the empty fingers
+/// (Button presses with them) and go on at once.
+enum class PhaseKind : uint8_t { kMove = 0, kGrasp = 1, kRelease = 2, kSetDown = 3, kClose = 4 };
 
 /// The skill controller of one env: the skill running, its plan and how far it got. Waypoints
 /// with `relative` = k + 1 were planned from the estimate `basis[k]` of perceived object
@@ -109,7 +110,7 @@ struct SkillState {
   /// following tracked[1] were last shifted against (0: planned with the object centred).
   float held_offset[2] = {0, 0};
 };
-static_assert(sizeof(SkillState) == 416);
+static_assert(sizeof(SkillState) == 592);
 inline constexpr int kMaxRetries = 3;
 inline constexpr int kMaxSearches = 8;
 

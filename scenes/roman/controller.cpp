@@ -139,6 +139,10 @@ void control_tick(const Lab& lab, const LabIds& ids, physics::PhysicsWorlds& phy
             for (int a = 0; a < 3; ++a) s.target[ph + 1][a] = x[a];
           break;
         }
+        case PhaseKind::kClose:
+          s.gripper_closed = 1;
+          next = true;
+          break;
         case PhaseKind::kRelease:
           s.gripper_closed = 0;
           s.held = 0;

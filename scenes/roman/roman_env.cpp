@@ -125,10 +125,14 @@ void RomanEnv::add_systems() {
                 ++s.decisions;
                 continue;
               }
-              // A rigidly held object stays in the hand: the new plan sets it down first.
-              const bool carrying = s.held && s.grasp_rigid && phys_->attached_body(i) >= 0;
-              if (!carrying) phys_->detach(i);
-              plan_skill(act[i], per[u], hand[u], bodies, s, carrying);
+              // A carried object (not a handle) stays in the hand: the new plan puts it down.
+              const int held = phys_->attached_body(i);
+              const int carried =
+                  held >= 0 && (held == bodies.cover || held == bodies.vial || held == bodies.rack)
+                      ? held
+                      : -1;
+              if (carried < 0) phys_->detach(i);
+              plan_skill(act[i], per[u], hand[u], bodies, s, carried);
               s.decisions = 1;
             }
           },

@@ -39,10 +39,23 @@ struct Planner {
 }  // namespace
 
 void plan_skill(int skill, const comp::Perception& per, const comp::HandState& hand,
-                const SkillBodies& b, comp::SkillState& s, bool carrying) {
+                const SkillBodies& b, comp::SkillState& s, int carried) {
   namespace L = layout;
   const bool had_plan = s.skill >= 0 && s.num_phases > 0;
   const float prev_yaw = had_plan ? s.target[std::min(s.phase, s.num_phases - 1)][3] : 0.0f;
+  // Where what the hand carries goes back to: where the interrupted plan was putting it back (it
+  // was itself interrupted while carrying), else where it took hold of it (its grasp waypoint).
+  const bool carrying = carried >= 0;
+  float picked[2] = {hand.pos[0], hand.pos[1]};
+  int back = -1;
+  for (int i = 0; carrying && i < s.num_phases && back < 0; ++i)
+    if (s.kind[i] == static_cast<uint8_t>(PhaseKind::kSetDown)) back = i;
+  for (int i = 0; carrying && i < s.num_phases && back < 0; ++i)
+    if (s.kind[i] == static_cast<uint8_t>(PhaseKind::kGrasp)) back = i;
+  if (back >= 0) {
+    picked[0] = s.target[back][0];
+    picked[1] = s.target[back][1];
+  }
   s.skill = skill;
   s.phase = 0;
   s.num_phases = 0;
@@ -70,26 +83,42 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
   };
   // Lift clear first: an interrupted skill may have left the fingers round a handle or beside an
   // object, and sliding sideways would drag it along (close the drawer, swing the door).
-  float hz = hand.pos[2];
+  float cx = hand.pos[0], cy = hand.pos[1], hz = hand.pos[2];  // where the hand will be
   if (carrying) {
-    // Straight down until it rests on something, let go, and back up to where the hand was.
+    // Put back where it was picked up (the vial into the box's insert, the cover onto the box:
+    // set down anywhere else they land on a wall's edge, tilted, or beside the box where the
+    // fingers cannot reach round them). The rack, taken from under the cabinet's roof, is set
+    // down below the hand (PickPlace takes a rack outside the cabinet from above). Down until
+    // it rests on something, let go, back up.
     p.yaw = prev_yaw;
-    p.add(PhaseKind::kSetDown, hand.pos[0], hand.pos[1], 0.0f, 0.15f);
+    s.held = 1;  // the fingers keep still round it until the release
+    s.gripper_closed = 1;
+    float at[2] = {hand.pos[0], hand.pos[1]};
+    if (carried != b.rack) {
+      hz = std::max(hz, 0.23f);  // the carrying height of PickDrop and PickInsert
+      p.move(hand.pos[0], hand.pos[1], hz, 0.3f);
+      at[0] = picked[0];
+      at[1] = picked[1];
+      p.move(at[0], at[1], hz, 0.4f);
+    }
+    p.add(PhaseKind::kSetDown, at[0], at[1], 0.0f, 0.15f);
     p.release();
-    p.move(hand.pos[0], hand.pos[1], hz, 0.3f);
+    p.move(at[0], at[1], hz, 0.3f);
+    cx = at[0];
+    cy = at[1];
   }
   if (had_plan && hz < 0.45f) {
     p.yaw = prev_yaw;
     hz = std::min(std::max(hz + 0.08f, 0.30f), 0.48f);  // fingertips well above the rack and vial
-    p.move(hand.pos[0], hand.pos[1], hz, 0.3f);
+    p.move(cx, cy, hz, 0.3f);
   }
   // Transit: a hand beyond the plane of the open cabinet door (where RotateOpen leaves it) goes
   // round the door's free edge first, so no plan sweeps the hand through the door leaf.
-  if (hand.pos[0] > L::kHinge[0] - 0.02f && hand.pos[1] < -0.08f && hand.pos[1] > L::kHinge[1]) {
+  if (cx > L::kHinge[0] - 0.02f && cy < -0.08f && cy > L::kHinge[1]) {
     // Out along the open door's normal first: a handle between the fingers slides out of them.
-    const float out = std::max(hand.pos[0] + 0.05f, L::kHinge[0] + 0.1f);
+    const float out = std::max(cx + 0.05f, L::kHinge[0] + 0.1f);
     p.yaw = 0;
-    p.move(out, hand.pos[1], hz, 0.3f);
+    p.move(out, cy, hz, 0.3f);
     p.yaw = 1.5707963f;  // long side of the hand along x, clear of the door's free edge
     // Past the free edge (never beyond y = -0.115 once the door is 85 % open), then in at x = 0.40,
     // clear of a door left short of fully open.
@@ -238,7 +267,8 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
     case kButton: {  // closed fingers press the cap past its travel, lift, go back home
       track(kPButton);
       p.yaw = 0;
-      s.gripper_closed = 1;
+      const float* at = s.num_phases > 0 ? p.last : hand.pos;  // no move: one tick
+      p.add(PhaseKind::kClose, at[0], at[1], at[2], 0.1f);
       p.move(P[0], P[1], P[2] + 0.10f, 0.5f);
       p.move(P[0], P[1], P[2] + 0.005f - 0.02f, 0.1f);
       p.move(P[0], P[1], P[2] + 0.10f, 0.3f);

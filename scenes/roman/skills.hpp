@@ -14,11 +14,12 @@ struct SkillBodies {
   int drawer = -1, door = -1, cover = -1, vial = -1, rack = -1;
 };
 
-/// Fills `s` with the plan of `skill` (0..6) from what the robot perceives now. `carrying`: the
-/// hand still holds what the interrupted skill carried (a rigid grasp); the plan first sets it
-/// down below the hand and lets go, as dropping it from the air would tip it over.
+/// Fills `s` with the plan of `skill` (0..6) from what the robot perceives now. `carried`: the
+/// physics body the hand still holds rigidly from the interrupted plan (the cover, vial or rack;
+/// -1 none); the plan first puts it down and lets go, as dropping it from the air would tip it
+/// over.
 void plan_skill(int skill, const comp::Perception& per, const comp::HandState& hand,
-                const SkillBodies& bodies, comp::SkillState& s, bool carrying = false);
+                const SkillBodies& bodies, comp::SkillState& s, int carried = -1);
 
 /// Closed loop: while the skill has not taken hold of its object, moves its object-relative
 /// waypoints (from the current one on) by how far the object's estimate moved since they were
