@@ -41,9 +41,13 @@ bool finished(const fs::path& dir, const RunOptions& r) {
   nlohmann::json s = nlohmann::json::parse(sf, nullptr, false);
   nlohmann::json c = nlohmann::json::parse(cf, nullptr, false);
   if (s.is_discarded() || c.is_discarded() || !s.value("completed", false)) return false;
+  // The thread count is not part of what a run computes (same seed, same numbers with any
+  // count): a run finished with another --threads is kept.
+  nlohmann::json had = c.value("train", nlohmann::json()), want = train::to_json(r.config);
+  if (had.is_object()) had.erase("threads");
+  want.erase("threads");
   return c.value("scene", "") == r.scene && c.value("scene_args", nlohmann::json()) == r.args &&
-         c.value("policy", "") == (r.policy.empty() ? "ppo" : r.policy) &&
-         c.value("train", nlohmann::json()) == train::to_json(r.config);
+         c.value("policy", "") == (r.policy.empty() ? "ppo" : r.policy) && had == want;
 }
 
 void run(ExperimentOptions& o) {

@@ -36,6 +36,25 @@ struct Planner {
   }
 };
 
+// Nothing but table below (x, y): clear of the chest and its drawer pulled open, the cabinet and
+// its door's sweep, the rack (perceived at `rack`), the belt and the button (the lab's map).
+bool clear_table(float x, float y, const float rack[3]) {
+  namespace L = layout;
+  auto in = [&](float x0, float x1, float y0, float y1) {
+    return x > x0 && x < x1 && y > y0 && y < y1;
+  };
+  const float dy = L::kDrawerOrigin[1] - 0.13f - L::kDrawerTravel - 0.1f;  // the pulled handle
+  if (in(L::kDrawerOrigin[0] - 0.14f, L::kDrawerOrigin[0] + 0.14f, dy, L::kDrawerOrigin[1] + 0.15f))
+    return false;
+  if (in(L::kCabinetX[0] - 0.02f, L::kHinge[0] + 0.12f, L::kCabinetY[0] - 0.02f, -0.10f))
+    return false;
+  if (in(L::kBelt[0] - 0.03f, L::kBelt[1], L::kBelt[2] - 0.03f, L::kBelt[3] + 0.03f)) return false;
+  if (in(L::kButton[0] - 0.05f, L::kButton[0] + 0.05f, L::kButton[1] - 0.05f,
+         L::kButton[1] + 0.05f))
+    return false;
+  return !in(rack[0] - 0.08f, rack[0] + 0.08f, rack[1] - 0.08f, rack[1] + 0.08f);
+}
+
 }  // namespace
 
 void plan_skill(int skill, const comp::Perception& per, const comp::HandState& hand,
@@ -85,16 +104,17 @@ void plan_skill(int skill, const comp::Perception& per, const comp::HandState& h
   // object, and sliding sideways would drag it along (close the drawer, swing the door).
   float cx = hand.pos[0], cy = hand.pos[1], hz = hand.pos[2];  // where the hand will be
   if (carrying) {
-    // Put back where it was picked up (the vial into the box's insert, the cover onto the box:
-    // set down anywhere else they land on a wall's edge, tilted, or beside the box where the
-    // fingers cannot reach round them). The rack, taken from under the cabinet's roof, is set
-    // down below the hand (PickPlace takes a rack outside the cabinet from above). Down until
-    // it rests on something, let go, back up.
+    // Over clear table: set down below the hand. Over the drawer, the cabinet, the rack, the
+    // belt or the button: put back where it was picked up (the vial into the box's insert, the
+    // cover onto the box; set down there they land on a wall's edge, tilted, or beside the box
+    // where the fingers cannot reach round them). The rack, taken from under the cabinet's roof,
+    // is set down below the hand (PickPlace takes a rack outside the cabinet from above). Down
+    // until it rests on something, let go, back up.
     p.yaw = prev_yaw;
     s.held = 1;  // the fingers keep still round it until the release
     s.gripper_closed = 1;
     float at[2] = {hand.pos[0], hand.pos[1]};
-    if (carried != b.rack) {
+    if (carried != b.rack && !clear_table(at[0], at[1], per.pos[kPRack])) {
       hz = std::max(hz, 0.23f);  // the carrying height of PickDrop and PickInsert
       p.move(hand.pos[0], hand.pos[1], hz, 0.3f);
       at[0] = picked[0];

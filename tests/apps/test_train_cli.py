@@ -127,12 +127,13 @@ def test_experiment_and_bench(tmp):
         finals = f.read()
     assert len(list(csv.DictReader(finals.splitlines()))) == 2 * 2 * 2
     assert json.loads(p.stdout.strip().splitlines()[-1])["kept"] == 0
-    # Again: every run finished with the same config is kept, the CSVs are the same.
+    # Again: every run finished with the same config is kept, the CSVs are the same (another
+    # thread count is the same config: it changes no number).
     for gone in ("final.csv", "curves.csv", "returns.png"):
         os.remove(os.path.join(out, gone))
     p = ige("experiment", "--scene", "deepsea", "--sizes", "5", "--methods", "rl,ige", "--seeds", "2",
             "--lambdas", "0.01,0.1", "--env-steps", "20000", "--envs", "64", "--evals", "3",
-            "--out", out, "--quiet")
+            "--threads", "1", "--out", out, "--quiet")
     assert json.loads(p.stdout.strip().splitlines()[-1])["kept"] == 8
     with open(os.path.join(out, "final.csv")) as f:
         assert f.read() == finals
