@@ -38,8 +38,7 @@ void run_rollout(const RolloutOptions& o) {
   Executor exec(1);
   auto env = make_env(scene, args, 1, exec);
   const auto* roman_env = dynamic_cast<const roman::RomanEnv*>(env.get());
-  if (!(o.epsilon >= 0 && o.epsilon <= 1)) throw UsageError("--epsilon must be in [0, 1]");
-  if (o.epsilon > 0 && !oracle) throw UsageError("--epsilon: only with --policy oracle");
+  check_epsilon(o.epsilon, oracle);
   if (!oracle && !model && o.policy != "actions")
     throw UsageError("--policy: unknown policy '" + o.policy +
                      "'; allowed: actions, oracle, checkpoint");
@@ -63,10 +62,7 @@ void run_rollout(const RolloutOptions& o) {
   for (size_t k = 0; (oracle || model) ? episode == 0 : k < actions.size(); ++k) {
     int32_t a = 0;
     if (oracle) {
-      // As in `ige eval --epsilon`: a share of the decisions take a uniformly random skill.
-      a = o.epsilon > 0 && policy_rng.uniform_double() < o.epsilon
-              ? static_cast<int32_t>(policy_rng.below(env->action_space().n))
-              : roman::oracle_action(roman_env->oi(0));
+      a = oracle_choice(*roman_env, 0, o.epsilon, policy_rng);
     } else if (model) {
       if (o.greedy)
         net->act(env->observations(), 1, std::span<int32_t>(&a, 1));

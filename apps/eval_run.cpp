@@ -97,6 +97,17 @@ int eval_env_count(int envs, int episodes) {
   return envs > 0 ? std::min(envs, episodes) : std::min(episodes, 64);
 }
 
+void check_epsilon(double epsilon, bool oracle) {
+  if (!(epsilon >= 0 && epsilon <= 1)) throw UsageError("--epsilon must be in [0, 1]");
+  if (epsilon > 0 && !oracle) throw UsageError("--epsilon: only with --policy oracle");
+}
+
+int32_t oracle_choice(const roman::RomanEnv& env, int i, double epsilon, Pcg32& rng) {
+  if (epsilon > 0 && rng.uniform_double() < epsilon)
+    return static_cast<int32_t>(rng.below(static_cast<uint32_t>(env.action_space().n)));
+  return roman::oracle_action(env.oi(i));
+}
+
 EvalStats run_episodes(VecEnv& env, const EvalSpec& o) {
   if (o.episodes < 1) throw UsageError("--episodes must be at least 1");
   const auto* roman_env = dynamic_cast<const roman::RomanEnv*>(&env);
@@ -109,9 +120,7 @@ EvalStats run_episodes(VecEnv& env, const EvalSpec& o) {
     throw UsageError("--policy: unknown policy '" + o.policy +
                      "'; allowed: oracle, random, checkpoint");
   }
-  if (!(o.epsilon >= 0 && o.epsilon <= 1)) throw UsageError("--epsilon must be in [0, 1]");
-  if (o.epsilon > 0 && o.policy != "oracle")
-    throw UsageError("--epsilon: only with --policy oracle");
+  check_epsilon(o.epsilon, o.policy == "oracle");
   const int envs = env.num_envs();
   const size_t n = static_cast<size_t>(envs);
   const uint32_t num_actions = static_cast<uint32_t>(env.action_space().n);
@@ -142,12 +151,11 @@ EvalStats run_episodes(VecEnv& env, const EvalSpec& o) {
         else
           o.checkpoint->sample(env.observations(), envs, policy_rng, actions);
       } else {
-        for (size_t u = 0; u < n; ++u) {
-          const bool stray =
-              o.policy != "oracle" || (o.epsilon > 0 && policy_rng[u].uniform_double() < o.epsilon);
-          actions[u] = stray ? static_cast<int32_t>(policy_rng[u].below(num_actions))
-                             : roman::oracle_action(roman_env->oi(static_cast<int>(u)));
-        }
+        for (size_t u = 0; u < n; ++u)
+          actions[u] =
+              o.policy == "oracle"
+                  ? oracle_choice(*roman_env, static_cast<int>(u), o.epsilon, policy_rng[u])
+                  : static_cast<int32_t>(policy_rng[u].below(num_actions));
       }
       env.step(actions);
       for (int i = 0; i < want; ++i) {

@@ -14,6 +14,10 @@
 #include "scenes/scene_args.hpp"
 #include "trainers/checkpoint.hpp"
 
+namespace ige::roman {
+class RomanEnv;
+}
+
 namespace ige::app {
 
 /// An `ige train --out DIR` run: its checkpoint and what DIR/config.json says of its setup.
@@ -42,6 +46,13 @@ SceneArgs run_scene_args(const TrainedRun& run, const std::string& scene, const 
 inline Pcg32 eval_policy_stream(uint64_t seed, uint64_t episode) {
   return Pcg32::from(seed ^ 0x9E3779B97F4A7C15ull, episode);
 }
+
+/// `--epsilon`: throws UsageError unless it is in [0, 1], and unless it is 0 without the oracle.
+void check_epsilon(double epsilon, bool oracle);
+
+/// The ROMAN oracle's skill for env `i`, or with probability `epsilon` a uniformly random one,
+/// drawn from `rng` (`ige eval` and `ige rollout --epsilon`).
+int32_t oracle_choice(const roman::RomanEnv& env, int i, double epsilon, Pcg32& rng);
 
 /// What to evaluate. policy: "oracle" (ROMAN only), "random" or "checkpoint" (`checkpoint` set).
 struct EvalSpec {

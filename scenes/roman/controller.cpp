@@ -98,11 +98,11 @@ void control_tick(const Lab& lab, const LabIds& ids, physics::PhysicsWorlds& phy
       const float* t = s.target[ph];
       Eigen::Vector3f tp(t[0], t[1], t[2]);
       bool next = false;
+      // Blocked (pressing the button home, a drawer at its stop, set down): 0.3 s still.
+      const bool stalled = s.ticks_in_phase > 30 && v_now.norm() < 0.01f;
       switch (static_cast<PhaseKind>(s.kind[ph])) {
         case PhaseKind::kMove: {
           float d = (tp - x).norm();
-          // Blocked (pressing the button home, a drawer at its stop): give up after 0.3 s still.
-          bool stalled = s.ticks_in_phase > 30 && v_now.norm() < 0.01f;
           // Set down on something 8 mm or more above the place (a wrist sensor's reading of
           // several times the object's weight): not over the goal, try aside.
           // The contact scan only where a search could follow.
@@ -131,7 +131,6 @@ void control_tick(const Lab& lab, const LabIds& ids, physics::PhysicsWorlds& phy
         case PhaseKind::kSetDown: {
           // Rests on something (a wrist sensor's reading of several times its weight), the arm
           // stopped against it, or nothing held any more.
-          bool stalled = s.ticks_in_phase > 30 && v_now.norm() < 0.01f;
           next = !holding || phys.held_support_force(env) > kBlockedN || stalled ||
                  s.ticks_in_phase > 300 || (tp - x).norm() < kTolerance;
           // Let go where the hand stopped, not at the set-down's floor.
