@@ -702,9 +702,46 @@ void PhysicsWorlds::Impl::kinematic_poststep(EnvWorld& w) const {
   }
 }
 
+namespace {
+// Whether a's shape, its box `amin`-`amax` grown by `margin` already, comes within `margin` of
+// b's, by their primitives' boxes: a compound is tested child by child, so an arm link inside a
+// cabinet's box but clear of its walls is clear. Conservative (a box holds its primitive): false
+// means no contact can start. b's whole box is its broadphase one (up to date: b is asleep or
+// static, or its step has just ended).
+bool near_boxes(const btCollisionObject& a, const btVector3& amin, const btVector3& amax,
+                const btCollisionObject& b, btScalar margin) {
+  const btBroadphaseProxy* h = b.getBroadphaseHandle();
+  if (!TestAabbAgainstAabb2(amin, amax, h->m_aabbMin, h->m_aabbMax)) return false;
+  const btCollisionShape* sa = a.getCollisionShape();
+  const btCollisionShape* sb = b.getCollisionShape();
+  const auto* ca = sa->isCompound() ? static_cast<const btCompoundShape*>(sa) : nullptr;
+  const auto* cb = sb->isCompound() ? static_cast<const btCompoundShape*>(sb) : nullptr;
+  if (!ca && !cb) return true;
+  const btVector3 grow(margin, margin, margin);
+  const int na = ca ? ca->getNumChildShapes() : 1, nb = cb ? cb->getNumChildShapes() : 1;
+  for (int i = 0; i < na; ++i) {
+    btVector3 imin = amin, imax = amax;
+    if (ca) {
+      ca->getChildShape(i)->getAabb(a.getWorldTransform() * ca->getChildTransform(i), imin, imax);
+      imin -= grow;
+      imax += grow;
+      if (!TestAabbAgainstAabb2(imin, imax, h->m_aabbMin, h->m_aabbMax)) continue;
+    }
+    if (!cb) return true;
+    for (int j = 0; j < nb; ++j) {
+      btVector3 jmin, jmax;
+      cb->getChildShape(j)->getAabb(b.getWorldTransform() * cb->getChildTransform(j), jmin, jmax);
+      if (TestAabbAgainstAabb2(imin, imax, jmin, jmax)) return true;
+    }
+  }
+  return false;
+}
+}  // namespace
+
 // Nothing can happen in this step but the kinematic bodies moving: every dynamic body and
-// multibody asleep, no grasp, and no kinematic link's box (grown by a margin) overlapping a
-// dynamic body's. A Bullet step would then only move the kinematic links and find no contact.
+// multibody asleep, no grasp, and no kinematic link's primitive boxes (grown by a margin)
+// overlapping a dynamic body's (near_boxes). A Bullet step would then only move the kinematic links
+// and find no contact.
 bool PhysicsWorlds::Impl::quiet(const EnvWorld& w) const {
   const btRigidBody* held = spec.skip_carry_steps ? rigid_held(w) : nullptr;
   if (w.grasp || (w.grasp_typed && !held)) return false;
@@ -734,8 +771,7 @@ bool PhysicsWorlds::Impl::quiet(const EnvWorld& w) const {
     hmax += grow;
     for (const btCollisionObject* o : w.body_objects) {
       if (!o || o == held || o->isKinematicObject() || !o->getBroadphaseHandle()) continue;
-      const btBroadphaseProxy* h = o->getBroadphaseHandle();
-      if (TestAabbAgainstAabb2(hmin, hmax, h->m_aabbMin, h->m_aabbMax)) return false;
+      if (near_boxes(*held, hmin, hmax, *o, kMargin)) return false;
     }
   }
   for (const btRigidBody* k : w.kin_body) {
@@ -752,8 +788,7 @@ bool PhysicsWorlds::Impl::quiet(const EnvWorld& w) const {
       const bool fixed =
           (o->getBroadphaseHandle()->m_collisionFilterGroup & btBroadphaseProxy::StaticFilter) != 0;
       if (fixed && !stops) continue;
-      const btBroadphaseProxy* h = o->getBroadphaseHandle();
-      if (TestAabbAgainstAabb2(kmin, kmax, h->m_aabbMin, h->m_aabbMax)) return false;
+      if (near_boxes(*k, kmin, kmax, *o, kMargin)) return false;
     }
   }
   return true;
