@@ -105,7 +105,8 @@ CommandRegistrar reg("eval", [](CLI::App& app) {
   auto* cmd = app.add_subcommand(
       "eval",
       "Run a policy for --episodes episodes and print success_rate, mean_return, mean_decisions. "
-      "Policies: oracle (roman: the next skill the case needs, from the true OI states), random "
+      "Policies: oracle (the scene's optimal play from its true state: ROMAN's next skill the "
+      "case needs, DeepSea's moves along the diagonal), random "
       "(uniform actions) and checkpoint (the model of an `ige train --out DIR` run, sampled from "
       "its softmax, or argmax with --greedy; on the run's scene and scene flags, which given "
       "flags override).");
@@ -115,7 +116,7 @@ CommandRegistrar reg("eval", [](CLI::App& app) {
                   "--policy checkpoint: the run folder (DIR/checkpoint/policy.json)");
   cmd->add_flag("--greedy", o->greedy, "--policy checkpoint: argmax actions instead of sampling");
   cmd->add_option("--epsilon", o->epsilon,
-                  "--policy oracle: the share of decisions that take a uniformly random skill "
+                  "--policy oracle: the share of decisions that take a uniformly random action "
                   "instead (how well the skills recover from a learning policy's stray choices)")
       ->capture_default_str();
   cmd->add_option("--episodes", o->episodes, "Episodes to run")->capture_default_str();

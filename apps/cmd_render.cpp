@@ -10,10 +10,10 @@
 #include <nlohmann/json.hpp>
 
 #include "apps/command.hpp"
+#include "apps/eval_run.hpp"
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
 #include "engine/rng.hpp"
-#include "scenes/deepsea/deepsea.hpp"
 #include "scenes/registry.hpp"
 #include "scenes/roman/roman_env.hpp"
 #include "systems/render/camera.hpp"
@@ -126,13 +126,11 @@ void check_run_task(const std::string& checkpoint, const VecEnv& env) {
   }
 }
 
-// The action a policy takes in env 0. The oracle knows each scene's optimal play.
+// The action a policy takes in env 0. The oracle is the scene's own (its SceneInfo's).
 class Policy {
  public:
   Policy(const std::string& name, const VecEnv& env, uint64_t seed, const std::string& checkpoint)
       : name_(name), env_(env), rng_(Pcg32::from(seed, 0x72656e646572ULL)) {
-    deepsea_ = dynamic_cast<const deepsea::DeepSeaEnv*>(&env);
-    roman_ = dynamic_cast<const roman::RomanEnv*>(&env);
     if (name_ == "checkpoint") {
       // Loads and checks against the env's scene, variant and spaces (UsageError on a mismatch).
       trained_ =
@@ -140,9 +138,7 @@ class Policy {
       trained_->check_env(env);
       check_run_task(checkpoint, env);
     }
-    if (name_ == "oracle" && !deepsea_ && !roman_)
-      throw UsageError("--policy oracle: no oracle for --scene " + env.task().scene +
-                       " in this build; allowed here: random");
+    if (name_ == "oracle") oracle_ = scene_oracle(env);
   }
   int32_t act() {
     if (name_ == "random") return static_cast<int32_t>(rng_.below(env_.action_space().n));
@@ -151,22 +147,14 @@ class Policy {
       trained_->act(env_.observations().first(env_.obs_dim()), 1, std::span<int32_t>(&a, 1));
       return a;
     }
-    // ROMAN's oracle (the scene's own): the next skill the case needs, from the true OI states.
-    if (roman_) return roman::oracle_action(roman_->oi(0));
-    // DeepSea's optimal play: always the action that moves right (down-right in the paper's
-    // variant; in bsuite's, whichever action the cell maps to "right").
-    comp::GridPosition p = deepsea_->positions()[0];
-    return deepsea_->config().variant == deepsea::Variant::kPaper
-               ? 1
-               : deepsea_->cell(p.row, p.col).right_action;
+    return oracle_(env_, 0);
   }
 
  private:
   std::string name_;
   const VecEnv& env_;
   Pcg32 rng_;
-  const deepsea::DeepSeaEnv* deepsea_ = nullptr;
-  const roman::RomanEnv* roman_ = nullptr;
+  std::function<int32_t(const VecEnv&, int)> oracle_;
   std::unique_ptr<train::CheckpointPolicy> trained_;
 };
 

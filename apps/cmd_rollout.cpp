@@ -9,7 +9,6 @@
 #include "engine/executor.hpp"
 #include "engine/rng.hpp"
 #include "scenes/registry.hpp"
-#include "scenes/roman/roman_env.hpp"
 #include "trainers/checkpoint.hpp"
 
 namespace ige::app {
@@ -37,13 +36,12 @@ void run_rollout(const RolloutOptions& o) {
   }
   Executor exec(1);
   auto env = make_env(scene, args, 1, exec);
-  const auto* roman_env = dynamic_cast<const roman::RomanEnv*>(env.get());
   check_epsilon(o.epsilon, oracle);
   if (!oracle && !model && o.policy != "actions")
     throw UsageError("--policy: unknown policy '" + o.policy +
                      "'; allowed: actions, oracle, checkpoint");
-  if (oracle && !roman_env)
-    throw UsageError("--policy oracle: only --scene roman has an oracle; use --actions");
+  std::function<int32_t(const VecEnv&, int)> oracle_fn;
+  if (oracle) oracle_fn = scene_oracle(*env);
   if ((oracle || model) && !o.actions.empty())
     throw UsageError("--policy " + o.policy + " plays one episode by itself; drop --actions");
   if (!oracle && !model && o.actions.empty())
@@ -62,7 +60,7 @@ void run_rollout(const RolloutOptions& o) {
   for (size_t k = 0; (oracle || model) ? episode == 0 : k < actions.size(); ++k) {
     int32_t a = 0;
     if (oracle) {
-      a = oracle_choice(*roman_env, 0, o.epsilon, policy_rng);
+      a = oracle_choice(oracle_fn, *env, 0, o.epsilon, policy_rng);
     } else if (model) {
       if (o.greedy)
         net->act(env->observations(), 1, std::span<int32_t>(&a, 1));
@@ -102,19 +100,20 @@ CommandRegistrar reg("rollout", [](CLI::App& app) {
       "Play one env instance through --actions and print one line per step: t (steps into the "
       "episode after this step), reward, terminated, truncated and the scene's state after the "
       "step (deepsea: row, col). A finished episode restarts and the list goes on. With --policy "
-      "oracle (roman) the oracle plays one episode instead, with --policy checkpoint "
+      "oracle the scene's oracle plays one episode instead, with --policy checkpoint "
       "--checkpoint DIR a trained model (sampled, or --greedy).");
   o->scene.add_to(cmd);
   cmd->add_option("--actions", o->actions, "Comma-separated action indices, e.g. 1,0,1");
-  cmd->add_option("--policy", o->policy,
-                  "actions (play --actions), oracle (roman: the next skill the case needs, "
-                  "from the true OI states, for one episode) or checkpoint (a trained run's "
-                  "model, for one episode)")
+  cmd->add_option(
+         "--policy", o->policy,
+         "actions (play --actions), oracle (the scene's optimal play from its true state, "
+         "e.g. ROMAN's next skill the case needs, for one episode) or checkpoint (a trained run's "
+         "model, for one episode)")
       ->capture_default_str();
   cmd->add_option("--checkpoint", o->checkpoint, "--policy checkpoint: the run folder");
   cmd->add_flag("--greedy", o->greedy, "--policy checkpoint: argmax actions instead of sampling");
   cmd->add_option("--epsilon", o->epsilon,
-                  "--policy oracle: the share of decisions that take a uniformly random skill")
+                  "--policy oracle: the share of decisions that take a uniformly random action")
       ->capture_default_str();
   cmd->add_option("--seed", o->seed, "Seed of the env's random stream")->capture_default_str();
   cmd->add_flag("--json", o->json, "One JSON object per line");

@@ -23,6 +23,33 @@ namespace fs = std::filesystem;
 void TrainFlags::add_to(CLI::App* c, bool with_out) {
   cmd = c;
   scene.add_to(c);
+  // Every default shown is the one resolve() applies for the scene help is about: the trainer's
+  // own (trainers/config.hpp) under the scene's train_defaults.
+  train::TrainConfig d;
+  if (const SceneInfo* s = find_scene(scene.help_scene())) train::from_json(s->train_defaults, d);
+  method = d.intrinsic.method;
+  lambda = d.intrinsic.lambda_ige;
+  lambda_count = d.intrinsic.lambda_count;
+  lambda_icm = d.intrinsic.lambda_icm;
+  lambda_rnd = d.intrinsic.lambda_rnd;
+  decay_fraction = d.intrinsic.decay_fraction;
+  llm = d.llm.backend;
+  llm_error_rate = d.llm.error_rate;
+  llm_model = d.llm.model;
+  llm_timeout = d.llm.timeout_s;
+  llm_retries = d.llm.retries;
+  llm_max_in_flight = d.llm.max_in_flight;
+  llm_backoff = d.llm.backoff_s;
+  seed = d.seed;
+  env_steps = d.env_steps;
+  envs = d.ppo.num_envs;
+  threads = d.threads;
+  eval_envs = d.eval_envs;
+  evals = d.evals;
+  rollout_steps = d.ppo.rollout_steps;
+  epochs = d.ppo.epochs;
+  minibatches = d.ppo.minibatches;
+  lr = d.ppo.lr;
   c->add_option("--method", method,
                 "rl, count, icm, rnd, ige, ige+count, ige+icm, ige+rnd, or the untrained LLM "
                 "policies llm-argmax, llm-cot-argmax")
@@ -61,17 +88,17 @@ void TrainFlags::add_to(CLI::App* c, bool with_out) {
       "the rating dictionary (SQLite) to share or reuse (default: DIR/dictionary.sqlite)");
   c->add_option("--seed", seed, "seed of the run")->capture_default_str();
   c->add_option("--env-steps", env_steps, "env steps to train for")->capture_default_str();
-  c->add_option("--envs", envs, "env instances (default 1024; roman 64)");
+  c->add_option("--envs", envs, "env instances")->capture_default_str();
   c->add_option("--threads", threads, "threads")->capture_default_str();
-  c->add_option("--eval-envs", eval_envs,
-                "separate evaluation envs, one episode each (default 32; roman 16)");
+  c->add_option("--eval-envs", eval_envs, "separate evaluation envs, one episode each")
+      ->capture_default_str();
   c->add_option("--evals", evals, "evaluations over the run (rows of metrics.csv)")
       ->capture_default_str();
-  c->add_option("--rollout-steps", rollout_steps,
-                "PPO steps per env per update (default 16; deepsea and roman 64)");
+  c->add_option("--rollout-steps", rollout_steps, "PPO steps per env per update")
+      ->capture_default_str();
   c->add_option("--epochs", epochs, "PPO epochs per update")->capture_default_str();
   c->add_option("--minibatches", minibatches, "PPO minibatches per epoch")->capture_default_str();
-  c->add_option("--lr", lr, "Adam learning rate, annealed to 0 (default 1e-3; roman 3e-4)");
+  c->add_option("--lr", lr, "Adam learning rate, annealed to 0")->capture_default_str();
   c->add_option("--config", config_file, "JSON file with any keys of DIR/config.json's \"train\"");
   if (with_out) c->add_option("--out", out, "run folder (default runs/SCENE-METHOD-seedN)");
   c->add_flag("--quiet", quiet, "no progress output");
@@ -84,7 +111,7 @@ bool TrainFlags::given(const std::string& name) const {
 
 train::TrainConfig TrainFlags::resolve() const {
   train::TrainConfig c;
-  train::apply_scene_defaults(c, scene.scene());
+  train::from_json(scene_info(scene.scene()).train_defaults, c);
   if (!config_file.empty()) {
     std::ifstream in(config_file);
     if (!in) throw UsageError("--config: cannot read '" + config_file + "'");

@@ -15,14 +15,16 @@ namespace ige::app {
 /// The flags of `ige train` (also used by `ige experiment` and `ige bench train`).
 struct TrainFlags {
   SceneFlags scene;
-  std::string method = "rl", llm = "rules", llm_url, llm_model = "gpt-4", dictionary, config_file;
+  // Values bound to the flags; add_to sets each to its default (trainers/config.hpp's, under the
+  // help scene's train_defaults), and resolve() takes only the flags given.
+  std::string method, llm, llm_url, llm_model, dictionary, config_file;
   std::string out;
-  double lambda = 0.1, lambda_count = 0.1, lambda_icm = 0.1, lambda_rnd = 0.1;
-  double llm_error_rate = 0, llm_backoff = 0.5, llm_timeout = 30, decay_fraction = 1, lr = 1e-3;
-  int llm_retries = 5, llm_max_in_flight = 8, envs = 1024, threads = 2, eval_envs = 32, evals = 20;
-  int rollout_steps = 16, epochs = 4, minibatches = 4;
-  long long env_steps = 2000000;
-  unsigned long long seed = 1;
+  double lambda = 0, lambda_count = 0, lambda_icm = 0, lambda_rnd = 0;
+  double llm_error_rate = 0, llm_backoff = 0, llm_timeout = 0, decay_fraction = 0, lr = 0;
+  int llm_retries = 0, llm_max_in_flight = 0, envs = 0, threads = 0, eval_envs = 0, evals = 0;
+  int rollout_steps = 0, epochs = 0, minibatches = 0;
+  long long env_steps = 0;
+  unsigned long long seed = 0;
   bool llm_cot = false, quiet = false;
   CLI::App* cmd = nullptr;
 

@@ -32,22 +32,32 @@ struct BenchRegistrar {
   }
 };
 
-/// The scene flags every scene-taking command shares (--scene, --variant, --size, --case ...).
-/// Only flags the user gave reach the scene, so each scene applies its own defaults.
+/// The --scene value on the command line, found before parsing (main), so that help shows that
+/// scene's flags and defaults; "" when none was given.
+const std::string& argv_scene();
+void set_argv_scene(int argc, char** argv);
+
+/// The scene flags every scene-taking command shares: --scene and every registered scene's flags
+/// (scenes/registry.hpp), with help and defaults from each scene's SceneInfo. Only flags the user
+/// gave reach the scene, which applies its own defaults and refuses another scene's flags.
 class SceneFlags {
  public:
-  /// Adds the flags to `cmd`; `default_scene` is --scene's default. Flags named in `leave_out`
-  /// (without dashes, "scene" included) are not added, for a command that has its own.
-  void add_to(CLI::App* cmd, const std::string& default_scene = "deepsea",
+  /// Adds the flags to `cmd`; `default_scene` is --scene's default (the first registered scene
+  /// when empty). Flags named in `leave_out` (without dashes, "scene" included) are not added,
+  /// for a command that has its own. Help lists the help scene's flags first (the --scene of the
+  /// command line, else the default), the other scenes' in their own groups.
+  void add_to(CLI::App* cmd, const std::string& default_scene = "",
               const std::vector<std::string>& leave_out = {});
   const std::string& scene() const { return scene_; }
+  /// The scene the help text and the shown defaults are about.
+  const std::string& help_scene() const { return help_scene_; }
   /// Whether the user gave --scene.
   bool scene_given() const { return scene_opt_ && scene_opt_->count() > 0; }
   /// The given scene flags by name without dashes.
   SceneArgs args() const;
 
  private:
-  std::string scene_;
+  std::string scene_, help_scene_;
   CLI::Option* scene_opt_ = nullptr;
   struct Flag {
     std::string name;

@@ -9,7 +9,7 @@
 
 #include "engine/error.hpp"
 #include "engine/rng.hpp"
-#include "scenes/roman/roman_env.hpp"
+#include "scenes/registry.hpp"
 
 namespace ige::app {
 namespace fs = std::filesystem;
@@ -102,17 +102,30 @@ void check_epsilon(double epsilon, bool oracle) {
   if (epsilon > 0 && !oracle) throw UsageError("--epsilon: only with --policy oracle");
 }
 
-int32_t oracle_choice(const roman::RomanEnv& env, int i, double epsilon, Pcg32& rng) {
+const std::function<int32_t(const VecEnv&, int)>& scene_oracle(const VecEnv& env) {
+  const SceneInfo& info = scene_info(env.task().scene);
+  if (!info.oracle) {
+    std::string with;
+    for (const SceneInfo* s : scenes())
+      if (s->oracle) with += (with.empty() ? "" : ", ") + s->name;
+    throw UsageError("--policy oracle: --scene " + info.name +
+                     " has no oracle (scenes with one: " + with + ")");
+  }
+  return info.oracle;
+}
+
+int32_t oracle_choice(const std::function<int32_t(const VecEnv&, int)>& oracle, const VecEnv& env,
+                      int i, double epsilon, Pcg32& rng) {
   if (epsilon > 0 && rng.uniform_double() < epsilon)
     return static_cast<int32_t>(rng.below(static_cast<uint32_t>(env.action_space().n)));
-  return roman::oracle_action(env.oi(i));
+  return oracle(env, i);
 }
 
 EvalStats run_episodes(VecEnv& env, const EvalSpec& o) {
   if (o.episodes < 1) throw UsageError("--episodes must be at least 1");
-  const auto* roman_env = dynamic_cast<const roman::RomanEnv*>(&env);
-  if (o.policy == "oracle" && !roman_env)
-    throw UsageError("--policy oracle: only --scene roman has an oracle; use --policy random");
+  const SceneInfo& info = scene_info(env.task().scene);
+  std::function<int32_t(const VecEnv&, int)> oracle;
+  if (o.policy == "oracle") oracle = scene_oracle(env);
   if (o.policy == "checkpoint") {
     IGE_ASSERT(o.checkpoint != nullptr, "policy checkpoint needs a checkpoint");
     o.checkpoint->check_env(env, /*any_variant=*/true);
@@ -154,7 +167,7 @@ EvalStats run_episodes(VecEnv& env, const EvalSpec& o) {
         for (size_t u = 0; u < n; ++u)
           actions[u] =
               o.policy == "oracle"
-                  ? oracle_choice(*roman_env, static_cast<int>(u), o.epsilon, policy_rng[u])
+                  ? oracle_choice(oracle, env, static_cast<int>(u), o.epsilon, policy_rng[u])
                   : static_cast<int32_t>(policy_rng[u].below(num_actions));
       }
       env.step(actions);
@@ -168,9 +181,9 @@ EvalStats run_episodes(VecEnv& env, const EvalSpec& o) {
           --remaining;
           // Judged now: the scene may look at the state the episode ended in.
           success[u] = env.is_success(i, ret[u]) ? 1 : 0;
-          // Where a failed ROMAN episode stuck: the first sub-task its last state had not done.
-          if (roman_env && !success[u])
-            ++s.failed_at[roman::skill_name(roman::oracle_action(roman_env->oi_after_step(i)))];
+          // Where a failed episode stuck, for a scene that says (ROMAN: the first sub-task its
+          // last state had not done).
+          if (info.stuck_at && !success[u]) ++s.failed_at[info.stuck_at(env, i)];
           if (o.progress) o.progress(s.episodes + want - remaining, o.episodes);
         }
       }

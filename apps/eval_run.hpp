@@ -1,5 +1,5 @@
 #pragma once
-/// The evaluation loop that `ige eval` and `ige robustness` share: a policy (the ROMAN oracle,
+/// The evaluation loop that `ige eval` and `ige robustness` share: a policy (the scene's oracle,
 /// uniform random, or a trained checkpoint, greedy or sampled) over a number of episodes, and the
 /// trained run as evaluation sees it (its checkpoint and the setup its config.json records).
 #include <cstdint>
@@ -13,10 +13,6 @@
 #include "engine/vecenv.hpp"
 #include "scenes/scene_args.hpp"
 #include "trainers/checkpoint.hpp"
-
-namespace ige::roman {
-class RomanEnv;
-}
 
 namespace ige::app {
 
@@ -50,16 +46,22 @@ inline Pcg32 eval_policy_stream(uint64_t seed, uint64_t episode) {
 /// `--epsilon`: throws UsageError unless it is in [0, 1], and unless it is 0 without the oracle.
 void check_epsilon(double epsilon, bool oracle);
 
-/// The ROMAN oracle's skill for env `i`, or with probability `epsilon` a uniformly random one,
-/// drawn from `rng` (`ige eval` and `ige rollout --epsilon`).
-int32_t oracle_choice(const roman::RomanEnv& env, int i, double epsilon, Pcg32& rng);
+/// The scene's oracle for `env` (its SceneInfo's); throws UsageError naming --policy when the
+/// scene has none.
+const std::function<int32_t(const VecEnv&, int)>& scene_oracle(const VecEnv& env);
 
-/// What to evaluate. policy: "oracle" (ROMAN only), "random" or "checkpoint" (`checkpoint` set).
+/// The oracle's action for env `i`, or with probability `epsilon` a uniformly random one, drawn
+/// from `rng` (`ige eval` and `ige rollout --epsilon`).
+int32_t oracle_choice(const std::function<int32_t(const VecEnv&, int)>& oracle, const VecEnv& env,
+                      int i, double epsilon, Pcg32& rng);
+
+/// What to evaluate. policy: "oracle" (a scene with one), "random" or "checkpoint"
+/// (`checkpoint` set).
 struct EvalSpec {
   std::string policy = "oracle";
   train::CheckpointPolicy* checkpoint = nullptr;
   bool greedy = false;  ///< checkpoint: argmax instead of sampling
-  /// oracle: the share of decisions that take a uniformly random skill instead (a learning
+  /// oracle: the share of decisions that take a uniformly random action instead (a learning
   /// policy's stray choices: how well the skills recover from one another's interruptions).
   double epsilon = 0;
   int episodes = 20;

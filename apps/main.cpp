@@ -5,6 +5,7 @@
 
 #include "apps/command.hpp"
 #include "engine/error.hpp"
+#include "scenes/registry.hpp"
 
 namespace ige::app {
 
@@ -17,50 +18,65 @@ std::vector<Registration>& bench_targets() {
   return v;
 }
 
+namespace {
+std::string& argv_scene_value() {
+  static std::string v;
+  return v;
+}
+}  // namespace
+
+const std::string& argv_scene() {
+  return argv_scene_value();
+}
+
+void set_argv_scene(int argc, char** argv) {
+  std::string& v = argv_scene_value();
+  v.clear();
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--scene" && i + 1 < argc) v = argv[i + 1];
+    if (a.rfind("--scene=", 0) == 0) v = a.substr(8);
+  }
+}
+
 void SceneFlags::add_to(CLI::App* cmd, const std::string& default_scene,
                         const std::vector<std::string>& leave_out) {
   auto left_out = [&](const std::string& name) {
     return std::find(leave_out.begin(), leave_out.end(), name) != leave_out.end();
   };
-  scene_ = default_scene;
+  const std::vector<std::string> names = scene_names();
+  scene_ = default_scene.empty() ? (names.empty() ? "" : names.front()) : default_scene;
+  help_scene_ = find_scene(argv_scene()) ? argv_scene() : scene_;
   scene_opt_ = nullptr;
-  if (!left_out("scene"))
-    scene_opt_ =
-        cmd->add_option("--scene", scene_, "Scene: deepsea or roman")->capture_default_str();
-  // name, help. Scenes validate the values themselves and name the flag in their errors.
-  static const std::pair<const char*, const char*> kFlags[] = {
-      {"variant", "deepsea: bsuite or paper (default paper)"},
-      {"size", "deepsea: grid size N, 1 to 4096 (default 8)"},
-      {"randomize-actions",
-       "deepsea bsuite: per-cell random action mapping, true|false (default true)"},
-      {"mapping-seed", "deepsea bsuite: seed of the action mapping (default 0)"},
-      {"stochastic", "deepsea bsuite: the windy version, true|false (default false)"},
-      {"max-steps", "time limit in steps that sets truncated (default: none)"},
-      {"case", "roman: task case 1 to 7 (default 7)"},
-      {"noise-cm",
-       "roman: the robustness test's noise: std of the Gaussian noise on the object positions of "
-       "the gating network's observation, fresh every decision, 0 to 2 cm (default 0)"},
-      {"skill-noise-cm",
-       "roman: std of the noise on what the skills perceive, 0 to 2 cm (default 0.5, ROMAN's)"},
-      {"arm",
-       "roman: dynamic (the full Bullet multibody, default) or kinematic (about 4x faster; "
-       "stiff joints integrated from the IK command, validated against dynamic in the README)"},
-      {"perception", "roman: camera (Embree ray casts, default) or truth (ground-truth rule)"},
-      {"decision-steps", "roman: physics steps per decision (default 1000)"},
-      {"physics-hz", "roman: physics rate in Hz (default 1000)"},
-      {"dense-reward", "roman: add the dense progress term, true|false (default false)"},
-      {"episode-s", "roman: episode limit in simulated seconds (default 240)"},
-      {"urdf", "roman: the Panda URDF (default: the one in the repository)"},
-  };
+  if (!left_out("scene")) {
+    std::string allowed;
+    for (const auto& n : names) allowed += (allowed.empty() ? "" : " or ") + n;
+    scene_opt_ = cmd->add_option("--scene", scene_, "Scene: " + allowed)->capture_default_str();
+  }
+  // The help scene's flags first, then each other scene's that it lacks, in their own group.
+  std::vector<const SceneInfo*> order;
+  if (const SceneInfo* h = find_scene(help_scene_)) order.push_back(h);
+  for (const SceneInfo* s : scenes())
+    if (s->name != help_scene_) order.push_back(s);
   flags_.clear();
-  flags_.reserve(std::size(kFlags));
-  for (const auto& [name, help] : kFlags)
-    if (!left_out(name)) flags_.push_back(Flag{name, "", nullptr});
-  for (auto& f : flags_) {
-    const char* help = "";
-    for (const auto& [n, h] : kFlags)
-      if (f.name == n) help = h;
-    f.opt = cmd->add_option("--" + f.name, f.value, help);
+  for (const SceneInfo* s : order)
+    for (const SceneFlag& f : s->flags) {
+      bool added = left_out(f.name);
+      for (const auto& g : flags_) added = added || g.name == f.name;
+      if (!added) flags_.push_back(Flag{f.name, "", nullptr});
+    }
+  for (auto& flag : flags_) {
+    for (const SceneInfo* s : order) {
+      const SceneFlag* f = nullptr;
+      for (const SceneFlag& g : s->flags)
+        if (g.name == flag.name) f = &g;
+      if (!f) continue;
+      flag.opt = cmd->add_option("--" + flag.name, flag.value,
+                                 f->help + " (default " + f->default_value + ")");
+      flag.opt->group(s->name == help_scene_ ? "Scene flags (--scene " + s->name + ")"
+                                             : "Flags of --scene " + s->name);
+      break;
+    }
   }
 }
 
@@ -86,6 +102,7 @@ int main(int argc, char** argv) {
       "lab.\nRun `ige COMMAND --help` for a command's flags."};
   app.require_subcommand(1);
   app.set_help_all_flag("--help-all", "Help for every command");
+  set_argv_scene(argc, argv);
   for (auto& c : commands()) c.setup(app);
   try {
     app.parse(argc, argv);

@@ -1,6 +1,7 @@
 #include "scenes/scene_args.hpp"
 
 #include <cerrno>
+#include <cstdio>
 #include <cstdlib>
 
 #include "engine/error.hpp"
@@ -48,6 +49,16 @@ bool arg_bool(const SceneArgs& a, const std::string& flag, bool fallback) {
   if (it->second == "true" || it->second == "1") return true;
   if (it->second == "false" || it->second == "0") return false;
   throw UsageError("--" + flag + ": '" + it->second + "' is not a boolean; allowed: true, false");
+}
+
+std::string arg_text(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", v);
+  return buf;
+}
+
+std::string arg_text(bool v) {
+  return v ? "true" : "false";
 }
 
 }  // namespace ige

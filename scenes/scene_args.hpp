@@ -17,5 +17,8 @@ long long arg_int(const SceneArgs& a, const std::string& flag, long long fallbac
 double arg_double(const SceneArgs& a, const std::string& flag, double fallback, double lo,
                   double hi);
 bool arg_bool(const SceneArgs& a, const std::string& flag, bool fallback);
+/// A default value as help shows it: "0.5", "1000", "true".
+std::string arg_text(double v);
+std::string arg_text(bool v);
 
 }  // namespace ige

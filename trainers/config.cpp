@@ -16,25 +16,6 @@ bool method_uses_llm(const std::string& m) {
   return m.rfind("ige", 0) == 0;
 }
 
-void apply_scene_defaults(TrainConfig& c, const std::string& scene) {
-  if (scene == "deepsea") {
-    // Long rollouts and Monte-Carlo advantages (GAE lambda 1): with T = 16 and lambda = 0.95 the
-    // advantages lean on the critic's value at the rollout end, and its spurious slope in x
-    // (x and y are correlated in the visited states) drives the policy to "down" everywhere
-    // before the sparse signal is found; measured on 128 x 128: collapse at T = 16 (with lambda
-    // 0.95 or 1), solved in 4M env steps at T = 64, lambda 1.
-    c.ppo.rollout_steps = 64;
-    c.ppo.gae_lambda = 1.0;
-  }
-  if (scene == "roman") {
-    // Seconds of physics per decision: far fewer, longer-lived envs than DeepSea.
-    c.ppo.num_envs = 64;
-    c.ppo.rollout_steps = 64;
-    c.ppo.lr = 3e-4;
-    c.eval_envs = 16;
-  }
-}
-
 nlohmann::json to_json(const TrainConfig& c) {
   const PpoConfig& p = c.ppo;
   const IntrinsicConfig& i = c.intrinsic;

@@ -1,6 +1,7 @@
 #pragma once
-/// Training configuration: a struct of defaults, which a scene's defaults, then a JSON config
-/// file, then command-line flags override (in that order). `to_json` is what DIR/config.json
+/// Training configuration: a struct of defaults, which a scene's defaults (its SceneInfo's
+/// train_defaults, read by from_json), then a JSON config file, then command-line flags override
+/// (in that order). `to_json` is what DIR/config.json
 /// holds, and `from_json` reads the same keys back.
 #include <cstdint>
 #include <nlohmann/json.hpp>
@@ -71,8 +72,6 @@ struct TrainConfig {
   int checkpoint_evals = 1;  ///< write a checkpoint every this many evaluations
 };
 
-/// Overrides from the scene by its name (e.g. ROMAN's long episodes want fewer envs).
-void apply_scene_defaults(TrainConfig& c, const std::string& scene);
 nlohmann::json to_json(const TrainConfig& c);
 /// Reads any subset of to_json's keys; throws UsageError naming an unknown key or bad value.
 void from_json(const nlohmann::json& j, TrainConfig& c);

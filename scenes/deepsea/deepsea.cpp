@@ -41,6 +41,44 @@ Config parse_config(const SceneArgs& args) {
   return c;
 }
 
+const SceneInfo& scene_info() {
+  static const SceneInfo info = [] {
+    const Config d;
+    SceneInfo i;
+    i.name = "deepsea";
+    i.summary = "the N x N DeepSea grid (the paper's variant or bsuite's)";
+    i.flags = {
+        {"variant", "bsuite or paper", "paper"},
+        {"size", "grid size N, 1 to " + std::to_string(kMaxSize), std::to_string(d.size)},
+        {"randomize-actions", "bsuite: per-cell random action mapping, true|false",
+         arg_text(d.randomize_actions)},
+        {"mapping-seed", "bsuite: seed of the action mapping", std::to_string(d.mapping_seed)},
+        {"stochastic", "bsuite: the windy version, true|false", arg_text(d.stochastic)},
+        {"max-steps", "time limit in steps that sets truncated", "none"},
+    };
+    // Long rollouts and Monte-Carlo advantages (GAE lambda 1): with T = 16 and lambda = 0.95 the
+    // advantages lean on the critic's value at the rollout end, and its spurious slope in x (x
+    // and y are correlated in the visited states) drives the policy to "down" everywhere before
+    // the sparse signal is found; measured on 128 x 128: collapse at T = 16 (with lambda 0.95 or
+    // 1), solved in 4M env steps at T = 64, lambda 1.
+    i.train_defaults = {{"ppo", {{"rollout_steps", 64}, {"gae_lambda", 1.0}}}};
+    i.make = [](const SceneArgs& args, int num_envs, Executor& exec) -> std::unique_ptr<VecEnv> {
+      return std::make_unique<DeepSeaEnv>(parse_config(args), num_envs, exec);
+    };
+    // Optimal play: always the action that moves right (down-right in the paper's variant; in
+    // bsuite's, whichever action the cell maps to "right").
+    i.oracle = [](const VecEnv& env, int e) -> int32_t {
+      const auto* ds = dynamic_cast<const DeepSeaEnv*>(&env);
+      IGE_ASSERT(ds != nullptr, "deepsea's oracle takes a DeepSea env");
+      if (ds->config().variant == Variant::kPaper) return 1;
+      const comp::GridPosition p = ds->positions()[static_cast<size_t>(e)];
+      return ds->cell(p.row, p.col).right_action;
+    };
+    return i;
+  }();
+  return info;
+}
+
 // numpy's legacy RandomState(seed) is MT19937 seeded by init_genrand (the same recurrence as
 // std::mt19937's seed), its doubles take 53 bits from two outputs, and binomial(1, p) with
 // n * p <= 30 is the inversion algorithm, which for n = 1 returns (U > (1 - p)^n). Reproducing it

@@ -25,6 +25,7 @@
 #include "components/grid.hpp"
 #include "engine/batch_env.hpp"
 #include "scenes/scene_args.hpp"
+#include "scenes/scene_info.hpp"
 
 namespace ige::deepsea {
 
@@ -48,6 +49,8 @@ inline constexpr int kGrain = 2048;
 
 /// Reads --variant, --size, --randomize-actions, --mapping-seed, --stochastic, --max-steps.
 Config parse_config(const SceneArgs& args);
+/// DeepSea's registry entry: those flags, its training defaults, its maker.
+const SceneInfo& scene_info();
 const char* variant_name(Variant v);
 
 /// bsuite's action mapping: cell (r, c) -> the action index meaning "right".

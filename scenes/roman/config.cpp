@@ -44,12 +44,6 @@ Config parse_config(const SceneArgs& args) {
   // The controller at 100 Hz and perception at 10 Hz of simulated time, whatever the physics rate.
   c.control_every = std::max(1, c.physics_hz / 100);
   c.perceive_every = std::max(1, c.physics_hz / 10);
-  for (const auto& [k, v] : args)
-    if (k == "variant" || k == "size" || k == "randomize-actions" || k == "mapping-seed" ||
-        k == "stochastic")
-      throw UsageError("--" + k + " belongs to --scene deepsea, not roman");
-  if (args.count("max-steps"))
-    throw UsageError("--max-steps: roman's episode limit is --episode-s (simulated seconds)");
   return c;
 }
 

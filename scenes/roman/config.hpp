@@ -34,7 +34,7 @@ struct Config {
 };
 
 /// Reads --case, --noise-cm, --skill-noise-cm, --arm, --perception, --decision-steps,
-/// --physics-hz, --dense-reward, --episode-s, --urdf; refuses DeepSea's flags.
+/// --physics-hz, --dense-reward, --episode-s, --urdf (the registry refuses any other flag).
 Config parse_config(const SceneArgs& args);
 /// The URDF shipped in the repository.
 std::string default_urdf_path();

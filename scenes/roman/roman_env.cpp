@@ -274,10 +274,52 @@ void RomanEnv::raw_physics_steps(int steps) {
   });
 }
 
-}  // namespace ige::roman
-
-namespace ige {
-std::unique_ptr<VecEnv> make_roman_env(const SceneArgs& args, int num_envs, Executor& exec) {
-  return std::make_unique<roman::RomanEnv>(roman::parse_config(args), num_envs, exec);
+const SceneInfo& scene_info() {
+  static const SceneInfo info = [] {
+    const Config d;
+    SceneInfo i;
+    i.name = "roman";
+    i.summary = "the ROMAN lab: a Panda's gating network over seven skills";
+    i.flags = {
+        {"case", "task case 1 to 7", std::to_string(d.case_id)},
+        {"noise-cm",
+         "the robustness test's noise: std of the Gaussian noise on the object positions of the "
+         "gating network's observation, fresh every decision, 0 to 2 cm",
+         arg_text(d.noise_cm)},
+        {"skill-noise-cm", "std of the noise on what the skills perceive, 0 to 2 cm (ROMAN's 0.5)",
+         arg_text(d.skill_noise_cm)},
+        {"arm",
+         "dynamic (the full Bullet multibody) or kinematic (about 4x faster; stiff joints "
+         "integrated from the IK command, validated against dynamic in the README)",
+         arm_mode_name(d.arm)},
+        {"perception", "camera (Embree ray casts) or truth (ground-truth rule)",
+         d.use_vision ? "camera" : "truth"},
+        {"decision-steps", "physics steps per decision", std::to_string(d.decision_steps)},
+        {"physics-hz", "physics rate in Hz", std::to_string(d.physics_hz)},
+        {"dense-reward", "add the dense progress term, true|false", arg_text(d.dense_reward)},
+        {"episode-s", "episode limit in simulated seconds", arg_text(d.episode_s)},
+        {"urdf", "the Panda URDF", "the one in the repository"},
+    };
+    // Seconds of physics per decision: far fewer, longer-lived envs than DeepSea.
+    i.train_defaults = {{"ppo", {{"num_envs", 64}, {"rollout_steps", 64}, {"lr", 3e-4}}},
+                        {"eval_envs", 16}};
+    i.make = [](const SceneArgs& args, int num_envs, Executor& exec) -> std::unique_ptr<VecEnv> {
+      return std::make_unique<RomanEnv>(parse_config(args), num_envs, exec);
+    };
+    // The next skill the case needs, from the true OI states.
+    i.oracle = [](const VecEnv& env, int e) -> int32_t {
+      const auto* r = dynamic_cast<const RomanEnv*>(&env);
+      IGE_ASSERT(r != nullptr, "roman's oracle takes a ROMAN env");
+      return oracle_action(r->oi(e));
+    };
+    i.stuck_at = [](const VecEnv& env, int e) -> std::string {
+      const auto* r = dynamic_cast<const RomanEnv*>(&env);
+      IGE_ASSERT(r != nullptr, "roman's stuck_at takes a ROMAN env");
+      return skill_name(oracle_action(r->oi_after_step(e)));
+    };
+    return i;
+  }();
+  return info;
 }
-}  // namespace ige
+
+}  // namespace ige::roman

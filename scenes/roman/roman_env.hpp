@@ -31,6 +31,7 @@
 #include "scenes/roman/config.hpp"
 #include "scenes/roman/lab.hpp"
 #include "scenes/roman/task.hpp"
+#include "scenes/scene_info.hpp"
 #include "systems/physics/physics_systems.hpp"
 
 namespace ige::vision {
@@ -109,7 +110,7 @@ class RomanEnv final : public BatchEnv {
 
 }  // namespace ige::roman
 
-namespace ige {
-/// The registry's entry point (scenes/registry.cpp).
-std::unique_ptr<VecEnv> make_roman_env(const SceneArgs& args, int num_envs, Executor& exec);
-}  // namespace ige
+namespace ige::roman {
+/// ROMAN's registry entry (scenes/registry.cpp): its flags, training defaults and maker.
+const SceneInfo& scene_info();
+}  // namespace ige::roman

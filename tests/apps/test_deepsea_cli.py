@@ -120,6 +120,9 @@ bad = {
     "--actions ": ["--size", "4", "--actions", "1,,0"],
     "--actions  ": ["--size", "4", "--actions", "one"],
     "--mapping-seed": ["--variant", "bsuite", "--mapping-seed", "x", "--actions", "1"],
+    # Another scene's flag is refused, not ignored (scenes/registry.cpp).
+    "--case": ["--size", "4", "--case", "3", "--actions", "1"],
+    "--noise-cm": ["--size", "4", "--noise-cm", "0.5", "--actions", "1"],
 }
 for flag, args in bad.items():
     p = subprocess.run([IGE, "rollout", *(["--scene", "deepsea"] if "--scene" not in args else []),
@@ -128,6 +131,26 @@ for flag, args in bad.items():
     check(p.stdout == "", f"{args}: printed on stdout: {p.stdout!r}")
     lines = p.stderr.strip().splitlines()
     check(len(lines) == 1 and flag.strip() in lines[0], f"{args}: stderr {p.stderr!r}")
+
+# Help shows the defaults of the scene it is asked about (the scene's registry entry).
+for scene, want in (("deepsea", {"--rollout-steps INT=64", "--envs INT=1024", "--lr FLOAT=0.001",
+                                 "--size TEXT", "(default 8)"}),
+                    ("roman", {"--rollout-steps INT=64", "--envs INT=64", "--lr FLOAT=0.0003",
+                               "--eval-envs INT=16", "(default 7)"})):
+    p = subprocess.run([IGE, "train", "--scene", scene, "--help"], capture_output=True, text=True,
+                       timeout=60)
+    missing = [w for w in want if w not in p.stdout]
+    check(p.returncode == 0 and not missing, f"train --scene {scene} --help lacks {missing}")
+    check(f"Scene flags (--scene {scene})" in p.stdout, f"train --scene {scene} --help: group")
+
+# DeepSea's oracle, from its registry entry: optimal in both variants.
+for variant, ret in (("paper", 1.0), ("bsuite", 0.99)):
+    p = subprocess.run([IGE, "eval", "--scene", "deepsea", "--variant", variant, "--size", "12",
+                        "--policy", "oracle", "--episodes", "3", "--json"], capture_output=True,
+                       text=True, timeout=60)
+    row = json.loads(p.stdout) if p.returncode == 0 else {}
+    check(row.get("success_rate") == 1.0 and abs(row.get("mean_return", 0) - ret) < 1e-6,
+          f"eval deepsea {variant} oracle: {p.stdout!r} {p.stderr!r}")
 
 for cmd in (["--help"], ["rollout", "--help"], ["bench", "deepsea", "--help"]):
     p = subprocess.run([IGE, *cmd], capture_output=True, text=True, timeout=60)

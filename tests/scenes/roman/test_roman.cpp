@@ -6,6 +6,7 @@
 #include <cstring>
 
 #include "engine/error.hpp"
+#include "scenes/registry.hpp"
 #include "scenes/roman/roman_env.hpp"
 #include "systems/physics/physics.hpp"
 
@@ -74,9 +75,9 @@ TEST_CASE("bad roman flags are usage errors naming the flag") {
   expect({{"arm", "soft"}}, "--arm");
   expect({{"perception", "lidar"}}, "--perception");
   Executor exec(1);
-  CHECK_THROWS_AS(make_roman_env({{"urdf", "/nonexistent.urdf"}}, 1, exec), UsageError);
+  CHECK_THROWS_AS(make_env("roman", {{"urdf", "/nonexistent.urdf"}}, 1, exec), UsageError);
   // An unknown skill index is refused before it reaches the env.
-  auto env = make_roman_env({}, 1, exec);
+  auto env = make_env("roman", {}, 1, exec);
   int32_t bad = 7;
   CHECK_FALSE(env->check_actions(std::span<const int32_t>(&bad, 1)).empty());
 }

@@ -1,0 +1,51 @@
+#pragma once
+/// What the layers above the scenes know of one scene, as data (EnvPool's spec, Gymnasium's
+/// registration): its name, its flags with help and defaults, its training defaults and how to
+/// make it. Each scene defines its own (e.g. deepsea::scene_info()); scenes/registry.hpp lists
+/// them, and apps/ build their flags, help and run configs from there, so no other layer names
+/// a scene.
+#include <functional>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "engine/executor.hpp"
+#include "engine/vecenv.hpp"
+#include "scenes/scene_args.hpp"
+
+namespace ige {
+
+/// One scene flag: name without dashes ("size"), help, and the default the scene applies
+/// when the flag is not given ("" when there is none, e.g. no time limit).
+struct SceneFlag {
+  std::string name;
+  std::string help;
+  std::string default_value;
+};
+
+struct SceneInfo {
+  std::string name;     ///< --scene value
+  std::string summary;  ///< one line for help
+  std::vector<SceneFlag> flags;
+  /// Training defaults over the trainer's own: any subset of the keys of DIR/config.json's
+  /// "train" (trainers/config.hpp from_json), e.g. {"ppo": {"rollout_steps": 64}}.
+  nlohmann::json train_defaults = nlohmann::json::object();
+  /// A vector env of `num_envs` instances from flag values (the registry has checked that every
+  /// given flag is one of `flags`); throws UsageError naming the flag on a bad value.
+  std::function<std::unique_ptr<VecEnv>(const SceneArgs&, int num_envs, Executor&)> make;
+  /// The scene's oracle, or null: the optimal action in env `i`'s current state, from its true
+  /// state (`env` made by `make`).
+  std::function<int32_t(const VecEnv& env, int i)> oracle;
+  /// For an episode of env `i` that ended in the last step without success: where it stuck, by
+  /// name (ROMAN: the skill of the first sub-task its last state had not done), or null.
+  std::function<std::string(const VecEnv& env, int i)> stuck_at;
+
+  bool has_flag(const std::string& flag) const {
+    for (const auto& f : flags)
+      if (f.name == flag) return true;
+    return false;
+  }
+};
+
+}  // namespace ige
