@@ -29,9 +29,10 @@ void BatchEnv::finalize(Space obs_space, Space act_space, TaskInfo task) {
   terminated_.assign(n, 0);
   truncated_.assign(n, 0);
 
-  // The engine's two systems cost about a nanosecond per env: they never lower the chunk size the
-  // scene's own systems ask for (a fused pass uses the smallest grain of its systems).
-  constexpr int kEngineGrain = 1024;
+  // The engine's two systems cost about a nanosecond per env, so any chunk is worth a task for
+  // them: their grain is "no limit", and a fused pass, which takes the smallest grain of its
+  // systems, takes the scene's (run staged, they run on one thread).
+  constexpr int kEngineGrain = 1 << 30;
   auto add = [this](SystemDesc s) {
     s.grain = kEngineGrain;
     schedule_.add(std::move(s));

@@ -241,6 +241,44 @@ void PpoTrainer::compute_advantages() {
   });
 }
 
+float ppo_sample_loss(const PpoSample& s, float clip, float ent_coef, float vf_coef,
+                      bool clip_value, float* dlogits, float* dvalue) {
+  const int a = s.num_actions;
+  IGE_ASSERT(a >= 1 && a <= 64, "ppo_sample_loss takes 1 to 64 actions");
+  float mx = s.logits[0];
+  for (int j = 1; j < a; ++j) mx = std::max(mx, s.logits[j]);
+  float p[64], lp[64], sum = 0;
+  for (int j = 0; j < a; ++j) sum += (p[j] = std::exp(s.logits[j] - mx));
+  const float lse = std::log(sum);
+  float h = 0;
+  for (int j = 0; j < a; ++j) {
+    p[j] /= sum;
+    lp[j] = s.logits[j] - mx - lse;
+    h -= p[j] * lp[j];
+  }
+  const float adv = s.adv;
+  const float ratio = std::exp(lp[s.action] - s.old_logp);
+  const float l1 = -adv * ratio, l2 = -adv * std::clamp(ratio, 1 - clip, 1 + clip);
+  // The max picks l1 unless the clipped term is larger, where the ratio is past the clip range
+  // and l2 is flat in it.
+  const float dlp = l1 >= l2 ? -adv * ratio : 0.0f;
+  for (int j = 0; j < a; ++j) {
+    dlogits[j] = dlp * ((j == s.action ? 1.0f : 0.0f) - p[j]);
+    dlogits[j] += ent_coef * p[j] * (lp[j] + h);  // d(-ent * H)/d logit_j
+  }
+  const float vn = s.value, vo = s.old_value, r = s.ret;
+  float vloss = (vn - r) * (vn - r), dvi = vn - r;
+  if (clip_value) {
+    const float vc = vo + std::clamp(vn - vo, -clip, clip);
+    if ((vc - r) * (vc - r) > vloss) {
+      vloss = (vc - r) * (vc - r);
+      dvi = 0;  // larger only where vn is past the clip range, where vc is flat in vn
+    }
+  }
+  *dvalue = vf_coef * dvi;
+  return std::max(l1, l2) - ent_coef * h + 0.5f * vf_coef * vloss;
+}
+
 void PpoTrainer::update(float lr) {
   const int rows = n_ * t_;
   const int mbs = cfg_.ppo.minibatches, chunk = cfg_.ppo.chunk_rows;
@@ -285,33 +323,21 @@ void PpoTrainer::update(float lr) {
         w.dv.resize(n, 1);
         for (int i = 0; i < n; ++i) {
           size_t k = static_cast<size_t>(idx_[static_cast<size_t>(lo + b0 + i)]);
-          float mx = lg.row(i).maxCoeff();
-          float p[64], lp[64], sum = 0;
-          for (int j = 0; j < a_; ++j) sum += (p[j] = std::exp(lg(i, j) - mx));
-          float lse = std::log(sum);
-          float h = 0;
-          for (int j = 0; j < a_; ++j) {
-            p[j] /= sum;
-            lp[j] = lg(i, j) - mx - lse;
-            h -= p[j] * lp[j];
-          }
-          const int act = act_[k];
-          const float adv = (adv_[k] - amean) * ainv;
-          const float ratio = std::exp(lp[act] - logp_[k]);
-          const float l1 = -adv * ratio, l2 = -adv * std::clamp(ratio, 1 - clip, 1 + clip);
-          const float dlp = (l1 >= l2 ? -adv * ratio : 0.0f) * inv_m;
-          for (int j = 0; j < a_; ++j) {
-            float dj = dlp * ((j == act ? 1.0f : 0.0f) - p[j]);
-            dj += ent * inv_m * p[j] * (lp[j] + h);  // d(-ent * H)/d logit_j
-            w.dl(i, j) = dj;
-          }
-          const float vn = v(i, 0), vo = values_[k], r = ret_[k];
-          float dvi = vn - r;
-          if (cfg_.ppo.clip_value) {
-            float vc = vo + std::clamp(vn - vo, -clip, clip);
-            if ((vc - r) * (vc - r) > (vn - r) * (vn - r)) dvi = 0;  // the clipped term is flat
-          }
-          w.dv(i, 0) = vf * dvi * inv_m;
+          PpoSample smp;
+          float row[64];
+          for (int j = 0; j < a_; ++j) row[j] = lg(i, j);
+          smp.logits = row;
+          smp.num_actions = a_;
+          smp.action = act_[k];
+          smp.old_logp = logp_[k];
+          smp.adv = (adv_[k] - amean) * ainv;
+          smp.value = v(i, 0);
+          smp.old_value = values_[k];
+          smp.ret = ret_[k];
+          float dl[64], dv = 0;
+          ppo_sample_loss(smp, clip, ent, vf, cfg_.ppo.clip_value, dl, &dv);
+          for (int j = 0; j < a_; ++j) w.dl(i, j) = dl[j] * inv_m;
+          w.dv(i, 0) = dv * inv_m;
         }
         ac_.actor.backward(w.x, w.wa, w.dl, gbuf.subspan(0, na));
         ac_.critic.backward(w.x, w.wc, w.dv, gbuf.subspan(na));

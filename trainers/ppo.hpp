@@ -25,6 +25,23 @@ class RatingService;
 
 namespace ige::train {
 
+/// One sample of a PPO minibatch: the actor's logits now, the action taken, its log-probability
+/// when it was taken, its (normalised) advantage, the critic's value now and then, the return.
+struct PpoSample {
+  const float* logits = nullptr;
+  int num_actions = 0;  ///< at most 64
+  int action = 0;
+  float old_logp = 0, adv = 0, value = 0, old_value = 0, ret = 0;
+};
+
+/// The clipped PPO loss of one sample with its entropy bonus and (clipped) value loss:
+///   max(-A r, -A clip(r, 1 - c, 1 + c)) - ent H(pi) + vf / 2 max((v - R)^2, (v_c - R)^2),
+/// r = pi(a) / pi_old(a), v_c = v_old + clip(v - v_old, -c, c) (value clipping when
+/// `clip_value`). Writes d(loss)/d(logits) to `dlogits` (num_actions floats) and d(loss)/d(value)
+/// to `dvalue`; returns the loss. The update scales both by 1 / minibatch size.
+float ppo_sample_loss(const PpoSample& s, float clip, float ent_coef, float vf_coef,
+                      bool clip_value, float* dlogits, float* dvalue);
+
 /// Seconds spent in each part of training.
 struct TimeShares {
   double env = 0, inference = 0, update = 0, llm = 0, intrinsic = 0, eval = 0, total = 0;

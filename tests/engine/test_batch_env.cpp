@@ -84,6 +84,39 @@ TEST_CASE("the time limit truncates, and terminated wins over truncated") {
   CHECK(env.task().max_episode_steps == 3);
 }
 
+TEST_CASE("an episode that terminates in the step its time limit ends is terminated only") {
+  // Targets are 2 to 6; with a limit of 3 steps, envs with a target of 2 or 3 count so that they
+  // reach it exactly in step 3 (both flags would fire there), the others stay and are truncated.
+  constexpr int kEnvs = 64, kLimit = 3;
+  Executor exec(1);
+  CounterEnv env(kEnvs, exec, kLimit);
+  env.reset(5);
+  std::vector<int> target(kEnvs);
+  for (int i = 0; i < kEnvs; ++i) target[static_cast<size_t>(i)] = env.target(i);
+  std::vector<int32_t> a(kEnvs);
+  for (int step = 1; step <= kLimit; ++step) {
+    for (int i = 0; i < kEnvs; ++i) {
+      const int t = target[static_cast<size_t>(i)];
+      a[static_cast<size_t>(i)] = t <= kLimit && step > kLimit - t ? 1 : 0;
+    }
+    env.step(a);
+    if (step < kLimit)
+      for (int i = 0; i < kEnvs; ++i) {
+        CHECK(env.terminated()[i] == 0);
+        CHECK(env.truncated()[i] == 0);
+      }
+  }
+  int both = 0, limit_only = 0;
+  for (int i = 0; i < kEnvs; ++i) {
+    const bool reaches = target[static_cast<size_t>(i)] <= kLimit;
+    CHECK(env.terminated()[i] == (reaches ? 1 : 0));
+    CHECK(env.truncated()[i] == (reaches ? 0 : 1));
+    (reaches ? both : limit_only) += 1;
+  }
+  CHECK(both > 0);
+  CHECK(limit_only > 0);
+}
+
 TEST_CASE("the same seed gives the same hash on 1 and 2 threads") {
   auto run = [](int threads) {
     Executor exec(threads);

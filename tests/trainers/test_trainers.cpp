@@ -8,6 +8,7 @@
 
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
+#include "scenes/deepsea/deepsea.hpp"
 #include "scenes/registry.hpp"
 #include "systems/llm/rating_service.hpp"
 #include "trainers/checkpoint.hpp"
@@ -47,9 +48,9 @@ struct RunOut {
   std::vector<float> actor;
 };
 
-RunOut run(const std::string& method, int threads, int size, int64_t steps) {
+RunOut run(const std::string& method, int threads, int size, int64_t steps, int envs = 64) {
   Executor exec(threads);
-  TrainConfig c = small_config(64, steps);
+  TrainConfig c = small_config(envs, steps);
   c.intrinsic.method = method;
   c.threads = threads;
   SceneArgs a{{"size", std::to_string(size)}};
@@ -104,6 +105,73 @@ TEST_CASE("MLP backward matches finite differences") {
   CHECK(w.dx(1, 2) == doctest::Approx((lp - loss(net)) / 1e-3).epsilon(0.03).scale(1.0));
 }
 
+TEST_CASE("the PPO loss's gradient matches finite differences, clipped and not") {
+  // Samples away from the kinks (ratio at 1 +- clip, value at old +- clip): positive and negative
+  // advantages, ratios inside and past the clip range, values inside and past theirs.
+  constexpr float kClip = 0.2f, kEnt = 0.05f, kVf = 0.5f;
+  const float logits[4] = {0.3f, -0.7f, 1.1f, 0.2f};
+  struct Case {
+    int action;
+    float logp_shift;  // old_logp = logp(action) + shift: ratio = exp(-shift)
+    float adv, value, old_value, ret;
+    bool clipped_policy, clipped_value;
+  };
+  const Case cases[] = {
+      {2, 0.05f, 1.3f, 0.4f, 0.35f, 1.0f, false, false},   // inside both ranges
+      {0, -0.5f, 0.9f, 0.4f, 0.35f, 1.0f, true, false},    // ratio 1.65 > 1.2, A > 0: flat
+      {1, 0.5f, -0.8f, 0.9f, 0.2f, 1.0f, true, true},      // ratio 0.61 < 0.8, A < 0: flat
+      {3, -0.5f, -1.1f, 0.9f, 0.2f, -0.5f, false, false},  // ratio 1.65, A < 0: not clipped
+      {1, 0.5f, 0.7f, -0.9f, 0.2f, -0.5f, false, true},    // value past range, clipped larger
+  };
+  float mx = logits[0], sum = 0;
+  for (float l : logits) mx = std::max(mx, l);
+  for (float l : logits) sum += std::exp(l - mx);
+  for (const Case& c : cases) {
+    CAPTURE(c.action);
+    CAPTURE(c.adv);
+    float lg[4];
+    std::copy(std::begin(logits), std::end(logits), lg);
+    PpoSample smp;
+    smp.logits = lg;
+    smp.num_actions = 4;
+    smp.action = c.action;
+    smp.old_logp = logits[c.action] - mx - std::log(sum) + c.logp_shift;
+    smp.adv = c.adv;
+    smp.value = c.value;
+    smp.old_value = c.old_value;
+    smp.ret = c.ret;
+    float dl[4], dv = 0, scratch[4], sdv = 0;
+    ppo_sample_loss(smp, kClip, kEnt, kVf, true, dl, &dv);
+    auto loss = [&](const float* l, float v) {
+      PpoSample q = smp;
+      q.logits = l;
+      q.value = v;
+      return static_cast<double>(ppo_sample_loss(q, kClip, kEnt, kVf, true, scratch, &sdv));
+    };
+    constexpr float h = 1e-3f;
+    for (int j = 0; j < 4; ++j) {
+      float up[4], dn[4];
+      std::copy(lg, lg + 4, up);
+      std::copy(lg, lg + 4, dn);
+      up[j] += h;
+      dn[j] -= h;
+      const double num = (loss(up, c.value) - loss(dn, c.value)) / (2 * h);
+      CHECK(dl[j] == doctest::Approx(num).epsilon(0.01).scale(1.0));
+    }
+    const double numv = (loss(lg, c.value + h) - loss(lg, c.value - h)) / (2 * h);
+    CHECK(dv == doctest::Approx(numv).epsilon(0.01).scale(1.0));
+    // The clipped cases have no policy-gradient term: only the entropy's is left.
+    if (c.clipped_policy) {
+      PpoSample flat = smp;
+      flat.adv = 0;
+      float de[4], dve = 0;
+      ppo_sample_loss(flat, kClip, kEnt, kVf, true, de, &dve);
+      for (int j = 0; j < 4; ++j) CHECK(dl[j] == doctest::Approx(de[j]));
+    }
+    if (c.clipped_value) CHECK(dv == 0.0f);
+  }
+}
+
 TEST_CASE("orthogonal init gives orthonormal columns scaled by the gain") {
   Mlp net({64, 16});
   Pcg32 rng = Pcg32::from(3, 4);
@@ -135,9 +203,13 @@ TEST_CASE("Adam minimises a quadratic; RunningMeanStd matches the batch statisti
 }
 
 TEST_CASE("PPO gives the same metrics and weights with 1 and 2 threads") {
+  // Enough envs that 2 threads split both sides: the env step (DeepSea's grain) and the
+  // trainer's per-env loops and GEMM chunks; 3 updates.
+  constexpr int kEnvs = 2 * deepsea::kGrain + 64;
+  constexpr int64_t kSteps = 3LL * kEnvs * 8;
   for (const char* m : {"rl", "ige+rnd", "icm", "count"}) {
     CAPTURE(m);
-    RunOut a = run(m, 1, 6, 12000), b = run(m, 2, 6, 12000);
+    RunOut a = run(m, 1, 6, kSteps, kEnvs), b = run(m, 2, 6, kSteps, kEnvs);
     REQUIRE(a.history.size() == b.history.size());
     for (size_t i = 0; i < a.history.size(); ++i) {
       CHECK(a.history[i].eval_return == b.history[i].eval_return);

@@ -182,6 +182,35 @@ TEST_CASE("bsuite stochastic: right fails about 1/N of the time and the end cell
   CHECK(moved > 2000 * 0.70);  // expected 0.75
   CHECK(moved < 2000 * 0.80);
   CHECK(env.optimal_return() == doctest::Approx(std::pow(0.75, 3) - 0.01));
+
+  // The end cells: always left ends in the bottom-left cell, whose step pays N(0, 1) in the
+  // windy version (bsuite's noisy reward there) and exactly 0 in the deterministic one; no step
+  // before the last row pays anything.
+  for (bool windy : {true, false}) {
+    Config d = bsuite(4);
+    d.stochastic = windy;
+    constexpr int kEnvs = 4000;
+    DeepSeaEnv left_env(d, kEnvs, exec);
+    left_env.reset(11);
+    std::vector<int32_t> left(kEnvs, 0);
+    for (int step = 0; step < 3; ++step) {
+      left_env.step(left);
+      for (float r : left_env.rewards()) CHECK(r == 0.0f);
+    }
+    left_env.step(left);
+    double sum = 0, sq = 0;
+    for (float r : left_env.rewards()) sum += r, sq += double(r) * r;
+    const double mean = sum / kEnvs, var = sq / kEnvs - mean * mean;
+    for (uint8_t t : left_env.terminated()) CHECK(t == 1);
+    if (windy) {
+      CHECK(std::abs(mean) < 0.08);  // 5 standard errors
+      CHECK(var > 0.9);
+      CHECK(var < 1.1);
+    } else {
+      CHECK(mean == 0.0);
+      CHECK(var == 0.0);
+    }
+  }
 }
 
 TEST_CASE("paper: seven down-rights at size 8 give +1 in seven steps; anything else -1") {
@@ -259,9 +288,11 @@ TEST_CASE("same seed, same state hash with 1 and 2 threads, both variants, many 
         c.variant = v;
         c.size = n;
         c.stochastic = v == Variant::kBsuite;
-        DeepSeaEnv env(c, 777, exec);
+        // Above twice the fused grain, so that 2 threads split the envs (kGrain: 2048).
+        constexpr int kEnvs = 2 * deepsea::kGrain + 777;
+        DeepSeaEnv env(c, kEnvs, exec);
         env.reset(5);
-        std::vector<int32_t> a(777);
+        std::vector<int32_t> a(kEnvs);
         Pcg32 r = Pcg32::from(1, 2);
         for (int s = 0; s < 100; ++s) {
           for (auto& x : a) x = static_cast<int32_t>(r.next_u32() & 1);
