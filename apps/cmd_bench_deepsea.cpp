@@ -28,7 +28,7 @@ void run(const Options& o) {
   for (int e : envs)
     for (int t : threads) {
       auto r = bench::bench_deepsea(cfg, e, t, o.steps, o.repeats);
-      nlohmann::json j{{"bench", "deepsea"},
+      nlohmann::json j{{"bench", deepsea::scene_info().name},
                        {"variant", deepsea::variant_name(cfg.variant)},
                        {"size", cfg.size},
                        {"envs", r.envs},
@@ -52,10 +52,10 @@ void run(const Options& o) {
     }
 }
 
-BenchRegistrar reg("deepsea", [](CLI::App& bench) {
+BenchRegistrar reg(deepsea::scene_info().name, [](CLI::App& bench) {
   auto o = std::make_shared<Options>();
   auto* cmd = bench.add_subcommand(
-      "deepsea",
+      deepsea::scene_info().name,
       "DeepSea env-steps/s, engine vs a plain-array twin in the same run (ratio = engine / "
       "baseline). Without --envs / --threads: sweeps envs {1, 64, 1024, 4096, 16384} x threads {1, "
       "2}.");

@@ -56,7 +56,7 @@ void run(const Options& o) {
       }
       const auto& r = rs.front();
       nlohmann::json j = mode_json(r);
-      j["bench"] = "roman";
+      j["bench"] = roman::scene_info().name;
       j["case"] = cfg.case_id;
       j["envs"] = r.envs;
       j["threads"] = r.threads;
@@ -86,15 +86,15 @@ void run(const Options& o) {
     }
 }
 
-BenchRegistrar reg("roman", [](CLI::App& bench) {
+BenchRegistrar reg(roman::scene_info().name, [](CLI::App& bench) {
   auto o = std::make_shared<Options>();
   auto* cmd = bench.add_subcommand(
-      "roman",
+      roman::scene_info().name,
       "ROMAN lab: decisions/s, physics steps/s, physics_ratio (share of system time inside "
       "Bullet's step), utilisation, raw twin, rays/s and vision_ratio (vs raw Embree), "
       "bytes/env, hash, a profile per system; both arm models side by side unless --arm names "
       "one. Without --envs / --threads: sweeps envs {1, 16, 64, 256} x threads {1, 2}.");
-  o->scene.add_to(cmd, "roman");
+  o->scene.add_to(cmd, roman::scene_info().name);
   cmd->add_option("--envs", o->envs, "Env instances (default: sweep)");
   cmd->add_option("--threads", o->threads, "Threads (default: sweep 1, 2)");
   cmd->add_option("--decisions", o->decisions,

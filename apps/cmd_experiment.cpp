@@ -13,6 +13,7 @@
 #include "apps/cmd_train_run.hpp"
 #include "apps/plot_script.hpp"
 #include "engine/error.hpp"
+#include "scenes/registry.hpp"
 
 namespace ige::app {
 namespace {
@@ -52,19 +53,27 @@ bool finished(const fs::path& dir, const RunOptions& r) {
 
 void run(ExperimentOptions& o) {
   auto methods = split(o.methods, "--methods");
-  // DeepSea's panels are grid sizes; ROMAN has one, its task case.
-  const bool roman = o.train.scene.scene() == "roman";
-  if (roman && o.train.given("sizes"))
-    throw UsageError("--sizes belongs to --scene deepsea; roman trains one --case");
-  auto sizes = roman ? std::vector<std::string>{"case" + (o.train.scene.args().count("case")
-                                                              ? o.train.scene.args().at("case")
-                                                              : std::string("7"))}
-                     : split(o.sizes, "--sizes");
+  // A scene with a --size flag (DeepSea) has one panel per grid size; one without (ROMAN) has one
+  // panel, named by its --case when it has one.
+  const SceneInfo& info = scene_info(o.train.scene.scene());
+  const bool sized = info.has_flag("size");
+  if (!sized && o.train.given("sizes"))
+    throw UsageError("--sizes: --scene " + info.name + " has no grid sizes" +
+                     (info.has_flag("case") ? "; it trains one --case" : ""));
+  auto panel = [&] {
+    if (!info.has_flag("case")) return info.name;
+    const SceneArgs a = o.train.scene.args();
+    if (a.count("case")) return "case" + a.at("case");
+    for (const auto& f : info.flags)
+      if (f.name == "case") return "case" + f.default_value;
+    return info.name;
+  };
+  auto sizes = sized ? split(o.sizes, "--sizes") : std::vector<std::string>{panel()};
   std::vector<std::string> lambdas =
       o.lambdas.empty() ? std::vector<std::string>{""} : split(o.lambdas, "--lambdas");
   if (o.seeds < 1) throw UsageError("--seeds: must be >= 1");
   for (auto& s : sizes)
-    if (!roman && s.find_first_not_of("0123456789") != std::string::npos)
+    if (sized && s.find_first_not_of("0123456789") != std::string::npos)
       throw UsageError("--sizes: '" + s + "' is not a grid size");
   for (auto& l : lambdas)
     if (!l.empty()) {
@@ -103,15 +112,15 @@ void run(ExperimentOptions& o) {
           r.method = m, r.size = size, r.lambda = lam, r.seed = c.seed;
           r.opt.scene = o.train.scene.scene();
           r.opt.args = o.train.scene.args();
-          if (!roman) r.opt.args["size"] = size;
+          if (sized) r.opt.args["size"] = size;
           r.opt.config = c;
           r.opt.policy = (m == "llm-argmax" || m == "llm-cot-argmax") ? m : "";
-          r.opt.out = (fs::path(out) / (roman ? size : "size" + size) / m /
+          r.opt.out = (fs::path(out) / (!sized ? size : "size" + size) / m /
                        ("lambda" + (lam.empty() ? std::string("default") : lam)) /
                        ("seed" + std::to_string(s)))
                           .string();
           r.opt.progress = !o.train.quiet;
-          r.opt.label = "[" + (roman ? size : "size " + size) + " " + m +
+          r.opt.label = "[" + (!sized ? size : "size " + size) + " " + m +
                         (lam.empty() ? "" : " lambda " + lam) + " seed " + std::to_string(s) + "] ";
           runs.push_back(std::move(r));
         }

@@ -216,7 +216,7 @@ void run(const RobustnessOptions& o) {
       m.args = given;
     } else {
       m.run = load_run(r, "--runs");
-      if (m.run.scene != "roman")
+      if (m.run.scene != roman::scene_info().name)
         throw UsageError("--runs: '" + r + "' was trained on --scene " + m.run.scene +
                          "; ige robustness evaluates ROMAN runs");
       if (m.run.policy->obs_dim() != roman::kObsDim ||
@@ -228,7 +228,7 @@ void run(const RobustnessOptions& o) {
       m.method = m.run.method;
       m.seed = m.run.seed;
       m.id = m.run.model_id;
-      m.args = run_scene_args(m.run, "roman", given);
+      m.args = run_scene_args(m.run, roman::scene_info().name, given);
     }
     m.args.erase("case");
     m.args.erase("noise-cm");
@@ -290,7 +290,7 @@ void run(const RobustnessOptions& o) {
     SceneArgs args = m.args;
     args["case"] = std::to_string(c.case_id);
     args["noise-cm"] = c.noise;
-    auto env = make_env("roman", args, envs, exec);
+    auto env = make_env(roman::scene_info().name, args, envs, exec);
     EvalSpec spec;
     spec.policy = m.run.dir.empty() ? m.method : "checkpoint";
     spec.checkpoint = m.run.policy.get();
@@ -369,7 +369,7 @@ CommandRegistrar reg("robustness", [](CLI::App& app) {
   cmd->add_option("--python", o->python, "the Python with matplotlib")->capture_default_str();
   cmd->add_flag("--quiet", o->quiet, "no progress output");
   // The runs' own scene flags apply; these override them for every model.
-  o->scene.add_to(cmd, "roman", {"scene", "case", "noise-cm"});
+  o->scene.add_to(cmd, roman::scene_info().name, {"scene", "case", "noise-cm"});
   cmd->callback([o] { run(*o); });
 });
 

@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdio>
 #include <filesystem>
 #include <vector>
 
@@ -51,7 +52,10 @@ RenderBenchResult bench_render(VecEnv& env, int width, int height, int frames, i
       action[0] = static_cast<int32_t>(rng.below(static_cast<uint32_t>(env.action_space().n)));
       env.step(action);
     }
-    const std::string path = (dir / ("f" + std::to_string(f) + ".png")).string();
+    // snprintf, not "f" + std::to_string(f): GCC 12 warns -Wrestrict on that (GCC bug 105329).
+    char name[32];
+    std::snprintf(name, sizeof name, "f%d.png", f);
+    const std::string path = (dir / name).string();
     auto t0 = Clock::now();
     geometry->shapes(0, shapes);
     shapes.insert(shapes.end(), view.floor.begin(), view.floor.end());  // as `ige render` draws

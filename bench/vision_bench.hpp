@@ -39,9 +39,4 @@ VisionBenchResult bench_vision(const SceneGeometry& geometry, int envs, int thre
                                const vision::VisionConfig& cfg = {}, int frames = 0,
                                int repeats = 3);
 
-/// A stand-in for a lab scene, for benches and checks while no scene provides one: a table, a
-/// drawer, a box, a cabinet, a rack, a vial, a button and a seven-capsule arm, 32 shapes per env
-/// in front of the default camera; the arm's pose varies with the env index.
-std::unique_ptr<SceneGeometry> make_lab_like_geometry(int envs);
-
 }  // namespace ige::bench

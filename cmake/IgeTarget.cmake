@@ -3,6 +3,13 @@ function(ige_setup_target target)
   target_compile_features(${target} PUBLIC cxx_std_20)
   set_target_properties(${target} PROPERTIES CXX_EXTENSIONS OFF POSITION_INDEPENDENT_CODE ON)
   target_compile_options(${target} PRIVATE -Wall -Wextra -Wpedantic -Wshadow -Wno-unused-parameter)
+  # GCC 12's avx512fintrin.h makes its "undefined" vectors by self-initialisation (__m512 __Y =
+  # __Y), so every Eigen kernel inlined under -march=native with AVX-512 warns
+  # -Wmaybe-uninitialized inside that header (GCC bug 105593, fixed in GCC 13): about 600 lines
+  # of a clean build, none about our code. Off for GCC < 13 only; -Wall keeps -Wuninitialized.
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+    target_compile_options(${target} PRIVATE -Wno-maybe-uninitialized)
+  endif()
   if(IGE_WERROR)
     target_compile_options(${target} PRIVATE -Werror)
   endif()

@@ -1,8 +1,9 @@
 #pragma once
-/// Errors in three tiers (see STYLE.md):
+/// Errors in two tiers (see STYLE.md):
 ///  - IGE_ASSERT: invariants; stays on in every build type; its handler can be swapped by tests.
-///  - Status: bad configuration or capacity; the message says what to change.
-///  - ConfigError / UsageError exceptions: only at the edges (argument and file parsing, I/O).
+///  - UsageError (bad input: the message names the flag or key and what to change) and
+///    RuntimeFailure (a file, network or library failing) exceptions: only at the edges
+///    (argument and file parsing, I/O); the command line turns them into exit codes 2 and 1.
 #include <stdexcept>
 #include <string>
 

@@ -6,6 +6,7 @@
 /// written in place into buffers the env owns; finished envs are reset automatically in the same
 /// step (their last observation is kept in final_observations()).
 #include <cstdint>
+#include <functional>
 #include <span>
 #include <string>
 #include <vector>
@@ -48,13 +49,28 @@ struct Space {
   }
 };
 
+/// The offline rater's answer for one state (systems/llm's rules backend): a rating in [0, 1] per
+/// action, in the order asked, a sentence of reasoning (for chain-of-thought replies), or an
+/// error saying why the state cannot be rated.
+struct RuleAnswer {
+  std::vector<float> ratings;
+  std::string reasoning;
+  std::string error;
+};
+/// A task's own knowledge of good play, as the rules backend asks for it: the state as phi(s)
+/// text (the scene's state_text) and the action names to rate.
+using TaskRules =
+    std::function<RuleAnswer(const std::string& state_text, const std::vector<std::string>&)>;
+
 /// What a scene tells the trainer and the LLM system about its task.
 struct TaskInfo {
-  std::string scene;    ///< e.g. "deepsea"
+  std::string scene;    ///< the scene's registry name (SceneInfo::name)
   std::string variant;  ///< e.g. "paper"
   std::string goal;     ///< the task, goal and constraints in plain words (for the system prompt)
   std::vector<std::string> action_names;
   int max_episode_steps = 0;  ///< the longest an episode can run (time limit or natural length)
+  /// The task's offline rater (`--llm rules`), or empty when the scene has none.
+  TaskRules rules;
 };
 
 class VecEnv {

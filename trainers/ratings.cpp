@@ -12,7 +12,7 @@ std::unique_ptr<llm::RatingService> make_rating_service(const LlmConfig& c, cons
                                                         uint64_t seed) {
   std::unique_ptr<llm::Rater> rater;
   if (c.backend == "rules") {
-    rater = llm::make_rules_rater(c.error_rate, seed);
+    rater = llm::make_rules_rater(task.rules, c.error_rate, seed);
   } else if (c.backend == "openai") {
     llm::OpenAiOptions o;
     o.base_url = c.url;

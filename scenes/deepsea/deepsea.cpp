@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <random>
 #include <utility>
 
@@ -79,6 +80,46 @@ const SceneInfo& scene_info() {
   return info;
 }
 
+namespace {
+// The offline rater's rules (TaskInfo::rules), read from this scene's own state_text: the goal is
+// reachable only while the columns left to go do not exceed the rows left.
+RuleAnswer rate_state(const std::string& state, const std::vector<std::string>& actions) {
+  RuleAnswer a;
+  int x = 0, y = 0, gx = 0, gy = 0;
+  const size_t at = state.find("Agent position:");
+  if (at == std::string::npos ||
+      std::sscanf(state.c_str() + at, "Agent position: x=%d, y=%d. Goal position: x=%d, y=%d", &x,
+                  &y, &gx, &gy) != 4) {
+    a.error = "not a DeepSea state (no agent and goal position)";
+    return a;
+  }
+  const int cols = gx - x, rows = gy - y;
+  float right = 0, stay = 0;
+  if (cols <= 0) {
+    right = stay = 1;  // in the goal column: both actions keep it (down-right clamps)
+    a.reasoning = "The agent is already in the goal column, so either move keeps it there.";
+  } else if (cols == rows) {
+    right = 1, stay = 0;
+    a.reasoning = "The agent needs a right move on every remaining row to reach the goal.";
+  } else if (cols < rows) {
+    right = 1, stay = 0.5f;
+    a.reasoning = "The agent has spare rows; moving right still brings it closer to the goal.";
+  } else {
+    right = stay = 0;
+    a.reasoning = "The goal can no longer be reached from here.";
+  }
+  for (const auto& name : actions) {
+    if (name == "down-right" || name == "right")
+      a.ratings.push_back(right);
+    else if (name == "down" || name == "left")
+      a.ratings.push_back(stay);
+    else
+      a.error = "unknown DeepSea action '" + name + "'";
+  }
+  return a;
+}
+}  // namespace
+
 // numpy's legacy RandomState(seed) is MT19937 seeded by init_genrand (the same recurrence as
 // std::mt19937's seed), its doubles take 53 bits from two outputs, and binomial(1, p) with
 // n * p <= 30 is the inversion algorithm, which for n = 1 returns (U > (1 - p)^n). Reproducing it
@@ -146,6 +187,7 @@ DeepSeaEnv::DeepSeaEnv(const Config& config, int num_envs, Executor& exec)
   task.variant = variant_name(cfg_.variant);
   task.action_names = names;
   task.max_episode_steps = cfg_.variant == Variant::kBsuite ? n : std::max(1, n - 1);
+  task.rules = rate_state;
   if (cfg_.variant == Variant::kPaper)
     task.goal = "DeepSea is a " + std::to_string(n) + " x " + std::to_string(n) +
                 " grid. The agent starts in the top-left cell (x=0, y=0) and every action moves it "

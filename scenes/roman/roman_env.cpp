@@ -62,6 +62,7 @@ RomanEnv::RomanEnv(const Config& config, int num_envs, Executor& exec)
   task.action_names = names;
   task.max_episode_steps = cfg_.max_episode_steps();
   task.goal = task_goal(cfg_.case_id, cfg_.episode_s);
+  task.rules = task_rules(cfg_.case_id);
   finalize(std::move(obs), Space::discrete(kNumSkills, names), std::move(task));
 }
 

@@ -1,6 +1,7 @@
 #include "scenes/roman/task.hpp"
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 
 #include "engine/error.hpp"
@@ -196,6 +197,48 @@ int oracle_action(const ObjectsOfInterest& oi) {
   for (int k = 0; k < kNumOi; ++k)
     if (!oi_bit(oi, k)) return k;
   return kButton;  // all done: Button's plan ends at home
+}
+
+TaskRules task_rules(int case_id) {
+  // Case c runs the last c skills; the earlier sub-tasks are done at the start and are not the
+  // agent's business, even if a skill disturbs them.
+  const int first = std::clamp(kNumOi - case_id, 0, kNumOi - 1);
+  return [first](const std::string& state, const std::vector<std::string>& actions) {
+    RuleAnswer a;
+    int next = -1, any = -1;
+    for (int k = 0; k < kNumOi; ++k) {
+      const std::string tok = std::string(oi_name(k)) + "=";
+      const size_t i = state.find(tok);
+      if (i == std::string::npos) {
+        a.error = std::string("the ROMAN state text has no ") + oi_name(k);
+        return a;
+      }
+      const bool done = state.compare(i + tok.size(), 4, "true") == 0;
+      if (!done && next < 0 && k >= first) next = k;
+      if (!done && any < 0) any = k;
+    }
+    if (next < 0 && any >= 0) {
+      next = any;
+      a.reasoning = std::string("The case's sub-tasks are done, but ") + oi_name(next) +
+                    " was undone; the " + skill_name(next) + " skill does it again.";
+    } else if (next < 0) {
+      next = kButton;
+      a.reasoning =
+          "Every sub-task is done; the episode ends once the hand is back at its start, which "
+          "the Button skill's plan ends with.";
+    } else {
+      a.reasoning = std::string("The first unfinished sub-task is ") + oi_name(next) +
+                    ", which the " + skill_name(next) + " skill does.";
+    }
+    for (const auto& name : actions) {
+      int k = -1;
+      for (int j = 0; j < kNumSkills; ++j)
+        if (name == skill_name(j)) k = j;
+      if (k < 0) a.error = "unknown ROMAN skill '" + name + "'";
+      a.ratings.push_back(k == next ? 1.0f : 0.0f);
+    }
+    return a;
+  };
 }
 
 }  // namespace ige::roman

@@ -9,6 +9,8 @@
 #include <string>
 #include <vector>
 
+#include "engine/vecenv.hpp"
+
 namespace ige::llm {
 
 struct RateRequest {
@@ -40,16 +42,17 @@ class Rater {
                     std::span<RateReply> out, const ReplyCallback& on_reply = {}) = 0;
 };
 
-/// The offline rater: reads phi(s) back out of the prompt text and answers from task knowledge
-/// (DeepSea: stay on the diagonal to the goal; ROMAN: the first skill of the task case, read
-/// from "Task case N" in the system prompt, whose sub-task is not done) in exactly the reply format
-/// an LLM is asked for. With probability `error_rate` (decided by a hash of `seed` and the prompt,
-/// so it is the same whatever the order) it answers a state wrongly (every rating r becomes 1 - r),
-/// to model LLM inaccuracy.
-std::unique_ptr<Rater> make_rules_rater(double error_rate, uint64_t seed);
+/// The offline rater: reads phi(s) and the action names back out of the prompt text and answers
+/// from the task's own rules (TaskInfo::rules, the scene's knowledge of good play: an oracle-like
+/// upper bound, not a language model) in exactly the reply format an LLM is asked for. With
+/// probability `error_rate` (decided by a hash of `seed` and the prompt, so it is the same
+/// whatever the order) it answers a state wrongly (every rating r becomes 1 - r), to model LLM
+/// inaccuracy. A task without rules gets replies that say so (each a failed rating).
+std::unique_ptr<Rater> make_rules_rater(TaskRules rules, double error_rate, uint64_t seed);
 
 /// The rules rater's raw reply text for one prompt (what rate() parses); for tests.
-std::string rules_reply_text(const RateRequest& request, double error_rate, uint64_t seed);
+std::string rules_reply_text(const RateRequest& request, const TaskRules& rules, double error_rate,
+                             uint64_t seed);
 
 struct OpenAiOptions {
   std::string base_url;       ///< posts to BASE/chat/completions

@@ -694,9 +694,10 @@ void VisionSystem::update_env(int env, Pcg32& rng) {
       float a[3] = {anchor->pos[0], anchor->pos[1], anchor->pos[2]};
       const float* off = &anchor_offset_[3 * j];
       if (off[0] != 0.0f || off[1] != 0.0f || off[2] != 0.0f) {
-        float m[12];
-        shape_transform(anchor->pos, anchor->quat, m);
-        for (int r = 0; r < 3; ++r) a[r] += m[r] * off[0] + m[3 + r] * off[1] + m[6 + r] * off[2];
+        float rot[12];
+        shape_transform(anchor->pos, anchor->quat, rot);
+        for (int r = 0; r < 3; ++r)
+          a[r] += rot[r] * off[0] + rot[3 + r] * off[1] + rot[6 + r] * off[2];
       }
       p[0] = a[0] + sigma * nx;
       p[1] = a[1] + sigma * ny;

@@ -38,13 +38,16 @@ TaskInfo deep_task(int n) {
   return env->task();
 }
 
-TaskInfo roman_task() {
-  TaskInfo t;
-  t.scene = "roman";
-  t.variant = "case7";
-  t.goal = "Run the seven sub-tasks in order.";
-  t.action_names = kRoman;
-  return t;
+// ROMAN's task (its rules rate within the case); made once per case: an env costs a Bullet world.
+TaskInfo roman_task(int case_id = 7) {
+  static std::map<int, TaskInfo> made;
+  if (!made.count(case_id)) {
+    Executor exec(1);
+    made[case_id] =
+        make_env("roman", {{"case", std::to_string(case_id)}, {"perception", "truth"}}, 1, exec)
+            ->task();
+  }
+  return made[case_id];
 }
 
 std::string roman_state(int done) {
@@ -105,7 +108,7 @@ TEST_CASE("the rules rater reads DeepSea states from the prompt text") {
   Executor exec(1);
   auto env = make_env("deepsea", {{"size", "8"}}, 1, exec);
   env->reset(0);
-  auto rater = make_rules_rater(0.0, 1);
+  auto rater = make_rules_rater(t.rules, 0.0, 1);
   std::vector<RateRequest> req{
       {system_prompt(t, PromptStyle::kDirect),
        state_prompt(t, env->state_text(0), PromptStyle::kDirect)},
@@ -126,7 +129,7 @@ TEST_CASE("the rules rater reads DeepSea states from the prompt text") {
 
 TEST_CASE("the rules rater rates ROMAN: the first unfinished sub-task's skill") {
   TaskInfo t = roman_task();
-  auto rater = make_rules_rater(0.0, 1);
+  auto rater = make_rules_rater(t.rules, 0.0, 1);
   for (int done = 0; done < 7; ++done) {
     std::vector<RateRequest> req{{"", state_prompt(t, roman_state(done), PromptStyle::kDirect)}};
     std::vector<RateReply> rep(1);
@@ -141,10 +144,10 @@ TEST_CASE("the rules rater rates Button once every sub-task is done but the hand
   // Case 7's last step: all seven OI states true, the hand away from its start. The oracle
   // (scenes/roman/task.cpp) picks Button, whose plan ends at home; a rater that rated every skill
   // 0 here left LLM-argmax a seven-way tie and IGE no guidance.
-  TaskInfo t = roman_task();
-  auto rater = make_rules_rater(0.0, 1);
-  const std::string sys = "... Task case 7 starts with no sub-task done.";
-  std::vector<RateRequest> req{{sys, state_prompt(t, roman_state(7), PromptStyle::kDirect)},
+  TaskInfo t = roman_task(7);
+  auto rater = make_rules_rater(t.rules, 0.0, 1);
+  std::vector<RateRequest> req{{system_prompt(t, PromptStyle::kDirect),
+                                state_prompt(t, roman_state(7), PromptStyle::kDirect)},
                                {"", state_prompt(t, roman_state(7), PromptStyle::kChainOfThought)}};
   std::vector<RateReply> rep(req.size());
   rater->rate(req, kRoman, rep);
@@ -154,38 +157,52 @@ TEST_CASE("the rules rater rates Button once every sub-task is done but the hand
       CHECK(r.ratings[static_cast<size_t>(k)] == (k == 6 ? 1.0f : 0.0f));  // Button
   }
   // A case whose own sub-tasks are done while an earlier one was undone: the oracle redoes it.
+  TaskInfo t2 = roman_task(2);
+  auto rater2 = make_rules_rater(t2.rules, 0.0, 1);
   std::string s = roman_state(7);
   s.replace(s.find("drawer_open=true"), 16, "drawer_open=false");
-  std::vector<RateRequest> req2{{"... Task case 2 starts with the earlier sub-tasks already done.",
-                                 state_prompt(t, s, PromptStyle::kDirect)}};
+  std::vector<RateRequest> req2{{"", state_prompt(t2, s, PromptStyle::kDirect)}};
   std::vector<RateReply> rep2(1);
-  rater->rate(req2, kRoman, rep2);
+  rater2->rate(req2, kRoman, rep2);
   REQUIRE(rep2[0].ok);
   for (int k = 0; k < 7; ++k)
     CHECK(rep2[0].ratings[static_cast<size_t>(k)] == (k == 0 ? 1.0f : 0.0f));  // Pull
 }
 
-TEST_CASE("the rules rater rates ROMAN within the task case named in the system prompt") {
-  TaskInfo t = roman_task();
-  auto rater = make_rules_rater(0.0, 1);
-  // Case 2 (Push, Button): a disturbed drawer is not the case's business; Push is next.
+TEST_CASE("the rules rater rates ROMAN within the env's task case") {
+  // Case 2 (Push, Button): a disturbed drawer is not the case's business; Push is next. Case 7
+  // runs the whole chain: Pull first.
   std::string s = roman_state(5);
   s.replace(s.find("drawer_open=true"), 16, "drawer_open=false");
-  std::vector<RateRequest> req{{"... Task case 2 starts with the earlier sub-tasks already done.",
-                                state_prompt(t, s, PromptStyle::kDirect)},
-                               {"", state_prompt(t, s, PromptStyle::kDirect)}};
-  std::vector<RateReply> rep(2);
-  rater->rate(req, kRoman, rep);
-  REQUIRE(rep[0].ok);
-  CHECK(rep[0].ratings[5] == 1.0f);  // Push
-  CHECK(rep[0].ratings[0] == 0.0f);
-  REQUIRE(rep[1].ok);
-  CHECK(rep[1].ratings[0] == 1.0f);  // no case given: the whole chain, Pull first
+  for (int c : {2, 7}) {
+    TaskInfo t = roman_task(c);
+    auto rater = make_rules_rater(t.rules, 0.0, 1);
+    std::vector<RateRequest> req{{"", state_prompt(t, s, PromptStyle::kDirect)}};
+    std::vector<RateReply> rep(1);
+    rater->rate(req, kRoman, rep);
+    REQUIRE(rep[0].ok);
+    CHECK(rep[0].ratings[5] == (c == 2 ? 1.0f : 0.0f));  // Push
+    CHECK(rep[0].ratings[0] == (c == 2 ? 0.0f : 1.0f));  // Pull
+  }
+}
+
+TEST_CASE("a task without rules gets a failed rating that says so, not an invented one") {
+  TaskInfo t = deep_task(8);
+  t.rules = nullptr;
+  auto rater = make_rules_rater(t.rules, 0.0, 1);
+  std::vector<RateRequest> req{{"", state_prompt(t,
+                                                 "Agent position: x=0, y=0. Goal position: "
+                                                 "x=7, y=7.",
+                                                 PromptStyle::kDirect)}};
+  std::vector<RateReply> rep(1);
+  rater->rate(req, kDeep, rep);
+  CHECK_FALSE(rep[0].ok);
+  CHECK(rep[0].error.find("no offline rules") != std::string::npos);
 }
 
 TEST_CASE("the rules rater's error rate flips about that share of states, the same every time") {
   TaskInfo t = deep_task(64);
-  auto rater = make_rules_rater(0.3, 7);
+  auto rater = make_rules_rater(t.rules, 0.3, 7);
   std::vector<RateRequest> req;
   for (int y = 0; y < 63; ++y)
     for (int x = 0; x <= y; ++x)
@@ -195,13 +212,13 @@ TEST_CASE("the rules rater's error rate flips about that share of states, the sa
                                       PromptStyle::kDirect)});
   std::vector<RateReply> a(req.size()), b(req.size());
   rater->rate(req, kDeep, a);
-  auto clean = make_rules_rater(0.0, 7);
+  auto clean = make_rules_rater(t.rules, 0.0, 7);
   clean->rate(req, kDeep, b);
   int flipped = 0;
   for (size_t i = 0; i < req.size(); ++i) {
     REQUIRE(a[i].ok);
     if (a[i].ratings != b[i].ratings) ++flipped;
-    CHECK(rules_reply_text(req[i], 0.3, 7) == a[i].text);
+    CHECK(rules_reply_text(req[i], t.rules, 0.3, 7) == a[i].text);
   }
   double share = static_cast<double>(flipped) / static_cast<double>(req.size());
   CHECK(share > 0.25);
@@ -244,7 +261,8 @@ TEST_CASE("rating service: de-duplicated misses, one query per state, replay cou
   std::vector<float> r(128);
   std::vector<uint8_t> found(64);
   {
-    RatingService svc(env->task(), PromptStyle::kDirect, make_rules_rater(0, 1), path);
+    RatingService svc(env->task(), PromptStyle::kDirect, make_rules_rater(env->task().rules, 0, 1),
+                      path);
     env->state_keys(keys);
     svc.lookup(*env, keys, exec, r, found);
     CHECK(svc.counters().queries == 1);  // 64 envs, one start state
@@ -261,7 +279,8 @@ TEST_CASE("rating service: de-duplicated misses, one query per state, replay cou
   }
   // A second service on the same file answers everything from D.
   env->reset(3);
-  RatingService again(env->task(), PromptStyle::kDirect, make_rules_rater(0, 1), path);
+  RatingService again(env->task(), PromptStyle::kDirect, make_rules_rater(env->task().rules, 0, 1),
+                      path);
   CHECK(again.size() == 3);
   env->state_keys(keys);
   again.lookup(*env, keys, exec, r, found);
@@ -277,7 +296,8 @@ TEST_CASE("rating service: de-duplicated misses, one query per state, replay cou
   CHECK(found[0] == 0);
   // A different size is another context: nothing shared.
   auto env16 = make_env("deepsea", {{"size", "16"}}, 1, exec);
-  RatingService other(env16->task(), PromptStyle::kDirect, make_rules_rater(0, 1), path);
+  RatingService other(env16->task(), PromptStyle::kDirect,
+                      make_rules_rater(env16->task().rules, 0, 1), path);
   CHECK(other.size() == 0);
 }
 
@@ -285,7 +305,8 @@ TEST_CASE("prefill rates every reachable DeepSea state") {
   std::string path = tmp_file("prefill.sqlite");
   Executor exec(1);
   auto env = make_env("deepsea", {{"size", "10"}}, 1, exec);
-  RatingService svc(env->task(), PromptStyle::kDirect, make_rules_rater(0, 1), path);
+  RatingService svc(env->task(), PromptStyle::kDirect, make_rules_rater(env->task().rules, 0, 1),
+                    path);
   auto r = prefill(
       [&](int n) {
         return make_env("deepsea", {{"size", "10"}}, n, exec);
