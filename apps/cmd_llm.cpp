@@ -111,7 +111,7 @@ CommandRegistrar reg("llm", [](CLI::App& app) {
   p->add_option("--max-states", o->max_states, "stop after this many states")
       ->capture_default_str();
   p->callback([o] {
-    o->dictionary = o->prefill.dictionary;
+    o->dictionary = o->prefill.value("dictionary");
     prefill(*o);
   });
 });

@@ -2,10 +2,13 @@
 
 #include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <sstream>
 
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
@@ -20,36 +23,71 @@
 namespace ige::app {
 namespace fs = std::filesystem;
 
-void TrainFlags::add_to(CLI::App* c, bool with_out) {
-  cmd = c;
-  scene.add_to(c);
+namespace {
+
+// How help names a field's type, from its default's JSON type.
+const char* type_name(const nlohmann::json& v) {
+  if (v.is_number_integer()) return "INT";
+  if (v.is_number_float()) return "FLOAT";
+  if (v.is_boolean()) return "BOOL";
+  return "TEXT";
+}
+
+std::string default_text(const nlohmann::json& v) {
+  if (v.is_string()) return v.get<std::string>();
+  if (v.is_number_float()) {
+    std::ostringstream o;
+    o << v.get<double>();
+    return o.str();
+  }
+  return v.dump();
+}
+
+// A flag's text as a JSON value of the field's type (from its default's), or UsageError.
+nlohmann::json parse_flag(const std::string& flag, const std::string& text,
+                          const nlohmann::json& like) {
+  if (like.is_string()) return text;
+  char* end = nullptr;
+  errno = 0;
+  if (like.is_number_unsigned() || like.is_number_integer()) {
+    const long long v = std::strtoll(text.c_str(), &end, 10);
+    if (text.empty() || *end != '\0' || errno == ERANGE ||
+        (like.is_number_unsigned() && (v < 0 || text[0] == '-')))
+      throw UsageError("--" + flag + ": '" + text + "' is not " +
+                       (like.is_number_unsigned() ? "a non-negative integer" : "an integer"));
+    if (like.is_number_unsigned()) return static_cast<uint64_t>(v);
+    return v;
+  }
+  if (like.is_number_float()) {
+    const double v = std::strtod(text.c_str(), &end);
+    if (text.empty() || *end != '\0' || errno == ERANGE)
+      throw UsageError("--" + flag + ": '" + text + "' is not a number");
+    return v;
+  }
+  if (like.is_boolean()) {
+    if (text == "true" || text == "1") return true;
+    if (text == "false" || text == "0") return false;
+    throw UsageError("--" + flag + ": '" + text + "' is not a boolean; allowed: true, false");
+  }
+  throw UsageError("--" + flag + ": this field takes a config file");
+}
+
+train::TrainConfig help_defaults(const std::string& scene) {
   // Every default shown is the one resolve() applies for the scene help is about: the trainer's
   // own (trainers/config.hpp) under the scene's train_defaults.
   train::TrainConfig d;
-  if (const SceneInfo* s = find_scene(scene.help_scene())) train::from_json(s->train_defaults, d);
+  if (const SceneInfo* s = find_scene(scene)) train::from_json(s->train_defaults, d);
+  return d;
+}
+
+}  // namespace
+
+void TrainFlags::add_to(CLI::App* c, bool with_out) {
+  cmd = c;
+  scene.add_to(c);
+  const train::TrainConfig d = help_defaults(scene.help_scene());
   method = d.intrinsic.method;
   lambda = d.intrinsic.lambda_ige;
-  lambda_count = d.intrinsic.lambda_count;
-  lambda_icm = d.intrinsic.lambda_icm;
-  lambda_rnd = d.intrinsic.lambda_rnd;
-  decay_fraction = d.intrinsic.decay_fraction;
-  llm = d.llm.backend;
-  llm_error_rate = d.llm.error_rate;
-  llm_model = d.llm.model;
-  llm_timeout = d.llm.timeout_s;
-  llm_retries = d.llm.retries;
-  llm_max_in_flight = d.llm.max_in_flight;
-  llm_backoff = d.llm.backoff_s;
-  seed = d.seed;
-  env_steps = d.env_steps;
-  envs = d.ppo.num_envs;
-  threads = d.threads;
-  eval_envs = d.eval_envs;
-  evals = d.evals;
-  rollout_steps = d.ppo.rollout_steps;
-  epochs = d.ppo.epochs;
-  minibatches = d.ppo.minibatches;
-  lr = d.ppo.lr;
   c->add_option("--method", method,
                 "rl, count, icm, rnd, ige, ige+count, ige+icm, ige+rnd, or the untrained LLM "
                 "policies llm-argmax, llm-cot-argmax")
@@ -58,47 +96,17 @@ void TrainFlags::add_to(CLI::App* c, bool with_out) {
                 "lambda of the method's intrinsic term (IGE-LLM's lambda_i; for count/icm/rnd "
                 "their scale)")
       ->capture_default_str();
-  c->add_option("--lambda-count", lambda_count, "count-based scale in ige+count")
-      ->capture_default_str();
-  c->add_option("--lambda-icm", lambda_icm, "ICM scale in ige+icm")->capture_default_str();
-  c->add_option("--lambda-rnd", lambda_rnd, "RND scale in ige+rnd")->capture_default_str();
-  c->add_option("--decay-fraction", decay_fraction,
-                "share of the run over which w_i falls linearly from 1 to 0")
-      ->capture_default_str();
-  c->add_option("--llm", llm,
-                "rater: rules (offline task-knowledge rater in this process, not an LLM), openai "
-                "(OpenAI-compatible endpoint), replay (the dictionary alone)")
-      ->capture_default_str();
-  c->add_option("--llm-error-rate", llm_error_rate,
-                "rules: share of states the rater answers wrongly (seeded)")
-      ->capture_default_str();
-  c->add_option("--llm-url", llm_url, "openai: base URL; posts to BASE/chat/completions");
-  c->add_option("--llm-model", llm_model, "openai: model name")->capture_default_str();
-  c->add_option("--llm-timeout", llm_timeout, "openai: seconds per request")->capture_default_str();
-  c->add_option("--llm-retries", llm_retries, "openai: retries on 429, 5xx, timeouts, bad replies")
-      ->capture_default_str();
-  c->add_option("--llm-max-in-flight", llm_max_in_flight, "openai: requests at once")
-      ->capture_default_str();
-  c->add_option("--llm-backoff", llm_backoff,
-                "openai: first retry delay in s, doubled per retry (429 honours Retry-After)")
-      ->capture_default_str();
+  const auto& fields = train::config_fields();
+  values_.assign(fields.size(), "");
+  for (size_t i = 0; i < fields.size(); ++i) {
+    const train::ConfigField& f = fields[i];
+    if (f.flag.empty()) continue;
+    const nlohmann::json v = f.get(d);
+    const std::string def = default_text(v);
+    auto* o = c->add_option("--" + f.flag, values_[i], f.help)->type_name(type_name(v));
+    if (!def.empty()) o->default_str(def);
+  }
   c->add_flag("--llm-cot", llm_cot, "chain-of-thought prompts for ige (llm-cot-argmax always)");
-  c->add_option(
-      "--dictionary", dictionary,
-      "the rating dictionary (SQLite) to share or reuse (default: DIR/dictionary.sqlite)");
-  c->add_option("--seed", seed, "seed of the run")->capture_default_str();
-  c->add_option("--env-steps", env_steps, "env steps to train for")->capture_default_str();
-  c->add_option("--envs", envs, "env instances")->capture_default_str();
-  c->add_option("--threads", threads, "threads")->capture_default_str();
-  c->add_option("--eval-envs", eval_envs, "separate evaluation envs, one episode each")
-      ->capture_default_str();
-  c->add_option("--evals", evals, "evaluations over the run (rows of metrics.csv)")
-      ->capture_default_str();
-  c->add_option("--rollout-steps", rollout_steps, "PPO steps per env per update")
-      ->capture_default_str();
-  c->add_option("--epochs", epochs, "PPO epochs per update")->capture_default_str();
-  c->add_option("--minibatches", minibatches, "PPO minibatches per epoch")->capture_default_str();
-  c->add_option("--lr", lr, "Adam learning rate, annealed to 0")->capture_default_str();
   c->add_option("--config", config_file, "JSON file with any keys of DIR/config.json's \"train\"");
   if (with_out) c->add_option("--out", out, "run folder (default runs/SCENE-METHOD-seedN)");
   c->add_flag("--quiet", quiet, "no progress output");
@@ -107,6 +115,13 @@ void TrainFlags::add_to(CLI::App* c, bool with_out) {
 bool TrainFlags::given(const std::string& name) const {
   auto* o = cmd->get_option_no_throw("--" + name);
   return o && o->count() > 0;
+}
+
+std::string TrainFlags::value(const std::string& name) const {
+  const auto& fields = train::config_fields();
+  for (size_t i = 0; i < fields.size(); ++i)
+    if (fields[i].flag == name && given(name)) return values_[i];
+  return "";
 }
 
 train::TrainConfig TrainFlags::resolve() const {
@@ -129,30 +144,13 @@ train::TrainConfig TrainFlags::resolve() const {
     else
       c.intrinsic.lambda_count = c.intrinsic.lambda_icm = c.intrinsic.lambda_rnd = lambda;
   }
-  if (given("lambda-count")) c.intrinsic.lambda_count = lambda_count;
-  if (given("lambda-icm")) c.intrinsic.lambda_icm = lambda_icm;
-  if (given("lambda-rnd")) c.intrinsic.lambda_rnd = lambda_rnd;
-  if (given("decay-fraction")) c.intrinsic.decay_fraction = decay_fraction;
-  if (given("llm")) c.llm.backend = llm;
-  if (given("llm-error-rate")) c.llm.error_rate = llm_error_rate;
-  if (given("llm-url")) c.llm.url = llm_url;
-  if (given("llm-model")) c.llm.model = llm_model;
-  if (given("llm-timeout")) c.llm.timeout_s = llm_timeout;
-  if (given("llm-retries")) c.llm.retries = llm_retries;
-  if (given("llm-backoff")) c.llm.backoff_s = llm_backoff;
-  if (given("llm-max-in-flight")) c.llm.max_in_flight = llm_max_in_flight;
+  const auto& fields = train::config_fields();
+  for (size_t i = 0; i < fields.size(); ++i) {
+    const train::ConfigField& f = fields[i];
+    if (f.flag.empty() || !given(f.flag)) continue;
+    f.set(c, parse_flag(f.flag, values_[i], f.get(c)));
+  }
   if (llm_cot || method == "llm-cot-argmax") c.llm.cot = true;
-  if (given("dictionary")) c.llm.dictionary = dictionary;
-  if (given("seed")) c.seed = seed;
-  if (given("env-steps")) c.env_steps = env_steps;
-  if (given("envs")) c.ppo.num_envs = envs;
-  if (given("threads")) c.threads = threads;
-  if (given("eval-envs")) c.eval_envs = eval_envs;
-  if (given("evals")) c.evals = evals;
-  if (given("rollout-steps")) c.ppo.rollout_steps = rollout_steps;
-  if (given("epochs")) c.ppo.epochs = epochs;
-  if (given("minibatches")) c.ppo.minibatches = minibatches;
-  if (given("lr")) c.ppo.lr = lr;
   train::validate(c);
   return c;
 }

@@ -6,25 +6,21 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "apps/command.hpp"
 #include "trainers/config.hpp"
 
 namespace ige::app {
 
-/// The flags of `ige train` (also used by `ige experiment` and `ige bench train`).
+/// The flags of `ige train` (also used by `ige experiment`, `ige bench train` and `ige llm
+/// prefill`): the scene's, one per trainers/config.hpp ConfigField that has a flag (its help, its
+/// default for the help scene), and the few the command resolves itself (--method, --lambda,
+/// --llm-cot, --config, --out, --quiet).
 struct TrainFlags {
   SceneFlags scene;
-  // Values bound to the flags; add_to sets each to its default (trainers/config.hpp's, under the
-  // help scene's train_defaults), and resolve() takes only the flags given.
-  std::string method, llm, llm_url, llm_model, dictionary, config_file;
-  std::string out;
-  double lambda = 0, lambda_count = 0, lambda_icm = 0, lambda_rnd = 0;
-  double llm_error_rate = 0, llm_backoff = 0, llm_timeout = 0, decay_fraction = 0, lr = 0;
-  int llm_retries = 0, llm_max_in_flight = 0, envs = 0, threads = 0, eval_envs = 0, evals = 0;
-  int rollout_steps = 0, epochs = 0, minibatches = 0;
-  long long env_steps = 0;
-  unsigned long long seed = 0;
+  std::string method, config_file, out;
+  double lambda = 0;
   bool llm_cot = false, quiet = false;
   CLI::App* cmd = nullptr;
 
@@ -32,8 +28,16 @@ struct TrainFlags {
   void add_to(CLI::App* c, bool with_out = true);
   /// Whether the user gave --name.
   bool given(const std::string& name) const;
-  /// The resolved config for `scene`.
+  /// The value given for a config field's flag, or "" when not given.
+  std::string value(const std::string& name) const;
+  /// The resolved config for the scene: defaults < the scene's train_defaults < --config <
+  /// flags; throws UsageError naming the flag on a bad value.
   train::TrainConfig resolve() const;
+
+ private:
+  // Each config field's flag value as given (CLI11 binds strings; resolve() converts them to the
+  // field's type), in config_fields() order.
+  std::vector<std::string> values_;
 };
 
 struct RunOptions {

@@ -16,124 +16,151 @@ bool method_uses_llm(const std::string& m) {
   return m.rfind("ige", 0) == 0;
 }
 
-nlohmann::json to_json(const TrainConfig& c) {
-  const PpoConfig& p = c.ppo;
-  const IntrinsicConfig& i = c.intrinsic;
-  const LlmConfig& l = c.llm;
-  return nlohmann::json{{"ppo",
-                         {{"num_envs", p.num_envs},
-                          {"rollout_steps", p.rollout_steps},
-                          {"minibatches", p.minibatches},
-                          {"epochs", p.epochs},
-                          {"lr", p.lr},
-                          {"anneal_lr", p.anneal_lr},
-                          {"gamma", p.gamma},
-                          {"gae_lambda", p.gae_lambda},
-                          {"clip", p.clip},
-                          {"clip_value", p.clip_value},
-                          {"ent_coef", p.ent_coef},
-                          {"vf_coef", p.vf_coef},
-                          {"max_grad_norm", p.max_grad_norm},
-                          {"norm_adv", p.norm_adv},
-                          {"norm_obs", p.norm_obs},
-                          {"obs_clip", p.obs_clip},
-                          {"hidden", p.hidden},
-                          {"chunk_rows", p.chunk_rows}}},
-                        {"intrinsic",
-                         {{"method", i.method},
-                          {"lambda_ige", i.lambda_ige},
-                          {"lambda_count", i.lambda_count},
-                          {"lambda_icm", i.lambda_icm},
-                          {"lambda_rnd", i.lambda_rnd},
-                          {"decay_fraction", i.decay_fraction},
-                          {"icm_beta", i.icm_beta},
-                          {"intrinsic_lr", i.intrinsic_lr},
-                          {"feature_dim", i.feature_dim}}},
-                        // The API key is never part of the config: it stays in OPENAI_API_KEY.
-                        {"llm",
-                         {{"backend", l.backend},
-                          {"error_rate", l.error_rate},
-                          {"url", l.url},
-                          {"model", l.model},
-                          {"timeout_s", l.timeout_s},
-                          {"retries", l.retries},
-                          {"max_in_flight", l.max_in_flight},
-                          {"backoff_s", l.backoff_s},
-                          {"cot", l.cot},
-                          {"dictionary", l.dictionary}}},
-                        {"env_steps", c.env_steps},
-                        {"seed", c.seed},
-                        {"threads", c.threads},
-                        {"eval_envs", c.eval_envs},
-                        {"evals", c.evals},
-                        {"checkpoint_evals", c.checkpoint_evals}};
-}
-
 namespace {
 
-template <class T>
-void take(const nlohmann::json& j, const char* section, const char* key, T& out) {
-  if (!j.contains(key)) return;
-  try {
-    out = j.at(key).get<T>();
-  } catch (const std::exception&) {
-    throw UsageError(std::string("config file: ") + section + key + " has the wrong type");
-  }
+// A field two levels down (c.ppo.lr) or at the top (c.seed).
+template <class S, class T>
+ConfigField field(const char* section, const char* key, const char* flag, const char* help,
+                  S TrainConfig::*sec, T S::*mem) {
+  ConfigField f{section, key, flag, help, {}, {}};
+  f.get = [sec, mem](const TrainConfig& c) { return nlohmann::json((c.*sec).*mem); };
+  f.set = [sec, mem](TrainConfig& c, const nlohmann::json& j) { (c.*sec).*mem = j.get<T>(); };
+  return f;
 }
-
-void check_keys(const nlohmann::json& j, const nlohmann::json& ref, const std::string& where) {
-  if (!j.is_object()) throw UsageError("config file: " + where + " must be a JSON object");
-  for (auto it = j.begin(); it != j.end(); ++it)
-    if (!ref.contains(it.key()))
-      throw UsageError("config file: unknown key '" + where + it.key() + "'");
+template <class T>
+ConfigField top(const char* key, const char* flag, const char* help, T TrainConfig::*mem) {
+  ConfigField f{"", key, flag, help, {}, {}};
+  f.get = [mem](const TrainConfig& c) { return nlohmann::json(c.*mem); };
+  f.set = [mem](TrainConfig& c, const nlohmann::json& j) { c.*mem = j.get<T>(); };
+  return f;
 }
 
 }  // namespace
 
+const std::vector<ConfigField>& config_fields() {
+  using C = TrainConfig;
+  using P = PpoConfig;
+  using I = IntrinsicConfig;
+  using L = LlmConfig;
+  static const std::vector<ConfigField> fields = {
+      field("ppo", "num_envs", "envs", "env instances", &C::ppo, &P::num_envs),
+      field("ppo", "rollout_steps", "rollout-steps", "PPO steps per env per update", &C::ppo,
+            &P::rollout_steps),
+      field("ppo", "minibatches", "minibatches", "PPO minibatches per epoch", &C::ppo,
+            &P::minibatches),
+      field("ppo", "epochs", "epochs", "PPO epochs per update", &C::ppo, &P::epochs),
+      field("ppo", "lr", "lr", "Adam learning rate, annealed to 0", &C::ppo, &P::lr),
+      field("ppo", "anneal_lr", "", "", &C::ppo, &P::anneal_lr),
+      field("ppo", "gamma", "", "", &C::ppo, &P::gamma),
+      field("ppo", "gae_lambda", "", "", &C::ppo, &P::gae_lambda),
+      field("ppo", "clip", "", "", &C::ppo, &P::clip),
+      field("ppo", "clip_value", "", "", &C::ppo, &P::clip_value),
+      field("ppo", "ent_coef", "", "", &C::ppo, &P::ent_coef),
+      field("ppo", "vf_coef", "", "", &C::ppo, &P::vf_coef),
+      field("ppo", "max_grad_norm", "", "", &C::ppo, &P::max_grad_norm),
+      field("ppo", "norm_adv", "", "", &C::ppo, &P::norm_adv),
+      field("ppo", "norm_obs", "", "", &C::ppo, &P::norm_obs),
+      field("ppo", "obs_clip", "", "", &C::ppo, &P::obs_clip),
+      field("ppo", "hidden", "", "", &C::ppo, &P::hidden),
+      field("ppo", "chunk_rows", "", "", &C::ppo, &P::chunk_rows),
+      // --method and --lambda are resolved by the command (llm-argmax trains nothing; --lambda
+      // is IGE's lambda_i or the scale of count / icm / rnd alone).
+      field("intrinsic", "method", "", "", &C::intrinsic, &I::method),
+      field("intrinsic", "lambda_ige", "", "", &C::intrinsic, &I::lambda_ige),
+      field("intrinsic", "lambda_count", "lambda-count", "count-based scale in ige+count",
+            &C::intrinsic, &I::lambda_count),
+      field("intrinsic", "lambda_icm", "lambda-icm", "ICM scale in ige+icm", &C::intrinsic,
+            &I::lambda_icm),
+      field("intrinsic", "lambda_rnd", "lambda-rnd", "RND scale in ige+rnd", &C::intrinsic,
+            &I::lambda_rnd),
+      field("intrinsic", "decay_fraction", "decay-fraction",
+            "share of the run over which w_i falls linearly from 1 to 0", &C::intrinsic,
+            &I::decay_fraction),
+      field("intrinsic", "icm_beta", "", "", &C::intrinsic, &I::icm_beta),
+      field("intrinsic", "intrinsic_lr", "", "", &C::intrinsic, &I::intrinsic_lr),
+      field("intrinsic", "feature_dim", "", "", &C::intrinsic, &I::feature_dim),
+      // The API key is never part of the config: it stays in OPENAI_API_KEY.
+      field("llm", "backend", "llm",
+            "rater: rules (offline task-knowledge rater in this process, not an LLM), openai "
+            "(OpenAI-compatible endpoint), replay (the dictionary alone)",
+            &C::llm, &L::backend),
+      field("llm", "error_rate", "llm-error-rate",
+            "rules: share of states the rater answers wrongly (seeded)", &C::llm, &L::error_rate),
+      field("llm", "url", "llm-url", "openai: base URL; posts to BASE/chat/completions", &C::llm,
+            &L::url),
+      field("llm", "model", "llm-model", "openai: model name", &C::llm, &L::model),
+      field("llm", "timeout_s", "llm-timeout", "openai: seconds per request", &C::llm,
+            &L::timeout_s),
+      field("llm", "retries", "llm-retries", "openai: retries on 429, 5xx, timeouts, bad replies",
+            &C::llm, &L::retries),
+      field("llm", "max_in_flight", "llm-max-in-flight", "openai: requests at once", &C::llm,
+            &L::max_in_flight),
+      field("llm", "backoff_s", "llm-backoff",
+            "openai: first retry delay in s, doubled per retry (429 honours Retry-After)", &C::llm,
+            &L::backoff_s),
+      field("llm", "cot", "", "", &C::llm, &L::cot),
+      field("llm", "dictionary", "dictionary",
+            "the rating dictionary (SQLite) to share or reuse (empty: DIR/dictionary.sqlite)",
+            &C::llm, &L::dictionary),
+      top("env_steps", "env-steps", "env steps to train for", &C::env_steps),
+      top("seed", "seed", "seed of the run", &C::seed),
+      top("threads", "threads", "threads", &C::threads),
+      top("eval_envs", "eval-envs", "separate evaluation envs, one episode each", &C::eval_envs),
+      top("evals", "evals", "evaluations over the run (rows of metrics.csv)", &C::evals),
+      top("checkpoint_evals", "", "", &C::checkpoint_evals),
+  };
+  return fields;
+}
+
+nlohmann::json to_json(const TrainConfig& c) {
+  nlohmann::json j = nlohmann::json::object();
+  for (const ConfigField& f : config_fields()) {
+    if (f.section.empty())
+      j[f.key] = f.get(c);
+    else
+      j[f.section][f.key] = f.get(c);
+  }
+  return j;
+}
+
 void from_json(const nlohmann::json& j, TrainConfig& c) {
-  const nlohmann::json ref = to_json(TrainConfig{});
-  check_keys(j, ref, "");
-  if (j.contains("ppo")) {
-    const auto& p = j["ppo"];
-    check_keys(p, ref["ppo"], "ppo.");
-    PpoConfig& o = c.ppo;
-    take(p, "ppo.", "num_envs", o.num_envs), take(p, "ppo.", "rollout_steps", o.rollout_steps);
-    take(p, "ppo.", "minibatches", o.minibatches), take(p, "ppo.", "epochs", o.epochs);
-    take(p, "ppo.", "lr", o.lr), take(p, "ppo.", "anneal_lr", o.anneal_lr);
-    take(p, "ppo.", "gamma", o.gamma), take(p, "ppo.", "gae_lambda", o.gae_lambda);
-    take(p, "ppo.", "clip", o.clip), take(p, "ppo.", "clip_value", o.clip_value);
-    take(p, "ppo.", "ent_coef", o.ent_coef), take(p, "ppo.", "vf_coef", o.vf_coef);
-    take(p, "ppo.", "max_grad_norm", o.max_grad_norm), take(p, "ppo.", "norm_adv", o.norm_adv);
-    take(p, "ppo.", "norm_obs", o.norm_obs), take(p, "ppo.", "obs_clip", o.obs_clip);
-    take(p, "ppo.", "hidden", o.hidden), take(p, "ppo.", "chunk_rows", o.chunk_rows);
+  if (!j.is_object()) throw UsageError("config file: the train config must be a JSON object");
+  auto known = [](const std::string& section, const std::string& key) {
+    for (const ConfigField& f : config_fields())
+      if (f.section == section && f.key == key) return true;
+    return false;
+  };
+  auto is_section = [](const std::string& key) {
+    for (const ConfigField& f : config_fields())
+      if (f.section == key) return true;
+    return false;
+  };
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    if (is_section(it.key())) {
+      if (!it.value().is_object())
+        throw UsageError("config file: " + it.key() + ". must be a JSON object");
+      for (auto jt = it.value().begin(); jt != it.value().end(); ++jt)
+        if (!known(it.key(), jt.key()))
+          throw UsageError("config file: unknown key '" + it.key() + "." + jt.key() + "'");
+    } else if (!known("", it.key())) {
+      throw UsageError("config file: unknown key '" + it.key() + "'");
+    }
   }
-  if (j.contains("intrinsic")) {
-    const auto& p = j["intrinsic"];
-    check_keys(p, ref["intrinsic"], "intrinsic.");
-    IntrinsicConfig& o = c.intrinsic;
-    take(p, "intrinsic.", "method", o.method), take(p, "intrinsic.", "lambda_ige", o.lambda_ige);
-    take(p, "intrinsic.", "lambda_count", o.lambda_count);
-    take(p, "intrinsic.", "lambda_icm", o.lambda_icm);
-    take(p, "intrinsic.", "lambda_rnd", o.lambda_rnd);
-    take(p, "intrinsic.", "decay_fraction", o.decay_fraction);
-    take(p, "intrinsic.", "icm_beta", o.icm_beta);
-    take(p, "intrinsic.", "intrinsic_lr", o.intrinsic_lr);
-    take(p, "intrinsic.", "feature_dim", o.feature_dim);
+  for (const ConfigField& f : config_fields()) {
+    const nlohmann::json* v = nullptr;
+    if (f.section.empty()) {
+      if (j.contains(f.key)) v = &j.at(f.key);
+    } else if (j.contains(f.section) && j.at(f.section).contains(f.key)) {
+      v = &j.at(f.section).at(f.key);
+    }
+    if (!v) continue;
+    try {
+      f.set(c, *v);
+    } catch (const nlohmann::json::exception&) {
+      throw UsageError("config file: " + (f.section.empty() ? "" : f.section + ".") + f.key +
+                       " has the wrong type");
+    }
   }
-  if (j.contains("llm")) {
-    const auto& p = j["llm"];
-    check_keys(p, ref["llm"], "llm.");
-    LlmConfig& o = c.llm;
-    take(p, "llm.", "backend", o.backend), take(p, "llm.", "error_rate", o.error_rate);
-    take(p, "llm.", "url", o.url), take(p, "llm.", "model", o.model);
-    take(p, "llm.", "timeout_s", o.timeout_s), take(p, "llm.", "retries", o.retries);
-    take(p, "llm.", "max_in_flight", o.max_in_flight), take(p, "llm.", "backoff_s", o.backoff_s),
-        take(p, "llm.", "cot", o.cot);
-    take(p, "llm.", "dictionary", o.dictionary);
-  }
-  take(j, "", "env_steps", c.env_steps), take(j, "", "seed", c.seed);
-  take(j, "", "threads", c.threads), take(j, "", "eval_envs", c.eval_envs);
-  take(j, "", "evals", c.evals), take(j, "", "checkpoint_evals", c.checkpoint_evals);
 }
 
 void validate(const TrainConfig& c) {

@@ -4,6 +4,7 @@
 /// (in that order). `to_json` is what DIR/config.json
 /// holds, and `from_json` reads the same keys back.
 #include <cstdint>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -71,6 +72,18 @@ struct TrainConfig {
   int evals = 20;            ///< evaluations over the run (metrics.csv rows)
   int checkpoint_evals = 1;  ///< write a checkpoint every this many evaluations
 };
+
+/// One field of TrainConfig, declared once (config.cpp's table): its place in DIR/config.json's
+/// "train" object (`section`.`key`; section "" for the top level), its `ige train` flag without
+/// dashes ("" when only a config file sets it) and the flag's help. to_json, from_json, the
+/// flags with their help and defaults, and resolving given flags all come from this list.
+struct ConfigField {
+  std::string section, key, flag, help;
+  std::function<nlohmann::json(const TrainConfig&)> get;
+  /// Sets the field from a JSON value of its type; throws nlohmann::json::exception otherwise.
+  std::function<void(TrainConfig&, const nlohmann::json&)> set;
+};
+const std::vector<ConfigField>& config_fields();
 
 nlohmann::json to_json(const TrainConfig& c);
 /// Reads any subset of to_json's keys; throws UsageError naming an unknown key or bad value.

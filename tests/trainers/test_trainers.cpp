@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <set>
 
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
@@ -360,6 +361,48 @@ TEST_CASE("config: JSON round trip, unknown keys and bad values are rejected") {
   bad = TrainConfig{};
   bad.env_steps = 0;
   CHECK_THROWS_AS(validate(bad), UsageError);
+}
+
+TEST_CASE("config: every field declared once; each round-trips through JSON on its own") {
+  std::set<std::string> paths, flags;
+  const TrainConfig base;
+  const nlohmann::json j = to_json(base);
+  size_t leaves = 0;
+  for (auto it = j.begin(); it != j.end(); ++it) leaves += it->is_object() ? it->size() : 1;
+  CHECK(leaves == config_fields().size());  // to_json writes exactly the table
+  for (const ConfigField& f : config_fields()) {
+    CAPTURE(f.key);
+    CHECK(paths.insert(f.section + "." + f.key).second);
+    if (!f.flag.empty()) {
+      CHECK(flags.insert(f.flag).second);
+      CHECK_FALSE(f.help.empty());
+    }
+    // Change this one field (a value of its own type, unlike the default), write, read back.
+    nlohmann::json v = f.get(base);
+    if (v.is_boolean())
+      v = !v.get<bool>();
+    else if (v.is_number_float())
+      v = v.get<double>() + 0.25;
+    else if (v.is_number_integer())
+      v = v.get<int64_t>() + 3;
+    else if (v.is_string())
+      v = v.get<std::string>() + "x";
+    else if (v.is_array())
+      v = std::vector<int>{7, 5};
+    TrainConfig c;
+    f.set(c, v);
+    CHECK(f.get(c) == v);
+    TrainConfig d;
+    from_json(to_json(c), d);
+    CHECK(f.get(d) == v);
+    CHECK(to_json(d) == to_json(c));
+    // A value of the wrong type is refused, naming the key.
+    nlohmann::json wrong = nlohmann::json::object();
+    (f.section.empty() ? wrong[f.key] : wrong[f.section][f.key]) =
+        v.is_string() ? nlohmann::json(3) : nlohmann::json("three");
+    TrainConfig e;
+    CHECK_THROWS_WITH_AS(from_json(wrong, e), doctest::Contains(f.key.c_str()), UsageError);
+  }
 }
 
 TEST_CASE("IGE-LLM bonus is D(s_t, a_t) for the action taken in the state it was taken in") {
