@@ -17,8 +17,16 @@ struct ShapeInstance {
     kCapsule,   ///< size[0] = radius, size[2] = half length of the axis (local z)
     kCylinder,  ///< size[0] = radius, size[2] = half height (local z)
   };
-  /// What the shape is, for colours and id images.
-  enum class Category : uint8_t { kScenery, kTable, kRobot, kObjectOfInterest, kAgent, kGoal, kTrap, kCell };
+  /// The shape's role, in no scene's words: what a camera frames and vision tracks.
+  enum class Category : uint8_t {
+    kScenery,     ///< background: walls, machines, the floor
+    kSupport,     ///< what the task stands on (a table)
+    kActor,       ///< what the policy moves (a robot's links, a grid agent)
+    kTaskObject,  ///< what the task is about (vision tracks these: ROMAN's objects of interest)
+    kGoal,        ///< where the task ends well
+    kHazard,      ///< where it ends badly (a grid's traps)
+    kGridCell,    ///< a cell of a grid world (the renderer frames grids from above)
+  };
   Kind kind = Kind::kBox;
   Category category = Category::kScenery;
   uint16_t object = 0;           ///< id of the object this shape belongs to (unique in its env)

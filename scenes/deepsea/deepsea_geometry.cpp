@@ -77,8 +77,8 @@ class DeepSeaGeometry final : public SceneGeometry {
                                                          : kOpenRgb;
         ShapeInstance::Category cat = run.kind == CellKind::kGoal ? ShapeInstance::Category::kGoal
                                       : run.kind == CellKind::kTrap
-                                          ? ShapeInstance::Category::kTrap
-                                          : ShapeInstance::Category::kCell;
+                                          ? ShapeInstance::Category::kHazard
+                                          : ShapeInstance::Category::kGridCell;
         uint16_t obj = run.kind == CellKind::kGoal   ? kGoal
                        : run.kind == CellKind::kTrap ? kTraps
                                                      : kCells;
@@ -102,7 +102,7 @@ class DeepSeaGeometry final : public SceneGeometry {
     const float half = n >= kBigAgentSize ? 2.0f : 0.5f;
     const float cx = static_cast<float>(p.col) + 0.5f, cy = fn - static_cast<float>(row) - 0.5f;
     ShapeInstance agent = flat_box(cx - half, cy - half, cx + half, cy + half, 0.05f,
-                                   ShapeInstance::Category::kAgent, kAgent, kAgentRgb);
+                                   ShapeInstance::Category::kActor, kAgent, kAgentRgb);
     agent.dynamic = true;
     out.push_back(agent);
   }

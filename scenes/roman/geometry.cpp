@@ -10,16 +10,16 @@ namespace {
 ShapeInstance::Category category(uint16_t obj) {
   switch (obj) {
     case kObjRobot:
-      return ShapeInstance::Category::kRobot;
+      return ShapeInstance::Category::kActor;
     case kObjTable:
-      return ShapeInstance::Category::kTable;
+      return ShapeInstance::Category::kSupport;
     case kObjVial:
     case kObjRack:
     case kObjDrawerHandle:
     case kObjBoxCover:
     case kObjDoorHandle:
     case kObjButton:
-      return ShapeInstance::Category::kObjectOfInterest;
+      return ShapeInstance::Category::kTaskObject;
     case kObjConveyor:
       return ShapeInstance::Category::kGoal;
     default:

@@ -109,8 +109,8 @@ Camera frame_bounds(const Bounds& b, const float from_dir[3], float fov_y_deg, f
 View default_view(std::span<const ShapeInstance> shapes, float aspect) {
   using Cat = ShapeInstance::Category;
   View v;
-  const Cat cells[] = {Cat::kCell};
-  const Cat grid[] = {Cat::kCell, Cat::kTrap, Cat::kGoal};
+  const Cat cells[] = {Cat::kGridCell};
+  const Cat grid[] = {Cat::kGridCell, Cat::kHazard, Cat::kGoal};
   Bounds g = bounds_of(shapes, grid);
   if (!bounds_of(shapes, cells).empty) {
     Bounds all = bounds_of(shapes);
@@ -119,7 +119,7 @@ View default_view(std::span<const ShapeInstance> shapes, float aspect) {
     v.lighting.key_dir[0] = 0, v.lighting.key_dir[1] = 0, v.lighting.key_dir[2] = 1;
     return v;
   }
-  const Cat workspace[] = {Cat::kRobot, Cat::kObjectOfInterest, Cat::kGoal};
+  const Cat workspace[] = {Cat::kActor, Cat::kTaskObject, Cat::kGoal};
   Bounds w = bounds_of(shapes, workspace);
   if (w.empty) w = bounds_of(shapes);
   if (w.empty) return v;  // nothing to frame: the default camera
@@ -127,8 +127,8 @@ View default_view(std::span<const ShapeInstance> shapes, float aspect) {
   // it works on stay in view instead of hiding behind the workspace's furniture.
   const float from[3] = {-1.0f, -1.2f, 1.5f};
   v.camera = frame_bounds(w, from, 45.0f, aspect);
-  // The floor: 0.75 m (a lab bench's height) under the lowest shape, 12 m square, blue-grey. The far
-  // plane moves back to take it in (depth precision is ample at these distances).
+  // The floor: 0.75 m (a lab bench's height) under the lowest shape, 12 m square, blue-grey. The
+  // far plane moves back to take it in (depth precision is ample at these distances).
   Bounds all = bounds_of(shapes);
   ShapeInstance floor;
   floor.kind = ShapeInstance::Kind::kBox;

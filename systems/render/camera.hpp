@@ -58,11 +58,12 @@ struct View {
 };
 
 /// The default view of a scene from its shapes alone (no scene code needed):
-///  - a grid world (there are kCell shapes): straight down on the bounds of the kCell, kTrap and
-///    kGoal shapes, filling the frame, lit from the eye so every cell shows exactly its colour;
-///  - otherwise: a perspective view from the behind-left of the robot, above, of the workspace
-///  (table, robot,
-///    objects of interest and goals; every shape when there are none of those), all in frame.
+///  - a grid world (there are kGridCell shapes): straight down on the bounds of the kGridCell,
+///    kHazard and kGoal shapes, filling the frame, lit from the eye so every cell shows exactly
+///    its colour;
+///  - otherwise: a perspective view from the behind-left of the actor, above, of the workspace
+///    (kActor, kTaskObject and kGoal shapes; every shape when there are none of those), all in
+///    frame.
 View default_view(std::span<const ShapeInstance> shapes, float aspect);
 
 /// The column-major 4x4 view-projection matrix of `c` for an image of aspect width / height.

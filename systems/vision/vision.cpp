@@ -289,7 +289,7 @@ VisionSystem::VisionSystem(const SceneGeometry& geometry, int num_envs, VisionCo
   geometry_.shapes(0, shapes);
   if (cfg_.tracked.empty()) {
     for (const auto& s : shapes)
-      if (s.category == ShapeInstance::Category::kObjectOfInterest &&
+      if (s.category == ShapeInstance::Category::kTaskObject &&
           std::find(tracked_.begin(), tracked_.end(), s.object) == tracked_.end())
         tracked_.push_back(s.object);
     std::sort(tracked_.begin(), tracked_.end());

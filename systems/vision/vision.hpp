@@ -60,7 +60,7 @@ struct VisionConfig {
   /// Standard deviation of the Gaussian noise on every perceived position, centimetres, [0, 2].
   double noise_cm = 0.0;
   /// Objects whose visibility and position are computed (names from object_names()). Empty: every
-  /// object that has a shape of category kObjectOfInterest in env 0.
+  /// object that has a shape of category kTaskObject in env 0.
   std::vector<std::string> tracked;
   /// Where an object's perceived position is taken: `offset` (metres) in the frame of the
   /// object's first shape, so a body-fixed point such as a handle's grip or a button's top can be

@@ -306,6 +306,6 @@ TEST_CASE("geometry lists every shape with the object names vision and render ne
   CHECK(a.size() == b.size());
   CHECK(a.size() > 40);
   bool robot = false;
-  for (const auto& s : a) robot |= s.category == ShapeInstance::Category::kRobot;
+  for (const auto& s : a) robot |= s.category == ShapeInstance::Category::kActor;
   CHECK(robot);
 }

@@ -79,26 +79,26 @@ std::vector<ShapeInstance> synthetic_lab(float arm_angle) {
   using K = ShapeInstance::Kind;
   std::vector<ShapeInstance> v;
   v.push_back(
-      shape(K::kBox, Cat::kTable, {0.6f, 0.4f, 0.02f}, {0.5f, 0, 0.40f}, {0.55f, 0.38f, 0.2f}));
+      shape(K::kBox, Cat::kSupport, {0.6f, 0.4f, 0.02f}, {0.5f, 0, 0.40f}, {0.55f, 0.38f, 0.2f}));
   for (float x : {0.0f, 1.0f})
     for (float y : {-0.35f, 0.35f})
       v.push_back(
-          shape(K::kCylinder, Cat::kTable, {0.02f, 0, 0.19f}, {x, y, 0.19f}, {0.4f, 0.3f, 0.2f}));
+          shape(K::kCylinder, Cat::kSupport, {0.02f, 0, 0.19f}, {x, y, 0.19f}, {0.4f, 0.3f, 0.2f}));
   v.push_back(
-      shape(K::kCylinder, Cat::kRobot, {0.08f, 0, 0.1f}, {0, 0, 0.52f}, {0.92f, 0.92f, 0.95f}));
+      shape(K::kCylinder, Cat::kActor, {0.08f, 0, 0.1f}, {0, 0, 0.52f}, {0.92f, 0.92f, 0.95f}));
   float c = std::cos(0.5f * arm_angle), s = std::sin(0.5f * arm_angle);
   // Upper arm tilted about y by arm_angle, forearm level.
-  v.push_back(shape(K::kCapsule, Cat::kRobot, {0.05f, 0, 0.2f},
+  v.push_back(shape(K::kCapsule, Cat::kActor, {0.05f, 0, 0.2f},
                     {0.2f * std::sin(arm_angle), 0, 0.62f + 0.2f * std::cos(arm_angle)},
                     {0.92f, 0.92f, 0.95f}, {0, s, 0, c}));
-  v.push_back(shape(K::kCapsule, Cat::kRobot, {0.045f, 0, 0.2f},
+  v.push_back(shape(K::kCapsule, Cat::kActor, {0.045f, 0, 0.2f},
                     {0.4f * std::sin(arm_angle) + 0.2f, 0, 0.62f + 0.4f * std::cos(arm_angle)},
                     {0.2f, 0.2f, 0.22f}, {0, 0.7071f, 0, 0.7071f}));
-  v.push_back(shape(K::kBox, Cat::kObjectOfInterest, {0.1f, 0.08f, 0.06f}, {0.7f, 0.2f, 0.48f},
+  v.push_back(shape(K::kBox, Cat::kTaskObject, {0.1f, 0.08f, 0.06f}, {0.7f, 0.2f, 0.48f},
                     {0.1f, 0.4f, 0.9f}));
-  v.push_back(shape(K::kSphere, Cat::kObjectOfInterest, {0.05f, 0, 0}, {0.8f, -0.2f, 0.47f},
-                    {0.9f, 0.2f, 0.1f}));
-  v.push_back(shape(K::kCylinder, Cat::kObjectOfInterest, {0.015f, 0, 0.05f}, {0.6f, -0.1f, 0.47f},
+  v.push_back(
+      shape(K::kSphere, Cat::kTaskObject, {0.05f, 0, 0}, {0.8f, -0.2f, 0.47f}, {0.9f, 0.2f, 0.1f}));
+  v.push_back(shape(K::kCylinder, Cat::kTaskObject, {0.015f, 0, 0.05f}, {0.6f, -0.1f, 0.47f},
                     {0.1f, 0.8f, 0.3f}));
   return v;
 }
@@ -265,7 +265,7 @@ TEST_CASE("a capsule is drawn with round ends") {
   Renderer r(64, 64);
   r.set_background(0, 0, 0);
   // A capsule along x (local z rotated onto x): radius 0.2, half length 0.5, seen from above.
-  auto cap = shape(ShapeInstance::Kind::kCapsule, Cat::kRobot, {0.2f, 0, 0.5f}, {0, 0, 0},
+  auto cap = shape(ShapeInstance::Kind::kCapsule, Cat::kActor, {0.2f, 0, 0.5f}, {0, 0, 0},
                    {1, 1, 1}, {0, 0.7071068f, 0, 0.7071068f});
   std::vector<ShapeInstance> v{cap};
   r.draw(v, render::top_down(-1, -1, 1, 1));
@@ -374,7 +374,7 @@ TEST_CASE("a real ROMAN frame: the default view shows table, robot and objects, 
     });
   };
   size_t covered = count([](Rgb p) { return p[0] + p[1] + p[2] > 0; });
-  size_t table = shows(Cat::kTable), robot = shows(Cat::kRobot);
+  size_t table = shows(Cat::kSupport), robot = shows(Cat::kActor);
   CAPTURE(covered);
   CAPTURE(table);
   CAPTURE(robot);

@@ -38,13 +38,13 @@ ShapeInstance shape(Kind k, Cat c, uint16_t obj, Eigen::Vector3f size, Eigen::Ve
 std::vector<ShapeInstance> base_scene() {
   std::vector<ShapeInstance> v;
   v.push_back(shape(Kind::kBox, Cat::kScenery, kWall, {0.1f, 0.6f, 0.6f}, {0, 0.8f, 0}));
-  v.push_back(shape(Kind::kSphere, Cat::kObjectOfInterest, kHidden, {0.2f, 0, 0}, {1, 0.8f, 0},
+  v.push_back(shape(Kind::kSphere, Cat::kTaskObject, kHidden, {0.2f, 0, 0}, {1, 0.8f, 0},
                     Eigen::Quaternionf::Identity(), true));
-  v.push_back(shape(Kind::kSphere, Cat::kObjectOfInterest, kBall, {0.3f, 0, 0}, {0, -0.8f, 0},
+  v.push_back(shape(Kind::kSphere, Cat::kTaskObject, kBall, {0.3f, 0, 0}, {0, -0.8f, 0},
                     Eigen::Quaternionf::Identity(), true));
-  v.push_back(
-      shape(Kind::kBox, Cat::kObjectOfInterest, kCube, {0.25f, 0.25f, 0.25f}, {0, -0.8f, 1.0f},
-            Eigen::Quaternionf(Eigen::AngleAxisf(0.5235988f, Eigen::Vector3f::UnitZ())), true));
+  v.push_back(shape(Kind::kBox, Cat::kTaskObject, kCube, {0.25f, 0.25f, 0.25f}, {0, -0.8f, 1.0f},
+                    Eigen::Quaternionf(Eigen::AngleAxisf(0.5235988f, Eigen::Vector3f::UnitZ())),
+                    true));
   const float h = 0.3f, t = 0.02f;  // crate half size and wall half thickness
   const Eigen::Vector3f c(0, 0.2f, -1.2f);
   for (int axis = 0; axis < 3; ++axis)
@@ -53,13 +53,13 @@ std::vector<ShapeInstance> base_scene() {
       size[axis] = t, off[axis] = static_cast<float>(sgn) * (h - t);
       v.push_back(shape(Kind::kBox, Cat::kScenery, kCrate, size, c + off));
     }
-  v.push_back(shape(Kind::kSphere, Cat::kObjectOfInterest, kInside, {0.1f, 0, 0}, c,
+  v.push_back(shape(Kind::kSphere, Cat::kTaskObject, kInside, {0.1f, 0, 0}, c,
                     Eigen::Quaternionf::Identity(), true));
-  v.push_back(
-      shape(Kind::kCapsule, Cat::kObjectOfInterest, kRod, {0.1f, 0, 0.4f}, {0.2f, 1.6f, -1.0f},
-            Eigen::Quaternionf(Eigen::AngleAxisf(1.5707963f, Eigen::Vector3f::UnitX())), true));
-  v.push_back(shape(Kind::kCylinder, Cat::kObjectOfInterest, kCan, {0.2f, 0, 0.3f},
-                    {0.1f, -2.0f, -1.0f}, Eigen::Quaternionf::Identity(), true));
+  v.push_back(shape(Kind::kCapsule, Cat::kTaskObject, kRod, {0.1f, 0, 0.4f}, {0.2f, 1.6f, -1.0f},
+                    Eigen::Quaternionf(Eigen::AngleAxisf(1.5707963f, Eigen::Vector3f::UnitX())),
+                    true));
+  v.push_back(shape(Kind::kCylinder, Cat::kTaskObject, kCan, {0.2f, 0, 0.3f}, {0.1f, -2.0f, -1.0f},
+                    Eigen::Quaternionf::Identity(), true));
   return v;
 }
 

@@ -21,7 +21,7 @@ class WithoutRobot : public ige::SceneGeometry {
   void shapes(int env, std::vector<ige::ShapeInstance>& out) const override {
     base_.shapes(env, out);
     std::erase_if(out, [](const ige::ShapeInstance& s) {
-      return s.category == ige::ShapeInstance::Category::kRobot;
+      return s.category == ige::ShapeInstance::Category::kActor;
     });
   }
   std::vector<std::string> object_names() const override { return base_.object_names(); }
