@@ -22,7 +22,7 @@ struct ShapeInstance {
     kScenery,     ///< background: walls, machines, the floor
     kSupport,     ///< what the task stands on (a table)
     kActor,       ///< what the policy moves (a robot's links, a grid agent)
-    kTaskObject,  ///< what the task is about (vision tracks these: ROMAN's objects of interest)
+    kTaskObject,  ///< what the task is about (vision tracks these)
     kGoal,        ///< where the task ends well
     kHazard,      ///< where it ends badly (a grid's traps)
     kGridCell,    ///< a cell of a grid world (the renderer frames grids from above)
@@ -30,7 +30,7 @@ struct ShapeInstance {
   Kind kind = Kind::kBox;
   Category category = Category::kScenery;
   uint16_t object = 0;           ///< id of the object this shape belongs to (unique in its env)
-  bool dynamic = false;          ///< moves during an episode (robot links, vial, drawer ...)
+  bool dynamic = false;          ///< moves during an episode
   float size[3] = {0, 0, 0};     ///< metres; see Kind
   float pos[3] = {0, 0, 0};      ///< world position, metres
   float quat[4] = {0, 0, 0, 1};  ///< world orientation, unit quaternion (x, y, z, w)
@@ -42,7 +42,7 @@ class SceneGeometry {
   virtual ~SceneGeometry() = default;
   /// Every shape of env `env` in world coordinates, static ones included, in a stable order.
   virtual void shapes(int env, std::vector<ShapeInstance>& out) const = 0;
-  /// Names of the object ids (index = ShapeInstance::object), e.g. "vial", "drawer_handle".
+  /// Names of the object ids (index = ShapeInstance::object).
   virtual std::vector<std::string> object_names() const = 0;
 };
 
