@@ -56,6 +56,9 @@ struct RuleAnswer {
   std::vector<float> ratings;
   std::string reasoning;
   std::string error;
+  /// Actions (indices into the ones asked) a language model could plausibly rate best here by
+  /// mistake: the llm-like error model picks among them.
+  std::vector<int> plausible_wrong;
 };
 /// A task's own knowledge of good play, as the rules backend asks for it: the state as phi(s)
 /// text (the scene's state_text) and the action names to rate.

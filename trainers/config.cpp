@@ -85,7 +85,15 @@ const std::vector<ConfigField>& config_fields() {
             "(OpenAI-compatible endpoint), replay (the dictionary alone)",
             &C::llm, &L::backend),
       field("llm", "error_rate", "llm-error-rate",
-            "rules: share of states the rater answers wrongly (seeded)", &C::llm, &L::error_rate),
+            "rules: share of states the rater answers wrongly (seeded per state)", &C::llm,
+            &L::error_rate),
+      field("llm", "error_model", "llm-error-model",
+            "rules: llm-like (a wrong answer rates a plausible wrong action best: DeepSea's other "
+            "move, ROMAN's later or visible skill) or flip (every rating r -> 1 - r)",
+            &C::llm, &L::error_model),
+      field("llm", "jitter", "llm-jitter",
+            "rules: std of the Gaussian noise on every rating (seeded per state)", &C::llm,
+            &L::jitter),
       field("llm", "url", "llm-url", "openai: base URL; posts to BASE/chat/completions", &C::llm,
             &L::url),
       field("llm", "model", "llm-model", "openai: model name", &C::llm, &L::model),
@@ -194,6 +202,11 @@ void validate(const TrainConfig& c) {
   if (c.evals < 1) throw UsageError("--evals: must be >= 1");
   if (!(c.llm.error_rate >= 0 && c.llm.error_rate <= 1))
     throw UsageError("--llm-error-rate: must be in [0, 1]");
+  if (c.llm.error_model != "llm-like" && c.llm.error_model != "flip")
+    throw UsageError("--llm-error-model: unknown model '" + c.llm.error_model +
+                     "'; allowed: llm-like, flip");
+  if (!(c.llm.jitter >= 0 && c.llm.jitter <= 1))
+    throw UsageError("--llm-jitter: must be in [0, 1]");
   if (c.llm.backend != "rules" && c.llm.backend != "openai" && c.llm.backend != "replay")
     throw UsageError("--llm: unknown backend '" + c.llm.backend +
                      "'; allowed: rules, openai, replay");

@@ -49,9 +49,11 @@ struct IntrinsicConfig {
 
 /// The LLM side of IGE-LLM and of the LLM policies.
 struct LlmConfig {
-  std::string backend = "rules";  ///< rules, openai, replay
-  double error_rate = 0;          ///< rules: share of states answered wrongly
-  std::string url;                ///< openai: base URL
+  std::string backend = "rules";         ///< rules, openai, replay
+  double error_rate = 0;                 ///< rules: share of states answered wrongly
+  std::string error_model = "llm-like";  ///< rules: llm-like or flip (systems/llm RuleErrors)
+  double jitter = 0;                     ///< rules: std of the noise on every rating
+  std::string url;                       ///< openai: base URL
   std::string model = "gpt-4";
   double timeout_s = 30;
   int retries = 5;

@@ -12,7 +12,11 @@ std::unique_ptr<llm::RatingService> make_rating_service(const LlmConfig& c, cons
                                                         uint64_t seed) {
   std::unique_ptr<llm::Rater> rater;
   if (c.backend == "rules") {
-    rater = llm::make_rules_rater(task.rules, c.error_rate, seed);
+    llm::RuleErrors e;
+    e.model = c.error_model;
+    e.rate = c.error_rate;
+    e.jitter = c.jitter;
+    rater = llm::make_rules_rater(task.rules, e, seed);
   } else if (c.backend == "openai") {
     llm::OpenAiOptions o;
     o.base_url = c.url;

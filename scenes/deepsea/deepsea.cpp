@@ -109,12 +109,16 @@ RuleAnswer rate_state(const std::string& state, const std::vector<std::string>& 
     a.reasoning = "The goal can no longer be reached from here.";
   }
   for (const auto& name : actions) {
-    if (name == "down-right" || name == "right")
+    const int j = static_cast<int>(a.ratings.size());
+    if (name == "down-right" || name == "right") {
       a.ratings.push_back(right);
-    else if (name == "down" || name == "left")
+      if (cols > rows) a.plausible_wrong.push_back(j);  // off the path: "I can still make it"
+    } else if (name == "down" || name == "left") {
       a.ratings.push_back(stay);
-    else
+      if (cols > 0 && cols <= rows) a.plausible_wrong.push_back(j);  // on it: "down is safe"
+    } else {
       a.error = "unknown DeepSea action '" + name + "'";
+    }
   }
   return a;
 }

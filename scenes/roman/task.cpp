@@ -230,11 +230,24 @@ TaskRules task_rules(int case_id) {
       a.reasoning = std::string("The first unfinished sub-task is ") + oi_name(next) +
                     ", which the " + skill_name(next) + " skill does.";
     }
+    // Plausible mistakes: the skill of a later sub-task, or one whose object the camera shows.
+    static const char* kSkillObject[kNumSkills] = {
+        "drawer_handle", "box_cover", "door_handle", "rack", "vial", "rack", "button"};
+    const size_t vis = state.find("visible=");
+    const std::string shown = vis == std::string::npos
+                                  ? ""
+                                  : state.substr(vis + 8, state.find_first_of(". ", vis) - vis - 8);
+    auto visible = [&](const char* obj) {
+      const std::string list = "," + shown + ",";
+      return list.find(std::string(",") + obj + ",") != std::string::npos;
+    };
     for (const auto& name : actions) {
       int k = -1;
       for (int j = 0; j < kNumSkills; ++j)
         if (name == skill_name(j)) k = j;
       if (k < 0) a.error = "unknown ROMAN skill '" + name + "'";
+      if (k >= 0 && k != next && (k > next || visible(kSkillObject[k])))
+        a.plausible_wrong.push_back(static_cast<int>(a.ratings.size()));
       a.ratings.push_back(k == next ? 1.0f : 0.0f);
     }
     return a;

@@ -42,17 +42,29 @@ class Rater {
                     std::span<RateReply> out, const ReplyCallback& on_reply = {}) = 0;
 };
 
+/// How the rules rater errs, to model an LLM's inaccuracy. Every draw comes from a stream seeded
+/// by (seed, prompt), so a state is always answered the same way and a dictionary stays one
+/// consistent opinion, whatever the order of the queries.
+struct RuleErrors {
+  /// "llm-like": in a share `rate` of states one of the task's plausible wrong actions
+  /// (RuleAnswer::plausible_wrong) is rated 1 and the actions rated best take its old rating;
+  /// "flip": in a share `rate` of states every rating r becomes 1 - r (a stress test).
+  std::string model = "llm-like";
+  double rate = 0;
+  double jitter = 0;  ///< std of Gaussian noise on every rating, clamped to [0, 1]
+};
+
 /// The offline rater: reads phi(s) and the action names back out of the prompt text and answers
 /// from the task's own rules (TaskInfo::rules, the scene's knowledge of good play: an oracle-like
-/// upper bound, not a language model) in exactly the reply format an LLM is asked for. With
-/// probability `error_rate` (decided by a hash of `seed` and the prompt, so it is the same
-/// whatever the order) it answers a state wrongly (every rating r becomes 1 - r), to model LLM
-/// inaccuracy. A task without rules gets replies that say so (each a failed rating).
-std::unique_ptr<Rater> make_rules_rater(TaskRules rules, double error_rate, uint64_t seed);
+/// upper bound, not a language model) in exactly the reply format an LLM is asked for, with the
+/// errors of `errors`. A task without rules gets replies that say so (each a failed rating).
+std::unique_ptr<Rater> make_rules_rater(TaskRules rules, const RuleErrors& errors, uint64_t seed);
+/// The same with `flip` errors at `flip_rate`.
+std::unique_ptr<Rater> make_rules_rater(TaskRules rules, double flip_rate, uint64_t seed);
 
 /// The rules rater's raw reply text for one prompt (what rate() parses); for tests.
-std::string rules_reply_text(const RateRequest& request, const TaskRules& rules, double error_rate,
-                             uint64_t seed);
+std::string rules_reply_text(const RateRequest& request, const TaskRules& rules,
+                             const RuleErrors& errors, uint64_t seed);
 
 struct OpenAiOptions {
   std::string base_url;       ///< posts to BASE/chat/completions

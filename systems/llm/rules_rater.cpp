@@ -38,8 +38,8 @@ std::string fmt(float x) {
 
 class RulesRater final : public Rater {
  public:
-  RulesRater(TaskRules rules, double error_rate, uint64_t seed)
-      : rules_(std::move(rules)), error_rate_(error_rate), seed_(seed) {}
+  RulesRater(TaskRules rules, RuleErrors errors, uint64_t seed)
+      : rules_(std::move(rules)), errors_(std::move(errors)), seed_(seed) {}
   std::string backend() const override { return "rules"; }
   std::string model() const override { return "rules-v1"; }
   void rate(std::span<const RateRequest> requests, const std::vector<std::string>& actions,
@@ -47,7 +47,7 @@ class RulesRater final : public Rater {
     for (size_t i = 0; i < requests.size(); ++i) {
       RateReply& r = out[i];
       r.attempts = 1;
-      r.text = rules_reply_text(requests[i], rules_, error_rate_, seed_);
+      r.text = rules_reply_text(requests[i], rules_, errors_, seed_);
       ParsedReply p = parse_reply(r.text, actions);
       r.ok = p.ok;
       r.ratings = std::move(p.ratings);
@@ -58,14 +58,14 @@ class RulesRater final : public Rater {
 
  private:
   TaskRules rules_;
-  double error_rate_;
+  RuleErrors errors_;
   uint64_t seed_;
 };
 
 }  // namespace
 
-std::string rules_reply_text(const RateRequest& request, const TaskRules& rules, double error_rate,
-                             uint64_t seed) {
+std::string rules_reply_text(const RateRequest& request, const TaskRules& rules,
+                             const RuleErrors& errors, uint64_t seed) {
   const std::string& prompt = request.user;
   std::string state = between(prompt, kStateBegin, kStateEnd);
   std::vector<std::string> actions = listed_actions(prompt);
@@ -78,10 +78,23 @@ std::string rules_reply_text(const RateRequest& request, const TaskRules& rules,
     a.error = "the task's rules rated " + std::to_string(a.ratings.size()) + " of " +
               std::to_string(actions.size()) + " actions";
   if (!a.error.empty()) return "I cannot rate this state: " + a.error + ".";
-  // The modelled inaccuracy: a fixed share of states is answered the wrong way round.
+  // The modelled inaccuracy, drawn from this prompt's own stream.
   Pcg32 rng = Pcg32::from(seed, fnv1a64(prompt));
-  if (error_rate > 0 && rng.uniform_double() < error_rate)
+  const bool wrong = errors.rate > 0 && rng.uniform_double() < errors.rate;
+  if (wrong && errors.model == "flip") {
     for (auto& x : a.ratings) x = 1.0f - x;
+  } else if (wrong && !a.plausible_wrong.empty()) {
+    // A plausible mistake: that action rated 1, the ones rated best take its old rating.
+    const int w = a.plausible_wrong[rng.below(static_cast<uint32_t>(a.plausible_wrong.size()))];
+    const float best = *std::max_element(a.ratings.begin(), a.ratings.end());
+    const float old = a.ratings[static_cast<size_t>(w)];
+    for (auto& x : a.ratings)
+      if (x == best && old < best) x = old;
+    a.ratings[static_cast<size_t>(w)] = 1.0f;
+  }
+  if (errors.jitter > 0)
+    for (auto& x : a.ratings)
+      x = std::clamp(x + static_cast<float>(errors.jitter * rng.normal()), 0.0f, 1.0f);
   std::string json = "{\"ratings\": {";
   for (size_t i = 0; i < actions.size(); ++i)
     json += (i ? ", \"" : "\"") + actions[i] + "\": " + fmt(a.ratings[i]);
@@ -90,8 +103,15 @@ std::string rules_reply_text(const RateRequest& request, const TaskRules& rules,
   return json;
 }
 
-std::unique_ptr<Rater> make_rules_rater(TaskRules rules, double error_rate, uint64_t seed) {
-  return std::make_unique<RulesRater>(std::move(rules), error_rate, seed);
+std::unique_ptr<Rater> make_rules_rater(TaskRules rules, const RuleErrors& errors, uint64_t seed) {
+  return std::make_unique<RulesRater>(std::move(rules), errors, seed);
+}
+
+std::unique_ptr<Rater> make_rules_rater(TaskRules rules, double flip_rate, uint64_t seed) {
+  RuleErrors e;
+  e.model = "flip";
+  e.rate = flip_rate;
+  return make_rules_rater(std::move(rules), e, seed);
 }
 
 }  // namespace ige::llm

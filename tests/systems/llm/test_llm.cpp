@@ -4,6 +4,7 @@
 #include <sqlite3.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <filesystem>
 
 #include "engine/error.hpp"
@@ -218,11 +219,111 @@ TEST_CASE("the rules rater's error rate flips about that share of states, the sa
   for (size_t i = 0; i < req.size(); ++i) {
     REQUIRE(a[i].ok);
     if (a[i].ratings != b[i].ratings) ++flipped;
-    CHECK(rules_reply_text(req[i], t.rules, 0.3, 7) == a[i].text);
+    RuleErrors flip;
+    flip.model = "flip";
+    flip.rate = 0.3;
+    CHECK(rules_reply_text(req[i], t.rules, flip, 7) == a[i].text);
   }
   double share = static_cast<double>(flipped) / static_cast<double>(req.size());
   CHECK(share > 0.25);
   CHECK(share < 0.35);
+}
+
+TEST_CASE("the llm-like error model: a plausible wrong action rated best, fixed per state") {
+  TaskInfo t = deep_task(64);
+  RuleErrors e;
+  e.rate = 0.3;  // model "llm-like" is the default
+  auto rater = make_rules_rater(t.rules, e, 7);
+  auto again = make_rules_rater(t.rules, e, 7);
+  auto other_seed = make_rules_rater(t.rules, e, 8);
+  auto clean = make_rules_rater(t.rules, 0.0, 7);
+  std::vector<RateRequest> req;
+  std::vector<std::pair<int, int>> xy;
+  for (int y = 0; y < 63; ++y)
+    for (int x = 0; x <= y; ++x) {
+      xy.emplace_back(x, y);
+      req.push_back({"", state_prompt(t,
+                                      "Agent position: x=" + std::to_string(x) + ", y=" +
+                                          std::to_string(y) + ". Goal position: x=63, y=63.",
+                                      PromptStyle::kDirect)});
+    }
+  std::vector<RateReply> a(req.size()), b(req.size()), c(req.size()), d(req.size());
+  rater->rate(req, kDeep, a);
+  again->rate(req, kDeep, b);
+  other_seed->rate(req, kDeep, d);
+  clean->rate(req, kDeep, c);
+  int wrong = 0, differ_by_seed = 0;
+  for (size_t i = 0; i < req.size(); ++i) {
+    REQUIRE(a[i].ok);
+    CHECK(a[i].ratings == b[i].ratings);  // one consistent opinion per (seed, state)
+    differ_by_seed += a[i].ratings != d[i].ratings;
+    if (a[i].ratings == c[i].ratings) continue;
+    ++wrong;
+    const bool on_path = xy[i].first == xy[i].second;
+    // On the path: "down" (index 0) rated best instead of down-right; off it (the goal out of
+    // reach, both 0): down-right rated 1 as if the goal could still be reached.
+    if (on_path)
+      CHECK(a[i].ratings == std::vector<float>{1.0f, 0.0f});
+    else
+      CHECK(a[i].ratings == std::vector<float>{0.0f, 1.0f});
+  }
+  const double share = static_cast<double>(wrong) / static_cast<double>(req.size());
+  CHECK(share > 0.25);
+  CHECK(share < 0.35);
+  CHECK(differ_by_seed > 0);
+
+  // ROMAN: with every state wrong, the skill rated best is a later sub-task's, never the right
+  // one, and the right one is rated 0.
+  TaskInfo r = roman_task(7);
+  RuleErrors always;
+  always.rate = 1.0;
+  auto wrong_rater = make_rules_rater(r.rules, always, 3);
+  for (int done = 0; done < 6; ++done) {
+    std::vector<RateRequest> q{{"", state_prompt(r, roman_state(done), PromptStyle::kDirect)}};
+    std::vector<RateReply> rep(1);
+    wrong_rater->rate(q, kRoman, rep);
+    REQUIRE(rep[0].ok);
+    CHECK(rep[0].ratings[static_cast<size_t>(done)] == 0.0f);
+    int best = -1;
+    for (int k = 0; k < 7; ++k)
+      if (rep[0].ratings[static_cast<size_t>(k)] == 1.0f) best = k;
+    CHECK(best > done);
+  }
+}
+
+TEST_CASE("rating jitter: within [0, 1], seeded per state, off by about sigma") {
+  TaskInfo t = deep_task(16);
+  RuleErrors e;
+  e.jitter = 0.1;
+  auto rater = make_rules_rater(t.rules, e, 5), again = make_rules_rater(t.rules, e, 5);
+  auto clean = make_rules_rater(t.rules, 0.0, 5);
+  std::vector<RateRequest> req;
+  for (int y = 0; y < 15; ++y)
+    for (int x = 0; x <= y; ++x)
+      req.push_back({"", state_prompt(t,
+                                      "Agent position: x=" + std::to_string(x) + ", y=" +
+                                          std::to_string(y) + ". Goal position: x=15, y=15.",
+                                      PromptStyle::kDirect)});
+  std::vector<RateReply> a(req.size()), b(req.size()), c(req.size());
+  rater->rate(req, kDeep, a);
+  again->rate(req, kDeep, b);
+  clean->rate(req, kDeep, c);
+  double sq = 0;
+  int n = 0;
+  for (size_t i = 0; i < req.size(); ++i) {
+    REQUIRE(a[i].ok);
+    CHECK(a[i].ratings == b[i].ratings);
+    for (size_t k = 0; k < 2; ++k) {
+      CHECK(a[i].ratings[k] >= 0.0f);
+      CHECK(a[i].ratings[k] <= 1.0f);
+      const double dv = a[i].ratings[k] - c[i].ratings[k];
+      sq += dv * dv;
+      ++n;
+    }
+  }
+  const double rms = std::sqrt(sq / n);  // clamping at 0 and 1 makes it a little under sigma
+  CHECK(rms > 0.04);
+  CHECK(rms < 0.12);
 }
 
 TEST_CASE("dictionary: stores, reloads, counts; rejects out-of-range ratings") {
