@@ -5,6 +5,8 @@
 #include "apps/command.hpp"
 #include "bench/deepsea_bench.hpp"
 #include "engine/error.hpp"
+#include "scenes/deepsea/deepsea.hpp"
+#include "scenes/registry.hpp"
 
 namespace ige::app {
 namespace {
@@ -17,6 +19,7 @@ struct Options {
 
 void run(const Options& o) {
   SceneArgs args = o.scene.args();
+  check_scene_args(deepsea::scene_info(), args);
   deepsea::Config cfg = deepsea::parse_config(args);
   if (cfg.stochastic) throw UsageError("--stochastic: the bench times the deterministic variants");
   if (o.envs < 0 || o.threads < 0 || o.steps < 0)
@@ -59,7 +62,7 @@ BenchRegistrar reg(deepsea::scene_info().name, [](CLI::App& bench) {
       "DeepSea env-steps/s, engine vs a plain-array twin in the same run (ratio = engine / "
       "baseline). Without --envs / --threads: sweeps envs {1, 64, 1024, 4096, 16384} x threads {1, "
       "2}.");
-  o->scene.add_to(cmd);
+  o->scene.add_to(cmd, deepsea::scene_info().name, {"scene"});
   cmd->add_option("--envs", o->envs, "Env instances (default: sweep)");
   cmd->add_option("--threads", o->threads, "Threads (default: sweep 1, 2)");
   cmd->add_option("--steps", o->steps, "Steps per timed run (default: about 5e7 env-steps)");

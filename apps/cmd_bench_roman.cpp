@@ -6,6 +6,8 @@
 #include "apps/command.hpp"
 #include "bench/roman_bench.hpp"
 #include "engine/error.hpp"
+#include "scenes/registry.hpp"
+#include "scenes/roman/roman_env.hpp"
 
 namespace ige::app {
 namespace {
@@ -35,6 +37,7 @@ nlohmann::json mode_json(const bench::RomanBenchResult& r) {
 
 void run(const Options& o) {
   const SceneArgs args = o.scene.args();
+  check_scene_args(roman::scene_info(), args);
   roman::Config cfg = roman::parse_config(args);
   if (o.envs < 0 || o.threads < 0) throw UsageError("--envs and --threads must be positive");
   if (o.decisions < 1) throw UsageError("--decisions must be at least 1");
@@ -94,7 +97,7 @@ BenchRegistrar reg(roman::scene_info().name, [](CLI::App& bench) {
       "Bullet's step), utilisation, raw twin, rays/s and vision_ratio (vs raw Embree), "
       "bytes/env, hash, a profile per system; both arm models side by side unless --arm names "
       "one. Without --envs / --threads: sweeps envs {1, 16, 64, 256} x threads {1, 2}.");
-  o->scene.add_to(cmd, roman::scene_info().name);
+  o->scene.add_to(cmd, roman::scene_info().name, {"scene"});
   cmd->add_option("--envs", o->envs, "Env instances (default: sweep)");
   cmd->add_option("--threads", o->threads, "Threads (default: sweep 1, 2)");
   cmd->add_option("--decisions", o->decisions,

@@ -44,8 +44,13 @@ bool finished(const fs::path& dir, const RunOptions& r) {
   if (s.is_discarded() || c.is_discarded() || !s.value("completed", false)) return false;
   // The thread count is not part of what a run computes (same seed, same numbers with any
   // count): a run finished with another --threads is kept.
-  nlohmann::json had = c.value("train", nlohmann::json()), want = train::to_json(r.config);
-  if (had.is_object()) had.erase("threads");
+  nlohmann::json had, want = train::to_json(r.config);
+  try {
+    had = train::upgrade_run_config(c.value("train", nlohmann::json::object()));
+  } catch (const UsageError&) {
+    return false;  // a config this build cannot read: train it again
+  }
+  had.erase("threads");
   want.erase("threads");
   return c.value("scene", "") == r.scene && c.value("scene_args", nlohmann::json()) == r.args &&
          c.value("policy", "") == (r.policy.empty() ? "ppo" : r.policy) && had == want;

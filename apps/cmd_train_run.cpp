@@ -49,13 +49,16 @@ nlohmann::json parse_flag(const std::string& flag, const std::string& text,
   if (like.is_string()) return text;
   char* end = nullptr;
   errno = 0;
-  if (like.is_number_unsigned() || like.is_number_integer()) {
+  if (like.is_number_unsigned()) {
+    const unsigned long long v = std::strtoull(text.c_str(), &end, 10);
+    if (text.empty() || *end != '\0' || errno == ERANGE || text[0] == '-')
+      throw UsageError("--" + flag + ": '" + text + "' is not a non-negative integer");
+    return static_cast<uint64_t>(v);
+  }
+  if (like.is_number_integer()) {
     const long long v = std::strtoll(text.c_str(), &end, 10);
-    if (text.empty() || *end != '\0' || errno == ERANGE ||
-        (like.is_number_unsigned() && (v < 0 || text[0] == '-')))
-      throw UsageError("--" + flag + ": '" + text + "' is not " +
-                       (like.is_number_unsigned() ? "a non-negative integer" : "an integer"));
-    if (like.is_number_unsigned()) return static_cast<uint64_t>(v);
+    if (text.empty() || *end != '\0' || errno == ERANGE)
+      throw UsageError("--" + flag + ": '" + text + "' is not an integer");
     return v;
   }
   if (like.is_number_float()) {
@@ -132,7 +135,8 @@ train::TrainConfig TrainFlags::resolve() const {
     if (!in) throw UsageError("--config: cannot read '" + config_file + "'");
     nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
     if (j.is_discarded()) throw UsageError("--config: '" + config_file + "' is not valid JSON");
-    if (j.contains("train")) j = j["train"];  // a run's config.json works as a config file
+    // A run's config.json works as a config file, read as that run was trained.
+    if (j.contains("train")) j = train::upgrade_run_config(j["train"]);
     train::from_json(j, c);
   }
   std::string m = method;
@@ -148,7 +152,9 @@ train::TrainConfig TrainFlags::resolve() const {
   for (size_t i = 0; i < fields.size(); ++i) {
     const train::ConfigField& f = fields[i];
     if (f.flag.empty() || !given(f.flag)) continue;
-    f.set(c, parse_flag(f.flag, values_[i], f.get(c)));
+    const nlohmann::json v = parse_flag(f.flag, values_[i], f.get(c));
+    f.set(c, v);
+    if (f.get(c) != v) throw UsageError("--" + f.flag + ": " + values_[i] + " is out of range");
   }
   if (llm_cot || method == "llm-cot-argmax") c.llm.cot = true;
   train::validate(c);

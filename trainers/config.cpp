@@ -85,8 +85,9 @@ const std::vector<ConfigField>& config_fields() {
             "(OpenAI-compatible endpoint), replay (the dictionary alone)",
             &C::llm, &L::backend),
       field("llm", "error_rate", "llm-error-rate",
-            "rules: share of states the rater answers wrongly (seeded per state)", &C::llm,
-            &L::error_rate),
+            "rules: share of states the rater answers wrongly (seeded per state; llm-like: of the "
+            "states that have a plausible wrong action)",
+            &C::llm, &L::error_rate),
       field("llm", "error_model", "llm-error-model",
             "rules: llm-like (a wrong answer rates a plausible wrong action best: DeepSea's other "
             "move, ROMAN's later or visible skill) or flip (every rating r -> 1 - r)",
@@ -169,6 +170,16 @@ void from_json(const nlohmann::json& j, TrainConfig& c) {
                        " has the wrong type");
     }
   }
+}
+
+nlohmann::json upgrade_run_config(const nlohmann::json& train) {
+  nlohmann::json j = train;
+  if (j.is_object() && j.contains("llm") && j["llm"].is_object() &&
+      !j["llm"].contains("error_model"))
+    j["llm"]["error_model"] = j["llm"].value("error_rate", 0.0) > 0 ? "flip" : "llm-like";
+  TrainConfig c;
+  from_json(j, c);
+  return to_json(c);
 }
 
 void validate(const TrainConfig& c) {

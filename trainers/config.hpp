@@ -90,6 +90,10 @@ const std::vector<ConfigField>& config_fields();
 nlohmann::json to_json(const TrainConfig& c);
 /// Reads any subset of to_json's keys; throws UsageError naming an unknown key or bad value.
 void from_json(const nlohmann::json& j, TrainConfig& c);
+/// A finished run's "train" object as to_json writes it today: a run written before
+/// llm.error_model existed had flip errors (or none), so that is filled in; every other missing
+/// key takes its default. Throws UsageError as from_json.
+nlohmann::json upgrade_run_config(const nlohmann::json& train);
 /// Throws UsageError naming the flag when a value is out of range.
 void validate(const TrainConfig& c);
 

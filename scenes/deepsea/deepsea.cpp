@@ -49,7 +49,7 @@ const SceneInfo& scene_info() {
     i.name = "deepsea";
     i.summary = "the N x N DeepSea grid (the paper's variant or bsuite's)";
     i.flags = {
-        {"variant", "bsuite or paper", "paper"},
+        {"variant", "bsuite or paper", variant_name(d.variant)},
         {"size", "grid size N, 1 to " + std::to_string(kMaxSize), std::to_string(d.size)},
         {"randomize-actions", "bsuite: per-cell random action mapping, true|false",
          arg_text(d.randomize_actions)},

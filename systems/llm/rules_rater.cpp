@@ -41,7 +41,13 @@ class RulesRater final : public Rater {
   RulesRater(TaskRules rules, RuleErrors errors, uint64_t seed)
       : rules_(std::move(rules)), errors_(std::move(errors)), seed_(seed) {}
   std::string backend() const override { return "rules"; }
-  std::string model() const override { return "rules-v1"; }
+  // The provenance every stored rating carries: the rules and how they err.
+  std::string model() const override {
+    char buf[96];
+    std::snprintf(buf, sizeof buf, "rules-v2/%s/p%g/j%g", errors_.model.c_str(), errors_.rate,
+                  errors_.jitter);
+    return buf;
+  }
   void rate(std::span<const RateRequest> requests, const std::vector<std::string>& actions,
             std::span<RateReply> out, const ReplyCallback& on_reply) override {
     for (size_t i = 0; i < requests.size(); ++i) {

@@ -405,6 +405,19 @@ TEST_CASE("config: every field declared once; each round-trips through JSON on i
   }
 }
 
+TEST_CASE("config: a run written before llm.error_model read as it was trained (flip)") {
+  nlohmann::json old = to_json(TrainConfig{});
+  old["llm"].erase("error_model");
+  old["llm"].erase("jitter");
+  old["llm"]["error_rate"] = 0.2;
+  nlohmann::json up = upgrade_run_config(old);
+  CHECK(up["llm"]["error_model"] == "flip");
+  CHECK(up["llm"]["jitter"] == 0.0);
+  old["llm"]["error_rate"] = 0.0;  // no errors: the model does not matter, today's default
+  CHECK(upgrade_run_config(old) == to_json(TrainConfig{}));
+  CHECK_THROWS_AS(upgrade_run_config(nlohmann::json{{"ppo", {{"bogus", 1}}}}), UsageError);
+}
+
 TEST_CASE("IGE-LLM bonus is D(s_t, a_t) for the action taken in the state it was taken in") {
   Executor exec(1);
   auto env = make_env("deepsea", {{"size", "128"}}, 4, exec);
