@@ -324,9 +324,7 @@ void PpoTrainer::update(float lr) {
         for (int i = 0; i < n; ++i) {
           size_t k = static_cast<size_t>(idx_[static_cast<size_t>(lo + b0 + i)]);
           PpoSample smp;
-          float row[64];
-          for (int j = 0; j < a_; ++j) row[j] = lg(i, j);
-          smp.logits = row;
+          smp.logits = lg.row(i).data();  // row-major: the row's logits are contiguous
           smp.num_actions = a_;
           smp.action = act_[k];
           smp.old_logp = logp_[k];
@@ -334,9 +332,10 @@ void PpoTrainer::update(float lr) {
           smp.value = v(i, 0);
           smp.old_value = values_[k];
           smp.ret = ret_[k];
-          float dl[64], dv = 0;
+          float* dl = w.dl.row(i).data();
+          float dv = 0;
           ppo_sample_loss(smp, clip, ent, vf, cfg_.ppo.clip_value, dl, &dv);
-          for (int j = 0; j < a_; ++j) w.dl(i, j) = dl[j] * inv_m;
+          for (int j = 0; j < a_; ++j) dl[j] *= inv_m;
           w.dv(i, 0) = dv * inv_m;
         }
         ac_.actor.backward(w.x, w.wa, w.dl, gbuf.subspan(0, na));

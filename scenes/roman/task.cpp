@@ -234,12 +234,12 @@ TaskRules task_rules(int case_id) {
     static const char* kSkillObject[kNumSkills] = {
         "drawer_handle", "box_cover", "door_handle", "rack", "vial", "rack", "button"};
     const size_t vis = state.find("visible=");
-    const std::string shown = vis == std::string::npos
-                                  ? ""
-                                  : state.substr(vis + 8, state.find_first_of(". ", vis) - vis - 8);
+    std::string shown = ",";  // appended, not "," + ...: GCC 12 warns -Wrestrict (bug 105329)
+    if (vis != std::string::npos)
+      shown += state.substr(vis + 8, state.find_first_of(". ", vis) - vis - 8);
+    shown += ",";
     auto visible = [&](const char* obj) {
-      const std::string list = "," + shown + ",";
-      return list.find(std::string(",") + obj + ",") != std::string::npos;
+      return shown.find(std::string(",") + obj + ",") != std::string::npos;
     };
     for (const auto& name : actions) {
       int k = -1;
