@@ -98,6 +98,10 @@ const std::vector<ConfigField>& config_fields() {
       field("llm", "url", "llm-url", "openai: base URL; posts to BASE/chat/completions", &C::llm,
             &L::url),
       field("llm", "model", "llm-model", "openai: model name", &C::llm, &L::model),
+      field("llm", "temperature", "llm-temperature",
+            "openai: sampling temperature (0 gives one answer per prompt; recorded with each "
+            "rating)",
+            &C::llm, &L::temperature),
       field("llm", "timeout_s", "llm-timeout", "openai: seconds per request", &C::llm,
             &L::timeout_s),
       field("llm", "retries", "llm-retries", "openai: retries on 429, 5xx, timeouts, bad replies",
@@ -177,6 +181,10 @@ nlohmann::json upgrade_run_config(const nlohmann::json& train) {
   if (j.is_object() && j.contains("llm") && j["llm"].is_object() &&
       !j["llm"].contains("error_model"))
     j["llm"]["error_model"] = j["llm"].value("error_rate", 0.0) > 0 ? "flip" : "llm-like";
+  // Runs from before llm.temperature asked the openai backend at temperature 0.
+  if (j.is_object() && j.contains("llm") && j["llm"].is_object() &&
+      !j["llm"].contains("temperature"))
+    j["llm"]["temperature"] = 0.0;
   TrainConfig c;
   from_json(j, c);
   return to_json(c);
@@ -222,6 +230,8 @@ void validate(const TrainConfig& c) {
     throw UsageError("--llm: unknown backend '" + c.llm.backend +
                      "'; allowed: rules, openai, replay");
   if (!(c.llm.timeout_s > 0)) throw UsageError("--llm-timeout: must be > 0 seconds");
+  if (!(c.llm.temperature >= 0 && c.llm.temperature <= 2))
+    throw UsageError("--llm-temperature: must be in [0, 2] (the OpenAI API's range)");
   if (c.llm.retries < 0) throw UsageError("--llm-retries: must be >= 0");
   if (!(c.llm.backoff_s >= 0)) throw UsageError("--llm-backoff: must be >= 0 seconds");
   if (c.llm.max_in_flight < 1) throw UsageError("--llm-max-in-flight: must be >= 1");

@@ -55,6 +55,7 @@ struct LlmConfig {
   double jitter = 0;                     ///< rules: std of the noise on every rating
   std::string url;                       ///< openai: base URL
   std::string model = "gpt-4";
+  double temperature = 0.7;  ///< openai: sampling temperature (an LLM's own variety)
   double timeout_s = 30;
   int retries = 5;
   int max_in_flight = 8;

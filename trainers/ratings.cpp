@@ -24,6 +24,7 @@ std::unique_ptr<llm::RatingService> make_rating_service(const LlmConfig& c, cons
     const char* key = std::getenv("OPENAI_API_KEY");
     o.api_key = key ? key : "";
     o.timeout_s = c.timeout_s;
+    o.temperature = c.temperature;
     o.max_retries = c.retries;
     o.max_in_flight = c.max_in_flight;
     o.backoff_s = c.backoff_s;

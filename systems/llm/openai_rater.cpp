@@ -5,6 +5,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <thread>
@@ -45,7 +46,13 @@ class OpenAiRater final : public Rater {
     url_ = o_.base_url + "/chat/completions";
   }
   std::string backend() const override { return "openai"; }
-  std::string model() const override { return o_.model; }
+  std::string model() const override {
+    char t[32];
+    std::snprintf(t, sizeof t, "/t%g", o_.temperature);
+    std::string m = o_.model;
+    m.append(t);
+    return m;
+  }
 
   void rate(std::span<const RateRequest> requests, const std::vector<std::string>& actions,
             std::span<RateReply> out, const ReplyCallback& on_reply) override {

@@ -75,7 +75,7 @@ struct OpenAiOptions {
   int max_in_flight = 8;      ///< requests at once
   double backoff_s = 0.5;     ///< first retry delay, doubled each time (Retry-After wins on 429)
   double max_backoff_s = 20;  ///< cap of one delay
-  double temperature = 0;
+  double temperature = 0.7;   ///< sent with every request; part of model() (provenance)
 };
 
 /// The HTTP backend (libcurl). Throws UsageError for a missing URL or key.

@@ -46,6 +46,7 @@ class Server:
         self.seen = {f: 0 for f in FAULTS}
         self.valid = {}  # state text -> (ratings, time sent)
         self.bad_auth = 0
+        self.temperatures = set()  # the "temperature" of every request
         outer = self
 
         class Handler(BaseHTTPRequestHandler):
@@ -73,6 +74,8 @@ class Server:
                     outer.bad_auth += 1
                     return self.reply(401, '{"error": "bad key"}')
                 user = body["messages"][1]["content"]
+                with outer.lock:
+                    outer.temperatures.add(body.get("temperature"))
                 state = user.split("State:\n", 1)[1].split("\nActions:", 1)[0]
                 # Every state gets each fault once (429, 500, prose, out of range, too slow),
                 # then its valid answer: with --llm-retries >= 5 every state must end rated.
@@ -137,7 +140,8 @@ def test_faulty_server(tmp):
     p = subprocess.run(
         [IGE, "train", "--scene", "deepsea", "--size", "6", "--method", "ige", "--llm", "openai",
          "--llm-url", srv.url, "--llm-model", "test-model", "--llm-timeout", "1.5",
-         "--llm-retries", "8", "--llm-backoff", "0.01", "--llm-max-in-flight", "4",
+         "--llm-temperature", "0.3", "--llm-retries", "8", "--llm-backoff", "0.01",
+         "--llm-max-in-flight", "4",
          "--env-steps", "20000", "--envs", "64", "--evals", "2", "--out", out],
         capture_output=True, text=True, env=env, timeout=300)
     assert p.returncode == 0, p.stderr
@@ -145,12 +149,13 @@ def test_faulty_server(tmp):
     assert summary["completed"] is True
     assert all(srv.seen[f] > 0 for f in FAULTS), srv.seen
     assert srv.bad_auth == 0
+    assert srv.temperatures == {0.3}, srv.temperatures
     rows = dump(os.path.join(out, "dictionary.sqlite"))
     assert rows, "no ratings stored"
     states = {}
     for r in rows:
         assert 0.0 <= r["rating"] <= 1.0
-        assert r["backend"] == "openai" and r["model"] == "test-model"
+        assert r["backend"] == "openai" and r["model"] == "test-model/t0.3"
         states.setdefault(r["state"], {})[r["action"]] = r["rating"]
     for s, ratings in states.items():
         assert s in srv.valid, "stored a state the server never answered validly: " + s

@@ -418,6 +418,16 @@ TEST_CASE("config: a run written before llm.error_model read as it was trained (
   CHECK_THROWS_AS(upgrade_run_config(nlohmann::json{{"ppo", {{"bogus", 1}}}}), UsageError);
 }
 
+TEST_CASE("config: a run written before llm.temperature asked at temperature 0") {
+  nlohmann::json old = to_json(TrainConfig{});
+  CHECK(old["llm"]["temperature"] == 0.7);  // today's default
+  old["llm"].erase("temperature");
+  CHECK(upgrade_run_config(old)["llm"]["temperature"] == 0.0);
+  TrainConfig bad;
+  bad.llm.temperature = 2.5;
+  CHECK_THROWS_WITH_AS(validate(bad), doctest::Contains("--llm-temperature"), UsageError);
+}
+
 TEST_CASE("IGE-LLM bonus is D(s_t, a_t) for the action taken in the state it was taken in") {
   Executor exec(1);
   auto env = make_env("deepsea", {{"size", "128"}}, 4, exec);
