@@ -181,9 +181,10 @@ nlohmann::json upgrade_run_config(const nlohmann::json& train) {
   if (j.is_object() && j.contains("llm") && j["llm"].is_object() &&
       !j["llm"].contains("error_model"))
     j["llm"]["error_model"] = j["llm"].value("error_rate", 0.0) > 0 ? "flip" : "llm-like";
-  // Runs from before llm.temperature asked the openai backend at temperature 0.
+  // Runs from before llm.temperature asked the openai backend at temperature 0 (other backends
+  // never read it: they get today's default, so `ige experiment` keeps their finished runs).
   if (j.is_object() && j.contains("llm") && j["llm"].is_object() &&
-      !j["llm"].contains("temperature"))
+      !j["llm"].contains("temperature") && j["llm"].value("backend", "") == "openai")
     j["llm"]["temperature"] = 0.0;
   TrainConfig c;
   from_json(j, c);

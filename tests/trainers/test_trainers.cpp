@@ -422,6 +422,8 @@ TEST_CASE("config: a run written before llm.temperature asked at temperature 0")
   nlohmann::json old = to_json(TrainConfig{});
   CHECK(old["llm"]["temperature"] == 0.7);  // today's default
   old["llm"].erase("temperature");
+  CHECK(upgrade_run_config(old) == to_json(TrainConfig{}));  // rules: never read, kept
+  old["llm"]["backend"] = "openai";
   CHECK(upgrade_run_config(old)["llm"]["temperature"] == 0.0);
   TrainConfig bad;
   bad.llm.temperature = 2.5;
