@@ -131,8 +131,10 @@ void run(ExperimentOptions& o) {
         }
   fs::create_directories(out);
   std::ofstream curves(fs::path(out) / "curves.csv"), finals(fs::path(out) / "final.csv");
-  curves << "size,method,lambda,seed,env_steps,eval_return,eval_success\n";
-  finals << "size,method,lambda,seed,final_eval_return,final_eval_success,env_steps\n";
+  curves << "size,method,lambda,seed,env_steps,eval_return,eval_success,eval_return_sample,"
+            "eval_success_sample\n";
+  finals << "size,method,lambda,seed,final_eval_return,final_eval_success,env_steps,"
+            "final_eval_return_sample,final_eval_success_sample\n";
   int kept = 0;
   for (auto& r : runs) {
     nlohmann::json s;
@@ -157,12 +159,20 @@ void run(ExperimentOptions& o) {
       std::string x;
       while (std::getline(in, x, ',')) col.push_back(x);
       if (col.size() < 5) continue;
+      // Runs from before the sampled evaluation have no columns 12 and 13: empty fields.
       curves << r.size << "," << r.method << "," << lam << "," << r.seed << "," << col[0] << ","
-             << col[3] << "," << col[4] << "\n";
+             << col[3] << "," << col[4] << "," << (col.size() > 11 ? col[11] : "") << ","
+             << (col.size() > 12 ? col[12] : "") << "\n";
     }
     finals << r.size << "," << r.method << "," << lam << "," << r.seed << ","
            << s["final_eval_return"].get<double>() << "," << s["final_eval_success"].get<double>()
-           << "," << s["env_steps"].get<long long>() << "\n";
+           << "," << s["env_steps"].get<long long>();
+    // Empty for runs from before the sampled evaluation or trained with --eval-sample false.
+    for (const char* k : {"final_eval_return_sample", "final_eval_success_sample"}) {
+      finals << ",";
+      if (s.contains(k) && s[k].is_number()) finals << s[k].get<double>();
+    }
+    finals << "\n";
     curves.flush(), finals.flush();
   }
   curves.close(), finals.close();

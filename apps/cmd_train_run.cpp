@@ -4,6 +4,7 @@
 
 #include <cerrno>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -180,15 +181,22 @@ void write_atomic(const fs::path& path, const std::string& text) {
 
 constexpr const char* kMetricsHeader =
     "env_steps,wall_s,sps,eval_return,eval_success,train_return,intrinsic_mean,w_i,llm_queries,"
-    "dict_hits,dict_size\n";
+    "dict_hits,dict_size,eval_return_sample,eval_success_sample\n";
 
 std::string csv_row(const train::MetricsRow& r) {
   char buf[512];
-  std::snprintf(buf, sizeof buf, "%lld,%.3f,%.1f,%.6f,%.6f,%.6f,%.6g,%.6f,%lld,%lld,%lld\n",
+  std::snprintf(buf, sizeof buf, "%lld,%.3f,%.1f,%.6f,%.6f,%.6f,%.6g,%.6f,%lld,%lld,%lld,",
                 static_cast<long long>(r.env_steps), r.wall_s, r.sps, r.eval_return, r.eval_success,
                 r.train_return, r.intrinsic_mean, r.w_i, static_cast<long long>(r.llm_queries),
                 static_cast<long long>(r.dict_hits), static_cast<long long>(r.dict_size));
-  return buf;
+  std::string row = buf;
+  if (std::isnan(r.eval_return_sample)) {
+    row.append(",\n");  // not evaluated (--eval-sample false): empty fields
+  } else {
+    std::snprintf(buf, sizeof buf, "%.6f,%.6f\n", r.eval_return_sample, r.eval_success_sample);
+    row.append(buf);
+  }
+  return row;
 }
 
 // Progress on stderr: a bar that redraws on a terminal, one plain line per evaluation otherwise.
@@ -219,10 +227,11 @@ struct Progress {
     if (!on || tty) return;
     std::fprintf(stderr,
                  "%ssteps=%lld wall_s=%.1f sps=%.0f eval_return=%.3f eval_success=%.3f "
-                 "train_return=%.3f w_i=%.3f llm_queries=%lld dict_size=%lld\n",
+                 "eval_success_sample=%.3f train_return=%.3f w_i=%.3f llm_queries=%lld "
+                 "dict_size=%lld\n",
                  label.c_str(), static_cast<long long>(r.env_steps), r.wall_s, r.sps, r.eval_return,
-                 r.eval_success, r.train_return, r.w_i, static_cast<long long>(r.llm_queries),
-                 static_cast<long long>(r.dict_size));
+                 r.eval_success, r.eval_success_sample, r.train_return, r.w_i,
+                 static_cast<long long>(r.llm_queries), static_cast<long long>(r.dict_size));
   }
 };
 
@@ -275,6 +284,9 @@ nlohmann::json run_training(const RunOptions& o) {
       r.wall_s = wall;
       r.eval_return = e.mean_return;
       r.eval_success = e.success;
+      // The LLM policy is the argmax of its ratings (ties at random): it samples nothing else.
+      r.eval_return_sample = e.mean_return;
+      r.eval_success_sample = e.success;
       r.llm_queries = ratings->counters().queries;
       r.dict_hits = ratings->counters().hits;
       r.dict_size = ratings->size();
@@ -284,6 +296,8 @@ nlohmann::json run_training(const RunOptions& o) {
                  {"method", o.policy},
                  {"final_eval_return", e.mean_return},
                  {"final_eval_success", e.success},
+                 {"final_eval_return_sample", e.mean_return},
+                 {"final_eval_success_sample", e.success},
                  {"env_steps", 0},
                  {"sps_mean", 0},
                  {"wall_s", wall},
@@ -320,6 +334,12 @@ nlohmann::json run_training(const RunOptions& o) {
                  {"method", c.intrinsic.method},
                  {"final_eval_return", h.empty() ? 0.0 : h.back().eval_return},
                  {"final_eval_success", h.empty() ? 0.0 : h.back().eval_success},
+                 {"final_eval_return_sample", h.empty() || !c.eval_sample
+                                                  ? nlohmann::json()
+                                                  : nlohmann::json(h.back().eval_return_sample)},
+                 {"final_eval_success_sample", h.empty() || !c.eval_sample
+                                                   ? nlohmann::json()
+                                                   : nlohmann::json(h.back().eval_success_sample)},
                  {"env_steps", trainer.env_steps()},
                  {"sps_mean", t.total > 0 ? static_cast<double>(trainer.env_steps()) / t.total : 0},
                  {"wall_s", t.total},

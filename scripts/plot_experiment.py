@@ -2,7 +2,7 @@
 """Figures of `ige experiment` from the CSVs it wrote into DIR.
 
 DIR/returns.png: normalised evaluation return against env steps, mean and std shading over
-seeds, one panel per DeepSea size (the `size` column; for ROMAN it holds the task case, e.g.
+seeds (greedy policy; dashed: the sampling policy's mean, where the runs evaluated it), one panel per DeepSea size (the `size` column; for ROMAN it holds the task case, e.g.
 "case7"), one line per method (and lambda when several).
 DIR/lambda_sensitivity.png (when DIR/final.csv holds more than one lambda): final normalised
 return against lambda per method and size.
@@ -40,11 +40,14 @@ def main(out):
     fig, axes = plt.subplots(1, len(sizes), figsize=(5 * len(sizes), 4), squeeze=False)
     for ax, size in zip(axes[0], sizes):
         groups = defaultdict(lambda: defaultdict(dict))
+        sampled = defaultdict(lambda: defaultdict(dict))  # the sampling policy's, when evaluated
         for r in curves:
             if r["size"] != size:
                 continue
             label = r["method"] + (f" (lambda {float(r['lambda']):g})" if len(lambdas) > 1 else "")
             groups[label][int(r["seed"])][int(r["env_steps"])] = float(r["eval_return"])
+            if r.get("eval_return_sample"):
+                sampled[label][int(r["seed"])][int(r["env_steps"])] = float(r["eval_return_sample"])
         for label, seeds in sorted(groups.items()):
             steps = sorted({s for run in seeds.values() for s in run})
             if len(steps) == 1:  # an untrained policy: one evaluation, drawn flat
@@ -56,8 +59,13 @@ def main(out):
             y = np.array([[run[s] for s in common] for run in seeds.values()])
             x = np.array(common)
             m, sd = y.mean(axis=0), y.std(axis=0)
-            ax.plot(x, m, label=f"{label} ({len(seeds)} seeds)")
+            line, = ax.plot(x, m, label=f"{label} ({len(seeds)} seeds)")
             ax.fill_between(x, m - sd, m + sd, alpha=0.2)
+            ss = sampled.get(label, {})
+            if ss and all(s in ss.get(k, {}) for k in seeds for s in common):
+                ys = np.array([[ss[k][s] for s in common] for k in seeds])
+                ax.plot(x, ys.mean(axis=0), linestyle="--", color=line.get_color(),
+                        label=f"{label}, sampled")
         ax.set_title(title(size))
         ax.set_xlabel("env steps")
         ax.set_ylabel("normalised eval return")

@@ -121,6 +121,10 @@ const std::vector<ConfigField>& config_fields() {
       top("eval_envs", "eval-envs", "separate evaluation envs, one episode each", &C::eval_envs),
       top("evals", "evals", "evaluations over the run (rows of metrics.csv)", &C::evals),
       top("checkpoint_evals", "", "", &C::checkpoint_evals),
+      top("eval_sample", "eval-sample",
+          "also evaluate the sampling policy on the same episodes (metrics.csv "
+          "eval_return_sample, eval_success_sample; the paper's curves)",
+          &C::eval_sample),
   };
   return fields;
 }

@@ -64,6 +64,26 @@ EvalResult evaluate_greedy(const ActorCritic& ac, VecEnv& env, uint64_t seed, Ex
   });
 }
 
+EvalResult evaluate_sampled(const ActorCritic& ac, VecEnv& env, uint64_t seed, Executor& exec,
+                            int chunk_rows) {
+  const int n = env.num_envs(), d = static_cast<int>(env.obs_dim()), a = ac.num_actions;
+  FloatVec obs(static_cast<size_t>(n) * d), logits(static_cast<size_t>(n) * a), vals;
+  ForwardWork work;
+  std::vector<Pcg32> rng;
+  for (int i = 0; i < n; ++i)
+    rng.push_back(Pcg32::from(seed ^ 0x5A3D1E0F2C4B6A79ull, static_cast<uint64_t>(i)));
+  return evaluate_episodes(env, seed, [&](std::span<int32_t> act) {
+    ac.normalize(env.observations(), static_cast<size_t>(n), obs);
+    forward_batch(ac, obs, n, chunk_rows, exec, work, logits, vals, false);
+    for (int i = 0; i < n; ++i) {
+      const size_t u = static_cast<size_t>(i);
+      float logp = 0;
+      act[u] =
+          sample_softmax(logits.data() + u * static_cast<size_t>(a), a, rng[u].uniform(), &logp);
+    }
+  });
+}
+
 PpoTrainer::PpoTrainer(VecEnv& env, VecEnv* eval_env, const TrainConfig& config, Executor& exec,
                        std::vector<std::unique_ptr<IntrinsicModule>> modules,
                        llm::RatingService* ratings)
@@ -405,6 +425,13 @@ void PpoTrainer::train(const Hooks& hooks) {
             evaluate_greedy(ac_, *eval_env_, cfg_.seed + 1000003, exec_, cfg_.ppo.chunk_rows);
         row.eval_return = e.mean_return;
         row.eval_success = e.success;
+        if (cfg_.eval_sample) {
+          e = evaluate_sampled(ac_, *eval_env_, cfg_.seed + 1000003, exec_, cfg_.ppo.chunk_rows);
+          row.eval_return_sample = e.mean_return;
+          row.eval_success_sample = e.success;
+        } else {
+          row.eval_return_sample = row.eval_success_sample = std::nan("");
+        }
       }
       times_.eval += since(t0);
       history_.push_back(row);

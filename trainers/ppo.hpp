@@ -57,6 +57,9 @@ struct EvalResult {
 struct MetricsRow {
   int64_t env_steps = 0;
   double wall_s = 0, sps = 0, eval_return = 0, eval_success = 0, train_return = 0;
+  /// The same evaluation episodes with actions sampled from the policy (the paper's curves);
+  /// NaN when TrainConfig::eval_sample is off.
+  double eval_return_sample = 0, eval_success_sample = 0;
   double intrinsic_mean = 0, w_i = 0;
   int64_t llm_queries = 0, dict_hits = 0, dict_size = 0;
 };
@@ -70,6 +73,12 @@ EvalResult evaluate_episodes(VecEnv& env, uint64_t seed,
 /// Greedy evaluation: every eval env runs one episode (argmax actions, extrinsic reward only).
 EvalResult evaluate_greedy(const ActorCritic& ac, VecEnv& env, uint64_t seed, Executor& exec,
                            int chunk_rows);
+
+/// Sampled evaluation: the episodes of evaluate_greedy (same seed, same starts), each env's
+/// actions drawn from the softmax with its own stream (seed, env index), so the result does not
+/// depend on the thread count.
+EvalResult evaluate_sampled(const ActorCritic& ac, VecEnv& env, uint64_t seed, Executor& exec,
+                            int chunk_rows);
 
 class PpoTrainer {
  public:

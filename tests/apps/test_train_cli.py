@@ -11,7 +11,8 @@ import tempfile
 
 IGE = sys.argv[1]
 HEADER = ["env_steps", "wall_s", "sps", "eval_return", "eval_success", "train_return",
-          "intrinsic_mean", "w_i", "llm_queries", "dict_hits", "dict_size"]
+          "intrinsic_mean", "w_i", "llm_queries", "dict_hits", "dict_size", "eval_return_sample",
+          "eval_success_sample"]
 
 
 def ige(*args, ok=True):
@@ -70,6 +71,9 @@ def test_outputs_and_threads(tmp):
             assert k in s
     ma, mb = metrics(a), metrics(b)
     assert len(ma) == 4
+    sample = HEADER.index("eval_success_sample")
+    assert all(0.0 <= float(r[sample]) <= 1.0 for r in ma)
+    assert sa["final_eval_success_sample"] == float(ma[-1][sample])
     timed = {HEADER.index(c) for c in ("wall_s", "sps")}
     for ra, rb in zip(ma, mb):
         assert [x for i, x in enumerate(ra) if i not in timed] == \
@@ -82,6 +86,13 @@ def test_outputs_and_threads(tmp):
     sc = train(c, "--size", "6", "--config", os.path.join(a, "config.json"), "--threads", "2")
     assert sc["completed"]
     assert [r[3:] for r in metrics(c)] == [r[3:] for r in ma]
+    # --eval-sample false: the sampled columns stay empty, the rest is the same run.
+    e = os.path.join(tmp, "t4")
+    se = train(e, *common, "--eval-sample", "false")
+    assert se["final_eval_return_sample"] is None
+    me = metrics(e)
+    assert all(r[sample - 1] == "" and r[sample] == "" for r in me), me
+    assert [r[3:sample - 1] for r in me] == [r[3:sample - 1] for r in ma]
 
 
 def test_dictionary_reuse_and_llm_commands(tmp):

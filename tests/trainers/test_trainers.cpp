@@ -254,6 +254,27 @@ TEST_CASE("w_i decays linearly to 0 over the decay fraction") {
   CHECK(h[5].w_i == doctest::Approx(0.0));        // from progress 0.5 on
 }
 
+TEST_CASE("sampled evaluation: draws from the softmax, the same with 1 or 2 threads") {
+  // All-zero weights: uniform logits. Greedy takes action 0 in every state (first maximum), so
+  // every episode is the same one (all won or all lost); sampling moves at random and reaches
+  // DeepSea 4's goal in a share of the episodes near 1/2^3 (right in every row after the first).
+  std::vector<EvalResult> sampled;
+  for (int threads : {1, 2}) {
+    Executor exec(threads);
+    auto env = make_env("deepsea", {{"size", "4"}}, 512, exec);
+    ActorCritic ac(static_cast<int>(env->obs_dim()), 2, {8}, false, 5);
+    std::fill(ac.actor.params().begin(), ac.actor.params().end(), 0.0f);
+    EvalResult g = evaluate_greedy(ac, *env, 7, exec, 64);
+    CHECK((g.success == 0.0 || g.success == 1.0));
+    sampled.push_back(evaluate_sampled(ac, *env, 7, exec, 64));
+  }
+  CHECK(sampled[0].success == sampled[1].success);
+  CHECK(sampled[0].mean_return == sampled[1].mean_return);
+  CHECK(sampled[0].episodes == 512);
+  CHECK(sampled[0].success > 0.02);
+  CHECK(sampled[0].success < 0.4);
+}
+
 TEST_CASE("count bonus is 1/sqrt(N(s))") {
   auto m = make_count(1.0);
   Executor exec(1);
