@@ -4,6 +4,8 @@
 // completed summary of the same config is kept, so a killed experiment resumes.
 #include <unistd.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -22,8 +24,72 @@ namespace fs = std::filesystem;
 struct ExperimentOptions {
   TrainFlags train;
   std::string methods = "rl,ige", sizes = "8", lambdas, plot_script, python = "/usr/bin/python3";
-  int seeds = 2;
+  std::string seeds = "paper";  ///< paper, N, or one count per --sizes entry
 };
+
+// Solved: the first evaluation from which eval_success stays >= 0.9 to the run's end.
+constexpr double kSolved = 0.9;
+
+// One row of DIR/summary.csv: a (size, method, lambda) cell over its seeds.
+struct Cell {
+  std::string size, method;
+  double lambda = 0;
+  std::vector<double> final_return, final_success, final_return_sample;
+  std::vector<long long> solved_at;  // env steps, one per solved seed
+  int seeds = 0;
+};
+
+double mean(const std::vector<double>& v) {
+  double s = 0;
+  for (double x : v) s += x;
+  return v.empty() ? 0 : s / static_cast<double>(v.size());
+}
+double stdev(const std::vector<double>& v) {  // population std (ddof 0), as the figures' bands
+  const double m = mean(v);
+  double s = 0;
+  for (double x : v) s += (x - m) * (x - m);
+  return v.empty() ? 0 : std::sqrt(s / static_cast<double>(v.size()));
+}
+std::string num(double x) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.3f", x);
+  return b;
+}
+
+// DIR/summary.csv and DIR/summary.md: per cell, solved seeds / seeds, mean and std of the final
+// greedy return and success (and the sampled return where evaluated), median steps to solve.
+void write_summary(const std::string& out, const std::vector<Cell>& cells) {
+  std::ofstream csv(fs::path(out) / "summary.csv"), md(fs::path(out) / "summary.md");
+  csv << "size,method,lambda,seeds,solved_seeds,final_return_mean,final_return_std,"
+         "final_success_mean,final_success_std,final_return_sample_mean,"
+         "median_steps_to_solve\n";
+  md << "| size | method | lambda | solved seeds | final return (mean +- std) | final success "
+        "(mean +- std) | sampled return | median steps to solve "
+        "|\n|---|---|---|---|---|---|---|---|\n";
+  for (const Cell& c : cells) {
+    std::string median;
+    if (!c.solved_at.empty()) {
+      std::vector<long long> s = c.solved_at;
+      std::sort(s.begin(), s.end());
+      const size_t n = s.size();
+      median = std::to_string(n % 2 ? s[n / 2] : (s[n / 2 - 1] + s[n / 2]) / 2);
+    }
+    char lam[32];
+    std::snprintf(lam, sizeof lam, "%g", c.lambda);
+    const std::string sampled = c.final_return_sample.size() == static_cast<size_t>(c.seeds)
+                                    ? num(mean(c.final_return_sample))
+                                    : std::string();
+    csv << c.size << "," << c.method << "," << lam << "," << c.seeds << "," << c.solved_at.size()
+        << "," << num(mean(c.final_return)) << "," << num(stdev(c.final_return)) << ","
+        << num(mean(c.final_success)) << "," << num(stdev(c.final_success)) << "," << sampled << ","
+        << median << "\n";
+    md << "| " << c.size << " | " << c.method << " | " << lam << " | " << c.solved_at.size()
+       << " / " << c.seeds << " | " << num(mean(c.final_return)) << " +- "
+       << num(stdev(c.final_return)) << " | " << num(mean(c.final_success)) << " +- "
+       << num(stdev(c.final_success)) << " | " << (sampled.empty() ? "-" : sampled) << " | "
+       << (median.empty() ? "never" : median) << " |\n";
+  }
+}
 
 std::vector<std::string> split(const std::string& s, const std::string& flag) {
   std::vector<std::string> out;
@@ -76,7 +142,30 @@ void run(ExperimentOptions& o) {
   auto sizes = sized ? split(o.sizes, "--sizes") : std::vector<std::string>{panel()};
   std::vector<std::string> lambdas =
       o.lambdas.empty() ? std::vector<std::string>{""} : split(o.lambdas, "--lambdas");
-  if (o.seeds < 1) throw UsageError("--seeds: must be >= 1");
+  // Seeds per size: the paper's counts, one count for all, or one per --sizes entry.
+  std::vector<int> seeds_of;
+  {
+    const std::vector<std::string> given = split(o.seeds, "--seeds");
+    if (given.size() != 1 && given.size() != sizes.size())
+      throw UsageError("--seeds: give paper, one count, or one count per --sizes entry (" +
+                       std::to_string(sizes.size()) + ")");
+    for (size_t i = 0; i < sizes.size(); ++i) {
+      const std::string& g = given[given.size() == 1 ? 0 : i];
+      int n = 0;
+      if (g == "paper") {
+        SceneArgs a = o.train.scene.args();
+        if (sized) a["size"] = sizes[i];
+        n = info.paper_seeds ? info.paper_seeds(a) : 1;
+      } else {
+        char* end = nullptr;
+        const long v = std::strtol(g.c_str(), &end, 10);
+        if (*end || v < 1 || v > 1000)
+          throw UsageError("--seeds: '" + g + "' is not paper or a count from 1 to 1000");
+        n = static_cast<int>(v);
+      }
+      seeds_of.push_back(n);
+    }
+  }
   for (auto& s : sizes)
     if (sized && s.find_first_not_of("0123456789") != std::string::npos)
       throw UsageError("--sizes: '" + s + "' is not a grid size");
@@ -95,10 +184,11 @@ void run(ExperimentOptions& o) {
     uint64_t seed;
   };
   std::vector<Run> runs;
-  for (auto& size : sizes)
+  for (size_t si = 0; si < sizes.size(); ++si)
     for (auto& m : methods)
       for (auto& lam : lambdas)
-        for (int s = 1; s <= o.seeds; ++s) {
+        for (int s = 1; s <= seeds_of[si]; ++s) {
+          const std::string& size = sizes[si];
           TrainFlags f = o.train;
           f.method = m;
           train::TrainConfig c = f.resolve();
@@ -136,6 +226,7 @@ void run(ExperimentOptions& o) {
   finals << "size,method,lambda,seed,final_eval_return,final_eval_success,env_steps,"
             "final_eval_return_sample,final_eval_success_sample\n";
   int kept = 0;
+  std::vector<Cell> cells;
   for (auto& r : runs) {
     nlohmann::json s;
     if (finished(r.opt.out, r.opt)) {
@@ -153,12 +244,18 @@ void run(ExperimentOptions& o) {
     std::ifstream m(fs::path(r.opt.out) / "metrics.csv");
     std::string line;
     std::getline(m, line);
+    long long solved_at = -1;  // env steps of the first evaluation of the final run >= kSolved
     while (std::getline(m, line)) {
       std::stringstream in(line);
       std::vector<std::string> col;
       std::string x;
       while (std::getline(in, x, ',')) col.push_back(x);
       if (col.size() < 5) continue;
+      if (std::strtod(col[4].c_str(), nullptr) >= kSolved) {
+        if (solved_at < 0) solved_at = std::strtoll(col[0].c_str(), nullptr, 10);
+      } else {
+        solved_at = -1;
+      }
       // Runs from before the sampled evaluation have no columns 12 and 13: empty fields.
       curves << r.size << "," << r.method << "," << lam << "," << r.seed << "," << col[0] << ","
              << col[3] << "," << col[4] << "," << (col.size() > 11 ? col[11] : "") << ","
@@ -174,8 +271,19 @@ void run(ExperimentOptions& o) {
     }
     finals << "\n";
     curves.flush(), finals.flush();
+    if (cells.empty() || cells.back().size != r.size || cells.back().method != r.method ||
+        cells.back().lambda != lam)
+      cells.push_back(Cell{r.size, r.method, lam, {}, {}, {}, {}, 0});
+    Cell& c = cells.back();
+    ++c.seeds;
+    c.final_return.push_back(s["final_eval_return"].get<double>());
+    c.final_success.push_back(s["final_eval_success"].get<double>());
+    if (s.contains("final_eval_return_sample") && s["final_eval_return_sample"].is_number())
+      c.final_return_sample.push_back(s["final_eval_return_sample"].get<double>());
+    if (solved_at >= 0) c.solved_at.push_back(solved_at);
   }
   curves.close(), finals.close();
+  write_summary(out, cells);
   run_plot(o.python, script, out);
   std::fprintf(stderr, "experiment: %zu runs (%d kept from before); figures and CSVs in %s\n",
                runs.size(), kept, out.c_str());
@@ -184,6 +292,7 @@ void run(ExperimentOptions& o) {
                                      {"out", out},
                                      {"curves_csv", (fs::path(out) / "curves.csv").string()},
                                      {"final_csv", (fs::path(out) / "final.csv").string()},
+                                     {"summary_csv", (fs::path(out) / "summary.csv").string()},
                                      {"returns_png", (fs::path(out) / "returns.png").string()}}
                           .dump()
                           .c_str());
@@ -196,11 +305,17 @@ CommandRegistrar reg("experiment", [](CLI::App& app) {
       "A grid of `ige train` runs and the paper's figures: DIR/returns.png (normalised eval "
       "return vs env steps, mean and std over seeds, one panel per DeepSea size or the ROMAN "
       "case) from DIR/curves.csv, DIR/lambda_sensitivity.png from DIR/final.csv when several "
-      "--lambdas are given. Runs already finished with the same config are kept (resume)");
+      "--lambdas are given, DIR/summary.csv and .md (per cell: solved seeds, mean and std of "
+      "the final return and success, median env steps to solve, solved = eval success >= 0.9 "
+      "from an evaluation to the end). Runs already finished with the same config are kept "
+      "(resume)");
   o->train.add_to(cmd);
   cmd->add_option("--methods", o->methods, "comma-separated methods")->capture_default_str();
   cmd->add_option("--sizes", o->sizes, "comma-separated DeepSea sizes")->capture_default_str();
-  cmd->add_option("--seeds", o->seeds, "seeds per cell (1..N)")->capture_default_str();
+  cmd->add_option("--seeds", o->seeds,
+                  "seeds per cell: paper (the paper's counts: DeepSea 5 up to size 64, 3 above; "
+                  "ROMAN 5), N (seeds 1..N everywhere), or one count per --sizes entry (5,5,3,3)")
+      ->capture_default_str();
   cmd->add_option("--lambdas", o->lambdas, "comma-separated lambdas (default: --lambda)");
   cmd->add_option("--plot-script", o->plot_script, "the plotting script (default: found)");
   cmd->add_option("--python", o->python, "the Python with matplotlib")->capture_default_str();

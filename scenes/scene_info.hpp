@@ -40,6 +40,9 @@ struct SceneInfo {
   /// For an episode of env `i` that ended in the last step without success: where it stuck, by
   /// name (ROMAN: the skill of the first sub-task its last state had not done), or null.
   std::function<std::string(const VecEnv& env, int i)> stuck_at;
+  /// How many seeds the paper ran for a run with these flags (`ige experiment --seeds paper`);
+  /// null: 1.
+  std::function<int(const SceneArgs&)> paper_seeds;
 
   bool has_flag(const std::string& flag) const {
     for (const auto& f : flags)

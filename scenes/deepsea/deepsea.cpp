@@ -66,6 +66,8 @@ const SceneInfo& scene_info() {
     i.make = [](const SceneArgs& args, int num_envs, Executor& exec) -> std::unique_ptr<VecEnv> {
       return std::make_unique<DeepSeaEnv>(parse_config(args), num_envs, exec);
     };
+    // The paper: 5 seeds for sizes 8 and 64, 3 for 128 and 192.
+    i.paper_seeds = [](const SceneArgs& args) { return parse_config(args).size > 64 ? 3 : 5; };
     // Optimal play: always the action that moves right (down-right in the paper's variant; in
     // bsuite's, whichever action the cell maps to "right").
     i.oracle = [](const VecEnv& env, int e) -> int32_t {

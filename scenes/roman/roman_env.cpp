@@ -307,6 +307,7 @@ const SceneInfo& scene_info() {
     i.make = [](const SceneArgs& args, int num_envs, Executor& exec) -> std::unique_ptr<VecEnv> {
       return std::make_unique<RomanEnv>(parse_config(args), num_envs, exec);
     };
+    i.paper_seeds = [](const SceneArgs&) { return 5; };  // the paper's ROMAN runs
     // The next skill the case needs, from the true OI states.
     i.oracle = [](const VecEnv& env, int e) -> int32_t {
       const auto* r = dynamic_cast<const RomanEnv*>(&env);

@@ -128,6 +128,47 @@ def test_llm_policies(tmp):
     assert s["completed"] and s["final_eval_return"] < 1.0  # a wrong state derails the argmax
 
 
+def check_summary(out):
+    """DIR/summary.csv against curves.csv and final.csv: solved seeds (eval_success >= 0.9 from an
+    evaluation to the end), mean and population std of the final return, median steps to solve."""
+    curves = list(csv.DictReader(open(os.path.join(out, "curves.csv"))))
+    finals = list(csv.DictReader(open(os.path.join(out, "final.csv"))))
+    summary = list(csv.DictReader(open(os.path.join(out, "summary.csv"))))
+    cells = {(r["size"], r["method"], r["lambda"]) for r in finals}
+    assert len(summary) == len(cells)
+    for row in summary:
+        key = (row["size"], row["method"], row["lambda"])
+        runs = [r for r in finals if (r["size"], r["method"], r["lambda"]) == key]
+        rets = [float(r["final_eval_return"]) for r in runs]
+        solved = []
+        for r in runs:
+            evals = [c for c in curves if (c["size"], c["method"], c["lambda"], c["seed"]) ==
+                     key + (r["seed"],)]
+            at = None
+            for c in evals:
+                if float(c["eval_success"]) >= 0.9:
+                    at = at if at is not None else int(c["env_steps"])
+                else:
+                    at = None
+            if at is not None:
+                solved.append(at)
+        assert int(row["seeds"]) == len(runs)
+        assert int(row["solved_seeds"]) == len(solved), (row, solved)
+        m = sum(rets) / len(rets)
+        sd = (sum((x - m) ** 2 for x in rets) / len(rets)) ** 0.5
+        assert abs(float(row["final_return_mean"]) - m) < 1e-3, (row, rets)
+        assert abs(float(row["final_return_std"]) - sd) < 1e-3, (row, rets)
+        if solved:
+            solved.sort()
+            n = len(solved)
+            med = solved[n // 2] if n % 2 else (solved[n // 2 - 1] + solved[n // 2]) // 2
+            assert int(row["median_steps_to_solve"]) == med
+        else:
+            assert row["median_steps_to_solve"] == ""
+    md = open(os.path.join(out, "summary.md")).read()
+    assert md.count("\n") == len(summary) + 2
+
+
 def test_experiment_and_bench(tmp):
     out = os.path.join(tmp, "exp")
     p = ige("experiment", "--scene", "deepsea", "--sizes", "5", "--methods", "rl,ige", "--seeds", "2",
@@ -141,6 +182,7 @@ def test_experiment_and_bench(tmp):
         finals = f.read()
     assert len(list(csv.DictReader(finals.splitlines()))) == 2 * 2 * 2
     assert json.loads(p.stdout.strip().splitlines()[-1])["kept"] == 0
+    check_summary(out)
     # Again: every run finished with the same config is kept, the CSVs are the same (another
     # thread count is the same config: it changes no number).
     for gone in ("final.csv", "curves.csv", "returns.png"):
@@ -162,6 +204,17 @@ def test_experiment_and_bench(tmp):
             "--lambdas", "0.01,0.1", "--env-steps", "20000", "--envs", "64", "--evals", "3",
             "--out", out, "--quiet")
     assert json.loads(p.stdout.strip().splitlines()[-1])["kept"] == 7
+    # Seeds per size: one count per --sizes entry; a list of another length is refused.
+    sout = os.path.join(tmp, "sexp")
+    p = ige("experiment", "--scene", "deepsea", "--sizes", "4,5", "--methods", "rl", "--seeds", "1,2",
+            "--env-steps", "8000", "--envs", "64", "--evals", "2", "--out", sout, "--quiet")
+    finals = list(csv.DictReader(open(os.path.join(sout, "final.csv"))))
+    assert [(r["size"], r["seed"]) for r in finals] == [("4", "1"), ("5", "1"), ("5", "2")], finals
+    check_summary(sout)
+    for bad in ("1,2,3", "0", "many"):
+        p = ige("experiment", "--scene", "deepsea", "--sizes", "4,5", "--seeds", bad, "--out", sout,
+                "--quiet", ok=False)
+        assert p.returncode == 2 and "--seeds" in p.stderr, (bad, p.stderr)
     # ROMAN: one panel, the case; --sizes is refused.
     rout = os.path.join(tmp, "rexp")
     p = ige("experiment", "--scene", "roman", "--case", "1", "--methods", "rl", "--seeds", "1",

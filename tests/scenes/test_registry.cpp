@@ -45,3 +45,15 @@ TEST_CASE("a flag of another scene, or of none, is refused by every scene, namin
       }
   }
 }
+
+TEST_CASE("the paper's seed counts: DeepSea 5 up to size 64, 3 above; ROMAN 5") {
+  const SceneInfo& ds = scene_info("deepsea");
+  REQUIRE(static_cast<bool>(ds.paper_seeds));
+  CHECK(ds.paper_seeds({{"size", "8"}}) == 5);
+  CHECK(ds.paper_seeds({{"size", "64"}}) == 5);
+  CHECK(ds.paper_seeds({{"size", "128"}}) == 3);
+  CHECK(ds.paper_seeds({{"size", "192"}}) == 3);
+  const SceneInfo& roman = scene_info("roman");
+  REQUIRE(static_cast<bool>(roman.paper_seeds));
+  CHECK(roman.paper_seeds({{"case", "7"}}) == 5);
+}
