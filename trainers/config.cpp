@@ -79,6 +79,12 @@ const std::vector<ConfigField>& config_fields() {
       field("intrinsic", "icm_beta", "", "", &C::intrinsic, &I::icm_beta),
       field("intrinsic", "intrinsic_lr", "", "", &C::intrinsic, &I::intrinsic_lr),
       field("intrinsic", "feature_dim", "", "", &C::intrinsic, &I::feature_dim),
+      field("intrinsic", "count_hash", "count-hash",
+            "count: how a visited state is identified: exact (its observation) or simhash (Tang "
+            "et al. 2017, for continuous observations)",
+            &C::intrinsic, &I::count_hash),
+      field("intrinsic", "count_bits", "count-bits", "count: SimHash code bits (1 to 64)",
+            &C::intrinsic, &I::count_bits),
       // The API key is never part of the config: it stays in OPENAI_API_KEY.
       field("llm", "backend", "llm",
             "rater: rules (offline task-knowledge rater in this process, not an LLM), openai "
@@ -208,6 +214,11 @@ void validate(const TrainConfig& c) {
   nonneg(c.intrinsic.lambda_count, "--lambda-count");
   nonneg(c.intrinsic.lambda_icm, "--lambda-icm");
   nonneg(c.intrinsic.lambda_rnd, "--lambda-rnd");
+  if (c.intrinsic.count_hash != "exact" && c.intrinsic.count_hash != "simhash")
+    throw UsageError("--count-hash: unknown '" + c.intrinsic.count_hash +
+                     "'; allowed: exact, simhash");
+  if (c.intrinsic.count_bits < 1 || c.intrinsic.count_bits > 64)
+    throw UsageError("--count-bits: must be 1 to 64");
   if (!(c.intrinsic.decay_fraction > 0 && c.intrinsic.decay_fraction <= 1))
     throw UsageError("--decay-fraction: must be in (0, 1]");
   if (c.env_steps <= 0) throw UsageError("--env-steps: must be a positive number of env steps");

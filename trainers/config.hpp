@@ -45,6 +45,11 @@ struct IntrinsicConfig {
   double icm_beta = 0.2;        ///< ICM forward-loss weight
   double intrinsic_lr = 1e-3;   ///< ICM / RND learning rate
   int feature_dim = 32;         ///< ICM features and RND embedding size
+  /// Count: what identifies a visited state s_{t+1}: "exact" (its observation's bytes: a grid's
+  /// cells) or "simhash" (Tang et al. 2017: sign(A s), A a fixed k x D Gaussian matrix, k =
+  /// count_bits; for continuous observations).
+  std::string count_hash = "exact";
+  int count_bits = 32;
 };
 
 /// The LLM side of IGE-LLM and of the LLM policies.

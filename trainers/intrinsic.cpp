@@ -1,6 +1,7 @@
 #include "trainers/intrinsic.hpp"
 
 #include <cmath>
+#include <cstring>
 
 #include "engine/error.hpp"
 #include "systems/llm/rating_service.hpp"
@@ -11,17 +12,52 @@ namespace {
 
 class CountModule final : public IntrinsicModule {
  public:
-  using IntrinsicModule::IntrinsicModule;
-  std::string name() const override { return "count"; }
-  bool needs_keys() const override { return true; }
-  void on_step(const StepView& v, Executor&, std::span<float> out) override {
-    for (size_t i = 0; i < v.keys.size(); ++i) {
-      uint32_t n = ++counts_[v.keys[i]];
-      out[i] = 1.0f / std::sqrt(static_cast<float>(n));
+  CountModule(double lambda, const IntrinsicConfig& c, int obs_dim, uint64_t seed)
+      : IntrinsicModule(lambda),
+        simhash_(c.count_hash == "simhash"),
+        bits_(c.count_bits),
+        d_(obs_dim) {
+    if (simhash_) {
+      Pcg32 rng = Pcg32::from(seed, 0xC0047);
+      a_.resize(static_cast<size_t>(bits_) * static_cast<size_t>(d_));
+      for (float& x : a_) x = static_cast<float>(rng.normal());
     }
+  }
+  std::string name() const override { return "count"; }
+  bool needs_obs() const override { return true; }
+  // Row by row in time-major, env order: the counts, and so the bonuses, do not depend on threads.
+  void on_rollout(const RolloutView& r, Executor&, std::span<float> out) override {
+    for (int row = 0; row < r.rows(); ++row) {
+      const float* s = r.next_obs.data() + static_cast<size_t>(row) * static_cast<size_t>(d_);
+      const uint32_t n = ++counts_[code(s)];
+      out[static_cast<size_t>(row)] = 1.0f / std::sqrt(static_cast<float>(n));
+    }
+  }
+  uint64_t code(const float* s) const {
+    if (!simhash_) {  // FNV-1a over the observation's bytes (-0 read as 0)
+      uint64_t h = 1469598103934665603ull;
+      for (int j = 0; j < d_; ++j) {
+        float x = s[j] == 0.0f ? 0.0f : s[j];
+        uint32_t u;
+        std::memcpy(&u, &x, sizeof u);
+        for (int b = 0; b < 4; ++b) h = (h ^ ((u >> (8 * b)) & 0xFF)) * 1099511628211ull;
+      }
+      return h;
+    }
+    uint64_t h = 0;
+    for (int k = 0; k < bits_; ++k) {
+      const float* row = a_.data() + static_cast<size_t>(k) * static_cast<size_t>(d_);
+      double dot = 0;
+      for (int j = 0; j < d_; ++j) dot += static_cast<double>(row[j]) * s[j];
+      if (dot > 0) h |= 1ull << k;
+    }
+    return h;
   }
 
  private:
+  bool simhash_;
+  int bits_, d_;
+  std::vector<float> a_;  // SimHash projection, bits x obs_dim
   std::unordered_map<uint64_t, uint32_t> counts_;
 };
 
@@ -295,8 +331,9 @@ class IcmModule final : public IntrinsicModule {
 
 }  // namespace
 
-std::unique_ptr<IntrinsicModule> make_count(double lambda) {
-  return std::make_unique<CountModule>(lambda);
+std::unique_ptr<IntrinsicModule> make_count(double lambda, const IntrinsicConfig& c, int obs_dim,
+                                            uint64_t seed) {
+  return std::make_unique<CountModule>(lambda, c, obs_dim, seed);
 }
 std::unique_ptr<IntrinsicModule> make_icm(double lambda, const IntrinsicConfig& c, int obs_dim,
                                           int na, int chunk, uint64_t seed) {
@@ -320,7 +357,7 @@ std::vector<std::unique_ptr<IntrinsicModule>> make_modules(const TrainConfig& c,
     m.push_back(make_ige(ic.lambda_ige, *ratings, c.ppo.num_envs));
   }
   auto has = [&](const std::string& part) { return name == part || name == "ige+" + part; };
-  if (has("count")) m.push_back(make_count(ic.lambda_count));
+  if (has("count")) m.push_back(make_count(ic.lambda_count, ic, obs_dim, c.seed ^ 0x3C0));
   if (has("icm"))
     m.push_back(make_icm(ic.lambda_icm, ic, obs_dim, na, c.ppo.chunk_rows, c.seed ^ 0x1C3));
   if (has("rnd"))

@@ -62,9 +62,12 @@ class IntrinsicModule {
   double lambda_;
 };
 
-/// 1 / sqrt(N(s)) with N counted on the env's state key (s = the state the action is taken in;
-/// counts rise in env order, so the result does not depend on threads).
-std::unique_ptr<IntrinsicModule> make_count(double lambda);
+/// 1 / sqrt(N(s')) with N counted over the visited states s' = s_{t+1}, the final state of an
+/// episode included (Bellemare et al. 2016; Tang et al. 2017), identified by their observation:
+/// exactly, or by its SimHash code for continuous observations (IntrinsicConfig::count_hash).
+/// Counts rise row by row in time-major, env order, so the result does not depend on threads.
+std::unique_ptr<IntrinsicModule> make_count(double lambda, const IntrinsicConfig& c, int obs_dim,
+                                            uint64_t seed);
 /// ICM (Pathak et al. 2017): features phi, inverse model (phi(s), phi(s')) -> a, forward model
 /// (phi(s), a) -> phi(s'); loss (1 - beta) L_inverse + beta L_forward; bonus = 0.5 |error|^2.
 std::unique_ptr<IntrinsicModule> make_icm(double lambda, const IntrinsicConfig& c, int obs_dim,

@@ -302,7 +302,9 @@ const SceneInfo& scene_info() {
         {"urdf", "the Panda URDF", "the one in the repository"},
     };
     // Seconds of physics per decision: far fewer, longer-lived envs than DeepSea.
+    // The count baseline over continuous observations: SimHash codes (Tang et al. 2017).
     i.train_defaults = {{"ppo", {{"num_envs", 64}, {"rollout_steps", 64}, {"lr", 3e-4}}},
+                        {"intrinsic", {{"count_hash", "simhash"}}},
                         {"eval_envs", 16}};
     i.make = [](const SceneArgs& args, int num_envs, Executor& exec) -> std::unique_ptr<VecEnv> {
       return std::make_unique<RomanEnv>(parse_config(args), num_envs, exec);

@@ -275,17 +275,37 @@ TEST_CASE("sampled evaluation: draws from the softmax, the same with 1 or 2 thre
   CHECK(sampled[0].success < 0.4);
 }
 
-TEST_CASE("count bonus is 1/sqrt(N(s))") {
-  auto m = make_count(1.0);
+TEST_CASE("count bonus is 1/sqrt(N(s')) over the visited states, final ones included") {
+  // 2 steps x 2 envs of 2-value observations; row 3's s' is an episode's final state, the same
+  // state as row 0's s'.
+  const std::vector<float> obs(8, 0.0f);
+  const std::vector<float> next{0.25f, 1.0f, 0.5f, 0.5f, 0.5f, 0.5f, 0.25f, 1.0f};
+  const std::vector<int32_t> act(4, 0);
+  const std::vector<uint8_t> done{0, 0, 0, 1};
+  const RolloutView view{2, 2, 2, 2, obs, next, act, done};
   Executor exec(1);
-  auto env = make_env("deepsea", {{"size", "4"}}, 3, exec);
-  std::vector<uint64_t> keys{7, 7, 9};
-  std::vector<int32_t> act{0, 0, 0};
-  std::vector<float> out(3);
-  m->on_step(StepView{*env, 0, keys, act}, exec, out);
+  IntrinsicConfig ic;
+  auto m = make_count(1.0, ic, 2, 1);
+  CHECK(m->needs_obs());
+  std::vector<float> out(4);
+  m->on_rollout(view, exec, out);
   CHECK(out[0] == doctest::Approx(1.0));
-  CHECK(out[1] == doctest::Approx(1.0 / std::sqrt(2.0)));
-  CHECK(out[2] == doctest::Approx(1.0));
+  CHECK(out[1] == doctest::Approx(1.0));
+  CHECK(out[2] == doctest::Approx(1.0 / std::sqrt(2.0)));
+  CHECK(out[3] == doctest::Approx(1.0 / std::sqrt(2.0)));  // the final state is counted
+  m->on_rollout(view, exec, out);                          // counts persist across rollouts
+  CHECK(out[0] == doctest::Approx(1.0 / std::sqrt(3.0)));
+  CHECK(out[2] == doctest::Approx(1.0 / std::sqrt(4.0)));
+  // SimHash: states on one side of every hyperplane share a code; a state's code is fixed.
+  ic.count_hash = "simhash";
+  ic.count_bits = 16;
+  auto sh = make_count(1.0, ic, 2, 1);
+  const std::vector<float> near{0.25f, 1.0f, 0.2501f, 1.0f, -0.5f, -0.5f, 0.25f, 1.0f};
+  sh->on_rollout(RolloutView{2, 2, 2, 2, obs, near, act, done}, exec, out);
+  CHECK(out[0] == doctest::Approx(1.0));
+  CHECK(out[1] == doctest::Approx(1.0 / std::sqrt(2.0)));  // 0.1 mm away: the same code
+  CHECK(out[2] == doctest::Approx(1.0));                   // the opposite direction: another
+  CHECK(out[3] == doctest::Approx(1.0 / std::sqrt(3.0)));
 }
 
 TEST_CASE("RND and ICM bonuses fall on transitions they were trained on") {
