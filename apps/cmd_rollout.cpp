@@ -17,7 +17,7 @@ namespace {
 struct RolloutOptions {
   SceneFlags scene;
   std::string actions;
-  std::string policy = "actions", checkpoint;
+  std::string policy = "actions", checkpoint, probe;
   uint64_t seed = 0;
   bool json = false, greedy = false;
   double epsilon = 0;
@@ -51,6 +51,13 @@ void run_rollout(const RolloutOptions& o) {
                            : "--checkpoint goes with --policy checkpoint");
   train::CheckpointPolicy* net = run.policy.get();
   if (model) net->check_env(*env, true);
+  // --probe: another trained model's probabilities on every decision's observation.
+  TrainedRun probe;
+  if (!o.probe.empty()) {
+    probe = load_run(o.probe, "--probe");
+    probe.policy->check_env(*env, true);
+  }
+  std::vector<float> probs(probe.policy ? static_cast<size_t>(env->action_space().n) : 0);
   Pcg32 policy_rng = eval_policy_stream(o.seed, 0);
   std::vector<int32_t> actions;
   if (!oracle && !model)
@@ -59,6 +66,7 @@ void run_rollout(const RolloutOptions& o) {
   int t = 0, episode = 0;
   for (size_t k = 0; (oracle || model) ? episode == 0 : k < actions.size(); ++k) {
     int32_t a = 0;
+    if (probe.policy) probe.policy->probabilities(env->observations(), 1, probs);
     if (oracle) {
       a = oracle_choice(oracle_fn, *env, 0, o.epsilon, policy_rng);
     } else if (model) {
@@ -76,6 +84,7 @@ void run_rollout(const RolloutOptions& o) {
     row["t"] = t;
     row["episode"] = episode;
     row["action"] = a;
+    if (probe.policy) row["probe"] = probs;
     row["reward"] = env->rewards()[0];
     row["terminated"] = env->terminated()[0] != 0;
     row["truncated"] = env->truncated()[0] != 0;
@@ -112,6 +121,10 @@ CommandRegistrar reg("rollout", [](CLI::App& app) {
       ->capture_default_str();
   cmd->add_option("--checkpoint", o->checkpoint, "--policy checkpoint: the run folder");
   cmd->add_flag("--greedy", o->greedy, "--policy checkpoint: argmax actions instead of sampling");
+  cmd->add_option("--probe", o->probe,
+                  "a trained run folder whose model's action probabilities on each decision's "
+                  "observation go into the row as `probe` (any --policy; e.g. a model's choices "
+                  "along the oracle's path)");
   cmd->add_option("--epsilon", o->epsilon,
                   "--policy oracle: the share of decisions that take a uniformly random action")
       ->capture_default_str();

@@ -1,5 +1,7 @@
 #include "trainers/checkpoint.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -119,6 +121,20 @@ void CheckpointPolicy::logits(std::span<const float> obs, int rows) {
 void CheckpointPolicy::act(std::span<const float> obs, int rows, std::span<int32_t> actions) {
   logits(obs, rows);
   greedy_actions(logits_, rows, ac_.num_actions, actions);
+}
+
+void CheckpointPolicy::probabilities(std::span<const float> obs, int rows, std::span<float> out) {
+  logits(obs, rows);
+  const size_t a = static_cast<size_t>(ac_.num_actions);
+  IGE_ASSERT(out.size() == static_cast<size_t>(rows) * a, "probabilities: rows x actions values");
+  for (size_t i = 0; i < static_cast<size_t>(rows); ++i) {
+    const float* l = logits_.data() + i * a;
+    const float mx = *std::max_element(l, l + a);
+    double sum = 0;
+    for (size_t k = 0; k < a; ++k) sum += std::exp(static_cast<double>(l[k] - mx));
+    for (size_t k = 0; k < a; ++k)
+      out[i * a + k] = static_cast<float>(std::exp(static_cast<double>(l[k] - mx)) / sum);
+  }
 }
 
 void CheckpointPolicy::sample(std::span<const float> obs, int rows, std::span<Pcg32> rngs,

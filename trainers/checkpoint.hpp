@@ -48,6 +48,8 @@ class CheckpointPolicy {
   /// Actions sampled from softmax(logits), row i drawing one uniform from `rngs[i]`.
   void sample(std::span<const float> observations, int rows, std::span<Pcg32> rngs,
               std::span<int32_t> actions);
+  /// softmax(logits) for `rows` raw observations: `out` holds rows x num_actions values.
+  void probabilities(std::span<const float> observations, int rows, std::span<float> out);
   int obs_dim() const { return ac_.obs_dim; }
   int num_actions() const { return ac_.num_actions; }
   const CheckpointInfo& info() const { return info_; }

@@ -85,6 +85,19 @@ with tempfile.TemporaryDirectory() as tmp:
     check(r1 == r2 and (r1[-1]["terminated"] or r1[-1]["truncated"]), f"greedy rollout: {r1}")
     p = ige("rollout", "--scene", "roman", "--policy", "checkpoint", "--checkpoint", run)
     check(p.returncode == 2 and "roman" in p.stderr, f"rollout on roman: {p.stderr}")
+    # --probe: the model's probabilities on each decision's observation; its greedy actions are
+    # their argmax, whichever policy plays (here: the oracle's path).
+    probed = rollout("--greedy", "--probe", run)
+    check(all(len(r["probe"]) == 2 and abs(sum(r["probe"]) - 1) < 1e-5 for r in probed),
+          f"probe rows: {probed}")
+    check([r["action"] for r in probed] ==
+          [max(range(2), key=lambda k: r["probe"][k]) for r in probed], f"probe argmax: {probed}")
+    p = ige("rollout", "--scene", "deepsea", "--size", "8", "--policy", "oracle", "--json",
+            "--probe", run)
+    check(p.returncode == 0 and all("probe" in json.loads(l) for l in p.stdout.splitlines()),
+          f"oracle rollout with --probe: {p.stderr}")
+    p = ige("rollout", "--scene", "roman", "--policy", "oracle", "--probe", run)
+    check(p.returncode == 2 and "deepsea" in p.stderr, f"probe of another scene: {p.stderr}")
 
     # Refusals: another scene, another setup, missing or bad arguments.
     refused(["--scene", "roman", "--policy", "checkpoint", "--checkpoint", run],
