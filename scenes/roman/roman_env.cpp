@@ -301,11 +301,18 @@ const SceneInfo& scene_info() {
         {"episode-s", "episode limit in simulated seconds", arg_text(d.episode_s)},
         {"urdf", "the Panda URDF", "the one in the repository"},
     };
-    // Seconds of physics per decision: far fewer, longer-lived envs than DeepSea.
+    // Seconds of physics per decision: far fewer, longer-lived envs than DeepSea, so short
+    // rollouts and many epochs per sample. gamma 0.9 (an effective horizon of about one skill):
+    // at 0.99 the advantages of a decision drown in the noise of the next hundred, and PPO
+    // settled on confidently wrong skills (p = 1.00) at the states where a grasp closes; case 3
+    // (seed 1, rules rater): IGE 0.00 at gamma 0.99, 1.00 from 30,720 decisions at 0.9, RL 0.00
+    // at both (README, Training on ROMAN). Every method trains with these.
     // The count baseline over continuous observations: SimHash codes (Tang et al. 2017).
-    i.train_defaults = {{"ppo", {{"num_envs", 64}, {"rollout_steps", 64}, {"lr", 3e-4}}},
-                        {"intrinsic", {{"count_hash", "simhash"}}},
-                        {"eval_envs", 16}};
+    i.train_defaults = {
+        {"ppo",
+         {{"num_envs", 64}, {"rollout_steps", 8}, {"epochs", 8}, {"lr", 1e-3}, {"gamma", 0.9}}},
+        {"intrinsic", {{"count_hash", "simhash"}}},
+        {"eval_envs", 16}};
     i.make = [](const SceneArgs& args, int num_envs, Executor& exec) -> std::unique_ptr<VecEnv> {
       return std::make_unique<RomanEnv>(parse_config(args), num_envs, exec);
     };
