@@ -135,7 +135,7 @@ for flag, args in bad.items():
 # Help shows the defaults of the scene it is asked about (the scene's registry entry).
 for scene, want in (("deepsea", {"--rollout-steps INT=64", "--envs INT=1024", "--lr FLOAT=0.001",
                                  "--size TEXT", "(default 8)"}),
-                    ("roman", {"--rollout-steps INT=64", "--envs INT=64", "--lr FLOAT=0.0003",
+                    ("roman", {"--rollout-steps INT=8", "--epochs INT=8", "--envs INT=64",
                                "--eval-envs INT=16", "(default 7)"})):
     p = subprocess.run([IGE, "train", "--scene", scene, "--help"], capture_output=True, text=True,
                        timeout=60)
