@@ -116,15 +116,10 @@ bool finished(const fs::path& dir, const RunOptions& r) {
   } catch (const UsageError&) {
     return false;  // a config this build cannot read: train it again
   }
+  had = train::without_unread_keys(had);
+  want = train::without_unread_keys(want);
   had.erase("threads");
   want.erase("threads");
-  // Keys a run's method never reads (the count's hash) do not make it another run.
-  for (nlohmann::json* j : {&had, &want}) {
-    if (!j->contains("intrinsic")) continue;
-    nlohmann::json& in = (*j)["intrinsic"];
-    const std::string m = in.value("method", "");
-    if (m != "count" && m != "ige+count") in.erase("count_hash"), in.erase("count_bits");
-  }
   return c.value("scene", "") == r.scene && c.value("scene_args", nlohmann::json()) == r.args &&
          c.value("policy", "") == (r.policy.empty() ? "ppo" : r.policy) && had == want;
 }

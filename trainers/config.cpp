@@ -201,6 +201,16 @@ nlohmann::json upgrade_run_config(const nlohmann::json& train) {
   return to_json(c);
 }
 
+nlohmann::json without_unread_keys(const nlohmann::json& train) {
+  nlohmann::json j = train;
+  if (j.contains("intrinsic") && j["intrinsic"].is_object()) {
+    nlohmann::json& in = j["intrinsic"];
+    const std::string m = in.value("method", "");
+    if (m != "count" && m != "ige+count") in.erase("count_hash"), in.erase("count_bits");
+  }
+  return j;
+}
+
 void validate(const TrainConfig& c) {
   const auto& m = method_names();
   if (std::find(m.begin(), m.end(), c.intrinsic.method) == m.end())

@@ -101,6 +101,9 @@ void from_json(const nlohmann::json& j, TrainConfig& c);
 /// llm.error_model existed had flip errors (or none), so that is filled in; every other missing
 /// key takes its default. Throws UsageError as from_json.
 nlohmann::json upgrade_run_config(const nlohmann::json& train);
+/// A "train" object without the keys its method never reads (the count's hash unless it counts),
+/// so two runs equal under it compute the same numbers.
+nlohmann::json without_unread_keys(const nlohmann::json& train);
 /// Throws UsageError naming the flag when a value is out of range.
 void validate(const TrainConfig& c);
 

@@ -1,9 +1,9 @@
 #include "trainers/intrinsic.hpp"
 
 #include <cmath>
-#include <cstring>
 
 #include "engine/error.hpp"
+#include "engine/hash.hpp"
 #include "systems/llm/rating_service.hpp"
 #include "trainers/chunked.hpp"
 
@@ -34,15 +34,10 @@ class CountModule final : public IntrinsicModule {
     }
   }
   uint64_t code(const float* s) const {
-    if (!simhash_) {  // FNV-1a over the observation's bytes (-0 read as 0)
-      uint64_t h = 1469598103934665603ull;
-      for (int j = 0; j < d_; ++j) {
-        float x = s[j] == 0.0f ? 0.0f : s[j];
-        uint32_t u;
-        std::memcpy(&u, &x, sizeof u);
-        for (int b = 0; b < 4; ++b) h = (h ^ ((u >> (8 * b)) & 0xFF)) * 1099511628211ull;
-      }
-      return h;
+    if (!simhash_) {  // the observation's values (-0 read as 0)
+      StateHasher h;
+      for (int j = 0; j < d_; ++j) h.add(s[j] == 0.0f ? 0.0f : s[j]);
+      return h.digest();
     }
     uint64_t h = 0;
     for (int k = 0; k < bits_; ++k) {

@@ -39,6 +39,24 @@ TaskInfo deep_task(int n) {
   return env->task();
 }
 
+// One prompt per DeepSea cell the agent can stand on before the last row (x <= y < n - 1), row
+// by row; `xy` (optional) gets the cells in the same order.
+std::vector<RateRequest> deep_requests(const TaskInfo& t, int n,
+                                       std::vector<std::pair<int, int>>* xy = nullptr) {
+  std::vector<RateRequest> req;
+  const std::string goal = std::to_string(n - 1);
+  for (int y = 0; y < n - 1; ++y)
+    for (int x = 0; x <= y; ++x) {
+      if (xy) xy->emplace_back(x, y);
+      req.push_back(
+          {"", state_prompt(t,
+                            "Agent position: x=" + std::to_string(x) + ", y=" + std::to_string(y) +
+                                ". Goal position: x=" + goal + ", y=" + goal + ".",
+                            PromptStyle::kDirect)});
+    }
+  return req;
+}
+
 // ROMAN's task (its rules rate within the case); made once per case: an env costs a Bullet world.
 TaskInfo roman_task(int case_id = 7) {
   static std::map<int, TaskInfo> made;
@@ -204,13 +222,7 @@ TEST_CASE("a task without rules gets a failed rating that says so, not an invent
 TEST_CASE("the rules rater's error rate flips about that share of states, the same every time") {
   TaskInfo t = deep_task(64);
   auto rater = make_rules_rater(t.rules, 0.3, 7);
-  std::vector<RateRequest> req;
-  for (int y = 0; y < 63; ++y)
-    for (int x = 0; x <= y; ++x)
-      req.push_back({"", state_prompt(t,
-                                      "Agent position: x=" + std::to_string(x) + ", y=" +
-                                          std::to_string(y) + ". Goal position: x=63, y=63.",
-                                      PromptStyle::kDirect)});
+  std::vector<RateRequest> req = deep_requests(t, 64);
   std::vector<RateReply> a(req.size()), b(req.size());
   rater->rate(req, kDeep, a);
   auto clean = make_rules_rater(t.rules, 0.0, 7);
@@ -237,16 +249,8 @@ TEST_CASE("the llm-like error model: a plausible wrong action rated best, fixed 
   auto again = make_rules_rater(t.rules, e, 7);
   auto other_seed = make_rules_rater(t.rules, e, 8);
   auto clean = make_rules_rater(t.rules, 0.0, 7);
-  std::vector<RateRequest> req;
   std::vector<std::pair<int, int>> xy;
-  for (int y = 0; y < 63; ++y)
-    for (int x = 0; x <= y; ++x) {
-      xy.emplace_back(x, y);
-      req.push_back({"", state_prompt(t,
-                                      "Agent position: x=" + std::to_string(x) + ", y=" +
-                                          std::to_string(y) + ". Goal position: x=63, y=63.",
-                                      PromptStyle::kDirect)});
-    }
+  std::vector<RateRequest> req = deep_requests(t, 64, &xy);
   std::vector<RateReply> a(req.size()), b(req.size()), c(req.size()), d(req.size());
   rater->rate(req, kDeep, a);
   again->rate(req, kDeep, b);
@@ -297,13 +301,7 @@ TEST_CASE("rating jitter: within [0, 1], seeded per state, off by about sigma") 
   e.jitter = 0.1;
   auto rater = make_rules_rater(t.rules, e, 5), again = make_rules_rater(t.rules, e, 5);
   auto clean = make_rules_rater(t.rules, 0.0, 5);
-  std::vector<RateRequest> req;
-  for (int y = 0; y < 15; ++y)
-    for (int x = 0; x <= y; ++x)
-      req.push_back({"", state_prompt(t,
-                                      "Agent position: x=" + std::to_string(x) + ", y=" +
-                                          std::to_string(y) + ". Goal position: x=15, y=15.",
-                                      PromptStyle::kDirect)});
+  std::vector<RateRequest> req = deep_requests(t, 16);
   std::vector<RateReply> a(req.size()), b(req.size()), c(req.size());
   rater->rate(req, kDeep, a);
   again->rate(req, kDeep, b);
