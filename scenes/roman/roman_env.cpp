@@ -32,9 +32,13 @@ RomanEnv::RomanEnv(const Config& config, int num_envs, Executor& exec)
   if (cfg_.urdf.empty()) cfg_.urdf = default_urdf_path();
   lab_ = build_lab(physics::load_urdf(cfg_.urdf));
   lab_.spec.dt = 1.0f / static_cast<float>(cfg_.physics_hz);
-  // The fast model: besides the kinematic arm, 5 solver iterations instead of 10 (both validated
-  // against the full model in tests and bench/README.md).
-  if (cfg_.arm == ArmMode::kKinematic) lab_.spec.solver_iterations = 5;
+  // The fast model: besides the kinematic arm, 3 solver iterations instead of 10 and friction as
+  // two rows per contact instead of Bullet's implicit cone (validated against the full model in
+  // tests, README's oracle grid and bench/README.md).
+  if (cfg_.arm == ArmMode::kKinematic) {
+    lab_.spec.solver_iterations = 3;
+    lab_.spec.cone_friction = false;
+  }
   lab_.spec.multibodies[static_cast<size_t>(lab_.panda)].kinematic =
       cfg_.arm == ArmMode::kKinematic;
   phys_ = std::make_unique<physics::PhysicsWorlds>(lab_.spec, num_envs);

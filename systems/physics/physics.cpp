@@ -185,6 +185,8 @@ void PhysicsWorlds::Impl::build_env(EnvWorld& w) {
                                                        w.solver.get(), w.config.get());
   w.world->setGravity(btVector3(0, 0, spec.gravity));
   w.world->getSolverInfo().m_numIterations = spec.solver_iterations;
+  if (!spec.cone_friction)
+    w.world->getSolverInfo().m_solverMode |= SOLVER_DISABLE_IMPLICIT_CONE_FRICTION;
   w.body_objects.assign(static_cast<size_t>(bodies), nullptr);
   w.kin_body.assign(static_cast<size_t>(bodies), nullptr);
   w.motors.assign(static_cast<size_t>(joints), nullptr);
