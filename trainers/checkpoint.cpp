@@ -63,8 +63,14 @@ ActorCritic load_checkpoint(const std::string& dir, CheckpointInfo* info) {
     auto as = j.at("actor_sizes").get<std::vector<int>>();
     int od = j.at("obs_dim").get<int>(), na = j.at("num_actions").get<int>();
     std::vector<int> hidden(as.begin() + 1, as.end() - 1);
-    ActorCritic ac(od, na, hidden, j.at("norm_obs").get<bool>(), j.at("obs_clip").get<float>());
-    if (ac.critic.sizes() != j.at("critic_sizes").get<std::vector<int>>())
+    const auto cs = j.at("critic_sizes").get<std::vector<int>>();
+    const int heads = cs.empty() ? 0 : cs.back();
+    if (heads != 1 && heads != 2)
+      throw UsageError("--checkpoint: '" + path + "': the critic has " + std::to_string(heads) +
+                       " value heads (1 or 2 expected)");
+    ActorCritic ac(od, na, hidden, j.at("norm_obs").get<bool>(), j.at("obs_clip").get<float>(),
+                   heads);
+    if (ac.critic.sizes() != cs)
       throw UsageError("--checkpoint: '" + path + "': critic sizes do not match the actor's");
     auto a = j.at("actor").get<std::vector<float>>();
     auto c = j.at("critic").get<std::vector<float>>();

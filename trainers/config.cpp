@@ -51,7 +51,21 @@ const std::vector<ConfigField>& config_fields() {
       field("ppo", "epochs", "epochs", "PPO epochs per update", &C::ppo, &P::epochs),
       field("ppo", "lr", "lr", "Adam learning rate, annealed to 0", &C::ppo, &P::lr),
       field("ppo", "anneal_lr", "", "", &C::ppo, &P::anneal_lr),
-      field("ppo", "gamma", "", "", &C::ppo, &P::gamma),
+      field("ppo", "gamma", "gamma",
+            "discount (of the extrinsic return with --intrinsic-head true)", &C::ppo, &P::gamma),
+      field("ppo", "intrinsic_head", "intrinsic-head",
+            "a second value head for the intrinsic return, with its own discount "
+            "(--gamma-intrinsic) and advantage weight (Burda et al. 2018)",
+            &C::ppo, &P::intrinsic_head),
+      field("ppo", "gamma_intrinsic", "gamma-intrinsic",
+            "with --intrinsic-head true: the intrinsic return's discount", &C::ppo,
+            &P::gamma_intrinsic),
+      field("ppo", "intrinsic_episodic", "intrinsic-episodic",
+            "with --intrinsic-head true: the intrinsic return ends with the episode (false: it "
+            "runs on across episodes, as RND's)",
+            &C::ppo, &P::intrinsic_episodic),
+      field("ppo", "adv_coef_extrinsic", "", "", &C::ppo, &P::adv_coef_extrinsic),
+      field("ppo", "adv_coef_intrinsic", "", "", &C::ppo, &P::adv_coef_intrinsic),
       field("ppo", "gae_lambda", "", "", &C::ppo, &P::gae_lambda),
       field("ppo", "clip", "", "", &C::ppo, &P::clip),
       field("ppo", "clip_value", "", "", &C::ppo, &P::clip_value),
@@ -208,6 +222,12 @@ nlohmann::json without_unread_keys(const nlohmann::json& train) {
     const std::string m = in.value("method", "");
     if (m != "count" && m != "ige+count") in.erase("count_hash"), in.erase("count_bits");
   }
+  if (j.contains("ppo") && j["ppo"].is_object() && !j["ppo"].value("intrinsic_head", false)) {
+    nlohmann::json& p = j["ppo"];
+    for (const char* k :
+         {"gamma_intrinsic", "intrinsic_episodic", "adv_coef_extrinsic", "adv_coef_intrinsic"})
+      p.erase(k);
+  }
   return j;
 }
 
@@ -240,6 +260,16 @@ void validate(const TrainConfig& c) {
     throw UsageError("--minibatches: must be 1 to envs x rollout steps");
   if (c.ppo.epochs < 1) throw UsageError("--epochs: must be >= 1");
   if (!(c.ppo.lr > 0)) throw UsageError("--lr: must be > 0");
+  if (!(c.ppo.gamma >= 0 && c.ppo.gamma <= 1)) throw UsageError("--gamma: must be in [0, 1]");
+  if (!(c.ppo.gamma_intrinsic >= 0 && c.ppo.gamma_intrinsic <= 1))
+    throw UsageError("--gamma-intrinsic: must be in [0, 1]");
+  if (!(c.ppo.adv_coef_extrinsic >= 0 && c.ppo.adv_coef_intrinsic >= 0 &&
+        c.ppo.adv_coef_extrinsic + c.ppo.adv_coef_intrinsic > 0))
+    throw UsageError(
+        "config file: ppo.adv_coef_extrinsic and ppo.adv_coef_intrinsic must be >= 0, not both "
+        "0");
+  if (c.ppo.intrinsic_head && c.intrinsic.method == "rl")
+    throw UsageError("--intrinsic-head: --method rl has no intrinsic reward; leave it false");
   if (c.ppo.hidden.empty() || *std::min_element(c.ppo.hidden.begin(), c.ppo.hidden.end()) < 1)
     throw UsageError("config file: ppo.hidden must list one or more positive layer sizes");
   if (c.ppo.chunk_rows < 1) throw UsageError("config file: ppo.chunk_rows must be >= 1");

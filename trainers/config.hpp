@@ -20,8 +20,16 @@ struct PpoConfig {
   int epochs = 4;          ///< passes over each rollout
   double lr = 1e-3;        ///< Adam learning rate (annealed linearly to 0 if anneal_lr)
   bool anneal_lr = true;
-  double gamma = 0.99;
+  double gamma = 0.99;  ///< discount (of the extrinsic return when intrinsic_head)
   double gae_lambda = 0.95;
+  /// A second value head for the intrinsic return (Burda et al. 2018): the extrinsic reward's
+  /// return uses gamma and ends with the episode; the intrinsic reward's (sum of lambda w b) uses
+  /// gamma_intrinsic and ends with the episode only if intrinsic_episodic; the advantage is
+  /// adv_coef_extrinsic A_e + adv_coef_intrinsic A_i. Off: one head for the summed reward.
+  bool intrinsic_head = false;
+  double gamma_intrinsic = 0.99;
+  bool intrinsic_episodic = true;
+  double adv_coef_extrinsic = 1.0, adv_coef_intrinsic = 1.0;
   double clip = 0.2;       ///< surrogate clipping
   bool clip_value = true;  ///< value clipping with the same range
   double ent_coef = 0.01;
@@ -101,7 +109,8 @@ void from_json(const nlohmann::json& j, TrainConfig& c);
 /// llm.error_model existed had flip errors (or none), so that is filled in; every other missing
 /// key takes its default. Throws UsageError as from_json.
 nlohmann::json upgrade_run_config(const nlohmann::json& train);
-/// A "train" object without the keys its method never reads (the count's hash unless it counts),
+/// A "train" object without the keys its method never reads (the count's hash unless it counts,
+/// the intrinsic head's settings without the head),
 /// so two runs equal under it compute the same numbers.
 nlohmann::json without_unread_keys(const nlohmann::json& train);
 /// Throws UsageError naming the flag when a value is out of range.

@@ -4,15 +4,17 @@
 
 namespace ige::train {
 
-ActorCritic::ActorCritic(int od, int na, const std::vector<int>& hidden, bool nobs, float clip)
+ActorCritic::ActorCritic(int od, int na, const std::vector<int>& hidden, bool nobs, float clip,
+                         int heads)
     : obs_rms(static_cast<size_t>(od)),
       norm_obs(nobs),
       obs_clip(clip),
       obs_dim(od),
-      num_actions(na) {
+      num_actions(na),
+      value_heads(heads) {
   std::vector<int> a{od}, c{od};
   for (int h : hidden) a.push_back(h), c.push_back(h);
-  a.push_back(na), c.push_back(1);
+  a.push_back(na), c.push_back(heads);
   actor = Mlp(a);
   critic = Mlp(c);
 }
@@ -38,7 +40,7 @@ void forward_batch(const ActorCritic& ac, std::span<const float> obs, int rows, 
     work.actor.resize(static_cast<size_t>(chunks));
     work.critic.resize(static_cast<size_t>(chunks));
   }
-  const int d = ac.obs_dim, a = ac.num_actions;
+  const int d = ac.obs_dim, a = ac.num_actions, nv = ac.value_heads;
   exec.parallel_for(chunks, 1, [&](int cb, int ce) {
     for (int c = cb; c < ce; ++c) {
       int r0 = c * chunk_rows, n = std::min(chunk_rows, rows - r0);
@@ -49,7 +51,7 @@ void forward_batch(const ActorCritic& ac, std::span<const float> obs, int rows, 
       if (want_values) {
         MlpWork& wc = work.critic[static_cast<size_t>(c)];
         ac.critic.forward(x, wc);
-        for (int i = 0; i < n; ++i) values[static_cast<size_t>(r0 + i)] = wc.h.back()(i, 0);
+        MatMap(values.data() + static_cast<size_t>(r0) * nv, n, nv) = wc.h.back();
       }
     }
   });

@@ -1,7 +1,8 @@
 #pragma once
-/// The actor-critic: two MLPs (actor -> action logits, critic -> value) over normalised
-/// observations, and the observation normaliser. Batched and chunked: rows are cut into fixed
-/// chunks of `chunk_rows` whatever the thread count, so every number is the same on 1 or N threads.
+/// The actor-critic: two MLPs (actor -> action logits, critic -> one value per head) over
+/// normalised observations, and the observation normaliser. Batched and chunked: rows are cut into
+/// fixed chunks of `chunk_rows` whatever the thread count, so every number is the same on 1 or N
+/// threads.
 #include <algorithm>
 #include <cmath>
 #include <span>
@@ -19,10 +20,13 @@ struct ActorCritic {
   bool norm_obs = true;
   float obs_clip = 5;
   int obs_dim = 0, num_actions = 0;
+  /// Critic outputs: 1 (the return of the summed reward), or 2 (head 0 the extrinsic return,
+  /// head 1 the intrinsic one, each with its own discount: Burda et al. 2018's two heads).
+  int value_heads = 1;
 
   ActorCritic() = default;
   ActorCritic(int obs_dim, int num_actions, const std::vector<int>& hidden, bool norm_obs,
-              float obs_clip);
+              float obs_clip, int value_heads = 1);
   /// Orthogonal init: gain sqrt(2) hidden, 0.01 on the policy head, 1 on the value head.
   void init(uint64_t seed);
   /// Normalised observations (or a copy when norm_obs is off).
@@ -34,7 +38,7 @@ struct ForwardWork {
   std::vector<MlpWork> actor, critic;
 };
 
-/// logits [rows x A] and values [rows] of normalised `obs` [rows x D], chunked.
+/// logits [rows x A] and values [rows x value_heads] of normalised `obs` [rows x D], chunked.
 void forward_batch(const ActorCritic& ac, std::span<const float> obs, int rows, int chunk_rows,
                    Executor& exec, ForwardWork& work, std::span<float> logits,
                    std::span<float> values, bool want_values = true);

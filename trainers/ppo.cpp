@@ -111,8 +111,9 @@ PpoTrainer::PpoTrainer(VecEnv& env, VecEnv* eval_env, const TrainConfig& config,
   d_ = static_cast<int>(env_.obs_dim());
   a_ = env_.action_space().n;
   IGE_ASSERT(n_ == cfg_.ppo.num_envs, "env count must match ppo.num_envs");
+  heads_ = cfg_.ppo.intrinsic_head ? 2 : 1;
   ac_ = ActorCritic(d_, a_, cfg_.ppo.hidden, cfg_.ppo.norm_obs,
-                    static_cast<float>(cfg_.ppo.obs_clip));
+                    static_cast<float>(cfg_.ppo.obs_clip), heads_);
   ac_.init(cfg_.seed);
   adam_actor_ = Adam(ac_.actor.num_params());
   adam_critic_ = Adam(ac_.critic.num_params());
@@ -123,12 +124,15 @@ PpoTrainer::PpoTrainer(VecEnv& env, VecEnv* eval_env, const TrainConfig& config,
   const size_t rows = static_cast<size_t>(n_) * t_;
   obs_.resize(rows * d_);
   logits_.resize(rows * a_);
-  logp_.resize(rows), values_.resize(rows), rew_e_.resize(rows), boot_.resize(rows);
-  rew_.resize(rows), adv_.resize(rows), ret_.resize(rows), act_.resize(rows), done_.resize(rows);
+  const size_t h = static_cast<size_t>(heads_);
+  logp_.resize(rows), values_.resize(rows * h), rew_e_.resize(rows), boot_.resize(rows);
+  rew_.resize(rows), adv_.resize(rows), ret_.resize(rows * h), act_.resize(rows);
+  done_.resize(rows);
+  if (heads_ == 2) rew_i_.resize(rows), boot_i_.resize(rows);
   if (need_obs_) raw_obs_.resize(rows * d_), raw_next_.resize(rows * d_);
   bonus_.assign(modules_.size(), FloatVec(rows, 0.0f));
   keys_.resize(static_cast<size_t>(n_));
-  next_value_.resize(static_cast<size_t>(n_));
+  next_value_.resize(static_cast<size_t>(n_) * h);
   next_obs_n_.resize(static_cast<size_t>(n_) * d_);
   step_logits_.resize(static_cast<size_t>(n_) * a_);
   ep_ret_.assign(static_cast<size_t>(n_), 0.0);
@@ -152,9 +156,10 @@ void PpoTrainer::collect(float progress) {
     if (ac_.norm_obs) ac_.obs_rms.update(raw, static_cast<size_t>(n_));
     std::span<float> on(obs_.data() + row0 * d_, nd);
     ac_.normalize(raw, static_cast<size_t>(n_), on);
-    forward_batch(ac_, on, n_, cfg_.ppo.chunk_rows, exec_, fwork_,
-                  std::span<float>(logits_.data() + row0 * a_, static_cast<size_t>(n_) * a_),
-                  std::span<float>(values_.data() + row0, static_cast<size_t>(n_)));
+    forward_batch(
+        ac_, on, n_, cfg_.ppo.chunk_rows, exec_, fwork_,
+        std::span<float>(logits_.data() + row0 * a_, static_cast<size_t>(n_) * a_),
+        std::span<float>(values_.data() + row0 * heads_, static_cast<size_t>(n_) * heads_));
     // Sampling: env i always draws from its own stream, so the split over threads is free.
     exec_.parallel_for(n_, 256, [&](int b, int e) {
       for (int i = b; i < e; ++i) {
@@ -186,6 +191,7 @@ void PpoTrainer::collect(float progress) {
       size_t k = row0 + static_cast<size_t>(i);
       rew_e_[k] = rew[static_cast<size_t>(i)];
       boot_[k] = 0;
+      if (heads_ == 2) boot_i_[k] = 0;
       done_[k] = term[static_cast<size_t>(i)] | trunc[static_cast<size_t>(i)];
       ep_ret_[static_cast<size_t>(i)] += rew[static_cast<size_t>(i)];
       if (done_[k]) {
@@ -217,14 +223,20 @@ void PpoTrainer::collect(float progress) {
                                       static_cast<size_t>(trunc_idx_[static_cast<size_t>(j)]) * d_),
                     d_, raw_rows.begin() + static_cast<ptrdiff_t>(static_cast<size_t>(j) * d_));
       trunc_obs_.resize(raw_rows.size());
-      trunc_vals_.resize(static_cast<size_t>(m));
+      trunc_vals_.resize(static_cast<size_t>(m) * heads_);
       trunc_logits_.resize(static_cast<size_t>(m) * a_);
       ac_.normalize(raw_rows, static_cast<size_t>(m), trunc_obs_);
       forward_batch(ac_, trunc_obs_, m, cfg_.ppo.chunk_rows, exec_, trunc_work_, trunc_logits_,
                     trunc_vals_);
-      for (int j = 0; j < m; ++j)
-        boot_[row0 + static_cast<size_t>(trunc_idx_[static_cast<size_t>(j)])] =
-            static_cast<float>(cfg_.ppo.gamma) * trunc_vals_[static_cast<size_t>(j)];
+      // The intrinsic head bootstraps too when its return ends with the episode; a
+      // non-episodic one runs on into the next episode's first state (no bootstrap needed).
+      for (int j = 0; j < m; ++j) {
+        const size_t k = row0 + static_cast<size_t>(trunc_idx_[static_cast<size_t>(j)]);
+        const size_t v = static_cast<size_t>(j) * heads_;
+        boot_[k] = static_cast<float>(cfg_.ppo.gamma) * trunc_vals_[v];
+        if (heads_ == 2 && cfg_.ppo.intrinsic_episodic)
+          boot_i_[k] = static_cast<float>(cfg_.ppo.gamma_intrinsic) * trunc_vals_[v + 1];
+      }
       times_.inference += since(t0);
     }
   }
@@ -248,26 +260,63 @@ void PpoTrainer::compute_advantages() {
     double ri = 0;
     for (size_t m = 0; m < modules_.size(); ++m)
       ri += modules_[m]->lambda() * (modules_[m]->decays() ? w_now_ : 1.0) * bonus_[m][k];
-    rew_[k] = rew_e_[k] + boot_[k] + static_cast<float>(ri);
+    if (heads_ == 2) {
+      rew_[k] = rew_e_[k] + boot_[k];
+      rew_i_[k] = static_cast<float>(ri) + boot_i_[k];
+    } else {
+      rew_[k] = rew_e_[k] + boot_[k] + static_cast<float>(ri);
+    }
     intrinsic_sum_ += ri;
   }
   intrinsic_rows_ += static_cast<int64_t>(rows);
-  const float g = static_cast<float>(cfg_.ppo.gamma), lam = static_cast<float>(cfg_.ppo.gae_lambda);
+  const float lam = static_cast<float>(cfg_.ppo.gae_lambda);
+  GaeRollout r{t_, n_, heads_, values_, next_value_, done_};
   exec_.parallel_for(n_, 256, [&](int b, int e) {
-    for (int i = b; i < e; ++i) {
-      float gae = 0;
-      for (int t = t_ - 1; t >= 0; --t) {
-        size_t k = static_cast<size_t>(t) * n_ + i;
-        float nextv = t == t_ - 1 ? next_value_[static_cast<size_t>(i)]
-                                  : values_[k + static_cast<size_t>(n_)];
-        float nonterm = done_[k] ? 0.0f : 1.0f;
-        float delta = rew_[k] + g * nextv * nonterm - values_[k];
-        gae = delta + g * lam * nonterm * gae;
-        adv_[k] = gae;
-        ret_[k] = gae + values_[k];
-      }
-    }
+    gae(r, 0, rew_, static_cast<float>(cfg_.ppo.gamma), lam, true, b, e, adv_, ret_);
   });
+  if (heads_ == 2) {
+    adv_i_.resize(adv_.size());
+    exec_.parallel_for(n_, 256, [&](int b, int e) {
+      gae(r, 1, rew_i_, static_cast<float>(cfg_.ppo.gamma_intrinsic), lam,
+          cfg_.ppo.intrinsic_episodic, b, e, adv_i_, ret_);
+    });
+    const float ce = static_cast<float>(cfg_.ppo.adv_coef_extrinsic),
+                ci = static_cast<float>(cfg_.ppo.adv_coef_intrinsic);
+    for (size_t k = 0; k < rows; ++k) adv_[k] = ce * adv_[k] + ci * adv_i_[k];
+  }
+}
+
+void gae(const GaeRollout& r, int head, std::span<const float> rew, float gamma, float lambda,
+         bool episodic, int env_begin, int env_end, std::span<float> adv, std::span<float> ret) {
+  const size_t h = static_cast<size_t>(r.heads), n = static_cast<size_t>(r.num_envs);
+  for (int i = env_begin; i < env_end; ++i) {
+    float g = 0;
+    for (int t = r.steps - 1; t >= 0; --t) {
+      const size_t k = static_cast<size_t>(t) * n + static_cast<size_t>(i);
+      const size_t kv = k * h + static_cast<size_t>(head);
+      const float nextv = t == r.steps - 1 ? r.next_values[static_cast<size_t>(i) * h + head]
+                                           : r.values[kv + n * h];
+      const float nonterm = episodic && r.done[k] ? 0.0f : 1.0f;
+      const float delta = rew[k] + gamma * nextv * nonterm - r.values[kv];
+      g = delta + gamma * lambda * nonterm * g;
+      adv[k] = g;
+      ret[kv] = g + r.values[kv];
+    }
+  }
+}
+
+float ppo_value_loss(float vn, float vo, float r, float clip, float vf_coef, bool clip_value,
+                     float* dvalue) {
+  float vloss = (vn - r) * (vn - r), dvi = vn - r;
+  if (clip_value) {
+    const float vc = vo + std::clamp(vn - vo, -clip, clip);
+    if ((vc - r) * (vc - r) > vloss) {
+      vloss = (vc - r) * (vc - r);
+      dvi = 0;  // larger only where vn is past the clip range, where vc is flat in vn
+    }
+  }
+  *dvalue = vf_coef * dvi;
+  return 0.5f * vf_coef * vloss;
 }
 
 float ppo_sample_loss(const PpoSample& s, float clip, float ent_coef, float vf_coef,
@@ -295,17 +344,8 @@ float ppo_sample_loss(const PpoSample& s, float clip, float ent_coef, float vf_c
     dlogits[j] = dlp * ((j == s.action ? 1.0f : 0.0f) - p[j]);
     dlogits[j] += ent_coef * p[j] * (lp[j] + h);  // d(-ent * H)/d logit_j
   }
-  const float vn = s.value, vo = s.old_value, r = s.ret;
-  float vloss = (vn - r) * (vn - r), dvi = vn - r;
-  if (clip_value) {
-    const float vc = vo + std::clamp(vn - vo, -clip, clip);
-    if ((vc - r) * (vc - r) > vloss) {
-      vloss = (vc - r) * (vc - r);
-      dvi = 0;  // larger only where vn is past the clip range, where vc is flat in vn
-    }
-  }
-  *dvalue = vf_coef * dvi;
-  return std::max(l1, l2) - ent_coef * h + 0.5f * vf_coef * vloss;
+  const float vl = ppo_value_loss(s.value, s.old_value, s.ret, clip, vf_coef, clip_value, dvalue);
+  return std::max(l1, l2) - ent_coef * h + vl;
 }
 
 void PpoTrainer::update(float lr) {
@@ -349,7 +389,7 @@ void PpoTrainer::update(float lr) {
         const Mat& lg = w.wa.h.back();
         const Mat& v = w.wc.h.back();
         w.dl.resize(n, a_);
-        w.dv.resize(n, 1);
+        w.dv.resize(n, heads_);
         for (int i = 0; i < n; ++i) {
           size_t k = static_cast<size_t>(idx_[static_cast<size_t>(lo + b0 + i)]);
           PpoSample smp;
@@ -358,14 +398,20 @@ void PpoTrainer::update(float lr) {
           smp.action = act_[k];
           smp.old_logp = logp_[k];
           smp.adv = (adv_[k] - amean) * ainv;
+          const size_t kv = k * static_cast<size_t>(heads_);
           smp.value = v(i, 0);
-          smp.old_value = values_[k];
-          smp.ret = ret_[k];
+          smp.old_value = values_[kv];
+          smp.ret = ret_[kv];
           float* dl = w.dl.row(i).data();
           float dv = 0;
           ppo_sample_loss(smp, clip, ent, vf, cfg_.ppo.clip_value, dl, &dv);
           for (int j = 0; j < a_; ++j) dl[j] *= inv_m;
           w.dv(i, 0) = dv * inv_m;
+          if (heads_ == 2) {
+            ppo_value_loss(v(i, 1), values_[kv + 1], ret_[kv + 1], clip, vf, cfg_.ppo.clip_value,
+                           &dv);
+            w.dv(i, 1) = dv * inv_m;
+          }
         }
         ac_.actor.backward(w.x, w.wa, w.dl, gbuf.subspan(0, na));
         ac_.critic.backward(w.x, w.wc, w.dv, gbuf.subspan(na));

@@ -4,13 +4,15 @@
 /// Data flow of one update: for T steps { raw obs -> running normaliser -> one batched forward
 /// of actor and critic over all envs (fixed row chunks on the executor) -> per-env sampling
 /// (each env its own Pcg32 stream) -> intrinsic on_step (count, IGE-LLM look-ups) -> env.step }
-/// -> intrinsic on_rollout (ICM, RND) -> r_c = r_e + sum lambda w b -> GAE -> epochs x
+/// -> intrinsic on_rollout (ICM, RND) -> r_c = r_e + sum lambda w b -> GAE (or, with two value
+/// heads, GAE of r_e and of sum lambda w b apart, each with its own discount) -> epochs x
 /// minibatches of chunked GEMM gradients summed in chunk order -> grad-norm clip -> Adam.
 /// Nothing in it depends on the thread count, so 1 and N threads give the same metrics.
 #include <chrono>
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <span>
 #include <vector>
 
 #include "engine/executor.hpp"
@@ -41,6 +43,28 @@ struct PpoSample {
 /// to `dvalue`; returns the loss. The update scales both by 1 / minibatch size.
 float ppo_sample_loss(const PpoSample& s, float clip, float ent_coef, float vf_coef,
                       bool clip_value, float* dlogits, float* dvalue);
+
+/// The (clipped) value loss vf / 2 max((v - R)^2, (v_c - R)^2) of one value head alone (the
+/// second head of PpoConfig::intrinsic_head); writes d(loss)/d(v) to `dvalue`.
+float ppo_value_loss(float value, float old_value, float ret, float clip, float vf_coef,
+                     bool clip_value, float* dvalue);
+
+/// A rollout of T steps x N envs as GAE reads it: row t * N + i; `values` [T N x heads] (the
+/// critic's heads of each row, extrinsic first), `next_values` [N x heads] (V(s_T)), `done` [T N]
+/// (the step ended the episode).
+struct GaeRollout {
+  int steps = 0, num_envs = 0, heads = 1;
+  std::span<const float> values, next_values;
+  std::span<const uint8_t> done;
+};
+
+/// Generalised advantage estimation of one value head for envs [env_begin, env_end):
+///   delta_t = r_t + gamma V(s_{t+1}) m_t - V(s_t),  A_t = delta_t + gamma lambda m_t A_{t+1},
+/// m_t = 0 where the step ended the episode and `episodic`, else 1 (a non-episodic return runs
+/// on into the next episode's first state, as RND's intrinsic one). Writes adv [T N] and the
+/// head's column of ret [T N x heads] (= A + V).
+void gae(const GaeRollout& r, int head, std::span<const float> rew, float gamma, float lambda,
+         bool episodic, int env_begin, int env_end, std::span<float> adv, std::span<float> ret);
 
 /// Seconds spent in each part of training.
 struct TimeShares {
@@ -114,12 +138,14 @@ class PpoTrainer {
   llm::RatingService* ratings_;
   ActorCritic ac_;
   Adam adam_actor_, adam_critic_;
-  int n_, t_, d_, a_;
+  int n_, t_, d_, a_, heads_ = 1;
   bool need_keys_ = false, need_obs_ = false;
   std::vector<Pcg32> env_rng_;
   Pcg32 rng_;
   // Rollout buffers, [T x N] rows.
-  FloatVec obs_, logits_, logp_, values_, rew_e_, boot_, rew_, adv_, ret_;
+  // values_ and ret_ hold heads_ values a row (extrinsic first); rew_i_ and boot_i_ the
+  // intrinsic head's reward and time-limit bootstrap (two heads only).
+  FloatVec obs_, logits_, logp_, values_, rew_e_, boot_, rew_, adv_, ret_, rew_i_, boot_i_, adv_i_;
   std::vector<int32_t> act_;
   std::vector<uint8_t> done_;
   FloatVec raw_obs_, raw_next_;

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <functional>
 #include <set>
 
 #include "engine/error.hpp"
@@ -49,11 +50,13 @@ struct RunOut {
   std::vector<float> actor;
 };
 
-RunOut run(const std::string& method, int threads, int size, int64_t steps, int envs = 64) {
+RunOut run(const std::string& method, int threads, int size, int64_t steps, int envs = 64,
+           const std::function<void(TrainConfig&)>& tweak = {}) {
   Executor exec(threads);
   TrainConfig c = small_config(envs, steps);
   c.intrinsic.method = method;
   c.threads = threads;
+  if (tweak) tweak(c);
   SceneArgs a{{"size", std::to_string(size)}};
   auto env = make_env("deepsea", a, c.ppo.num_envs, exec);
   auto eval = make_env("deepsea", a, c.eval_envs, exec);
@@ -219,6 +222,59 @@ TEST_CASE("PPO gives the same metrics and weights with 1 and 2 threads") {
     }
     CHECK(a.actor == b.actor);
   }
+  // Two value heads, the intrinsic return non-episodic (RND's set-up).
+  auto two = [](TrainConfig& c) {
+    c.ppo.intrinsic_head = true;
+    c.ppo.gamma_intrinsic = 0.9;
+    c.ppo.intrinsic_episodic = false;
+    c.ppo.adv_coef_extrinsic = 2;
+  };
+  RunOut a = run("rnd", 1, 6, kSteps, kEnvs, two), b = run("rnd", 2, 6, kSteps, kEnvs, two);
+  REQUIRE(a.history.size() == b.history.size());
+  for (size_t i = 0; i < a.history.size(); ++i)
+    CHECK(a.history[i].eval_return == b.history[i].eval_return);
+  CHECK(a.actor == b.actor);
+  // And the second head changes the training (not a switch that does nothing).
+  RunOut one = run("rnd", 1, 6, kSteps, kEnvs);
+  CHECK(one.actor != a.actor);
+}
+
+TEST_CASE("GAE of two value heads: a hand-worked 3-step rollout, episodic and not") {
+  // One env, 3 steps; the episode ends at step 1 (row 2 is the next episode's first state).
+  // values (V_e, V_i) per row, V(s_3) = (0.4, 3.0); lambda = 1, so A + V is the discounted
+  // return bootstrapped from the next row's value.
+  const std::vector<float> values{0.5f, 1.0f, 0.2f, 2.0f, 0.1f, 0.5f}, next{0.4f, 3.0f};
+  const std::vector<uint8_t> done{0, 1, 0};
+  const std::vector<float> rew_e{0, 1, 0}, rew_i{0.5f, 0.25f, 1.0f};
+  GaeRollout r{3, 1, 2, values, next, done};
+  std::vector<float> adv(3), ret(6, -9.0f);
+  // Extrinsic, gamma 0.9, cut at the episode's end: returns 0.9 * 1, 1, 0.9 * 0.4.
+  gae(r, 0, rew_e, 0.9f, 1.0f, true, 0, 1, adv, ret);
+  CHECK(ret[0] == doctest::Approx(0.9));
+  CHECK(ret[2] == doctest::Approx(1.0));
+  CHECK(ret[4] == doctest::Approx(0.36));
+  CHECK(adv[0] == doctest::Approx(0.4));
+  CHECK(adv[1] == doctest::Approx(0.8));
+  CHECK(adv[2] == doctest::Approx(0.26));
+  CHECK(ret[1] == -9.0f);  // the other head's column is left alone
+  // Intrinsic, gamma 0.5, non-episodic: step 1 goes on into the next episode's first state.
+  // Returns: 1 + 0.5 * 3 = 2.5; 0.25 + 0.5 * 2.5 = 1.5; 0.5 + 0.5 * 1.5 = 1.25.
+  gae(r, 1, rew_i, 0.5f, 1.0f, false, 0, 1, adv, ret);
+  CHECK(ret[5] == doctest::Approx(2.5));
+  CHECK(ret[3] == doctest::Approx(1.5));
+  CHECK(ret[1] == doctest::Approx(1.25));
+  CHECK(adv[0] == doctest::Approx(0.25));
+  CHECK(adv[1] == doctest::Approx(-0.5));
+  CHECK(adv[2] == doctest::Approx(2.0));
+  // Episodic: step 1's return is its reward alone (0.25), step 0's 0.5 + 0.5 * 0.25.
+  gae(r, 1, rew_i, 0.5f, 1.0f, true, 0, 1, adv, ret);
+  CHECK(ret[3] == doctest::Approx(0.25));
+  CHECK(ret[1] == doctest::Approx(0.625));
+  CHECK(adv[0] == doctest::Approx(-0.375));
+  // lambda < 1 mixes in the value estimates: A_2 = delta_2, A_1 = delta_1 + 0.5 * 0.8 * A_2.
+  gae(r, 1, rew_i, 0.5f, 0.8f, false, 0, 1, adv, ret);
+  CHECK(adv[2] == doctest::Approx(2.0));
+  CHECK(adv[1] == doctest::Approx(-1.5 + 0.4 * 2.0));
 }
 
 TEST_CASE("PPO solves DeepSea 6 with extrinsic reward alone") {
@@ -383,6 +439,20 @@ TEST_CASE("checkpoints round-trip and CheckpointPolicy checks the env") {
   CHECK_THROWS_AS(q.check_env(*env), UsageError);
   q.check_env(*env, true);
   CHECK_THROWS_AS(CheckpointPolicy::load(tmp_dir("empty")), UsageError);
+  // A critic with two value heads round-trips with both.
+  TrainConfig c2 = c;
+  c2.intrinsic.method = "count";
+  c2.ppo.intrinsic_head = true;
+  PpoTrainer t2(*env, nullptr, c2, exec, make_modules(c2, 4, 2, nullptr));
+  t2.train({});
+  std::string two = tmp_dir("ckpt-two");
+  save_checkpoint(two, t2.model(), {"deepsea", "paper", {"down", "down-right"}, 0, "count"});
+  ActorCritic back = load_checkpoint(two, nullptr);
+  CHECK(back.value_heads == 2);
+  CHECK(back.critic.sizes().back() == 2);
+  auto pc = t2.model().critic.params();
+  auto bc = back.critic.params();
+  CHECK(std::vector<float>(pc.begin(), pc.end()) == std::vector<float>(bc.begin(), bc.end()));
 }
 
 TEST_CASE("config: JSON round trip, unknown keys and bad values are rejected") {
@@ -401,6 +471,13 @@ TEST_CASE("config: JSON round trip, unknown keys and bad values are rejected") {
   CHECK_THROWS_AS(validate(bad), UsageError);
   bad = TrainConfig{};
   bad.env_steps = 0;
+  CHECK_THROWS_AS(validate(bad), UsageError);
+  bad = TrainConfig{};
+  bad.ppo.intrinsic_head = true;  // rl: no intrinsic reward for the second head
+  CHECK_THROWS_AS(validate(bad), UsageError);
+  bad.intrinsic.method = "ige";
+  validate(bad);
+  bad.ppo.gamma_intrinsic = 1.5;
   CHECK_THROWS_AS(validate(bad), UsageError);
 }
 
