@@ -120,7 +120,10 @@ bool finished(const fs::path& dir, const RunOptions& r) {
   want = train::without_unread_keys(want);
   had.erase("threads");
   want.erase("threads");
-  return c.value("scene", "") == r.scene && c.value("scene_args", nlohmann::json()) == r.args &&
+  // A run of an earlier revision of the scene's model computed other numbers: train it again.
+  return c.value("scene", "") == r.scene &&
+         c.value("scene_revision", "") == scene_info(r.scene).revision &&
+         c.value("scene_args", nlohmann::json()) == r.args &&
          c.value("policy", "") == (r.policy.empty() ? "ppo" : r.policy) && had == want;
 }
 
@@ -193,6 +196,7 @@ void run(ExperimentOptions& o) {
           const std::string& size = sizes[si];
           TrainFlags f = o.train;
           f.method = m;
+          f.method_chosen = true;  // over a --config file's method, with m's own defaults
           train::TrainConfig c = f.resolve();
           c.intrinsic.method = (m == "llm-argmax" || m == "llm-cot-argmax") ? "ige" : m;
           if (m == "llm-cot-argmax") c.llm.cot = true;

@@ -131,18 +131,25 @@ std::string TrainFlags::value(const std::string& name) const {
 train::TrainConfig TrainFlags::resolve() const {
   train::TrainConfig c;
   train::from_json(scene_info(scene.scene()).train_defaults, c);
+  const bool method_given = given("method") || method_chosen;
+  nlohmann::json file;
   if (!config_file.empty()) {
     std::ifstream in(config_file);
     if (!in) throw UsageError("--config: cannot read '" + config_file + "'");
-    nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
-    if (j.is_discarded()) throw UsageError("--config: '" + config_file + "' is not valid JSON");
+    file = nlohmann::json::parse(in, nullptr, false);
+    if (file.is_discarded()) throw UsageError("--config: '" + config_file + "' is not valid JSON");
     // A run's config.json works as a config file, read as that run was trained.
-    if (j.contains("train")) j = train::upgrade_run_config(j["train"]);
-    train::from_json(j, c);
+    if (file.contains("train")) file = train::upgrade_run_config(file["train"]);
+    train::TrainConfig probe;  // the file's method, for the method's defaults below it
+    train::from_json(file, probe);
+    if (!method_given && file.contains("intrinsic") && file["intrinsic"].contains("method"))
+      train::from_json(train::method_train_defaults(probe.intrinsic.method), c);
   }
   std::string m = method;
   if (m == "llm-argmax" || m == "llm-cot-argmax") m = "ige";  // same rating service, no PPO
-  if (given("method") || config_file.empty()) c.intrinsic.method = m;
+  if (method_given || config_file.empty()) train::from_json(train::method_train_defaults(m), c);
+  if (!config_file.empty()) train::from_json(file, c);
+  if (method_given || config_file.empty()) c.intrinsic.method = m;
   if (given("lambda")) {
     if (m.rfind("ige", 0) == 0)
       c.intrinsic.lambda_ige = lambda;
@@ -257,6 +264,7 @@ nlohmann::json run_training(const RunOptions& o) {
   fs::remove(dir / "summary.json", ec);  // a stale summary must not speak for this run
 
   nlohmann::json cfg_json{{"scene", o.scene},
+                          {"scene_revision", scene_info(o.scene).revision},
                           {"scene_args", o.args},
                           {"task",
                            {{"scene", task.scene},

@@ -22,6 +22,8 @@ struct TrainFlags {
   std::string method, config_file, out;
   double lambda = 0;
   bool llm_cot = false, quiet = false;
+  /// `method` was chosen by the command (ige experiment's --methods): as if --method were given.
+  bool method_chosen = false;
   CLI::App* cmd = nullptr;
 
   /// Adds the flags; `with_out` adds --out (not for the bench).
@@ -30,8 +32,9 @@ struct TrainFlags {
   bool given(const std::string& name) const;
   /// The value given for a config field's flag, or "" when not given.
   std::string value(const std::string& name) const;
-  /// The resolved config for the scene: defaults < the scene's train_defaults < --config <
-  /// flags; throws UsageError naming the flag on a bad value.
+  /// The resolved config for the scene: defaults < the scene's train_defaults < the method's
+  /// (train::method_train_defaults) < --config < flags; throws UsageError naming the flag on a
+  /// bad value.
   train::TrainConfig resolve() const;
 
  private:

@@ -43,6 +43,11 @@ struct SceneInfo {
   /// How many seeds the paper ran for a run with these flags (`ige experiment --seeds paper`);
   /// null: 1.
   std::function<int(const SceneArgs&)> paper_seeds;
+  /// The scene model's revision, written into every run's config.json (`scene_revision`):
+  /// `ige experiment` keeps a finished run only when it matches. Change it whenever a change to
+  /// the scene changes what the same flags and seed compute (physics, skills, rewards); runs from
+  /// before revisions were recorded read as "".
+  std::string revision;
 
   bool has_flag(const std::string& flag) const {
     for (const auto& f : flags)

@@ -55,7 +55,8 @@ const std::vector<ConfigField>& config_fields() {
             "discount (of the extrinsic return with --intrinsic-head true)", &C::ppo, &P::gamma),
       field("ppo", "intrinsic_head", "intrinsic-head",
             "a second value head for the intrinsic return, with its own discount "
-            "(--gamma-intrinsic) and advantage weight (Burda et al. 2018)",
+            "(--gamma-intrinsic; Burda et al. 2018; true by default for rnd and ige+rnd, with a "
+            "non-episodic intrinsic return and advantages 2 : 1; with rl its reward is 0)",
             &C::ppo, &P::intrinsic_head),
       field("ppo", "gamma_intrinsic", "gamma-intrinsic",
             "with --intrinsic-head true: the intrinsic return's discount", &C::ppo,
@@ -215,6 +216,17 @@ nlohmann::json upgrade_run_config(const nlohmann::json& train) {
   return to_json(c);
 }
 
+nlohmann::json method_train_defaults(const std::string& method) {
+  if (method == "rnd" || method == "ige+rnd")
+    return {{"ppo",
+             {{"intrinsic_head", true},
+              {"intrinsic_episodic", false},
+              {"gamma_intrinsic", 0.99},
+              {"adv_coef_extrinsic", 2.0},
+              {"adv_coef_intrinsic", 1.0}}}};
+  return nlohmann::json::object();
+}
+
 nlohmann::json without_unread_keys(const nlohmann::json& train) {
   nlohmann::json j = train;
   if (j.contains("intrinsic") && j["intrinsic"].is_object()) {
@@ -268,8 +280,6 @@ void validate(const TrainConfig& c) {
     throw UsageError(
         "config file: ppo.adv_coef_extrinsic and ppo.adv_coef_intrinsic must be >= 0, not both "
         "0");
-  if (c.ppo.intrinsic_head && c.intrinsic.method == "rl")
-    throw UsageError("--intrinsic-head: --method rl has no intrinsic reward; leave it false");
   if (c.ppo.hidden.empty() || *std::min_element(c.ppo.hidden.begin(), c.ppo.hidden.end()) < 1)
     throw UsageError("config file: ppo.hidden must list one or more positive layer sizes");
   if (c.ppo.chunk_rows < 1) throw UsageError("config file: ppo.chunk_rows must be >= 1");

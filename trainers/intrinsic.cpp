@@ -356,8 +356,9 @@ std::vector<std::unique_ptr<IntrinsicModule>> make_modules(const TrainConfig& c,
   if (has("icm"))
     m.push_back(make_icm(ic.lambda_icm, ic, obs_dim, na, c.ppo.chunk_rows, c.seed ^ 0x1C3));
   if (has("rnd"))
-    m.push_back(make_rnd(ic.lambda_rnd, ic, obs_dim, c.ppo.num_envs, c.ppo.gamma, c.ppo.chunk_rows,
-                         c.seed ^ 0x2ED));
+    m.push_back(make_rnd(ic.lambda_rnd, ic, obs_dim, c.ppo.num_envs,
+                         c.ppo.intrinsic_head ? c.ppo.gamma_intrinsic : c.ppo.gamma,
+                         c.ppo.chunk_rows, c.seed ^ 0x2ED));
   return m;
 }
 

@@ -321,6 +321,8 @@ const SceneInfo& scene_info() {
       return std::make_unique<RomanEnv>(parse_config(args), num_envs, exec);
     };
     i.paper_seeds = [](const SceneArgs&) { return 5; };  // the paper's ROMAN runs
+    // 2: the fast model's 3 solver iterations and friction rows (16 December 2026).
+    i.revision = "2";
     // The next skill the case needs, from the true OI states.
     i.oracle = [](const VecEnv& env, int e) -> int32_t {
       const auto* r = dynamic_cast<const RomanEnv*>(&env);

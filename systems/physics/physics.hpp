@@ -96,9 +96,10 @@ struct WorldSpec {
   float gravity = -9.81f;  ///< along world z
   float dt = 0.001f;       ///< seconds per step (1 kHz by default)
   int solver_iterations = 10;
-  /// Friction as Bullet's implicit cone (true, its default) or as two separate friction rows per
-  /// contact (false: SOLVER_DISABLE_IMPLICIT_CONE_FRICTION, a pyramid; cheaper, slightly
-  /// anisotropic).
+  /// Friction of contacts with a multibody link (the furniture's jointed parts, a dynamic arm) as
+  /// Bullet's implicit cone (true, its default) or as two separate friction rows (false:
+  /// SOLVER_DISABLE_IMPLICIT_CONE_FRICTION, a pyramid; cheaper, slightly anisotropic). Contacts
+  /// between rigid bodies always take two rows.
   bool cone_friction = true;
   /// Seconds a body must stay at rest before it may fall asleep (Bullet's own default: 2 s). The
   /// rigid bodies' timer is Bullet's process-wide gDeactivationTime: every PhysicsWorlds of a

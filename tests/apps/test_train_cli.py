@@ -46,6 +46,7 @@ def test_bad_input(tmp):
         (["--lr", "fast"], "--lr"),
         (["--size", "0"], "--size"),
         (["--variant", "cube"], "--variant"),
+        (["--method", "rnd", "--gamma-intrinsic", "2"], "--gamma-intrinsic"),
         (["--method", "ige", "--llm", "replay", "--dictionary", os.path.join(tmp, "none.sqlite")], "--dictionary"),
     ]
     for args, flag in cases:
@@ -93,6 +94,32 @@ def test_outputs_and_threads(tmp):
     me = metrics(e)
     assert all(r[sample - 1] == "" and r[sample] == "" for r in me), me
     assert [r[3:sample - 1] for r in me] == [r[3:sample - 1] for r in ma]
+
+
+def test_method_defaults(tmp):
+    # RND trains as Burda et al. 2018 by default: two value heads, the intrinsic return
+    # non-episodic at 0.99, advantages 2 : 1; the extrinsic gamma stays the scene's. Flags and
+    # config files go over a method's defaults; other methods keep one head.
+    def ppo(out):
+        return json.load(open(os.path.join(out, "config.json")))["train"]["ppo"]
+    common = ["--size", "4", "--env-steps", "2000", "--envs", "16", "--evals", "1"]
+    r = os.path.join(tmp, "m-rnd")
+    train(r, *common, "--method", "rnd")
+    p = ppo(r)
+    assert p["intrinsic_head"] is True and p["intrinsic_episodic"] is False, p
+    assert p["gamma_intrinsic"] == 0.99 and p["gamma"] == 0.99, p
+    assert p["adv_coef_extrinsic"] == 2.0 and p["adv_coef_intrinsic"] == 1.0, p
+    critic = json.load(open(os.path.join(r, "checkpoint", "policy.json")))["critic_sizes"]
+    assert critic[-1] == 2, critic
+    o = os.path.join(tmp, "m-rnd-one")
+    train(o, *common, "--method", "rnd", "--intrinsic-head", "false")
+    assert ppo(o)["intrinsic_head"] is False
+    f = os.path.join(tmp, "m-file")
+    train(f, "--size", "4", "--config", os.path.join(r, "config.json"))
+    assert ppo(f) == p
+    c = os.path.join(tmp, "m-count")
+    train(c, *common, "--method", "count")
+    assert ppo(c)["intrinsic_head"] is False
 
 
 def test_dictionary_reuse_and_llm_commands(tmp):
@@ -238,6 +265,7 @@ if __name__ == "__main__":
     with tempfile.TemporaryDirectory() as tmp:
         test_bad_input(tmp)
         test_outputs_and_threads(tmp)
+        test_method_defaults(tmp)
         test_dictionary_reuse_and_llm_commands(tmp)
         test_llm_policies(tmp)
         test_experiment_and_bench(tmp)

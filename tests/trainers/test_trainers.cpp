@@ -473,9 +473,7 @@ TEST_CASE("config: JSON round trip, unknown keys and bad values are rejected") {
   bad.env_steps = 0;
   CHECK_THROWS_AS(validate(bad), UsageError);
   bad = TrainConfig{};
-  bad.ppo.intrinsic_head = true;  // rl: no intrinsic reward for the second head
-  CHECK_THROWS_AS(validate(bad), UsageError);
-  bad.intrinsic.method = "ige";
+  bad.ppo.intrinsic_head = true;  // with rl the second head learns a return of 0
   validate(bad);
   bad.ppo.gamma_intrinsic = 1.5;
   CHECK_THROWS_AS(validate(bad), UsageError);
