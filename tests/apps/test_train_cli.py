@@ -251,7 +251,25 @@ def test_experiment_and_bench(tmp):
     with open(os.path.join(rout, "final.csv")) as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == 1 and rows[0]["size"] == "case1", rows
-    assert os.path.isfile(os.path.join(rout, "case1", "rl", "lambdadefault", "seed1", "summary.json"))
+    run_dir = os.path.join(rout, "case1", "rl", "lambdadefault", "seed1")
+    assert os.path.isfile(os.path.join(run_dir, "summary.json"))
+    # The same command keeps the run; a run of an older revision of the scene's model is trained
+    # again (its config.json rewritten with today's revision).
+    rargs = ["experiment", "--scene", "roman", "--case", "1", "--methods", "rl", "--seeds", "1",
+             "--arm", "kinematic", "--perception", "truth", "--episode-s", "8", "--env-steps", "64",
+             "--envs", "4", "--eval-envs", "2", "--evals", "1", "--rollout-steps", "16",
+             "--out", rout]
+    p = ige(*rargs)
+    assert "finished before, kept" in p.stderr, p.stderr
+    cfg_path = os.path.join(run_dir, "config.json")
+    cfg = json.load(open(cfg_path))
+    revision = cfg["scene_revision"]
+    assert revision != "", cfg
+    cfg["scene_revision"] = "0"
+    json.dump(cfg, open(cfg_path, "w"))
+    p = ige(*rargs)
+    assert "finished before, kept" not in p.stderr, p.stderr
+    assert json.load(open(cfg_path))["scene_revision"] == revision
     p = ige("experiment", "--scene", "roman", "--sizes", "8", "--out", rout, "--quiet", ok=False)
     assert p.returncode == 2 and "--sizes" in p.stderr, p.stderr
     row = json.loads(ige("bench", "train", "--scene", "deepsea", "--size", "8", "--envs", "64",
