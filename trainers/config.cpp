@@ -56,7 +56,7 @@ const std::vector<ConfigField>& config_fields() {
       field("ppo", "intrinsic_head", "intrinsic-head",
             "a second value head for the intrinsic return, with its own discount "
             "(--gamma-intrinsic; Burda et al. 2018; true by default for rnd and ige+rnd, with a "
-            "non-episodic intrinsic return and advantages 2 : 1; with rl its reward is 0)",
+            "non-episodic intrinsic return and advantages 2 : 1; with rl its return is 0)",
             &C::ppo, &P::intrinsic_head),
       field("ppo", "gamma_intrinsic", "gamma-intrinsic",
             "with --intrinsic-head true: the intrinsic return's discount", &C::ppo,
@@ -221,7 +221,6 @@ nlohmann::json method_train_defaults(const std::string& method) {
     return {{"ppo",
              {{"intrinsic_head", true},
               {"intrinsic_episodic", false},
-              {"gamma_intrinsic", 0.99},
               {"adv_coef_extrinsic", 2.0},
               {"adv_coef_intrinsic", 1.0}}}};
   return nlohmann::json::object();

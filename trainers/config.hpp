@@ -114,9 +114,9 @@ nlohmann::json upgrade_run_config(const nlohmann::json& train);
 /// so two runs equal under it compute the same numbers.
 nlohmann::json without_unread_keys(const nlohmann::json& train);
 /// A method's own defaults, over the scene's and under a config file's and the flags: rnd and
-/// ige+rnd get Burda et al. 2018's set-up (two value heads, the intrinsic return non-episodic
-/// with gamma_intrinsic 0.99, advantages 2 : 1); the extrinsic gamma stays the scene's, the same
-/// for every method. Empty for the others.
+/// ige+rnd get Burda et al. 2018's set-up (two value heads, the intrinsic return non-episodic,
+/// advantages 2 : 1); both gammas stay the scene's (PpoConfig's gamma_intrinsic, 0.99, is
+/// theirs), the same for every method. Empty for the others.
 nlohmann::json method_train_defaults(const std::string& method);
 /// Throws UsageError naming the flag when a value is out of range.
 void validate(const TrainConfig& c);

@@ -312,11 +312,19 @@ const SceneInfo& scene_info() {
     // (seed 1, rules rater): IGE 0.00 at gamma 0.99, 1.00 from 30,720 decisions at 0.9, RL 0.00
     // at both (README, Training on ROMAN). Every method trains with these.
     // The count baseline over continuous observations: SimHash codes (Tang et al. 2017).
-    i.train_defaults = {
-        {"ppo",
-         {{"num_envs", 64}, {"rollout_steps", 8}, {"epochs", 8}, {"lr", 1e-3}, {"gamma", 0.9}}},
-        {"intrinsic", {{"count_hash", "simhash"}}},
-        {"eval_envs", 16}};
+    i.train_defaults = {{"ppo",
+                         {{"num_envs", 64},
+                          {"rollout_steps", 8},
+                          {"epochs", 8},
+                          {"lr", 1e-3},
+                          // Two value heads: the task's +1 at 0.99, the intrinsic reward at 0.9
+                          // (about one skill's length). Picked on IGE's case-7 result (seed 1;
+                          // README), then the same for every method.
+                          {"gamma", 0.99},
+                          {"intrinsic_head", true},
+                          {"gamma_intrinsic", 0.9}}},
+                        {"intrinsic", {{"count_hash", "simhash"}}},
+                        {"eval_envs", 16}};
     i.make = [](const SceneArgs& args, int num_envs, Executor& exec) -> std::unique_ptr<VecEnv> {
       return std::make_unique<RomanEnv>(parse_config(args), num_envs, exec);
     };

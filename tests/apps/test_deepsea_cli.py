@@ -136,7 +136,8 @@ for flag, args in bad.items():
 for scene, want in (("deepsea", {"--rollout-steps INT=64", "--envs INT=1024", "--lr FLOAT=0.001",
                                  "--size TEXT", "(default 8)"}),
                     ("roman", {"--rollout-steps INT=8", "--epochs INT=8", "--envs INT=64",
-                               "--eval-envs INT=16", "(default 7)"})):
+                               "--eval-envs INT=16", "(default 7)", "--gamma FLOAT=0.99",
+                               "--intrinsic-head BOOL=true", "--gamma-intrinsic FLOAT=0.9"})):
     p = subprocess.run([IGE, "train", "--scene", scene, "--help"], capture_output=True, text=True,
                        timeout=60)
     missing = [w for w in want if w not in p.stdout]
