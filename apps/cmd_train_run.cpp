@@ -131,7 +131,11 @@ std::string TrainFlags::value(const std::string& name) const {
 train::TrainConfig TrainFlags::resolve() const {
   train::TrainConfig c;
   train::from_json(scene_info(scene.scene()).train_defaults, c);
-  const bool method_given = given("method") || method_chosen;
+  // The method: --method (or the command's choice, or the default without a config file), else
+  // the config file's; its own defaults go under the file and the flags.
+  const bool flag_method = given("method") || method_chosen || config_file.empty();
+  std::string m = method;
+  if (m == "llm-argmax" || m == "llm-cot-argmax") m = "ige";  // same rating service, no PPO
   nlohmann::json file;
   if (!config_file.empty()) {
     std::ifstream in(config_file);
@@ -140,16 +144,14 @@ train::TrainConfig TrainFlags::resolve() const {
     if (file.is_discarded()) throw UsageError("--config: '" + config_file + "' is not valid JSON");
     // A run's config.json works as a config file, read as that run was trained.
     if (file.contains("train")) file = train::upgrade_run_config(file["train"]);
-    train::TrainConfig probe;  // the file's method, for the method's defaults below it
-    train::from_json(file, probe);
-    if (!method_given && file.contains("intrinsic") && file["intrinsic"].contains("method"))
-      train::from_json(train::method_train_defaults(probe.intrinsic.method), c);
   }
-  std::string m = method;
-  if (m == "llm-argmax" || m == "llm-cot-argmax") m = "ige";  // same rating service, no PPO
-  if (method_given || config_file.empty()) train::from_json(train::method_train_defaults(m), c);
+  std::string defaults_of = flag_method ? m : "";
+  if (!flag_method && file.contains("intrinsic") && file["intrinsic"].contains("method") &&
+      file["intrinsic"]["method"].is_string())  // a wrong type is refused by from_json below
+    defaults_of = file["intrinsic"]["method"].get<std::string>();
+  train::from_json(train::method_train_defaults(defaults_of), c);
   if (!config_file.empty()) train::from_json(file, c);
-  if (method_given || config_file.empty()) c.intrinsic.method = m;
+  if (flag_method) c.intrinsic.method = m;
   if (given("lambda")) {
     if (m.rfind("ige", 0) == 0)
       c.intrinsic.lambda_ige = lambda;

@@ -128,7 +128,7 @@ PpoTrainer::PpoTrainer(VecEnv& env, VecEnv* eval_env, const TrainConfig& config,
   logp_.resize(rows), values_.resize(rows * h), rew_e_.resize(rows), boot_.resize(rows);
   rew_.resize(rows), adv_.resize(rows), ret_.resize(rows * h), act_.resize(rows);
   done_.resize(rows);
-  if (heads_ == 2) rew_i_.resize(rows), boot_i_.resize(rows);
+  if (heads_ == 2) rew_i_.resize(rows), boot_i_.resize(rows), adv_i_.resize(rows);
   if (need_obs_) raw_obs_.resize(rows * d_), raw_next_.resize(rows * d_);
   bonus_.assign(modules_.size(), FloatVec(rows, 0.0f));
   keys_.resize(static_cast<size_t>(n_));
@@ -275,7 +275,6 @@ void PpoTrainer::compute_advantages() {
     gae(r, 0, rew_, static_cast<float>(cfg_.ppo.gamma), lam, true, b, e, adv_, ret_);
   });
   if (heads_ == 2) {
-    adv_i_.resize(adv_.size());
     exec_.parallel_for(n_, 256, [&](int b, int e) {
       gae(r, 1, rew_i_, static_cast<float>(cfg_.ppo.gamma_intrinsic), lam,
           cfg_.ppo.intrinsic_episodic, b, e, adv_i_, ret_);

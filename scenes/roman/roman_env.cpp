@@ -32,9 +32,9 @@ RomanEnv::RomanEnv(const Config& config, int num_envs, Executor& exec)
   if (cfg_.urdf.empty()) cfg_.urdf = default_urdf_path();
   lab_ = build_lab(physics::load_urdf(cfg_.urdf));
   lab_.spec.dt = 1.0f / static_cast<float>(cfg_.physics_hz);
-  // The fast model: besides the kinematic arm, 3 solver iterations instead of 10 and friction as
-  // two rows per contact instead of Bullet's implicit cone (validated against the full model in
-  // tests, README's oracle grid and bench/README.md).
+  // The fast model: besides the kinematic arm, 3 solver iterations instead of 10 and friction of
+  // the multibody contacts as two rows instead of Bullet's implicit cone (validated against the
+  // full model in tests, README's oracle grid and bench/README.md).
   if (cfg_.arm == ArmMode::kKinematic) {
     lab_.spec.solver_iterations = 3;
     lab_.spec.cone_friction = false;
@@ -306,20 +306,19 @@ const SceneInfo& scene_info() {
         {"urdf", "the Panda URDF", "the one in the repository"},
     };
     // Seconds of physics per decision: far fewer, longer-lived envs than DeepSea, so short
-    // rollouts and many epochs per sample. gamma 0.9 (an effective horizon of about one skill):
-    // at 0.99 the advantages of a decision drown in the noise of the next hundred, and PPO
-    // settled on confidently wrong skills (p = 1.00) at the states where a grasp closes; case 3
-    // (seed 1, rules rater): IGE 0.00 at gamma 0.99, 1.00 from 30,720 decisions at 0.9, RL 0.00
-    // at both (README, Training on ROMAN). Every method trains with these.
+    // rollouts and many epochs per sample. Two value heads: the intrinsic reward at gamma 0.9
+    // (an effective horizon of about one skill: with one head at 0.99 the advantages of a
+    // decision drowned in the noise of the next hundred and PPO settled on confidently wrong
+    // skills), the task's +1 at 0.99 (with one head at 0.9 it was worth 0.01 after case 7's 44
+    // decisions and case 7 was never finished). Case 7 (seed 1, rules rater = oracle-like upper
+    // bound, 102,400 decisions): IGE 0.94 greedy, 1.00 sampled; rl, rnd, count, icm 0.00
+    // (README, Training on ROMAN). Picked on IGE's result; every method trains with these.
     // The count baseline over continuous observations: SimHash codes (Tang et al. 2017).
     i.train_defaults = {{"ppo",
                          {{"num_envs", 64},
                           {"rollout_steps", 8},
                           {"epochs", 8},
                           {"lr", 1e-3},
-                          // Two value heads: the task's +1 at 0.99, the intrinsic reward at 0.9
-                          // (about one skill's length). Picked on IGE's case-7 result (seed 1;
-                          // README), then the same for every method.
                           {"gamma", 0.99},
                           {"intrinsic_head", true},
                           {"gamma_intrinsic", 0.9}}},
