@@ -4,9 +4,10 @@
 // Each cell is `ige eval` (apps/eval_run.cpp) on a fresh env set. Finished cells go to a journal,
 // DIR/robustness.cells.jsonl, one line each, written and fsync'ed before the next cell starts; a
 // rerun reuses every journal cell whose key (the model's checkpoint hash, case, noise, episodes,
-// seed, env count, greedy, scene flags) matches and computes the rest. DIR/robustness.csv is
-// rewritten from the journal in grid order after every cell (temporary file, fsync, rename), so a
-// killed and resumed grid gives the same CSV as an unbroken one.
+// seed, env count, greedy, scene flags, the scene's revision and the evaluation loop's) matches and
+// computes the rest. DIR/robustness.csv is rewritten from the journal in grid order after every
+// cell (temporary file, fsync, rename), so a killed and resumed grid gives the same CSV as an
+// unbroken one.
 #include <fcntl.h>
 #include <sys/file.h>
 #include <unistd.h>
@@ -253,7 +254,11 @@ void run(const RobustnessOptions& o) {
                            {"seed", o.seed},
                            {"envs", envs},
                            {"greedy", trained && o.greedy},
-                           {"scene_args", m.args}};
+                           {"scene_args", m.args},
+                           // What changes the numbers beside the flags: the scene's model and
+                           // the evaluation loop (2: envs play episodes back to back).
+                           {"scene_revision", roman::scene_info().revision},
+                           {"eval_loop", 2}};
         cells.push_back(Cell{mi, c, noise, key.dump()});
       }
 

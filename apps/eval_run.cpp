@@ -138,63 +138,76 @@ EvalStats run_episodes(VecEnv& env, const EvalSpec& o) {
   const size_t n = static_cast<size_t>(envs);
   const uint32_t num_actions = static_cast<uint32_t>(env.action_space().n);
 
-  // Rounds of `envs` episodes, one per env, each round from its own seed, so the result depends
-  // on the seed and the env count but not on the thread count.
+  // Every env plays episodes back to back (the env's own reset after each one); episode k is
+  // the k-th to start, in (step, env index) order, and its policy draws from stream k. An env
+  // whose episode ends once all `episodes` have started idles: it is stepped with the others and
+  // nothing it does counts. Which episodes are played, and each one's course, depend on the seed
+  // and the env count but not on the thread count; the sums run in episode order. Each episode
+  // counts whatever its outcome (the set is fixed by start times, not by how they end).
+  const int total = o.episodes;
   EvalStats s;
   std::vector<int32_t> actions(n);
   std::vector<Pcg32> policy_rng(n);
-  std::vector<uint8_t> finished(n), success(n);
+  std::vector<int> episode_of(n, -1);  // the episode env u plays, -1: idle
   std::vector<double> ret(n);
   std::vector<int> len(n);
-  for (int round = 0; s.episodes < o.episodes; ++round) {
-    const int want = std::min(envs, o.episodes - s.episodes);
-    env.reset(o.seed + static_cast<uint64_t>(round) * 1000003ull);
-    for (int i = 0; i < envs; ++i)
-      policy_rng[static_cast<size_t>(i)] =
-          eval_policy_stream(o.seed, static_cast<uint64_t>(round * envs + i));
-    std::fill(finished.begin(), finished.end(), 0);
-    std::fill(success.begin(), success.end(), 0);
-    std::fill(ret.begin(), ret.end(), 0.0);
-    std::fill(len.begin(), len.end(), 0);
-    int remaining = want;
-    while (remaining > 0) {
-      if (o.policy == "checkpoint") {
-        if (o.greedy)
-          o.checkpoint->act(env.observations(), envs, actions);
-        else
-          o.checkpoint->sample(env.observations(), envs, policy_rng, actions);
-      } else {
-        for (size_t u = 0; u < n; ++u)
-          actions[u] =
-              o.policy == "oracle"
-                  ? oracle_choice(oracle, env, static_cast<int>(u), o.epsilon, policy_rng[u])
-                  : static_cast<int32_t>(policy_rng[u].below(num_actions));
-      }
-      env.step(actions);
-      for (int i = 0; i < want; ++i) {
-        const size_t u = static_cast<size_t>(i);
-        if (finished[u]) continue;
-        ret[u] += env.rewards()[u];
-        ++len[u];
-        if (env.terminated()[u] || env.truncated()[u]) {
-          finished[u] = 1;
-          --remaining;
-          // Judged now: the scene may look at the state the episode ended in.
-          success[u] = env.is_success(i, ret[u]) ? 1 : 0;
-          // Where a failed episode stuck, for a scene that says (ROMAN: the first sub-task its
-          // last state had not done).
-          if (info.stuck_at && !success[u]) ++s.failed_at[info.stuck_at(env, i)];
-          if (o.progress) o.progress(s.episodes + want - remaining, o.episodes);
-        }
-      }
+  std::vector<uint8_t> ep_success(static_cast<size_t>(total));
+  std::vector<double> ep_return(static_cast<size_t>(total));
+  std::vector<int> ep_len(static_cast<size_t>(total));
+  int started = 0, finished = 0;
+  auto start = [&](size_t u) {
+    if (started >= total) {
+      episode_of[u] = -1;
+      return;
     }
-    for (size_t u = 0; u < static_cast<size_t>(want); ++u) {  // in env order: fixed sums
-      s.successes += success[u];
-      s.return_sum += ret[u];
-      s.decision_sum += len[u];
+    episode_of[u] = started;
+    policy_rng[u] = eval_policy_stream(o.seed, static_cast<uint64_t>(started));
+    ret[u] = 0;
+    len[u] = 0;
+    ++started;
+  };
+  env.reset(o.seed);
+  for (size_t u = 0; u < n; ++u) start(u);
+  while (finished < total) {
+    if (o.policy == "checkpoint") {
+      if (o.greedy)
+        o.checkpoint->act(env.observations(), envs, actions);
+      else
+        o.checkpoint->sample(env.observations(), envs, policy_rng, actions);
+    } else {
+      for (size_t u = 0; u < n; ++u)
+        actions[u] = o.policy == "oracle"
+                         ? oracle_choice(oracle, env, static_cast<int>(u), o.epsilon, policy_rng[u])
+                         : static_cast<int32_t>(policy_rng[u].below(num_actions));
     }
-    s.episodes += want;
+    env.step(actions);
+    for (size_t u = 0; u < n; ++u) {
+      const int k = episode_of[u];
+      if (k < 0) continue;
+      ret[u] += env.rewards()[u];
+      ++len[u];
+      if (!env.terminated()[u] && !env.truncated()[u]) continue;
+      const int i = static_cast<int>(u);
+      // Judged now: the scene may look at the state the episode ended in.
+      const bool ok = env.is_success(i, ret[u]);
+      const size_t kk = static_cast<size_t>(k);
+      ep_success[kk] = ok ? 1 : 0;
+      ep_return[kk] = ret[u];
+      ep_len[kk] = len[u];
+      // Where a failed episode stuck, for a scene that says (ROMAN: the first sub-task its last
+      // state had not done).
+      if (info.stuck_at && !ok) ++s.failed_at[info.stuck_at(env, i)];
+      ++finished;
+      if (o.progress) o.progress(finished, total);
+      start(u);  // the env has reset itself in this step: its next episode begins
+    }
   }
+  for (size_t k = 0; k < static_cast<size_t>(total); ++k) {
+    s.successes += ep_success[k];
+    s.return_sum += ep_return[k];
+    s.decision_sum += ep_len[k];
+  }
+  s.episodes = total;
   return s;
 }
 

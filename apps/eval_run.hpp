@@ -66,7 +66,7 @@ struct EvalSpec {
   double epsilon = 0;
   int episodes = 20;
   uint64_t seed = 0;
-  /// Called after every step with the episodes finished so far and `episodes`.
+  /// Called after every finished episode with the episodes finished so far and `episodes`.
   std::function<void(int done, int total)> progress;
 };
 
@@ -81,10 +81,11 @@ struct EvalStats {
 /// episode up to 64. Throws UsageError on a negative count.
 int eval_env_count(int envs, int episodes);
 
-/// Runs `spec` on `env` in rounds of one episode per env (the last round may use fewer), each
-/// round from its own seed and each episode's policy draws from its own stream, so the result
-/// depends on spec.seed and env.num_envs() but not on the thread count. A checkpoint is checked
-/// against the env first (UsageError naming the mismatch; another variant or ROMAN case is fine).
+/// Runs `spec` on `env`: every env plays episodes back to back until `spec.episodes` have
+/// started and finished (episode k is the k-th to start; its policy draws from its own stream),
+/// so the result depends on spec.seed and env.num_envs() but not on the thread count, and no env
+/// waits for the slowest of a round. A checkpoint is checked against the env first (UsageError
+/// naming the mismatch; another variant or ROMAN case is fine).
 EvalStats run_episodes(VecEnv& env, const EvalSpec& spec);
 
 }  // namespace ige::app
