@@ -91,6 +91,16 @@ const std::vector<ConfigField>& config_fields() {
       field("intrinsic", "decay_fraction", "decay-fraction",
             "share of the run over which w_i falls linearly from 1 to 0", &C::intrinsic,
             &I::decay_fraction),
+      field("intrinsic", "decay", "decay-intrinsic",
+            "which intrinsic weights decay over the run: ige (IGE-LLM's w_i only, the paper's; "
+            "count, icm, rnd keep their scale) or all",
+            &C::intrinsic, &I::decay),
+      field("intrinsic", "rnd_update_proportion", "rnd-update-proportion",
+            "rnd: share of each rollout's samples that train the predictor (Burda et al.: 0.25)",
+            &C::intrinsic, &I::rnd_update_proportion),
+      field("intrinsic", "rnd_warmup_rollouts", "rnd-warmup-rollouts",
+            "rnd: first rollouts that only fit its observation normaliser (bonus 0)", &C::intrinsic,
+            &I::rnd_warmup_rollouts),
       field("intrinsic", "icm_beta", "", "", &C::intrinsic, &I::icm_beta),
       field("intrinsic", "intrinsic_lr", "", "", &C::intrinsic, &I::intrinsic_lr),
       field("intrinsic", "feature_dim", "", "", &C::intrinsic, &I::feature_dim),
@@ -211,6 +221,12 @@ nlohmann::json upgrade_run_config(const nlohmann::json& train) {
   if (j.is_object() && j.contains("llm") && j["llm"].is_object() &&
       !j["llm"].contains("temperature") && j["llm"].value("backend", "") == "openai")
     j["llm"]["temperature"] = 0.0;
+  // Runs from before the RND switches trained the predictor on every sample, without warm-up.
+  if (j.is_object() && j.contains("intrinsic") && j["intrinsic"].is_object()) {
+    nlohmann::json& in = j["intrinsic"];
+    if (!in.contains("rnd_update_proportion")) in["rnd_update_proportion"] = 1.0;
+    if (!in.contains("rnd_warmup_rollouts")) in["rnd_warmup_rollouts"] = 0;
+  }
   TrainConfig c;
   from_json(j, c);
   return to_json(c);
@@ -232,6 +248,10 @@ nlohmann::json without_unread_keys(const nlohmann::json& train) {
     nlohmann::json& in = j["intrinsic"];
     const std::string m = in.value("method", "");
     if (m != "count" && m != "ige+count") in.erase("count_hash"), in.erase("count_bits");
+    if (m != "rnd" && m != "ige+rnd")
+      in.erase("rnd_update_proportion"), in.erase("rnd_warmup_rollouts");
+    // With no module or IGE's alone, "ige" and "all" decay the same weights.
+    if (m == "rl" || m == "ige") in.erase("decay");
   }
   if (j.contains("ppo") && j["ppo"].is_object() && !j["ppo"].value("intrinsic_head", false)) {
     nlohmann::json& p = j["ppo"];
@@ -262,6 +282,11 @@ void validate(const TrainConfig& c) {
     throw UsageError("--count-bits: must be 1 to 64");
   if (!(c.intrinsic.decay_fraction > 0 && c.intrinsic.decay_fraction <= 1))
     throw UsageError("--decay-fraction: must be in (0, 1]");
+  if (c.intrinsic.decay != "ige" && c.intrinsic.decay != "all")
+    throw UsageError("--decay-intrinsic: unknown '" + c.intrinsic.decay + "'; allowed: ige, all");
+  if (!(c.intrinsic.rnd_update_proportion > 0 && c.intrinsic.rnd_update_proportion <= 1))
+    throw UsageError("--rnd-update-proportion: must be in (0, 1]");
+  if (c.intrinsic.rnd_warmup_rollouts < 0) throw UsageError("--rnd-warmup-rollouts: must be >= 0");
   if (c.env_steps <= 0) throw UsageError("--env-steps: must be a positive number of env steps");
   if (c.ppo.num_envs < 1 || c.ppo.num_envs > (1 << 20))
     throw UsageError("--envs: must be 1 to 1048576");

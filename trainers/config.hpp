@@ -58,6 +58,17 @@ struct IntrinsicConfig {
   /// count_bits; for continuous observations).
   std::string count_hash = "exact";
   int count_bits = 32;
+  /// RND (Burda et al. 2018, Table 5): the share of a rollout's samples, drawn at random, that
+  /// train the predictor (0.25 there); 1 trains it on all of them.
+  double rnd_update_proportion = 0.25;
+  /// RND: its first rollouts only fit the observation normaliser (bonus 0, predictor untouched),
+  /// Burda et al.'s initialisation of the normaliser before optimisation. Here the untrained
+  /// policy's own first rollouts (near uniform), within the run's budget, not extra random-agent
+  /// steps.
+  int rnd_warmup_rollouts = 1;
+  /// Which weights decay linearly to 0 over the run: "ige" (IGE-LLM's w_i only, the paper's
+  /// method; count, ICM and RND keep their constant scale, as their papers do) or "all".
+  std::string decay = "ige";
 };
 
 /// The LLM side of IGE-LLM and of the LLM policies.

@@ -85,6 +85,8 @@ class RndModule final : public IntrinsicModule {
             uint64_t seed)
       : IntrinsicModule(lambda),
         lr_(c.intrinsic_lr),
+        proportion_(c.rnd_update_proportion),
+        warmup_(c.rnd_warmup_rollouts),
         gamma_(gamma),
         chunk_(chunk),
         obs_rms_(static_cast<size_t>(obs_dim)),
@@ -104,6 +106,10 @@ class RndModule final : public IntrinsicModule {
   void on_rollout(const RolloutView& r, Executor& exec, std::span<float> out) override {
     const int rows = r.rows(), d = r.obs_dim, f = target_.out();
     obs_rms_.update(r.next_obs, static_cast<size_t>(rows));
+    if (rollouts_++ < warmup_) {  // warm-up: the normaliser only
+      std::fill(out.begin(), out.begin() + rows, 0.0f);
+      return;
+    }
     x_.resize(static_cast<size_t>(rows) * d);
     obs_rms_.normalize(r.next_obs, static_cast<size_t>(rows), x_, 5.0f);
     tgt_.resize(static_cast<size_t>(rows) * f);
@@ -138,13 +144,19 @@ class RndModule final : public IntrinsicModule {
   }
 
   void update(const RolloutView& r, Executor& exec, Pcg32& rng, float) override {
+    if (rollouts_ <= warmup_) return;  // a warm-up rollout: nothing was predicted
     const int rows = r.rows(), d = r.obs_dim, f = target_.out();
     constexpr int kMinibatches = 4;
-    idx_.resize(static_cast<size_t>(rows));
-    for (int i = 0; i < rows; ++i) idx_[static_cast<size_t>(i)] = i;
+    // The predictor's share of the samples, drawn row by row from the trainer's stream (in row
+    // order: the same for any thread count); all of them when the proportion is 1.
+    idx_.clear();
+    for (int i = 0; i < rows; ++i)
+      if (proportion_ >= 1 || rng.uniform_double() < proportion_) idx_.push_back(i);
+    if (idx_.empty()) return;
     shuffle_indices(idx_, rng);
-    const int mb = std::max(1, rows / kMinibatches);
-    for (int m0 = 0; m0 + mb <= rows; m0 += mb) {
+    const int kept = static_cast<int>(idx_.size());
+    const int mb = std::max(1, kept / kMinibatches);
+    for (int m0 = 0; m0 + mb <= kept; m0 += mb) {
       const float scale = 2.0f / static_cast<float>(f * mb);
       size_t chunks = static_cast<size_t>((mb + chunk_ - 1) / chunk_);
       if (cwork_.size() < chunks) cwork_.resize(chunks);
@@ -171,7 +183,10 @@ class RndModule final : public IntrinsicModule {
   };
   Mlp target_, pred_;
   Adam adam_;
-  double lr_, gamma_;
+  double lr_, proportion_;
+  int warmup_;
+  int rollouts_ = 0;  // rollouts seen by on_rollout
+  double gamma_;
   int chunk_;
   RunningMeanStd obs_rms_, ret_rms_;
   std::vector<double> rff_;

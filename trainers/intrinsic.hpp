@@ -4,7 +4,7 @@
 /// count, IGE-LLM) or over the whole rollout at its end (on_rollout: batched networks: ICM,
 /// RND), and may learn from the rollout (update). The trainer adds
 /// r_c = r_e + sum_k lambda_k * w_k * b_k, with w_k decaying linearly from 1 to 0 for IGE-LLM
-/// (the paper's w_i) and w_k = 1 for the others.
+/// (the paper's w_i) and w_k = 1 for the others (all decay with IntrinsicConfig::decay "all").
 #include <cstdint>
 #include <memory>
 #include <span>
@@ -74,7 +74,9 @@ std::unique_ptr<IntrinsicModule> make_icm(double lambda, const IntrinsicConfig& 
                                           int num_actions, int chunk_rows, uint64_t seed);
 /// RND (Burda et al. 2018): a fixed random target and a trained predictor on normalised
 /// observations; bonus = prediction error / running std of the discounted intrinsic return,
-/// which is never cut at episode ends.
+/// which is never cut at episode ends. The predictor trains on a random share of each rollout
+/// (c.rnd_update_proportion); the first c.rnd_warmup_rollouts rollouts only fit the observation
+/// normaliser (bonus 0, no training).
 std::unique_ptr<IntrinsicModule> make_rnd(double lambda, const IntrinsicConfig& c, int obs_dim,
                                           int num_envs, double gamma, int chunk_rows,
                                           uint64_t seed);

@@ -147,7 +147,7 @@ void PpoTrainer::collect(float progress) {
   const size_t nd = static_cast<size_t>(n_) * d_;
   auto t0 = Clock::now();
   for (size_t m = 0; m < modules_.size(); ++m)
-    if (modules_[m]->decays())
+    if (decays(*modules_[m]))
       w_now_ = std::max(0.0, 1.0 - progress / cfg_.intrinsic.decay_fraction);
   for (int t = 0; t < t_; ++t) {
     const size_t row0 = static_cast<size_t>(t) * n_;
@@ -259,7 +259,7 @@ void PpoTrainer::compute_advantages() {
   for (size_t k = 0; k < rows; ++k) {
     double ri = 0;
     for (size_t m = 0; m < modules_.size(); ++m)
-      ri += modules_[m]->lambda() * (modules_[m]->decays() ? w_now_ : 1.0) * bonus_[m][k];
+      ri += modules_[m]->lambda() * (decays(*modules_[m]) ? w_now_ : 1.0) * bonus_[m][k];
     if (heads_ == 2) {
       rew_[k] = rew_e_[k] + boot_[k];
       rew_i_[k] = static_cast<float>(ri) + boot_i_[k];
@@ -433,9 +433,9 @@ MetricsRow PpoTrainer::make_row(double wall) {
   r.sps = wall > 0 ? static_cast<double>(steps_done_) / wall : 0;
   r.train_return = train_eps_ ? train_ret_sum_ / static_cast<double>(train_eps_) : 0;
   r.intrinsic_mean = intrinsic_rows_ ? intrinsic_sum_ / static_cast<double>(intrinsic_rows_) : 0;
-  bool decays = false;
-  for (auto& m : modules_) decays = decays || m->decays();
-  r.w_i = decays ? w_now_ : 0;
+  bool any = false;
+  for (auto& m : modules_) any = any || decays(*m);
+  r.w_i = any ? w_now_ : 0;
   if (ratings_) {
     r.llm_queries = ratings_->counters().queries;
     r.dict_hits = ratings_->counters().hits;

@@ -125,6 +125,10 @@ class PpoTrainer {
   const std::vector<MetricsRow>& history() const { return history_; }
 
  private:
+  /// Whether module m's weight decays with w_i (IGE-LLM's, or every one with decay "all").
+  bool decays(const IntrinsicModule& m) const {
+    return m.decays() || cfg_.intrinsic.decay == "all";
+  }
   void collect(float progress);
   void compute_advantages();
   void update(float lr);

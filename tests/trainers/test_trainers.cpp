@@ -3,6 +3,7 @@
 #include <doctest/doctest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <functional>
@@ -310,6 +311,79 @@ TEST_CASE("w_i decays linearly to 0 over the decay fraction") {
   CHECK(h[5].w_i == doctest::Approx(0.0));        // from progress 0.5 on
 }
 
+TEST_CASE("decay all: every intrinsic weight falls with w_i; ige: count keeps its scale") {
+  auto run_count = [](const std::string& decay) {
+    Executor exec(1);
+    TrainConfig c = small_config(16, 16 * 8 * 10);
+    c.intrinsic.method = "count";
+    c.intrinsic.decay = decay;
+    c.intrinsic.decay_fraction = 0.5;
+    c.evals = 10;
+    auto env = make_env("deepsea", {{"size", "5"}}, 16, exec);
+    PpoTrainer t(*env, nullptr, c, exec, make_modules(c, 4, 2, nullptr));
+    t.train({});
+    auto p = t.model().actor.params();
+    return std::make_pair(t.history(), std::vector<float>(p.begin(), p.end()));
+  };
+  auto [all, all_actor] = run_count("all");
+  auto [ige, ige_actor] = run_count("ige");
+  REQUIRE(all.size() == 10);
+  CHECK(all[2].w_i == doctest::Approx(0.6));
+  CHECK(all[5].w_i == doctest::Approx(0.0));
+  CHECK(ige[2].w_i == 0.0);  // no decaying module: the metric is 0
+  CHECK(all_actor != ige_actor);
+  TrainConfig bad;
+  bad.intrinsic.decay = "count";
+  CHECK_THROWS_AS(validate(bad), UsageError);
+}
+
+TEST_CASE("RND: warm-up rollouts fit the normaliser only; the predictor trains on a share") {
+  const int steps = 2, envs = 32, d = 3, rows = steps * envs;
+  std::vector<float> obs(static_cast<size_t>(rows) * d), next(obs.size());
+  Pcg32 g = Pcg32::from(3, 3);
+  for (float& x : obs) x = static_cast<float>(g.normal());
+  for (float& x : next) x = static_cast<float>(g.normal());
+  std::vector<int32_t> act(static_cast<size_t>(rows), 0);
+  std::vector<uint8_t> done(static_cast<size_t>(rows), 0);
+  RolloutView v{steps, envs, d, 2, obs, next, act, done};
+  Executor exec(1);
+  auto bonus = [&](IntrinsicModule& m) {
+    std::vector<float> b(static_cast<size_t>(rows), -1.0f);
+    m.on_rollout(v, exec, b);
+    return b;
+  };
+  IntrinsicConfig ic;  // the defaults: warm-up 1 rollout, proportion 0.25
+  REQUIRE(ic.rnd_warmup_rollouts == 1);
+  auto a = make_rnd(1.0, ic, d, envs, 0.99, 64, 5), b = make_rnd(1.0, ic, d, envs, 0.99, 64, 5);
+  std::vector<float> a0 = bonus(*a);
+  CHECK(std::all_of(a0.begin(), a0.end(), [](float x) { return x == 0.0f; }));
+  Pcg32 r = Pcg32::from(4, 4);
+  a->update(v, exec, r, 0);  // after a warm-up rollout: no training
+  bonus(*b);
+  std::vector<float> a1 = bonus(*a), b1 = bonus(*b);
+  CHECK(a1 == b1);
+  CHECK(std::any_of(a1.begin(), a1.end(), [](float x) { return x > 0.0f; }));
+  // The share: a proportion so small that no sample is drawn leaves the predictor as it was;
+  // 0.25 and 1 train it on different samples.
+  auto after_update = [&](double proportion) {
+    IntrinsicConfig c;
+    c.rnd_warmup_rollouts = 0;
+    c.rnd_update_proportion = proportion;
+    auto m = make_rnd(1.0, c, d, envs, 0.99, 64, 5);
+    bonus(*m);
+    Pcg32 rr = Pcg32::from(4, 4);
+    m->update(v, exec, rr, 0);
+    return bonus(*m);
+  };
+  IntrinsicConfig none;
+  none.rnd_warmup_rollouts = 0;
+  auto untrained = make_rnd(1.0, none, d, envs, 0.99, 64, 5);
+  bonus(*untrained);
+  CHECK(after_update(1e-12) == bonus(*untrained));
+  CHECK(after_update(0.25) != after_update(1.0));
+  CHECK(after_update(0.25) != after_update(1e-12));
+}
+
 TEST_CASE("sampled evaluation: draws from the softmax, the same with 1 or 2 threads") {
   // All-zero weights: uniform logits. Greedy takes action 0 in every state (first maximum), so
   // every episode is the same one (all won or all lost); sampling moves at random and reaches
@@ -366,6 +440,7 @@ TEST_CASE("count bonus is 1/sqrt(N(s')) over the visited states, final ones incl
 
 TEST_CASE("RND and ICM bonuses fall on transitions they were trained on") {
   IntrinsicConfig ic;
+  ic.rnd_warmup_rollouts = 0;  // the first rollout's bonus is the reference
   const int steps = 4, envs = 64, d = 4, rows = steps * envs;
   std::vector<float> obs(static_cast<size_t>(rows) * d), next(obs.size());
   std::vector<int32_t> act(static_cast<size_t>(rows));
