@@ -128,6 +128,10 @@ const std::vector<ConfigField>& config_fields() {
             &L::jitter),
       field("llm", "url", "llm-url", "openai: base URL; posts to BASE/chat/completions", &C::llm,
             &L::url),
+      field("llm", "ca_file", "llm-ca-file",
+            "openai: PEM file of the CA certificates to trust for an https --llm-url (default: "
+            "the system's); the certificate and host name are always checked",
+            &C::llm, &L::ca_file),
       field("llm", "model", "llm-model", "openai: model name", &C::llm, &L::model),
       field("llm", "temperature", "llm-temperature",
             "openai: sampling temperature (0 gives one answer per prompt; recorded with each "

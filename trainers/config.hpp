@@ -78,6 +78,7 @@ struct LlmConfig {
   std::string error_model = "llm-like";  ///< rules: llm-like or flip (systems/llm RuleErrors)
   double jitter = 0;                     ///< rules: std of the noise on every rating
   std::string url;                       ///< openai: base URL
+  std::string ca_file;                   ///< openai: CA certificates (PEM) to trust for https
   std::string model = "gpt-4";
   double temperature = 0.7;  ///< openai: sampling temperature (an LLM's own variety)
   double timeout_s = 30;

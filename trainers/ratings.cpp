@@ -20,6 +20,7 @@ std::unique_ptr<llm::RatingService> make_rating_service(const LlmConfig& c, cons
   } else if (c.backend == "openai") {
     llm::OpenAiOptions o;
     o.base_url = c.url;
+    o.ca_file = c.ca_file;
     o.model = c.model;
     const char* key = std::getenv("OPENAI_API_KEY");
     o.api_key = key ? key : "";

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <thread>
@@ -37,6 +38,38 @@ size_t on_header(char* data, size_t size, size_t n, void* user) {
   return size * n;
 }
 
+// The scheme and host of a URL ("https", "api.example"; an IPv6 host without its brackets).
+struct UrlParts {
+  std::string scheme, host;
+};
+UrlParts url_parts(const std::string& url) {
+  UrlParts u;
+  const size_t colon = url.find("://");
+  if (colon == std::string::npos) return u;
+  u.scheme = url.substr(0, colon);
+  std::transform(u.scheme.begin(), u.scheme.end(), u.scheme.begin(), ::tolower);
+  std::string rest = url.substr(colon + 3);
+  rest = rest.substr(0, rest.find_first_of("/?#"));
+  if (const size_t at = rest.rfind('@'); at != std::string::npos) rest = rest.substr(at + 1);
+  if (!rest.empty() && rest[0] == '[') {
+    u.host = rest.substr(1, rest.find(']') - 1);
+  } else {
+    u.host = rest.substr(0, rest.find(':'));
+  }
+  std::transform(u.host.begin(), u.host.end(), u.host.begin(), ::tolower);
+  return u;
+}
+
+bool loopback_host(const std::string& h) {
+  return h == "localhost" || h == "::1" || h.rfind("127.", 0) == 0;
+}
+
+// Failures of TLS itself: the certificate, its CA file or the handshake. Retrying cannot help.
+bool tls_failure(CURLcode rc) {
+  return rc == CURLE_PEER_FAILED_VERIFICATION || rc == CURLE_SSL_CACERT_BADFILE ||
+         rc == CURLE_SSL_CONNECT_ERROR || rc == CURLE_SSL_CERTPROBLEM;
+}
+
 class OpenAiRater final : public Rater {
  public:
   explicit OpenAiRater(OpenAiOptions o) : o_(std::move(o)) {
@@ -62,7 +95,14 @@ class OpenAiRater final : public Rater {
     auto worker = [&] {
       CURL* curl = curl_easy_init();
       for (size_t i = next++; i < requests.size(); i = next++) {
-        out[i] = rate_one(curl, requests[i], actions);
+        try {
+          out[i] = rate_one(curl, requests[i], actions);
+        } catch (...) {  // a failure no retry can mend: stop every worker, report it once
+          std::lock_guard<std::mutex> lock(done);
+          if (!failure) failure = std::current_exception();
+          next = requests.size();
+          break;
+        }
         if (on_reply) {
           std::lock_guard<std::mutex> lock(done);
           try {
@@ -114,6 +154,13 @@ class OpenAiRater final : public Rater {
       curl_easy_setopt(curl, CURLOPT_CONNECTTIMEOUT_MS,
                        static_cast<long>(std::min(o_.timeout_s, 10.0) * 1000));
       curl_easy_setopt(curl, CURLOPT_NOSIGNAL, 1L);
+      // Only the two schemes, no redirects (the key goes to the URL given and nowhere else),
+      // certificate and host name checked (libcurl's defaults, stated).
+      curl_easy_setopt(curl, CURLOPT_PROTOCOLS_STR, "http,https");
+      curl_easy_setopt(curl, CURLOPT_FOLLOWLOCATION, 0L);
+      curl_easy_setopt(curl, CURLOPT_SSL_VERIFYPEER, 1L);
+      curl_easy_setopt(curl, CURLOPT_SSL_VERIFYHOST, 2L);
+      if (!o_.ca_file.empty()) curl_easy_setopt(curl, CURLOPT_CAINFO, o_.ca_file.c_str());
       CURLcode rc = curl_easy_perform(curl);
       long status = 0;
       curl_easy_getinfo(curl, CURLINFO_RESPONSE_CODE, &status);
@@ -121,6 +168,10 @@ class OpenAiRater final : public Rater {
 
       bool retry = true;
       double wait = delay;
+      if (tls_failure(rc))
+        throw UsageError("--llm-url " + o_.base_url + ": TLS failed (" + curl_easy_strerror(rc) +
+                         "): the server's certificate was not accepted; give the CA that "
+                         "signed it with --llm-ca-file PEM, or check the host name");
       if (rc != CURLE_OK) {
         r.error = std::string("request to ") + url_ + " failed: " + curl_easy_strerror(rc);
       } else if (status == 429) {
@@ -175,6 +226,19 @@ std::unique_ptr<Rater> make_openai_rater(const OpenAiOptions& options) {
   if (options.api_key.empty())
     throw UsageError("OPENAI_API_KEY is not set: --llm openai needs the endpoint's key in it");
   if (options.model.empty()) throw UsageError("--llm-model: --llm openai needs a model name");
+  const UrlParts u = url_parts(options.base_url);
+  if (u.scheme != "https" && u.scheme != "http")
+    throw UsageError("--llm-url: '" + options.base_url + "' is not an http:// or https:// URL");
+  if (u.host.empty()) throw UsageError("--llm-url: '" + options.base_url + "' names no host");
+  if (u.scheme == "http" && !loopback_host(u.host))
+    throw UsageError("--llm-url: http:// to " + u.host +
+                     " would send the API key in clear text; use https:// (plain http is for a "
+                     "loopback address: 127.0.0.1, ::1, localhost)");
+  if (!options.ca_file.empty()) {
+    if (u.scheme != "https") throw UsageError("--llm-ca-file: only for an https:// --llm-url");
+    if (!std::ifstream(options.ca_file))
+      throw UsageError("--llm-ca-file: cannot read '" + options.ca_file + "'");
+  }
   return std::make_unique<OpenAiRater>(options);
 }
 

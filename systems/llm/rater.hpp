@@ -76,9 +76,15 @@ struct OpenAiOptions {
   double backoff_s = 0.5;     ///< first retry delay, doubled each time (Retry-After wins on 429)
   double max_backoff_s = 20;  ///< cap of one delay
   double temperature = 0.7;   ///< sent with every request; part of model() (provenance)
+  /// https: a PEM file of the CA certificates to trust instead of the system's (a local or
+  /// private endpoint). The server's certificate and host name are always checked.
+  std::string ca_file;
 };
 
-/// The HTTP backend (libcurl). Throws UsageError for a missing URL or key.
+/// The HTTP backend (libcurl). Throws UsageError for a missing URL or key, a URL that is neither
+/// https:// nor http:// to a loopback address (the key would cross the network in clear text),
+/// or an unreadable --llm-ca-file. A server whose certificate does not verify stops the run
+/// (UsageError naming --llm-ca-file) instead of being retried.
 std::unique_ptr<Rater> make_openai_rater(const OpenAiOptions& options);
 
 }  // namespace ige::llm

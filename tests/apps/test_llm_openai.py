@@ -6,12 +6,18 @@ than --llm-timeout, before every valid answer. Checks: the run completes, the di
 only the valid ratings the server sent, the key is in no file and no output; and after kill -9
 mid-run, `ige llm dump` holds every state whose reply came back well before the kill.
 
+TLS: against the same server behind HTTPS with a CA this test makes (openssl), the run with
+--llm-ca-file of that CA completes; another CA is refused before any request reaches the server,
+with an error naming --llm-ca-file; plain http:// to a host that is not loopback is refused before
+anything is sent.
+
 Usage: test_llm_openai.py path/to/ige
 """
 import json
 import os
 import re
 import signal
+import ssl
 import subprocess
 import sys
 import tempfile
@@ -39,8 +45,9 @@ def answer(prompt):
 
 
 class Server:
-    def __init__(self, faults=True, delay=0.0):
+    def __init__(self, faults=True, delay=0.0, tls=None):
         self.faults, self.delay = faults, delay
+        self.requests = 0  # POSTs that reached the handler (after any TLS handshake)
         self.lock = threading.Lock()
         self.tries = {}
         self.seen = {f: 0 for f in FAULTS}
@@ -67,6 +74,8 @@ class Server:
                     pass
 
             def do_POST(self):
+                with outer.lock:
+                    outer.requests += 1
                 body = json.loads(self.rfile.read(int(self.headers["Content-Length"])))
                 if self.path != "/v1/chat/completions":
                     return self.reply(404, "{}")
@@ -114,7 +123,16 @@ class Server:
 
         self.httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
         self.httpd.daemon_threads = True
-        self.url = "http://127.0.0.1:%d/v1" % self.httpd.server_address[1]
+        scheme = "http"
+        if tls is not None:  # (cert, key) files
+            ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_SERVER)
+            ctx.load_cert_chain(*tls)
+            self.httpd.socket = ctx.wrap_socket(self.httpd.socket, server_side=True,
+                                                do_handshake_on_connect=False)
+            # A client that refuses our certificate is what the test wants: no traceback.
+            self.httpd.handle_error = lambda request, address: None
+            scheme = "https"
+        self.url = "%s://127.0.0.1:%d/v1" % (scheme, self.httpd.server_address[1])
         threading.Thread(target=self.httpd.serve_forever, daemon=True).start()
 
 
@@ -218,9 +236,68 @@ def test_endpoint_errors(tmp):
     assert s["completed"] is False
 
 
+def make_ca(tmp, name):
+    """A self-signed CA and a server certificate for 127.0.0.1 signed by it: (ca.pem, cert, key)."""
+    d = os.path.join(tmp, name)
+    os.makedirs(d)
+    f = lambda n: os.path.join(d, n)  # noqa: E731
+    run = lambda *a: subprocess.run(["openssl", *a], check=True, capture_output=True)  # noqa: E731
+    run("req", "-x509", "-newkey", "rsa:2048", "-nodes", "-keyout", f("ca.key"), "-out",
+        f("ca.pem"), "-days", "2", "-subj", "/CN=ige test CA " + name)
+    run("req", "-newkey", "rsa:2048", "-nodes", "-keyout", f("srv.key"), "-out", f("srv.csr"),
+        "-subj", "/CN=127.0.0.1")
+    with open(f("ext"), "w") as e:
+        e.write("subjectAltName=IP:127.0.0.1\n")
+    run("x509", "-req", "-in", f("srv.csr"), "-CA", f("ca.pem"), "-CAkey", f("ca.key"),
+        "-CAcreateserial", "-out", f("srv.pem"), "-days", "2", "-extfile", f("ext"))
+    return f("ca.pem"), f("srv.pem"), f("srv.key")
+
+
+def test_tls(tmp):
+    ca, cert, key = make_ca(tmp, "right")
+    wrong_ca, _, _ = make_ca(tmp, "wrong")
+    srv = Server(faults=False, tls=(cert, key))
+    assert srv.url.startswith("https://")
+    env = dict(os.environ, OPENAI_API_KEY=KEY)
+    base = [IGE, "train", "--scene", "deepsea", "--size", "5", "--method", "ige", "--llm", "openai",
+            "--llm-url", srv.url, "--llm-model", "m", "--env-steps", "4000", "--envs", "16",
+            "--evals", "1", "--quiet"]
+    # The right CA: rated over TLS, the key checked by the server.
+    out = os.path.join(tmp, "tls-ok")
+    p = subprocess.run(base + ["--llm-ca-file", ca, "--out", out], capture_output=True,
+                       text=True, env=env, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert srv.requests > 0 and srv.bad_auth == 0 and srv.valid, (srv.requests, srv.bad_auth)
+    assert dump(os.path.join(out, "dictionary.sqlite")), "no ratings stored over TLS"
+    # Another CA, and the system's (which never signed this server): refused at the handshake,
+    # so no request (and no key) reached the server; the message says what to give.
+    for extra, name in ((["--llm-ca-file", wrong_ca], "tls-wrong"), ([], "tls-system")):
+        before = srv.requests
+        p = subprocess.run(base + extra + ["--out", os.path.join(tmp, name)], capture_output=True,
+                           text=True, env=env, timeout=300)
+        assert p.returncode != 0, (name, p.stderr)
+        assert "TLS" in p.stderr and "--llm-ca-file" in p.stderr, (name, p.stderr)
+        assert KEY not in p.stderr
+        assert srv.requests == before, (name, "a request got through", srv.requests, before)
+    srv.httpd.shutdown()
+    # Plain http to a host that is not loopback (TEST-NET-1, never routed): refused up front.
+    t0 = time.time()
+    p = subprocess.run([IGE, "train", "--scene", "deepsea", "--size", "5", "--method", "ige",
+                        "--llm", "openai", "--llm-url", "http://192.0.2.1/v1", "--env-steps",
+                        "4000", "--out", os.path.join(tmp, "clear")],
+                       capture_output=True, text=True, env=env, timeout=60)
+    assert p.returncode == 2 and "clear text" in p.stderr and "https://" in p.stderr, p.stderr
+    assert time.time() - t0 < 20, "refused without trying to connect"
+    # --llm-ca-file that cannot be read: named.
+    p = subprocess.run(base + ["--llm-ca-file", os.path.join(tmp, "nope.pem"), "--out",
+                               os.path.join(tmp, "noca")], capture_output=True, text=True, env=env)
+    assert p.returncode == 2 and "--llm-ca-file" in p.stderr and "nope.pem" in p.stderr, p.stderr
+
+
 if __name__ == "__main__":
     with tempfile.TemporaryDirectory() as tmp:
         test_endpoint_errors(tmp)
         test_faulty_server(tmp)
         test_kill_minus_9(tmp)
+        test_tls(tmp)
     print("ok")
