@@ -51,6 +51,32 @@ Dictionary::Dictionary(const std::string& path, bool read_only) : path_(path) {
   }
   sqlite3_busy_timeout(db_, 10000);
   try {
+    // What the file is, before anything is written to it (setting WAL mode rewrites the header):
+    // an empty or new file, a dictionary of this schema or an older one, or something else.
+    bool has_ratings = false, has_tables = false;
+    int version = 0;
+    try {
+      Stmt t(db_, "SELECT name FROM sqlite_master WHERE type='table'", path_);
+      while (sqlite3_step(t.s) == SQLITE_ROW) {
+        has_tables = true;
+        has_ratings = has_ratings || t.col(0) == "ratings";
+      }
+      Stmt v(db_, "PRAGMA user_version", path_);
+      if (sqlite3_step(v.s) == SQLITE_ROW) version = sqlite3_column_int(v.s, 0);
+    } catch (const RuntimeFailure&) {
+      throw RuntimeFailure("--dictionary " + path +
+                           ": not a rating dictionary (not an SQLite file); left untouched");
+    }
+    if (has_tables && !has_ratings)
+      throw RuntimeFailure("--dictionary " + path +
+                           ": not a rating dictionary (an SQLite file without a ratings table); "
+                           "left untouched");
+    if (version > kSchemaVersion)
+      throw RuntimeFailure("--dictionary " + path + ": written by a newer ige (schema " +
+                           std::to_string(version) + ", this build reads up to " +
+                           std::to_string(kSchemaVersion) + "); left untouched");
+    if (read_only && !has_ratings)
+      throw RuntimeFailure("--dictionary " + path + ": not a rating dictionary (no ratings table)");
     exec("PRAGMA journal_mode=WAL");
     // NORMAL in WAL mode: a committed transaction survives a killed process (only a power loss
     // could drop the last ones), and commits stay cheap.
@@ -67,9 +93,16 @@ Dictionary::Dictionary(const std::string& path, bool read_only) : path_(path) {
           "CREATE TABLE IF NOT EXISTS contexts(scene TEXT NOT NULL, context TEXT NOT NULL, "
           "prompt_version TEXT NOT NULL, system_prompt TEXT NOT NULL, "
           "PRIMARY KEY(scene, context, prompt_version))");
+      // Files from before the version mark (0) have this schema.
+      if (version < kSchemaVersion)
+        exec(("PRAGMA user_version=" + std::to_string(kSchemaVersion)).c_str());
     }
     Stmt check(db_, "SELECT count(*) FROM ratings", path_);
     sqlite3_step(check.s);
+  } catch (const RuntimeFailure&) {
+    sqlite3_close(db_);
+    db_ = nullptr;
+    throw;
   } catch (...) {
     sqlite3_close(db_);
     db_ = nullptr;

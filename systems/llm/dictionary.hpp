@@ -40,8 +40,11 @@ struct DictRow {
 
 class Dictionary {
  public:
+  /// The schema this build writes (SQLite's user_version; 0 in files from before the mark).
+  static constexpr int kSchemaVersion = 1;
   /// Opens or creates the file; `read_only` opens an existing file without creating it.
-  /// Throws RuntimeFailure naming the file on failure.
+  /// Throws RuntimeFailure naming the file on failure, and without writing to it when the file
+  /// is not a dictionary (not SQLite, or SQLite without a ratings table) or of a newer schema.
   explicit Dictionary(const std::string& path, bool read_only = false);
   ~Dictionary();
   Dictionary(const Dictionary&) = delete;

@@ -6,6 +6,8 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
@@ -322,6 +324,69 @@ TEST_CASE("rating jitter: within [0, 1], seeded per state, off by about sigma") 
   const double rms = std::sqrt(sq / n);  // clamping at 0 and 1 makes it a little under sigma
   CHECK(rms > 0.04);
   CHECK(rms < 0.12);
+}
+
+namespace {
+std::string file_bytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+void sql(const std::string& path, const char* statement) {
+  sqlite3* db = nullptr;
+  REQUIRE(sqlite3_open(path.c_str(), &db) == SQLITE_OK);
+  REQUIRE(sqlite3_exec(db, statement, nullptr, nullptr, nullptr) == SQLITE_OK);
+  sqlite3_close(db);
+}
+int user_version(const std::string& path) {
+  sqlite3* db = nullptr;
+  sqlite3_stmt* st = nullptr;
+  REQUIRE(sqlite3_open(path.c_str(), &db) == SQLITE_OK);
+  REQUIRE(sqlite3_prepare_v2(db, "PRAGMA user_version", -1, &st, nullptr) == SQLITE_OK);
+  REQUIRE(sqlite3_step(st) == SQLITE_ROW);
+  int v = sqlite3_column_int(st, 0);
+  sqlite3_finalize(st);
+  sqlite3_close(db);
+  return v;
+}
+// Opening `path` for writing fails with a message holding `words`, and the file is unchanged.
+void refused_untouched(const std::string& path, const std::string& words) {
+  const std::string before = file_bytes(path);
+  std::string msg;
+  try {
+    Dictionary d(path);
+  } catch (const RuntimeFailure& e) {
+    msg = e.what();
+  }
+  CHECK_MESSAGE(msg.find(words) != std::string::npos, msg);
+  CHECK(msg.find("left untouched") != std::string::npos);
+  CHECK(file_bytes(path) == before);
+  CHECK_FALSE(std::filesystem::exists(path + "-wal"));
+}
+}  // namespace
+
+TEST_CASE("dictionary: a file that is not one, or of a newer schema, is refused and untouched") {
+  std::string text = tmp_file("notes.txt");
+  std::ofstream(text) << "these are my notes, not a database\n";
+  refused_untouched(text, "not an SQLite file");
+
+  std::string other = tmp_file("other.sqlite");
+  sql(other, "CREATE TABLE people(name TEXT); INSERT INTO people VALUES('ada')");
+  refused_untouched(other, "without a ratings table");
+
+  std::string newer = tmp_file("newer.sqlite");
+  { Dictionary d(newer); }
+  CHECK(user_version(newer) == Dictionary::kSchemaVersion);
+  sql(newer, "PRAGMA journal_mode=DELETE; PRAGMA user_version=7");
+  refused_untouched(newer, "newer ige (schema 7");
+
+  // A dictionary from before the version mark (user_version 0) opens and gets the mark.
+  std::string old = tmp_file("old.sqlite");
+  { Dictionary d(old); }
+  sql(old, "PRAGMA user_version=0");
+  { Dictionary d(old); }
+  CHECK(user_version(old) == Dictionary::kSchemaVersion);
 }
 
 TEST_CASE("dictionary: stores, reloads, counts; rejects out-of-range ratings") {
