@@ -9,7 +9,7 @@ mid-run, `ige llm dump` holds every state whose reply came back well before the 
 TLS: against the same server behind HTTPS with a CA this test makes (openssl), the run with
 --llm-ca-file of that CA completes; another CA is refused before any request reaches the server,
 with an error naming --llm-ca-file; plain http:// to a host that is not loopback is refused before
-anything is sent.
+anything is sent. Two runs at once on one --dictionary file keep every valid reply.
 
 Usage: test_llm_openai.py path/to/ige
 """
@@ -236,6 +236,34 @@ def test_endpoint_errors(tmp):
     assert s["completed"] is False
 
 
+def test_shared_dictionary(tmp):
+    """Two runs at once on one --dictionary file: every valid reply the server sent is stored."""
+    srv = Server(faults=False, delay=0.01)
+    shared = os.path.join(tmp, "shared.sqlite")
+    env = dict(os.environ, OPENAI_API_KEY=KEY)
+    procs = [subprocess.Popen(
+        [IGE, "train", "--scene", "deepsea", "--size", "14", "--method", "ige", "--llm", "openai",
+         "--llm-url", srv.url, "--llm-model", "m", "--llm-max-in-flight", "4", "--dictionary",
+         shared, "--env-steps", "30000", "--envs", "64", "--evals", "1", "--seed", str(seed),
+         "--quiet", "--out", os.path.join(tmp, "shared%d" % seed)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env) for seed in (1, 2)]
+    for p in procs:
+        _, err = p.communicate(timeout=300)
+        assert p.returncode == 0, err
+    stored = {}
+    for r in dump(shared):
+        stored.setdefault(r["state"], {})[r["action"]] = r["rating"]
+    assert srv.valid, "no request reached the server"
+    missing = [s for s in srv.valid if s not in stored]
+    assert not missing, "%d replies lost, e.g. %s" % (len(missing), missing[0])
+    for s, (ratings, _) in srv.valid.items():
+        assert stored[s] == ratings, (s, stored[s], ratings)
+    # Each run loads the file when it starts and asks for what it has not loaded, so a state met
+    # by both while neither had it is asked twice (at most twice: once per run).
+    assert all(n <= 2 for n in srv.tries.values()), max(srv.tries.values())
+    srv.httpd.shutdown()
+
+
 def make_ca(tmp, name):
     """A self-signed CA and a server certificate for 127.0.0.1 signed by it: (ca.pem, cert, key)."""
     d = os.path.join(tmp, name)
@@ -300,4 +328,5 @@ if __name__ == "__main__":
         test_faulty_server(tmp)
         test_kill_minus_9(tmp)
         test_tls(tmp)
+        test_shared_dictionary(tmp)
     print("ok")
