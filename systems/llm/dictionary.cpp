@@ -2,6 +2,7 @@
 
 #include <sqlite3.h>
 
+#include <algorithm>
 #include <chrono>
 #include <ctime>
 #include <map>
@@ -129,6 +130,27 @@ void Dictionary::add_context(const DictKey& key, const std::string& system_promp
   s.text(4, system_prompt);
   if (sqlite3_step(s.s) != SQLITE_DONE)
     throw RuntimeFailure("dictionary " + path_ + ": " + sqlite3_errmsg(db_));
+}
+
+bool Dictionary::find(const DictKey& key, const std::vector<std::string>& actions,
+                      uint64_t state_key, std::vector<float>& ratings) const {
+  Stmt s(db_,
+         "SELECT action, rating FROM ratings WHERE scene=? AND context=? AND prompt_version=? "
+         "AND state_key=?",
+         path_);
+  s.text(1, key.scene), s.text(2, key.context), s.text(3, key.prompt_version);
+  sqlite3_bind_int64(s.s, 4, static_cast<sqlite3_int64>(state_key));
+  ratings.assign(actions.size(), 0.0f);
+  std::vector<uint8_t> have(actions.size(), 0);
+  while (sqlite3_step(s.s) == SQLITE_ROW) {
+    const std::string a = s.col(0);
+    for (size_t i = 0; i < actions.size(); ++i)
+      if (actions[i] == a) {
+        ratings[i] = static_cast<float>(sqlite3_column_double(s.s, 1));
+        have[i] = 1;
+      }
+  }
+  return std::all_of(have.begin(), have.end(), [](uint8_t h) { return h != 0; });
 }
 
 void Dictionary::load(const DictKey& key, const std::vector<std::string>& actions,

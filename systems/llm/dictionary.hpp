@@ -57,6 +57,10 @@ class Dictionary {
   /// Calls fn for every state under `key` that has a rating for each of `actions`.
   void load(const DictKey& key, const std::vector<std::string>& actions,
             const std::function<void(uint64_t state_key, const std::vector<float>&)>& fn) const;
+  /// The ratings of one state under `key`, in the order of `actions`; false when the file has
+  /// no rating of it for every action (another process sharing the file may have added it).
+  bool find(const DictKey& key, const std::vector<std::string>& actions, uint64_t state_key,
+            std::vector<float>& ratings) const;
   /// Stores validated ratings in one transaction.
   void insert(const DictKey& key, const std::vector<std::string>& actions,
               const std::vector<DictEntry>& entries, const std::string& backend,

@@ -75,10 +75,20 @@ void RatingService::lookup(const VecEnv& env, std::span<const uint64_t> keys, Ex
 int64_t RatingService::rate_states(const std::vector<uint64_t>& keys,
                                    const std::vector<std::string>& texts) {
   if (!rater_) return 0;
+  const bool remote = rater_->backend() != "rules";
   std::vector<RateRequest> req;
   std::vector<size_t> which;
+  std::vector<float> found;
   for (size_t j = 0; j < keys.size(); ++j) {
     if (slot_.count(keys[j])) continue;
+    // A remote rating costs time and money: a run sharing the file may have stored this state
+    // since this one loaded it, so read the file again before asking.
+    if (remote && dict_ && dict_->find(key_, actions_, keys[j], found)) {
+      slot_[keys[j]] = static_cast<uint32_t>(slot_.size());
+      ratings_.insert(ratings_.end(), found.begin(), found.end());
+      counters_.shared_hits += 1;
+      continue;
+    }
     req.push_back(RateRequest{system_, state_prompt(task_, texts[j], style_)});
     which.push_back(j);
   }
@@ -86,7 +96,6 @@ int64_t RatingService::rate_states(const std::vector<uint64_t>& keys,
   std::vector<RateReply> rep(req.size());
   // A remote rater's ratings are committed one by one as they arrive (so a kill loses only the
   // replies in flight); the in-process rules rater answers at once, so its batch is one commit.
-  const bool remote = rater_->backend() != "rules";
   ReplyCallback commit_one;
   if (remote && dict_)
     commit_one = [&](size_t j, const RateReply& r) {

@@ -25,6 +25,9 @@ struct RatingCounters {
   int64_t misses = 0;    ///< env look-ups with no rating (replay miss or a failed reply)
   int64_t failures = 0;  ///< prompts whose replies stayed invalid after every retry
   int64_t requests = 0;  ///< HTTP requests or rule answers, retries included
+  /// States a remote rater was not asked for because the file had them when asked (stored by
+  /// another run sharing it since this one loaded it)
+  int64_t shared_hits = 0;
 };
 
 class RatingService {

@@ -416,6 +416,52 @@ TEST_CASE("dictionary: stores, reloads, counts; rejects out-of-range ratings") {
   CHECK_THROWS_AS(Dictionary(tmp_file("missing.sqlite"), true), RuntimeFailure);
 }
 
+namespace {
+// The rules rater behind another backend name (so the service treats it as remote), counting
+// the prompts it is asked.
+class CountingRemote final : public Rater {
+ public:
+  CountingRemote(std::unique_ptr<Rater> inner, int* asked) : inner_(std::move(inner)), n_(asked) {}
+  std::string backend() const override { return "remote-test"; }
+  std::string model() const override { return "m"; }
+  void rate(std::span<const RateRequest> requests, const std::vector<std::string>& actions,
+            std::span<RateReply> out, const ReplyCallback& on_reply) override {
+    *n_ += static_cast<int>(requests.size());
+    inner_->rate(requests, actions, out, on_reply);
+  }
+
+ private:
+  std::unique_ptr<Rater> inner_;
+  int* n_;
+};
+}  // namespace
+
+TEST_CASE("rating service: a remote rater is not asked for what a run sharing the file stored") {
+  std::string path = tmp_file("shared-svc.sqlite");
+  Executor exec(1);
+  auto env = make_env("deepsea", {{"size", "8"}}, 4, exec);
+  env->reset(3);
+  std::vector<uint64_t> keys(4);
+  std::vector<float> ra(8), rb(8);
+  std::vector<uint8_t> found(4);
+  int asked_a = 0, asked_b = 0;
+  auto remote = [&](int* n) {
+    return std::make_unique<CountingRemote>(make_rules_rater(env->task().rules, 0, 1), n);
+  };
+  // Both open the file while it is empty; A rates the start state first.
+  RatingService a(env->task(), PromptStyle::kDirect, remote(&asked_a), path);
+  RatingService b(env->task(), PromptStyle::kDirect, remote(&asked_b), path);
+  env->state_keys(keys);
+  a.lookup(*env, keys, exec, ra, found);
+  CHECK(asked_a == 1);
+  b.lookup(*env, keys, exec, rb, found);
+  CHECK(asked_b == 0);  // read back from the file, not asked
+  CHECK(b.counters().shared_hits == 1);
+  CHECK(b.counters().queries == 0);
+  CHECK(rb == ra);
+  for (int i = 0; i < 4; ++i) CHECK(found[static_cast<size_t>(i)] == 1);
+}
+
 TEST_CASE("rating service: de-duplicated misses, one query per state, replay counts misses") {
   std::string path = tmp_file("svc.sqlite");
   Executor exec(2);
