@@ -38,30 +38,29 @@ size_t on_header(char* data, size_t size, size_t n, void* user) {
   return size * n;
 }
 
-// The scheme and host of a URL ("https", "api.example"; an IPv6 host without its brackets).
+// The scheme and host of a URL, by libcurl's own parser (the one that will send the request);
+// an IPv6 host keeps its brackets. Both empty when libcurl cannot parse it.
 struct UrlParts {
   std::string scheme, host;
 };
 UrlParts url_parts(const std::string& url) {
   UrlParts u;
-  const size_t colon = url.find("://");
-  if (colon == std::string::npos) return u;
-  u.scheme = url.substr(0, colon);
-  std::transform(u.scheme.begin(), u.scheme.end(), u.scheme.begin(), ::tolower);
-  std::string rest = url.substr(colon + 3);
-  rest = rest.substr(0, rest.find_first_of("/?#"));
-  if (const size_t at = rest.rfind('@'); at != std::string::npos) rest = rest.substr(at + 1);
-  if (!rest.empty() && rest[0] == '[') {
-    u.host = rest.substr(1, rest.find(']') - 1);
-  } else {
-    u.host = rest.substr(0, rest.find(':'));
+  CURLU* h = curl_url();
+  if (h && curl_url_set(h, CURLUPART_URL, url.c_str(), 0) == CURLUE_OK) {
+    char* part = nullptr;
+    if (curl_url_get(h, CURLUPART_SCHEME, &part, 0) == CURLUE_OK) u.scheme = part;
+    curl_free(part);
+    part = nullptr;
+    if (curl_url_get(h, CURLUPART_HOST, &part, 0) == CURLUE_OK) u.host = part;
+    curl_free(part);
   }
+  curl_url_cleanup(h);
   std::transform(u.host.begin(), u.host.end(), u.host.begin(), ::tolower);
   return u;
 }
 
 bool loopback_host(const std::string& h) {
-  return h == "localhost" || h == "::1" || h.rfind("127.", 0) == 0;
+  return h == "localhost" || h == "[::1]" || h.rfind("127.", 0) == 0;
 }
 
 // Failures of TLS itself: the certificate, its CA file or the handshake. Retrying cannot help.
@@ -227,9 +226,9 @@ std::unique_ptr<Rater> make_openai_rater(const OpenAiOptions& options) {
     throw UsageError("OPENAI_API_KEY is not set: --llm openai needs the endpoint's key in it");
   if (options.model.empty()) throw UsageError("--llm-model: --llm openai needs a model name");
   const UrlParts u = url_parts(options.base_url);
-  if (u.scheme != "https" && u.scheme != "http")
-    throw UsageError("--llm-url: '" + options.base_url + "' is not an http:// or https:// URL");
-  if (u.host.empty()) throw UsageError("--llm-url: '" + options.base_url + "' names no host");
+  if ((u.scheme != "https" && u.scheme != "http") || u.host.empty())
+    throw UsageError("--llm-url: '" + options.base_url +
+                     "' is not an http:// or https:// URL with a host");
   if (u.scheme == "http" && !loopback_host(u.host))
     throw UsageError("--llm-url: http:// to " + u.host +
                      " would send the API key in clear text; use https:// (plain http is for a "
