@@ -256,9 +256,9 @@ void run(const RobustnessOptions& o) {
                            {"greedy", trained && o.greedy},
                            {"scene_args", m.args},
                            // What changes the numbers beside the flags: the scene's model and
-                           // the evaluation loop (2: envs play episodes back to back).
+                           // the evaluation loop.
                            {"scene_revision", roman::scene_info().revision},
-                           {"eval_loop", 2}};
+                           {"eval_loop", kEvalLoopRevision}};
         cells.push_back(Cell{mi, c, noise, key.dump()});
       }
 

@@ -87,5 +87,8 @@ int eval_env_count(int envs, int episodes);
 /// waits for the slowest of a round. A checkpoint is checked against the env first (UsageError
 /// naming the mismatch; another variant or ROMAN case is fine).
 EvalStats run_episodes(VecEnv& env, const EvalSpec& spec);
+/// The revision of run_episodes' loop: raise it when a change gives other numbers for the same
+/// spec (2: envs play episodes back to back; 1: rounds). Stored results key on it.
+inline constexpr int kEvalLoopRevision = 2;
 
 }  // namespace ige::app
