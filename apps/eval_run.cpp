@@ -69,6 +69,7 @@ TrainedRun load_run(const std::string& dir, const std::string& flag) {
                          j["scene"].get<std::string>() + " but its checkpoint " + r.scene);
       if (j.contains("scene_args"))
         r.scene_args = j["scene_args"].get<std::map<std::string, std::string>>();
+      r.scene_revision = j.value("scene_revision", "");
       if (j.contains("train") && j["train"].contains("seed"))
         r.seed = std::to_string(j["train"]["seed"].get<uint64_t>());
       if (j.contains("train") && j["train"].contains("intrinsic"))
@@ -88,6 +89,10 @@ SceneArgs run_scene_args(const TrainedRun& run, const std::string& scene, const 
                      " observation values, " + std::to_string(run.policy->num_actions()) +
                      " actions); evaluate it with --scene " + run.scene);
   SceneArgs a = run.scene_args;
+  if (!run.scene.empty()) {
+    const SceneInfo& info = scene_info(run.scene);
+    if (info.args_of_revision) a = info.args_of_revision(run.scene_revision, std::move(a));
+  }
   for (const auto& [k, v] : given) a[k] = v;
   return a;
 }

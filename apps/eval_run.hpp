@@ -19,13 +19,14 @@ namespace ige::app {
 /// An `ige train --out DIR` run: its checkpoint and what DIR/config.json says of its setup.
 struct TrainedRun {
   std::string dir;
-  std::string scene;      ///< the scene it was trained on (the checkpoint's)
-  std::string variant;    ///< e.g. "paper", "case7"
-  SceneArgs scene_args;   ///< the scene flags it was trained with (empty without config.json)
-  std::string method;     ///< e.g. "rl", "ige"
-  std::string seed;       ///< the training seed as text ("" without config.json)
-  int64_t env_steps = 0;  ///< env steps behind the checkpoint
-  std::string model_id;   ///< hash of policy.json: equal ids, equal models
+  std::string scene;           ///< the scene it was trained on (the checkpoint's)
+  std::string variant;         ///< e.g. "paper", "case7"
+  SceneArgs scene_args;        ///< the scene flags it was trained with (empty without config.json)
+  std::string method;          ///< e.g. "rl", "ige"
+  std::string seed;            ///< the training seed as text ("" without config.json)
+  std::string scene_revision;  ///< config.json's `scene_revision` ("" when not recorded)
+  int64_t env_steps = 0;       ///< env steps behind the checkpoint
+  std::string model_id;        ///< hash of policy.json: equal ids, equal models
   std::shared_ptr<train::CheckpointPolicy> policy;
 };
 
@@ -33,8 +34,9 @@ struct TrainedRun {
 /// --checkpoint (or `flag`) when there is no checkpoint or a file is damaged.
 TrainedRun load_run(const std::string& dir, const std::string& flag = "--checkpoint");
 
-/// The scene flags to evaluate `run` with: the run's own, overridden by `given`. `scene` is the
-/// scene asked for ("" when not asked); another scene than the run's throws UsageError naming it.
+/// The scene flags to evaluate `run` with: the run's own (with the defaults of its scene revision
+/// written out, SceneInfo::args_of_revision), overridden by `given`. `scene` is the scene asked
+/// for ("" when not asked); another scene than the run's throws UsageError naming it.
 SceneArgs run_scene_args(const TrainedRun& run, const std::string& scene, const SceneArgs& given);
 
 /// The stream a sampled checkpoint policy draws its actions from in evaluation episode `episode`

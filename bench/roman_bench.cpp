@@ -20,8 +20,9 @@ void oracle_decisions(roman::RomanEnv& env, int decisions, std::vector<int32_t>&
 }
 }  // namespace
 
-RomanBenchResult bench_roman(const roman::Config& cfg, int envs, int threads, int decisions,
+RomanBenchResult bench_roman(const roman::Config& given, int envs, int threads, int decisions,
                              uint64_t seed, bool with_vision_bench) {
+  const roman::Config cfg = given.resolved();
   RomanBenchResult r;
   r.arm = cfg.arm;
   r.envs = envs;

@@ -48,6 +48,10 @@ struct SceneInfo {
   /// the scene changes what the same flags and seed compute (physics, skills, rewards); runs from
   /// before revisions were recorded read as "".
   std::string revision;
+  /// The flags that make a run recorded at an older `revision` (config.json's `scene_revision`)
+  /// compute with the defaults it was trained with, where a later revision changed only a default:
+  /// `args` (the run's own flags) with those defaults written out. Null: the flags as they are.
+  std::function<SceneArgs(const std::string& revision, SceneArgs args)> args_of_revision;
 
   bool has_flag(const std::string& flag) const {
     for (const auto& f : flags)

@@ -11,8 +11,23 @@ const char* arm_mode_name(ArmMode m) {
   return m == ArmMode::kKinematic ? "kinematic" : "dynamic";
 }
 
+int default_physics_hz(ArmMode arm) {
+  return arm == ArmMode::kKinematic ? 400 : 1000;
+}
+
+Config Config::resolved() const {
+  Config c = *this;
+  if (c.physics_hz == 0) c.physics_hz = default_physics_hz(c.arm);
+  if (c.decision_steps == 0) c.decision_steps = c.physics_hz;
+  // The controller at 100 Hz and perception at 10 Hz of simulated time, whatever the physics rate.
+  if (c.control_every == 0) c.control_every = std::max(1, c.physics_hz / 100);
+  if (c.perceive_every == 0) c.perceive_every = std::max(1, c.physics_hz / 10);
+  return c;
+}
+
 int Config::max_episode_steps() const {
-  double decisions = episode_s * physics_hz / decision_steps;
+  const Config c = resolved();
+  double decisions = c.episode_s * c.physics_hz / c.decision_steps;
   return std::max(1, static_cast<int>(std::floor(decisions + 1e-9)));
 }
 
@@ -25,8 +40,8 @@ Config parse_config(const SceneArgs& args) {
   c.case_id = static_cast<int>(arg_int(args, "case", c.case_id, 1, 7));
   c.noise_cm = arg_double(args, "noise-cm", c.noise_cm, 0.0, 2.0);
   c.skill_noise_cm = arg_double(args, "skill-noise-cm", c.skill_noise_cm, 0.0, 2.0);
-  c.decision_steps = static_cast<int>(arg_int(args, "decision-steps", c.decision_steps, 1, 100000));
-  c.physics_hz = static_cast<int>(arg_int(args, "physics-hz", c.physics_hz, 100, 10000));
+  c.decision_steps = static_cast<int>(arg_int(args, "decision-steps", 0, 1, 100000));
+  c.physics_hz = static_cast<int>(arg_int(args, "physics-hz", 0, 100, 10000));
   c.dense_reward = arg_bool(args, "dense-reward", c.dense_reward);
   c.episode_s = arg_double(args, "episode-s", c.episode_s, 0.001, 1e6);
   c.urdf = arg_string(args, "urdf", default_urdf_path());
@@ -41,9 +56,6 @@ Config parse_config(const SceneArgs& args) {
   if (per != "camera" && per != "truth")
     throw UsageError("--perception: '" + per + "' is not a back end; allowed: camera, truth");
   c.use_vision = per == "camera";
-  // The controller at 100 Hz and perception at 10 Hz of simulated time, whatever the physics rate.
-  c.control_every = std::max(1, c.physics_hz / 100);
-  c.perceive_every = std::max(1, c.physics_hz / 10);
   return c;
 }
 

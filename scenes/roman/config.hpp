@@ -9,7 +9,7 @@ namespace ige::roman {
 /// How the Panda is simulated. kDynamic (default): a Bullet multibody driven by joint velocity
 /// motors within their rated efforts (the full model). kKinematic: the joints integrate the same
 /// velocity commands within their limits and the links move as kinematic bodies, objects stay
-/// dynamic (the fast model, about 4x the decisions/s; it is not the default because its links
+/// dynamic, physics at 400 Hz (the fast model, about 9x the decisions/s; not the default: its links
 /// pass through static furniture and shove what they touch: README.md, ROMAN lab).
 enum class ArmMode { kDynamic, kKinematic };
 const char* arm_mode_name(ArmMode m);
@@ -18,10 +18,12 @@ struct Config {
   int case_id = 7;              ///< 1..7 (ROMAN.md's task cases)
   double noise_cm = 0;          ///< gating observation noise (the robustness axis), 0..2 cm
   double skill_noise_cm = 0.5;  ///< noise on what the skills perceive (ROMAN's 0.5 cm), 0..2 cm
-  int decision_steps = 1000;    ///< physics steps per decision
-  int physics_hz = 1000;        ///< physics rate
-  int control_every = 10;       ///< physics steps per controller update (100 Hz by default)
-  int perceive_every = 100;     ///< physics steps per perception update (10 Hz by default)
+  /// Physics steps per decision; 0: the physics rate (one decision per simulated second).
+  int decision_steps = 0;
+  /// Physics rate in Hz; 0: the arm model's (default_physics_hz: 1000 dynamic, 400 kinematic).
+  int physics_hz = 0;
+  int control_every = 0;      ///< physics steps per controller update; 0: the rate's 100 Hz
+  int perceive_every = 0;     ///< physics steps per perception update; 0: the rate's 10 Hz
   int frame_every = 5;        ///< perception updates per camera frame (2 Hz), plus one per decision
   bool dense_reward = false;  ///< add 0.1 per sub-task newly done (ROMAN's dense term)
   double episode_s = 240;     ///< episode limit, simulated seconds
@@ -30,11 +32,20 @@ struct Config {
   /// Perceive visibility with the Embree ray-cast camera (systems/vision) when this build has it;
   /// false: the ground-truth rule (perception.hpp), the same anchors and noise.
   bool use_vision = true;
-  int max_episode_steps() const;
+  /// This config with every 0 above replaced by its default for the arm model (RomanEnv keeps
+  /// the resolved one).
+  Config resolved() const;
+  int max_episode_steps() const;  ///< of the resolved config
 };
 
+/// The physics rate of an arm model: 1000 Hz for the full (dynamic) model, as ROMAN; 400 Hz for
+/// the fast (kinematic) one, whose rigid grasps and kinematic links need no finer step (its oracle
+/// grid at 200 to 1000 Hz: README, ROMAN lab).
+int default_physics_hz(ArmMode arm);
+
 /// Reads --case, --noise-cm, --skill-noise-cm, --arm, --perception, --decision-steps,
-/// --physics-hz, --dense-reward, --episode-s, --urdf (the registry refuses any other flag).
+/// --physics-hz, --dense-reward, --episode-s, --urdf (the registry refuses any other flag). Rates
+/// not given stay 0 (the arm model's defaults, see Config::resolved).
 Config parse_config(const SceneArgs& args);
 /// The URDF shipped in the repository.
 std::string default_urdf_path();

@@ -28,7 +28,7 @@ using comp::TaskProgress;
 namespace L = layout;
 
 RomanEnv::RomanEnv(const Config& config, int num_envs, Executor& exec)
-    : BatchEnv(num_envs, exec, config.max_episode_steps()), cfg_(config) {
+    : BatchEnv(num_envs, exec, config.max_episode_steps()), cfg_(config.resolved()) {
   if (cfg_.urdf.empty()) cfg_.urdf = default_urdf_path();
   lab_ = build_lab(physics::load_urdf(cfg_.urdf));
   lab_.spec.dt = 1.0f / static_cast<float>(cfg_.physics_hz);
@@ -294,13 +294,17 @@ const SceneInfo& scene_info() {
         {"skill-noise-cm", "std of the noise on what the skills perceive, 0 to 2 cm (ROMAN's 0.5)",
          arg_text(d.skill_noise_cm)},
         {"arm",
-         "dynamic (the full Bullet multibody) or kinematic (about 4x faster; stiff joints "
+         "dynamic (the full Bullet multibody) or kinematic (about 9x faster, physics at 400 Hz; "
+         "stiff joints "
          "integrated from the IK command, validated against dynamic in the README)",
          arm_mode_name(d.arm)},
         {"perception", "camera (Embree ray casts) or truth (ground-truth rule)",
          d.use_vision ? "camera" : "truth"},
-        {"decision-steps", "physics steps per decision", std::to_string(d.decision_steps)},
-        {"physics-hz", "physics rate in Hz", std::to_string(d.physics_hz)},
+        {"decision-steps", "physics steps per decision",
+         "the physics rate: one decision per simulated second"},
+        {"physics-hz", "physics rate in Hz, 100 to 10000",
+         std::to_string(default_physics_hz(ArmMode::kDynamic)) + " with --arm dynamic, " +
+             std::to_string(default_physics_hz(ArmMode::kKinematic)) + " with --arm kinematic"},
         {"dense-reward", "add the dense progress term, true|false", arg_text(d.dense_reward)},
         {"episode-s", "episode limit in simulated seconds", arg_text(d.episode_s)},
         {"urdf", "the Panda URDF", "the one in the repository"},
@@ -329,7 +333,18 @@ const SceneInfo& scene_info() {
     };
     i.paper_seeds = [](const SceneArgs&) { return 5; };  // the paper's ROMAN runs
     // 2: the fast model's 3 solver iterations and friction rows (16 December 2026).
-    i.revision = "2";
+    // 3: the fast model's physics at 400 Hz (17 December 2026).
+    i.revision = "3";
+    // Runs before revision 3 stepped the fast model at 1000 Hz: evaluated at that rate unless the
+    // flags say otherwise (the rest of revision 3 is the same physics).
+    i.args_of_revision = [](const std::string& revision, SceneArgs args) {
+      const bool before3 = revision.empty() || revision == "1" || revision == "2";
+      if (before3 && !args.count("physics-hz")) {
+        auto arm = args.find("arm");
+        if (arm != args.end() && arm->second == "kinematic") args["physics-hz"] = "1000";
+      }
+      return args;
+    };
     // The next skill the case needs, from the true OI states.
     i.oracle = [](const VecEnv& env, int e) -> int32_t {
       const auto* r = dynamic_cast<const RomanEnv*>(&env);

@@ -270,6 +270,21 @@ def test_experiment_and_bench(tmp):
     p = ige(*rargs)
     assert "finished before, kept" not in p.stderr, p.stderr
     assert json.load(open(cfg_path))["scene_revision"] == revision
+    # A run evaluates with the defaults of its own revision: the fast model's physics rate was
+    # 1000 Hz before revision 3 (400 Hz since); a flag given still wins.
+    def eval_args(*extra):
+        p = ige("eval", "--policy", "checkpoint", "--checkpoint", run_dir, "--episodes", "1",
+                "--json", *extra)
+        return json.loads(p.stdout.splitlines()[-1])["scene_args"]
+    assert "physics-hz" not in eval_args(), eval_args()
+    cfg = json.load(open(cfg_path))
+    for old in ("2", ""):
+        cfg["scene_revision"] = old
+        json.dump(cfg, open(cfg_path, "w"))
+        assert eval_args().get("physics-hz") == "1000", (old, eval_args())
+        assert eval_args("--physics-hz", "500").get("physics-hz") == "500", eval_args()
+    cfg["scene_revision"] = revision
+    json.dump(cfg, open(cfg_path, "w"))
     p = ige("experiment", "--scene", "roman", "--sizes", "8", "--out", rout, "--quiet", ok=False)
     assert p.returncode == 2 and "--sizes" in p.stderr, p.stderr
     row = json.loads(ige("bench", "train", "--scene", "deepsea", "--size", "8", "--envs", "64",

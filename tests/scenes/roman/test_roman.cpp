@@ -57,6 +57,28 @@ TEST_CASE("the arm model's forward kinematics matches the Bullet multibody built
   CHECK(z[2] < -0.99f);
 }
 
+TEST_CASE("the rates follow the arm model unless given: one decision per simulated second") {
+  auto rates = [](SceneArgs a) {
+    const roman::Config c = roman::parse_config(a).resolved();
+    return std::vector<int>{c.physics_hz, c.decision_steps, c.control_every, c.perceive_every,
+                            c.max_episode_steps()};
+  };
+  CHECK(rates({}) == std::vector<int>{1000, 1000, 10, 100, 240});
+  CHECK(rates({{"arm", "kinematic"}}) == std::vector<int>{400, 400, 4, 40, 240});
+  CHECK(rates({{"arm", "kinematic"}, {"physics-hz", "1000"}}) ==
+        std::vector<int>{1000, 1000, 10, 100, 240});
+  CHECK(rates({{"arm", "kinematic"}, {"decision-steps", "100"}}) ==
+        std::vector<int>{400, 100, 4, 40, 960});
+  // The env keeps the resolved config, and its physics steps at that rate.
+  Executor exec(1);
+  roman::Config k;
+  k.arm = roman::ArmMode::kKinematic;
+  RomanEnv env(k, 1, exec);
+  CHECK(env.config().physics_hz == 400);
+  CHECK(env.config().decision_steps == 400);
+  CHECK(env.physics().dt() == doctest::Approx(1.0f / 400));
+}
+
 TEST_CASE("bad roman flags are usage errors naming the flag") {
   auto expect = [](SceneArgs a, const char* flag) {
     try {
