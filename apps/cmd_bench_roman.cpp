@@ -43,12 +43,10 @@ void run(const Options& o) {
   if (o.decisions < 1) throw UsageError("--decisions must be at least 1");
   std::vector<int> envs = o.envs ? std::vector<int>{o.envs} : std::vector<int>{1, 16, 64, 256};
   std::vector<int> threads = o.threads ? std::vector<int>{o.threads} : std::vector<int>{1, 2};
-  // Both arm models side by side unless --arm names one; the configured one (the training
-  // default, kinematic) gives the row's top-level figures.
+  // Both arm models side by side unless --arm names one; the row's top-level figures are the
+  // named model's, else the fast (kinematic) one's, the model the README's training runs use.
   std::vector<roman::ArmMode> arms = {cfg.arm};
-  if (!args.count("arm"))
-    arms.push_back(cfg.arm == roman::ArmMode::kKinematic ? roman::ArmMode::kDynamic
-                                                         : roman::ArmMode::kKinematic);
+  if (!args.count("arm")) arms = {roman::ArmMode::kKinematic, roman::ArmMode::kDynamic};
   for (int e : envs)
     for (int t : threads) {
       std::vector<bench::RomanBenchResult> rs;
