@@ -97,20 +97,45 @@ void BatchEnv::finish_episode(int i) {
   reset_env(i, world_.column<Pcg32>(episode_table_)[u]);
 }
 
-void BatchEnv::reset(uint64_t seed) {
-  IGE_ASSERT(obs_dim_ > 0, "a scene must call finalize() in its constructor");
-  auto clock = world_.column<EpisodeClock>(episode_table_);
-  auto rng = world_.column<Pcg32>(episode_table_);
-  for (int i = 0; i < num_envs(); ++i) {
-    size_t u = static_cast<size_t>(i);
-    rng[u] = Pcg32::from(seed, u);
-    clock[u].steps = 0;
-    reset_env(i, rng[u]);
-  }
+void BatchEnv::start_env(int i, Pcg32 rng) {
+  const size_t u = static_cast<size_t>(i);
+  auto stream = world_.column<Pcg32>(episode_table_);
+  stream[u] = rng;
+  world_.column<EpisodeClock>(episode_table_)[u].steps = 0;
+  reset_env(i, stream[u]);
+}
+
+void BatchEnv::clear_outputs() {
   std::fill(reward_.begin(), reward_.end(), 0.0f);
   std::fill(terminated_.begin(), terminated_.end(), uint8_t{0});
   std::fill(truncated_.begin(), truncated_.end(), uint8_t{0});
   std::fill(final_obs_.begin(), final_obs_.end(), 0.0f);
+}
+
+void BatchEnv::reset(uint64_t seed) {
+  IGE_ASSERT(obs_dim_ > 0, "a scene must call finalize() in its constructor");
+  for (int i = 0; i < num_envs(); ++i) start_env(i, Pcg32::from(seed, static_cast<uint64_t>(i)));
+  clear_outputs();
+}
+
+void BatchEnv::reset_each(std::span<const uint64_t> seeds) {
+  IGE_ASSERT(obs_dim_ > 0, "a scene must call finalize() in its constructor");
+  if (seeds.size() != static_cast<size_t>(num_envs()))
+    throw UsageError("reset_each: " + std::to_string(seeds.size()) + " seeds for " +
+                     std::to_string(num_envs()) + " envs; give one seed per env");
+  for (int i = 0; i < num_envs(); ++i) start_env(i, Pcg32::from(seeds[static_cast<size_t>(i)], 0));
+  clear_outputs();
+}
+
+void BatchEnv::reset_next(int env) {
+  if (env < 0 || env >= num_envs())
+    throw UsageError("reset_next: env " + std::to_string(env) + " out of range [0, " +
+                     std::to_string(num_envs()) + ")");
+  const size_t u = static_cast<size_t>(env);
+  world_.column<EpisodeClock>(episode_table_)[u].steps = 0;
+  reset_env(env, world_.column<Pcg32>(episode_table_)[u]);
+  reward_[u] = 0.0f;
+  terminated_[u] = truncated_[u] = 0;
 }
 
 void BatchEnv::step(std::span<const int32_t> actions) {

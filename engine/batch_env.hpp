@@ -44,6 +44,8 @@ class BatchEnv : public VecEnv {
   const TaskInfo& task() const override { return task_; }
 
   void reset(uint64_t seed) override;
+  void reset_each(std::span<const uint64_t> seeds) override;
+  void reset_next(int env) override;
   void step(std::span<const int32_t> actions) override;
 
   // Read-only views; inside a system they need the buffer's tag in its reads or writes.
@@ -121,6 +123,10 @@ class BatchEnv : public VecEnv {
  private:
   /// Keeps env i's last observation and starts its next episode.
   void finish_episode(int i);
+  /// Starts env i from `rng` with its clock at 0.
+  void start_env(int i, Pcg32 rng);
+  /// Clears the step outputs (rewards, flags, final observations) after a reset of every env.
+  void clear_outputs();
 
   World world_;
   Schedule schedule_;

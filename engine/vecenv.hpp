@@ -87,6 +87,12 @@ class VecEnv {
 
   /// Starts every env instance; env i draws from the stream (seed, i).
   virtual void reset(uint64_t seed) = 0;
+  /// Starts env instance i from the stream (seeds[i], 0), as a one-env instance reset(seeds[i])
+  /// starts (so env i is what a vector of single envs seeded seed + i gives, Gymnasium's rule).
+  virtual void reset_each(std::span<const uint64_t> seeds) = 0;
+  /// Starts env `env`'s next episode from its own stream, as the automatic reset after an
+  /// episode's end does (a single env's seedless reset).
+  virtual void reset_next(int env) = 0;
   /// One step of every env instance. Discrete spaces: one action index per env.
   virtual void step(std::span<const int32_t> actions) = 0;
   /// Empty when every action is in the action space, else a message naming the first bad one.

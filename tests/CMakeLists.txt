@@ -42,3 +42,12 @@ if(IGE_PYTHON3)
     set_tests_properties(apps_${tname} PROPERTIES TIMEOUT 600)
   endforeach()
 endif()
+
+# The Python module (python/): Gymnasium's checks, zero-copy buffers, auto-reset, bad input.
+if(IGE_PYTHON3 AND TARGET _ige)
+  add_test(NAME python_test_module
+           COMMAND ${IGE_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_module.py
+                   ${CMAKE_BINARY_DIR}/python $<TARGET_FILE:ige>
+           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(python_test_module PROPERTIES TIMEOUT 600)
+endif()

@@ -140,3 +140,44 @@ TEST_CASE("actions outside the space are named") {
   std::vector<int32_t> good{0, 1};
   CHECK(env.check_actions(good).empty());
 }
+
+TEST_CASE(
+    "reset_each: env i starts as a one-env instance reset with seeds[i]; reset_next as "
+    "the automatic reset") {
+  Executor exec(1);
+  CounterEnv batch(4, exec, 0);
+  const std::vector<uint64_t> seeds = {10, 11, 12, 13};
+  batch.reset_each(seeds);
+  std::vector<int> one_targets;
+  for (uint64_t s : seeds) {
+    CounterEnv one(1, exec, 0);
+    one.reset(s);
+    one_targets.push_back(one.target(0));
+  }
+  std::vector<int> targets;
+  for (int i = 0; i < 4; ++i) targets.push_back(batch.target(i));
+  CHECK(targets == one_targets);
+  CHECK_THROWS_AS(batch.reset_each(std::vector<uint64_t>{1, 2}), UsageError);
+
+  // reset_next(i) draws what the automatic reset would have drawn: two envs from one seed, one
+  // runs into its episode end (auto-reset), the other is restarted by hand at the same point.
+  // A seed whose second episode's target differs from its first, so a restart from the seed
+  // itself would be told apart.
+  CounterEnv a(1, exec, 0), b(1, exec, 0);
+  std::vector<int32_t> one = {1};
+  uint64_t seed = 0;
+  int t = 0;
+  for (;; ++seed) {
+    a.reset(seed);
+    t = a.target(0);
+    for (int s = 0; s < t; ++s) a.step(one);  // ends: the next episode starts from the stream
+    if (a.target(0) != t) break;
+  }
+  b.reset(seed);
+  for (int s = 0; s < t - 1; ++s) b.step(one);
+  b.reset_next(0);
+  CHECK(a.target(0) == b.target(0));
+  CHECK(a.observations()[0] == b.observations()[0]);
+  CHECK(b.terminated()[0] == 0);
+  CHECK_THROWS_AS(b.reset_next(1), UsageError);
+}

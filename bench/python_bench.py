@@ -1,0 +1,71 @@
+"""The Python vector env against the C++ bench of the same env, in one run (issue "Python").
+
+Steps `ige.vector.make("ige:DeepSea-v0", ...)` with pre-drawn random numpy actions (the
+Gymnasium VectorEnv step with its final_* info, the same with `final_info=False`, and the raw
+handle without the Gymnasium layer), then runs
+`ige bench deepsea` on the same env, envs and threads, and prints one JSON row with
+`ratio` = Python env-steps/s / C++ env-steps/s. Target: ratio >= 0.5 at --size 64 --envs 4096
+--threads 2.
+
+Usage: /usr/bin/python3 bench/python_bench.py [--ige build/ige] [--pydir build/python]
+       [--size 64] [--envs 4096] [--threads 2] [--seconds 3]
+"""
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+
+ap = argparse.ArgumentParser()
+ap.add_argument("--ige", default="build/ige")
+ap.add_argument("--pydir", default="build/python")
+ap.add_argument("--size", type=int, default=64)
+ap.add_argument("--envs", type=int, default=4096)
+ap.add_argument("--threads", type=int, default=2)
+ap.add_argument("--seconds", type=float, default=3.0, help="time per Python measurement")
+ap.add_argument("--repeats", type=int, default=3, help="best of")
+a = ap.parse_args()
+sys.path.insert(0, os.path.abspath(a.pydir))
+import numpy as np  # noqa: E402
+import ige  # noqa: E402
+
+v = ige.vector.make("ige:DeepSea-v0", num_envs=a.envs, threads=a.threads, size=a.size,
+                    variant="paper")
+v_lean = ige.vector.make("ige:DeepSea-v0", num_envs=a.envs, threads=a.threads, size=a.size,
+                         variant="paper", final_info=False)
+rng = np.random.default_rng(0)
+batches = [rng.integers(2, size=a.envs) for _ in range(64)]
+
+
+def measure(step, env=v):
+    best = 0.0
+    for _ in range(a.repeats):
+        env.reset(seed=0)
+        n, t0 = 0, time.perf_counter()
+        while True:
+            for b in batches:
+                step(b)
+            n += len(batches)
+            dt = time.perf_counter() - t0
+            if dt >= a.seconds:
+                break
+        best = max(best, n * a.envs / dt)
+    return best
+
+
+py_sps = measure(v.step)
+lean_sps = measure(v_lean.step, v_lean)
+raw_sps = measure(v._h.step)
+cpp = json.loads(subprocess.run(
+    [a.ige, "bench", "deepsea", "--variant", "paper", "--size", str(a.size), "--envs", str(a.envs),
+     "--threads", str(a.threads), "--json"], capture_output=True, text=True,
+    check=True).stdout.splitlines()[-1])
+cpp_sps = cpp["env_steps_per_s"]
+print(json.dumps({
+    "bench": "python", "env": "ige:DeepSea-v0", "size": a.size, "envs": a.envs,
+    "threads": a.threads, "python_steps_per_s": py_sps,
+    "python_no_final_info_steps_per_s": lean_sps, "python_raw_handle_steps_per_s": raw_sps,
+    "cpp_steps_per_s": cpp_sps, "ratio": py_sps / cpp_sps,
+    "no_final_info_ratio": lean_sps / cpp_sps, "raw_ratio": raw_sps / cpp_sps,
+    "target_ratio": 0.5}))

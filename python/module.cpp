@@ -1,0 +1,228 @@
+// _ige: the engine's vector envs for Python. One VecEnvHandle owns an Executor and one scene's
+// VecEnv from the registry; its step runs the whole batch in one C++ call with the GIL released,
+// and its buffers reach Python as numpy views of the engine's own memory (no copy per step: the
+// same memory every step, overwritten by the next one). The Gymnasium layer is pure Python
+// (python/ige/*.py).
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <algorithm>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "engine/error.hpp"
+#include "engine/executor.hpp"
+#include "engine/vecenv.hpp"
+#include "scenes/registry.hpp"
+
+namespace py = pybind11;
+
+namespace {
+using namespace ige;
+
+class VecEnvHandle {
+ public:
+  VecEnvHandle(const std::string& scene, const std::map<std::string, std::string>& args,
+               int num_envs, int threads) {
+    if (num_envs < 1)
+      throw UsageError("num_envs must be at least 1, got " + std::to_string(num_envs));
+    if (threads < 1) throw UsageError("threads must be at least 1, got " + std::to_string(threads));
+    exec_ = std::make_unique<Executor>(threads);
+    env_ = make_env(scene, args, num_envs, *exec_);
+    actions_.assign(static_cast<size_t>(num_envs), 0);
+    ret_.assign(static_cast<size_t>(num_envs), 0.0);
+    last_ret_.assign(static_cast<size_t>(num_envs), 0.0);
+    success_.assign(static_cast<size_t>(num_envs), 0);
+  }
+
+  VecEnv& env() { return *env_; }
+  const VecEnv& env() const { return *env_; }
+
+  void reset(const std::vector<uint64_t>& seeds) {
+    if (seeds.size() != static_cast<size_t>(env_->num_envs()))
+      throw UsageError("reset: " + std::to_string(seeds.size()) + " seeds for " +
+                       std::to_string(env_->num_envs()) + " envs; give one per env");
+    py::gil_scoped_release release;
+    env_->reset_each(seeds);
+    std::fill(ret_.begin(), ret_.end(), 0.0);
+  }
+
+  void reset_next(int env) {
+    env_->reset_next(env);
+    ret_[static_cast<size_t>(env)] = 0;
+  }
+
+  /// Actions from any integer numpy array of num_envs values. Returns how many episodes ended in
+  /// this step (their returns: last_return).
+  int step(const py::array& actions) {
+    if (!py::isinstance<py::array>(actions) ||
+        !(py::dtype::of<int64_t>().kind() == actions.dtype().kind() ||
+          actions.dtype().kind() == 'u' || actions.dtype().kind() == 'b'))
+      throw py::type_error("step: actions must be an integer array, got dtype " +
+                           std::string(py::str(actions.dtype())));
+    const size_t n = static_cast<size_t>(env_->num_envs());
+    if (static_cast<size_t>(actions.size()) != n)
+      throw UsageError("step: " + std::to_string(actions.size()) + " actions for " +
+                       std::to_string(n) + " envs; give one per env");
+    auto a = py::array_t<int64_t, py::array::c_style | py::array::forcecast>::ensure(actions);
+    if (!a) throw py::type_error("step: actions must be an integer array");
+    const int64_t* p = a.data();
+    const int64_t limit = env_->action_space().n;
+    for (size_t i = 0; i < n; ++i) {
+      if (p[i] < 0 || p[i] >= limit)
+        throw UsageError("step: action " + std::to_string(p[i]) + " of env " + std::to_string(i) +
+                         " is outside Discrete(" + std::to_string(limit) + ")");
+      actions_[i] = static_cast<int32_t>(p[i]);
+    }
+    py::gil_scoped_release release;
+    env_->step(actions_);
+    // Episode returns, kept here so the Python side does no per-step work over the batch.
+    const auto r = env_->rewards();
+    const auto te = env_->terminated();
+    const auto tr = env_->truncated();
+    int ended = 0;
+    for (size_t i = 0; i < n; ++i) {
+      ret_[i] += r[i];
+      if (te[i] | tr[i]) {
+        last_ret_[i] = ret_[i];
+        ret_[i] = 0;
+        success_[i] = env_->is_success(static_cast<int>(i), last_ret_[i]) ? 1 : 0;
+        ++ended;
+      } else {
+        success_[i] = 0;
+      }
+    }
+    return ended;
+  }
+
+  /// The return of env's episode that ended last (in the last step, when it ended there).
+  double last_return(int env) const { return last_ret_.at(static_cast<size_t>(env)); }
+
+ private:
+  std::unique_ptr<Executor> exec_;
+  std::unique_ptr<VecEnv> env_;
+  std::vector<int32_t> actions_;
+  std::vector<double> ret_, last_ret_;
+
+ public:
+  /// Per env: the episode that ended in the last step reached the goal (0 where none ended).
+  std::vector<uint8_t> success_;
+};
+
+/// A read-only numpy view of `data` with `shape`, kept alive by (and keeping alive) `owner`.
+template <class T>
+py::array view(py::handle owner, const T* data, std::vector<py::ssize_t> shape,
+               const py::dtype& dtype) {
+  std::vector<py::ssize_t> strides(shape.size());
+  py::ssize_t s = static_cast<py::ssize_t>(sizeof(T));
+  for (size_t k = shape.size(); k-- > 0;) {
+    strides[k] = s;
+    s *= shape[k];
+  }
+  py::array a(dtype, shape, strides, data, owner);
+  py::detail::array_proxy(a.ptr())->flags &= ~py::detail::npy_api::NPY_ARRAY_WRITEABLE_;
+  return a;
+}
+
+std::vector<py::ssize_t> obs_shape(const VecEnv& env) {
+  std::vector<py::ssize_t> shape = {env.num_envs()};
+  for (int d : env.observation_space().shape) shape.push_back(d);
+  return shape;
+}
+
+py::dict space_dict(const Space& s) {
+  py::dict d;
+  d["kind"] = s.kind == Space::Kind::kDiscrete ? "discrete" : "box";
+  d["shape"] = s.shape;
+  d["n"] = s.n;
+  d["low"] = s.low;
+  d["high"] = s.high;
+  d["labels"] = s.labels;
+  return d;
+}
+
+}  // namespace
+
+PYBIND11_MODULE(_ige, m) {
+  m.doc() = "The ige engine's vector envs (see the ige package for the Gymnasium API)";
+  // A UsageError is the user's to fix: a ValueError naming what to change.
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const ige::UsageError& e) {
+      PyErr_SetString(PyExc_ValueError, e.what());
+    }
+  });
+  m.def("scene_names", &ige::scene_names, "The scenes of this build");
+  m.def(
+      "scene_flags",
+      [](const std::string& scene) {
+        std::map<std::string, std::pair<std::string, std::string>> out;
+        for (const auto& f : ige::scene_info(scene).flags) out[f.name] = {f.help, f.default_value};
+        return out;
+      },
+      "A scene's flags: name -> (help, default)");
+
+  py::class_<VecEnvHandle>(m, "VecEnvHandle")
+      .def(py::init<const std::string&, const std::map<std::string, std::string>&, int, int>(),
+           py::arg("scene"), py::arg("args"), py::arg("num_envs"), py::arg("threads"))
+      .def_property_readonly("num_envs", [](const VecEnvHandle& h) { return h.env().num_envs(); })
+      .def_property_readonly(
+          "observation_space",
+          [](const VecEnvHandle& h) { return space_dict(h.env().observation_space()); })
+      .def_property_readonly(
+          "action_space", [](const VecEnvHandle& h) { return space_dict(h.env().action_space()); })
+      .def_property_readonly("scene", [](const VecEnvHandle& h) { return h.env().task().scene; })
+      .def_property_readonly("variant",
+                             [](const VecEnvHandle& h) { return h.env().task().variant; })
+      .def_property_readonly("goal", [](const VecEnvHandle& h) { return h.env().task().goal; })
+      .def_property_readonly("max_episode_steps",
+                             [](const VecEnvHandle& h) { return h.env().task().max_episode_steps; })
+      .def("reset", &VecEnvHandle::reset, py::arg("seeds"),
+           "Starts env i from seeds[i] (as a one-env instance seeded seeds[i])")
+      .def("reset_next", &VecEnvHandle::reset_next, py::arg("env"),
+           "Starts env's next episode from its own stream (as the automatic reset)")
+      .def("step", &VecEnvHandle::step, py::arg("actions"),
+           "One step of every env, the GIL released; finished envs reset in the same step")
+      .def("observations",
+           [](py::object self) {
+             const VecEnv& e = self.cast<VecEnvHandle&>().env();
+             return view(self, e.observations().data(), obs_shape(e), py::dtype::of<float>());
+           })
+      .def("final_observations",
+           [](py::object self) {
+             const VecEnv& e = self.cast<VecEnvHandle&>().env();
+             return view(self, e.final_observations().data(), obs_shape(e), py::dtype::of<float>());
+           })
+      .def("rewards",
+           [](py::object self) {
+             const VecEnv& e = self.cast<VecEnvHandle&>().env();
+             return view(self, e.rewards().data(), {e.num_envs()}, py::dtype::of<float>());
+           })
+      .def("terminated",
+           [](py::object self) {
+             const VecEnv& e = self.cast<VecEnvHandle&>().env();
+             return view(self, e.terminated().data(), {e.num_envs()}, py::dtype("bool"));
+           })
+      .def("truncated",
+           [](py::object self) {
+             const VecEnv& e = self.cast<VecEnvHandle&>().env();
+             return view(self, e.truncated().data(), {e.num_envs()}, py::dtype("bool"));
+           })
+      .def("last_return", &VecEnvHandle::last_return, py::arg("env"))
+      .def("successes",
+           [](py::object self) {
+             const VecEnvHandle& h = self.cast<VecEnvHandle&>();
+             return view(self, h.success_.data(), {h.env().num_envs()}, py::dtype("bool"));
+           })
+      .def("is_success",
+           [](const VecEnvHandle& h, int env, double ret) { return h.env().is_success(env, ret); })
+      .def("normalized_return",
+           [](const VecEnvHandle& h, double ret) { return h.env().normalized_return(ret); })
+      .def("state_text", [](const VecEnvHandle& h, int env) { return h.env().state_text(env); })
+      .def("state_hash", [](const VecEnvHandle& h) { return h.env().state_hash(); });
+}

@@ -1,0 +1,189 @@
+"""The ige Python module: Gymnasium 0.29's env checker on every env id, the vector env's buffers
+(the same memory every step), its values against `ige rollout`, its auto-reset against
+Gymnasium's SyncVectorEnv over single envs, an unmodified Gymnasium script, and bad input.
+
+Usage: test_module.py BUILD_PYTHON_DIR IGE_BINARY. Gymnasium comes from ../shared/vendor when it
+is not installed (tests only: the module itself works without it).
+"""
+import json
+import os
+import subprocess
+import sys
+import warnings
+
+PYDIR, IGE = os.path.abspath(sys.argv[1]), os.path.abspath(sys.argv[2])
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+VENDOR = os.path.join(ROOT, "..", "shared", "vendor", "gymnasium-0.29.1")
+failures = []
+
+
+def check(cond, msg):
+    if not cond:
+        failures.append(msg)
+        print("FAIL:", msg)
+
+
+def run_py(code, with_gym):
+    paths = [PYDIR] + ([VENDOR] if with_gym else [])
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(paths))
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                          timeout=600)
+
+
+# 1. Without Gymnasium: the module and its vector env work with plain spaces.
+p = run_py("import importlib.util, sys\n"
+           "if importlib.util.find_spec('gymnasium'): print('has-gym'); sys.exit(0)\n"
+           "import ige, numpy as np\n"
+           "e = ige.vector.make('ige:DeepSea-v0', num_envs=3, size=5)\n"
+           "o, _ = e.reset(seed=0)\n"
+           "o, r, t, u, i = e.step(np.ones(3, dtype=np.int32))\n"
+           "print(type(e.single_action_space).__module__, e.single_action_space.n, o.shape)\n",
+           with_gym=False)
+check(p.returncode == 0, f"import without gymnasium: {p.stderr}")
+if "has-gym" not in p.stdout:
+    check(p.stdout.split() == ["ige.spaces", "2", "(3,", "4)"] or "ige.spaces 2" in p.stdout,
+          f"plain spaces without gymnasium: {p.stdout!r}")
+
+sys.path[:0] = [PYDIR, VENDOR]
+import numpy as np  # noqa: E402
+import gymnasium as gym  # noqa: E402
+from gymnasium.utils.env_checker import check_env  # noqa: E402
+import ige  # noqa: E402
+
+FAST_ROMAN = dict(arm="kinematic", perception="truth", case=1, episode_s=6)
+
+# 2. The env checker, with every warning it gives counted.
+for env_id, kw in (("ige:DeepSea-v0", {"size": 8}), ("ige:DeepSeaBsuite-v0", {"size": 8}),
+                   ("ige:Roman-v0", {"arm": "kinematic"})):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        env = gym.make(env_id, **kw)
+        try:
+            check_env(env.unwrapped)
+        except Exception as e:  # noqa: BLE001
+            check(False, f"check_env({env_id}): {type(e).__name__}: {e}")
+    msgs = [str(w.message) for w in caught]
+    check(not msgs, f"check_env({env_id}) warned: {msgs}")
+    check(isinstance(env.action_space, gym.spaces.Discrete) and
+          isinstance(env.observation_space, gym.spaces.Box), f"{env_id}: Gymnasium spaces")
+
+# 3. The vector env's buffers: the same memory every step and after a reset; read-only views.
+v = ige.vector.make("ige:DeepSea-v0", num_envs=64, threads=2, size=8)
+check(isinstance(v, gym.vector.VectorEnv), "a gymnasium.vector.VectorEnv")
+obs, _ = v.reset(seed=3)
+ptrs = [a.__array_interface__["data"][0] for a in (obs,)]
+for t in range(20):
+    obs2, rew, term, trunc, info = v.step(np.random.default_rng(t).integers(2, size=64))
+    check(obs2.__array_interface__["data"][0] == ptrs[0], f"step {t}: the observation moved")
+    check(obs2 is obs or np.shares_memory(obs2, obs), f"step {t}: not the same buffer")
+obs3, _ = v.reset(seed=4)
+check(obs3.__array_interface__["data"][0] == ptrs[0], "reset: the observation moved")
+check(not obs.flags.writeable, "the views are read-only")
+check(rew.dtype == np.float32 and term.dtype == np.bool_, f"dtypes {rew.dtype} {term.dtype}")
+
+# 4. Values: the vector env's env 0 against `ige rollout` (ROMAN: its rows carry `obs`).
+actions = [0, 0, 1, 1, 6, 2]
+rows = [json.loads(l) for l in subprocess.run(
+    [IGE, "rollout", "--scene", "roman", "--arm", "kinematic", "--perception", "truth", "--case",
+     "1", "--seed", "5", "--actions", ",".join(map(str, actions)), "--json"],
+    capture_output=True, text=True, check=True).stdout.splitlines() if l.strip()]
+r = ige.vector.make("ige:Roman-v0", num_envs=2, threads=2, arm="kinematic", perception="truth",
+                    case=1)
+r.reset(seed=[5, 9])
+for t, a in enumerate(actions):
+    if t >= len(rows):
+        break
+    o, rew, term, trunc, info = r.step(np.array([a, 0]))
+    got = info["final_observation"][0] if term[0] or trunc[0] else o[0]
+    if "obs" in rows[t]:
+        check(np.allclose(got, np.array(rows[t]["obs"], dtype=np.float32), atol=1e-5),
+              f"roman step {t}: obs differs from ige rollout")
+    check(float(rew[0]) == rows[t]["reward"] and bool(term[0]) == rows[t]["terminated"],
+          f"roman step {t}: reward/terminated {rew[0]} {term[0]} vs {rows[t]}")
+
+# 5. Auto-reset: against SyncVectorEnv over the same single envs, step for step.
+for env_id, kw, steps in (("ige:DeepSeaBsuite-v0", {"size": 6}, 60),
+                          ("ige:Roman-v0", FAST_ROMAN, 14)):
+    n = 3
+    ours = ige.vector.make(env_id, num_envs=n, threads=2, **kw)
+    ref = gym.vector.SyncVectorEnv([lambda: gym.make(env_id, **kw) for _ in range(n)])
+    a_obs, _ = ours.reset(seed=11)
+    b_obs, _ = ref.reset(seed=11)
+    check(np.array_equal(a_obs, b_obs), f"{env_id}: reset observations")
+    rng = np.random.default_rng(2)
+    ends = 0
+    for t in range(steps):
+        act = rng.integers(ours.single_action_space.n, size=n)
+        a = ours.step(act)
+        b = ref.step(act)
+        same = (np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1]) and
+                np.array_equal(a[2], b[2]) and np.array_equal(a[3], b[3]))
+        check(same, f"{env_id} step {t}: obs/reward/terminated/truncated differ")
+        check(set(a[4]) == set(b[4]), f"{env_id} step {t}: info keys {set(a[4])} vs {set(b[4])}")
+        if "final_observation" in b[4]:
+            ends += int(b[4]["_final_observation"].sum())
+            check(np.array_equal(a[4]["_final_observation"], b[4]["_final_observation"]),
+                  f"{env_id} step {t}: final masks")
+            for i in np.flatnonzero(b[4]["_final_observation"]):
+                check(np.array_equal(a[4]["final_observation"][i], b[4]["final_observation"][i]),
+                      f"{env_id} step {t}: final_observation {i}")
+                check(a[4]["final_info"][i] == b[4]["final_info"][i],
+                      f"{env_id} step {t}: final_info {i}")
+    check(ends >= 2, f"{env_id}: episodes ended within the test ({ends})")
+    ref.close()
+
+# final_info=False: no final_* entries; the same rows through the views.
+full = ige.vector.make("ige:DeepSea-v0", num_envs=5, size=4)
+lean = ige.vector.make("ige:DeepSea-v0", num_envs=5, size=4, final_info=False)
+full.reset(seed=1)
+lean.reset(seed=1)
+seen = 0
+for t in range(12):
+    act = np.random.default_rng(t).integers(2, size=5)
+    f = full.step(act)
+    g = lean.step(act)
+    check(g[4] == {}, f"final_info=False: info {g[4]}")
+    if "final_info" in f[4]:
+        for i in np.flatnonzero(f[4]["_final_info"]):
+            seen += 1
+            check(np.array_equal(lean.final_observations[i], f[4]["final_observation"][i]) and
+                  bool(lean.successes[i]) == f[4]["final_info"][i]["is_success"],
+                  f"final_info=False step {t}: views differ from the info of env {i}")
+check(seen >= 5, f"final_info=False: episodes ended ({seen})")
+
+# 6. An unmodified Gymnasium script (it does not import ige).
+p = subprocess.run([sys.executable, os.path.join(ROOT, "tests", "python", "gym_script.py"),
+                    "ige:DeepSea-v0", "size=6"], capture_output=True, text=True, timeout=300,
+                   env=dict(os.environ, PYTHONPATH=os.pathsep.join([PYDIR, VENDOR])))
+check(p.returncode == 0 and "episodes=" in p.stdout and "obs_shape=(4," in p.stdout,
+      f"gym_script: {p.returncode} {p.stdout} {p.stderr[-500:]}")
+
+# 7. Bad input: ValueError / TypeError naming the key, nothing crashes.
+def raises(exc, fn, *words):
+    try:
+        fn()
+    except exc as e:
+        for w in words:
+            check(w in str(e), f"{exc.__name__} names {w!r}: {e}")
+        return
+    except Exception as e:  # noqa: BLE001
+        check(False, f"expected {exc.__name__}, got {type(e).__name__}: {e}")
+        return
+    check(False, f"expected {exc.__name__}, nothing raised")
+
+
+raises(ValueError, lambda: ige.vector.make("ige:DeepSea-v0", sise=8), "sise", "size")
+raises(ValueError, lambda: ige.vector.make("ige:DeepSea-v0", size=0), "--size")
+raises(ValueError, lambda: ige.vector.make("ige:Nope-v0"), "Nope", "ige:DeepSea-v0")
+raises(TypeError, lambda: ige.vector.make("ige:DeepSea-v0", size=[8]), "size")
+raises(TypeError, lambda: ige.vector.make("ige:DeepSea-v0", num_envs="4"), "num_envs")
+raises(ValueError, lambda: ige.vector.make("ige:DeepSea-v0", num_envs=0), "num_envs")
+raises(ValueError, lambda: v.step(np.full(64, 2)), "outside Discrete(2)")
+raises(ValueError, lambda: v.step(np.zeros(3, dtype=np.int64)), "shape")
+raises(TypeError, lambda: v.step(np.zeros(64, dtype=np.float32)), "integers")
+raises(ValueError, lambda: gym.make("ige:Roman-v0", case=9), "--case")
+
+if failures:
+    print(f"{len(failures)} failure(s)")
+    sys.exit(1)
+print("ok")
