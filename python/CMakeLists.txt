@@ -2,6 +2,11 @@
 # pure-Python package around it (Gymnasium envs and vector envs), laid out in build/python so
 # that `PYTHONPATH=build/python /usr/bin/python3 -c "import ige"` works after the build. For
 # Debian's /usr/bin/python3 (another python3 may come first on PATH).
+if(IGE_SANITIZE)
+  # A sanitized extension cannot load into an unsanitized interpreter.
+  message(STATUS "python: not built under IGE_SANITIZE=${IGE_SANITIZE}")
+  return()
+endif()
 if(EXISTS /usr/bin/python3 AND NOT Python_EXECUTABLE)
   set(Python_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "The Python the ige module is built for")
 endif()

@@ -15,9 +15,10 @@ from .registry import ENV_IDS, make_handle, scene_flags
 from . import spaces
 from . import envs as _envs
 from . import vector
+from .training import train
 
 IgeEnv = _envs.IgeEnv
-__all__ = ["ENV_IDS", "IgeEnv", "make", "vector", "spaces", "scene_flags"]
+__all__ = ["ENV_IDS", "IgeEnv", "make", "vector", "spaces", "scene_flags", "train"]
 
 
 def make(env_id, **kwargs):
