@@ -18,6 +18,10 @@
 #include "engine/executor.hpp"
 #include "engine/vecenv.hpp"
 #include "scenes/registry.hpp"
+#ifdef IGE_PY_RENDER
+#include "systems/render/camera.hpp"
+#include "systems/render/renderer.hpp"
+#endif
 
 namespace py = pybind11;
 
@@ -99,14 +103,55 @@ class VecEnvHandle {
     return ended;
   }
 
+  /// Env `env`'s current state drawn with the OSMesa renderer (the scene's default view, as
+  /// `ige render`'s frames): height x width x 3 RGB, top row first.
+  py::array_t<uint8_t> render(int env, int width, int height) {
+    if (env < 0 || env >= env_->num_envs())
+      throw UsageError("render: env " + std::to_string(env) + " out of range [0, " +
+                       std::to_string(env_->num_envs()) + ")");
+#ifdef IGE_PY_RENDER
+    const SceneGeometry* g = env_->geometry();
+    if (!g) throw UsageError("render: scene " + env_->task().scene + " has no geometry to draw");
+    if (!renderer_ || renderer_->width() != width || renderer_->height() != height) {
+      render::check_frame_size(width, height);
+      renderer_ = std::make_unique<render::Renderer>(width, height);
+    }
+    shapes_.clear();
+    g->shapes(env, shapes_);
+    render::View view =
+        render::default_view(shapes_, static_cast<float>(width) / static_cast<float>(height));
+    shapes_.insert(shapes_.end(), view.floor.begin(), view.floor.end());
+    renderer_->draw(shapes_, view.camera, view.lighting);
+    py::array_t<uint8_t> out({height, width, 3});
+    auto o = out.mutable_unchecked<3>();
+    const uint8_t* rgba = renderer_->rgba();
+    for (int y = 0; y < height; ++y) {
+      const uint8_t* row = rgba + static_cast<size_t>(height - 1 - y) * width * 4;  // bottom-up
+      for (int x = 0; x < width; ++x)
+        for (int c = 0; c < 3; ++c) o(y, x, c) = row[x * 4 + c];
+    }
+    return out;
+#else
+    (void)width;
+    (void)height;
+    throw UsageError("render: this build has no renderer (OSMesa)");
+#endif
+  }
+
   /// The return of env's episode that ended last (in the last step, when it ended there).
-  double last_return(int env) const { return last_ret_.at(static_cast<size_t>(env)); }
+  double last_return(int env) const {
+    return last_ret_.at(static_cast<size_t>(env));
+  }
 
  private:
   std::unique_ptr<Executor> exec_;
   std::unique_ptr<VecEnv> env_;
   std::vector<int32_t> actions_;
   std::vector<double> ret_, last_ret_;
+#ifdef IGE_PY_RENDER
+  std::unique_ptr<render::Renderer> renderer_;
+  std::vector<ShapeInstance> shapes_;
+#endif
 
  public:
   /// Per env: the episode that ended in the last step reached the goal (0 where none ended).
@@ -214,6 +259,8 @@ PYBIND11_MODULE(_ige, m) {
              return view(self, e.truncated().data(), {e.num_envs()}, py::dtype("bool"));
            })
       .def("last_return", &VecEnvHandle::last_return, py::arg("env"))
+      .def("render", &VecEnvHandle::render, py::arg("env"), py::arg("width"), py::arg("height"),
+           "Env's current state as an RGB frame (OSMesa), height x width x 3")
       .def("successes",
            [](py::object self) {
              const VecEnvHandle& h = self.cast<VecEnvHandle&>();

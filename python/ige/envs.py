@@ -22,13 +22,13 @@ class IgeEnv(_Base):
     The final step's info has `is_success` (judged on the task state the episode ended in).
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
 
-    def __init__(self, env_id="DeepSea-v0", render_mode=None, **kwargs):
-        if render_mode is not None:
-            raise ValueError(f"render_mode {render_mode!r}: not supported yet (use `ige render`); "
-                             "allowed: None")
-        self.render_mode = None
+    def __init__(self, env_id="DeepSea-v0", render_mode=None, width=320, height=240, **kwargs):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode {render_mode!r}: allowed: None, 'rgb_array'")
+        self.render_mode = render_mode
+        self._size = (int(width), int(height))
         self._h = make_handle(env_id, 1, 1, **kwargs)
         self.env_id = env_id
         self.observation_space = spaces.from_dict(self._h.observation_space)
@@ -90,7 +90,11 @@ class IgeEnv(_Base):
         return self._h.state_text(0)
 
     def render(self):
-        return None
+        """rgb_array: the current state as an RGB frame (OSMesa, the scene's default view),
+        height x width x 3 uint8; None without render_mode."""
+        if self.render_mode != "rgb_array":
+            return None
+        return self._h.render(0, *self._size)
 
     def close(self):
         pass

@@ -57,7 +57,7 @@ for env_id, kw in (("ige:DeepSea-v0", {"size": 8}), ("ige:DeepSeaBsuite-v0", {"s
                    ("ige:Roman-v0", {"arm": "kinematic"})):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        env = gym.make(env_id, **kw)
+        env = gym.make(env_id, render_mode="rgb_array", **kw)
         try:
             check_env(env.unwrapped)
         except Exception as e:  # noqa: BLE001
@@ -66,6 +66,17 @@ for env_id, kw in (("ige:DeepSea-v0", {"size": 8}), ("ige:DeepSeaBsuite-v0", {"s
     check(not msgs, f"check_env({env_id}) warned: {msgs}")
     check(isinstance(env.action_space, gym.spaces.Discrete) and
           isinstance(env.observation_space, gym.spaces.Box), f"{env_id}: Gymnasium spaces")
+
+# render(): an RGB frame from the OSMesa renderer, of the size asked, that shows the state.
+e = gym.make("ige:DeepSea-v0", render_mode="rgb_array", size=8, width=64, height=48)
+e.reset(seed=0)
+f0 = e.render()
+check(f0.shape == (48, 64, 3) and f0.dtype == np.uint8 and len(np.unique(f0.reshape(-1, 3), axis=0)) > 2,
+      f"render: a 48 x 64 RGB frame with content: {f0.shape} {f0.dtype}")
+e.step(1)
+check(not np.array_equal(f0, e.render()), "render: the frame follows the state")
+check(gym.make("ige:DeepSea-v0", size=8).unwrapped.render() is None, "render without render_mode: None")
+raises_later = lambda: ige.make("DeepSea-v0", render_mode="human")  # noqa: E731
 
 # 3. The vector env's buffers: the same memory every step and after a reset; read-only views.
 v = ige.vector.make("ige:DeepSea-v0", num_envs=64, threads=2, size=8)
@@ -182,6 +193,7 @@ raises(ValueError, lambda: v.step(np.full(64, 2)), "outside Discrete(2)")
 raises(ValueError, lambda: v.step(np.zeros(3, dtype=np.int64)), "shape")
 raises(TypeError, lambda: v.step(np.zeros(64, dtype=np.float32)), "integers")
 raises(ValueError, lambda: gym.make("ige:Roman-v0", case=9), "--case")
+raises(ValueError, raises_later, "render_mode", "rgb_array")
 
 # 8. ige.train: the C++ trainer, its summary and progress rows; a bad key is a ValueError.
 import tempfile  # noqa: E402
