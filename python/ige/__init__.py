@@ -16,9 +16,10 @@ from . import spaces
 from . import envs as _envs
 from . import vector
 from .training import train
+from . import llm
 
 IgeEnv = _envs.IgeEnv
-__all__ = ["ENV_IDS", "IgeEnv", "make", "vector", "spaces", "scene_flags", "train"]
+__all__ = ["ENV_IDS", "IgeEnv", "make", "vector", "spaces", "scene_flags", "train", "llm"]
 
 
 def make(env_id, **kwargs):

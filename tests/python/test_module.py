@@ -209,6 +209,25 @@ with tempfile.TemporaryDirectory() as tmp:
     check(os.path.isfile(os.path.join(tmp, "metrics.csv")), "ige.train wrote metrics.csv")
 raises(ValueError, lambda: ige.train(scene="deepsea", metod="rl"), "--metod")
 
+# 9. ige.llm: a run's dictionary, read-only (the file is unchanged by reading it).
+with tempfile.TemporaryDirectory() as tmp:
+    s = ige.train(scene="deepsea", size=6, method="ige", env_steps=20000, out=tmp)
+    path = s["dictionary"]
+    before = open(path, "rb").read()
+    with ige.llm.Dictionary(path) as d:
+        states = d.states()
+        check(len(d) == s["dictionary_states"] == len(states) and len(states) > 0,
+              f"ige.llm: {len(d)} states, summary {s['dictionary_states']}")
+        first = states[0]
+        check(first["scene"] == "deepsea/paper" and set(first["ratings"]) == {"down", "down-right"} and
+              all(0 <= r <= 1 for r in first["ratings"].values()), f"ige.llm state: {first}")
+        check(d.ratings(first["state"]) == first["ratings"], "ige.llm ratings(state_text)")
+    check(open(path, "rb").read() == before, "ige.llm left the dictionary unchanged")
+    junk = os.path.join(tmp, "junk.sqlite")
+    open(junk, "w").write("not a database")
+    raises(ValueError, lambda: ige.llm.Dictionary(junk), "not a rating dictionary")
+    raises(ValueError, lambda: ige.llm.Dictionary(os.path.join(tmp, "none.sqlite")), "no such")
+
 if failures:
     print(f"{len(failures)} failure(s)")
     sys.exit(1)
