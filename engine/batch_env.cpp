@@ -93,16 +93,18 @@ void BatchEnv::finalize(Space obs_space, Space act_space, TaskInfo task) {
 void BatchEnv::finish_episode(int i) {
   size_t u = static_cast<size_t>(i);
   std::memcpy(&final_obs_[u * obs_dim_], &obs_[u * obs_dim_], obs_dim_ * sizeof(float));
+  restart_env(i);
+}
+
+void BatchEnv::restart_env(int i) {
+  const size_t u = static_cast<size_t>(i);
   world_.column<EpisodeClock>(episode_table_)[u].steps = 0;
   reset_env(i, world_.column<Pcg32>(episode_table_)[u]);
 }
 
 void BatchEnv::start_env(int i, Pcg32 rng) {
-  const size_t u = static_cast<size_t>(i);
-  auto stream = world_.column<Pcg32>(episode_table_);
-  stream[u] = rng;
-  world_.column<EpisodeClock>(episode_table_)[u].steps = 0;
-  reset_env(i, stream[u]);
+  world_.column<Pcg32>(episode_table_)[static_cast<size_t>(i)] = rng;
+  restart_env(i);
 }
 
 void BatchEnv::clear_outputs() {
@@ -132,8 +134,7 @@ void BatchEnv::reset_next(int env) {
     throw UsageError("reset_next: env " + std::to_string(env) + " out of range [0, " +
                      std::to_string(num_envs()) + ")");
   const size_t u = static_cast<size_t>(env);
-  world_.column<EpisodeClock>(episode_table_)[u].steps = 0;
-  reset_env(env, world_.column<Pcg32>(episode_table_)[u]);
+  restart_env(env);
   reward_[u] = 0.0f;
   terminated_[u] = truncated_[u] = 0;
 }

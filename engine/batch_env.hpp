@@ -123,7 +123,9 @@ class BatchEnv : public VecEnv {
  private:
   /// Keeps env i's last observation and starts its next episode.
   void finish_episode(int i);
-  /// Starts env i from `rng` with its clock at 0.
+  /// Starts env i's next episode from its own stream, its clock at 0.
+  void restart_env(int i);
+  /// Starts env i from `rng` (its stream from now on), its clock at 0.
   void start_env(int i, Pcg32 rng);
   /// Clears the step outputs (rewards, flags, final observations) after a reset of every env.
   void clear_outputs();

@@ -63,9 +63,8 @@ class VecEnvHandle {
   /// Actions from any integer numpy array of num_envs values. Returns how many episodes ended in
   /// this step (their returns: last_return).
   int step(const py::array& actions) {
-    if (!py::isinstance<py::array>(actions) ||
-        !(py::dtype::of<int64_t>().kind() == actions.dtype().kind() ||
-          actions.dtype().kind() == 'u' || actions.dtype().kind() == 'b'))
+    const char kind = actions.dtype().kind();
+    if (kind != 'i' && kind != 'u' && kind != 'b')
       throw py::type_error("step: actions must be an integer array, got dtype " +
                            std::string(py::str(actions.dtype())));
     const size_t n = static_cast<size_t>(env_->num_envs());

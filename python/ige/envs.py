@@ -70,7 +70,7 @@ class IgeEnv(_Base):
             raise RuntimeError("step before reset: call reset() first")
         if self._pending:
             raise RuntimeError("step after the episode ended: call reset() first")
-        self._act[0] = int(action) if np.isscalar(action) or np.ndim(action) == 0 else action
+        self._act[0] = int(action)
         self._h.step(self._act)
         reward = float(self._h.rewards()[0])
         terminated = bool(self._h.terminated()[0])

@@ -14,7 +14,11 @@ def scene_flags(scene):
     return _ige.scene_flags(scene)
 
 
-def _flag_text(key, value):
+def flag_text(key, value, lists=False):
+    """A keyword argument's value as command-line text; `lists`: a list or tuple becomes
+    comma-separated text (the trainer's list flags)."""
+    if lists and isinstance(value, (list, tuple)):
+        return ",".join(flag_text(key, v) for v in value)
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, (int, float, str)):
@@ -25,7 +29,8 @@ def _flag_text(key, value):
             return str(value.item())
     except ImportError:
         pass
-    raise TypeError(f"{key}: expected a number, a bool or a string, got {type(value).__name__}")
+    raise TypeError(f"{key}: expected a number, a bool or a string" + (", or a list" if lists else "")
+                    + f", got {type(value).__name__}")
 
 
 def resolve(env_id):
@@ -49,7 +54,7 @@ def make_handle(env_id, num_envs, threads, **kwargs):
         if flag not in allowed:
             raise ValueError(f"{key}: not a flag of {env_id}; allowed: " +
                              ", ".join(sorted(k.replace("-", "_") for k in allowed)))
-        flags[flag] = _flag_text(key, value)
+        flags[flag] = flag_text(key, value)
     for name, value in (("num_envs", num_envs), ("threads", threads)):
         if isinstance(value, bool) or not isinstance(value, int):
             raise TypeError(f"{name}: expected an int, got {type(value).__name__}")

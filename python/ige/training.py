@@ -5,6 +5,8 @@ import os
 import subprocess
 import tempfile
 
+from .registry import flag_text
+
 
 def _ige_binary():
     here = os.path.dirname(os.path.abspath(__file__))
@@ -16,16 +18,6 @@ def _ige_binary():
                             "set IGE_BINARY to its path")
 
 
-def _flag_value(key, value):
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (int, float, str)):
-        return str(value)
-    if isinstance(value, (list, tuple)):
-        return ",".join(str(v) for v in value)
-    raise TypeError(f"{key}: expected a number, a bool, a string or a list, got {type(value).__name__}")
-
-
 def train(scene="deepsea", out=None, progress=None, **config):
     """Trains like `ige train --scene SCENE --KEY VALUE ... --out OUT` (keys with `_` for `-`:
     `method="ige"`, `env_steps=200000`, `size=8`, `llm_error_rate=0.1` ...) and returns
@@ -34,7 +26,7 @@ def train(scene="deepsea", out=None, progress=None, **config):
     key=value fields. A bad key or value raises ValueError with the command's one-line message."""
     args = [_ige_binary(), "train", "--scene", str(scene)]
     for key, value in config.items():
-        args += ["--" + key.replace("_", "-"), _flag_value(key, value)]
+        args += ["--" + key.replace("_", "-"), flag_text(key, value, lists=True)]
     if out is None:
         out = tempfile.mkdtemp(prefix="ige-train-")
     args += ["--out", str(out)]
