@@ -118,8 +118,8 @@ bool finished(const fs::path& dir, const RunOptions& r) {
   }
   had = train::without_unread_keys(had);
   want = train::without_unread_keys(want);
-  had.erase("threads");
-  want.erase("threads");
+  // Nor is how often it wrote its resume file.
+  for (const char* k : {"threads", "checkpoint_every"}) had.erase(k), want.erase(k);
   // A run of an earlier revision of the scene's model computed other numbers: train it again.
   return c.value("scene", "") == r.scene &&
          c.value("scene_revision", "") == scene_info(r.scene).revision &&

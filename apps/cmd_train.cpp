@@ -17,8 +17,29 @@ CommandRegistrar reg("train", [](CLI::App& app) {
       "DIR/metrics.csv, DIR/checkpoint/policy.json, DIR/summary.json. --llm rules is an offline "
       "task-knowledge rater, not a language model.");
   f->add_to(cmd);
-  cmd->callback([f] {
+  auto resume = std::make_shared<std::string>();
+  cmd->add_option("--resume", *resume,
+                  "go on with the run in DIR from its last resume file (DIR/checkpoint/"
+                  "resume.bin, see --checkpoint-every) with the config it was started with; "
+                  "the finished run's metrics.csv and weights equal an unbroken run's");
+  cmd->callback([f, resume, cmd] {
     RunOptions o;
+    if (!resume->empty()) {
+      // The run's own config.json decides; only what changes no result may be given beside it.
+      for (const CLI::Option* opt : cmd->get_options())
+        if (opt->count() > 0 && opt->get_name() != "--resume" && opt->get_name() != "--threads" &&
+            opt->get_name() != "--quiet")
+          throw UsageError("--resume takes the run's config from DIR/config.json; " +
+                           opt->get_name() + " cannot be given with it (only --threads, --quiet)");
+      int threads = 0;
+      if (f->given("threads")) threads = std::stoi(f->value("threads"));
+      o = resume_options(*resume, threads);
+      o.progress = !f->quiet;
+      nlohmann::json s = run_training(o);
+      std::printf("%s\n", s.dump().c_str());
+      std::fprintf(stderr, "train: results in %s\n", o.out.c_str());
+      return;
+    }
     o.scene = f->scene.scene();
     o.args = f->scene.args();
     o.config = f->resolve();

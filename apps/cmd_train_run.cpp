@@ -11,8 +11,10 @@
 #include <fstream>
 #include <sstream>
 
+#include "engine/durable_file.hpp"
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
+#include "engine/snapshot.hpp"
 #include "scenes/registry.hpp"
 #include "systems/llm/rating_service.hpp"
 #include "trainers/checkpoint.hpp"
@@ -263,6 +265,19 @@ nlohmann::json run_training(const RunOptions& o) {
   if (ec) throw UsageError("--out: cannot create '" + dir.string() + "': " + ec.message());
   std::unique_ptr<llm::RatingService> ratings;
   if (uses_llm) ratings = train::make_rating_service(c.llm, task, dict_path, c.llm.cot, c.seed);
+  const fs::path resume_file = dir / "checkpoint" / "resume.bin";
+  std::string resume_bytes;
+  if (o.resume) {
+    std::ifstream in(resume_file, std::ios::binary);
+    if (!in)
+      throw UsageError("--resume: '" + resume_file.string() +
+                       "' does not exist (the run wrote no resume file: it stopped before its "
+                       "first --checkpoint-every updates, or ran with --checkpoint-every 0); "
+                       "train it again without --resume");
+    std::stringstream ss;
+    ss << in.rdbuf();
+    resume_bytes = ss.str();
+  }
   fs::remove(dir / "summary.json", ec);  // a stale summary must not speak for this run
 
   nlohmann::json cfg_json{{"scene", o.scene},
@@ -277,11 +292,18 @@ nlohmann::json run_training(const RunOptions& o) {
                           {"policy", o.policy.empty() ? "ppo" : o.policy},
                           {"dictionary", dict_path},
                           {"train", train::to_json(c)}};
-  write_atomic(dir / "config.json", cfg_json.dump(2) + "\n");
+  if (!o.resume) write_atomic(dir / "config.json", cfg_json.dump(2) + "\n");
 
-  std::ofstream metrics(dir / "metrics.csv", std::ios::trunc);
-  if (!metrics) throw RuntimeFailure("cannot write " + (dir / "metrics.csv").string());
-  metrics << kMetricsHeader << std::flush;
+  std::ofstream metrics;
+  auto open_metrics = [&](const std::vector<train::MetricsRow>& rows) {
+    // The rows so far (none, or a resumed run's), written whole, then appended to row by row.
+    std::string text = kMetricsHeader;
+    for (const auto& r : rows) text += csv_row(r);
+    write_file_durably(dir / "metrics.csv", text);
+    metrics.open(dir / "metrics.csv", std::ios::app);
+    if (!metrics) throw RuntimeFailure("cannot write " + (dir / "metrics.csv").string());
+  };
+  if (!o.resume) open_metrics({});
 
   nlohmann::json summary{{"completed", false}, {"method", c.intrinsic.method}};
   Progress prog{o.progress, ::isatty(2) != 0, o.label};
@@ -324,7 +346,28 @@ nlohmann::json run_training(const RunOptions& o) {
       train::CheckpointInfo info{task.scene, task.variant, task.action_names, 0,
                                  c.intrinsic.method};
       int evals_seen = 0;
+      const std::string no_snapshot = trainer.snapshot_unsupported();
+      if (o.resume) {
+        if (!no_snapshot.empty()) throw UsageError("--resume: " + no_snapshot);
+        ByteReader r(resume_bytes, "--resume: '" + resume_file.string() + "'");
+        trainer.load_state(r);
+        evals_seen = static_cast<int>(trainer.history().size());
+        open_metrics(trainer.history());
+        if (o.progress)
+          std::fprintf(stderr, "%sresumed at %lld env steps\n", o.label.c_str(),
+                       static_cast<long long>(trainer.env_steps()));
+      } else if (c.checkpoint_every > 0 && !no_snapshot.empty() && o.progress) {
+        std::fprintf(stderr, "%sno resume file: %s\n", o.label.c_str(), no_snapshot.c_str());
+      }
       train::PpoTrainer::Hooks hooks;
+      if (c.checkpoint_every > 0 && no_snapshot.empty())
+        hooks.on_boundary = [&](int64_t u) {
+          if (u % c.checkpoint_every != 0) return;
+          ByteWriter w;
+          trainer.save_state(w);
+          fs::create_directories(resume_file.parent_path());
+          write_file_durably(resume_file, w.data());
+        };
       hooks.on_update = [&](int64_t d, int64_t t) { prog.update(d, t); };
       hooks.on_eval = [&](const train::MetricsRow& r) {
         metrics << csv_row(r) << std::flush;
@@ -337,6 +380,7 @@ nlohmann::json run_training(const RunOptions& o) {
       trainer.train(hooks);
       info.env_steps = trainer.env_steps();
       train::save_checkpoint(dir.string(), trainer.model(), info);
+      fs::remove(resume_file, ec);  // finished: nothing left to resume
       const auto& h = trainer.history();
       const auto& t = trainer.times();
       double sum = t.total > 0 ? t.total : 1;
@@ -376,6 +420,44 @@ nlohmann::json run_training(const RunOptions& o) {
   }
   write_atomic(dir / "summary.json", summary.dump(2) + "\n");
   return summary;
+}
+
+RunOptions resume_options(const std::string& dir, int threads) {
+  const fs::path cfg = fs::path(dir) / "config.json";
+  std::ifstream in(cfg);
+  if (!in)
+    throw UsageError("--resume: '" + cfg.string() +
+                     "' does not exist; give the folder of an "
+                     "`ige train` run");
+  nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
+  if (j.is_discarded() || !j.is_object())
+    throw UsageError("--resume: '" + cfg.string() + "' is not valid JSON");
+  RunOptions o;
+  try {
+    o.scene = j.at("scene").get<std::string>();
+    o.args = j.at("scene_args").get<SceneArgs>();
+    if (j.value("policy", "ppo") != "ppo")
+      throw UsageError("--resume: the run in '" + dir + "' is an untrained LLM policy (" +
+                       j.value("policy", "") + "); there is nothing to resume");
+    if (j.value("scene_revision", "") != scene_info(o.scene).revision)
+      throw UsageError("--resume: the run in '" + dir + "' was trained on revision " +
+                       j.value("scene_revision", "?") + " of scene " + o.scene +
+                       ", this build has revision " + scene_info(o.scene).revision +
+                       "; train it again");
+    train::from_json(train::upgrade_run_config(j.at("train")), o.config);
+  } catch (const nlohmann::json::exception& e) {
+    throw UsageError("--resume: '" + cfg.string() + "' is damaged: " + e.what());
+  }
+  {
+    std::ifstream sf(fs::path(dir) / "summary.json");
+    nlohmann::json s = sf ? nlohmann::json::parse(sf, nullptr, false) : nlohmann::json();
+    if (s.is_object() && s.value("completed", false))
+      throw UsageError("--resume: the run in '" + dir + "' has finished (summary.json)");
+  }
+  if (threads > 0) o.config.threads = threads;
+  o.out = dir;
+  o.resume = true;
+  return o;
 }
 
 }  // namespace ige::app

@@ -51,7 +51,15 @@ struct RunOptions {
   bool progress = true;  ///< progress on stderr (a bar on a terminal, lines otherwise)
   std::string policy;    ///< "" (PPO), "llm-argmax" or "llm-cot-argmax" (no training)
   std::string label;     ///< prefix of progress lines
+  /// Go on from out/checkpoint/resume.bin (ige train --resume): the run's metrics.csv is cut back
+  /// to the rows the resume file holds and the run continues from there.
+  bool resume = false;
 };
+
+/// The run in `dir` as `ige train --resume DIR` continues it: scene, its flags and the training
+/// config from DIR/config.json (`threads` > 0 replaces the thread count, which changes no
+/// result). Throws UsageError naming what is missing or finished.
+RunOptions resume_options(const std::string& dir, int threads);
 
 /// Runs and returns the summary (also written to out/summary.json). Bad input throws UsageError
 /// before any file is written; a failure mid-run writes a summary with "completed": false and

@@ -156,6 +156,35 @@ uint64_t BatchEnv::state_hash() const {
   return h.digest();
 }
 
+void BatchEnv::save_state(ByteWriter& w) const {
+  const std::string why = snapshot_unsupported();
+  if (!why.empty()) throw UsageError(why);
+  w.put_string(task_.scene);
+  w.put<uint64_t>(static_cast<uint64_t>(num_envs()));
+  world_.save(w);
+  w.put_vec(obs_);
+  w.put_vec(final_obs_);
+  w.put_vec(reward_);
+  w.put_vec(terminated_);
+  w.put_vec(truncated_);
+  save_scene_state(w);
+}
+
+void BatchEnv::load_state(ByteReader& r) {
+  const std::string why = snapshot_unsupported();
+  if (!why.empty()) throw UsageError(why);
+  if (r.get_string() != task_.scene) r.fail("it holds another scene's state");
+  if (r.get<uint64_t>() != static_cast<uint64_t>(num_envs()))
+    r.fail("it holds another number of envs");
+  world_.load(r);
+  r.get_into(std::span<float>(obs_), "observations");
+  r.get_into(std::span<float>(final_obs_), "final observations");
+  r.get_into(std::span<float>(reward_), "rewards");
+  r.get_into(std::span<uint8_t>(terminated_), "terminated flags");
+  r.get_into(std::span<uint8_t>(truncated_), "truncated flags");
+  load_scene_state(r);
+}
+
 double BatchEnv::bytes_per_env() const {
   double buffers = static_cast<double>((2 * obs_dim_ + 1) * sizeof(float) + 2);
   return world_.bytes_per_env() + buffers;

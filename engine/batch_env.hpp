@@ -73,6 +73,12 @@ class BatchEnv : public VecEnv {
   uint64_t state_hash() const override;
   double bytes_per_env() const override;
 
+  /// The World's tables and the step outputs, plus what the scene keeps beside them
+  /// (save_scene_state); unsupported where the scene says state_outside_world().
+  std::string snapshot_unsupported() const override { return state_outside_world(); }
+  void save_state(ByteWriter& w) const override;
+  void load_state(ByteReader& r) override;
+
   World& world() { return world_; }
   const World& world() const { return world_; }
   Schedule& schedule() { return schedule_; }
@@ -81,6 +87,13 @@ class BatchEnv : public VecEnv {
  protected:
   /// Puts env `env` in its start state (drawing from `rng`) and writes its observation row.
   virtual void reset_env(int env, Pcg32& rng) = 0;
+
+  /// Empty when the World, the step outputs and save_scene_state hold the scene's whole state;
+  /// else what lives elsewhere (then the env cannot be snapshot).
+  virtual std::string state_outside_world() const { return ""; }
+  /// State the scene keeps outside the World that a later step reads (default: none).
+  virtual void save_scene_state(ByteWriter&) const {}
+  virtual void load_scene_state(ByteReader&) {}
 
   /// Call at the end of the scene's constructor: sizes the buffers, adds the engine systems.
   void finalize(Space obs_space, Space act_space, TaskInfo task);

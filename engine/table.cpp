@@ -47,6 +47,10 @@ size_t Table::row_bytes() const {
   return b;
 }
 
+std::span<std::byte> Table::column_bytes_mut(size_t c) {
+  return {columns_[c].get(), component_info(components_[c]).size * rows_};
+}
+
 std::span<const std::byte> Table::column_bytes(size_t c) const {
   return {columns_[c].get(), component_info(components_[c]).size * rows_};
 }

@@ -64,8 +64,10 @@ class Table {
 
   /// Bytes of component data per row (all columns).
   size_t row_bytes() const;
-  /// Raw bytes of column c, for hashing.
+  /// Raw bytes of column c, for hashing and snapshots.
   std::span<const std::byte> column_bytes(size_t c) const;
+  /// Writable raw bytes of column c, for restoring a snapshot (outside any system).
+  std::span<std::byte> column_bytes_mut(size_t c);
 
  private:
   struct AlignedFree {

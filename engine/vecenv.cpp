@@ -14,4 +14,12 @@ std::string VecEnv::check_actions(std::span<const int32_t> actions) const {
   return {};
 }
 
+void VecEnv::save_state(ByteWriter&) const {
+  throw UsageError(snapshot_unsupported());
+}
+
+void VecEnv::load_state(ByteReader&) {
+  throw UsageError(snapshot_unsupported());
+}
+
 }  // namespace ige

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "engine/geometry.hpp"
+#include "engine/snapshot.hpp"
 
 namespace ige {
 
@@ -120,6 +121,14 @@ class VecEnv {
   /// Hash of the whole state (components and output buffers); equal across thread counts.
   virtual uint64_t state_hash() const = 0;
   virtual double bytes_per_env() const = 0;
+
+  /// Snapshots for resumable training: empty when save_state / load_state capture this env's
+  /// whole state (so a restored env steps on exactly as the saved one would have), else why not.
+  virtual std::string snapshot_unsupported() const { return "this env cannot save its state"; }
+  /// Appends the whole state; throws UsageError (snapshot_unsupported()'s reason) when it cannot.
+  virtual void save_state(ByteWriter& w) const;
+  /// Restores a state save_state wrote for an env of the same scene, config and size.
+  virtual void load_state(ByteReader& r);
 
   /// The scene's shapes for vision and rendering, or null for a scene without them.
   virtual const SceneGeometry* geometry() const { return nullptr; }

@@ -36,6 +36,34 @@ uint64_t World::state_hash() const {
   return h.digest();
 }
 
+void World::save(ByteWriter& w) const {
+  w.put<uint64_t>(tables_.size());
+  for (const auto& t : tables_) {
+    w.put_string(t->name());
+    w.put<uint64_t>(t->components().size());
+    for (size_t c = 0; c < t->components().size(); ++c) {
+      w.put_string(component_info(t->components()[c]).name);
+      auto bytes = t->column_bytes(c);
+      w.put_span(bytes);
+    }
+  }
+}
+
+void World::load(ByteReader& r) {
+  if (r.get<uint64_t>() != tables_.size()) r.fail("its scene has another set of tables");
+  for (const auto& t : tables_) {
+    if (r.get_string() != t->name())
+      r.fail("its tables differ from this scene's (" + t->name() + ")");
+    if (r.get<uint64_t>() != t->components().size())
+      r.fail("table " + t->name() + " has other columns");
+    for (size_t c = 0; c < t->components().size(); ++c) {
+      if (r.get_string() != component_info(t->components()[c]).name)
+        r.fail("table " + t->name() + " has other columns");
+      r.get_into(t->column_bytes_mut(c), t->name().c_str());
+    }
+  }
+}
+
 double World::bytes_per_env() const {
   double total = 0;
   for (const auto& t : tables_) {

@@ -8,6 +8,7 @@
 
 #include "engine/component.hpp"
 #include "engine/entity.hpp"
+#include "engine/snapshot.hpp"
 #include "engine/table.hpp"
 
 namespace ige {
@@ -55,6 +56,11 @@ class World {
 
   /// Hash of every column of every table, in table and column order; equal for equal states.
   uint64_t state_hash() const;
+  /// Every column of every table (with the table and component names, so a snapshot of another
+  /// scene or build is refused), for ige train's resume file.
+  void save(ByteWriter& w) const;
+  /// Restores what save() wrote; throws UsageError when the tables or columns differ.
+  void load(ByteReader& r);
   /// Bytes of component storage per env instance: per-env rows plus the shared rows / num_envs.
   double bytes_per_env() const;
 

@@ -156,6 +156,10 @@ const std::vector<ConfigField>& config_fields() {
       top("eval_envs", "eval-envs", "separate evaluation envs, one episode each", &C::eval_envs),
       top("evals", "evals", "evaluations over the run (rows of metrics.csv)", &C::evals),
       top("checkpoint_evals", "", "", &C::checkpoint_evals),
+      top("checkpoint_every", "checkpoint-every",
+          "write DIR/checkpoint/resume.bin every N PPO updates (0: never), so `ige train "
+          "--resume DIR` goes on from the last one after a crash or kill",
+          &C::checkpoint_every),
       top("eval_sample", "eval-sample",
           "also evaluate the sampling policy on the same episodes (metrics.csv "
           "eval_return_sample, eval_success_sample; the paper's curves)",
@@ -313,6 +317,7 @@ void validate(const TrainConfig& c) {
   if (c.ppo.chunk_rows < 1) throw UsageError("config file: ppo.chunk_rows must be >= 1");
   if (c.eval_envs < 1) throw UsageError("--eval-envs: must be >= 1");
   if (c.evals < 1) throw UsageError("--evals: must be >= 1");
+  if (c.checkpoint_every < 0) throw UsageError("--checkpoint-every: must be >= 0 (0: never)");
   if (!(c.llm.error_rate >= 0 && c.llm.error_rate <= 1))
     throw UsageError("--llm-error-rate: must be in [0, 1]");
   if (c.llm.error_model != "llm-like" && c.llm.error_model != "flip")

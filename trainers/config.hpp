@@ -99,7 +99,10 @@ struct TrainConfig {
   int eval_envs = 32;        ///< separate env instances, seeded apart; one episode each
   int evals = 20;            ///< evaluations over the run (metrics.csv rows)
   int checkpoint_evals = 1;  ///< write a checkpoint every this many evaluations
-  bool eval_sample = true;   ///< also evaluate the sampling policy (eval_return_sample)
+  /// Write the resume file (DIR/checkpoint/resume.bin) every this many updates; 0: never.
+  /// Does not change what the run computes.
+  int checkpoint_every = 10;
+  bool eval_sample = true;  ///< also evaluate the sampling policy (eval_return_sample)
 };
 
 /// One field of TrainConfig, declared once (config.cpp's table): its place in DIR/config.json's

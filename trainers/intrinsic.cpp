@@ -1,5 +1,6 @@
 #include "trainers/intrinsic.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "engine/error.hpp"
@@ -32,6 +33,25 @@ class CountModule final : public IntrinsicModule {
       const uint32_t n = ++counts_[code(s)];
       out[static_cast<size_t>(row)] = 1.0f / std::sqrt(static_cast<float>(n));
     }
+  }
+  void save_state(ByteWriter& w) const override {
+    // Sorted, so the file does not depend on the hash map's layout.
+    std::vector<std::pair<uint64_t, uint32_t>> v(counts_.begin(), counts_.end());
+    std::sort(v.begin(), v.end());
+    std::vector<uint64_t> keys(v.size());
+    std::vector<uint32_t> n(v.size());
+    for (size_t i = 0; i < v.size(); ++i) keys[i] = v[i].first, n[i] = v[i].second;
+    w.put_vec(keys);
+    w.put_vec(n);
+  }
+  void load_state(ByteReader& r) override {
+    std::vector<uint64_t> keys;
+    std::vector<uint32_t> n;
+    r.get_vec(keys);
+    r.get_vec(n);
+    if (keys.size() != n.size()) r.fail("its state counts do not match its states");
+    counts_.clear();
+    for (size_t i = 0; i < keys.size(); ++i) counts_[keys[i]] = n[i];
   }
   uint64_t code(const float* s) const {
     if (!simhash_) {  // the observation's values (-0 read as 0)
@@ -102,6 +122,24 @@ class RndModule final : public IntrinsicModule {
   }
   std::string name() const override { return "rnd"; }
   bool needs_obs() const override { return true; }
+  void save_state(ByteWriter& w) const override {
+    ige::train::save_state(w, target_);
+    ige::train::save_state(w, pred_);
+    ige::train::save_state(w, adam_);
+    ige::train::save_state(w, obs_rms_);
+    ige::train::save_state(w, ret_rms_);
+    w.put_vec(rff_);
+    w.put<int32_t>(rollouts_);
+  }
+  void load_state(ByteReader& r) override {
+    ige::train::load_state(r, target_, "rnd target");
+    ige::train::load_state(r, pred_, "rnd predictor");
+    ige::train::load_state(r, adam_, "rnd optimiser");
+    ige::train::load_state(r, obs_rms_, "rnd observation normaliser");
+    ige::train::load_state(r, ret_rms_, "rnd return normaliser");
+    r.get_into(std::span<double>(rff_), "rnd discounted returns");
+    rollouts_ = r.get<int32_t>();
+  }
 
   void on_rollout(const RolloutView& r, Executor& exec, std::span<float> out) override {
     const int rows = r.rows(), d = r.obs_dim, f = target_.out();
@@ -222,6 +260,20 @@ class IcmModule final : public IntrinsicModule {
   }
   std::string name() const override { return "icm"; }
   bool needs_obs() const override { return true; }
+  void save_state(ByteWriter& w) const override {
+    ige::train::save_state(w, feat_);
+    ige::train::save_state(w, inv_);
+    ige::train::save_state(w, fwd_);
+    ige::train::save_state(w, adam_);
+    ige::train::save_state(w, obs_rms_);
+  }
+  void load_state(ByteReader& r) override {
+    ige::train::load_state(r, feat_, "icm features");
+    ige::train::load_state(r, inv_, "icm inverse model");
+    ige::train::load_state(r, fwd_, "icm forward model");
+    ige::train::load_state(r, adam_, "icm optimiser");
+    ige::train::load_state(r, obs_rms_, "icm observation normaliser");
+  }
 
   void on_rollout(const RolloutView& r, Executor& exec, std::span<float> out) override {
     const int rows = r.rows(), d = r.obs_dim;

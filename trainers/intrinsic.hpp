@@ -56,6 +56,9 @@ class IntrinsicModule {
   virtual void on_rollout(const RolloutView& r, Executor& exec, std::span<float> out) {}
   /// Learns from the rollout.
   virtual void update(const RolloutView& r, Executor& exec, Pcg32& rng, float progress) {}
+  /// What the module has learnt or counted so far (resumable training); default: nothing.
+  virtual void save_state(ByteWriter&) const {}
+  virtual void load_state(ByteReader&) {}
   double lambda() const { return lambda_; }
 
  private:

@@ -144,4 +144,38 @@ double l2_norm(std::span<const float> g) {
   return std::sqrt(s);
 }
 
+void save_state(ByteWriter& w, const Mlp& m) {
+  w.put_span(m.params());
+}
+
+void load_state(ByteReader& r, Mlp& m, const char* what) {
+  r.get_into(m.params(), what);
+}
+
+void save_state(ByteWriter& w, const Adam& a) {
+  w.put<int64_t>(a.steps());
+  w.put_vec(a.m());
+  w.put_vec(a.v());
+}
+
+void load_state(ByteReader& r, Adam& a, const char* what) {
+  a.set_steps(r.get<int64_t>());
+  r.get_into(std::span<float>(a.m()), what);
+  r.get_into(std::span<float>(a.v()), what);
+}
+
+void save_state(ByteWriter& w, const RunningMeanStd& s) {
+  w.put<double>(s.count());
+  w.put_vec(s.mean());
+  w.put_vec(s.var());
+}
+
+void load_state(ByteReader& r, RunningMeanStd& s, const char* what) {
+  const auto count = r.get<double>();
+  std::vector<double> mean(s.dim()), var(s.dim());
+  r.get_into(std::span<double>(mean), what);
+  r.get_into(std::span<double>(var), what);
+  s.set(std::move(mean), std::move(var), count);
+}
+
 }  // namespace ige::train

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "engine/rng.hpp"
+#include "engine/snapshot.hpp"
 
 namespace ige::train {
 
@@ -68,8 +69,11 @@ class Adam {
   void step(std::span<float> params, std::span<const float> grad, float lr, float beta1 = 0.9f,
             float beta2 = 0.999f);
   int64_t steps() const { return t_; }
+  void set_steps(int64_t t) { t_ = t; }
   std::vector<float>& m() { return m_; }
   std::vector<float>& v() { return v_; }
+  const std::vector<float>& m() const { return m_; }
+  const std::vector<float>& v() const { return v_; }
 
  private:
   std::vector<float> m_, v_;
@@ -99,6 +103,15 @@ class RunningMeanStd {
   double count_ = 1e-4;  // as in the usual implementations: no division by zero at the start
   std::vector<double> bm_, bv_;
 };
+
+/// Snapshot pieces for resumable training (engine/snapshot.hpp): the parameters, Adam's moments
+/// and step, a normaliser's statistics. A load refuses a state of another shape.
+void save_state(ByteWriter& w, const Mlp& m);
+void load_state(ByteReader& r, Mlp& m, const char* what);
+void save_state(ByteWriter& w, const Adam& a);
+void load_state(ByteReader& r, Adam& a, const char* what);
+void save_state(ByteWriter& w, const RunningMeanStd& s);
+void load_state(ByteReader& r, RunningMeanStd& s, const char* what);
 
 /// sqrt(sum g^2) in index order.
 double l2_norm(std::span<const float> g);

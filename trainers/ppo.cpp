@@ -446,15 +446,21 @@ MetricsRow PpoTrainer::make_row(double wall) {
 }
 
 void PpoTrainer::train(const Hooks& hooks) {
-  const auto start = Clock::now();
+  // A resumed run's clock goes on from the seconds the saved one had spent.
+  const auto start = Clock::now() - std::chrono::duration_cast<Clock::duration>(
+                                        std::chrono::duration<double>(resumed_ ? times_.total : 0));
   const int64_t per = static_cast<int64_t>(n_) * t_;
   const int64_t updates = std::max<int64_t>(1, (cfg_.env_steps + per - 1) / per);
   const int64_t total = updates * per;
   const int64_t eval_every = std::max<int64_t>(per, total / cfg_.evals);
   int64_t next_eval = eval_every;
-  env_.reset(cfg_.seed);
-  steps_done_ = 0;
-  for (int64_t u = 0; u < updates; ++u) {
+  if (!resumed_) {
+    env_.reset(cfg_.seed);
+    steps_done_ = 0;
+  }
+  const int64_t first = steps_done_ / per;
+  while (next_eval <= steps_done_) next_eval += eval_every;
+  for (int64_t u = first; u < updates; ++u) {
     const float progress =
         static_cast<float>(static_cast<double>(steps_done_) / static_cast<double>(total));
     const float lr = static_cast<float>(
@@ -491,8 +497,74 @@ void PpoTrainer::train(const Hooks& hooks) {
       history_.push_back(row);
       if (hooks.on_eval) hooks.on_eval(row);
     }
+    times_.total = since(start);
+    if (hooks.on_boundary) hooks.on_boundary(u + 1);
   }
   times_.total = since(start);
+}
+
+namespace {
+constexpr uint64_t kStateVersion = 1;
+}
+
+void PpoTrainer::save_state(ByteWriter& w) const {
+  w.put<uint64_t>(kStateVersion);
+  w.put<int64_t>(steps_done_);
+  train::save_state(w, ac_.actor);
+  train::save_state(w, ac_.critic);
+  train::save_state(w, ac_.obs_rms);
+  train::save_state(w, adam_actor_);
+  train::save_state(w, adam_critic_);
+  w.put_vec(env_rng_);
+  w.put(rng_);
+  w.put_vec(ep_ret_);
+  w.put(w_now_);
+  w.put(train_ret_sum_);
+  w.put(intrinsic_sum_);
+  w.put(train_eps_);
+  w.put(intrinsic_rows_);
+  w.put(times_);
+  w.put_vec(history_);
+  w.put<uint64_t>(modules_.size());
+  for (const auto& m : modules_) {
+    w.put_string(m->name());
+    m->save_state(w);
+  }
+  w.put<uint8_t>(ratings_ != nullptr);
+  if (ratings_) ratings_->save_state(w);
+  env_.save_state(w);
+}
+
+void PpoTrainer::load_state(ByteReader& r) {
+  if (r.get<uint64_t>() != kStateVersion) r.fail("it was written by another version of ige");
+  steps_done_ = r.get<int64_t>();
+  const int64_t per = static_cast<int64_t>(n_) * t_;
+  if (steps_done_ < 0 || steps_done_ % per != 0) r.fail("its step count is not an update boundary");
+  train::load_state(r, ac_.actor, "the actor");
+  train::load_state(r, ac_.critic, "the critic");
+  train::load_state(r, ac_.obs_rms, "the observation normaliser");
+  train::load_state(r, adam_actor_, "the actor's optimiser");
+  train::load_state(r, adam_critic_, "the critic's optimiser");
+  r.get_into(std::span<Pcg32>(env_rng_), "the envs' sampling streams");
+  rng_ = r.get<Pcg32>();
+  r.get_into(std::span<double>(ep_ret_), "the episode returns");
+  w_now_ = r.get<double>();
+  train_ret_sum_ = r.get<double>();
+  intrinsic_sum_ = r.get<double>();
+  train_eps_ = r.get<int64_t>();
+  intrinsic_rows_ = r.get<int64_t>();
+  times_ = r.get<TimeShares>();
+  r.get_vec(history_);
+  if (r.get<uint64_t>() != modules_.size()) r.fail("it has other intrinsic modules");
+  for (auto& m : modules_) {
+    if (r.get_string() != m->name()) r.fail("it has other intrinsic modules");
+    m->load_state(r);
+  }
+  if ((r.get<uint8_t>() != 0) != (ratings_ != nullptr)) r.fail("its run used the LLM otherwise");
+  if (ratings_) ratings_->load_state(r);
+  env_.load_state(r);
+  if (!r.at_end()) r.fail("it has bytes past the end");
+  resumed_ = true;
 }
 
 }  // namespace ige::train

@@ -115,9 +115,23 @@ class PpoTrainer {
   struct Hooks {
     std::function<void(const MetricsRow&)> on_eval;  ///< after each evaluation
     std::function<void(int64_t done, int64_t total)> on_update;
+    /// After each whole update and its evaluation, if any: a point save_state can resume from.
+    std::function<void(int64_t updates_done)> on_boundary;
   };
-  /// Trains for config.env_steps env steps (rounded up to whole rollouts).
+  /// Trains for config.env_steps env steps (rounded up to whole rollouts); after load_state it
+  /// goes on from the update the state was saved at.
   void train(const Hooks& hooks);
+
+  /// Whether save_state can capture this run: empty, or why not (the env's reason).
+  std::string snapshot_unsupported() const { return env_.snapshot_unsupported(); }
+  /// The whole training state at an update boundary (on_boundary): weights, optimiser moments,
+  /// normalisers, the intrinsic modules, the rating service's cache and counters, the env, every
+  /// RNG stream, the statistics and metrics so far and the seconds spent. A run restored from it
+  /// computes what the saved one would have (times aside).
+  void save_state(ByteWriter& w) const;
+  /// Restores save_state's output into a trainer made with the same config and env; throws
+  /// UsageError when it does not fit.
+  void load_state(ByteReader& r);
 
   const ActorCritic& model() const { return ac_; }
   const TimeShares& times() const { return times_; }
@@ -174,6 +188,7 @@ class PpoTrainer {
   double train_ret_sum_ = 0, intrinsic_sum_ = 0, w_now_ = 1;
   int64_t train_eps_ = 0, intrinsic_rows_ = 0;
   int64_t steps_done_ = 0;
+  bool resumed_ = false;  // load_state ran: train() goes on from steps_done_
   TimeShares times_;
   std::vector<MetricsRow> history_;
 };

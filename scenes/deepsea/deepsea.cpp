@@ -375,6 +375,16 @@ std::span<const GridPosition> DeepSeaEnv::positions() const {
   return world().column<GridPosition>(agents_);
 }
 
+void DeepSeaEnv::save_scene_state(ByteWriter& w) const {
+  w.put_vec(last_pos_);
+  w.put_vec(last_bad_);
+}
+
+void DeepSeaEnv::load_scene_state(ByteReader& r) {
+  r.get_into(std::span<comp::GridPosition>(last_pos_), "DeepSea's last positions");
+  r.get_into(std::span<uint8_t>(last_bad_), "DeepSea's bad-episode flags");
+}
+
 comp::GridPosition DeepSeaEnv::position_after_step(int env) const {
   size_t u = static_cast<size_t>(env);
   return (terminated()[u] | truncated()[u]) ? last_pos_[u] : positions()[u];

@@ -85,6 +85,8 @@ class DeepSeaEnv final : public BatchEnv {
 
  private:
   void reset_env(int env, Pcg32& rng) override;
+  void save_scene_state(ByteWriter& w) const override;
+  void load_scene_state(ByteReader& r) override;
   void add_systems();
 
   Config cfg_;

@@ -81,6 +81,15 @@ int64_t RatingService::rate_states(const std::vector<uint64_t>& keys,
   std::vector<float> found;
   for (size_t j = 0; j < keys.size(); ++j) {
     if (slot_.count(keys[j])) continue;
+    if (auto it = later_.find(keys[j]); it != later_.end()) {
+      // Rated by this run before it was resumed: served as the rater's answer was then.
+      slot_[keys[j]] = static_cast<uint32_t>(slot_.size());
+      ratings_.insert(ratings_.end(), it->second.begin(), it->second.end());
+      counters_.queries += 1;
+      counters_.requests += 1;
+      later_.erase(it);
+      continue;
+    }
     // A remote rating costs time and money: a run sharing the file may have stored this state
     // since this one loaded it, so read the file again before asking.
     if (remote && dict_ && dict_->find(key_, actions_, keys[j], found)) {
@@ -125,6 +134,41 @@ int64_t RatingService::rate_states(const std::vector<uint64_t>& keys,
     ratings_.insert(ratings_.end(), e.ratings.begin(), e.ratings.end());
   }
   return static_cast<int64_t>(good.size());
+}
+
+void RatingService::save_state(ByteWriter& w) const {
+  std::vector<uint64_t> keys(slot_.size());
+  for (const auto& [k, slot] : slot_) keys[slot] = k;
+  w.put_vec(keys);
+  w.put(counters_);
+}
+
+void RatingService::load_state(ByteReader& r) {
+  std::vector<uint64_t> keys;
+  r.get_vec(keys);
+  const auto counters = r.get<RatingCounters>();
+  const size_t a = actions_.size();
+  std::unordered_map<uint64_t, uint32_t> slot;
+  std::vector<float> ratings;
+  ratings.reserve(keys.size() * a);
+  for (uint64_t k : keys) {
+    auto it = slot_.find(k);
+    if (it == slot_.end())
+      throw UsageError("--resume: the dictionary lacks " +
+                       std::to_string(keys.size() - slot.size()) +
+                       " rated state(s) the checkpoint had; resume with the run's own dictionary");
+    slot[k] = static_cast<uint32_t>(slot.size());
+    ratings.insert(ratings.end(), ratings_.begin() + static_cast<ptrdiff_t>(it->second * a),
+                   ratings_.begin() + static_cast<ptrdiff_t>((it->second + 1) * a));
+  }
+  later_.clear();
+  for (const auto& [k, s] : slot_)
+    if (!slot.count(k))
+      later_[k].assign(ratings_.begin() + static_cast<ptrdiff_t>(s * a),
+                       ratings_.begin() + static_cast<ptrdiff_t>((s + 1) * a));
+  slot_ = std::move(slot);
+  ratings_ = std::move(ratings);
+  counters_ = counters;
 }
 
 }  // namespace ige::llm

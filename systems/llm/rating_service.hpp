@@ -54,6 +54,14 @@ class RatingService {
   int64_t rate_states(const std::vector<uint64_t>& keys, const std::vector<std::string>& texts);
   bool has(uint64_t key) const { return slot_.count(key) != 0; }
 
+  /// For resumable training: the states in the cache (in the order they came) and the counters.
+  void save_state(ByteWriter& w) const;
+  /// Puts the cache and the counters back where save_state found them. Ratings the dictionary
+  /// gained after that (the killed run went on) are not asked again: each serves the look-up
+  /// that first meets its state and counts as the query the unbroken run made there. Throws
+  /// UsageError when the dictionary lacks a state the cache had.
+  void load_state(ByteReader& r);
+
  private:
   TaskInfo task_;
   PromptStyle style_;
@@ -65,6 +73,8 @@ class RatingService {
   std::unordered_map<uint64_t, uint32_t> slot_;  // state key -> row of ratings_
   std::vector<float> ratings_;
   RatingCounters counters_;
+  // After load_state: ratings in the dictionary that the saved run had not met yet.
+  std::unordered_map<uint64_t, std::vector<float>> later_;
   std::string last_error_;
   // Per-step scratch, kept to avoid allocating in the step loop.
   std::vector<uint64_t> miss_keys_;
