@@ -101,13 +101,20 @@ std::vector<std::string> split(const std::string& s, const std::string& flag) {
   return out;
 }
 
-// The run in `dir` finished with exactly this config (scene, its flags, policy, training).
-bool finished(const fs::path& dir, const RunOptions& r) {
-  std::ifstream sf(dir / "summary.json"), cf(dir / "config.json");
-  if (!sf || !cf) return false;
+// The run in `dir` finished.
+bool completed(const fs::path& dir) {
+  std::ifstream sf(dir / "summary.json");
+  if (!sf) return false;
   nlohmann::json s = nlohmann::json::parse(sf, nullptr, false);
+  return !s.is_discarded() && s.value("completed", false);
+}
+
+// The run in `dir` was started with exactly this config (scene, its flags, policy, training).
+bool same_run(const fs::path& dir, const RunOptions& r) {
+  std::ifstream cf(dir / "config.json");
+  if (!cf) return false;
   nlohmann::json c = nlohmann::json::parse(cf, nullptr, false);
-  if (s.is_discarded() || c.is_discarded() || !s.value("completed", false)) return false;
+  if (c.is_discarded()) return false;
   // The thread count is not part of what a run computes (same seed, same numbers with any
   // count): a run finished with another --threads is kept.
   nlohmann::json had, want = train::to_json(r.config);
@@ -235,13 +242,24 @@ void run(ExperimentOptions& o) {
   std::vector<Cell> cells;
   for (auto& r : runs) {
     nlohmann::json s;
-    if (finished(r.opt.out, r.opt)) {
+    const bool same = same_run(r.opt.out, r.opt);
+    if (same && completed(r.opt.out)) {
       std::ifstream sf(fs::path(r.opt.out) / "summary.json");
       s = nlohmann::json::parse(sf);
       ++kept;
       if (!o.train.quiet) std::fprintf(stderr, "%sfinished before, kept\n", r.opt.label.c_str());
     } else {
-      s = run_training(r.opt);
+      // A run of this config that was killed goes on from its last resume file.
+      r.opt.resume = same && fs::exists(fs::path(r.opt.out) / "checkpoint" / "resume.bin");
+      try {
+        s = run_training(r.opt);
+      } catch (const UsageError& e) {
+        if (!r.opt.resume) throw;
+        std::fprintf(stderr, "%scannot resume (%s): trained again\n", r.opt.label.c_str(),
+                     e.what());
+        r.opt.resume = false;
+        s = run_training(r.opt);
+      }
     }
     const double lam = r.lambda.empty() ? (train::method_uses_llm(r.opt.config.intrinsic.method)
                                                ? r.opt.config.intrinsic.lambda_ige

@@ -91,6 +91,32 @@ def main():
             wb = open(os.path.join(broken, "checkpoint", "policy.json"), "rb").read()
             check(wa == wb, "%s: resumed weights differ from the unbroken run's" % method)
 
+        # ige experiment: a grid killed mid-run and run again resumes the killed run and gives
+        # the unbroken grid's curves.
+        exp = ["experiment", "--scene", "deepsea", "--sizes", "12", "--methods", "rl,ige",
+               "--seeds", "1", "--envs", "64", "--env-steps", "600000", "--evals", "8",
+               "--checkpoint-every", "2", "--quiet"]
+        p = ige(*exp, "--out", os.path.join(tmp, "exp-full"))
+        check(p.returncode == 0, "experiment: " + p.stderr[-400:])
+        out = os.path.join(tmp, "exp-broken")
+        proc = subprocess.Popen([IGE, *exp, "--out", out], stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL)
+        resume = os.path.join(out, "size12", "ige", "lambdadefault", "seed1", "checkpoint",
+                              "resume.bin")
+        t0 = time.time()
+        while not os.path.exists(resume) and proc.poll() is None and time.time() - t0 < 120:
+            time.sleep(0.005)
+        time.sleep(rng.uniform(0.0, 1.0))
+        killed = proc.poll() is None
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        p = ige(*[a for a in exp if a != "--quiet"], "--out", out)
+        check(p.returncode == 0, "experiment rerun: " + p.stderr[-400:])
+        check(not killed or "resumed at" in p.stderr, "the killed run was resumed: " + p.stderr)
+        for f in ("curves.csv", "final.csv"):
+            check(open(os.path.join(tmp, "exp-full", f)).read() == open(os.path.join(out, f)).read(),
+                  "experiment %s after a kill equals the unbroken one's" % f)
+
         # A finished run has nothing to resume.
         p = ige("train", "--resume", os.path.join(tmp, "ige-full"))
         check(p.returncode == 2 and "finished" in p.stderr, "finished run: " + p.stderr)
