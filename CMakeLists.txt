@@ -7,11 +7,16 @@ option(IGE_BUILD_BENCH "Build the throughput benches" ON)
 option(IGE_WERROR "Treat warnings as errors" OFF)
 set(IGE_ARCH "native" CACHE STRING "-march= for Release builds (x86-64-v3 for valgrind, which lacks AVX-512)")
 set(IGE_SANITIZE "" CACHE STRING "Sanitizer build: '', 'address' (ASan+UBSan) or 'thread' (TSan)")
+option(IGE_FUZZ "Clang only: coverage for libFuzzer in every target, and the fuzz_* binaries (scripts/fuzz.sh)" OFF)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+if(IGE_FUZZ AND NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  message(FATAL_ERROR "IGE_FUZZ needs clang (libFuzzer): configure with CXX=clang++ CC=clang")
+endif()
 
 find_program(IGE_CCACHE ccache)
 if(IGE_CCACHE)

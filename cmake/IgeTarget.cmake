@@ -25,6 +25,10 @@ function(ige_setup_target target)
   elseif(NOT IGE_SANITIZE STREQUAL "")
     message(FATAL_ERROR "IGE_SANITIZE must be '', 'address' or 'thread', not '${IGE_SANITIZE}'")
   endif()
+  if(IGE_FUZZ)
+    target_compile_options(${target} PRIVATE -fsanitize=fuzzer-no-link)
+    target_link_options(${target} PRIVATE -fsanitize=fuzzer-no-link)
+  endif()
 endfunction()
 
 # ige_add_optional_subdirs(<dir>...): add the subfolders that exist, so layers can grow one folder

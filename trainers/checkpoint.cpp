@@ -54,9 +54,16 @@ void save_checkpoint(const std::string& dir, const ActorCritic& ac, const Checkp
 }
 
 ActorCritic load_checkpoint(const std::string& dir, CheckpointInfo* info) {
-  std::string path = checkpoint_path(dir);
-  std::ifstream in(path);
-  nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
+  const std::string path = checkpoint_path(dir);
+  std::ifstream in(path, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return parse_checkpoint(ss.str(), path, info);
+}
+
+ActorCritic parse_checkpoint(const std::string& text, const std::string& path,
+                             CheckpointInfo* info) {
+  nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
   if (j.is_discarded() || !j.is_object() || j.value("format", "") != kFormat)
     throw UsageError("--checkpoint: '" + path + "' is not an ige checkpoint (" + kFormat + ")");
   try {

@@ -32,6 +32,9 @@ std::string checkpoint_path(const std::string& dir);
 /// Reads a checkpoint from DIR (a run folder, its checkpoint/ folder or the policy.json file).
 /// Throws UsageError naming the path when it is missing or not a checkpoint.
 ActorCritic load_checkpoint(const std::string& dir, CheckpointInfo* info = nullptr);
+/// The same from the text of a policy.json (`path` names it in errors).
+ActorCritic parse_checkpoint(const std::string& text, const std::string& path,
+                             CheckpointInfo* info = nullptr);
 
 /// A trained policy: the actor of a checkpoint over its observation normaliser.
 class CheckpointPolicy {

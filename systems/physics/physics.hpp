@@ -122,6 +122,8 @@ struct WorldSpec {
 /// before children). Box, cylinder and sphere collisions are kept; meshes are refused. Throws
 /// ige::UsageError naming the file when it does not parse or uses what is not supported.
 MultiBodySpec load_urdf(const std::string& path);
+/// The same from a URDF's text (`path` names it in errors).
+MultiBodySpec parse_urdf(const std::string& xml, const std::string& path);
 
 /// The physics worlds of all env instances.
 class PhysicsWorlds {

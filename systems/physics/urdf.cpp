@@ -4,6 +4,7 @@
 #include <cmath>
 #include <fstream>
 #include <functional>
+#include <sstream>
 
 #include "engine/error.hpp"
 #include "systems/physics/physics.hpp"
@@ -61,11 +62,15 @@ std::vector<Primitive> shapes_of(const urdf::Link& link, const std::string& path
 }  // namespace
 
 MultiBodySpec load_urdf(const std::string& path) {
-  {
-    std::ifstream f(path);
-    if (!f) throw UsageError("--urdf: cannot read '" + path + "'");
-  }
-  urdf::ModelInterfaceSharedPtr model = urdf::parseURDFFile(path);
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw UsageError("--urdf: cannot read '" + path + "'");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return parse_urdf(ss.str(), path);
+}
+
+MultiBodySpec parse_urdf(const std::string& xml, const std::string& path) {
+  urdf::ModelInterfaceSharedPtr model = urdf::parseURDF(xml);
   if (!model || !model->getRoot())
     throw UsageError("--urdf: '" + path + "' does not parse as a URDF robot");
   MultiBodySpec spec;
