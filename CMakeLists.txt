@@ -3,7 +3,6 @@ cmake_minimum_required(VERSION 3.22)
 project(ige LANGUAGES CXX C VERSION 0.1.0)
 
 option(IGE_BUILD_TESTS "Build the doctest suites" ON)
-option(IGE_BUILD_BENCH "Build the throughput benches" ON)
 option(IGE_WERROR "Treat warnings as errors" OFF)
 set(IGE_ARCH "native" CACHE STRING "-march= for Release builds (x86-64-v3 for valgrind, which lacks AVX-512)")
 set(IGE_SANITIZE "" CACHE STRING "Sanitizer build: '', 'address' (ASan+UBSan) or 'thread' (TSan)")

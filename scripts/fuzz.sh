@@ -13,7 +13,7 @@ TARGETS=("$@")
 [ ${#TARGETS[@]} -gt 0 ] || TARGETS=(reply config urdf checkpoint resume)
 BUILD=${IGE_FUZZ_BUILD_DIR:-build-fuzz}
 CC=clang CXX=clang++ cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-  -DIGE_FUZZ=ON -DIGE_SANITIZE=address -DIGE_BUILD_BENCH=OFF > /dev/null
+  -DIGE_FUZZ=ON -DIGE_SANITIZE=address > /dev/null
 cmake --build "$BUILD" -j "${IGE_JOBS:-$(nproc)}" $(printf -- '--target fuzz_%s ' "${TARGETS[@]}")
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=0}
 for t in "${TARGETS[@]}"; do
