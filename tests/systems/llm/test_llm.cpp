@@ -462,6 +462,58 @@ TEST_CASE("rating service: a remote rater is not asked for what a run sharing th
   for (int i = 0; i < 4; ++i) CHECK(found[static_cast<size_t>(i)] == 1);
 }
 
+TEST_CASE("rating service: a resumed run's cache and counters, and ratings stored after it") {
+  std::string path = tmp_file("resume-svc.sqlite");
+  Executor exec(1);
+  auto env = make_env("deepsea", {{"size", "8"}}, 2, exec);
+  std::vector<uint64_t> keys(2);
+  std::vector<float> r(4);
+  std::vector<uint8_t> found(2);
+  const std::vector<int32_t> right = {1, 1};
+  int asked = 0;
+  auto remote = [&] {
+    return std::make_unique<CountingRemote>(make_rules_rater(env->task().rules, 0, 1), &asked);
+  };
+  ByteWriter saved;
+  RatingCounters at_save, unbroken;
+  {
+    RatingService svc(env->task(), PromptStyle::kDirect, remote(), path);
+    env->reset(3);
+    env->state_keys(keys);
+    svc.lookup(*env, keys, exec, r, found);  // the start state
+    svc.save_state(saved);
+    at_save = svc.counters();
+    env->step(right);
+    env->state_keys(keys);
+    svc.lookup(*env, keys, exec, r, found);  // (1, 1): rated after the save, then "killed"
+    unbroken = svc.counters();
+    CHECK(svc.size() == 2);
+  }
+  CHECK(asked == 2);
+  RatingService resumed(env->task(), PromptStyle::kDirect, remote(), path);
+  CHECK(resumed.size() == 2);  // the file has both
+  ByteReader in(saved.data(), "test");
+  resumed.load_state(in);
+  CHECK(resumed.size() == 1);  // as at the save
+  CHECK(resumed.counters().queries == at_save.queries);
+  env->reset(3);
+  env->step(right);
+  env->state_keys(keys);
+  resumed.lookup(*env, keys, exec, r, found);
+  CHECK(asked == 2);  // served from the file, not asked again
+  CHECK(resumed.counters().queries == unbroken.queries);
+  CHECK(resumed.counters().hits == unbroken.hits);
+  CHECK(resumed.size() == 2);
+  CHECK(found[0] == 1);
+  CHECK(r[1] == 1.0f);  // (1, 1) is on the diagonal: right is rated 1
+  // A cache the file cannot give back is refused.
+  ByteWriter foreign;
+  foreign.put_vec(std::vector<uint64_t>{42});
+  foreign.put(RatingCounters{});
+  ByteReader bad(foreign.data(), "test");
+  CHECK_THROWS_AS(resumed.load_state(bad), UsageError);
+}
+
 TEST_CASE("rating service: de-duplicated misses, one query per state, replay counts misses") {
   std::string path = tmp_file("svc.sqlite");
   Executor exec(2);
