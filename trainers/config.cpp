@@ -1,6 +1,10 @@
 #include "trainers/config.hpp"
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+#include <type_traits>
 
 #include "engine/error.hpp"
 
@@ -18,20 +22,66 @@ bool method_uses_llm(const std::string& m) {
 
 namespace {
 
+// A JSON number outside what the field's type holds (nlohmann's get<int> on 1e48, or get<float> on
+// 1e300, is undefined behaviour: found by tests/fuzz/fuzz_config.cpp).
+struct OutOfRange {};
+
+template <class T>
+T checked(const nlohmann::json& j) {
+  if constexpr (std::is_same_v<T, bool> || std::is_same_v<T, std::string>) {
+    return j.get<T>();
+  } else if constexpr (std::is_integral_v<T>) {
+    if (j.is_number_unsigned()) {
+      const auto v = j.get<uint64_t>();
+      if (v > static_cast<uint64_t>(std::numeric_limits<T>::max())) throw OutOfRange{};
+      return static_cast<T>(v);
+    }
+    if (j.is_number_integer()) {
+      const auto v = j.get<int64_t>();
+      if constexpr (std::is_unsigned_v<T>) {
+        if (v < 0) throw OutOfRange{};
+        if (static_cast<uint64_t>(v) > static_cast<uint64_t>(std::numeric_limits<T>::max()))
+          throw OutOfRange{};
+      } else if (v < static_cast<int64_t>(std::numeric_limits<T>::min()) ||
+                 v > static_cast<int64_t>(std::numeric_limits<T>::max())) {
+        throw OutOfRange{};
+      }
+      return static_cast<T>(v);
+    }
+    // 1e6 for a count: a whole number in range is taken.
+    const double d = j.get<double>();
+    if (!(d == std::floor(d)) || !(d >= static_cast<double>(std::numeric_limits<T>::min())) ||
+        !(d < std::ldexp(1.0, std::numeric_limits<T>::digits)))
+      throw OutOfRange{};
+    return static_cast<T>(d);
+  } else if constexpr (std::is_floating_point_v<T>) {
+    const double d = j.get<double>();
+    if (std::is_same_v<T, float> && std::isfinite(d) &&
+        std::fabs(d) > static_cast<double>(std::numeric_limits<float>::max()))
+      throw OutOfRange{};
+    return static_cast<T>(d);
+  } else {                                 // std::vector<U>
+    if (!j.is_array()) return j.get<T>();  // throws nlohmann's type error
+    T out;
+    for (const auto& e : j) out.push_back(checked<typename T::value_type>(e));
+    return out;
+  }
+}
+
 // A field two levels down (c.ppo.lr) or at the top (c.seed).
 template <class S, class T>
 ConfigField field(const char* section, const char* key, const char* flag, const char* help,
                   S TrainConfig::*sec, T S::*mem) {
   ConfigField f{section, key, flag, help, {}, {}};
   f.get = [sec, mem](const TrainConfig& c) { return nlohmann::json((c.*sec).*mem); };
-  f.set = [sec, mem](TrainConfig& c, const nlohmann::json& j) { (c.*sec).*mem = j.get<T>(); };
+  f.set = [sec, mem](TrainConfig& c, const nlohmann::json& j) { (c.*sec).*mem = checked<T>(j); };
   return f;
 }
 template <class T>
 ConfigField top(const char* key, const char* flag, const char* help, T TrainConfig::*mem) {
   ConfigField f{"", key, flag, help, {}, {}};
   f.get = [mem](const TrainConfig& c) { return nlohmann::json(c.*mem); };
-  f.set = [mem](TrainConfig& c, const nlohmann::json& j) { c.*mem = j.get<T>(); };
+  f.set = [mem](TrainConfig& c, const nlohmann::json& j) { c.*mem = checked<T>(j); };
   return f;
 }
 
@@ -215,6 +265,9 @@ void from_json(const nlohmann::json& j, TrainConfig& c) {
     } catch (const nlohmann::json::exception&) {
       throw UsageError("config file: " + (f.section.empty() ? "" : f.section + ".") + f.key +
                        " has the wrong type");
+    } catch (const OutOfRange&) {
+      throw UsageError("config file: " + (f.section.empty() ? "" : f.section + ".") + f.key +
+                       " is out of range for its type (" + v->dump() + ")");
     }
   }
 }
