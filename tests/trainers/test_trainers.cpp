@@ -554,6 +554,21 @@ TEST_CASE("config: JSON round trip, unknown keys and bad values are rejected") {
   CHECK_THROWS_AS(validate(bad), UsageError);
 }
 
+TEST_CASE("config: numbers outside a field's type are refused, whole numbers as 1e6 taken") {
+  TrainConfig c;
+  // Found by tests/fuzz/fuzz_config.cpp: get<int> on 1e48 was undefined behaviour.
+  CHECK_THROWS_AS(from_json(nlohmann::json::parse(R"({"eval_envs": 1e48})"), c), UsageError);
+  CHECK_THROWS_AS(from_json(nlohmann::json::parse(R"({"evals": 4294967296})"), c), UsageError);
+  CHECK_THROWS_AS(from_json(nlohmann::json::parse(R"({"seed": -1})"), c), UsageError);
+  CHECK_THROWS_AS(from_json(nlohmann::json::parse(R"({"ppo": {"hidden": [32.5]}})"), c),
+                  UsageError);
+  CHECK_THROWS_AS(from_json(nlohmann::json::parse(R"({"ppo": {"num_envs": 2.5}})"), c),
+                  UsageError);
+  from_json(nlohmann::json::parse(R"({"env_steps": 1e6, "ppo": {"hidden": [32.0, 16]}})"), c);
+  CHECK(c.env_steps == 1000000);
+  CHECK(c.ppo.hidden == std::vector<int>{32, 16});
+}
+
 TEST_CASE("config: every field declared once; each round-trips through JSON on its own") {
   std::set<std::string> paths, flags;
   const TrainConfig base;
