@@ -67,10 +67,33 @@ ActorCritic parse_checkpoint(const std::string& text, const std::string& path,
   if (j.is_discarded() || !j.is_object() || j.value("format", "") != kFormat)
     throw UsageError("--checkpoint: '" + path + "' is not an ige checkpoint (" + kFormat + ")");
   try {
-    auto as = j.at("actor_sizes").get<std::vector<int>>();
-    int od = j.at("obs_dim").get<int>(), na = j.at("num_actions").get<int>();
+    // Sizes are checked before anything is allocated from them (fuzz_checkpoint found a
+    // negative size reaching std::vector).
+    auto bad = [&](const std::string& what) {
+      return UsageError("--checkpoint: '" + path + "': " + what);
+    };
+    auto size_of = [&](const nlohmann::json& v, const char* what) {
+      if (!v.is_number_integer() || v.get<int64_t>() < 1 || v.get<int64_t>() > (1 << 20))
+        throw bad(std::string(what) + " must be a whole number from 1 to 1048576");
+      return static_cast<int>(v.get<int64_t>());
+    };
+    auto sizes_of = [&](const char* key) {
+      const nlohmann::json& v = j.at(key);
+      if (!v.is_array() || v.size() < 2 || v.size() > 16)
+        throw bad(std::string(key) + " must list 2 to 16 layer sizes");
+      std::vector<int> out;
+      for (const auto& e : v) out.push_back(size_of(e, key));
+      return out;
+    };
+    const auto as = sizes_of("actor_sizes");
+    const int od = size_of(j.at("obs_dim"), "obs_dim"),
+              na = size_of(j.at("num_actions"), "num_actions");
+    if (as.front() != od || as.back() != na)
+      throw bad("actor_sizes do not run from obs_dim to num_actions");
     std::vector<int> hidden(as.begin() + 1, as.end() - 1);
-    const auto cs = j.at("critic_sizes").get<std::vector<int>>();
+    const auto cs = sizes_of("critic_sizes");
+    if (!j.at("obs_clip").is_number() || !(std::fabs(j.at("obs_clip").get<double>()) < 1e30))
+      throw bad("obs_clip must be a number");
     const int heads = cs.empty() ? 0 : cs.back();
     if (heads != 1 && heads != 2)
       throw UsageError("--checkpoint: '" + path + "': the critic has " + std::to_string(heads) +
