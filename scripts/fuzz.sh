@@ -16,19 +16,39 @@ CC=clang CXX=clang++ cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithD
   -DIGE_FUZZ=ON -DIGE_SANITIZE=address > /dev/null
 cmake --build "$BUILD" -j "${IGE_JOBS:-$(nproc)}" $(printf -- '--target fuzz_%s ' "${TARGETS[@]}")
 export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=0}
+
+# The repository keeps a small covering set: the named seeds, every crash-* input, and the
+# inputs (named by their SHA-1) that a set-cover merge of the old corpus and the new finds needed.
+minimise() {
+  local t=$1 corpus=$2 work=$3 fresh
+  fresh=$(mktemp -d)
+  "$BUILD/fuzz/fuzz_$t" -set_cover_merge=1 "$fresh" "$corpus" "$work" || return 0
+  find "$corpus" -maxdepth 1 -type f -regextype posix-extended -regex '.*/[0-9a-f]{40}' -delete
+  local keep
+  keep=$(cd "$corpus" && sha1sum -- * 2>/dev/null | cut -d' ' -f1)
+  for f in "$fresh"/*; do
+    [ -e "$f" ] || continue
+    grep -qx "$(sha1sum "$f" | cut -d' ' -f1)" <<< "$keep" || cp "$f" "$corpus/"
+  done
+  rm -rf "$fresh"
+}
 for t in "${TARGETS[@]}"; do
   corpus=tests/fuzz/corpus/$t
   work=$BUILD/corpus/$t
   mkdir -p "$work"
   log=$BUILD/fuzz_$t.log
+  len=()
+  case "$t" in reply | config) len=(-max_len=1024) ;; esac  # text: short inputs suffice
   set +e
-  "$BUILD/fuzz/fuzz_$t" "$work" "$corpus" -max_total_time="$SECONDS_EACH" -timeout=10 \
-    -rss_limit_mb=4096 -artifact_prefix="$corpus/crash-" -print_final_stats=1 > "$log" 2>&1
+  "$BUILD/fuzz/fuzz_$t" "$work" "$corpus" "${len[@]}" -max_total_time="$SECONDS_EACH" -timeout=10 \
+    -rss_limit_mb=4096 -artifact_prefix="$corpus/" -print_final_stats=1 > "$log" 2>&1
   rc=$?
   set -e
-  # Keep the inputs that add coverage (the working corpus stays in the build folder).
-  "$BUILD/fuzz/fuzz_$t" -merge=1 "$corpus" "$work" >> "$log" 2>&1 || true
   runs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' | tail -1)
+  minimise "$t" "$corpus" "$work" >> "$log" 2>&1
   echo "fuzz_$t: ${runs:-?} executions in ${SECONDS_EACH} s, exit $rc, corpus $(ls "$corpus" | wc -l) files, log $log"
-  ls "$corpus"/crash-* 2>/dev/null && echo "fuzz_$t: CRASH inputs above (see $log)"
+  if [ "$rc" -ne 0 ]; then
+    echo "fuzz_$t: FOUND A CRASH (exit $rc), see $log; its input is in $corpus (crash-*, oom-* or"
+    echo "  timeout-*): fix it and keep the input, the normal tests replay it"
+  fi
 done
