@@ -45,12 +45,15 @@ def answer(prompt):
 
 
 class Server:
-    def __init__(self, faults=True, delay=0.0, tls=None):
+    def __init__(self, faults=True, delay=0.0, tls=None, fault_kinds=None):
+        # fault_kinds: the faults each state gets in turn before its valid answer (FAULTS by
+        # default; scripts/soak.py adds "reset", a connection closed without a reply).
         self.faults, self.delay = faults, delay
+        self.fault_kinds = list(fault_kinds or FAULTS)
         self.requests = 0  # POSTs that reached the handler (after any TLS handshake)
         self.lock = threading.Lock()
         self.tries = {}
-        self.seen = {f: 0 for f in FAULTS}
+        self.seen = {f: 0 for f in self.fault_kinds}
         self.valid = {}  # state text -> (ratings, time sent)
         self.bad_auth = 0
         self.temperatures = set()  # the "temperature" of every request
@@ -91,7 +94,16 @@ class Server:
                 with outer.lock:
                     k = outer.tries.get(state, 0)
                     outer.tries[state] = k + 1
-                kind = FAULTS[k] if outer.faults and k < len(FAULTS) else "ok"
+                kinds = outer.fault_kinds
+                kind = kinds[k] if outer.faults and k < len(kinds) else "ok"
+                if kind == "reset":
+                    outer.seen[kind] += 1
+                    self.close_connection = True
+                    try:
+                        self.connection.shutdown(2)
+                    except OSError:
+                        pass
+                    return None
                 if kind == "429":
                     outer.seen[kind] += 1
                     return self.reply(429, '{"error": "slow down"}', [("Retry-After", "0")])
