@@ -1,6 +1,8 @@
 // `ige train`: one batched PPO run (or an untrained LLM policy) with DIR/config.json,
 // DIR/metrics.csv, DIR/checkpoint/policy.json and DIR/summary.json.
 #include <cstdio>
+#include <cstdlib>
+#include <string>
 
 #include "apps/cmd_train_run.hpp"
 #include "engine/error.hpp"
@@ -32,7 +34,14 @@ CommandRegistrar reg("train", [](CLI::App& app) {
           throw UsageError("--resume takes the run's config from DIR/config.json; " +
                            opt->get_name() + " cannot be given with it (only --threads, --quiet)");
       int threads = 0;
-      if (f->given("threads")) threads = std::stoi(f->value("threads"));
+      if (f->given("threads")) {
+        const std::string t = f->value("threads");
+        char* end = nullptr;
+        const long v = std::strtol(t.c_str(), &end, 10);
+        if (t.empty() || *end != '\0' || v < 1 || v > 1024)
+          throw UsageError("--threads: '" + t + "' is not a thread count from 1 to 1024");
+        threads = static_cast<int>(v);
+      }
       o = resume_options(*resume, threads);
       o.progress = !f->quiet;
       nlohmann::json s = run_training(o);
