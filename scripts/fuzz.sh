@@ -22,7 +22,8 @@ export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=0}
 minimise() {
   local t=$1 corpus=$2 work=$3 fresh
   fresh=$(mktemp -d)
-  "$BUILD/fuzz/fuzz_$t" -set_cover_merge=1 "$fresh" "$corpus" "$work" || return 0
+  # (a kept crash input makes the merge write its own artifact: into the build folder)
+  "$BUILD/fuzz/fuzz_$t" -set_cover_merge=1 -artifact_prefix="$BUILD/" "$fresh" "$corpus" "$work" || return 0
   find "$corpus" -maxdepth 1 -type f -regextype posix-extended -regex '.*/[0-9a-f]{40}' -delete
   local keep
   keep=$(cd "$corpus" && sha1sum -- * 2>/dev/null | cut -d' ' -f1)
