@@ -134,10 +134,8 @@ class Journal {
     if (fd_ < 0) throw UsageError("--out: cannot write " + path.string());
     if (::flock(fd_, LOCK_EX | LOCK_NB) != 0)
       throw UsageError("--out: another `ige robustness` is writing " + path.string());
-    std::ifstream in(path, std::ios::binary);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    std::string text = ss.str();
+    std::string text;
+    read_whole_file(path, text);
     // A line cut short by a kill has no newline: drop it, so the next line starts clean.
     size_t keep = text.rfind('\n');
     keep = keep == std::string::npos ? 0 : keep + 1;

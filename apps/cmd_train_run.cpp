@@ -267,17 +267,11 @@ nlohmann::json run_training(const RunOptions& o) {
   if (uses_llm) ratings = train::make_rating_service(c.llm, task, dict_path, c.llm.cot, c.seed);
   const fs::path resume_file = dir / "checkpoint" / "resume.bin";
   std::string resume_bytes;
-  if (o.resume) {
-    std::ifstream in(resume_file, std::ios::binary);
-    if (!in)
-      throw UsageError("--resume: '" + resume_file.string() +
-                       "' does not exist (the run wrote no resume file: it stopped before its "
-                       "first --checkpoint-every updates, or ran with --checkpoint-every 0); "
-                       "train it again without --resume");
-    std::stringstream ss;
-    ss << in.rdbuf();
-    resume_bytes = ss.str();
-  }
+  if (o.resume && !read_whole_file(resume_file, resume_bytes))
+    throw UsageError("--resume: '" + resume_file.string() +
+                     "' does not exist (the run wrote no resume file: it stopped before its "
+                     "first --checkpoint-every updates, or ran with --checkpoint-every 0); "
+                     "train it again without --resume");
   fs::remove(dir / "summary.json", ec);  // a stale summary must not speak for this run
 
   nlohmann::json cfg_json{{"scene", o.scene},

@@ -7,6 +7,7 @@
 #include <sstream>
 #include <vector>
 
+#include "engine/durable_file.hpp"
 #include "engine/error.hpp"
 #include "engine/rng.hpp"
 #include "scenes/registry.hpp"
@@ -51,10 +52,9 @@ TrainedRun load_run(const std::string& dir, const std::string& flag) {
   r.method = info.method;
   r.env_steps = info.env_steps;
   {
-    std::ifstream in(path, std::ios::binary);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    r.model_id = hex_fnv1a(ss.str());
+    std::string bytes;
+    read_whole_file(path, bytes);
+    r.model_id = hex_fnv1a(bytes);
   }
   // DIR/checkpoint/policy.json -> DIR/config.json, written by the same `ige train`.
   fs::path cfg = fs::path(path).parent_path().parent_path() / "config.json";

@@ -3,6 +3,9 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <fstream>
+#include <iterator>
+
 #include "engine/error.hpp"
 
 namespace ige {
@@ -25,6 +28,14 @@ void write_file_durably(const std::filesystem::path& path, const std::string& te
   std::error_code ec;
   std::filesystem::rename(tmp, path, ec);
   if (ec) throw RuntimeFailure("cannot rename " + tmp.string() + ": " + ec.message());
+}
+
+bool read_whole_file(const std::filesystem::path& path, std::string& out) {
+  out.clear();
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return false;
+  out.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  return true;
 }
 
 }  // namespace ige

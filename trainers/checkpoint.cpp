@@ -4,9 +4,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <nlohmann/json.hpp>
-#include <sstream>
 
 #include "engine/durable_file.hpp"
 #include "engine/error.hpp"
@@ -55,10 +53,9 @@ void save_checkpoint(const std::string& dir, const ActorCritic& ac, const Checkp
 
 ActorCritic load_checkpoint(const std::string& dir, CheckpointInfo* info) {
   const std::string path = checkpoint_path(dir);
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return parse_checkpoint(ss.str(), path, info);
+  std::string text;
+  read_whole_file(path, text);  // unreadable: empty, refused below as not a checkpoint
+  return parse_checkpoint(text, path, info);
 }
 
 ActorCritic parse_checkpoint(const std::string& text, const std::string& path,

@@ -2,10 +2,9 @@
 #include <urdf_parser/urdf_parser.h>
 
 #include <cmath>
-#include <fstream>
 #include <functional>
-#include <sstream>
 
+#include "engine/durable_file.hpp"
 #include "engine/error.hpp"
 #include "systems/physics/physics.hpp"
 
@@ -62,11 +61,9 @@ std::vector<Primitive> shapes_of(const urdf::Link& link, const std::string& path
 }  // namespace
 
 MultiBodySpec load_urdf(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) throw UsageError("--urdf: cannot read '" + path + "'");
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return parse_urdf(ss.str(), path);
+  std::string xml;
+  if (!read_whole_file(path, xml)) throw UsageError("--urdf: cannot read '" + path + "'");
+  return parse_urdf(xml, path);
 }
 
 MultiBodySpec parse_urdf(const std::string& xml, const std::string& path) {
