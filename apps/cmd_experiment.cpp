@@ -101,14 +101,6 @@ std::vector<std::string> split(const std::string& s, const std::string& flag) {
   return out;
 }
 
-// The run in `dir` finished.
-bool completed(const fs::path& dir) {
-  std::ifstream sf(dir / "summary.json");
-  if (!sf) return false;
-  nlohmann::json s = nlohmann::json::parse(sf, nullptr, false);
-  return !s.is_discarded() && s.value("completed", false);
-}
-
 // The run in `dir` was started with exactly this config (scene, its flags, policy, training).
 bool same_run(const fs::path& dir, const RunOptions& r) {
   std::ifstream cf(dir / "config.json");
@@ -243,7 +235,7 @@ void run(ExperimentOptions& o) {
   for (auto& r : runs) {
     nlohmann::json s;
     const bool same = same_run(r.opt.out, r.opt);
-    if (same && completed(r.opt.out)) {
+    if (same && run_completed(r.opt.out)) {
       std::ifstream sf(fs::path(r.opt.out) / "summary.json");
       s = nlohmann::json::parse(sf);
       ++kept;

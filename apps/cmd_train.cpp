@@ -1,8 +1,6 @@
 // `ige train`: one batched PPO run (or an untrained LLM policy) with DIR/config.json,
 // DIR/metrics.csv, DIR/checkpoint/policy.json and DIR/summary.json.
 #include <cstdio>
-#include <cstdlib>
-#include <string>
 
 #include "apps/cmd_train_run.hpp"
 #include "engine/error.hpp"
@@ -33,16 +31,8 @@ CommandRegistrar reg("train", [](CLI::App& app) {
             opt->get_name() != "--quiet")
           throw UsageError("--resume takes the run's config from DIR/config.json; " +
                            opt->get_name() + " cannot be given with it (only --threads, --quiet)");
-      int threads = 0;
-      if (f->given("threads")) {
-        const std::string t = f->value("threads");
-        char* end = nullptr;
-        const long v = std::strtol(t.c_str(), &end, 10);
-        if (t.empty() || *end != '\0' || v < 1 || v > 1024)
-          throw UsageError("--threads: '" + t + "' is not a thread count from 1 to 1024");
-        threads = static_cast<int>(v);
-      }
-      o = resume_options(*resume, threads);
+      // --threads parsed and range-checked as every flag is (the rest of resolve() is unused).
+      o = resume_options(*resume, f->given("threads") ? f->resolve().threads : 0);
       o.progress = !f->quiet;
       nlohmann::json s = run_training(o);
       std::printf("%s\n", s.dump().c_str());

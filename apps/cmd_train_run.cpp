@@ -416,6 +416,13 @@ nlohmann::json run_training(const RunOptions& o) {
   return summary;
 }
 
+bool run_completed(const std::string& dir) {
+  std::ifstream sf(fs::path(dir) / "summary.json");
+  if (!sf) return false;
+  nlohmann::json s = nlohmann::json::parse(sf, nullptr, false);
+  return s.is_object() && s.value("completed", false);
+}
+
 RunOptions resume_options(const std::string& dir, int threads) {
   const fs::path cfg = fs::path(dir) / "config.json";
   std::ifstream in(cfg);
@@ -442,12 +449,8 @@ RunOptions resume_options(const std::string& dir, int threads) {
   } catch (const nlohmann::json::exception& e) {
     throw UsageError("--resume: '" + cfg.string() + "' is damaged: " + e.what());
   }
-  {
-    std::ifstream sf(fs::path(dir) / "summary.json");
-    nlohmann::json s = sf ? nlohmann::json::parse(sf, nullptr, false) : nlohmann::json();
-    if (s.is_object() && s.value("completed", false))
-      throw UsageError("--resume: the run in '" + dir + "' has finished (summary.json)");
-  }
+  if (run_completed(dir))
+    throw UsageError("--resume: the run in '" + dir + "' has finished (summary.json)");
   if (threads > 0) o.config.threads = threads;
   o.out = dir;
   o.resume = true;

@@ -61,6 +61,9 @@ struct RunOptions {
 /// result). Throws UsageError naming what is missing or finished.
 RunOptions resume_options(const std::string& dir, int threads);
 
+/// Whether the run in `dir` finished (its summary.json says "completed": true).
+bool run_completed(const std::string& dir);
+
 /// Runs and returns the summary (also written to out/summary.json). Bad input throws UsageError
 /// before any file is written; a failure mid-run writes a summary with "completed": false and
 /// rethrows.

@@ -22,8 +22,8 @@ bool method_uses_llm(const std::string& m) {
 
 namespace {
 
-// A JSON number outside what the field's type holds (nlohmann's get<int> on 1e48, or get<float> on
-// 1e300, is undefined behaviour: found by tests/fuzz/fuzz_config.cpp).
+// A JSON number outside what the field's type holds (nlohmann's get<int> on 1e48 is undefined
+// behaviour: found by tests/fuzz/fuzz_config.cpp).
 struct OutOfRange {};
 
 template <class T>
@@ -55,11 +55,9 @@ T checked(const nlohmann::json& j) {
       throw OutOfRange{};
     return static_cast<T>(d);
   } else if constexpr (std::is_floating_point_v<T>) {
-    const double d = j.get<double>();
-    if (std::is_same_v<T, float> && std::isfinite(d) &&
-        std::fabs(d) > static_cast<double>(std::numeric_limits<float>::max()))
-      throw OutOfRange{};
-    return static_cast<T>(d);
+    // Every JSON number fits a double; a float field would need a range check here.
+    static_assert(std::is_same_v<T, double>, "config fields are double, not float");
+    return j.get<double>();
   } else {                                 // std::vector<U>
     if (!j.is_array()) return j.get<T>();  // throws nlohmann's type error
     T out;
