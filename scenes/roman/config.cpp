@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include "engine/error.hpp"
 
@@ -18,6 +19,8 @@ int default_physics_hz(ArmMode arm) {
 Config Config::resolved() const {
   Config c = *this;
   if (c.physics_hz == 0) c.physics_hz = default_physics_hz(c.arm);
+  if (c.furniture_static_contacts < 0)
+    c.furniture_static_contacts = c.arm == ArmMode::kKinematic ? 0 : 1;
   if (c.decision_steps == 0) c.decision_steps = c.physics_hz;
   // The controller at 100 Hz and perception at 10 Hz of simulated time, whatever the physics rate.
   if (c.control_every == 0) c.control_every = std::max(1, c.physics_hz / 100);
@@ -56,6 +59,20 @@ Config parse_config(const SceneArgs& args) {
   if (per != "camera" && per != "truth")
     throw UsageError("--perception: '" + per + "' is not a back end; allowed: camera, truth");
   c.use_vision = per == "camera";
+  const std::string px = arg_string(args, "camera-px", "");
+  if (!px.empty()) {
+    int w = 0, h = 0;
+    char tail = 0;
+    if (std::sscanf(px.c_str(), "%dx%d%c", &w, &h, &tail) != 2 || w < 8 || h < 6 || w > 1920 ||
+        h > 1440)
+      throw UsageError(
+          "--camera-px: '" + px +
+          "' is not an image size; give WIDTHxHEIGHT, 8x6 to 1920x1440 (e.g. 160x120)");
+    c.camera_width = w;
+    c.camera_height = h;
+  }
+  if (args.count("static-contacts"))
+    c.furniture_static_contacts = arg_bool(args, "static-contacts", true) ? 1 : 0;
   return c;
 }
 

@@ -9,8 +9,8 @@ namespace ige::roman {
 /// How the Panda is simulated. kDynamic (default): a Bullet multibody driven by joint velocity
 /// motors within their rated efforts (the full model). kKinematic: the joints integrate the same
 /// velocity commands within their limits and the links move as kinematic bodies, objects stay
-/// dynamic, physics at 400 Hz (the fast model, about 9x the decisions/s; not the default: its links
-/// pass through static furniture and shove what they touch: README.md, ROMAN lab).
+/// dynamic, physics at 400 Hz (the fast model, about 11x the decisions/s; not the default: its
+/// links pass through static furniture and shove what they touch: README.md, ROMAN lab).
 enum class ArmMode { kDynamic, kKinematic };
 const char* arm_mode_name(ArmMode m);
 
@@ -32,6 +32,12 @@ struct Config {
   /// Perceive visibility with the Embree ray-cast camera (systems/vision) when this build has it;
   /// false: the ground-truth rule (perception.hpp), the same anchors and noise.
   bool use_vision = true;
+  /// The camera's image in pixels (an object is visible from 4 pixels at 160 x 120, scaled with
+  /// the image's area).
+  int camera_width = 160, camera_height = 120;
+  /// The drawer, door and button links collide with static bodies (the table, which their joints
+  /// hold them clear of); -1: the arm model's (true for the full model, false for the fast one).
+  int furniture_static_contacts = -1;
   /// This config with every 0 above replaced by its default for the arm model (RomanEnv keeps
   /// the resolved one).
   Config resolved() const;
@@ -43,9 +49,10 @@ struct Config {
 /// grid at 200 to 1000 Hz: README, ROMAN lab).
 int default_physics_hz(ArmMode arm);
 
-/// Reads --case, --noise-cm, --skill-noise-cm, --arm, --perception, --decision-steps,
-/// --physics-hz, --dense-reward, --episode-s, --urdf (the registry refuses any other flag). Rates
-/// not given stay 0 (the arm model's defaults, see Config::resolved).
+/// Reads --case, --noise-cm, --skill-noise-cm, --arm, --perception, --camera-px, --decision-steps,
+/// --physics-hz, --static-contacts, --dense-reward, --episode-s, --urdf (the registry refuses any
+/// other flag). Rates not given stay 0, the contacts -1 (the arm model's defaults, see
+/// Config::resolved).
 Config parse_config(const SceneArgs& args);
 /// The URDF shipped in the repository.
 std::string default_urdf_path();

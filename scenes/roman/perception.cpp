@@ -58,8 +58,12 @@ void true_visibility(const float p[kNumPerceived][3], float door_q, uint8_t out[
   out[kPButton] = 1;
 }
 
+int camera_min_pixels(int width, int height) {
+  return std::max(1, static_cast<int>(std::lround(4.0 * width * height / (160.0 * 120.0))));
+}
+
 Perceiver::Perceiver(const LabIds& ids, const SceneGeometry& geometry, int num_envs,
-                     Backend backend, double sigma_cm)
+                     Backend backend, double sigma_cm, int width, int height)
     : ids_(ids), backend_(backend), sigma_(static_cast<float>(sigma_cm * 0.01)) {
   perceived_anchors(ids_, anchors_);
 #ifdef IGE_ROMAN_VISION
@@ -69,12 +73,18 @@ Perceiver::Perceiver(const LabIds& ids, const SceneGeometry& geometry, int num_e
     vision::VisionConfig vc;
     vc.noise_cm = 0;
     vc.store_images = false;
+    vc.tracked_pixels_only = true;  // the same counts as the whole image, a fraction of the rays
+    vc.camera.width = width;
+    vc.camera.height = height;
+    vc.min_pixels = camera_min_pixels(width, height);
     for (int p = 0; p < kNumPerceived; ++p) vc.tracked.emplace_back(perceived_name(p));
     vision_ = std::make_unique<vision::VisionSystem>(geometry, num_envs, vc);
   }
 #else
   (void)geometry;
   (void)num_envs;
+  (void)width;
+  (void)height;
   if (backend_ == Backend::kCamera)
     throw UsageError("--perception camera: this build has no vision (Embree); use truth");
 #endif

@@ -45,11 +45,16 @@ void true_visibility(const float pos[comp::kNumPerceived][3], float door_q,
 
 enum class Backend { kCamera, kTruth };
 
+/// The camera sees an object from this many of its pixels: 4 at 160 x 120, scaled with the
+/// image's area, at least 1.
+int camera_min_pixels(int width, int height);
+
 class Perceiver {
  public:
-  /// `geometry` (for the camera) must outlive the perceiver. `sigma_cm`: the skills' noise.
+  /// `geometry` (for the camera) must outlive the perceiver. `sigma_cm`: the skills' noise;
+  /// `width` x `height`: the camera's image (visible from camera_min_pixels of an object's).
   Perceiver(const LabIds& ids, const SceneGeometry& geometry, int num_envs, Backend backend,
-            double sigma_cm);
+            double sigma_cm, int width = 160, int height = 120);
   ~Perceiver();
   Perceiver(const Perceiver&) = delete;
   Perceiver& operator=(const Perceiver&) = delete;

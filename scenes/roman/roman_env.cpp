@@ -41,6 +41,11 @@ RomanEnv::RomanEnv(const Config& config, int num_envs, Executor& exec)
   }
   lab_.spec.multibodies[static_cast<size_t>(lab_.panda)].kinematic =
       cfg_.arm == ArmMode::kKinematic;
+  // The fast model's furniture links meet only what moves: their joints hold them clear of the
+  // table, so those contacts were rows set up every step that never pushed (bench/README.md).
+  for (int mb : {lab_.drawer, lab_.door, lab_.button})
+    for (auto& l : lab_.spec.multibodies[static_cast<size_t>(mb)].links)
+      l.meets_static = cfg_.furniture_static_contacts != 0;
   phys_ = std::make_unique<physics::PhysicsWorlds>(lab_.spec, num_envs);
   ids_ = lab_ids(lab_, *phys_);
   pt_ = physics::register_tables(world(), *phys_);
@@ -54,7 +59,8 @@ RomanEnv::RomanEnv(const Config& config, int num_envs, Executor& exec)
   camera = false;  // no Embree in this build: the ground-truth rule
 #endif
   perceiver_ = std::make_unique<Perceiver>(
-      ids_, *geometry_, num_envs, camera ? Backend::kCamera : Backend::kTruth, cfg_.skill_noise_cm);
+      ids_, *geometry_, num_envs, camera ? Backend::kCamera : Backend::kTruth, cfg_.skill_noise_cm,
+      cfg_.camera_width, cfg_.camera_height);
   add_systems();
 
   Space obs = Space::box({kObsDim}, -2.0f, 2.0f, observation_labels());
@@ -294,12 +300,18 @@ const SceneInfo& scene_info() {
         {"skill-noise-cm", "std of the noise on what the skills perceive, 0 to 2 cm (ROMAN's 0.5)",
          arg_text(d.skill_noise_cm)},
         {"arm",
-         "dynamic (the full Bullet multibody) or kinematic (about 9x faster, physics at 400 Hz; "
+         "dynamic (the full Bullet multibody) or kinematic (about 11x faster, physics at 400 Hz; "
          "stiff joints "
          "integrated from the IK command, validated against dynamic in the README)",
          arm_mode_name(d.arm)},
         {"perception", "camera (Embree ray casts) or truth (ground-truth rule)",
          d.use_vision ? "camera" : "truth"},
+        {"camera-px", "the camera's image, WIDTHxHEIGHT (visibility from 4 pixels at 160x120)",
+         std::to_string(d.camera_width) + "x" + std::to_string(d.camera_height)},
+        {"static-contacts",
+         "the drawer, door and button links collide with the table (their joints hold them clear "
+         "of it), true|false",
+         "true with --arm dynamic, false with --arm kinematic"},
         {"decision-steps", "physics steps per decision",
          "the physics rate: one decision per simulated second"},
         {"physics-hz", "physics rate in Hz, 100 to 10000",
@@ -334,15 +346,17 @@ const SceneInfo& scene_info() {
     i.paper_seeds = [](const SceneArgs&) { return 5; };  // the paper's ROMAN runs
     // 2: the fast model's 3 solver iterations and friction rows (16 December 2026).
     // 3: the fast model's physics at 400 Hz (17 December 2026).
-    i.revision = "3";
-    // Runs before revision 3 stepped the fast model at 1000 Hz: evaluated at that rate unless the
-    // flags say otherwise (the rest of revision 3 is the same physics).
+    // 4: the fast model's furniture links meet no static body (17 December 2026).
+    i.revision = "4";
+    // Runs of an earlier revision are evaluated in the fast model they were trained in unless the
+    // flags say otherwise: before 3 at 1000 Hz, before 4 with the furniture's table contacts.
     i.args_of_revision = [](const std::string& revision, SceneArgs args) {
+      auto arm = args.find("arm");
+      if (arm == args.end() || arm->second != "kinematic") return args;
       const bool before3 = revision.empty() || revision == "1" || revision == "2";
-      if (before3 && !args.count("physics-hz")) {
-        auto arm = args.find("arm");
-        if (arm != args.end() && arm->second == "kinematic") args["physics-hz"] = "1000";
-      }
+      const bool before4 = before3 || revision == "3";
+      if (before3 && !args.count("physics-hz")) args["physics-hz"] = "1000";
+      if (before4 && !args.count("static-contacts")) args["static-contacts"] = "true";
       return args;
     };
     // The next skill the case needs, from the true OI states.

@@ -268,9 +268,10 @@ void PhysicsWorlds::Impl::build_env(EnvWorld& w) {
       col->setCollisionShape(shape);
       col->setFriction(i < 0 ? ms.base_friction : ms.links[static_cast<size_t>(i)].friction);
       col->setUserIndex(body);
-      bool fixed = i < 0 && ms.fixed_base;
+      const bool fixed = i < 0 && ms.fixed_base;
+      const bool meets_static = i < 0 || ms.links[static_cast<size_t>(i)].meets_static;
       w.world->addCollisionObject(col.get(), fixed ? kStatic : btBroadphaseProxy::DefaultFilter,
-                                  fixed ? kAll ^ kStatic : kAll);
+                                  fixed || !meets_static ? kAll ^ kStatic : kAll);
       if (i < 0)
         mb->setBaseCollider(col.get());
       else

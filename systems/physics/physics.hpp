@@ -51,6 +51,10 @@ struct LinkSpec {
   /// dynamic arm (a kinematic link otherwise passes through static bodies). A rigid body this
   /// link holds by a grasp counts as part of it (a held vial pressed onto a holder's rim).
   bool stops_at_static = false;
+  /// Dynamic multibodies: this link collides with static bodies. Off for a link its joint keeps
+  /// clear of them (a drawer sliding 5 mm over the table), so Bullet sets up no contact rows for
+  /// a gap that never closes.
+  bool meets_static = true;
 };
 
 /// A tree of links on a base; a fixed base (mass 0) does not move.

@@ -114,6 +114,10 @@ void validate(const VisionConfig& cfg) {
   if (cfg.packet != 1 && cfg.packet != 4 && cfg.packet != 8 && cfg.packet != 16)
     throw UsageError("vision packet must be 1, 4, 8 or 16");
   check_camera(cfg.camera, "vision camera");
+  if (cfg.tracked_pixels_only && cfg.store_images)
+    throw UsageError(
+        "vision tracked_pixels_only needs store_images off (the images would be "
+        "partial)");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -509,7 +513,75 @@ struct Frame {
   uint32_t* counts;
   const int16_t* slot;
   double* sums;  // [tracked][3]: hit-point sums of tracked objects
+  // Pixel rectangles {x0, y0, x1, y1} (inclusive) to cast; null: the whole image.
+  const int* rects = nullptr;
+  int num_rects = 0;
 };
+
+// Whether the w x h block of pixels at (x, y) meets one of the frame's rectangles.
+inline bool block_wanted(const Frame& f, int x, int y, int w, int h) {
+  if (!f.rects) return true;
+  for (int r = 0; r < f.num_rects; ++r) {
+    const int* q = f.rects + 4 * r;
+    if (x <= q[2] && x + w - 1 >= q[0] && y <= q[3] && y + h - 1 >= q[1]) return true;
+  }
+  return false;
+}
+
+// The radius of a sphere about the shape's centre that holds it.
+float bounding_radius(const ShapeInstance& s) {
+  switch (s.kind) {
+    case ShapeInstance::Kind::kBox:
+      return std::sqrt(s.size[0] * s.size[0] + s.size[1] * s.size[1] + s.size[2] * s.size[2]);
+    case ShapeInstance::Kind::kSphere:
+      return s.size[0];
+    case ShapeInstance::Kind::kCapsule:
+      return s.size[0] + s.size[2];
+    case ShapeInstance::Kind::kCylinder:
+      return std::sqrt(s.size[0] * s.size[0] + s.size[2] * s.size[2]);
+  }
+  return 0.0f;
+}
+
+// The pixels whose centre rays can meet the sphere (c, r): the rectangle about the image of the
+// box around it, one pixel wider on every side for rounding (empty when the box is wholly behind
+// the camera, whose rays all go forward). False when the box straddles the camera's plane (then
+// any pixel may).
+bool sphere_rect(const Frame& f, const float c[3], float r, int out[4]) {
+  float u0 = std::numeric_limits<float>::infinity(), u1 = -u0, v0 = u0, v1 = -u0;
+  int behind = 0;
+  for (int k = 0; k < 8; ++k) {
+    const Eigen::Vector3f p(c[0] + ((k & 1) ? r : -r), c[1] + ((k & 2) ? r : -r),
+                            c[2] + ((k & 4) ? r : -r));
+    const Eigen::Vector3f d = p - f.org;
+    const float z = d.dot(f.fwd);
+    if (!(z > 1e-3f)) {
+      ++behind;
+      continue;
+    }
+    const float u = d.dot(f.right) / z, v = d.dot(f.up) / z;
+    u0 = std::min(u0, u), u1 = std::max(u1, u), v0 = std::min(v0, v), v1 = std::max(v1, v);
+  }
+  if (behind == 8) {
+    out[0] = out[1] = 1, out[2] = out[3] = 0;  // nothing of it in front
+    return true;
+  }
+  if (behind > 0) return false;
+  // Inverse of pixel_dir: u = (2 (px + 0.5) / W - 1) sx, v = (1 - 2 (py + 0.5) / H) sy.
+  const float W = static_cast<float>(f.width), H = static_cast<float>(f.height);
+  const float px0 = (u0 / f.sx + 1.0f) * 0.5f * W - 0.5f,
+              px1 = (u1 / f.sx + 1.0f) * 0.5f * W - 0.5f;
+  const float py0 = (1.0f - v1 / f.sy) * 0.5f * H - 0.5f,
+              py1 = (1.0f - v0 / f.sy) * 0.5f * H - 0.5f;
+  const auto clampi = [](float x, int hi) {
+    return static_cast<int>(std::clamp(x, -1.0f, static_cast<float>(hi) + 1.0f));
+  };
+  out[0] = std::max(0, clampi(std::floor(px0), f.width) - 1);
+  out[1] = std::max(0, clampi(std::floor(py0), f.height) - 1);
+  out[2] = std::min(f.width - 1, clampi(std::ceil(px1), f.width) + 1);
+  out[3] = std::min(f.height - 1, clampi(std::ceil(py1), f.height) + 1);
+  return true;
+}
 
 inline void record(const Frame& f, int px, int py, float t, unsigned geom, unsigned inst,
                    const Eigen::Vector3f& dir) {
@@ -550,6 +622,7 @@ uint64_t cast_packets(const Frame& f) {
   uint64_t rays = 0;
   for (int ty = 0; ty < f.height; ty += P::kH) {
     for (int tx = 0; tx < f.width; tx += P::kW) {
+      if (!block_wanted(f, tx, ty, P::kW, P::kH)) continue;
       for (int k = 0; k < N; ++k) {
         const int px = tx + k % P::kW, py = ty + k / P::kW;
         const bool in = px < f.width && py < f.height;
@@ -579,8 +652,11 @@ uint64_t cast_single(const Frame& f) {
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
   RTCRayHit rh;
+  uint64_t rays = 0;
   for (int py = 0; py < f.height; ++py) {
     for (int px = 0; px < f.width; ++px) {
+      if (!block_wanted(f, px, py, 1, 1)) continue;
+      ++rays;
       const Eigen::Vector3f d = pixel_dir(f, px, py);
       rh.ray.org_x = f.org.x(), rh.ray.org_y = f.org.y(), rh.ray.org_z = f.org.z();
       rh.ray.dir_x = d.x(), rh.ray.dir_y = d.y(), rh.ray.dir_z = d.z();
@@ -591,7 +667,12 @@ uint64_t cast_single(const Frame& f) {
       record(f, px, py, rh.ray.tfar, rh.hit.geomID, rh.hit.instID[0], d);
     }
   }
-  return static_cast<uint64_t>(f.width) * static_cast<uint64_t>(f.height);
+  return rays;
+}
+
+std::vector<int>& scratch_rects() {
+  thread_local std::vector<int> v;
+  return v;
 }
 
 }  // namespace
@@ -664,6 +745,23 @@ void VisionSystem::update_env(int env, Pcg32& rng) {
   f.sums = sums.data();
   std::fill_n(f.counts, no, 0u);
   std::fill(sums.begin(), sums.end(), 0.0);
+  if (cfg_.tracked_pixels_only) {
+    auto& rects = scratch_rects();
+    rects.clear();
+    bool whole = false;
+    for (size_t i = 0; i < ns && !whole; ++i) {
+      const ShapeInstance& s = shapes[i];
+      if (slot_of_object_[s.object] < 0) continue;
+      int r[4];
+      whole = !sphere_rect(f, s.pos, bounding_radius(s), r);
+      if (!whole && r[0] <= r[2] && r[1] <= r[3]) rects.insert(rects.end(), r, r + 4);
+    }
+    if (!whole) {
+      static const int kNoRect = 0;  // no tracked shape in view: a non-null list of none
+      f.rects = rects.empty() ? &kNoRect : rects.data();
+      f.num_rects = static_cast<int>(rects.size() / 4);
+    }
+  }
 
   switch (cfg_.packet) {
     case 16:
@@ -679,6 +777,9 @@ void VisionSystem::update_env(int env, Pcg32& rng) {
       rays_[e] += cast_single(f);
       break;
   }
+  if (f.rects)  // untracked objects were seen only in part: no count rather than a partial one
+    for (size_t o = 0; o < no; ++o)
+      if (slot_of_object_[o] < 0) f.counts[o] = 0;
 
   // Perception. Every tracked object draws its noise whether or not it is seen, in tracked
   // order, so an env's stream does not depend on what its camera saw.

@@ -78,6 +78,11 @@ struct VisionConfig {
   /// Rays per Embree call: 16 (4x4 tiles, rtcIntersect16), 8 (4x2, rtcIntersect8), 4 (2x2,
   /// rtcIntersect4) or 1 (rtcIntersect1 per pixel). 16 measured fastest on AVX-512 (bench README).
   int packet = 16;
+  /// Cast only the pixels that can show a tracked object: those inside the image rectangle of
+  /// some tracked shape's bounding sphere (the whole image when one reaches behind the camera).
+  /// The tracked objects' pixel counts, visibility and surface centroids are exactly those of the
+  /// whole image; every other object's pixel count is 0. Needs store_images off.
+  bool tracked_pixels_only = false;
 };
 
 /// Throws ige::UsageError naming the field (and --noise-cm for the noise) when a value is out of
@@ -122,7 +127,8 @@ class VisionSystem {
   /// Object ids whose visibility and positions are computed, in the order of config().tracked.
   const std::vector<uint16_t>& tracked() const { return tracked_; }
 
-  /// Pixels of `object` in env's last id image (any object id, tracked or not).
+  /// Pixels of `object` in env's last id image (any object id, tracked or not; 0 for an untracked
+  /// one with VisionConfig::tracked_pixels_only).
   uint32_t pixel_count(int env, int object) const;
   /// pixel_count >= min_pixels after the last update.
   bool visible(int env, int object) const { return pixel_count(env, object) >= min_pixels_u(); }

@@ -271,18 +271,23 @@ def test_experiment_and_bench(tmp):
     assert "finished before, kept" not in p.stderr, p.stderr
     assert json.load(open(cfg_path))["scene_revision"] == revision
     # A run evaluates with the defaults of its own revision: the fast model's physics rate was
-    # 1000 Hz before revision 3 (400 Hz since); a flag given still wins.
+    # 1000 Hz before revision 3 (400 Hz since), its furniture met the table before revision 4; a
+    # flag given still wins.
     def eval_args(*extra):
         p = ige("eval", "--policy", "checkpoint", "--checkpoint", run_dir, "--episodes", "1",
                 "--json", *extra)
         return json.loads(p.stdout.splitlines()[-1])["scene_args"]
-    assert "physics-hz" not in eval_args(), eval_args()
+    now = eval_args()
+    assert not {"physics-hz", "camera-px", "static-contacts"} & set(now), now
     cfg = json.load(open(cfg_path))
-    for old in ("2", ""):
+    for old in ("3", "2", ""):
         cfg["scene_revision"] = old
         json.dump(cfg, open(cfg_path, "w"))
-        assert eval_args().get("physics-hz") == "1000", (old, eval_args())
+        then = eval_args()
+        assert then.get("physics-hz") == (None if old == "3" else "1000"), (old, then)
+        assert then.get("static-contacts") == "true", then
         assert eval_args("--physics-hz", "500").get("physics-hz") == "500", eval_args()
+        assert eval_args("--static-contacts", "false").get("static-contacts") == "false", eval_args()
     cfg["scene_revision"] = revision
     json.dump(cfg, open(cfg_path, "w"))
     p = ige("experiment", "--scene", "roman", "--sizes", "8", "--out", rout, "--quiet", ok=False)

@@ -7,6 +7,7 @@
 
 #include "engine/error.hpp"
 #include "scenes/registry.hpp"
+#include "scenes/roman/perception.hpp"
 #include "scenes/roman/roman_env.hpp"
 #include "systems/physics/physics.hpp"
 
@@ -69,6 +70,23 @@ TEST_CASE("the rates follow the arm model unless given: one decision per simulat
         std::vector<int>{1000, 1000, 10, 100, 240});
   CHECK(rates({{"arm", "kinematic"}, {"decision-steps", "100"}}) ==
         std::vector<int>{400, 100, 4, 40, 960});
+  // The furniture's table contacts follow the arm model too; the camera is the same for both.
+  auto camera = [](SceneArgs a) {
+    const roman::Config c = roman::parse_config(a).resolved();
+    return std::vector<int>{c.camera_width, c.camera_height, c.furniture_static_contacts};
+  };
+  CHECK(camera({}) == std::vector<int>{160, 120, 1});
+  CHECK(camera({{"arm", "kinematic"}}) == std::vector<int>{160, 120, 0});
+  CHECK(camera({{"arm", "kinematic"}, {"camera-px", "80x60"}, {"static-contacts", "true"}}) ==
+        std::vector<int>{80, 60, 1});
+  CHECK(roman::camera_min_pixels(160, 120) == 4);
+  CHECK(roman::camera_min_pixels(80, 60) == 1);
+  CHECK(roman::camera_min_pixels(320, 240) == 16);
+  for (const char* bad : {"80", "80x", "x60", "80x60x", "4x3", "80 x 60", "1e3x60"}) {
+    CAPTURE(bad);
+    CHECK_THROWS_WITH_AS(roman::parse_config({{"camera-px", bad}}),
+                         doctest::Contains("WIDTHxHEIGHT"), UsageError);
+  }
   // The env keeps the resolved config, and its physics steps at that rate.
   Executor exec(1);
   roman::Config k;

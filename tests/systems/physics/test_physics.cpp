@@ -94,6 +94,37 @@ TEST_CASE("a box falls under gravity and comes to rest on the ground") {
   CHECK(w.contact_force(0, 1) == doctest::Approx(9.81f).epsilon(0.2));
 }
 
+TEST_CASE("a link that does not meet static bodies slides past the ground its joint crosses") {
+  // A block on a vertical slider (0 to 1 m down from 0.5 m) over a static ground: it lands on
+  // the ground (q about 0.45) unless LinkSpec::meets_static is off, then it falls to the limit.
+  for (bool meets : {true, false}) {
+    CAPTURE(meets);
+    physics::WorldSpec w;
+    physics::RigidBodySpec ground;
+    ground.shapes.push_back(
+        {physics::ShapeKind::kBox, {1, 1, 0.05f}, {0, 0, -0.05f}, {0, 0, 0, 1}});
+    w.bodies.push_back(ground);
+    physics::MultiBodySpec mb;
+    mb.base_pos[2] = 0.5f;
+    physics::LinkSpec l;
+    l.joint = physics::JointType::kPrismatic;
+    l.axis[2] = -1;
+    l.lower = 0;
+    l.upper = 1;
+    l.mass = 1;
+    l.inertia[0] = l.inertia[1] = l.inertia[2] = 0.002f;
+    l.shapes.push_back({physics::ShapeKind::kBox, {0.05f, 0.05f, 0.05f}, {0, 0, 0}, {0, 0, 0, 1}});
+    l.meets_static = meets;
+    mb.links.push_back(l);
+    w.multibodies.push_back(mb);
+    physics::PhysicsWorlds pw(w, 1);
+    for (int k = 0; k < 1500; ++k) pw.step(0);
+    std::vector<comp::JointState> j(static_cast<size_t>(pw.num_joints()));
+    pw.read_joints(0, j.data());
+    CHECK(j[0].q == doctest::Approx(meets ? 0.45f : 1.0f).epsilon(0.03));
+  }
+}
+
 TEST_CASE("worlds stepped from 1 or 2 threads end in the same state") {
   physics::WorldSpec spec = falling_box_world();
   auto run = [&](int threads) {

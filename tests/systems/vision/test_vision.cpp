@@ -433,3 +433,48 @@ TEST_CASE("vision: per-env cameras, and counts without stored images") {
     CHECK(lean.pixel_count(0, obj) == vis.pixel_count(0, obj));
   CHECK(lean.bytes_per_env() < vis.bytes_per_env());
 }
+
+TEST_CASE("vision: tracked_pixels_only gives the tracked objects' counts and centroids exactly") {
+  TestScene scene(1);
+  // Cameras: the default view, one close by and askew, one among the objects (shapes reaching
+  // behind it: the whole image is cast), one looking away from everything.
+  std::vector<Camera> cams(4, test_config(64, 48).camera);
+  cams[1].position = {-2.5f, -0.5f, 0.8f};
+  cams[1].target = {0.2f, -0.3f, -0.2f};
+  cams[2].position = {0, -0.8f, 0.5f};  // between the ball and the cube, looking along -y
+  cams[2].target = {0, -3, 0.5f};
+  cams[3].target = {-8, 0, 0};
+  for (int packet : {16, 1}) {
+    for (size_t c = 0; c < cams.size(); ++c) {
+      CAPTURE(packet);
+      CAPTURE(c);
+      VisionConfig cfg = test_config(64, 48);
+      cfg.camera = cams[c];
+      cfg.packet = packet;
+      cfg.store_images = false;
+      cfg.tracked = {"ball", "cube", "inside", "can"};
+      VisionSystem whole(scene, 1, cfg);
+      cfg.tracked_pixels_only = true;
+      VisionSystem part(scene, 1, cfg);
+      auto r1 = streams(1), r2 = streams(1);
+      whole.update(0, 1, r1);
+      part.update(0, 1, r2);
+      CHECK(part.rays_cast() <= whole.rays_cast());
+      if (c == 0 || c == 1) CHECK(part.rays_cast() < whole.rays_cast());
+      if (c == 2) CHECK(part.rays_cast() == whole.rays_cast());  // a tracked shape behind it
+      if (c == 3) CHECK(part.rays_cast() == 0);
+      for (uint16_t obj : whole.tracked()) {
+        CAPTURE(obj);
+        CHECK(part.pixel_count(0, obj) == whole.pixel_count(0, obj));
+        CHECK(part.visible(0, obj) == whole.visible(0, obj));
+        const Eigen::Vector3f a = part.surface_centroid(0, obj), b = whole.surface_centroid(0, obj);
+        for (int k = 0; k < 3; ++k) CHECK(((std::isnan(a[k]) && std::isnan(b[k])) || a[k] == b[k]));
+      }
+      if (c != 2) CHECK(part.pixel_count(0, kWall) == 0);  // untracked: no partial count
+    }
+  }
+  VisionConfig cfg = test_config();
+  cfg.tracked_pixels_only = true;  // with stored images: refused
+  CHECK_THROWS_WITH_AS(VisionSystem(scene, 1, cfg), doctest::Contains("store_images"),
+                       ige::UsageError);
+}

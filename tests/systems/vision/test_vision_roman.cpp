@@ -8,6 +8,7 @@
 
 #include "engine/executor.hpp"
 #include "engine/rng.hpp"
+#include "scenes/registry.hpp"
 #include "scenes/roman/roman_env.hpp"
 #include "systems/vision/vision.hpp"
 #include "tests/common/helpers.hpp"
@@ -70,4 +71,42 @@ TEST_CASE("vision on the ROMAN lab: visibility matches the scene's ground truth 
         for (int e = 0; e < envs; ++e) CHECK(vis.pixel_count(e, vis.object_id(hidden)) == 0);
     }
   }
+}
+
+TEST_CASE("vision on the ROMAN lab: tracked_pixels_only sees what the whole image sees") {
+  // Along oracle episodes of case 7 (the arm moving across the scene), after every decision.
+  const int envs = 2;
+  ige::Executor exec(1);
+  ige::roman::Config cfg;
+  cfg.arm = ige::roman::ArmMode::kKinematic;
+  ige::roman::RomanEnv env(cfg, envs, exec);
+  env.reset(3);
+  ige::vision::VisionConfig vc;
+  vc.store_images = false;
+  for (int k = 0; k < ige::comp::kNumPerceived; ++k)
+    vc.tracked.emplace_back(ige::roman::perceived_name(k));
+  ige::vision::VisionSystem whole(*env.geometry(), envs, vc);
+  vc.tracked_pixels_only = true;
+  ige::vision::VisionSystem part(*env.geometry(), envs, vc);
+  const auto& info = ige::scene_info("roman");
+  std::vector<int32_t> actions(envs);
+  for (int t = 0; t < 12; ++t) {
+    std::vector<ige::Pcg32> r1, r2;
+    for (int e = 0; e < envs; ++e) {
+      r1.push_back(ige::Pcg32::from(5, static_cast<uint64_t>(e)));
+      r2.push_back(ige::Pcg32::from(5, static_cast<uint64_t>(e)));
+    }
+    whole.update(0, envs, r1);
+    part.update(0, envs, r2);
+    for (int e = 0; e < envs; ++e)
+      for (uint16_t obj : whole.tracked()) {
+        CAPTURE(t);
+        CAPTURE(e);
+        CAPTURE(obj);
+        CHECK(part.pixel_count(e, obj) == whole.pixel_count(e, obj));
+      }
+    for (int e = 0; e < envs; ++e) actions[static_cast<size_t>(e)] = info.oracle(env, e);
+    env.step(actions);
+  }
+  CHECK(part.rays_cast() < whole.rays_cast() / 2);
 }
