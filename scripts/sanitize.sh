@@ -14,7 +14,8 @@ for kind in "${KINDS[@]}"; do
     *) echo "sanitize.sh: '$kind' is not a sanitizer; use address or thread" >&2; exit 2 ;;
   esac
   echo "== $kind: building $dir"
-  IGE_BUILD_DIR=$dir IGE_BUILD_TYPE=RelWithDebInfo bash scripts/build.sh -DIGE_SANITIZE="$kind"
+  IGE_BUILD_DIR=$dir IGE_BUILD_TYPE=RelWithDebInfo bash scripts/build.sh -DIGE_SANITIZE="$kind" \
+    -DIGE_TEST_TIMEOUT_SCALE="${IGE_TEST_TIMEOUT_SCALE:-6}"
   echo "== $kind: testing"
   LSAN_OPTIONS=suppressions=$PWD/tests/lsan.supp TSAN_OPTIONS=suppressions=$PWD/tests/tsan.supp \
     ASAN_OPTIONS=${ASAN_OPTIONS:-detect_stack_use_after_return=0} \

@@ -1,3 +1,8 @@
+# Test time limits, scaled for slow builds (the sanitizers: scripts/sanitize.sh passes 6).
+set(IGE_TEST_TIMEOUT_SCALE 1 CACHE STRING "multiplier of every test's time limit")
+math(EXPR IGE_TIMEOUT_300 "300 * ${IGE_TEST_TIMEOUT_SCALE}")
+math(EXPR IGE_TIMEOUT_600 "600 * ${IGE_TEST_TIMEOUT_SCALE}")
+
 # One doctest binary per layer, mirroring the tree; helpers in common/.
 find_package(doctest REQUIRED)
 add_library(ige_test_main STATIC common/doctest_main.cpp)
@@ -16,7 +21,7 @@ function(ige_add_test_binary name folder)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
   ige_setup_target(${name})
   add_test(NAME ${name} COMMAND ${name} WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
-  set_tests_properties(${name} PROPERTIES TIMEOUT 300 ENVIRONMENT "IGE_BINARY_DIR=${CMAKE_BINARY_DIR}")
+  set_tests_properties(${name} PROPERTIES TIMEOUT ${IGE_TIMEOUT_300} ENVIRONMENT "IGE_BINARY_DIR=${CMAKE_BINARY_DIR}")
 endfunction()
 
 ige_add_test_binary(test_engine engine ige_engine)
@@ -39,7 +44,7 @@ if(IGE_PYTHON3)
     get_filename_component(tname ${t} NAME_WE)
     add_test(NAME apps_${tname} COMMAND ${IGE_PYTHON3} ${t} $<TARGET_FILE:ige>
              WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
-    set_tests_properties(apps_${tname} PROPERTIES TIMEOUT 600)
+    set_tests_properties(apps_${tname} PROPERTIES TIMEOUT ${IGE_TIMEOUT_600})
   endforeach()
 endif()
 
@@ -49,7 +54,7 @@ if(IGE_PYTHON3 AND TARGET _ige)
            COMMAND ${IGE_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_module.py
                    ${CMAKE_BINARY_DIR}/python $<TARGET_FILE:ige>
            WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
-  set_tests_properties(python_test_module PROPERTIES TIMEOUT 600)
+  set_tests_properties(python_test_module PROPERTIES TIMEOUT ${IGE_TIMEOUT_600})
 endif()
 
 # Fuzz targets (tests/fuzz/fuzz_*.cpp): the normal suite replays each one's corpus and the crashes
@@ -76,7 +81,7 @@ foreach(t reply config urdf checkpoint resume)
   set_target_properties(fuzz_replay_${t} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
   ige_setup_target(fuzz_replay_${t})
   add_test(NAME fuzz_${t} COMMAND fuzz_replay_${t} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus/${t})
-  set_tests_properties(fuzz_${t} PROPERTIES TIMEOUT 300)
+  set_tests_properties(fuzz_${t} PROPERTIES TIMEOUT ${IGE_TIMEOUT_300})
   if(IGE_FUZZ)
     add_executable(fuzz_${t} fuzz/fuzz_${t}.cpp)
     target_link_libraries(fuzz_${t} PRIVATE ${fuzz_libs_${t}})
