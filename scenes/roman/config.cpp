@@ -59,8 +59,8 @@ Config parse_config(const SceneArgs& args) {
   if (per != "camera" && per != "truth")
     throw UsageError("--perception: '" + per + "' is not a back end; allowed: camera, truth");
   c.use_vision = per == "camera";
-  const std::string px = arg_string(args, "camera-px", "");
-  if (!px.empty()) {
+  if (args.count("camera-px")) {
+    const std::string& px = args.at("camera-px");
     int w = 0, h = 0;
     char tail = 0;
     if (std::sscanf(px.c_str(), "%dx%d%c", &w, &h, &tail) != 2 || w < 8 || h < 6 || w > 1920 ||

@@ -54,7 +54,7 @@ class Perceiver {
   /// `geometry` (for the camera) must outlive the perceiver. `sigma_cm`: the skills' noise;
   /// `width` x `height`: the camera's image (visible from camera_min_pixels of an object's).
   Perceiver(const LabIds& ids, const SceneGeometry& geometry, int num_envs, Backend backend,
-            double sigma_cm, int width = 160, int height = 120);
+            double sigma_cm, int width, int height);
   ~Perceiver();
   Perceiver(const Perceiver&) = delete;
   Perceiver& operator=(const Perceiver&) = delete;

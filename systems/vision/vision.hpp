@@ -79,7 +79,8 @@ struct VisionConfig {
   /// rtcIntersect4) or 1 (rtcIntersect1 per pixel). 16 measured fastest on AVX-512 (bench README).
   int packet = 16;
   /// Cast only the pixels that can show a tracked object: those inside the image rectangle of
-  /// some tracked shape's bounding sphere (the whole image when one reaches behind the camera).
+  /// some tracked shape's bounding sphere (the whole image when one straddles the camera's plane;
+  /// none for a shape wholly behind it).
   /// The tracked objects' pixel counts, visibility and surface centroids are exactly those of the
   /// whole image; every other object's pixel count is 0. Needs store_images off.
   bool tracked_pixels_only = false;
