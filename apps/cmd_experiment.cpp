@@ -101,6 +101,18 @@ std::vector<std::string> split(const std::string& s, const std::string& flag) {
   return out;
 }
 
+// Whether `revision` (a run's, "" when it predates revisions) is `since` or later; no `since`:
+// never.
+bool revision_at_least(const std::string& revision, const std::string& since) {
+  auto number = [](const std::string& v) {
+    if (v.empty() || v.size() > 9 || v.find_first_not_of("0123456789") != std::string::npos)
+      return -1L;
+    return std::stol(v);
+  };
+  const long n = number(revision), s = number(since);
+  return s >= 0 && n >= s;
+}
+
 // The run in `dir` was started with exactly this config (scene, its flags, policy, training).
 bool same_run(const fs::path& dir, const RunOptions& r) {
   std::ifstream cf(dir / "config.json");
@@ -119,11 +131,24 @@ bool same_run(const fs::path& dir, const RunOptions& r) {
   want = train::without_unread_keys(want);
   // Nor is how often it wrote its resume file.
   for (const char* k : {"threads", "checkpoint_every"}) had.erase(k), want.erase(k);
-  // A run of an earlier revision of the scene's model computed other numbers: train it again.
-  return c.value("scene", "") == r.scene &&
-         c.value("scene_revision", "") == scene_info(r.scene).revision &&
-         c.value("scene_args", nlohmann::json()) == r.args &&
-         c.value("policy", "") == (r.policy.empty() ? "ppo" : r.policy) && had == want;
+  // A run of an earlier revision of the scene's model computed other numbers: train it again,
+  // unless the scene says that revision differs only in defaults and the run's flags with its
+  // defaults written out are the ones asked for.
+  if (c.value("scene", "") != r.scene) return false;
+  const SceneInfo& info = scene_info(r.scene);
+  const std::string revision = c.value("scene_revision", "");
+  SceneArgs args;
+  try {
+    args = c.value("scene_args", nlohmann::json::object()).get<SceneArgs>();
+  } catch (const nlohmann::json::exception&) {
+    return false;
+  }
+  if (revision != info.revision) {
+    if (!revision_at_least(revision, info.exact_since)) return false;
+    if (info.args_of_revision) args = info.args_of_revision(revision, std::move(args));
+  }
+  return args == r.args && c.value("policy", "") == (r.policy.empty() ? "ppo" : r.policy) &&
+         had == want;
 }
 
 void run(ExperimentOptions& o) {

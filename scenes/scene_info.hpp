@@ -52,6 +52,11 @@ struct SceneInfo {
   /// compute with the defaults it was trained with, where a later revision changed only a default:
   /// `args` (the run's own flags) with those defaults written out. Null: the flags as they are.
   std::function<SceneArgs(const std::string& revision, SceneArgs args)> args_of_revision;
+  /// The oldest revision (a number) whose runs compute exactly what this one computes once
+  /// `args_of_revision` has written out their defaults: the later revisions changed only
+  /// defaults. `ige experiment` keeps such a run when those flags are the ones asked for.
+  /// Empty: only runs of `revision` itself are kept.
+  std::string exact_since;
 
   bool has_flag(const std::string& flag) const {
     for (const auto& f : flags)

@@ -348,6 +348,10 @@ const SceneInfo& scene_info() {
     // 3: the fast model's physics at 400 Hz (17 December 2026).
     // 4: the fast model's furniture links meet no static body (17 December 2026).
     i.revision = "4";
+    // Revision 3 is revision 4 with --static-contacts true (the camera culling is exact): a 4,096-
+    // decision `ige train` of ige, case 7, gave the same metrics.csv and policy.json bytes at
+    // both (17 December 2026). Revision 2 differs in more than defaults.
+    i.exact_since = "3";
     // Runs of an earlier revision are evaluated in the fast model they were trained in unless the
     // flags say otherwise: before 3 at 1000 Hz, before 4 with the furniture's table contacts.
     i.args_of_revision = [](const std::string& revision, SceneArgs args) {

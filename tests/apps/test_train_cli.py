@@ -270,6 +270,20 @@ def test_experiment_and_bench(tmp):
     p = ige(*rargs)
     assert "finished before, kept" not in p.stderr, p.stderr
     assert json.load(open(cfg_path))["scene_revision"] == revision
+    # A run of revision 3 is revision 4 with --static-contacts true: kept when that is asked
+    # for, trained again under the default (false); revision 2 differs in more than defaults.
+    for old, extra, kept in (("3", [], False), ("3", ["--static-contacts", "true"], True),
+                             ("2", ["--static-contacts", "true", "--physics-hz", "1000"], False)):
+        p = ige(*(rargs + extra))  # a run of today's revision with these flags
+        cfg = json.load(open(cfg_path))
+        cfg["scene_revision"] = old
+        cfg["scene_args"].pop("static-contacts", None)
+        cfg["scene_args"].pop("physics-hz", None)
+        json.dump(cfg, open(cfg_path, "w"))
+        p = ige(*(rargs + extra))
+        assert ("finished before, kept" in p.stderr) == kept, (old, extra, p.stderr)
+        assert json.load(open(cfg_path))["scene_revision"] == (old if kept else revision)
+    ige(*rargs)  # back to a run of the default flags
     # A run evaluates with the defaults of its own revision: the fast model's physics rate was
     # 1000 Hz before revision 3 (400 Hz since), its furniture met the table before revision 4; a
     # flag given still wins.
