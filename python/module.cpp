@@ -53,6 +53,8 @@ class VecEnvHandle {
     py::gil_scoped_release release;
     env_->reset_each(seeds);
     std::fill(ret_.begin(), ret_.end(), 0.0);
+    std::fill(success_.begin(), success_.end(), uint8_t{0});
+    had_ended_ = false;
   }
 
   void reset_next(int env) {
@@ -75,30 +77,38 @@ class VecEnvHandle {
     if (!a) throw py::type_error("step: actions must be an integer array");
     const int64_t* p = a.data();
     const int64_t limit = env_->action_space().n;
+    // Checked and narrowed in one branch-free pass (it vectorises); the message after it.
+    uint64_t bad = 0;
     for (size_t i = 0; i < n; ++i) {
-      if (p[i] < 0 || p[i] >= limit)
-        throw UsageError("step: action " + std::to_string(p[i]) + " of env " + std::to_string(i) +
-                         " is outside Discrete(" + std::to_string(limit) + ")");
+      bad |= static_cast<uint64_t>(static_cast<uint64_t>(p[i]) >= static_cast<uint64_t>(limit));
       actions_[i] = static_cast<int32_t>(p[i]);
     }
+    if (bad)
+      for (size_t i = 0; i < n; ++i)
+        if (p[i] < 0 || p[i] >= limit)
+          throw UsageError("step: action " + std::to_string(p[i]) + " of env " + std::to_string(i) +
+                           " is outside Discrete(" + std::to_string(limit) + ")");
     py::gil_scoped_release release;
     env_->step(actions_);
-    // Episode returns, kept here so the Python side does no per-step work over the batch.
+    // Episode returns, kept here so the Python side does no per-step work over the batch: one
+    // branch-free pass over every env, a second only over the step's ended episodes.
     const auto r = env_->rewards();
     const auto te = env_->terminated();
     const auto tr = env_->truncated();
     int ended = 0;
     for (size_t i = 0; i < n; ++i) {
       ret_[i] += r[i];
-      if (te[i] | tr[i]) {
-        last_ret_[i] = ret_[i];
-        ret_[i] = 0;
-        success_[i] = env_->is_success(static_cast<int>(i), last_ret_[i]) ? 1 : 0;
-        ++ended;
-      } else {
-        success_[i] = 0;
-      }
+      ended += te[i] | tr[i];
     }
+    if (had_ended_) std::fill(success_.begin(), success_.end(), uint8_t{0});
+    had_ended_ = ended > 0;
+    if (ended)
+      for (size_t i = 0; i < n; ++i)
+        if (te[i] | tr[i]) {
+          last_ret_[i] = ret_[i];
+          ret_[i] = 0;
+          success_[i] = env_->is_success(static_cast<int>(i), last_ret_[i]) ? 1 : 0;
+        }
     return ended;
   }
 
@@ -147,6 +157,7 @@ class VecEnvHandle {
   std::unique_ptr<VecEnv> env_;
   std::vector<int32_t> actions_;
   std::vector<double> ret_, last_ret_;
+  bool had_ended_ = false;  // success_ may hold a nonzero entry from the last step
 #ifdef IGE_PY_RENDER
   std::unique_ptr<render::Renderer> renderer_;
   std::vector<ShapeInstance> shapes_;

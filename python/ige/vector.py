@@ -8,6 +8,12 @@ Gymnasium 0.29's SyncVectorEnv does: the returned observation is the new episode
 and `info` then has `final_observation` and `final_info` (object arrays, the finished envs'
 last observation and {"is_success": bool}) with their `_final_observation` / `_final_info`
 masks. reset(seed=s) seeds env i with s + i, like SyncVectorEnv over single envs.
+
+Unlike SyncVectorEnv's fresh objects, a `final_observation` entry is a read-only view of env i's
+row in a buffer of this env's own, overwritten when env i's next episode ends (copy what you
+keep), and a `final_info` entry is one of two shared read-only dicts (dict(d) for a mutable
+copy): so the info of thousands of episodes ending at once costs a few array operations, not a
+Python object per episode.
 """
 import secrets
 
@@ -23,6 +29,23 @@ try:
 except ImportError:
     _gym = None
     _Base = object
+
+
+class _FinalInfo(dict):
+    """A `final_info` entry: read-only, since one object serves every env with the same value."""
+    __slots__ = ()
+
+    def _read_only(self, *args, **kwargs):
+        raise TypeError("final_info entries are shared and read-only; take dict(entry) to change one")
+
+    __setitem__ = __delitem__ = update = pop = popitem = clear = setdefault = _read_only
+    __ior__ = _read_only
+
+    def __reduce__(self):  # copy / pickle as the plain dict it holds
+        return (dict, (dict(self),))
+
+
+_INFO = {False: _FinalInfo(is_success=False), True: _FinalInfo(is_success=True)}
 
 
 class IgeVectorEnv(_Base):
@@ -53,6 +76,17 @@ class IgeVectorEnv(_Base):
         self._trunc = self._h.truncated()
         self._success = self._h.successes()
         self._final_info = bool(final_info)
+        # final_* entries: one row view per env of our own copy of the final rows, made once; the
+        # two shared info dicts.
+        self._final_copy = np.zeros(self._final_obs.shape, dtype=self._final_obs.dtype)
+        self._final_rows = np.empty(num_envs, dtype=object)
+        for i in range(num_envs):
+            row = self._final_copy[i]
+            row.flags.writeable = False
+            self._final_rows[i] = row
+        self._row_shape = (num_envs,) + (1,) * (self._final_obs.ndim - 1)
+        self._info_false = np.full(num_envs, _INFO[False], dtype=object)
+        self._info_true = np.full(num_envs, _INFO[True], dtype=object)
 
     # Gymnasium 0.29's VectorEnv API ------------------------------------------------------------
     def reset(self, *, seed=None, options=None):
@@ -101,15 +135,12 @@ class IgeVectorEnv(_Base):
         actions, self._actions = self._actions, None
         info = {}
         if self._h.step(actions) and self._final_info:
-            # Episodes ended: Gymnasium 0.29's final_* entries (one copy of the final rows).
+            # Episodes ended: Gymnasium 0.29's final_* entries, from whole-array operations.
             done = self._term | self._trunc
-            idx = np.flatnonzero(done)
-            final_obs = np.full(self.num_envs, None, dtype=object)
-            rows = self._final_obs[idx]  # fancy indexing copies the rows, once
-            for j, i in enumerate(idx.tolist()):
-                final_obs[i] = rows[j]
-            final_info = np.full(self.num_envs, None, dtype=object)
-            final_info[idx] = [{"is_success": s} for s in self._success[idx].tolist()]
+            np.copyto(self._final_copy, self._final_obs, where=done.reshape(self._row_shape))
+            final_obs = np.where(done, self._final_rows, None)
+            final_info = np.where(done, np.where(self._success, self._info_true, self._info_false),
+                                  None)
             info = {"final_observation": final_obs, "_final_observation": done,
                     "final_info": final_info, "_final_info": done.copy()}
         return self._obs, self._rew, self._term, self._trunc, info

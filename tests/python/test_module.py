@@ -5,8 +5,10 @@ Gymnasium's SyncVectorEnv over single envs, an unmodified Gymnasium script, and 
 Usage: test_module.py BUILD_PYTHON_DIR IGE_BINARY. Gymnasium comes from ../shared/vendor when it
 is not installed (tests only: the module itself works without it).
 """
+import copy
 import json
 import os
+import pickle
 import subprocess
 import sys
 import warnings
@@ -41,6 +43,19 @@ def check(cond, msg):
     if not cond:
         failures.append(msg)
         print("FAIL:", msg)
+
+
+def raises(exc, fn, *words):
+    try:
+        fn()
+    except exc as e:
+        for w in words:
+            check(w in str(e), f"{exc.__name__} names {w!r}: {e}")
+        return
+    except Exception as e:  # noqa: BLE001
+        check(False, f"expected {exc.__name__}, got {type(e).__name__}: {e}")
+        return
+    check(False, f"expected {exc.__name__}, nothing raised")
 
 
 def run_py(code, with_gym):
@@ -168,6 +183,44 @@ for env_id, kw, steps in (("ige:DeepSeaBsuite-v0", {"size": 6}, 60),
     check(ends >= 2, f"{env_id}: episodes ended within the test ({ends})")
     ref.close()
 
+# The final_* entries: an env's row stays as it was until its next episode ends; None where no
+# episode ended; the info dicts are shared, read-only, and copy / pickle as plain dicts.
+vb = ige.vector.make("ige:DeepSeaBsuite-v0", num_envs=4, size=6)
+vb.reset(seed=3)
+kept, held, infos, nones = {}, 0, 0, 0
+rng = np.random.default_rng(5)
+for t in range(80):
+    if t in (2, 5):  # DeepSea's episodes all last N steps: restart envs 0 and 1 out of step
+        vb._h.reset_next(t // 5)
+    _, _, te, tr, info = vb.step(rng.integers(2, size=4))
+    for i, (entry, saved) in list(kept.items()):
+        if te[i] or tr[i]:
+            del kept[i]  # overwritten now, as documented
+        else:
+            held += 1
+            check(np.array_equal(entry, saved), f"final_observation of env {i} changed at step {t}")
+    if "final_observation" not in info:
+        continue
+    for i in range(4):
+        if info["_final_observation"][i]:
+            e = info["final_observation"][i]
+            check(not e.flags.writeable, "final_observation entries are read-only")
+            kept[i] = (e, e.copy())
+        else:
+            nones += 1
+            check(info["final_observation"][i] is None and info["final_info"][i] is None,
+                  f"step {t}: entries of env {i}, whose episode did not end")
+    d = info["final_info"][np.flatnonzero(info["_final_info"])[0]]
+    raises(TypeError, lambda: d.__setitem__("x", 1), "read-only")
+    raises(TypeError, lambda: d.update(x=1), "read-only")
+    check(copy.deepcopy(d) == d and type(copy.deepcopy(d)) is dict and
+          pickle.loads(pickle.dumps(d)) == d, "final_info entries copy as plain dicts")
+    m = dict(d)
+    m["x"] = 1
+    infos += 1
+check(held >= 10 and infos >= 15 and nones >= 10,
+      f"final_* entries checked: {held} held, {infos} infos, {nones} None")
+
 # final_info=False: no final_* entries; the same rows through the views.
 full = ige.vector.make("ige:DeepSea-v0", num_envs=5, size=4)
 lean = ige.vector.make("ige:DeepSea-v0", num_envs=5, size=4, final_info=False)
@@ -196,19 +249,6 @@ if gym:
           f"gym_script: {p.returncode} {p.stdout} {p.stderr[-500:]}")
 
 # 7. Bad input: ValueError / TypeError naming the key, nothing crashes.
-def raises(exc, fn, *words):
-    try:
-        fn()
-    except exc as e:
-        for w in words:
-            check(w in str(e), f"{exc.__name__} names {w!r}: {e}")
-        return
-    except Exception as e:  # noqa: BLE001
-        check(False, f"expected {exc.__name__}, got {type(e).__name__}: {e}")
-        return
-    check(False, f"expected {exc.__name__}, nothing raised")
-
-
 raises(ValueError, lambda: ige.vector.make("ige:DeepSea-v0", sise=8), "sise", "size")
 raises(ValueError, lambda: ige.vector.make("ige:DeepSea-v0", size=0), "--size")
 raises(ValueError, lambda: ige.vector.make("ige:Nope-v0"), "Nope", "ige:DeepSea-v0")
