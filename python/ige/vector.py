@@ -177,9 +177,8 @@ class IgeVectorEnv(_Base):
 def make(env_id, num_envs=1, threads=1, seed=None, final_info=True, **kwargs):
     """`num_envs` instances of `env_id` (e.g. "ige:DeepSea-v0") on `threads` threads; keyword
     arguments are the scene's flags (`size=64`, `case=7`, `noise_cm=0.5` ...). `seed` seeds the
-    first seedless reset. `final_info=False`: no final_* entries in `info` (the Python objects
-    Gymnasium's format makes per ended episode cost more than the step itself when thousands of
-    episodes end at once); read the finished envs' rows from `final_observations` and
-    `successes` (views, valid where terminated | truncated) instead."""
+    first seedless reset. `final_info=False`: no final_* entries in `info`; read the finished
+    envs' rows from `final_observations` and `successes` (views, valid where terminated |
+    truncated) instead."""
     return IgeVectorEnv(env_id, num_envs=num_envs, threads=threads, seed=seed,
                         final_info=final_info, **kwargs)
