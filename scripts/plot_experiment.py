@@ -2,8 +2,10 @@
 """Figures of `ige experiment` from the CSVs it wrote into DIR.
 
 DIR/returns.png: normalised evaluation return against env steps, mean and std shading over
-seeds (greedy policy; dashed: the sampling policy's mean, where the runs evaluated it), one panel per DeepSea size (the `size` column; for ROMAN it holds the task case, e.g.
-"case7"), one line per method (and lambda when several).
+seeds (greedy policy; dashed: the sampling policy's mean, where the runs evaluated it; dotted:
+an untrained policy's one evaluation), one panel per DeepSea size (the `size` column; for ROMAN
+it holds the task case, e.g. "case7"), one colour per method (and lambda when several), the
+legend beside the last panel.
 DIR/lambda_sensitivity.png (when DIR/final.csv holds more than one lambda): final normalised
 return against lambda per method and size.
 """
@@ -37,7 +39,12 @@ def main(out):
     finals = read(os.path.join(out, "final.csv"))
     sizes = sorted({r["size"] for r in curves} | {r["size"] for r in finals}, key=panel_key)
     lambdas = sorted({float(r["lambda"]) for r in finals})
-    fig, axes = plt.subplots(1, len(sizes), figsize=(5 * len(sizes), 4), squeeze=False)
+    # One colour per method (and lambda) across panels, distinct for up to 20.
+    labels = sorted({r["method"] + (f" (lambda {float(r['lambda']):g})" if len(lambdas) > 1 else "")
+                     for r in curves})
+    cmap = plt.get_cmap("tab10" if len(labels) <= 10 else "tab20")
+    colour = {label: cmap(i % cmap.N) for i, label in enumerate(labels)}
+    fig, axes = plt.subplots(1, len(sizes), figsize=(5 * len(sizes) + 2.6, 4), squeeze=False)
     for ax, size in zip(axes[0], sizes):
         groups = defaultdict(lambda: defaultdict(dict))
         sampled = defaultdict(lambda: defaultdict(dict))  # the sampling policy's, when evaluated
@@ -50,28 +57,39 @@ def main(out):
                 sampled[label][int(r["seed"])][int(r["env_steps"])] = float(r["eval_return_sample"])
         for label, seeds in sorted(groups.items()):
             steps = sorted({s for run in seeds.values() for s in run})
+            c = colour[label]
             if len(steps) == 1:  # an untrained policy: one evaluation, drawn flat
                 vals = np.array([run[steps[0]] for run in seeds.values()])
-                ax.axhline(vals.mean(), linestyle="--", label=f"{label} ({len(vals)} seeds)")
+                ax.axhline(vals.mean(), linestyle=":", linewidth=2, color=c,
+                           label=f"{label} ({len(vals)} seeds, no training)")
                 continue
             # Seeds share the evaluation steps when their configs match; else the common ones.
             common = [s for s in steps if all(s in run for run in seeds.values())]
             y = np.array([[run[s] for s in common] for run in seeds.values()])
             x = np.array(common)
             m, sd = y.mean(axis=0), y.std(axis=0)
-            line, = ax.plot(x, m, label=f"{label} ({len(seeds)} seeds)")
-            ax.fill_between(x, m - sd, m + sd, alpha=0.2)
+            ax.plot(x, m, color=c, marker="o", markersize=3, label=f"{label} ({len(seeds)} seeds)")
+            ax.fill_between(x, m - sd, m + sd, color=c, alpha=0.12, linewidth=0)
             ss = sampled.get(label, {})
             if ss and all(s in ss.get(k, {}) for k in seeds for s in common):
                 ys = np.array([[ss[k][s] for s in common] for k in seeds])
-                ax.plot(x, ys.mean(axis=0), linestyle="--", color=line.get_color(),
-                        label=f"{label}, sampled")
+                ax.plot(x, ys.mean(axis=0), linestyle="--", color=c)
         ax.set_title(title(size))
         ax.set_xlabel("env steps")
         ax.set_ylabel("normalised eval return")
         ax.set_ylim(-0.05, 1.05)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+    handles, names = axes[0][-1].get_legend_handles_labels()
+    for ax in axes[0][:-1]:  # methods only some panels have
+        for h, n in zip(*ax.get_legend_handles_labels()):
+            if n not in names:
+                handles.append(h)
+                names.append(n)
+    handles.append(plt.Line2D([], [], color="grey", linestyle="--"))
+    names.append("dashed: the sampling policy")
+    handles.append(plt.Rectangle((0, 0), 1, 1, color="grey", alpha=0.12))
+    names.append("band: +- std over seeds")
+    axes[0][-1].legend(handles, names, fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0))
     fig.tight_layout()
     fig.savefig(os.path.join(out, "returns.png"), dpi=120)
     print(os.path.join(out, "returns.png"))
