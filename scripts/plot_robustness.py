@@ -54,7 +54,14 @@ def main(out):
         ax.set_xlabel("task case (horizon)")
         if k % cols == 0:
             ax.set_ylabel("gating noise (cm)")
-        ax.set_title(f"{os.path.basename(model.rstrip('/')) or model}\n({info})", fontsize=9)
+        # The model (method, seed, episodes) first; then the run folder's last parts, which for an
+        # `ige experiment` run (METHOD/lambdaL/seedS) repeat the method, so shown only otherwise.
+        parts = [q for q in model.rstrip("/").split("/") if q]
+        short = "/".join(parts[-3:]) if parts and parts[-1].startswith("seed") else (
+            parts[-1] if parts else model)
+        method = info.split(",")[0]
+        sub = "" if short == method or short.split("/")[0] == method else f"\n{short}"
+        ax.set_title(f"{info}{sub}", fontsize=9)
     for k in range(len(models), nrows * cols):
         axes[k // cols][k % cols].axis("off")
     fig.colorbar(image, ax=axes.ravel().tolist(), shrink=0.8, label="success rate")
