@@ -4,15 +4,17 @@ Steps `ige.vector.make("ige:DeepSea-v0", ...)` with pre-drawn random numpy actio
 Gymnasium VectorEnv step with its final_* info, the same with `final_info=False`, and the raw
 handle without the Gymnasium layer), then runs
 `ige bench deepsea` on the same env, envs and threads, and prints one JSON row with
-`ratio` = Python env-steps/s / C++ env-steps/s. Target: ratio >= 0.5 at --size 64 --envs 4096
+`ratio` = Python env-steps/s / C++ env-steps/s (the median over --rounds rounds, each
+measuring both sides in turn). Target: ratio >= 0.5 at --size 64 --envs 4096
 --threads 2.
 
 Usage: /usr/bin/python3 bench/python_bench.py [--ige build/ige] [--pydir build/python]
-       [--size 64] [--envs 4096] [--threads 2] [--seconds 3]
+       [--size 64] [--envs 4096] [--threads 2] [--seconds 3] [--rounds 3]
 """
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import time
@@ -24,7 +26,8 @@ ap.add_argument("--size", type=int, default=64)
 ap.add_argument("--envs", type=int, default=4096)
 ap.add_argument("--threads", type=int, default=2)
 ap.add_argument("--seconds", type=float, default=3.0, help="time per Python measurement")
-ap.add_argument("--repeats", type=int, default=3, help="best of")
+ap.add_argument("--repeats", type=int, default=3, help="best of, per Python measurement")
+ap.add_argument("--rounds", type=int, default=3, help="rounds of Python and C++ measurements")
 a = ap.parse_args()
 sys.path.insert(0, os.path.abspath(a.pydir))
 import numpy as np  # noqa: E402
@@ -54,18 +57,34 @@ def measure(step, env=v):
     return best
 
 
-py_sps = measure(v.step)
-lean_sps = measure(v_lean.step, v_lean)
-raw_sps = measure(v._h.step)
-cpp = json.loads(subprocess.run(
-    [a.ige, "bench", "deepsea", "--variant", "paper", "--size", str(a.size), "--envs", str(a.envs),
-     "--threads", str(a.threads), "--json"], capture_output=True, text=True,
-    check=True).stdout.splitlines()[-1])
-cpp_sps = cpp["env_steps_per_s"]
+def cpp_bench():
+    return json.loads(subprocess.run(
+        [a.ige, "bench", "deepsea", "--variant", "paper", "--size", str(a.size), "--envs",
+         str(a.envs), "--threads", str(a.threads), "--json"], capture_output=True, text=True,
+        check=True).stdout.splitlines()[-1])["env_steps_per_s"]
+
+
+# Rounds alternate the Python loops and the C++ bench, so a machine whose speed drifts (a shared
+# one) slows both sides alike; the row has each round's ratio and the median ones.
+rounds = []
+for _ in range(a.rounds):
+    py_sps = measure(v.step)
+    lean_sps = measure(v_lean.step, v_lean)
+    raw_sps = measure(v._h.step)
+    cpp_sps = cpp_bench()
+    rounds.append({"python": py_sps, "no_final_info": lean_sps, "raw": raw_sps, "cpp": cpp_sps,
+                   "ratio": py_sps / cpp_sps})
+
+
+def median(key):
+    return statistics.median(r[key] for r in rounds)
+
+
 print(json.dumps({
     "bench": "python", "env": "ige:DeepSea-v0", "size": a.size, "envs": a.envs,
-    "threads": a.threads, "python_steps_per_s": py_sps,
-    "python_no_final_info_steps_per_s": lean_sps, "python_raw_handle_steps_per_s": raw_sps,
-    "cpp_steps_per_s": cpp_sps, "ratio": py_sps / cpp_sps,
-    "no_final_info_ratio": lean_sps / cpp_sps, "raw_ratio": raw_sps / cpp_sps,
-    "target_ratio": 0.5}))
+    "threads": a.threads, "rounds": rounds, "python_steps_per_s": median("python"),
+    "python_no_final_info_steps_per_s": median("no_final_info"),
+    "python_raw_handle_steps_per_s": median("raw"), "cpp_steps_per_s": median("cpp"),
+    "ratio": median("ratio"),
+    "no_final_info_ratio": statistics.median(r["no_final_info"] / r["cpp"] for r in rounds),
+    "raw_ratio": statistics.median(r["raw"] / r["cpp"] for r in rounds), "target_ratio": 0.5}))
