@@ -144,7 +144,10 @@ bool same_run(const fs::path& dir, const RunOptions& r) {
     return false;
   }
   if (revision != info.revision) {
-    if (!revision_at_least(revision, info.exact_since)) return false;
+    // Not a later revision's run (a newer build's), nor one before exact_since.
+    if (!revision_at_least(revision, info.exact_since) ||
+        !revision_at_least(info.revision, revision))
+      return false;
     if (info.args_of_revision) args = info.args_of_revision(revision, std::move(args));
   }
   return args == r.args && c.value("policy", "") == (r.policy.empty() ? "ppo" : r.policy) &&

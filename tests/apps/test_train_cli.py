@@ -273,7 +273,8 @@ def test_experiment_and_bench(tmp):
     # A run of revision 3 is revision 4 with --static-contacts true: kept when that is asked
     # for, trained again under the default (false); revision 2 differs in more than defaults.
     for old, extra, kept in (("3", [], False), ("3", ["--static-contacts", "true"], True),
-                             ("2", ["--static-contacts", "true", "--physics-hz", "1000"], False)):
+                             ("2", ["--static-contacts", "true", "--physics-hz", "1000"], False),
+                             ("99", [], False)):  # a later revision's run: never kept
         p = ige(*(rargs + extra))  # a run of today's revision with these flags
         cfg = json.load(open(cfg_path))
         cfg["scene_revision"] = old
