@@ -8,9 +8,11 @@
 #include <pybind11/stl.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cstdint>
 #include <map>
 #include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -147,6 +149,30 @@ class VecEnvHandle {
 #endif
   }
 
+  /// The C++ side of bench/python_bench.py, in this process on this env: `steps` steps in a C++
+  /// loop over the rows of `batches` (int32, batches x num_envs, cycled), the GIL released and no
+  /// per-step work beyond VecEnv::step (what `ige bench deepsea` times). Returns the seconds.
+  /// The episode returns behind last_return are not kept meanwhile: reset before stepping again.
+  double cpp_loop(const py::array_t<int32_t, py::array::c_style>& batches, int steps) {
+    const size_t n = static_cast<size_t>(env_->num_envs());
+    if (batches.ndim() != 2 || static_cast<size_t>(batches.shape(1)) != n || batches.shape(0) < 1)
+      throw UsageError("cpp_loop: batches must be an int32 array of shape (k, " +
+                       std::to_string(n) + ")");
+    for (py::ssize_t i = 0; i < batches.size(); ++i)
+      if (batches.data()[i] < 0 || batches.data()[i] >= env_->action_space().n)
+        throw UsageError("cpp_loop: action " + std::to_string(batches.data()[i]) +
+                         " is outside Discrete(" + std::to_string(env_->action_space().n) + ")");
+    const int32_t* p = batches.data();
+    const size_t k = static_cast<size_t>(batches.shape(0));
+    py::gil_scoped_release release;
+    auto t0 = std::chrono::steady_clock::now();
+    for (int s = 0; s < steps; ++s)
+      env_->step(std::span<const int32_t>(p + (static_cast<size_t>(s) % k) * n, n));
+    auto t1 = std::chrono::steady_clock::now();
+    had_ended_ = true;  // the returns were not kept: the next step clears success_
+    return std::chrono::duration<double>(t1 - t0).count();
+  }
+
   /// The return of env's episode that ended last (in the last step, when it ended there).
   double last_return(int env) const {
     return last_ret_.at(static_cast<size_t>(env));
@@ -268,6 +294,9 @@ PYBIND11_MODULE(_ige, m) {
              const VecEnv& e = self.cast<VecEnvHandle&>().env();
              return view(self, e.truncated().data(), {e.num_envs()}, py::dtype("bool"));
            })
+      .def("cpp_loop", &VecEnvHandle::cpp_loop, py::arg("batches"), py::arg("steps"),
+           "Seconds for `steps` VecEnv steps in a C++ loop over batches' rows (the bench's C++ "
+           "side)")
       .def("last_return", &VecEnvHandle::last_return, py::arg("env"))
       .def("render", &VecEnvHandle::render, py::arg("env"), py::arg("width"), py::arg("height"),
            "Env's current state as an RGB frame (OSMesa), height x width x 3")

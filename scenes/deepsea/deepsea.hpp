@@ -42,10 +42,12 @@ struct Config {
   int max_episode_steps = 0;         ///< time limit (0: none; episodes end by themselves)
 };
 inline constexpr int kMaxSize = 4096;
-/// Smallest env range worth a task: a DeepSea step costs about a nanosecond per env, so below
-/// this a thread's share costs less than TBB's fork and join (measured: 1024 envs ran slower on
-/// 2 threads than on 1 with 64).
-inline constexpr int kGrain = 2048;
+/// Smallest env range worth a task. A DeepSea step costs about 1.6 ns per env over four systems,
+/// each its own fork and join, so a second thread pays only past about 10,000 envs (measured,
+/// `ige bench deepsea --variant paper --size 64`, 2-core EPYC, env-steps/s at 1 / 2 threads with
+/// a grain of 2048: 4,096 envs 6.3e8 / 4.9e8, 8,192 6.4e8 / 6.1e8, 12,288 6.5e8 / 7.2e8, 16,384
+/// 6.3e8 / 8.0e8). Ranges up to this run on the calling thread.
+inline constexpr int kGrain = 8192;
 
 /// Reads --variant, --size, --randomize-actions, --mapping-seed, --stochastic, --max-steps.
 Config parse_config(const SceneArgs& args);

@@ -240,6 +240,19 @@ for t in range(12):
                   f"final_info=False step {t}: views differ from the info of env {i}")
 check(seen >= 5, f"final_info=False: episodes ended ({seen})")
 
+# The bench's C++ side (cpp_loop): the same env stepped in C++ over the same actions reaches the
+# same state as stepping it from Python; a bad batch is a ValueError.
+pool = np.random.default_rng(9).integers(2, size=(5, 64)).astype(np.int32)
+a_env = ige.vector.make("ige:DeepSea-v0", num_envs=64, threads=2, size=8)
+b_env = ige.vector.make("ige:DeepSea-v0", num_envs=64, threads=2, size=8)
+a_env.reset(seed=11), b_env.reset(seed=11)
+check(a_env._h.cpp_loop(pool, 23) > 0, "cpp_loop: seconds")
+for s in range(23):
+    b_env._h.step(pool[s % 5])
+check(a_env._h.state_hash() == b_env._h.state_hash(), "cpp_loop: the state of 23 Python steps")
+raises(ValueError, lambda: a_env._h.cpp_loop(pool[:, :3], 1), "shape")
+raises(ValueError, lambda: a_env._h.cpp_loop(pool + 1, 1), "outside Discrete(2)")
+
 # 6. An unmodified Gymnasium script (it does not import ige).
 if gym:
     p = subprocess.run([sys.executable, os.path.join(ROOT, "tests", "python", "gym_script.py"),

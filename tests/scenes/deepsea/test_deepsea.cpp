@@ -288,7 +288,7 @@ TEST_CASE("same seed, same state hash with 1 and 2 threads, both variants, many 
         c.variant = v;
         c.size = n;
         c.stochastic = v == Variant::kBsuite;
-        // Above twice the fused grain, so that 2 threads split the envs (kGrain: 2048).
+        // Above twice the fused grain, so that 2 threads split the envs (kGrain: 8192).
         constexpr int kEnvs = 2 * deepsea::kGrain + 777;
         DeepSeaEnv env(c, kEnvs, exec);
         env.reset(5);
