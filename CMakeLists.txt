@@ -30,6 +30,16 @@ find_package(TBB REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json REQUIRED)
 find_package(CLI11 REQUIRED)
+# MPI is optional: on when found (Debian's libopenmpi-dev), off with -DIGE_WITH_MPI=OFF.
+option(IGE_WITH_MPI "Use MPI when found (mpirun -np R ige train ...)" ON)
+set(IGE_MPI OFF)
+if(IGE_WITH_MPI)
+  find_package(MPI COMPONENTS C QUIET)
+  if(MPI_C_FOUND)
+    set(IGE_MPI ON)
+  endif()
+endif()
+message(STATUS "ige: MPI ${IGE_MPI}")
 
 # The ige executable sits at the top of the build tree.
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR})

@@ -3,6 +3,7 @@
 #include <cstdio>
 
 #include "apps/cmd_train_run.hpp"
+#include "engine/comm.hpp"
 #include "engine/error.hpp"
 
 namespace ige::app {
@@ -34,6 +35,7 @@ CommandRegistrar reg("train", [](CLI::App& app) {
       // --threads parsed and range-checked as every flag is (the rest of resolve() is unused).
       o = resume_options(*resume, f->given("threads") ? f->resolve().threads : 0);
       o.progress = !f->quiet;
+      o.comm = &Comm::world();  // refused when split: such a run has no resume file
       nlohmann::json s = run_training(o);
       std::printf("%s\n", s.dump().c_str());
       std::fprintf(stderr, "train: results in %s\n", o.out.c_str());
@@ -47,7 +49,9 @@ CommandRegistrar reg("train", [](CLI::App& app) {
                 ? "runs/" + o.scene + "-" + f->method + "-seed" + std::to_string(o.config.seed)
                 : f->out;
     o.progress = !f->quiet;
+    o.comm = &Comm::world();  // under mpirun: split over its ranks
     nlohmann::json s = run_training(o);
+    if (!Comm::world().root()) return;  // rank 0 reports
     if (s.value("llm_misses", int64_t{0}) > 0)
       std::fprintf(stderr,
                    "train: %lld look-ups found no rating in the dictionary (rated 0, not "

@@ -11,6 +11,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "engine/distributed_env.hpp"
 #include "engine/durable_file.hpp"
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
@@ -246,25 +247,45 @@ struct Progress {
   }
 };
 
+// `n` envs of the scene: here alone, or this rank's share of them in a DistributedVecEnv.
+std::unique_ptr<VecEnv> make_split_env(const std::string& scene, const SceneArgs& args, int n,
+                                       Executor& exec, Comm& comm, const char* flag) {
+  if (comm.size() == 1) return make_env(scene, args, n, exec);
+  if (n < comm.size())
+    throw UsageError(std::string(flag) + ": " + std::to_string(n) + " envs cannot be split over " +
+                     std::to_string(comm.size()) + " MPI ranks; give at least one per rank");
+  const int share = comm.first(comm.rank() + 1, n) - comm.first(comm.rank(), n);
+  return std::make_unique<DistributedVecEnv>(make_env(scene, args, share, exec), n, comm);
+}
+
 }  // namespace
 
 nlohmann::json run_training(const RunOptions& o) {
   const train::TrainConfig& c = o.config;
   train::validate(c);
+  Comm& comm = o.comm ? *o.comm : Comm::self();
+  const bool split = comm.size() > 1;
+  const bool writer = comm.root();  // rank 0 writes every output; the others none
+  if (split && o.resume)
+    throw UsageError(
+        "--resume: a run split over MPI ranks writes no resume file; resume it "
+        "without mpirun only if it was trained without");
   // Everything that can reject the input happens before the first file is written.
   Executor exec(c.threads);
-  auto env = make_env(o.scene, o.args, c.ppo.num_envs, exec);
-  auto eval_env = make_env(o.scene, o.args, c.eval_envs, exec);
+  auto env = make_split_env(o.scene, o.args, c.ppo.num_envs, exec, comm, "--envs");
+  auto eval_env = make_split_env(o.scene, o.args, c.eval_envs, exec, comm, "--eval-envs");
   const TaskInfo& task = env->task();
   fs::path dir(o.out);
   const bool uses_llm = train::method_uses_llm(c.intrinsic.method);
   std::string dict_path = c.llm.dictionary;
   if (uses_llm && dict_path.empty()) dict_path = (dir / "dictionary.sqlite").string();
   std::error_code ec;
-  fs::create_directories(dir, ec);
+  if (writer) fs::create_directories(dir, ec);
   if (ec) throw UsageError("--out: cannot create '" + dir.string() + "': " + ec.message());
   std::unique_ptr<llm::RatingService> ratings;
-  if (uses_llm) ratings = train::make_rating_service(c.llm, task, dict_path, c.llm.cot, c.seed);
+  if (uses_llm)
+    ratings = train::make_rating_service(c.llm, task, dict_path, c.llm.cot, c.seed,
+                                         split ? &comm : nullptr);
   const fs::path resume_file = dir / "checkpoint" / "resume.bin";
   std::string resume_bytes;
   if (o.resume && !read_whole_file(resume_file, resume_bytes))
@@ -272,7 +293,7 @@ nlohmann::json run_training(const RunOptions& o) {
                      "' does not exist (the run wrote no resume file: it stopped before its "
                      "first --checkpoint-every updates, or ran with --checkpoint-every 0); "
                      "train it again without --resume");
-  fs::remove(dir / "summary.json", ec);  // a stale summary must not speak for this run
+  if (writer) fs::remove(dir / "summary.json", ec);  // a stale summary must not speak for this run
 
   nlohmann::json cfg_json{{"scene", o.scene},
                           {"scene_revision", scene_info(o.scene).revision},
@@ -286,10 +307,12 @@ nlohmann::json run_training(const RunOptions& o) {
                           {"policy", o.policy.empty() ? "ppo" : o.policy},
                           {"dictionary", dict_path},
                           {"train", train::to_json(c)}};
-  if (!o.resume) write_atomic(dir / "config.json", cfg_json.dump(2) + "\n");
+  if (split) cfg_json["mpi_ranks"] = comm.size();
+  if (!o.resume && writer) write_atomic(dir / "config.json", cfg_json.dump(2) + "\n");
 
   std::ofstream metrics;
   auto open_metrics = [&](const std::vector<train::MetricsRow>& rows) {
+    if (!writer) return;
     // The rows so far (none, or a resumed run's), written whole, then appended to row by row.
     std::string text = kMetricsHeader;
     for (const auto& r : rows) text += csv_row(r);
@@ -300,7 +323,7 @@ nlohmann::json run_training(const RunOptions& o) {
   if (!o.resume) open_metrics({});
 
   nlohmann::json summary{{"completed", false}, {"method", c.intrinsic.method}};
-  Progress prog{o.progress, ::isatty(2) != 0, o.label};
+  Progress prog{o.progress && writer, ::isatty(2) != 0, o.label};
   try {
     if (!o.policy.empty()) {
       auto t0 = std::chrono::steady_clock::now();
@@ -316,7 +339,7 @@ nlohmann::json run_training(const RunOptions& o) {
       r.llm_queries = ratings->counters().queries;
       r.dict_hits = ratings->counters().hits;
       r.dict_size = ratings->size();
-      metrics << csv_row(r) << std::flush;
+      if (writer) metrics << csv_row(r) << std::flush;
       prog.eval(r);
       summary = {{"completed", true},
                  {"method", o.policy},
@@ -337,6 +360,7 @@ nlohmann::json run_training(const RunOptions& o) {
       auto modules = train::make_modules(c, static_cast<int>(env->obs_dim()), env->action_space().n,
                                          ratings.get());
       train::PpoTrainer trainer(*env, eval_env.get(), c, exec, std::move(modules), ratings.get());
+      if (split) trainer.split_updates_over(comm);
       train::CheckpointInfo info{task.scene, task.variant, task.action_names, 0,
                                  c.intrinsic.method};
       int evals_seen = 0;
@@ -350,11 +374,11 @@ nlohmann::json run_training(const RunOptions& o) {
         if (o.progress)
           std::fprintf(stderr, "%sresumed at %lld env steps\n", o.label.c_str(),
                        static_cast<long long>(trainer.env_steps()));
-      } else if (c.checkpoint_every > 0 && !no_snapshot.empty() && o.progress) {
+      } else if (c.checkpoint_every > 0 && !no_snapshot.empty() && o.progress && writer) {
         std::fprintf(stderr, "%sno resume file: %s\n", o.label.c_str(), no_snapshot.c_str());
       }
       train::PpoTrainer::Hooks hooks;
-      if (c.checkpoint_every > 0 && no_snapshot.empty())
+      if (c.checkpoint_every > 0 && no_snapshot.empty() && writer)
         hooks.on_boundary = [&](int64_t u) {
           if (u % c.checkpoint_every != 0) return;
           ByteWriter w;
@@ -364,6 +388,7 @@ nlohmann::json run_training(const RunOptions& o) {
         };
       hooks.on_update = [&](int64_t d, int64_t t) { prog.update(d, t); };
       hooks.on_eval = [&](const train::MetricsRow& r) {
+        if (!writer) return;
         metrics << csv_row(r) << std::flush;
         prog.eval(r);
         if (++evals_seen % std::max(1, c.checkpoint_evals) == 0) {
@@ -373,8 +398,8 @@ nlohmann::json run_training(const RunOptions& o) {
       };
       trainer.train(hooks);
       info.env_steps = trainer.env_steps();
-      train::save_checkpoint(dir.string(), trainer.model(), info);
-      fs::remove(resume_file, ec);  // finished: nothing left to resume
+      if (writer) train::save_checkpoint(dir.string(), trainer.model(), info);
+      if (writer) fs::remove(resume_file, ec);  // finished: nothing left to resume
       const auto& h = trainer.history();
       const auto& t = trainer.times();
       double sum = t.total > 0 ? t.total : 1;
@@ -409,10 +434,17 @@ nlohmann::json run_training(const RunOptions& o) {
   } catch (const std::exception& e) {
     summary["completed"] = false;
     summary["error"] = e.what();
-    write_atomic(dir / "summary.json", summary.dump(2) + "\n");
+    if (writer) write_atomic(dir / "summary.json", summary.dump(2) + "\n");
     throw;
   }
-  write_atomic(dir / "summary.json", summary.dump(2) + "\n");
+  if (split) {
+    const CommStats& st = comm.stats();
+    summary["mpi"] = {{"ranks", comm.size()},
+                      {"collectives", st.calls},
+                      {"bytes_sent_rank0", st.bytes},
+                      {"comm_s_rank0", st.seconds}};
+  }
+  if (writer) write_atomic(dir / "summary.json", summary.dump(2) + "\n");
   return summary;
 }
 

@@ -6,7 +6,9 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 #include <string>
+
 #include <vector>
+#include "engine/comm.hpp"
 
 #include "apps/command.hpp"
 #include "trainers/config.hpp"
@@ -54,6 +56,9 @@ struct RunOptions {
   /// Go on from out/checkpoint/resume.bin (ige train --resume): the run's metrics.csv is cut back
   /// to the rows the resume file holds and the run continues from there.
   bool resume = false;
+  /// The MPI ranks this run is split over (null or one rank: this process alone). Every rank
+  /// runs it with the same options; rank 0 writes the outputs, the others write nothing.
+  Comm* comm = nullptr;
 };
 
 /// The run in `dir` as `ige train --resume DIR` continues it: scene, its flags and the training

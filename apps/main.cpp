@@ -4,6 +4,7 @@
 #include <exception>
 
 #include "apps/command.hpp"
+#include "engine/comm.hpp"
 #include "engine/error.hpp"
 #include "scenes/registry.hpp"
 
@@ -102,8 +103,26 @@ int main(int argc, char** argv) {
       "lab.\nRun `ige COMMAND --help` for a command's flags."};
   app.require_subcommand(1);
   app.set_help_all_flag("--help-all", "Help for every command");
+  try {
+    ige::Comm::init(&argc, &argv);  // MPI, when mpirun started this process
+  } catch (const ige::UsageError& e) {
+    std::fprintf(stderr, "ige: %s\n", e.what());
+    return 2;
+  }
   set_argv_scene(argc, argv);
   for (auto& c : commands()) c.setup(app);
+  // Under mpirun a failure on one rank ends them all (the others would wait for it); the
+  // message says which rank.
+  auto fail = [](const char* kind, const char* what, int code) {
+    ige::Comm& w = ige::Comm::world();
+    if (w.size() > 1)
+      std::fprintf(stderr, "ige (rank %d of %d): %s%s\n", w.rank(), w.size(), kind, what);
+    else
+      std::fprintf(stderr, "ige: %s%s\n", kind, what);
+    std::fflush(stderr);
+    ige::Comm::abort_all(code);
+    return code;
+  };
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -111,17 +130,13 @@ int main(int argc, char** argv) {
   } catch (const CLI::CallForAllHelp& e) {
     return app.exit(e);
   } catch (const CLI::ParseError& e) {
-    std::fprintf(stderr, "ige: %s\n", e.what());
-    return 2;
+    return fail("", e.what(), 2);
   } catch (const ige::UsageError& e) {
-    std::fprintf(stderr, "ige: %s\n", e.what());
-    return 2;
+    return fail("", e.what(), 2);
   } catch (const ige::RuntimeFailure& e) {
-    std::fprintf(stderr, "ige: error: %s\n", e.what());
-    return 1;
+    return fail("error: ", e.what(), 1);
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "ige: error: %s\n", e.what());
-    return 1;
+    return fail("error: ", e.what(), 1);
   }
   return 0;
 }

@@ -116,7 +116,7 @@ void BatchEnv::clear_outputs() {
 
 void BatchEnv::reset(uint64_t seed) {
   IGE_ASSERT(obs_dim_ > 0, "a scene must call finalize() in its constructor");
-  for (int i = 0; i < num_envs(); ++i) start_env(i, Pcg32::from(seed, static_cast<uint64_t>(i)));
+  for (int i = 0; i < num_envs(); ++i) start_env(i, Pcg32::from(seed, global_env(i)));
   clear_outputs();
 }
 

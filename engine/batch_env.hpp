@@ -45,6 +45,11 @@ class BatchEnv : public VecEnv {
 
   void reset(uint64_t seed) override;
   void reset_each(std::span<const uint64_t> seeds) override;
+  void set_first_env(int first) override { first_env_ = first; }
+  /// The global index of instance i (set_first_env's first + i): what a scene seeds by.
+  uint64_t global_env(int i) const {
+    return static_cast<uint64_t>(first_env_) + static_cast<uint64_t>(i);
+  }
   void reset_next(int env) override;
   void step(std::span<const int32_t> actions) override;
 
@@ -149,6 +154,7 @@ class BatchEnv : public VecEnv {
   TableId episode_table_;
   int max_episode_steps_;
   size_t obs_dim_ = 0;
+  int first_env_ = 0;  // set_first_env
   Space obs_space_, act_space_;
   TaskInfo task_;
   std::vector<float> obs_, final_obs_, reward_;

@@ -22,4 +22,17 @@ void VecEnv::load_state(ByteReader&) {
   throw UsageError(snapshot_unsupported());
 }
 
+std::vector<std::string> VecEnv::state_texts(std::span<const int> envs) const {
+  std::vector<std::string> out;
+  out.reserve(envs.size());
+  for (int i : envs) out.push_back(state_text(i));
+  return out;
+}
+
+void VecEnv::set_first_env(int first) {
+  if (first != 0)
+    throw UsageError("this env (scene " + task().scene +
+                     ") cannot be split over processes: it has no global env index");
+}
+
 }  // namespace ige

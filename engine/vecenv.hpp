@@ -117,6 +117,15 @@ class VecEnv {
   virtual void state_keys(std::span<uint64_t> out) const = 0;
   /// phi(s): env `env`'s current state as text for the LLM.
   virtual std::string state_text(int env) const = 0;
+  /// state_text of each of `envs`, in that order (a distributed env gathers them from the ranks
+  /// that hold them: every rank calls it with the same list).
+  virtual std::vector<std::string> state_texts(std::span<const int> envs) const;
+
+  /// This env's instances are envs [first, first + num_envs()) of a larger batch split over
+  /// processes (engine/distributed_env.hpp): reset(seed) gives instance i the stream of global
+  /// env first + i, and whatever else a scene seeds by env index uses the global index too.
+  /// Throws UsageError for an env that cannot be part of a split batch.
+  virtual void set_first_env(int first);
 
   /// Hash of the whole state (components and output buffers); equal across thread counts.
   virtual uint64_t state_hash() const = 0;

@@ -376,45 +376,48 @@ void PpoTrainer::update(float lr) {
       const float inv_m = 1.0f / static_cast<float>(m);
       const size_t chunks = static_cast<size_t>((m + chunk - 1) / chunk);
       if (cwork_.size() < chunks) cwork_.resize(chunks);
-      chunked_grad(exec_, m, chunk, bufs_, grad_, [&](int c, int b0, int n, std::span<float> gbuf) {
-        ChunkWork& w = cwork_[static_cast<size_t>(c)];
-        w.x.resize(n, d_);
-        for (int i = 0; i < n; ++i) {
-          size_t k = static_cast<size_t>(idx_[static_cast<size_t>(lo + b0 + i)]);
-          w.x.row(i) = ConstMatMap(obs_.data() + k * d_, 1, d_);
-        }
-        ac_.actor.forward(w.x, w.wa);
-        ac_.critic.forward(w.x, w.wc);
-        const Mat& lg = w.wa.h.back();
-        const Mat& v = w.wc.h.back();
-        w.dl.resize(n, a_);
-        w.dv.resize(n, heads_);
-        for (int i = 0; i < n; ++i) {
-          size_t k = static_cast<size_t>(idx_[static_cast<size_t>(lo + b0 + i)]);
-          PpoSample smp;
-          smp.logits = lg.row(i).data();  // row-major: the row's logits are contiguous
-          smp.num_actions = a_;
-          smp.action = act_[k];
-          smp.old_logp = logp_[k];
-          smp.adv = (adv_[k] - amean) * ainv;
-          const size_t kv = k * static_cast<size_t>(heads_);
-          smp.value = v(i, 0);
-          smp.old_value = values_[kv];
-          smp.ret = ret_[kv];
-          float* dl = w.dl.row(i).data();
-          float dv = 0;
-          ppo_sample_loss(smp, clip, ent, vf, cfg_.ppo.clip_value, dl, &dv);
-          for (int j = 0; j < a_; ++j) dl[j] *= inv_m;
-          w.dv(i, 0) = dv * inv_m;
-          if (heads_ == 2) {
-            ppo_value_loss(v(i, 1), values_[kv + 1], ret_[kv + 1], clip, vf, cfg_.ppo.clip_value,
-                           &dv);
-            w.dv(i, 1) = dv * inv_m;
-          }
-        }
-        ac_.actor.backward(w.x, w.wa, w.dl, gbuf.subspan(0, na));
-        ac_.critic.backward(w.x, w.wc, w.dv, gbuf.subspan(na));
-      });
+      chunked_grad(
+          exec_, m, chunk, bufs_, grad_,
+          [&](int c, int b0, int n, std::span<float> gbuf) {
+            ChunkWork& w = cwork_[static_cast<size_t>(c)];
+            w.x.resize(n, d_);
+            for (int i = 0; i < n; ++i) {
+              size_t k = static_cast<size_t>(idx_[static_cast<size_t>(lo + b0 + i)]);
+              w.x.row(i) = ConstMatMap(obs_.data() + k * d_, 1, d_);
+            }
+            ac_.actor.forward(w.x, w.wa);
+            ac_.critic.forward(w.x, w.wc);
+            const Mat& lg = w.wa.h.back();
+            const Mat& v = w.wc.h.back();
+            w.dl.resize(n, a_);
+            w.dv.resize(n, heads_);
+            for (int i = 0; i < n; ++i) {
+              size_t k = static_cast<size_t>(idx_[static_cast<size_t>(lo + b0 + i)]);
+              PpoSample smp;
+              smp.logits = lg.row(i).data();  // row-major: the row's logits are contiguous
+              smp.num_actions = a_;
+              smp.action = act_[k];
+              smp.old_logp = logp_[k];
+              smp.adv = (adv_[k] - amean) * ainv;
+              const size_t kv = k * static_cast<size_t>(heads_);
+              smp.value = v(i, 0);
+              smp.old_value = values_[kv];
+              smp.ret = ret_[kv];
+              float* dl = w.dl.row(i).data();
+              float dv = 0;
+              ppo_sample_loss(smp, clip, ent, vf, cfg_.ppo.clip_value, dl, &dv);
+              for (int j = 0; j < a_; ++j) dl[j] *= inv_m;
+              w.dv(i, 0) = dv * inv_m;
+              if (heads_ == 2) {
+                ppo_value_loss(v(i, 1), values_[kv + 1], ret_[kv + 1], clip, vf,
+                               cfg_.ppo.clip_value, &dv);
+                w.dv(i, 1) = dv * inv_m;
+              }
+            }
+            ac_.actor.backward(w.x, w.wa, w.dl, gbuf.subspan(0, na));
+            ac_.critic.backward(w.x, w.wc, w.dv, gbuf.subspan(na));
+          },
+          comm_);
       double norm = l2_norm(grad_);
       if (cfg_.ppo.max_grad_norm > 0 && norm > cfg_.ppo.max_grad_norm) {
         float s = static_cast<float>(cfg_.ppo.max_grad_norm / (norm + 1e-6));

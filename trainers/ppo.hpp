@@ -15,6 +15,7 @@
 #include <span>
 #include <vector>
 
+#include "engine/comm.hpp"
 #include "engine/executor.hpp"
 #include "engine/vecenv.hpp"
 #include "trainers/config.hpp"
@@ -133,6 +134,11 @@ class PpoTrainer {
   /// UsageError when it does not fit.
   void load_state(ByteReader& r);
 
+  /// A run split over MPI ranks (env and eval env DistributedVecEnvs over `comm`, this trainer
+  /// on every rank in lock-step): each update's gradient chunks are shared out over the ranks
+  /// and summed in chunk order (chunked_grad), so R ranks give one process's weights.
+  void split_updates_over(Comm& comm) { comm_ = &comm; }
+
   const ActorCritic& model() const { return ac_; }
   const TimeShares& times() const { return times_; }
   int64_t env_steps() const { return steps_done_; }
@@ -152,6 +158,7 @@ class PpoTrainer {
   VecEnv* eval_env_;
   TrainConfig cfg_;
   Executor& exec_;
+  Comm* comm_ = nullptr;  // split_updates_over
   std::vector<std::unique_ptr<IntrinsicModule>> modules_;
   llm::RatingService* ratings_;
   ActorCritic ac_;

@@ -9,7 +9,14 @@ namespace ige::train {
 
 std::unique_ptr<llm::RatingService> make_rating_service(const LlmConfig& c, const TaskInfo& task,
                                                         const std::string& dict_path, bool cot,
-                                                        uint64_t seed) {
+                                                        uint64_t seed, Comm* comm) {
+  const auto style = cot ? llm::PromptStyle::kChainOfThought : llm::PromptStyle::kDirect;
+  if (comm && !comm->root()) {
+    // Another rank of a split run: no rater, no file; the root answers (share_over).
+    auto svc = std::make_unique<llm::RatingService>(task, style, nullptr, "");
+    svc->share_over(*comm);
+    return svc;
+  }
   std::unique_ptr<llm::Rater> rater;
   if (c.backend == "rules") {
     llm::RuleErrors e;
@@ -37,9 +44,9 @@ std::unique_ptr<llm::RatingService> make_rating_service(const LlmConfig& c, cons
   } else {
     throw UsageError("--llm: unknown backend '" + c.backend + "'; allowed: rules, openai, replay");
   }
-  return std::make_unique<llm::RatingService>(
-      task, cot ? llm::PromptStyle::kChainOfThought : llm::PromptStyle::kDirect, std::move(rater),
-      dict_path);
+  auto svc = std::make_unique<llm::RatingService>(task, style, std::move(rater), dict_path);
+  if (comm) svc->share_over(*comm);
+  return svc;
 }
 
 }  // namespace ige::train

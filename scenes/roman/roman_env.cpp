@@ -178,7 +178,7 @@ void RomanEnv::reset_env(int env, Pcg32& rng) {
   compute_oi(ids_, poses(env), joints(env), -1, hand, oi);
   tp.progress = static_cast<float>(oi_count(oi));
   world().column<GatingNoise>(robot_)[u].rng =
-      Pcg32::from((static_cast<uint64_t>(rng.next_u32()) << 32) | rng.next_u32(), u);
+      Pcg32::from((static_cast<uint64_t>(rng.next_u32()) << 32) | rng.next_u32(), global_env(env));
   perceiver_->reset(env, poses(env), joints(env), world().column<Perception>(robot_)[u],
                     world().column<CameraView>(robot_)[u], rng);
   observe(env);

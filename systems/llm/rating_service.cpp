@@ -55,11 +55,12 @@ void RatingService::lookup(const VecEnv& env, std::span<const uint64_t> keys, Ex
     }
   }
   counters_.hits += hits;
-  if (!miss_keys_.empty() && rater_) {
-    std::vector<std::string> texts;
-    texts.reserve(miss_env_.size());
-    for (int i : miss_env_) texts.push_back(env.state_text(i));
-    rate_states(miss_keys_, texts);
+  if (!miss_keys_.empty() && (rater_ || comm_)) {
+    std::vector<std::string> texts = env.state_texts(miss_env_);
+    if (comm_)
+      rate_shared(miss_keys_, texts);
+    else
+      rate_states(miss_keys_, texts);
     for (int i = 0; i < n; ++i) {
       if (found[static_cast<size_t>(i)]) continue;
       auto it = slot_.find(keys[static_cast<size_t>(i)]);
@@ -134,6 +135,68 @@ int64_t RatingService::rate_states(const std::vector<uint64_t>& keys,
     ratings_.insert(ratings_.end(), e.ratings.begin(), e.ratings.end());
   }
   return static_cast<int64_t>(good.size());
+}
+
+void RatingService::share_over(Comm& comm) {
+  if (comm.size() == 1) return;
+  if (!comm.root() && (rater_ || dict_))
+    throw UsageError(
+        "share_over: the root rank rates and keeps the dictionary, the others "
+        "neither");
+  comm_ = &comm;
+  ByteWriter w;
+  std::vector<uint64_t> keys(slot_.size());
+  for (const auto& [k, slot] : slot_) keys[slot] = k;
+  w.put_vec(keys);
+  w.put_vec(ratings_);
+  w.put(counters_);
+  std::string bytes = w.data();
+  comm.bcast(bytes);
+  if (comm.root()) return;
+  ByteReader r(bytes, "the root rank's dictionary");
+  r.get_vec(keys);
+  r.get_vec(ratings_);
+  counters_ = r.get<RatingCounters>();
+  slot_.clear();
+  for (uint64_t k : keys) slot_[k] = static_cast<uint32_t>(slot_.size());
+}
+
+void RatingService::rate_shared(const std::vector<uint64_t>& keys,
+                                const std::vector<std::string>& texts) {
+  const size_t before = slot_.size();
+  ByteWriter w;
+  if (comm_->root()) {
+    std::string error;
+    try {
+      rate_states(keys, texts);
+    } catch (const std::exception& e) {
+      error = e.what();
+    }
+    std::vector<uint64_t> added(slot_.size() - before);
+    for (const auto& [k, slot] : slot_)
+      if (slot >= before) added[slot - before] = k;
+    w.put_string(error);
+    w.put_vec(added);
+    w.put_vec(std::vector<float>(
+        ratings_.begin() + static_cast<ptrdiff_t>(before * actions_.size()), ratings_.end()));
+    w.put(counters_);
+    w.put_string(last_error_);
+  }
+  std::string bytes = w.data();
+  comm_->bcast(bytes);
+  ByteReader r(bytes, "the root rank's ratings");
+  const std::string error = r.get_string();
+  if (!comm_->root()) {
+    std::vector<uint64_t> added;
+    std::vector<float> rows;
+    r.get_vec(added);
+    r.get_vec(rows);
+    for (uint64_t k : added) slot_[k] = static_cast<uint32_t>(slot_.size());
+    ratings_.insert(ratings_.end(), rows.begin(), rows.end());
+    counters_ = r.get<RatingCounters>();
+    last_error_ = r.get_string();
+  }
+  if (!error.empty()) throw RuntimeFailure(error);
 }
 
 void RatingService::save_state(ByteWriter& w) const {

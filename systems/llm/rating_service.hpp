@@ -11,6 +11,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "engine/comm.hpp"
 #include "engine/executor.hpp"
 #include "engine/vecenv.hpp"
 #include "systems/llm/dictionary.hpp"
@@ -50,6 +51,14 @@ class RatingService {
   /// The last failure message of the rater (empty when none).
   const std::string& last_error() const { return last_error_; }
 
+  /// A run split over MPI ranks: the root (made with the rater and the dictionary) answers for
+  /// every rank, the others (made with neither) keep a copy of its cache. Called on every rank
+  /// after construction (a collective: the root's cache and counters reach the others); from
+  /// then on lookup is a collective too, with env a DistributedVecEnv: the misses' phi(s) texts
+  /// are gathered from the ranks that hold them, the root rates each state once, and its new
+  /// ratings and counters reach every rank, so every rank's look-ups give the same answers.
+  void share_over(Comm& comm);
+
   /// Rates the given states (phi(s) texts) now; for prefill. Returns how many were new.
   int64_t rate_states(const std::vector<uint64_t>& keys, const std::vector<std::string>& texts);
   bool has(uint64_t key) const { return slot_.count(key) != 0; }
@@ -70,6 +79,9 @@ class RatingService {
   DictKey key_;
   std::unique_ptr<Rater> rater_;
   std::unique_ptr<Dictionary> dict_;
+  Comm* comm_ = nullptr;  // share_over's, when split over ranks
+  /// The root's rate_states for every rank (share_over): the new cache rows and the counters.
+  void rate_shared(const std::vector<uint64_t>& keys, const std::vector<std::string>& texts);
   std::unordered_map<uint64_t, uint32_t> slot_;  // state key -> row of ratings_
   std::vector<float> ratings_;
   RatingCounters counters_;

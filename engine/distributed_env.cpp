@@ -1,0 +1,154 @@
+#include "engine/distributed_env.hpp"
+
+#include <algorithm>
+
+#include "engine/error.hpp"
+#include "engine/hash.hpp"
+
+namespace ige {
+
+DistributedVecEnv::DistributedVecEnv(std::unique_ptr<VecEnv> local, int total, Comm& comm)
+    : local_(std::move(local)),
+      total_(total),
+      first_(comm.first(comm.rank(), total)),
+      comm_(comm),
+      d_(local_->obs_dim()) {
+  const int mine = comm.first(comm.rank() + 1, total) - first_;
+  if (local_->num_envs() != mine)
+    throw UsageError("distributed env: rank " + std::to_string(comm.rank()) + " holds " +
+                     std::to_string(local_->num_envs()) + " envs, its share of " +
+                     std::to_string(total) + " is " + std::to_string(mine));
+  if (mine < 1)
+    throw UsageError(std::to_string(total) + " envs cannot be split over " +
+                     std::to_string(comm.size()) + " MPI ranks: give at least one env per rank");
+  local_->set_first_env(first_);
+  for (int r = 0; r < comm.size(); ++r) {
+    count_.push_back(static_cast<size_t>(comm.first(r + 1, total) - comm.first(r, total)));
+    obs_count_.push_back(count_.back() * d_);
+  }
+  const size_t n = static_cast<size_t>(total);
+  obs_.assign(n * d_, 0.0f), final_obs_.assign(n * d_, 0.0f), reward_.assign(n, 0.0f);
+  term_.assign(n, 0), trunc_.assign(n, 0), success_.assign(n, 0);
+  ret_.assign(static_cast<size_t>(mine), 0.0);
+  local_success_.assign(static_cast<size_t>(mine), 0);
+  local_keys_.resize(static_cast<size_t>(mine));
+}
+
+void DistributedVecEnv::gather() {
+  comm_.allgather<float>(local_->observations(), obs_, obs_count_);
+  comm_.allgather<float>(local_->final_observations(), final_obs_, obs_count_);
+  comm_.allgather<float>(local_->rewards(), reward_, count_);
+  comm_.allgather<uint8_t>(local_->terminated(), term_, count_);
+  comm_.allgather<uint8_t>(local_->truncated(), trunc_, count_);
+  comm_.allgather<uint8_t>(local_success_, success_, count_);
+}
+
+void DistributedVecEnv::reset(uint64_t seed) {
+  local_->reset(seed);
+  std::fill(ret_.begin(), ret_.end(), 0.0);
+  std::fill(local_success_.begin(), local_success_.end(), uint8_t{0});
+  gather();
+}
+
+void DistributedVecEnv::reset_each(std::span<const uint64_t> seeds) {
+  if (seeds.size() != static_cast<size_t>(total_))
+    throw UsageError("reset_each: " + std::to_string(seeds.size()) + " seeds for " +
+                     std::to_string(total_) + " envs; give one seed per env");
+  local_->reset_each(seeds.subspan(static_cast<size_t>(first_), ret_.size()));
+  std::fill(ret_.begin(), ret_.end(), 0.0);
+  std::fill(local_success_.begin(), local_success_.end(), uint8_t{0});
+  gather();
+}
+
+void DistributedVecEnv::reset_next(int env) {
+  if (env < 0 || env >= total_)
+    throw UsageError("reset_next: env " + std::to_string(env) + " out of range [0, " +
+                     std::to_string(total_) + ")");
+  int owner = 0;
+  while (comm_.first(owner + 1, total_) <= env) ++owner;
+  const size_t u = static_cast<size_t>(env);
+  if (mine(env)) {
+    const int j = env - first_;
+    local_->reset_next(j);
+    ret_[static_cast<size_t>(j)] = 0;
+    local_success_[static_cast<size_t>(j)] = 0;
+    std::copy_n(
+        local_->observations().begin() + static_cast<ptrdiff_t>(static_cast<size_t>(j) * d_), d_,
+        obs_.begin() + static_cast<ptrdiff_t>(u * d_));
+  }
+  comm_.bcast_bytes(obs_.data() + u * d_, d_ * sizeof(float), owner);
+  reward_[u] = 0.0f;
+  term_[u] = trunc_[u] = success_[u] = 0;
+}
+
+void DistributedVecEnv::step(std::span<const int32_t> actions) {
+  if (actions.size() != static_cast<size_t>(total_))
+    throw UsageError("step: " + std::to_string(actions.size()) + " actions for " +
+                     std::to_string(total_) + " envs");
+  local_->step(actions.subspan(static_cast<size_t>(first_), ret_.size()));
+  auto rew = local_->rewards();
+  auto te = local_->terminated(), tr = local_->truncated();
+  for (size_t j = 0; j < ret_.size(); ++j) {
+    ret_[j] += rew[j];
+    local_success_[j] = 0;
+    if (te[j] | tr[j]) {
+      local_success_[j] = local_->is_success(static_cast<int>(j), ret_[j]) ? 1 : 0;
+      ret_[j] = 0;
+    }
+  }
+  gather();
+}
+
+bool DistributedVecEnv::is_success(int env, double) const {
+  return success_.at(static_cast<size_t>(env)) != 0;
+}
+
+void DistributedVecEnv::state_keys(std::span<uint64_t> out) const {
+  local_->state_keys(local_keys_);
+  comm_.allgather<uint64_t>(local_keys_, out, count_);
+}
+
+std::string DistributedVecEnv::state_text(int env) const {
+  if (!mine(env))
+    throw UsageError("state_text: env " + std::to_string(env) + " is held by another MPI rank; " +
+                     "use state_texts");
+  return local_->state_text(env - first_);
+}
+
+std::vector<std::string> DistributedVecEnv::state_texts(std::span<const int> envs) const {
+  std::vector<std::string> own;
+  for (int i : envs)
+    if (mine(i)) own.push_back(local_->state_text(i - first_));
+  std::vector<std::string> all = comm_.allgather_strings(own);
+  // Rank r's texts come in the order of its envs in `envs`; ranks hold ascending env ranges, so
+  // the texts of a sorted list are in its order; otherwise place each by owner.
+  std::vector<std::string> out(envs.size());
+  std::vector<size_t> start(count_.size() + 1, 0);
+  std::vector<size_t> of_rank(count_.size(), 0);
+  for (int i : envs) {
+    int owner = 0;
+    while (comm_.first(owner + 1, total_) <= i) ++owner;
+    ++of_rank[static_cast<size_t>(owner)];
+  }
+  for (size_t r = 0; r < count_.size(); ++r) start[r + 1] = start[r] + of_rank[r];
+  std::fill(of_rank.begin(), of_rank.end(), 0);
+  for (size_t k = 0; k < envs.size(); ++k) {
+    int owner = 0;
+    while (comm_.first(owner + 1, total_) <= envs[k]) ++owner;
+    const size_t r = static_cast<size_t>(owner);
+    out[k] = std::move(all[start[r] + of_rank[r]++]);
+  }
+  return out;
+}
+
+uint64_t DistributedVecEnv::state_hash() const {
+  uint64_t mine_h = local_->state_hash();
+  std::vector<uint64_t> all(count_.size());
+  std::vector<size_t> one(count_.size(), 1);
+  comm_.allgather<uint64_t>(std::span<const uint64_t>(&mine_h, 1), all, one);
+  StateHasher h;
+  h.add_bytes(all.data(), all.size() * sizeof(uint64_t));
+  return h.digest();
+}
+
+}  // namespace ige

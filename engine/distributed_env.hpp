@@ -1,0 +1,75 @@
+#pragma once
+/// A batch of envs split over the ranks of a Comm: each rank steps its contiguous share (a local
+/// VecEnv made for it, whose instances carry their global indices for every RNG stream), and
+/// after each step or reset every rank holds the whole batch's outputs (observations, final
+/// observations, rewards, flags), gathered in rank order. To the trainer it is one VecEnv of the
+/// global size, so a trainer run on every rank in lock-step computes what one process with the
+/// same total envs computes. Every call that changes or reads remote state (reset, reset_next,
+/// step, state_keys, state_texts, state_hash) is a collective: call it on every rank alike.
+#include <memory>
+#include <vector>
+
+#include "engine/comm.hpp"
+#include "engine/vecenv.hpp"
+
+namespace ige {
+
+class DistributedVecEnv final : public VecEnv {
+ public:
+  /// `local` holds envs [comm.first(rank, total), comm.first(rank + 1, total)) of `total`.
+  DistributedVecEnv(std::unique_ptr<VecEnv> local, int total, Comm& comm);
+
+  int num_envs() const override { return total_; }
+  const Space& observation_space() const override { return local_->observation_space(); }
+  const Space& action_space() const override { return local_->action_space(); }
+  const TaskInfo& task() const override { return local_->task(); }
+
+  void reset(uint64_t seed) override;
+  void reset_each(std::span<const uint64_t> seeds) override;
+  void reset_next(int env) override;
+  void step(std::span<const int32_t> actions) override;
+
+  std::span<const float> observations() const override { return obs_; }
+  std::span<const float> final_observations() const override { return final_obs_; }
+  std::span<const float> rewards() const override { return reward_; }
+  std::span<const uint8_t> terminated() const override { return term_; }
+  std::span<const uint8_t> truncated() const override { return trunc_; }
+
+  double normalized_return(double r) const override { return local_->normalized_return(r); }
+  /// The owner's verdict, taken right after the step on the return it summed itself from the
+  /// env's rewards since its reset (the `episode_return` given here is not used).
+  bool is_success(int env, double episode_return) const override;
+
+  void state_keys(std::span<uint64_t> out) const override;
+  /// Only for this rank's envs; state_texts serves any env.
+  std::string state_text(int env) const override;
+  std::vector<std::string> state_texts(std::span<const int> envs) const override;
+
+  /// A hash of every rank's local hash, in rank order (not the one-process hash).
+  uint64_t state_hash() const override;
+  double bytes_per_env() const override { return local_->bytes_per_env(); }
+  std::string snapshot_unsupported() const override {
+    return "resume files are not written for a run split over " + std::to_string(comm_.size()) +
+           " MPI ranks";
+  }
+
+  int first() const { return first_; }
+  VecEnv& local() { return *local_; }
+
+ private:
+  void gather();
+  bool mine(int env) const { return env >= first_ && env < first_ + local_->num_envs(); }
+
+  std::unique_ptr<VecEnv> local_;
+  int total_, first_;
+  Comm& comm_;
+  size_t d_;
+  std::vector<size_t> count_, obs_count_;  // per rank: envs, floats of observations
+  std::vector<float> obs_, final_obs_, reward_;
+  std::vector<uint8_t> term_, trunc_, success_;
+  std::vector<double> ret_;  // this rank's envs' returns since their reset (for is_success)
+  std::vector<uint8_t> local_success_;
+  mutable std::vector<uint64_t> local_keys_;
+};
+
+}  // namespace ige
