@@ -14,6 +14,7 @@
 
 #include "apps/cmd_train_run.hpp"
 #include "apps/plot_script.hpp"
+#include "engine/comm.hpp"
 #include "engine/error.hpp"
 #include "scenes/registry.hpp"
 
@@ -252,34 +253,53 @@ void run(ExperimentOptions& o) {
                         (lam.empty() ? "" : " lambda " + lam) + " seed " + std::to_string(s) + "] ";
           runs.push_back(std::move(r));
         }
+  // Under mpirun the runs are dealt out over the ranks (run i to rank i mod R), each trained by
+  // its rank alone; once every rank is done, rank 0 reads every run's files and writes the
+  // experiment's, the same as one process writes.
+  Comm& comm = Comm::world();
+  int kept = 0;
+  for (size_t i = 0; i < runs.size(); ++i) {
+    if (static_cast<int>(i % static_cast<size_t>(comm.size())) != comm.rank()) continue;
+    Run& r = runs[i];
+    if (comm.size() > 1) r.opt.label = "rank " + std::to_string(comm.rank()) + " " + r.opt.label;
+    const bool same = same_run(r.opt.out, r.opt);
+    if (same && run_completed(r.opt.out)) {
+      ++kept;
+      if (!o.train.quiet) std::fprintf(stderr, "%sfinished before, kept\n", r.opt.label.c_str());
+      continue;
+    }
+    // A run of this config that was killed goes on from its last resume file.
+    r.opt.resume = same && fs::exists(fs::path(r.opt.out) / "checkpoint" / "resume.bin");
+    try {
+      run_training(r.opt);
+    } catch (const UsageError& e) {
+      if (!r.opt.resume) throw;
+      std::fprintf(stderr, "%scannot resume (%s): trained again\n", r.opt.label.c_str(), e.what());
+      r.opt.resume = false;
+      run_training(r.opt);
+    }
+  }
+  {
+    int all = 0;
+    for (const std::string& k : comm.allgather_strings({std::to_string(kept)})) all += std::stoi(k);
+    kept = all;
+  }
+  if (!comm.root()) return;
   fs::create_directories(out);
   std::ofstream curves(fs::path(out) / "curves.csv"), finals(fs::path(out) / "final.csv");
   curves << "size,method,lambda,seed,env_steps,eval_return,eval_success,eval_return_sample,"
             "eval_success_sample\n";
   finals << "size,method,lambda,seed,final_eval_return,final_eval_success,env_steps,"
             "final_eval_return_sample,final_eval_success_sample\n";
-  int kept = 0;
   std::vector<Cell> cells;
   for (auto& r : runs) {
     nlohmann::json s;
-    const bool same = same_run(r.opt.out, r.opt);
-    if (same && run_completed(r.opt.out)) {
+    {
       std::ifstream sf(fs::path(r.opt.out) / "summary.json");
-      s = nlohmann::json::parse(sf);
-      ++kept;
-      if (!o.train.quiet) std::fprintf(stderr, "%sfinished before, kept\n", r.opt.label.c_str());
-    } else {
-      // A run of this config that was killed goes on from its last resume file.
-      r.opt.resume = same && fs::exists(fs::path(r.opt.out) / "checkpoint" / "resume.bin");
-      try {
-        s = run_training(r.opt);
-      } catch (const UsageError& e) {
-        if (!r.opt.resume) throw;
-        std::fprintf(stderr, "%scannot resume (%s): trained again\n", r.opt.label.c_str(),
-                     e.what());
-        r.opt.resume = false;
-        s = run_training(r.opt);
-      }
+      s = nlohmann::json::parse(sf, nullptr, false);
+      if (s.is_discarded() || !s.value("completed", false))
+        throw RuntimeFailure("experiment: " + (fs::path(r.opt.out) / "summary.json").string() +
+                             " is missing or not a finished run's");
     }
     const double lam = r.lambda.empty() ? (train::method_uses_llm(r.opt.config.intrinsic.method)
                                                ? r.opt.config.intrinsic.lambda_ige

@@ -26,6 +26,7 @@
 #include "apps/command.hpp"
 #include "apps/eval_run.hpp"
 #include "apps/plot_script.hpp"
+#include "engine/comm.hpp"
 #include "engine/durable_file.hpp"
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
@@ -260,85 +261,122 @@ void run(const RobustnessOptions& o) {
         cells.push_back(Cell{mi, c, noise, key.dump()});
       }
 
+  // Under mpirun the pending cells are dealt out over the ranks in grid order (cell k of the
+  // pending list to rank k mod R), one round of R cells at a time; rank 0 alone keeps the journal
+  // and the CSV, appending each round's cells in grid order, so the files are one process's.
+  Comm& comm = Comm::world();
+  const bool writer = comm.root();
   const fs::path dir(o.out);
   std::error_code ec;
-  fs::create_directories(dir, ec);
+  if (writer) fs::create_directories(dir, ec);
   if (ec) throw UsageError("--out: cannot create '" + dir.string() + "': " + ec.message());
-  const std::string script = find_script("plot_robustness.py", o.plot_script);
-  Journal journal(dir / kJournal);
+  const std::string script = writer ? find_script("plot_robustness.py", o.plot_script) : "";
+  std::unique_ptr<Journal> journal;
+  if (writer) journal = std::make_unique<Journal>(dir / kJournal);
   int reused = 0;
-  for (Cell& c : cells)
-    if (const nlohmann::json* j = journal.find(c.key)) {
-      c.done = true;
-      c.episodes = j->at("episodes").get<int>();
-      c.successes = j->at("successes").get<int>();
-      c.decision_sum = j->at("decision_sum").get<double>();
-      ++reused;
-    }
+  std::string done_cells;  // rank 0's reused cells, for the other ranks
+  if (writer) {
+    nlohmann::json d = nlohmann::json::array();
+    for (size_t i = 0; i < cells.size(); ++i)
+      if (const nlohmann::json* j = journal->find(cells[i].key))
+        d.push_back({i, j->at("episodes"), j->at("successes"), j->at("decision_sum")});
+    done_cells = d.dump();
+  }
+  comm.bcast(done_cells);
+  for (const auto& e : nlohmann::json::parse(done_cells)) {
+    Cell& c = cells.at(e[0].get<size_t>());
+    c.done = true;
+    c.episodes = e[1].get<int>();
+    c.successes = e[2].get<int>();
+    c.decision_sum = e[3].get<double>();
+    ++reused;
+  }
   const bool tty = ::isatty(2) != 0;
-  const bool progress = !o.quiet;
+  const bool progress = !o.quiet && writer;
   if (progress && reused > 0)
     std::fprintf(stderr, "robustness: %d of %zu cells already in %s; computing the other %zu\n",
                  reused, cells.size(), (dir / kJournal).c_str(), cells.size() - reused);
-  write_file_durably(dir / kCsv, csv_text(models, cells));
+  if (writer) write_file_durably(dir / kCsv, csv_text(models, cells));
 
   using Clock = std::chrono::steady_clock;
   const auto start = Clock::now();
   Executor exec(o.threads);
   int computed = 0;
-  const int pending = static_cast<int>(cells.size()) - reused;
-  for (Cell& c : cells) {
-    if (c.done) continue;
-    const Model& m = models[c.model];
-    SceneArgs args = m.args;
-    args["case"] = std::to_string(c.case_id);
-    args["noise-cm"] = c.noise;
-    auto env = make_env(roman::scene_info().name, args, envs, exec);
-    EvalSpec spec;
-    spec.policy = m.run.dir.empty() ? m.method : "checkpoint";
-    spec.checkpoint = m.run.policy.get();
-    spec.greedy = o.greedy;
-    spec.episodes = o.episodes;
-    spec.seed = o.seed;
-    char label[256];
-    std::snprintf(label, sizeof label, "robustness [%d/%d] %s case %d noise %s cm", computed + 1,
-                  pending, m.name.c_str(), c.case_id, c.noise.c_str());
+  std::vector<size_t> todo;
+  for (size_t i = 0; i < cells.size(); ++i)
+    if (!cells[i].done) todo.push_back(i);
+  const int pending = static_cast<int>(todo.size());
+  const size_t ranks = static_cast<size_t>(comm.size());
+  for (size_t round = 0; round * ranks < todo.size(); ++round) {
+    const size_t k = round * ranks + static_cast<size_t>(comm.rank());
+    std::string line;  // this rank's cell of the round as its journal line, or none
     const auto t0 = Clock::now();
-    double last_draw = -1;
-    if (progress && tty)
-      spec.progress = [&](int done, int total) {
-        double t = std::chrono::duration<double>(Clock::now() - t0).count();
-        if (t - last_draw < 0.2 && done < total) return;
-        last_draw = t;
-        std::fprintf(stderr, "\r%s: %d/%d episodes, %.0f s   ", label, done, total, t);
-      };
-    EvalStats s = run_episodes(*env, spec);
-    c.done = true;
-    c.episodes = s.episodes;
-    c.successes = s.successes;
-    c.decision_sum = s.decision_sum;
-    journal.append(nlohmann::json{{"key", nlohmann::json::parse(c.key)},
-                                  {"run", m.name},
-                                  {"episodes", s.episodes},
-                                  {"successes", s.successes},
-                                  {"decision_sum", s.decision_sum},
-                                  {"return_sum", s.return_sum},
-                                  {"failed_at", s.failed_at}});
-    write_file_durably(dir / kCsv, csv_text(models, cells));
-    ++computed;
-    if (progress) {
-      double cell_s = std::chrono::duration<double>(Clock::now() - t0).count();
-      double all_s = std::chrono::duration<double>(Clock::now() - start).count();
-      std::fprintf(stderr, "%s%s: success %.3f (%d/%d), mean decisions %.1f, %.1f s; %.0f s left\n",
-                   tty ? "\r" : "", label, s.success_rate(), s.successes, s.episodes,
-                   s.decision_sum / s.episodes, cell_s,
-                   all_s / computed * static_cast<double>(pending - computed));
+    char label[256] = "";
+    if (k < todo.size()) {
+      Cell& c = cells[todo[k]];
+      const Model& m = models[c.model];
+      SceneArgs args = m.args;
+      args["case"] = std::to_string(c.case_id);
+      args["noise-cm"] = c.noise;
+      auto env = make_env(roman::scene_info().name, args, envs, exec);
+      EvalSpec spec;
+      spec.policy = m.run.dir.empty() ? m.method : "checkpoint";
+      spec.checkpoint = m.run.policy.get();
+      spec.greedy = o.greedy;
+      spec.episodes = o.episodes;
+      spec.seed = o.seed;
+      std::snprintf(label, sizeof label, "robustness [%d/%d] %s case %d noise %s cm",
+                    static_cast<int>(k) + 1, pending, m.name.c_str(), c.case_id, c.noise.c_str());
+      double last_draw = -1;
+      if (progress && tty)
+        spec.progress = [&](int done, int total) {
+          double t = std::chrono::duration<double>(Clock::now() - t0).count();
+          if (t - last_draw < 0.2 && done < total) return;
+          last_draw = t;
+          std::fprintf(stderr, "\r%s: %d/%d episodes, %.0f s   ", label, done, total, t);
+        };
+      EvalStats s = run_episodes(*env, spec);
+      line = nlohmann::json{{"key", nlohmann::json::parse(c.key)},
+                            {"run", m.name},
+                            {"episodes", s.episodes},
+                            {"successes", s.successes},
+                            {"decision_sum", s.decision_sum},
+                            {"return_sum", s.return_sum},
+                            {"failed_at", s.failed_at}}
+                 .dump();
     }
+    const std::vector<std::string> lines = comm.allgather_strings({line});
+    for (size_t r = 0; r < lines.size(); ++r) {
+      const size_t kr = round * ranks + r;
+      if (kr >= todo.size()) continue;
+      Cell& c = cells[todo[kr]];
+      const nlohmann::json j = nlohmann::json::parse(lines[r]);
+      c.done = true;
+      c.episodes = j.at("episodes").get<int>();
+      c.successes = j.at("successes").get<int>();
+      c.decision_sum = j.at("decision_sum").get<double>();
+      if (writer) journal->append(j);
+      ++computed;
+      if (progress) {
+        double all_s = std::chrono::duration<double>(Clock::now() - start).count();
+        const Model& m = models[c.model];
+        std::fprintf(stderr,
+                     "%srobustness [%d/%d] %s case %d noise %s cm: success %.3f (%d/%d), mean "
+                     "decisions %.1f; %.0f s left\n",
+                     tty && r == 0 ? "\r" : "", static_cast<int>(kr) + 1, pending, m.name.c_str(),
+                     c.case_id, c.noise.c_str(), static_cast<double>(c.successes) / c.episodes,
+                     c.successes, c.episodes, c.decision_sum / c.episodes,
+                     all_s / computed * static_cast<double>(pending - computed));
+      }
+    }
+    if (writer) write_file_durably(dir / kCsv, csv_text(models, cells));
   }
+  if (!writer) return;
   run_plot(o.python, script, o.out);
   std::printf("%s\n", nlohmann::json{{"cells", cells.size()},
                                      {"computed", computed},
                                      {"reused", reused},
+                                     {"mpi_ranks", comm.size()},
                                      {"csv", (dir / kCsv).string()},
                                      {"png", (dir / "robustness.png").string()}}
                           .dump()

@@ -26,6 +26,10 @@ CommandRegistrar reg("train", [](CLI::App& app) {
   cmd->callback([f, resume, cmd] {
     RunOptions o;
     if (!resume->empty()) {
+      if (Comm::world().size() > 1)
+        throw UsageError(
+            "--resume: a run split over MPI ranks writes no resume file; run "
+            "--resume without mpirun, for a run trained without it");
       // The run's own config.json decides; only what changes no result may be given beside it.
       for (const CLI::Option* opt : cmd->get_options())
         if (opt->count() > 0 && opt->get_name() != "--resume" && opt->get_name() != "--threads" &&

@@ -48,6 +48,15 @@ if(IGE_PYTHON3)
   endforeach()
 endif()
 
+# MPI (built with it and mpiexec found): 2 ranks against one process (tests/mpi).
+if(IGE_PYTHON3 AND IGE_MPI AND MPIEXEC_EXECUTABLE)
+  add_test(NAME mpi_test_mpi
+           COMMAND ${IGE_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/mpi/test_mpi.py $<TARGET_FILE:ige>
+                   ${MPIEXEC_EXECUTABLE}
+           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(mpi_test_mpi PROPERTIES TIMEOUT ${IGE_TIMEOUT_600})
+endif()
+
 # The Python module (python/): Gymnasium's checks, zero-copy buffers, auto-reset, bad input.
 if(IGE_PYTHON3 AND TARGET _ige)
   add_test(NAME python_test_module
