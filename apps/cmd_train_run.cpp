@@ -443,6 +443,11 @@ nlohmann::json run_training(const RunOptions& o) {
                       {"collectives", st.calls},
                       {"bytes_sent_rank0", st.bytes},
                       {"comm_s_rank0", st.seconds}};
+    // By what they were for: env (the step outputs, keys, phi(s) texts), grad (the ordered
+    // gradient sums, one per minibatch), ratings (the root's new ratings).
+    for (const auto& [k, v] : comm.stats_by_kind())
+      summary["mpi"]["by_kind"][k] = {
+          {"calls", v.calls}, {"bytes_sent_rank0", v.bytes}, {"seconds_rank0", v.seconds}};
   }
   if (writer) write_atomic(dir / "summary.json", summary.dump(2) + "\n");
   return summary;

@@ -19,18 +19,6 @@ namespace {
 Comm* g_world = nullptr;
 bool g_started_mpi = false;
 
-struct Timer {
-  CommStats& s;
-  std::chrono::steady_clock::time_point t0 = std::chrono::steady_clock::now();
-  explicit Timer(CommStats& st, size_t bytes) : s(st) {
-    ++s.calls;
-    s.bytes += static_cast<int64_t>(bytes);
-  }
-  ~Timer() {
-    s.seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  }
-};
-
 #ifdef IGE_HAVE_MPI
 void check(int rc, const char* what) {
   if (rc != MPI_SUCCESS) throw RuntimeFailure(std::string("MPI: ") + what + " failed");
@@ -44,6 +32,22 @@ bool launched_by_mpirun() {
 }
 
 }  // namespace
+
+// Counts one collective's bytes and time into the totals and its kind's.
+struct CommTimer {
+  Comm& c;
+  size_t bytes;
+  std::chrono::steady_clock::time_point t0 = std::chrono::steady_clock::now();
+  CommTimer(Comm& comm, size_t b) : c(comm), bytes(b) {}
+  ~CommTimer() {
+    const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    for (CommStats* st : {&c.stats_, &c.by_kind_[c.kind_]}) {
+      ++st->calls;
+      st->bytes += static_cast<int64_t>(bytes);
+      st->seconds += s;
+    }
+  }
+};
 
 bool Comm::built_with_mpi() {
 #ifdef IGE_HAVE_MPI
@@ -110,7 +114,7 @@ Comm& Comm::self() {
 void Comm::barrier() {
 #ifdef IGE_HAVE_MPI
   if (mpi_) {
-    Timer t(stats_, 0);
+    CommTimer t(*this, 0);
     check(MPI_Barrier(MPI_COMM_WORLD), "MPI_Barrier");
   }
 #endif
@@ -125,7 +129,7 @@ void Comm::allgather_bytes(const void* mine, size_t my_bytes, void* all,
     return;
   }
 #ifdef IGE_HAVE_MPI
-  Timer t(stats_, my_bytes);
+  CommTimer t(*this, my_bytes);
   size_t total = 0;
   std::vector<int> counts(static_cast<size_t>(size_)), displs(static_cast<size_t>(size_));
   bool small = true;
@@ -158,7 +162,7 @@ void Comm::allgather_bytes(const void* mine, size_t my_bytes, void* all,
 void Comm::bcast_bytes(void* data, size_t bytes, int root) {
   if (!mpi_) return;
 #ifdef IGE_HAVE_MPI
-  Timer t(stats_, rank_ == root ? bytes * static_cast<size_t>(size_ - 1) : 0);
+  CommTimer t(*this, rank_ == root ? bytes * static_cast<size_t>(size_ - 1) : 0);
   for (size_t p = 0; p < bytes; p += kPiece)
     check(MPI_Bcast(static_cast<char*>(data) + p, static_cast<int>(std::min(kPiece, bytes - p)),
                     MPI_BYTE, root, MPI_COMM_WORLD),
@@ -209,7 +213,7 @@ std::vector<std::string> Comm::allgather_strings(const std::vector<std::string>&
 void Comm::send(const void* data, size_t bytes, int to) {
 #ifdef IGE_HAVE_MPI
   IGE_ASSERT(mpi_, "send needs MPI");
-  Timer t(stats_, bytes);
+  CommTimer t(*this, bytes);
   for (size_t p = 0; p < bytes; p += kPiece)
     check(MPI_Send(static_cast<const char*>(data) + p,
                    static_cast<int>(std::min(kPiece, bytes - p)), MPI_BYTE, to, 7, MPI_COMM_WORLD),
@@ -225,7 +229,7 @@ void Comm::send(const void* data, size_t bytes, int to) {
 void Comm::recv(void* data, size_t bytes, int from) {
 #ifdef IGE_HAVE_MPI
   IGE_ASSERT(mpi_, "recv needs MPI");
-  Timer t(stats_, 0);
+  CommTimer t(*this, 0);
   for (size_t p = 0; p < bytes; p += kPiece)
     check(MPI_Recv(static_cast<char*>(data) + p, static_cast<int>(std::min(kPiece, bytes - p)),
                    MPI_BYTE, from, 7, MPI_COMM_WORLD, MPI_STATUS_IGNORE),

@@ -6,6 +6,7 @@
 /// needs an MPI daemon. The bytes and seconds of every collective are counted (stats()).
 #include <cstddef>
 #include <cstdint>
+#include <map>
 #include <span>
 #include <string>
 #include <vector>
@@ -76,14 +77,31 @@ class Comm {
     bcast_bytes(acc.data(), acc.size_bytes(), size_ - 1);
   }
 
+  /// Totals over every collective, and by the kind the caller named (Kind below).
   const CommStats& stats() const { return stats_; }
-  void reset_stats() { stats_ = {}; }
+  const std::map<std::string, CommStats>& stats_by_kind() const { return by_kind_; }
+  void reset_stats() { stats_ = {}, by_kind_.clear(); }
+  /// Names what the collectives in its scope are for (e.g. "env", "grad"), for stats_by_kind.
+  class Kind {
+   public:
+    Kind(Comm& c, const char* kind) : c_(c), prev_(c.kind_) { c.kind_ = kind; }
+    ~Kind() { c_.kind_ = prev_; }
+    Kind(const Kind&) = delete;
+    Kind& operator=(const Kind&) = delete;
+
+   private:
+    Comm& c_;
+    const char* prev_;
+  };
 
  private:
   Comm(int rank, int size, bool mpi) : rank_(rank), size_(size), mpi_(mpi) {}
   int rank_, size_;
   bool mpi_;  // collectives go through MPI_COMM_WORLD
   CommStats stats_;
+  std::map<std::string, CommStats> by_kind_;
+  const char* kind_ = "other";
+  friend struct CommTimer;
 };
 
 }  // namespace ige

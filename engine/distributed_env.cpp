@@ -35,6 +35,7 @@ DistributedVecEnv::DistributedVecEnv(std::unique_ptr<VecEnv> local, int total, C
 }
 
 void DistributedVecEnv::gather() {
+  Comm::Kind kind(comm_, "env");
   comm_.allgather<float>(local_->observations(), obs_, obs_count_);
   comm_.allgather<float>(local_->final_observations(), final_obs_, obs_count_);
   comm_.allgather<float>(local_->rewards(), reward_, count_);
@@ -76,6 +77,7 @@ void DistributedVecEnv::reset_next(int env) {
         local_->observations().begin() + static_cast<ptrdiff_t>(static_cast<size_t>(j) * d_), d_,
         obs_.begin() + static_cast<ptrdiff_t>(u * d_));
   }
+  Comm::Kind kind(comm_, "env");
   comm_.bcast_bytes(obs_.data() + u * d_, d_ * sizeof(float), owner);
   reward_[u] = 0.0f;
   term_[u] = trunc_[u] = success_[u] = 0;
@@ -105,6 +107,7 @@ bool DistributedVecEnv::is_success(int env, double) const {
 
 void DistributedVecEnv::state_keys(std::span<uint64_t> out) const {
   local_->state_keys(local_keys_);
+  Comm::Kind kind(comm_, "env");
   comm_.allgather<uint64_t>(local_keys_, out, count_);
 }
 
@@ -119,6 +122,7 @@ std::vector<std::string> DistributedVecEnv::state_texts(std::span<const int> env
   std::vector<std::string> own;
   for (int i : envs)
     if (mine(i)) own.push_back(local_->state_text(i - first_));
+  Comm::Kind kind(comm_, "env");
   std::vector<std::string> all = comm_.allgather_strings(own);
   // Rank r's texts come in the order of its envs in `envs`; ranks hold ascending env ranges, so
   // the texts of a sorted list are in its order; otherwise place each by owner.

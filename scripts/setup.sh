@@ -7,6 +7,7 @@ PKGS=(cmake ninja-build g++ ccache pkg-config
       libbullet-dev libembree-dev libosmesa6-dev liburdfdom-dev
       python3 python3-dev python3-matplotlib python3-numpy python3-cloudpickle
       python3-typing-extensions pybind11-dev
+      libopenmpi-dev openmpi-bin  # optional (mpirun -np R ige ...); the build works without
       openssl)  # the CLI: the TLS test makes its own CA
 missing=()
 for p in "${PKGS[@]}"; do

@@ -46,10 +46,12 @@ void chunked_grad(Executor& exec, int rows, int chunk_rows, std::vector<FloatVec
     });
   };
   std::fill(grad.begin(), grad.end(), 0.0f);
-  if (split)
+  if (split) {
+    Comm::Kind kind(*comm, "grad");
     comm->ordered_sum(grad, add);
-  else
+  } else {
     add(grad);
+  }
 }
 
 /// Fisher-Yates with the given stream.

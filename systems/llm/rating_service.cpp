@@ -151,6 +151,7 @@ void RatingService::share_over(Comm& comm) {
   w.put_vec(ratings_);
   w.put(counters_);
   std::string bytes = w.data();
+  Comm::Kind kind(comm, "ratings");
   comm.bcast(bytes);
   if (comm.root()) return;
   ByteReader r(bytes, "the root rank's dictionary");
@@ -183,6 +184,7 @@ void RatingService::rate_shared(const std::vector<uint64_t>& keys,
     w.put_string(last_error_);
   }
   std::string bytes = w.data();
+  Comm::Kind kind(*comm_, "ratings");
   comm_->bcast(bytes);
   ByteReader r(bytes, "the root rank's ratings");
   const std::string error = r.get_string();
