@@ -1,6 +1,7 @@
 #include "engine/distributed_env.hpp"
 
 #include <algorithm>
+#include <cstring>
 
 #include "engine/error.hpp"
 #include "engine/hash.hpp"
@@ -24,7 +25,6 @@ DistributedVecEnv::DistributedVecEnv(std::unique_ptr<VecEnv> local, int total, C
   local_->set_first_env(first_);
   for (int r = 0; r < comm.size(); ++r) {
     count_.push_back(static_cast<size_t>(comm.first(r + 1, total) - comm.first(r, total)));
-    obs_count_.push_back(count_.back() * d_);
   }
   const size_t n = static_cast<size_t>(total);
   obs_.assign(n * d_, 0.0f), final_obs_.assign(n * d_, 0.0f), reward_.assign(n, 0.0f);
@@ -34,14 +34,38 @@ DistributedVecEnv::DistributedVecEnv(std::unique_ptr<VecEnv> local, int total, C
   local_keys_.resize(static_cast<size_t>(mine));
 }
 
+// One gather per step: each rank packs its envs' rows (observation, final observation, reward,
+// the three flags) into one block, and the blocks land rank by rank.
 void DistributedVecEnv::gather() {
   Comm::Kind kind(comm_, "env");
-  comm_.allgather<float>(local_->observations(), obs_, obs_count_);
-  comm_.allgather<float>(local_->final_observations(), final_obs_, obs_count_);
-  comm_.allgather<float>(local_->rewards(), reward_, count_);
-  comm_.allgather<uint8_t>(local_->terminated(), term_, count_);
-  comm_.allgather<uint8_t>(local_->truncated(), trunc_, count_);
-  comm_.allgather<uint8_t>(local_success_, success_, count_);
+  const size_t per = row_bytes();
+  const size_t mine = ret_.size();
+  send_.resize(mine * per);
+  auto obs = local_->observations(), fin = local_->final_observations();
+  auto rew = local_->rewards();
+  auto te = local_->terminated(), tr = local_->truncated();
+  for (size_t j = 0; j < mine; ++j) {
+    char* p = send_.data() + j * per;
+    std::memcpy(p, obs.data() + j * d_, d_ * sizeof(float));
+    std::memcpy(p + d_ * sizeof(float), fin.data() + j * d_, d_ * sizeof(float));
+    std::memcpy(p + 2 * d_ * sizeof(float), &rew[j], sizeof(float));
+    p[2 * d_ * sizeof(float) + sizeof(float)] = static_cast<char>(te[j]);
+    p[2 * d_ * sizeof(float) + sizeof(float) + 1] = static_cast<char>(tr[j]);
+    p[2 * d_ * sizeof(float) + sizeof(float) + 2] = static_cast<char>(local_success_[j]);
+  }
+  recv_.resize(static_cast<size_t>(total_) * per);
+  std::vector<size_t> bytes(count_.size());
+  for (size_t r = 0; r < bytes.size(); ++r) bytes[r] = count_[r] * per;
+  comm_.allgather_bytes(send_.data(), send_.size(), recv_.data(), bytes);
+  for (size_t i = 0; i < static_cast<size_t>(total_); ++i) {
+    const char* p = recv_.data() + i * per;
+    std::memcpy(obs_.data() + i * d_, p, d_ * sizeof(float));
+    std::memcpy(final_obs_.data() + i * d_, p + d_ * sizeof(float), d_ * sizeof(float));
+    std::memcpy(&reward_[i], p + 2 * d_ * sizeof(float), sizeof(float));
+    term_[i] = static_cast<uint8_t>(p[2 * d_ * sizeof(float) + sizeof(float)]);
+    trunc_[i] = static_cast<uint8_t>(p[2 * d_ * sizeof(float) + sizeof(float) + 1]);
+    success_[i] = static_cast<uint8_t>(p[2 * d_ * sizeof(float) + sizeof(float) + 2]);
+  }
 }
 
 void DistributedVecEnv::reset(uint64_t seed) {

@@ -58,16 +58,19 @@ class DistributedVecEnv final : public VecEnv {
 
  private:
   void gather();
+  /// Bytes of one env's row in gather's blocks.
+  size_t row_bytes() const { return 2 * d_ * sizeof(float) + sizeof(float) + 3; }
   bool mine(int env) const { return env >= first_ && env < first_ + local_->num_envs(); }
 
   std::unique_ptr<VecEnv> local_;
   int total_, first_;
   Comm& comm_;
   size_t d_;
-  std::vector<size_t> count_, obs_count_;  // per rank: envs, floats of observations
+  std::vector<size_t> count_;  // per rank: its envs
   std::vector<float> obs_, final_obs_, reward_;
   std::vector<uint8_t> term_, trunc_, success_;
-  std::vector<double> ret_;  // this rank's envs' returns since their reset (for is_success)
+  std::vector<char> send_, recv_;  // gather's blocks
+  std::vector<double> ret_;        // this rank's envs' returns since their reset (for is_success)
   std::vector<uint8_t> local_success_;
   mutable std::vector<uint64_t> local_keys_;
 };

@@ -34,15 +34,18 @@ void ActorCritic::normalize(std::span<const float> raw, size_t rows, std::span<f
 
 void forward_batch(const ActorCritic& ac, std::span<const float> obs, int rows, int chunk_rows,
                    Executor& exec, ForwardWork& work, std::span<float> logits,
-                   std::span<float> values, bool want_values) {
+                   std::span<float> values, bool want_values, Comm* comm) {
   const int chunks = (rows + chunk_rows - 1) / chunk_rows;
+  const bool split = comm && comm->size() > 1;
+  const int c0 = split ? comm->first(comm->rank(), chunks) : 0;
+  const int c1 = split ? comm->first(comm->rank() + 1, chunks) : chunks;
   if (static_cast<int>(work.actor.size()) < chunks) {
     work.actor.resize(static_cast<size_t>(chunks));
     work.critic.resize(static_cast<size_t>(chunks));
   }
   const int d = ac.obs_dim, a = ac.num_actions, nv = ac.value_heads;
-  exec.parallel_for(chunks, 1, [&](int cb, int ce) {
-    for (int c = cb; c < ce; ++c) {
+  exec.parallel_for(c1 - c0, 1, [&](int cb, int ce) {
+    for (int c = c0 + cb; c < c0 + ce; ++c) {
       int r0 = c * chunk_rows, n = std::min(chunk_rows, rows - r0);
       ConstMatMap x(obs.data() + static_cast<size_t>(r0) * d, n, d);
       MlpWork& wa = work.actor[static_cast<size_t>(c)];
@@ -55,6 +58,28 @@ void forward_batch(const ActorCritic& ac, std::span<const float> obs, int rows, 
       }
     }
   });
+  if (!split) return;
+  // Every rank's rows to every rank, in place: rank r's rows are [first chunk row, last).
+  Comm::Kind kind(*comm, "inference");
+  std::vector<size_t> rows_of(static_cast<size_t>(comm->size()));
+  for (int r = 0; r < comm->size(); ++r) {
+    const int lo = std::min(rows, comm->first(r, chunks) * chunk_rows);
+    const int hi = std::min(rows, comm->first(r + 1, chunks) * chunk_rows);
+    rows_of[static_cast<size_t>(r)] = static_cast<size_t>(hi - lo);
+  }
+  const size_t lo = static_cast<size_t>(std::min(rows, c0 * chunk_rows));
+  const size_t mine = rows_of[static_cast<size_t>(comm->rank())];
+  auto gather = [&](std::span<float> out, int width) {
+    std::vector<size_t> counts(rows_of.size());
+    for (size_t r = 0; r < counts.size(); ++r) counts[r] = rows_of[r] * static_cast<size_t>(width);
+    std::vector<float> own(
+        out.begin() + static_cast<ptrdiff_t>(lo * static_cast<size_t>(width)),
+        out.begin() + static_cast<ptrdiff_t>((lo + mine) * static_cast<size_t>(width)));
+    comm->allgather<float>(own, out.first(static_cast<size_t>(rows) * static_cast<size_t>(width)),
+                           counts);
+  };
+  gather(logits, a);
+  if (want_values) gather(values, nv);
 }
 
 void greedy_actions(std::span<const float> logits, int rows, int a, std::span<int32_t> out) {

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "engine/comm.hpp"
 #include "engine/executor.hpp"
 #include "trainers/mlp.hpp"
 
@@ -39,9 +40,12 @@ struct ForwardWork {
 };
 
 /// logits [rows x A] and values [rows x value_heads] of normalised `obs` [rows x D], chunked.
+/// With `comm` of R > 1 ranks (a collective: every rank passes the same obs), rank r computes a
+/// contiguous block of the chunks and every rank gets every row: each row's output comes from
+/// the same fixed chunk GEMM as in one process, so the numbers are one process's.
 void forward_batch(const ActorCritic& ac, std::span<const float> obs, int rows, int chunk_rows,
                    Executor& exec, ForwardWork& work, std::span<float> logits,
-                   std::span<float> values, bool want_values = true);
+                   std::span<float> values, bool want_values = true, Comm* comm = nullptr);
 
 /// Samples from softmax(logits[0..a)) with u uniform in [0, 1) (a <= 64); returns the action and
 /// its log-probability.

@@ -159,7 +159,8 @@ void PpoTrainer::collect(float progress) {
     forward_batch(
         ac_, on, n_, cfg_.ppo.chunk_rows, exec_, fwork_,
         std::span<float>(logits_.data() + row0 * a_, static_cast<size_t>(n_) * a_),
-        std::span<float>(values_.data() + row0 * heads_, static_cast<size_t>(n_) * heads_));
+        std::span<float>(values_.data() + row0 * heads_, static_cast<size_t>(n_) * heads_), true,
+        comm_);
     // Sampling: env i always draws from its own stream, so the split over threads is free.
     exec_.parallel_for(n_, 256, [&](int b, int e) {
       for (int i = b; i < e; ++i) {
@@ -243,8 +244,8 @@ void PpoTrainer::collect(float progress) {
   // V(s_T) for the bootstrap of the last step.
   t0 = Clock::now();
   ac_.normalize(env_.observations(), static_cast<size_t>(n_), next_obs_n_);
-  forward_batch(ac_, next_obs_n_, n_, cfg_.ppo.chunk_rows, exec_, fwork_, step_logits_,
-                next_value_);
+  forward_batch(ac_, next_obs_n_, n_, cfg_.ppo.chunk_rows, exec_, fwork_, step_logits_, next_value_,
+                true, comm_);
   times_.inference += since(t0);
 }
 
