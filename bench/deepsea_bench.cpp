@@ -111,7 +111,7 @@ DeepSeaBenchResult bench_deepsea(const deepsea::Config& cfg, int envs, int threa
   Executor exec(threads);
   deepsea::DeepSeaEnv env(cfg, envs, exec);
   RawDeepSea raw(cfg, envs);
-  const int grain = deepsea::kGrain;  // the same chunking as the engine
+  const int grain = cfg.grain;  // the same chunking as the engine
   double best_env = 1e300, best_raw = 1e300;
   for (int rep = 0; rep < repeats; ++rep) {
     env.reset(0);

@@ -220,7 +220,7 @@ DeepSeaEnv::DeepSeaEnv(const Config& config, int num_envs, Executor& exec)
 void DeepSeaEnv::add_systems() {
   const int n = cfg_.size;
   auto add = [this](SystemDesc s) {
-    s.grain = kGrain;
+    s.grain = cfg_.grain;
     schedule().add(std::move(s));
   };
   if (cfg_.variant == Variant::kPaper) {

@@ -27,6 +27,10 @@ namespace fs = std::filesystem;
 
 namespace {
 
+// The DeepSea grain of the trainer tests (deepsea::Config::grain): small, so that 2 threads split
+// a batch of a few hundred envs.
+constexpr int kTestGrain = 256;
+
 std::string tmp_dir(const std::string& name) {
   fs::path p =
       fs::temp_directory_path() / ("ige-train-test-" + std::to_string(::getpid()) + "-" + name);
@@ -59,7 +63,10 @@ RunOut run(const std::string& method, int threads, int size, int64_t steps, int 
   c.threads = threads;
   if (tweak) tweak(c);
   SceneArgs a{{"size", std::to_string(size)}};
-  auto env = make_env("deepsea", a, c.ppo.num_envs, exec);
+  // A small grain, so that 2 threads split the env step of a few hundred envs too.
+  deepsea::Config dc = deepsea::parse_config(a);
+  dc.grain = kTestGrain;
+  auto env = std::make_unique<deepsea::DeepSeaEnv>(dc, c.ppo.num_envs, exec);
   auto eval = make_env("deepsea", a, c.eval_envs, exec);
   std::unique_ptr<llm::RatingService> svc;
   if (method_uses_llm(method)) svc = make_rating_service(c.llm, env->task(), "", false, c.seed);
@@ -210,7 +217,7 @@ TEST_CASE("Adam minimises a quadratic; RunningMeanStd matches the batch statisti
 TEST_CASE("PPO gives the same metrics and weights with 1 and 2 threads") {
   // Enough envs that 2 threads split both sides: the env step (DeepSea's grain) and the
   // trainer's per-env loops and GEMM chunks; 3 updates.
-  constexpr int kEnvs = 2 * deepsea::kGrain + 64;
+  constexpr int kEnvs = 2 * kTestGrain + 64;
   constexpr int64_t kSteps = 3LL * kEnvs * 8;
   for (const char* m : {"rl", "ige+rnd", "icm", "count"}) {
     CAPTURE(m);
@@ -562,8 +569,7 @@ TEST_CASE("config: numbers outside a field's type are refused, whole numbers as 
   CHECK_THROWS_AS(from_json(nlohmann::json::parse(R"({"seed": -1})"), c), UsageError);
   CHECK_THROWS_AS(from_json(nlohmann::json::parse(R"({"ppo": {"hidden": [32.5]}})"), c),
                   UsageError);
-  CHECK_THROWS_AS(from_json(nlohmann::json::parse(R"({"ppo": {"num_envs": 2.5}})"), c),
-                  UsageError);
+  CHECK_THROWS_AS(from_json(nlohmann::json::parse(R"({"ppo": {"num_envs": 2.5}})"), c), UsageError);
   from_json(nlohmann::json::parse(R"({"env_steps": 1e6, "ppo": {"hidden": [32.0, 16]}})"), c);
   CHECK(c.env_steps == 1000000);
   CHECK(c.ppo.hidden == std::vector<int>{32, 16});

@@ -288,8 +288,10 @@ TEST_CASE("same seed, same state hash with 1 and 2 threads, both variants, many 
         c.variant = v;
         c.size = n;
         c.stochastic = v == Variant::kBsuite;
-        // Above twice the fused grain, so that 2 threads split the envs (kGrain: 8192).
-        constexpr int kEnvs = 2 * deepsea::kGrain + 777;
+        // Above twice the fused grain, so that 2 threads split the envs (a small grain keeps
+        // the batch small; the default, kGrain, would need over 16,384 envs).
+        c.grain = 512;
+        constexpr int kEnvs = 2 * 512 + 777;
         DeepSeaEnv env(c, kEnvs, exec);
         env.reset(5);
         std::vector<int32_t> a(kEnvs);
