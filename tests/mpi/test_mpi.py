@@ -16,6 +16,11 @@ failures = []
 ENV = dict(os.environ)
 if os.geteuid() == 0:  # Open MPI refuses root unless told
     ENV.update(OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1")
+# In an ASan build (scripts/sanitize.sh) the ranks check memory errors but not leaks: Open MPI
+# unloads its plugins at MPI_Finalize, and LeakSanitizer cannot name (or suppress) what they
+# kept. The split env's own code is leak-checked in one process (tests/scenes/deepsea,
+# "DistributedVecEnv over one rank").
+MPI_ENV = dict(ENV, ASAN_OPTIONS=":".join(filter(None, [ENV.get("ASAN_OPTIONS"), "detect_leaks=0"])))
 
 
 def check(cond, msg):
@@ -26,7 +31,8 @@ def check(cond, msg):
 
 def run(*args, ranks=0, timeout=600):
     cmd = ([MPIEXEC, "-np", str(ranks), "--oversubscribe"] if ranks else []) + [IGE, *args]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=ENV)
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
+                          env=MPI_ENV if ranks else ENV)
 
 
 def metrics_without_times(path):

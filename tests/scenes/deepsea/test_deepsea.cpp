@@ -1,9 +1,15 @@
 // DeepSea, both variants, against hand-worked expectations.
 #include <doctest/doctest.h>
 
+#include <algorithm>
+#include <memory>
 #include <numeric>
 
+#include "engine/comm.hpp"
+#include "engine/distributed_env.hpp"
 #include "engine/error.hpp"
+#include "engine/executor.hpp"
+#include "engine/rng.hpp"
 #include "scenes/deepsea/deepsea.hpp"
 #include "scenes/registry.hpp"
 
@@ -319,4 +325,83 @@ TEST_CASE("the registry makes DeepSea from flags and names the bad flag") {
   CHECK_THROWS_WITH_AS(make_env("nope", {}, 1, exec), doctest::Contains("--scene"), UsageError);
   CHECK_THROWS_AS(make_env("deepsea", {{"size", "-3"}}, 1, exec), UsageError);
   CHECK_THROWS_AS(make_env("deepsea", {{"size", "abc"}}, 1, exec), UsageError);
+}
+
+TEST_CASE(
+    "split batches: envs [10, 15) of 20 on their own are those envs; DistributedVecEnv over one "
+    "rank") {
+  Executor exec(1);
+  Config c;
+  c.variant = Variant::kBsuite;
+  c.size = 9;
+  c.stochastic = true;  // draws from every env's stream
+  DeepSeaEnv whole(c, 20, exec);
+  DeepSeaEnv part(c, 5, exec);
+  part.set_first_env(10);
+  whole.reset(7);
+  part.reset(7);
+  std::vector<int32_t> a(20);
+  Pcg32 r = Pcg32::from(3, 4);
+  const size_t d = whole.obs_dim();
+  for (int s = 0; s < 40; ++s) {
+    for (auto& x : a) x = static_cast<int32_t>(r.next_u32() & 1);
+    whole.step(a);
+    part.step(std::span<const int32_t>(a).subspan(10, 5));
+    for (size_t j = 0; j < 5; ++j) {
+      CHECK(part.rewards()[j] == whole.rewards()[10 + j]);
+      CHECK(part.terminated()[j] == whole.terminated()[10 + j]);
+    }
+    CHECK(std::equal(part.observations().begin(), part.observations().end(),
+                     whole.observations().begin() + static_cast<ptrdiff_t>(10 * d)));
+  }
+  // Without the offset the streams are envs 0..4's: the check above can fail.
+  DeepSeaEnv wrong(c, 5, exec);
+  wrong.reset(7);
+  whole.reset(7);
+  bool differs = false;
+  for (int s = 0; s < 40; ++s) {
+    for (auto& x : a) x = static_cast<int32_t>(r.next_u32() & 1);
+    whole.step(a);
+    wrong.step(std::span<const int32_t>(a).subspan(10, 5));
+    for (size_t j = 0; j < 5; ++j)
+      differs = differs || wrong.rewards()[j] != whole.rewards()[10 + j];
+  }
+  CHECK(differs);
+
+  // The split env over one rank is the env itself: outputs, keys, texts, successes.
+  auto inner = std::make_unique<DeepSeaEnv>(c, 20, exec);
+  DistributedVecEnv dist(std::move(inner), 20, Comm::self());
+  DeepSeaEnv ref(c, 20, exec);
+  dist.reset(11);
+  ref.reset(11);
+  std::vector<uint64_t> ka(20), kb(20);
+  std::vector<double> ret(20, 0.0);
+  for (int s = 0; s < 30; ++s) {
+    for (auto& x : a) x = static_cast<int32_t>(r.next_u32() & 1);
+    dist.step(a);
+    ref.step(a);
+    CHECK(std::equal(dist.observations().begin(), dist.observations().end(),
+                     ref.observations().begin()));
+    CHECK(std::equal(dist.final_observations().begin(), dist.final_observations().end(),
+                     ref.final_observations().begin()));
+    for (int i = 0; i < 20; ++i) {
+      ret[static_cast<size_t>(i)] += ref.rewards()[static_cast<size_t>(i)];
+      CHECK(dist.rewards()[static_cast<size_t>(i)] == ref.rewards()[static_cast<size_t>(i)]);
+      CHECK(dist.truncated()[static_cast<size_t>(i)] == ref.truncated()[static_cast<size_t>(i)]);
+      if (ref.terminated()[static_cast<size_t>(i)]) {
+        CHECK(dist.terminated()[static_cast<size_t>(i)]);
+        CHECK(dist.is_success(i, 0.0) == ref.is_success(i, ret[static_cast<size_t>(i)]));
+        ret[static_cast<size_t>(i)] = 0;
+      }
+    }
+    dist.state_keys(ka);
+    ref.state_keys(kb);
+    CHECK(ka == kb);
+  }
+  const std::vector<int> which = {17, 3, 3, 0};
+  const std::vector<std::string> texts = dist.state_texts(which);
+  REQUIRE(texts.size() == 4);
+  for (size_t k = 0; k < which.size(); ++k) CHECK(texts[k] == ref.state_text(which[k]));
+  CHECK_THROWS_AS(DistributedVecEnv(std::make_unique<DeepSeaEnv>(c, 19, exec), 20, Comm::self()),
+                  UsageError);
 }
