@@ -17,7 +17,9 @@ namespace ige {
 namespace {
 
 Comm* g_world = nullptr;
+#ifdef IGE_HAVE_MPI
 bool g_started_mpi = false;
+#endif
 
 #ifdef IGE_HAVE_MPI
 void check(int rc, const char* what) {
