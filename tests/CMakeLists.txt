@@ -44,7 +44,9 @@ if(IGE_PYTHON3)
     get_filename_component(tname ${t} NAME_WE)
     add_test(NAME apps_${tname} COMMAND ${IGE_PYTHON3} ${t} $<TARGET_FILE:ige>
              WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
-    set_tests_properties(apps_${tname} PROPERTIES TIMEOUT ${IGE_TIMEOUT_600})
+    # IGE_SANITIZE: the build's sanitizer ("", address, thread), for checks a sanitizer cannot run.
+    set_tests_properties(apps_${tname} PROPERTIES TIMEOUT ${IGE_TIMEOUT_600}
+                         ENVIRONMENT "IGE_SANITIZE=${IGE_SANITIZE}")
   endforeach()
 endif()
 

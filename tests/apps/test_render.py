@@ -192,14 +192,19 @@ with tempfile.TemporaryDirectory() as tmp:
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # write() then fails with EFBIG
         resource.setrlimit(resource.RLIMIT_FSIZE, (3000, 3000))
 
-    full = os.path.join(tmp, "full")
-    os.mkdir(full)
-    r = subprocess.run([IGE, "render", "--scene", "deepsea", "--width", "640", "--height", "480",
-                        "--out", full], capture_output=True, text=True, timeout=60,
-                       preexec_fn=small_files)
-    check(r.returncode == 1 and "cannot write" in r.stderr and "ep000_t000000.png" in r.stderr,
-          f"full disk: exit 1 naming the frame: {r.returncode} {r.stderr!r}")
-    check(os.listdir(full) == [], f"full disk: nothing left behind: {os.listdir(full)}")
+    # Not under TSan: its runtime dies of SIGBUS in its own shadow memory under a 3000-byte
+    # RLIMIT_FSIZE, in libLLVM's static initialisers before ige's main runs (gdb, 17 December).
+    if os.environ.get("IGE_SANITIZE") == "thread":
+        print("SKIPPED the full-disk check: a TSan build cannot start under RLIMIT_FSIZE 3000")
+    else:
+        full = os.path.join(tmp, "full")
+        os.mkdir(full)
+        r = subprocess.run([IGE, "render", "--scene", "deepsea", "--width", "640", "--height",
+                            "480", "--out", full], capture_output=True, text=True, timeout=60,
+                           preexec_fn=small_files)
+        check(r.returncode == 1 and "cannot write" in r.stderr and "ep000_t000000.png" in r.stderr,
+              f"full disk: exit 1 naming the frame: {r.returncode} {r.stderr!r}")
+        check(os.listdir(full) == [], f"full disk: nothing left behind: {os.listdir(full)}")
 
     # A folder that exists but cannot be written: an error, no PNG, no temporary left as a PNG.
     if os.geteuid() != 0:  # root writes anywhere
