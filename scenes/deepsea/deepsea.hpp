@@ -31,11 +31,11 @@ namespace ige::deepsea {
 
 enum class Variant { kBsuite, kPaper };
 
-/// Smallest env range worth a task. A DeepSea step costs about 1.6 ns per env over four systems,
-/// each its own fork and join, so a second thread pays only past about 10,000 envs (measured,
-/// `ige bench deepsea --variant paper --size 64`, 2-core EPYC, env-steps/s at 1 / 2 threads with
-/// a grain of 2048: 4,096 envs 6.3e8 / 4.9e8, 8,192 6.4e8 / 6.1e8, 12,288 6.5e8 / 7.2e8, 16,384
-/// 6.3e8 / 8.0e8). Ranges up to this run on the calling thread.
+/// Smallest env range worth a task. A DeepSea step costs about 1.6 ns per env (its systems run as
+/// one fused pass, one fork and join), so a second thread pays only past about 10,000 envs
+/// (measured, `ige bench deepsea --variant paper --size 64`, 2-core EPYC, env-steps/s at 1 / 2
+/// threads with a grain of 2048: 4,096 envs 6.3e8 / 4.9e8, 8,192 6.4e8 / 6.1e8, 12,288 6.5e8
+/// / 7.2e8, 16,384 6.3e8 / 8.0e8). Ranges up to this run on the calling thread.
 inline constexpr int kGrain = 8192;
 
 /// The scene's configuration: a struct of defaults that flags override.
