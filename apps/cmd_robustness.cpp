@@ -302,18 +302,18 @@ void run(const RobustnessOptions& o) {
   const auto start = Clock::now();
   Executor exec(o.threads);
   int computed = 0;
-  std::vector<size_t> todo;
+  std::vector<size_t> open_cells;  // not in the journal, in grid order
   for (size_t i = 0; i < cells.size(); ++i)
-    if (!cells[i].done) todo.push_back(i);
-  const int pending = static_cast<int>(todo.size());
+    if (!cells[i].done) open_cells.push_back(i);
+  const int pending = static_cast<int>(open_cells.size());
   const size_t ranks = static_cast<size_t>(comm.size());
-  for (size_t round = 0; round * ranks < todo.size(); ++round) {
+  for (size_t round = 0; round * ranks < open_cells.size(); ++round) {
     const size_t k = round * ranks + static_cast<size_t>(comm.rank());
     std::string line;  // this rank's cell of the round as its journal line, or none
     const auto t0 = Clock::now();
     char label[256] = "";
-    if (k < todo.size()) {
-      Cell& c = cells[todo[k]];
+    if (k < open_cells.size()) {
+      Cell& c = cells[open_cells[k]];
       const Model& m = models[c.model];
       SceneArgs args = m.args;
       args["case"] = std::to_string(c.case_id);
@@ -348,8 +348,8 @@ void run(const RobustnessOptions& o) {
     const std::vector<std::string> lines = comm.allgather_strings({line});
     for (size_t r = 0; r < lines.size(); ++r) {
       const size_t kr = round * ranks + r;
-      if (kr >= todo.size()) continue;
-      Cell& c = cells[todo[kr]];
+      if (kr >= open_cells.size()) continue;
+      Cell& c = cells[open_cells[kr]];
       const nlohmann::json j = nlohmann::json::parse(lines[r]);
       c.done = true;
       c.episodes = j.at("episodes").get<int>();

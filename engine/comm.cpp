@@ -51,14 +51,6 @@ struct CommTimer {
   }
 };
 
-bool Comm::built_with_mpi() {
-#ifdef IGE_HAVE_MPI
-  return true;
-#else
-  return false;
-#endif
-}
-
 void Comm::init(int* argc, char*** argv) {
   if (g_world) return;
   int rank = 0, size = 1;
@@ -111,15 +103,6 @@ Comm& Comm::world() {
 Comm& Comm::self() {
   static Comm c(0, 1, false);
   return c;
-}
-
-void Comm::barrier() {
-#ifdef IGE_HAVE_MPI
-  if (mpi_) {
-    CommTimer t(*this, 0);
-    check(MPI_Barrier(MPI_COMM_WORLD), "MPI_Barrier");
-  }
-#endif
 }
 
 void Comm::allgather_bytes(const void* mine, size_t my_bytes, void* all,

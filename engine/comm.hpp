@@ -32,8 +32,6 @@ class Comm {
   static Comm& world();
   /// A world of this process alone (for work each rank does on its own, e.g. one experiment run).
   static Comm& self();
-  /// Whether this build has MPI.
-  static bool built_with_mpi();
 
   int rank() const { return rank_; }
   int size() const { return size_; }
@@ -42,7 +40,6 @@ class Comm {
   /// Rank r's contiguous share [first(r, n), first(r + 1, n)) of n items.
   int first(int r, int n) const { return static_cast<int>(static_cast<int64_t>(n) * r / size_); }
 
-  void barrier();
   /// Every rank's `mine` (counts[r] elements from rank r) into `all`, rank by rank.
   void allgather_bytes(const void* mine, size_t my_bytes, void* all,
                        std::span<const size_t> bytes_of_rank);
@@ -80,7 +77,6 @@ class Comm {
   /// Totals over every collective, and by the kind the caller named (Kind below).
   const CommStats& stats() const { return stats_; }
   const std::map<std::string, CommStats>& stats_by_kind() const { return by_kind_; }
-  void reset_stats() { stats_ = {}, by_kind_.clear(); }
   /// Names what the collectives in its scope are for (e.g. "env", "grad"), for stats_by_kind.
   class Kind {
    public:

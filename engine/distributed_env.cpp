@@ -89,8 +89,7 @@ void DistributedVecEnv::reset_next(int env) {
   if (env < 0 || env >= total_)
     throw UsageError("reset_next: env " + std::to_string(env) + " out of range [0, " +
                      std::to_string(total_) + ")");
-  int owner = 0;
-  while (comm_.first(owner + 1, total_) <= env) ++owner;
+  const int owner = owner_of(env);
   const size_t u = static_cast<size_t>(env);
   if (mine(env)) {
     const int j = env - first_;
@@ -142,30 +141,29 @@ std::string DistributedVecEnv::state_text(int env) const {
   return local_->state_text(env - first_);
 }
 
+int DistributedVecEnv::owner_of(int env) const {
+  int owner = 0;
+  while (comm_.first(owner + 1, total_) <= env) ++owner;
+  return owner;
+}
+
 std::vector<std::string> DistributedVecEnv::state_texts(std::span<const int> envs) const {
   std::vector<std::string> own;
   for (int i : envs)
     if (mine(i)) own.push_back(local_->state_text(i - first_));
   Comm::Kind kind(comm_, "env");
   std::vector<std::string> all = comm_.allgather_strings(own);
-  // Rank r's texts come in the order of its envs in `envs`; ranks hold ascending env ranges, so
-  // the texts of a sorted list are in its order; otherwise place each by owner.
-  std::vector<std::string> out(envs.size());
-  std::vector<size_t> start(count_.size() + 1, 0);
-  std::vector<size_t> of_rank(count_.size(), 0);
-  for (int i : envs) {
-    int owner = 0;
-    while (comm_.first(owner + 1, total_) <= i) ++owner;
-    ++of_rank[static_cast<size_t>(owner)];
-  }
-  for (size_t r = 0; r < count_.size(); ++r) start[r + 1] = start[r] + of_rank[r];
-  std::fill(of_rank.begin(), of_rank.end(), 0);
+  // Rank r's texts come in the order its envs appear in `envs`, after those of ranks before it.
+  std::vector<size_t> next(count_.size() + 1, 0);  // per rank: its next text in `all`
+  std::vector<int> owner(envs.size());
   for (size_t k = 0; k < envs.size(); ++k) {
-    int owner = 0;
-    while (comm_.first(owner + 1, total_) <= envs[k]) ++owner;
-    const size_t r = static_cast<size_t>(owner);
-    out[k] = std::move(all[start[r] + of_rank[r]++]);
+    owner[k] = owner_of(envs[k]);
+    ++next[static_cast<size_t>(owner[k]) + 1];
   }
+  for (size_t r = 1; r < next.size(); ++r) next[r] += next[r - 1];
+  std::vector<std::string> out(envs.size());
+  for (size_t k = 0; k < envs.size(); ++k)
+    out[k] = std::move(all[next[static_cast<size_t>(owner[k])]++]);
   return out;
 }
 

@@ -53,14 +53,13 @@ class DistributedVecEnv final : public VecEnv {
            " MPI ranks";
   }
 
-  int first() const { return first_; }
-  VecEnv& local() { return *local_; }
-
  private:
   void gather();
   /// Bytes of one env's row in gather's blocks.
   size_t row_bytes() const { return 2 * d_ * sizeof(float) + sizeof(float) + 3; }
   bool mine(int env) const { return env >= first_ && env < first_ + local_->num_envs(); }
+  /// The rank that holds global env `env`.
+  int owner_of(int env) const;
 
   std::unique_ptr<VecEnv> local_;
   int total_, first_;

@@ -173,9 +173,11 @@ void RatingService::rate_shared(const std::vector<uint64_t>& keys,
     } catch (const std::exception& e) {
       error = e.what();
     }
+    // rate_states adds only keys it was asked for: find their new slots among those.
     std::vector<uint64_t> added(slot_.size() - before);
-    for (const auto& [k, slot] : slot_)
-      if (slot >= before) added[slot - before] = k;
+    for (uint64_t k : keys)
+      if (auto it = slot_.find(k); it != slot_.end() && it->second >= before)
+        added[it->second - before] = k;
     w.put_string(error);
     w.put_vec(added);
     w.put_vec(std::vector<float>(
