@@ -26,6 +26,7 @@ struct ExperimentOptions {
   TrainFlags train;
   std::string methods = "rl,ige", sizes = "8", lambdas, plot_script, python = "/usr/bin/python3";
   std::string seeds = "paper";  ///< paper, N, or one count per --sizes entry
+  std::string size_steps;       ///< env steps per --sizes entry (empty: --env-steps for all)
 };
 
 // Solved: the first evaluation from which eval_success stays >= 0.9 to the run's end.
@@ -172,7 +173,13 @@ void run(ExperimentOptions& o) {
       if (f.name == "case") return "case" + f.default_value;
     return info.name;
   };
-  auto sizes = sized ? split(o.sizes, "--sizes") : std::vector<std::string>{panel()};
+  // The scene's own --size names a one-size grid; with --sizes as well it would be overridden.
+  const SceneArgs given_args = o.train.scene.args();
+  if (sized && given_args.count("size") && o.train.given("sizes"))
+    throw UsageError("--size and --sizes: give one of them (--sizes 64,128 for a grid of sizes)");
+  const std::string size_list =
+      sized && given_args.count("size") ? given_args.at("size") : o.sizes;
+  auto sizes = sized ? split(size_list, "--sizes") : std::vector<std::string>{panel()};
   std::vector<std::string> lambdas =
       o.lambdas.empty() ? std::vector<std::string>{""} : split(o.lambdas, "--lambdas");
   // Seeds per size: the paper's counts, one count for all, or one per --sizes entry.
@@ -198,6 +205,23 @@ void run(ExperimentOptions& o) {
       }
       seeds_of.push_back(n);
     }
+  }
+  // Env steps per size: a larger grid needs a longer run (w_i decays over the run's budget).
+  std::vector<int64_t> steps_of;
+  if (!o.size_steps.empty()) {
+    if (!sized) throw UsageError("--size-steps: --scene " + info.name + " has no grid sizes");
+    if (o.train.given("env-steps"))
+      throw UsageError("--size-steps and --env-steps: give one of them");
+    for (const std::string& g : split(o.size_steps, "--size-steps")) {
+      char* end = nullptr;
+      const long long v = std::strtoll(g.c_str(), &end, 10);
+      if (g.empty() || *end || v < 1)
+        throw UsageError("--size-steps: '" + g + "' is not a positive number of env steps");
+      steps_of.push_back(v);
+    }
+    if (steps_of.size() != sizes.size())
+      throw UsageError("--size-steps: give one count per --sizes entry (" +
+                       std::to_string(sizes.size()) + ")");
   }
   for (auto& s : sizes)
     if (sized && s.find_first_not_of("0123456789") != std::string::npos)
@@ -229,6 +253,7 @@ void run(ExperimentOptions& o) {
           c.intrinsic.method = (m == "llm-argmax" || m == "llm-cot-argmax") ? "ige" : m;
           if (m == "llm-cot-argmax") c.llm.cot = true;
           c.seed = static_cast<uint64_t>(s);
+          if (!steps_of.empty()) c.env_steps = steps_of[si];
           if (!lam.empty()) {
             double v = std::stod(lam);
             if (train::method_uses_llm(c.intrinsic.method))
@@ -380,6 +405,9 @@ CommandRegistrar reg("experiment", [](CLI::App& app) {
                   "seeds per cell: paper (the paper's counts: DeepSea 5 up to size 64, 3 above; "
                   "ROMAN 5), N (seeds 1..N everywhere), or one count per --sizes entry (5,5,3,3)")
       ->capture_default_str();
+  cmd->add_option("--size-steps", o->size_steps,
+                  "env steps of each run, one count per --sizes entry (e.g. "
+                  "2000000,10000000,30000000,30000000; instead of --env-steps)");
   cmd->add_option("--lambdas", o->lambdas, "comma-separated lambdas (default: --lambda)");
   cmd->add_option("--plot-script", o->plot_script, "the plotting script (default: found)");
   cmd->add_option("--python", o->python, "the Python with matplotlib")->capture_default_str();

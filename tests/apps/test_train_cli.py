@@ -242,6 +242,25 @@ def test_experiment_and_bench(tmp):
         p = ige("experiment", "--scene", "deepsea", "--sizes", "4,5", "--seeds", bad, "--out", sout,
                 "--quiet", ok=False)
         assert p.returncode == 2 and "--seeds" in p.stderr, (bad, p.stderr)
+    # Env steps per size: each run trains its own size's budget (and the same runs are kept).
+    zout = os.path.join(tmp, "zexp")
+    p = ige("experiment", "--scene", "deepsea", "--sizes", "4,5", "--methods", "rl", "--seeds", "1",
+            "--size-steps", "8000,16000", "--envs", "64", "--evals", "2", "--out", zout, "--quiet")
+    steps = {r["size"]: int(r["env_steps"]) for r in csv.DictReader(open(os.path.join(zout, "final.csv")))}
+    assert 8000 <= steps["4"] < 12000 and 16000 <= steps["5"] < 20000, steps
+    for bad in (["--size-steps", "8000"], ["--size-steps", "8000,x"], ["--size-steps", "8000,0"],
+                ["--size-steps", "8000,9000", "--env-steps", "9000"]):
+        p = ige("experiment", "--scene", "deepsea", "--sizes", "4,5", *bad, "--out", zout, "--quiet",
+                ok=False)
+        assert p.returncode == 2 and "--size-steps" in p.stderr, (bad, p.stderr)
+    # The scene's --size names a one-size grid (not overridden by --sizes' default); both: refused.
+    one = os.path.join(tmp, "oexp")
+    p = ige("experiment", "--scene", "deepsea", "--size", "4", "--methods", "rl", "--seeds", "1",
+            "--env-steps", "4096", "--envs", "64", "--evals", "1", "--out", one, "--quiet")
+    assert [r["size"] for r in csv.DictReader(open(os.path.join(one, "final.csv")))] == ["4"]
+    p = ige("experiment", "--scene", "deepsea", "--size", "4", "--sizes", "5", "--out", one,
+            "--quiet", ok=False)
+    assert p.returncode == 2 and "--sizes" in p.stderr, p.stderr
     # ROMAN: one panel, the case; --sizes is refused.
     rout = os.path.join(tmp, "rexp")
     p = ige("experiment", "--scene", "roman", "--case", "1", "--methods", "rl", "--seeds", "1",
