@@ -177,8 +177,7 @@ void run(ExperimentOptions& o) {
   const SceneArgs given_args = o.train.scene.args();
   if (sized && given_args.count("size") && o.train.given("sizes"))
     throw UsageError("--size and --sizes: give one of them (--sizes 64,128 for a grid of sizes)");
-  const std::string size_list =
-      sized && given_args.count("size") ? given_args.at("size") : o.sizes;
+  const std::string size_list = sized && given_args.count("size") ? given_args.at("size") : o.sizes;
   auto sizes = sized ? split(size_list, "--sizes") : std::vector<std::string>{panel()};
   std::vector<std::string> lambdas =
       o.lambdas.empty() ? std::vector<std::string>{""} : split(o.lambdas, "--lambdas");
