@@ -57,12 +57,14 @@ const SceneInfo& scene_info() {
         {"stochastic", "bsuite: the windy version, true|false", arg_text(d.stochastic)},
         {"max-steps", "time limit in steps that sets truncated", "none"},
     };
-    // Long rollouts and Monte-Carlo advantages (GAE lambda 1): with T = 16 and lambda = 0.95 the
-    // advantages lean on the critic's value at the rollout end, and its spurious slope in x (x
-    // and y are correlated in the visited states) drives the policy to "down" everywhere before
-    // the sparse signal is found; measured on 128 x 128: collapse at T = 16 (with lambda 0.95 or
-    // 1), solved in 4M env steps at T = 64, lambda 1.
-    i.train_defaults = {{"ppo", {{"rollout_steps", 64}, {"gae_lambda", 1.0}}}};
+    // No PPO setting of its own: the engine's generic one (16-step rollouts, GAE lambda 0.95,
+    // entropy 0.01) is DeepSea's for every method. Chosen method-neutrally by
+    // scripts/tune_deepsea.py (20 December: rl, count, icm, rnd and ige on tuning seeds 101 and
+    // 102, sizes 64 at 10M and 128 at 20M env steps, score = mean over methods of the final
+    // sampled return): generic 0.700, 64-step rollouts with GAE lambda 1 (this scene's defaults
+    // until then, chosen on IGE runs) 0.600, the same with entropy 0.03 0.436. README, "DeepSea
+    // results", has the table.
+    i.train_defaults = nlohmann::json::object();
     i.make = [](const SceneArgs& args, int num_envs, Executor& exec) -> std::unique_ptr<VecEnv> {
       return std::make_unique<DeepSeaEnv>(parse_config(args), num_envs, exec);
     };
