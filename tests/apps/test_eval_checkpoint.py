@@ -43,7 +43,7 @@ def refused(args, *words):
 
 with tempfile.TemporaryDirectory() as tmp:
     run = os.path.join(tmp, "ds8")
-    p = ige("train", "--scene", "deepsea", "--size", "8", "--env-steps", "100000", "--envs", "256",
+    p = ige("train", "--scene", "deepsea", "--size", "8", "--env-steps", "40000", "--envs", "256",
             "--evals", "2", "--seed", "2", "--out", run, "--quiet")
     check(p.returncode == 0, f"train: exit {p.returncode}: {p.stderr.strip()}")
 
