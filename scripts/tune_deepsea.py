@@ -29,9 +29,12 @@ BUDGET = {64: 10_000_000, 128: 20_000_000}  # env steps per run, every method al
 # 0.01: chosen on IGE runs), the same with entropy 0.03 (the knob the IGE stall analysis, README
 # "Why IGE stalls at 128 and 192", pointed at), and the engine's generic PPO defaults (16-step
 # rollouts, GAE lambda 0.95, entropy 0.01: the usual published values, chosen on no DeepSea run).
+# Every key is spelled out, so a candidate means the same whatever the scene's defaults are now
+# (the winner became them on 20 December).
+OLD = {"rollout_steps": 64, "gae_lambda": 1.0}
 CANDIDATES = {
-    "ent0.01": {"ppo": {"ent_coef": 0.01}},
-    "ent0.03": {"ppo": {"ent_coef": 0.03}},
+    "ent0.01": {"ppo": {"ent_coef": 0.01, **OLD}},
+    "ent0.03": {"ppo": {"ent_coef": 0.03, **OLD}},
     "generic": {"ppo": {"ent_coef": 0.01, "rollout_steps": 16, "gae_lambda": 0.95}},
 }
 
