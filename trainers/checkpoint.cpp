@@ -5,6 +5,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <utility>
+#include <vector>
 
 #include "engine/durable_file.hpp"
 #include "engine/error.hpp"
@@ -105,10 +107,12 @@ ActorCritic parse_checkpoint(const std::string& text, const std::string& path,
       throw UsageError("--checkpoint: '" + path + "': parameter count does not match its sizes");
     std::copy(a.begin(), a.end(), ac.actor.params().begin());
     std::copy(c.begin(), c.end(), ac.critic.params().begin());
-    ac.obs_rms.set(j.at("obs_mean").get<std::vector<double>>(),
-                   j.at("obs_var").get<std::vector<double>>(), j.at("obs_count").get<double>());
-    if (ac.obs_rms.dim() != static_cast<size_t>(od))
+    // Both the mean and the variance (fuzz_checkpoint: a shorter obs_var was read past its end).
+    auto mean = j.at("obs_mean").get<std::vector<double>>();
+    auto var = j.at("obs_var").get<std::vector<double>>();
+    if (mean.size() != static_cast<size_t>(od) || var.size() != static_cast<size_t>(od))
       throw UsageError("--checkpoint: '" + path + "': normaliser size differs from obs_dim");
+    ac.obs_rms.set(std::move(mean), std::move(var), j.at("obs_count").get<double>());
     if (info) {
       info->scene = j.value("scene", "");
       info->variant = j.value("variant", "");
