@@ -126,6 +126,12 @@ const std::vector<ConfigField>& config_fields() {
       field("ppo", "obs_clip", "", "", &C::ppo, &P::obs_clip),
       field("ppo", "hidden", "", "", &C::ppo, &P::hidden),
       field("ppo", "chunk_rows", "", "", &C::ppo, &P::chunk_rows),
+      field("ppo", "stagger_steps", "stagger-steps",
+            "before training, every env takes this many random actions and restarts after a "
+            "random one of them, so that episodes of one length do not run in lock-step "
+            "(outside the budget, unseen by the learner; 0: off; -1: the task's longest episode, "
+            "DeepSea's default)",
+            &C::ppo, &P::stagger_steps),
       // --method and --lambda are resolved by the command (llm-argmax trains nothing; --lambda
       // is IGE's lambda_i or the scale of count / icm / rnd alone).
       field("intrinsic", "method", "", "", &C::intrinsic, &I::method),
@@ -351,6 +357,8 @@ void validate(const TrainConfig& c) {
     throw UsageError("--envs: must be 1 to 1048576");
   if (c.threads < 1 || c.threads > 256) throw UsageError("--threads: must be 1 to 256");
   if (c.ppo.rollout_steps < 1) throw UsageError("--rollout-steps: must be >= 1");
+  if (c.ppo.stagger_steps < -1)
+    throw UsageError("--stagger-steps: must be >= 0, or -1 for the task's longest episode");
   if (c.ppo.minibatches < 1 || c.ppo.minibatches > c.ppo.num_envs * c.ppo.rollout_steps)
     throw UsageError("--minibatches: must be 1 to envs x rollout steps");
   if (c.ppo.epochs < 1) throw UsageError("--epochs: must be >= 1");

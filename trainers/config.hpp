@@ -40,6 +40,12 @@ struct PpoConfig {
   double obs_clip = 5.0;
   std::vector<int> hidden = {64, 64};  ///< tanh hidden layers of actor and critic
   int chunk_rows = 256;                ///< rows per fixed GEMM chunk (threads take whole chunks)
+  /// Staggered starts: before training, every env takes this many uniformly random actions and
+  /// restarts after a random one of them, so that envs whose episodes all last the same number
+  /// of steps (DeepSea's) do not run in lock-step, where every rollout would hold one band of
+  /// an episode's steps only. These steps are outside env_steps and no learner sees them.
+  /// 0: off; -1: the task's longest episode (TaskInfo::max_episode_steps).
+  int stagger_steps = 0;
 };
 
 /// The intrinsic reward: which modules, and each one's lambda.

@@ -143,6 +143,37 @@ PpoTrainer::PpoTrainer(VecEnv& env, VecEnv* eval_env, const TrainConfig& config,
   idx_.resize(rows);
 }
 
+void PpoTrainer::stagger() {
+  const int w =
+      cfg_.ppo.stagger_steps == -1 ? env_.task().max_episode_steps : cfg_.ppo.stagger_steps;
+  if (cfg_.ppo.stagger_steps == -1 && w <= 0)
+    throw UsageError("--stagger-steps -1: the scene states no longest episode; give a number");
+  if (w <= 0) return;
+  // Env i's own stream (its global index), so the starts do not depend on threads or ranks.
+  std::vector<Pcg32> rng;
+  std::vector<int> cut(static_cast<size_t>(n_));
+  for (int i = 0; i < n_; ++i) {
+    rng.push_back(Pcg32::from(cfg_.seed ^ 0x57A66E, static_cast<uint64_t>(i)));
+    cut[static_cast<size_t>(i)] = static_cast<int>(rng.back().below(static_cast<uint32_t>(w)));
+  }
+  std::vector<int32_t> act(static_cast<size_t>(n_));
+  for (int t = 0; t < w; ++t) {
+    for (size_t i = 0; i < act.size(); ++i)
+      act[i] = static_cast<int32_t>(rng[i].below(static_cast<uint32_t>(a_)));
+    env_.step(act);
+    auto rew = env_.rewards();
+    auto term = env_.terminated(), trunc = env_.truncated();
+    for (int i = 0; i < n_; ++i) {
+      const size_t u = static_cast<size_t>(i);
+      ep_ret_[u] = term[u] | trunc[u] ? 0.0 : ep_ret_[u] + rew[u];
+      if (cut[u] == t) {
+        env_.reset_next(i);
+        ep_ret_[u] = 0;
+      }
+    }
+  }
+}
+
 void PpoTrainer::collect(float progress) {
   const size_t nd = static_cast<size_t>(n_) * d_;
   auto t0 = Clock::now();
@@ -460,6 +491,7 @@ void PpoTrainer::train(const Hooks& hooks) {
   int64_t next_eval = eval_every;
   if (!resumed_) {
     env_.reset(cfg_.seed);
+    stagger();
     steps_done_ = 0;
   }
   const int64_t first = steps_done_ / per;

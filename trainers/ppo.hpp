@@ -149,6 +149,8 @@ class PpoTrainer {
   bool decays(const IntrinsicModule& m) const {
     return m.decays() || cfg_.intrinsic.decay == "all";
   }
+  /// ppo.stagger_steps random steps of every env, each restarting after its own random one.
+  void stagger();
   void collect(float progress);
   void compute_advantages();
   void update(float lr);

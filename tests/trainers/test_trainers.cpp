@@ -662,3 +662,34 @@ TEST_CASE("IGE-LLM bonus is D(s_t, a_t) for the action taken in the state it was
     env->step(act);
   }
 }
+
+TEST_CASE("staggered starts spread DeepSea's envs over its rows, the same on 1 or 2 threads") {
+  // After one 8-step update, the rows the 64 envs are in: one row for all without staggering
+  // (every episode lasts N - 1 steps), many with it.
+  auto rows_after = [](int stagger, int threads) {
+    Executor exec(threads);
+    TrainConfig c = small_config(64, 64 * 8);
+    c.ppo.stagger_steps = stagger;
+    c.threads = threads;
+    deepsea::Config dc = deepsea::parse_config({{"size", "32"}});
+    dc.grain = kTestGrain;
+    deepsea::DeepSeaEnv env(dc, 64, exec);
+    PpoTrainer t(env, nullptr, c, exec, {});
+    t.train({});
+    std::vector<int> rows;
+    for (const auto& p : env.positions()) rows.push_back(p.row);
+    return rows;
+  };
+  auto distinct = [](const std::vector<int>& v) {
+    return std::set<int>(v.begin(), v.end()).size();
+  };
+  CHECK(distinct(rows_after(0, 1)) == 1);
+  const auto one = rows_after(-1, 1);  // -1: the task's longest episode, 31 steps
+  CHECK(distinct(one) >= 16);
+  CHECK(*std::max_element(one.begin(), one.end()) <= 30);
+  CHECK(one == rows_after(-1, 2));
+  CHECK(one != rows_after(5, 1));
+  TrainConfig bad;
+  bad.ppo.stagger_steps = -2;
+  CHECK_THROWS_AS(validate(bad), UsageError);
+}
