@@ -292,6 +292,10 @@ nlohmann::json upgrade_run_config(const nlohmann::json& train) {
     if (!in.contains("rnd_update_proportion")) in["rnd_update_proportion"] = 1.0;
     if (!in.contains("rnd_warmup_rollouts")) in["rnd_warmup_rollouts"] = 0;
   }
+  // Runs from before staggered starts (21 December) started every env together.
+  if (j.is_object() && j.contains("ppo") && j["ppo"].is_object() &&
+      !j["ppo"].contains("stagger_steps"))
+    j["ppo"]["stagger_steps"] = 0;
   TrainConfig c;
   from_json(j, c);
   return to_json(c);

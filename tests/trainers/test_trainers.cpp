@@ -630,6 +630,15 @@ TEST_CASE("config: a run written before llm.error_model read as it was trained (
   CHECK_THROWS_AS(upgrade_run_config(nlohmann::json{{"ppo", {{"bogus", 1}}}}), UsageError);
 }
 
+TEST_CASE("config: a run written before staggered starts read as unstaggered") {
+  TrainConfig c;
+  c.ppo.stagger_steps = -1;  // DeepSea's default today
+  nlohmann::json old = to_json(c);
+  old["ppo"].erase("stagger_steps");
+  CHECK(upgrade_run_config(old)["ppo"]["stagger_steps"] == 0);
+  CHECK(upgrade_run_config(to_json(c))["ppo"]["stagger_steps"] == -1);
+}
+
 TEST_CASE("config: a run written before llm.temperature asked at temperature 0") {
   nlohmann::json old = to_json(TrainConfig{});
   CHECK(old["llm"]["temperature"] == 0.7);  // today's default
