@@ -40,14 +40,16 @@ for t in "${TARGETS[@]}"; do
   log=$BUILD/fuzz_$t.log
   len=()
   case "$t" in reply | config) len=(-max_len=1024) ;; esac  # text: short inputs suffice
+  t0=$(date +%s)
   set +e
   "$BUILD/fuzz/fuzz_$t" "$work" "$corpus" "${len[@]}" -max_total_time="$SECONDS_EACH" -timeout=10 \
     -rss_limit_mb=4096 -artifact_prefix="$corpus/" -print_final_stats=1 > "$log" 2>&1
   rc=$?
   set -e
+  took=$(($(date +%s) - t0))  # a crash ends the run before SECONDS_EACH
   runs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' | tail -1)
   minimise "$t" "$corpus" "$work" >> "$log" 2>&1
-  echo "fuzz_$t: ${runs:-?} executions in ${SECONDS_EACH} s, exit $rc, corpus $(ls "$corpus" | wc -l) files, log $log"
+  echo "fuzz_$t: ${runs:-?} executions in ${took} s (asked ${SECONDS_EACH}), exit $rc, corpus $(ls "$corpus" | wc -l) files, log $log"
   if [ "$rc" -ne 0 ]; then
     echo "fuzz_$t: FOUND A CRASH (exit $rc), see $log; its input is in $corpus (crash-*, oom-* or"
     echo "  timeout-*): fix it and keep the input, the normal tests replay it"
