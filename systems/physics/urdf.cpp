@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <functional>
+#include <string>
 
 #include "engine/durable_file.hpp"
 #include "engine/error.hpp"
@@ -58,6 +59,37 @@ std::vector<Primitive> shapes_of(const urdf::Link& link, const std::string& path
   return out;
 }
 
+// Where `s` stops being UTF-8 text without NUL bytes, or npos. TinyXML 2.6.2 (Debian's, under
+// urdfdom) skips a multi-byte character by its lead byte alone, so a lead byte at the end of the
+// text steps past the terminating NUL and reads beyond the buffer (fuzz_urdf found it).
+size_t first_bad_utf8(const std::string& s) {
+  const auto* b = reinterpret_cast<const unsigned char*>(s.data());
+  const size_t n = s.size();
+  for (size_t i = 0; i < n;) {
+    const unsigned c = b[i];
+    size_t len = 0;
+    unsigned lo = 0x80, hi = 0xBF;  // the range of the second byte
+    if (c == 0) return i;
+    if (c < 0x80)
+      len = 1;
+    else if (c >= 0xC2 && c <= 0xDF)
+      len = 2;
+    else if (c >= 0xE0 && c <= 0xEF)
+      len = 3, lo = c == 0xE0 ? 0xA0 : 0x80, hi = c == 0xED ? 0x9F : 0xBF;
+    else if (c >= 0xF0 && c <= 0xF4)
+      len = 4, lo = c == 0xF0 ? 0x90 : 0x80, hi = c == 0xF4 ? 0x8F : 0xBF;
+    else
+      return i;
+    if (i + len > n) return i;
+    for (size_t k = 1; k < len; ++k) {
+      const unsigned d = b[i + k];
+      if (k == 1 ? (d < lo || d > hi) : (d < 0x80 || d > 0xBF)) return i;
+    }
+    i += len;
+  }
+  return std::string::npos;
+}
+
 }  // namespace
 
 MultiBodySpec load_urdf(const std::string& path) {
@@ -67,6 +99,9 @@ MultiBodySpec load_urdf(const std::string& path) {
 }
 
 MultiBodySpec parse_urdf(const std::string& xml, const std::string& path) {
+  if (const size_t at = first_bad_utf8(xml); at != std::string::npos)
+    throw UsageError("--urdf: '" + path + "' is not UTF-8 text (byte " + std::to_string(at) +
+                     "): save it as UTF-8 XML");
   urdf::ModelInterfaceSharedPtr model = urdf::parseURDF(xml);
   if (!model || !model->getRoot())
     throw UsageError("--urdf: '" + path + "' does not parse as a URDF robot");

@@ -80,6 +80,25 @@ TEST_CASE("a URDF that does not parse, or does not exist, is a usage error namin
   CHECK_THROWS_AS(physics::load_urdf(mesh.string()), UsageError);
 }
 
+TEST_CASE("a URDF that is not UTF-8 text is refused before TinyXML reads it") {
+  // fuzz_urdf: a multi-byte lead byte at the end made TinyXML 2.6.2 read past the buffer.
+  const std::string ok = "<robot name='r'><link name='a'/></robot>";
+  CHECK(physics::parse_urdf(ok, "ok.urdf").name == "r");
+  for (const std::string& bad :
+       {ok + "\xce", ok + "\xce\x41", std::string("<robot name='\xff'/>"),
+        ok + std::string(1, '\0'),
+        std::string("<robot name='\xed\xa0\x80'/>")}) {  // the last: a UTF-16 surrogate
+    try {
+      physics::parse_urdf(bad, "bad.urdf");
+      FAIL("no error");
+    } catch (const UsageError& e) {
+      CHECK(std::string(e.what()).find("not UTF-8") != std::string::npos);
+    }
+  }
+  CHECK(physics::parse_urdf("<robot name='r\xc3\xa9'><link name='a'/></robot>", "x").name ==
+        "r\xc3\xa9");
+}
+
 TEST_CASE("a box falls under gravity and comes to rest on the ground") {
   physics::PhysicsWorlds w(falling_box_world(), 1);
   std::vector<comp::Pose> poses(static_cast<size_t>(w.num_bodies()));
