@@ -1,6 +1,8 @@
 // URDF -> MultiBodySpec with urdfdom (Debian's liburdfdom-dev).
 #include <urdf_parser/urdf_parser.h>
+#include <utf8cpp/utf8.h>
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
 #include <string>
@@ -59,35 +61,13 @@ std::vector<Primitive> shapes_of(const urdf::Link& link, const std::string& path
   return out;
 }
 
-// Where `s` stops being UTF-8 text without NUL bytes, or npos. TinyXML 2.6.2 (Debian's, under
-// urdfdom) skips a multi-byte character by its lead byte alone, so a lead byte at the end of the
-// text steps past the terminating NUL and reads beyond the buffer (fuzz_urdf found it).
+// Where `s` stops being UTF-8 text without NUL bytes (utfcpp's check), or npos. TinyXML 2.6.2
+// (Debian's, under urdfdom) skips a multi-byte character by its lead byte alone, so a lead byte
+// at the end of the text steps past the terminating NUL and reads beyond the buffer (fuzz_urdf
+// found it).
 size_t first_bad_utf8(const std::string& s) {
-  const auto* b = reinterpret_cast<const unsigned char*>(s.data());
-  const size_t n = s.size();
-  for (size_t i = 0; i < n;) {
-    const unsigned c = b[i];
-    size_t len = 0;
-    unsigned lo = 0x80, hi = 0xBF;  // the range of the second byte
-    if (c == 0) return i;
-    if (c < 0x80)
-      len = 1;
-    else if (c >= 0xC2 && c <= 0xDF)
-      len = 2;
-    else if (c >= 0xE0 && c <= 0xEF)
-      len = 3, lo = c == 0xE0 ? 0xA0 : 0x80, hi = c == 0xED ? 0x9F : 0xBF;
-    else if (c >= 0xF0 && c <= 0xF4)
-      len = 4, lo = c == 0xF0 ? 0x90 : 0x80, hi = c == 0xF4 ? 0x8F : 0xBF;
-    else
-      return i;
-    if (i + len > n) return i;
-    for (size_t k = 1; k < len; ++k) {
-      const unsigned d = b[i + k];
-      if (k == 1 ? (d < lo || d > hi) : (d < 0x80 || d > 0xBF)) return i;
-    }
-    i += len;
-  }
-  return std::string::npos;
+  const size_t bad = static_cast<size_t>(utf8::find_invalid(s.begin(), s.end()) - s.begin());
+  return std::min(s.find('\0'), bad == s.size() ? std::string::npos : bad);
 }
 
 }  // namespace
