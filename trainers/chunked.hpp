@@ -38,10 +38,12 @@ void chunked_grad(Executor& exec, int rows, int chunk_rows, std::vector<FloatVec
   // The ordered sum, split over parameter ranges (each element still adds chunks in order).
   auto add = [&](std::span<float> acc) {
     exec.parallel_for(static_cast<int>(acc.size()), 4096, [&](int pb, int pe) {
-      for (int k = pb; k < pe; ++k) {
-        float s = acc[static_cast<size_t>(k)];
-        for (int c = c0; c < c1; ++c) s += bufs[static_cast<size_t>(c)][static_cast<size_t>(k)];
-        acc[static_cast<size_t>(k)] = s;
+      // chunk by chunk over a block that stays in cache: vectorised, and still each element's
+      // additions in chunk order
+      float* a = acc.data();
+      for (int c = c0; c < c1; ++c) {
+        const float* b = bufs[static_cast<size_t>(c)].data();
+        for (int k = pb; k < pe; ++k) a[k] += b[k];
       }
     });
   };

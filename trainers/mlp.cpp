@@ -1,5 +1,7 @@
 #include "trainers/mlp.hpp"
 
+#include <algorithm>
+#include <bit>
 #include <cmath>
 
 #include "engine/error.hpp"
@@ -50,13 +52,78 @@ void Mlp::init_orthogonal(Pcg32& rng, float hidden_gain, float out_gain) {
   }
 }
 
-void Mlp::forward(const Eigen::Ref<const Mat>& x, MlpWork& w) const {
+bool Mlp::split_input(const Eigen::Ref<const Mat>& x, std::span<const int32_t> group,
+                      MlpWork& w) const {
+  w.split = false;
+  const Eigen::Index n = x.rows(), d = x.cols();
+  if (d < kSplitMinInputs || n < 2) return false;
+  // Rows of one group are compared with the group's first row (its leader).
+  w.row_group.resize(static_cast<size_t>(n));
+  w.leaders.clear();
+  if (group.empty()) {
+    std::fill(w.row_group.begin(), w.row_group.end(), 0);
+    w.leaders.push_back(0);
+  } else {
+    IGE_ASSERT(group.size() == static_cast<size_t>(n), "one group per row");
+    for (Eigen::Index r = 0; r < n; ++r) {
+      int g = 0;
+      const int G = static_cast<int>(w.leaders.size());
+      while (g < G && group[static_cast<size_t>(w.leaders[static_cast<size_t>(g)])] !=
+                          group[static_cast<size_t>(r)])
+        ++g;
+      if (g == G) {
+        if (G >= kSplitMaxGroups) return false;
+        w.leaders.push_back(static_cast<int>(r));
+      }
+      w.row_group[static_cast<size_t>(r)] = g;
+    }
+  }
+  // OR of the bit differences from the leader: a column is shared only where every row holds
+  // the leader's very bits (integer operations, which vectorise).
+  w.varies.assign(static_cast<size_t>(d), 0);
+  uint32_t* v = w.varies.data();
+  for (Eigen::Index r = 0; r < n; ++r) {
+    const float* xr = x.row(r).data();  // row-major: each row is contiguous
+    const float* x0 =
+        x.row(w.leaders[static_cast<size_t>(w.row_group[static_cast<size_t>(r)])]).data();
+    if (xr == x0) continue;
+    for (Eigen::Index j = 0; j < d; ++j)
+      v[j] |= std::bit_cast<uint32_t>(xr[j]) ^ std::bit_cast<uint32_t>(x0[j]);
+  }
+  w.cols.clear();
+  for (Eigen::Index j = 0; j < d; ++j)
+    if (v[j]) w.cols.push_back(static_cast<int>(j));
+  const Eigen::Index k = static_cast<Eigen::Index>(w.cols.size());
+  if (k > d / kSplitMaxShare) return false;
+  const Eigen::Index o = sizes_[1], G = static_cast<Eigen::Index>(w.leaders.size());
+  const ConstMatMap wt = weight(0);
+  w.x0.resize(G, d);
+  for (Eigen::Index g = 0; g < G; ++g) w.x0.row(g) = x.row(w.leaders[static_cast<size_t>(g)]);
+  w.xs.resize(n, k);
+  w.ws.resize(k, o);
+  for (Eigen::Index c = 0; c < k; ++c) {
+    const int j = w.cols[static_cast<size_t>(c)];
+    w.x0.col(j).setZero();
+    w.xs.col(c) = x.col(j);
+    w.ws.row(c) = wt.row(j);
+  }
+  w.split = true;
+  return true;
+}
+
+void Mlp::forward(const Eigen::Ref<const Mat>& x, MlpWork& w,
+                  std::span<const int32_t> group) const {
   const size_t layers = sizes_.size() - 1;
   w.h.resize(layers + 1);
   for (size_t l = 0; l < layers; ++l) {
     Mat& out = w.h[l + 1];
     out.resize(x.rows(), sizes_[l + 1]);
-    if (l == 0)
+    if (l == 0 && split_input(x, group, w)) {
+      const Mat shared = w.x0 * weight(0);  // one row per group
+      out.noalias() = w.xs * w.ws;
+      for (Eigen::Index r = 0; r < out.rows(); ++r)
+        out.row(r) += shared.row(w.row_group[static_cast<size_t>(r)]);
+    } else if (l == 0)
       out.noalias() = x * weight(0);
     else
       out.noalias() = w.h[l] * weight(l);
@@ -74,7 +141,15 @@ void Mlp::backward(const Eigen::Ref<const Mat>& x, MlpWork& w, const Eigen::Ref<
     Mat& dz = w.d[l + 1];  // d loss / d pre-activation of layer l's output
     MatMap gw(grad.data() + w_off_[l], sizes_[l], sizes_[l + 1]);
     Eigen::Map<RowVec> gb(grad.data() + b_off_[l], sizes_[l + 1]);
-    if (l == 0)
+    if (l == 0 && w.split) {
+      Mat dsum = Mat::Zero(w.x0.rows(), dz.cols());  // dz summed over each group's rows
+      for (Eigen::Index r = 0; r < dz.rows(); ++r)
+        dsum.row(w.row_group[static_cast<size_t>(r)]) += dz.row(r);
+      gw.noalias() += w.x0.transpose() * dsum;  // the shared columns (x0 is 0 in the others)
+      const Mat gs = w.xs.transpose() * dz;
+      for (size_t c = 0; c < w.cols.size(); ++c)
+        gw.row(w.cols[c]) += gs.row(static_cast<Eigen::Index>(c));
+    } else if (l == 0)
       gw.noalias() += x.transpose() * dz;
     else
       gw.noalias() += w.h[l].transpose() * dz;
@@ -130,9 +205,11 @@ void RunningMeanStd::update(std::span<const float> x, size_t rows) {
 void RunningMeanStd::normalize(std::span<const float> x, size_t rows, std::span<float> out,
                                float clip) const {
   const size_t d = dim();
+  std::vector<double> sd(d);
+  for (size_t j = 0; j < d; ++j) sd[j] = std::sqrt(var_[j] + 1e-8);
   for (size_t r = 0; r < rows; ++r)
     for (size_t j = 0; j < d; ++j) {
-      double z = (x[r * d + j] - mean_[j]) / std::sqrt(var_[j] + 1e-8);
+      double z = (x[r * d + j] - mean_[j]) / sd[j];
       out[r * d + j] =
           static_cast<float>(std::clamp(z, -static_cast<double>(clip), static_cast<double>(clip)));
     }

@@ -28,6 +28,14 @@ struct MlpWork {
   std::vector<Mat> h;  ///< h[l] = output of layer l (l = 1..L), h[L] the network output
   std::vector<Mat> d;  ///< backward scratch
   Mat dx;              ///< gradient with respect to the input (when asked for)
+  /// The first layer's split of a wide input (Mlp::kSplitMinInputs): `cols` the columns in
+  /// which some row differs from its group's first row (`leaders`; `row_group` each row's
+  /// group), `xs` = x[:, cols], `x0` = the leaders' rows with `cols` zeroed (what the rows of a
+  /// group share in the other columns), `ws` = W[cols, :]. `split` says it was taken.
+  bool split = false;
+  std::vector<int> cols, leaders, row_group;
+  std::vector<uint32_t> varies;
+  Mat xs, ws, x0;
 };
 
 class Mlp {
@@ -47,8 +55,22 @@ class Mlp {
   /// `out_gain` for the last; zero biases.
   void init_orthogonal(Pcg32& rng, float hidden_gain, float out_gain);
 
+  /// The first layer of an input at least this wide looks for the columns that hold one value
+  /// in every row of x (one-hot grids such as bsuite DeepSea's: all but a few cells, also once
+  /// normalised and clipped). When at most in() / kSplitMaxShare columns vary, it computes
+  /// x W = x[:, varying] W[varying, :] + x0 W (one row for the constant part) and the gradient
+  /// likewise: the same sums in another order, for rows x varying instead of rows x in products.
+  /// `group` (optional, one tag per row) says which rows to compare: rows normalised with
+  /// different statistics share no constant, so each tag has its own x0 (at most
+  /// kSplitMaxGroups tags, else the dense product). The tags only choose the comparison: a
+  /// column that differs is always in the varying part, so the result never rests on them.
+  static constexpr int kSplitMinInputs = 256;
+  static constexpr int kSplitMaxShare = 8;
+  static constexpr int kSplitMaxGroups = 64;
+
   /// w.h[L] = net(x) for x [rows x in].
-  void forward(const Eigen::Ref<const Mat>& x, MlpWork& w) const;
+  void forward(const Eigen::Ref<const Mat>& x, MlpWork& w,
+               std::span<const int32_t> group = {}) const;
   /// Adds d(loss)/d(params) to `grad` (num_params floats) given dout = d(loss)/d(output) of the
   /// last forward on `x`; with `want_dx` also fills w.dx.
   void backward(const Eigen::Ref<const Mat>& x, MlpWork& w, const Eigen::Ref<const Mat>& dout,
@@ -57,6 +79,9 @@ class Mlp {
  private:
   ConstMatMap weight(size_t l) const;
   Eigen::Map<const RowVec> bias(size_t l) const;
+  /// Fills w's split of x (see kSplitMinInputs); false when x is not worth splitting.
+  bool split_input(const Eigen::Ref<const Mat>& x, std::span<const int32_t> group,
+                   MlpWork& w) const;
   std::vector<int> sizes_;
   std::vector<size_t> w_off_, b_off_;
   FloatVec params_;

@@ -413,12 +413,15 @@ void PpoTrainer::update(float lr) {
           [&](int c, int b0, int n, std::span<float> gbuf) {
             ChunkWork& w = cwork_[static_cast<size_t>(c)];
             w.x.resize(n, d_);
+            w.step.resize(static_cast<size_t>(n));
             for (int i = 0; i < n; ++i) {
               size_t k = static_cast<size_t>(idx_[static_cast<size_t>(lo + b0 + i)]);
               w.x.row(i) = ConstMatMap(obs_.data() + k * d_, 1, d_);
+              // obs_ row k was normalised at step k / n_ (the statistics move every step)
+              w.step[static_cast<size_t>(i)] = static_cast<int32_t>(k / static_cast<size_t>(n_));
             }
-            ac_.actor.forward(w.x, w.wa);
-            ac_.critic.forward(w.x, w.wc);
+            ac_.actor.forward(w.x, w.wa, w.step);
+            ac_.critic.forward(w.x, w.wc, w.step);
             const Mat& lg = w.wa.h.back();
             const Mat& v = w.wc.h.back();
             w.dl.resize(n, a_);

@@ -187,6 +187,7 @@ class PpoTrainer {
   std::vector<FloatVec> bufs_;
   struct ChunkWork {
     Mat x, dl, dv;
+    std::vector<int32_t> step;  ///< each row's rollout step (its normaliser statistics)
     MlpWork wa, wc;
   };
   std::vector<ChunkWork> cwork_;

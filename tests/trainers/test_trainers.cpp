@@ -117,6 +117,60 @@ TEST_CASE("MLP backward matches finite differences") {
   CHECK(w.dx(1, 2) == doctest::Approx((lp - loss(net)) / 1e-3).epsilon(0.03).scale(1.0));
 }
 
+TEST_CASE("a wide one-hot input's split first layer gives the dense layer's output and gradient") {
+  // bsuite DeepSea's observation, normalised: every column a constant except one per row, the
+  // constants of rows from two rollout steps (two normaliser states) different.
+  const int d = 512, rows = 40;
+  Mlp net({d, 16, 3});
+  Pcg32 rng = Pcg32::from(3, 4);
+  net.init_orthogonal(rng, 1.0f, 1.0f);
+  for (auto& p : net.params()) p += 0.1f * static_cast<float>(rng.normal());
+  Mat shared(2, d);
+  for (int i = 0; i < shared.size(); ++i) shared.data()[i] = static_cast<float>(rng.normal());
+  Mat x(rows, d);
+  std::vector<int32_t> step(rows);
+  for (int i = 0; i < rows; ++i) {
+    step[static_cast<size_t>(i)] = 7 * (i % 2);
+    x.row(i) = shared.row(i % 2);
+    x(i, static_cast<int>(rng.next_u32() % 60)) = 5.0f;
+  }
+  Mat dout(rows, 3);
+  for (int i = 0; i < dout.size(); ++i) dout.data()[i] = static_cast<float>(rng.normal());
+
+  MlpWork w;
+  net.forward(x, w);  // one group: every column differs somewhere
+  CHECK_FALSE(w.split);
+  net.forward(x, w, step);
+  REQUIRE(w.split);
+  CHECK(w.leaders.size() == 2);
+  CHECK(w.cols.size() <= 60);
+  std::vector<float> g(net.num_params(), 0.0f);
+  net.backward(x, w, dout, g, true);
+  // The reference: one row at a time takes the dense product (one row is never split).
+  std::vector<float> gref(net.num_params(), 0.0f);
+  Mat dxref(rows, d);
+  for (int i = 0; i < rows; ++i) {
+    MlpWork wi;
+    Mat xi = x.row(i);
+    net.forward(xi, wi);
+    CHECK_FALSE(wi.split);
+    for (int k = 0; k < 3; ++k) CHECK(w.h.back()(i, k) == doctest::Approx(wi.h.back()(0, k)));
+    Mat di = dout.row(i);
+    net.backward(xi, wi, di, gref, true);
+    dxref.row(i) = wi.dx;
+  }
+  double worst = 0;
+  for (size_t k = 0; k < g.size(); ++k)
+    worst = std::max(worst, static_cast<double>(std::abs(g[k] - gref[k])));
+  CHECK(worst < 1e-4);
+  CHECK((w.dx - dxref).cwiseAbs().maxCoeff() < 1e-4f);
+
+  // Many varying columns: the dense product.
+  for (int i = 0; i < x.size(); ++i) x.data()[i] = static_cast<float>(rng.normal());
+  net.forward(x, w);
+  CHECK_FALSE(w.split);
+}
+
 TEST_CASE("the PPO loss's gradient matches finite differences, clipped and not") {
   // Samples away from the kinks (ratio at 1 +- clip, value at old +- clip): positive and negative
   // advantages, ratios inside and past the clip range, values inside and past theirs.
