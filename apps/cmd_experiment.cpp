@@ -115,12 +115,22 @@ bool revision_at_least(const std::string& revision, const std::string& since) {
   return s >= 0 && n >= s;
 }
 
+bool same_config(const nlohmann::json& c, const RunOptions& r);
+
 // The run in `dir` was started with exactly this config (scene, its flags, policy, training).
 bool same_run(const fs::path& dir, const RunOptions& r) {
   std::ifstream cf(dir / "config.json");
   if (!cf) return false;
   nlohmann::json c = nlohmann::json::parse(cf, nullptr, false);
-  if (c.is_discarded()) return false;
+  if (c.is_discarded() || !c.is_object()) return false;
+  try {
+    return same_config(c, r);
+  } catch (const nlohmann::json::exception&) {
+    return false;  // a field of the wrong type: a damaged config, train it again
+  }
+}
+
+bool same_config(const nlohmann::json& c, const RunOptions& r) {
   // The thread count is not part of what a run computes (same seed, same numbers with any
   // count): a run finished with another --threads is kept.
   nlohmann::json had, want = train::to_json(r.config);
@@ -321,7 +331,7 @@ void run(ExperimentOptions& o) {
     {
       std::ifstream sf(fs::path(r.opt.out) / "summary.json");
       s = nlohmann::json::parse(sf, nullptr, false);
-      if (s.is_discarded() || !s.value("completed", false))
+      if (s.is_discarded() || !s.is_object() || !s.contains("completed") || s["completed"] != true)
         throw RuntimeFailure("experiment: " + (fs::path(r.opt.out) / "summary.json").string() +
                              " is missing or not a finished run's");
     }

@@ -115,13 +115,19 @@ void check_run_task(const std::string& checkpoint, const VecEnv& env) {
     std::ifstream in(dir / "config.json");
     if (!in) continue;
     nlohmann::json j = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
-    if (j.is_discarded() || !j.contains("task") || !j["task"].contains("goal")) return;
+    // (a config.json that is not a run's, or damaged, gives nothing to check against)
+    if (j.is_discarded() || !j.is_object() || !j.contains("task") || !j["task"].is_object()) return;
     const nlohmann::json& t = j["task"];
+    if (!t.contains("goal") || !t["goal"].is_string() || !t.contains("max_episode_steps") ||
+        !t["max_episode_steps"].is_number_integer())
+      return;
     if (t["goal"].get<std::string>() != env.task().goal ||
-        t.value("max_episode_steps", 0) != env.task().max_episode_steps)
-      throw UsageError("--checkpoint: trained on " + j.value("scene", std::string("?")) +
-                       " with flags " + j.value("scene_args", nlohmann::json::object()).dump() +
-                       ", which is not the scene given here (pass the same scene flags)");
+        t["max_episode_steps"].get<int64_t>() != env.task().max_episode_steps)
+      throw UsageError(
+          "--checkpoint: trained on " +
+          (j.contains("scene") && j["scene"].is_string() ? j["scene"].get<std::string>() : "?") +
+          " with flags " + (j.contains("scene_args") ? j["scene_args"].dump() : std::string("{}")) +
+          ", which is not the scene given here (pass the same scene flags)");
     return;
   }
 }

@@ -63,7 +63,7 @@ ActorCritic load_checkpoint(const std::string& dir, CheckpointInfo* info) {
 ActorCritic parse_checkpoint(const std::string& text, const std::string& path,
                              CheckpointInfo* info) {
   nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
-  if (j.is_discarded() || !j.is_object() || j.value("format", "") != kFormat)
+  if (j.is_discarded() || !j.is_object() || !j.contains("format") || j["format"] != kFormat)
     throw UsageError("--checkpoint: '" + path + "' is not an ige checkpoint (" + kFormat + ")");
   try {
     // Sizes are checked before anything is allocated from them (fuzz_checkpoint found a

@@ -278,13 +278,20 @@ void from_json(const nlohmann::json& j, TrainConfig& c) {
 
 nlohmann::json upgrade_run_config(const nlohmann::json& train) {
   nlohmann::json j = train;
+  // (Fields of the wrong type are read here as absent: from_json below names them.)
+  auto number_of = [](const nlohmann::json& o, const char* k) {
+    return o.contains(k) && o[k].is_number() ? o[k].get<double>() : 0.0;
+  };
+  auto text_of = [](const nlohmann::json& o, const char* k) {
+    return o.contains(k) && o[k].is_string() ? o[k].get<std::string>() : std::string();
+  };
   if (j.is_object() && j.contains("llm") && j["llm"].is_object() &&
       !j["llm"].contains("error_model"))
-    j["llm"]["error_model"] = j["llm"].value("error_rate", 0.0) > 0 ? "flip" : "llm-like";
+    j["llm"]["error_model"] = number_of(j["llm"], "error_rate") > 0 ? "flip" : "llm-like";
   // Runs from before llm.temperature asked the openai backend at temperature 0 (other backends
   // never read it: they get today's default, so `ige experiment` keeps their finished runs).
   if (j.is_object() && j.contains("llm") && j["llm"].is_object() &&
-      !j["llm"].contains("temperature") && j["llm"].value("backend", "") == "openai")
+      !j["llm"].contains("temperature") && text_of(j["llm"], "backend") == "openai")
     j["llm"]["temperature"] = 0.0;
   // Runs from before the RND switches trained the predictor on every sample, without warm-up.
   if (j.is_object() && j.contains("intrinsic") && j["intrinsic"].is_object()) {

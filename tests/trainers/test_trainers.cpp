@@ -575,6 +575,9 @@ TEST_CASE("checkpoints round-trip and CheckpointPolicy checks the env") {
   CHECK_THROWS_AS(q.check_env(*env), UsageError);
   q.check_env(*env, true);
   CHECK_THROWS_AS(CheckpointPolicy::load(tmp_dir("empty")), UsageError);
+  // A format field of another type is "not a checkpoint", not a JSON type error.
+  CHECK_THROWS_AS(parse_checkpoint(R"({"format": 1})", "x"), UsageError);
+  CHECK_THROWS_AS(parse_checkpoint(R"([1])", "x"), UsageError);
   // A critic with two value heads round-trips with both.
   TrainConfig c2 = c;
   c2.intrinsic.method = "count";
