@@ -95,30 +95,47 @@ bool Mlp::split_input(const Eigen::Ref<const Mat>& x, std::span<const int32_t> g
     if (v[j]) w.cols.push_back(static_cast<int>(j));
   const Eigen::Index k = static_cast<Eigen::Index>(w.cols.size());
   if (k > d / kSplitMaxShare) return false;
-  const Eigen::Index o = sizes_[1], G = static_cast<Eigen::Index>(w.leaders.size());
-  const ConstMatMap wt = weight(0);
+  const Eigen::Index G = static_cast<Eigen::Index>(w.leaders.size());
   w.x0.resize(G, d);
   for (Eigen::Index g = 0; g < G; ++g) w.x0.row(g) = x.row(w.leaders[static_cast<size_t>(g)]);
   w.xs.resize(n, k);
-  w.ws.resize(k, o);
   for (Eigen::Index c = 0; c < k; ++c) {
     const int j = w.cols[static_cast<size_t>(c)];
     w.x0.col(j).setZero();
     w.xs.col(c) = x.col(j);
-    w.ws.row(c) = wt.row(j);
   }
   w.split = true;
   return true;
 }
 
-void Mlp::forward(const Eigen::Ref<const Mat>& x, MlpWork& w,
-                  std::span<const int32_t> group) const {
+void Mlp::gather_split_weights(MlpWork& w) const {
+  const ConstMatMap wt = weight(0);
+  const Eigen::Index k = static_cast<Eigen::Index>(w.cols.size());
+  w.ws.resize(k, sizes_[1]);
+  for (Eigen::Index c = 0; c < k; ++c) w.ws.row(c) = wt.row(w.cols[static_cast<size_t>(c)]);
+}
+
+void Mlp::forward(const Eigen::Ref<const Mat>& x, MlpWork& w, std::span<const int32_t> group,
+                  const MlpWork* split_of_x) const {
   const size_t layers = sizes_.size() - 1;
   w.h.resize(layers + 1);
+  if (split_of_x) {
+    IGE_ASSERT(split_of_x != &w, "a network's own work is no other's split");
+    w.split = split_of_x->split;
+    if (w.split) {
+      w.cols = split_of_x->cols;
+      w.row_group = split_of_x->row_group;
+      w.x0 = split_of_x->x0;
+      w.xs = split_of_x->xs;
+    }
+  } else {
+    split_input(x, group, w);
+  }
+  if (w.split) gather_split_weights(w);
   for (size_t l = 0; l < layers; ++l) {
     Mat& out = w.h[l + 1];
     out.resize(x.rows(), sizes_[l + 1]);
-    if (l == 0 && split_input(x, group, w)) {
+    if (l == 0 && w.split) {
       const Mat shared = w.x0 * weight(0);  // one row per group
       out.noalias() = w.xs * w.ws;
       for (Eigen::Index r = 0; r < out.rows(); ++r)

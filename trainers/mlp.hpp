@@ -69,8 +69,11 @@ class Mlp {
   static constexpr int kSplitMaxGroups = 64;
 
   /// w.h[L] = net(x) for x [rows x in].
-  void forward(const Eigen::Ref<const Mat>& x, MlpWork& w,
-               std::span<const int32_t> group = {}) const;
+  /// `split_of_x`: the work of another network's forward on this very x (the actor's, for the
+  /// critic), whose split of x is taken instead of looking again (only its weights' rows are
+  /// gathered anew).
+  void forward(const Eigen::Ref<const Mat>& x, MlpWork& w, std::span<const int32_t> group = {},
+               const MlpWork* split_of_x = nullptr) const;
   /// Adds d(loss)/d(params) to `grad` (num_params floats) given dout = d(loss)/d(output) of the
   /// last forward on `x`; with `want_dx` also fills w.dx.
   void backward(const Eigen::Ref<const Mat>& x, MlpWork& w, const Eigen::Ref<const Mat>& dout,
@@ -82,6 +85,8 @@ class Mlp {
   /// Fills w's split of x (see kSplitMinInputs); false when x is not worth splitting.
   bool split_input(const Eigen::Ref<const Mat>& x, std::span<const int32_t> group,
                    MlpWork& w) const;
+  /// Fills w.ws = W[cols, :] for the split in w.
+  void gather_split_weights(MlpWork& w) const;
   std::vector<int> sizes_;
   std::vector<size_t> w_off_, b_off_;
   FloatVec params_;

@@ -421,7 +421,7 @@ void PpoTrainer::update(float lr) {
               w.step[static_cast<size_t>(i)] = static_cast<int32_t>(k / static_cast<size_t>(n_));
             }
             ac_.actor.forward(w.x, w.wa, w.step);
-            ac_.critic.forward(w.x, w.wc, w.step);
+            ac_.critic.forward(w.x, w.wc, w.step, &w.wa);
             const Mat& lg = w.wa.h.back();
             const Mat& v = w.wc.h.back();
             w.dl.resize(n, a_);
