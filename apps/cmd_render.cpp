@@ -118,11 +118,12 @@ void check_run_task(const std::string& checkpoint, const VecEnv& env) {
     // (a config.json that is not a run's, or damaged, gives nothing to check against)
     if (j.is_discarded() || !j.is_object() || !j.contains("task") || !j["task"].is_object()) return;
     const nlohmann::json& t = j["task"];
-    if (!t.contains("goal") || !t["goal"].is_string() || !t.contains("max_episode_steps") ||
-        !t["max_episode_steps"].is_number_integer())
-      return;
-    if (t["goal"].get<std::string>() != env.task().goal ||
-        t["max_episode_steps"].get<int64_t>() != env.task().max_episode_steps)
+    if (!t.contains("goal") || !t["goal"].is_string()) return;
+    // (a missing or non-integer max_episode_steps differs from any task's)
+    const bool steps_match = t.contains("max_episode_steps") &&
+                             t["max_episode_steps"].is_number_integer() &&
+                             t["max_episode_steps"].get<int64_t>() == env.task().max_episode_steps;
+    if (t["goal"].get<std::string>() != env.task().goal || !steps_match)
       throw UsageError(
           "--checkpoint: trained on " +
           (j.contains("scene") && j["scene"].is_string() ? j["scene"].get<std::string>() : "?") +

@@ -457,7 +457,7 @@ bool run_completed(const std::string& dir) {
   std::ifstream sf(fs::path(dir) / "summary.json");
   if (!sf) return false;
   nlohmann::json s = nlohmann::json::parse(sf, nullptr, false);
-  return s.is_object() && s.value("completed", false);
+  return s.is_object() && s.contains("completed") && s["completed"] == true;
 }
 
 RunOptions resume_options(const std::string& dir, int threads) {

@@ -38,12 +38,15 @@ void chunked_grad(Executor& exec, int rows, int chunk_rows, std::vector<FloatVec
   // The ordered sum, split over parameter ranges (each element still adds chunks in order).
   auto add = [&](std::span<float> acc) {
     exec.parallel_for(static_cast<int>(acc.size()), 4096, [&](int pb, int pe) {
-      // chunk by chunk over a block that stays in cache: vectorised, and still each element's
-      // additions in chunk order
+      // chunk by chunk over blocks of 4096 floats that stay in cache: vectorised, and still
+      // each element's additions in chunk order
       float* a = acc.data();
-      for (int c = c0; c < c1; ++c) {
-        const float* b = bufs[static_cast<size_t>(c)].data();
-        for (int k = pb; k < pe; ++k) a[k] += b[k];
+      for (int kb = pb; kb < pe; kb += 4096) {
+        const int ke = std::min(pe, kb + 4096);
+        for (int c = c0; c < c1; ++c) {
+          const float* b = bufs[static_cast<size_t>(c)].data();
+          for (int k = kb; k < ke; ++k) a[k] += b[k];
+        }
       }
     });
   };

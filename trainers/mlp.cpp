@@ -104,6 +104,7 @@ bool Mlp::split_input(const Eigen::Ref<const Mat>& x, std::span<const int32_t> g
     w.x0.col(j).setZero();
     w.xs.col(c) = x.col(j);
   }
+  w.split_x = x.data(), w.split_rows = n, w.split_cols = d;
   w.split = true;
   return true;
 }
@@ -123,7 +124,12 @@ void Mlp::forward(const Eigen::Ref<const Mat>& x, MlpWork& w, std::span<const in
     IGE_ASSERT(split_of_x != &w, "a network's own work is no other's split");
     w.split = split_of_x->split;
     if (w.split) {
+      IGE_ASSERT(split_of_x->split_x == x.data() && split_of_x->split_rows == x.rows() &&
+                     split_of_x->split_cols == x.cols(),
+                 "split_of_x: another input's split");
+      w.split_x = x.data(), w.split_rows = x.rows(), w.split_cols = x.cols();
       w.cols = split_of_x->cols;
+      w.leaders = split_of_x->leaders;
       w.row_group = split_of_x->row_group;
       w.x0 = split_of_x->x0;
       w.xs = split_of_x->xs;

@@ -34,6 +34,8 @@ struct MlpWork {
   /// group share in the other columns), `ws` = W[cols, :]. `split` says it was taken.
   bool split = false;
   std::vector<int> cols, leaders, row_group;
+  const float* split_x = nullptr;  ///< the x (data, rows, cols) the split was made of
+  Eigen::Index split_rows = 0, split_cols = 0;
   std::vector<uint32_t> varies;
   Mat xs, ws, x0;
 };
@@ -71,7 +73,8 @@ class Mlp {
   /// w.h[L] = net(x) for x [rows x in].
   /// `split_of_x`: the work of another network's forward on this very x (the actor's, for the
   /// critic), whose split of x is taken instead of looking again (only its weights' rows are
-  /// gathered anew).
+  /// gathered anew; `group` is then unused). It must be of the same x: checked by its data
+  /// pointer and shape.
   void forward(const Eigen::Ref<const Mat>& x, MlpWork& w, std::span<const int32_t> group = {},
                const MlpWork* split_of_x = nullptr) const;
   /// Adds d(loss)/d(params) to `grad` (num_params floats) given dout = d(loss)/d(output) of the

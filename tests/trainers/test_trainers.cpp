@@ -165,6 +165,30 @@ TEST_CASE("a wide one-hot input's split first layer gives the dense layer's outp
   CHECK(worst < 1e-4);
   CHECK((w.dx - dxref).cwiseAbs().maxCoeff() < 1e-4f);
 
+  // A second network on the same x (the critic) takes this split: the same numbers as its own.
+  Mlp critic({d, 8, 1});
+  critic.init_orthogonal(rng, 1.0f, 1.0f);
+  MlpWork wc, wown;
+  critic.forward(x, wc, {}, &w);
+  critic.forward(x, wown, step);
+  REQUIRE(wc.split);
+  CHECK(wc.h.back() == wown.h.back());
+  Mat dc = Mat::Constant(rows, 1, 0.5f);
+  std::vector<float> gc(critic.num_params(), 0.0f), gown(critic.num_params(), 0.0f);
+  critic.backward(x, wc, dc, gc);
+  critic.backward(x, wown, dc, gown);
+  CHECK(gc == gown);
+
+  // Every row the same (DeepSea's reset): nothing varies, the shared part alone.
+  Mat same = shared.row(0).replicate(rows, 1);
+  net.forward(same, w);
+  REQUIRE(w.split);
+  CHECK(w.cols.empty());
+  MlpWork w1;
+  Mat one = same.row(0);
+  net.forward(one, w1);
+  for (int k = 0; k < 3; ++k) CHECK(w.h.back()(rows - 1, k) == doctest::Approx(w1.h.back()(0, k)));
+
   // Many varying columns: the dense product.
   for (int i = 0; i < x.size(); ++i) x.data()[i] = static_cast<float>(rng.normal());
   net.forward(x, w);
