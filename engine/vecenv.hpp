@@ -75,6 +75,9 @@ struct TaskInfo {
   int max_episode_steps = 0;  ///< the longest an episode can run (time limit or natural length)
   /// The task's offline rater (`--llm rules`), or empty when the scene has none.
   TaskRules rules;
+  /// Why a rating of action_names cannot be given to the agent's action indices (empty: it
+  /// can): bsuite DeepSea's per-cell mapping makes index 1 "right" in some cells only.
+  std::string ratings_unusable;
 };
 
 class VecEnv {

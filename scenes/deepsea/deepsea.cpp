@@ -199,6 +199,10 @@ DeepSeaEnv::DeepSeaEnv(const Config& config, int num_envs, Executor& exec)
   task.scene = "deepsea";
   task.variant = variant_name(cfg_.variant);
   task.action_names = names;
+  if (cfg_.variant == Variant::kBsuite && cfg_.randomize_actions)
+    task.ratings_unusable =
+        "bsuite DeepSea maps action 0/1 to left/right per cell (--randomize-actions true), and "
+        "a rating of \"left\"/\"right\" is not yet turned into the cell's action index";
   task.max_episode_steps = cfg_.variant == Variant::kBsuite ? n : std::max(1, n - 1);
   task.rules = rate_state;
   if (cfg_.variant == Variant::kPaper)
