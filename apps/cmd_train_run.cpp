@@ -277,9 +277,6 @@ nlohmann::json run_training(const RunOptions& o) {
   const TaskInfo& task = env->task();
   fs::path dir(o.out);
   const bool uses_llm = train::method_uses_llm(c.intrinsic.method);
-  if (uses_llm && !task.ratings_unusable.empty())
-    throw UsageError("--method " + c.intrinsic.method + ": " + task.ratings_unusable +
-                     "; use --randomize-actions false, or a method without LLM ratings");
   std::string dict_path = c.llm.dictionary;
   if (uses_llm && dict_path.empty()) dict_path = (dir / "dictionary.sqlite").string();
   std::error_code ec;

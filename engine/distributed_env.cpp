@@ -134,6 +134,16 @@ void DistributedVecEnv::state_keys(std::span<uint64_t> out) const {
   comm_.allgather<uint64_t>(local_keys_, out, count_);
 }
 
+void DistributedVecEnv::named_actions(std::span<int32_t> out) const {
+  const size_t a = task().action_names.size();
+  local_named_.resize(static_cast<size_t>(local_->num_envs()) * a);
+  local_->named_actions(local_named_);
+  std::vector<size_t> counts(count_);
+  for (size_t& c : counts) c *= a;
+  Comm::Kind kind(comm_, "env");
+  comm_.allgather<int32_t>(local_named_, out, counts);
+}
+
 std::string DistributedVecEnv::state_text(int env) const {
   if (!mine(env))
     throw UsageError("state_text: env " + std::to_string(env) + " is held by another MPI rank; " +

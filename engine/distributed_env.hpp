@@ -5,7 +5,8 @@
 /// observations, rewards, flags), gathered in rank order. To the trainer it is one VecEnv of the
 /// global size, so a trainer run on every rank in lock-step computes what one process with the
 /// same total envs computes. Every call that changes or reads remote state (reset, reset_next,
-/// step, state_keys, state_texts, state_hash) is a collective: call it on every rank alike.
+/// step, state_keys, named_actions, state_texts, state_hash) is a collective: call it on every rank
+/// alike.
 #include <memory>
 #include <vector>
 
@@ -41,6 +42,7 @@ class DistributedVecEnv final : public VecEnv {
   bool is_success(int env, double episode_return) const override;
 
   void state_keys(std::span<uint64_t> out) const override;
+  void named_actions(std::span<int32_t> out) const override;
   /// Only for this rank's envs; state_texts serves any env.
   std::string state_text(int env) const override;
   std::vector<std::string> state_texts(std::span<const int> envs) const override;
@@ -72,6 +74,7 @@ class DistributedVecEnv final : public VecEnv {
   std::vector<double> ret_;        // this rank's envs' returns since their reset (for is_success)
   std::vector<uint8_t> local_success_;
   mutable std::vector<uint64_t> local_keys_;
+  mutable std::vector<int32_t> local_named_;
 };
 
 }  // namespace ige

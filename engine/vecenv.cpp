@@ -29,6 +29,11 @@ std::vector<std::string> VecEnv::state_texts(std::span<const int> envs) const {
   return out;
 }
 
+void VecEnv::named_actions(std::span<int32_t> out) const {
+  const size_t a = task().action_names.size();
+  for (size_t k = 0; k < out.size(); ++k) out[k] = static_cast<int32_t>(k % a);
+}
+
 void VecEnv::set_first_env(int first) {
   if (first != 0)
     throw UsageError("this env (scene " + task().scene +

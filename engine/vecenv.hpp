@@ -75,9 +75,10 @@ struct TaskInfo {
   int max_episode_steps = 0;  ///< the longest an episode can run (time limit or natural length)
   /// The task's offline rater (`--llm rules`), or empty when the scene has none.
   TaskRules rules;
-  /// Why a rating of action_names cannot be given to the agent's action indices (empty: it
-  /// can): bsuite DeepSea's per-cell mapping makes index 1 "right" in some cells only.
-  std::string ratings_unusable;
+  /// Whether action_names[j] is action index j in every state (true), or the index that makes
+  /// that move depends on the state (bsuite DeepSea's per-cell mapping): then a rating of
+  /// action_names[j] belongs to VecEnv::named_actions' index, not to index j.
+  bool names_are_indices = true;
 };
 
 class VecEnv {
@@ -118,6 +119,9 @@ class VecEnv {
   /// A key per env of its current state (the state the next action is taken in), for counts and
   /// the LLM dictionary. Equal keys mean equal task states.
   virtual void state_keys(std::span<uint64_t> out) const = 0;
+  /// [num_envs x action_names.size()]: the action index that makes the move action_names[j] in
+  /// env i's current state (identity unless task().names_are_indices is false).
+  virtual void named_actions(std::span<int32_t> out) const;
   /// phi(s): env `env`'s current state as text for the LLM.
   virtual std::string state_text(int env) const = 0;
   /// state_text of each of `envs`, in that order (a distributed env gathers them from the ranks

@@ -82,21 +82,35 @@ class IgeModule final : public IntrinsicModule {
       : IntrinsicModule(lambda),
         svc_(s),
         ratings_(static_cast<size_t>(envs) * s.num_actions()),
-        found_(static_cast<size_t>(envs)) {}
+        found_(static_cast<size_t>(envs)),
+        named_(static_cast<size_t>(envs) * s.num_actions()) {}
   std::string name() const override { return "ige"; }
   bool needs_keys() const override { return true; }
   bool decays() const override { return true; }
+  // The rating of the action name whose move the agent's action index made in s_t (the index
+  // itself unless the scene maps names to indices per state).
   void on_step(const StepView& v, Executor& exec, std::span<float> out) override {
     svc_.lookup(v.env, v.keys, exec, ratings_, found_);
     const size_t a = static_cast<size_t>(svc_.num_actions());
-    for (size_t i = 0; i < out.size(); ++i)
-      out[i] = found_[i] ? ratings_[i * a + static_cast<size_t>(v.actions[i])] : 0.0f;
+    const bool per_state = !v.env.task().names_are_indices;
+    if (per_state) v.env.named_actions(named_);
+    for (size_t i = 0; i < out.size(); ++i) {
+      out[i] = 0.0f;
+      if (!found_[i]) continue;
+      if (!per_state) {
+        out[i] = ratings_[i * a + static_cast<size_t>(v.actions[i])];
+        continue;
+      }
+      for (size_t j = 0; j < a; ++j)
+        if (named_[i * a + j] == v.actions[i]) out[i] = ratings_[i * a + j];
+    }
   }
 
  private:
   llm::RatingService& svc_;
   FloatVec ratings_;
   std::vector<uint8_t> found_;
+  std::vector<int32_t> named_;  // [envs x actions]: VecEnv::named_actions of s_t
 };
 
 class RndModule final : public IntrinsicModule {

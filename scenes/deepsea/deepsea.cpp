@@ -104,7 +104,13 @@ RuleAnswer rate_state(const std::string& state, const std::vector<std::string>& 
   }
   const int cols = gx - x, rows = gy - y;
   float right = 0, stay = 0;
-  if (cols <= 0) {
+  // bsuite's actions are "left" / "right": there "left" leaves the goal column, and only a right
+  // move in it at the bottom is paid.
+  const bool bsuite = std::find(actions.begin(), actions.end(), "right") != actions.end();
+  if (cols <= 0 && bsuite) {
+    right = 1, stay = 0;
+    a.reasoning = "The agent is in the goal column; only moving right there is paid.";
+  } else if (cols <= 0) {
     right = stay = 1;  // in the goal column: both actions keep it (down-right clamps)
     a.reasoning = "The agent is already in the goal column, so either move keeps it there.";
   } else if (cols == rows) {
@@ -199,10 +205,8 @@ DeepSeaEnv::DeepSeaEnv(const Config& config, int num_envs, Executor& exec)
   task.scene = "deepsea";
   task.variant = variant_name(cfg_.variant);
   task.action_names = names;
-  if (cfg_.variant == Variant::kBsuite && cfg_.randomize_actions)
-    task.ratings_unusable =
-        "bsuite DeepSea maps action 0/1 to left/right per cell (--randomize-actions true), and "
-        "a rating of \"left\"/\"right\" is not yet turned into the cell's action index";
+  // bsuite's per-cell mapping makes index 1 "right" in some cells only (named_actions).
+  task.names_are_indices = !(cfg_.variant == Variant::kBsuite && cfg_.randomize_actions);
   task.max_episode_steps = cfg_.variant == Variant::kBsuite ? n : std::max(1, n - 1);
   task.rules = rate_state;
   if (cfg_.variant == Variant::kPaper)
@@ -425,6 +429,16 @@ void DeepSeaEnv::state_keys(std::span<uint64_t> out) const {
   const uint64_t n = static_cast<uint64_t>(cfg_.size);
   for (size_t i = 0; i < out.size(); ++i)
     out[i] = static_cast<uint64_t>(pos[i].row) * n + static_cast<uint64_t>(pos[i].col);
+}
+
+void DeepSeaEnv::named_actions(std::span<int32_t> out) const {
+  auto pos = positions();
+  const bool paper = cfg_.variant == Variant::kPaper;
+  for (size_t i = 0; i < pos.size(); ++i) {
+    const int32_t right = paper ? 1 : cell(pos[i].row, pos[i].col).right_action;
+    out[2 * i] = 1 - right;  // "down" / "left"
+    out[2 * i + 1] = right;  // "down-right" / "right"
+  }
 }
 
 std::string DeepSeaEnv::state_text(int env) const {

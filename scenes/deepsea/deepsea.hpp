@@ -72,6 +72,8 @@ class DeepSeaEnv final : public BatchEnv {
   bool is_success(int env, double episode_return) const override;
   void state_keys(std::span<uint64_t> out) const override;
   std::string state_text(int env) const override;
+  /// bsuite: per env, the index of "left" then of "right" in its current cell (the cell's mapping).
+  void named_actions(std::span<int32_t> out) const override;
   /// The grid as flat boxes (deepsea_geometry.cpp): open rows light, traps red, the goal green,
   /// the agent blue where the last step left it (four cells wide for N >= 128).
   const SceneGeometry* geometry() const override;

@@ -48,9 +48,6 @@ def test_bad_input(tmp):
         (["--variant", "cube"], "--variant"),
         (["--method", "rnd", "--gamma-intrinsic", "2"], "--gamma-intrinsic"),
         (["--method", "ige", "--llm", "replay", "--dictionary", os.path.join(tmp, "none.sqlite")], "--dictionary"),
-        # bsuite's per-cell action mapping: a "right" rating is not yet given to the cell's index
-        (["--method", "ige", "--variant", "bsuite", "--size", "8"], "--randomize-actions false"),
-        (["--method", "llm-argmax", "--variant", "bsuite", "--size", "8"], "--randomize-actions false"),
     ]
     for args, flag in cases:
         out = os.path.join(tmp, "bad")

@@ -1,7 +1,7 @@
 """`mpirun -np 2 ige ...` against one process: a split training run ends with one process's
-metrics.csv (times aside) and weights (DeepSea with IGE and RND, and a short ROMAN run); the two
-ranks ask the rater once per state (the dictionary's query count); `ige robustness` and
-`ige experiment` spread over the ranks write the same CSVs; bad splits are refused with exit 2.
+metrics.csv (times aside) and weights (DeepSea with IGE and RND, IGE in bsuite's variant, and a
+short ROMAN run); the two ranks ask the rater once per state (the dictionary's query count);
+`ige robustness` and `ige experiment` spread over the ranks write the same CSVs; bad splits are refused with exit 2.
 
 Usage: test_mpi.py path/to/ige path/to/mpiexec   (registered only for builds with MPI)
 """
@@ -79,6 +79,8 @@ with tempfile.TemporaryDirectory() as tmp:
         check(st.returncode == 0 and json.loads(st.stdout)["states"] == sb["dictionary_states"],
               f"ige: the dictionary file holds every state once: {st.stdout} {st.stderr}")
     same_training("rnd", deepsea + ["--method", "rnd"], tmp)
+    # bsuite's per-cell mapping: each rank's cells name the index of "right" (named_actions).
+    same_training("ige-bsuite", deepsea + ["--method", "ige", "--variant", "bsuite"], tmp)
     roman = ["--scene", "roman", "--arm", "kinematic", "--case", "1", "--episode-s", "6",
              "--method", "ige+count", "--env-steps", "256", "--envs", "8", "--eval-envs", "4",
              "--evals", "2", "--seed", "2"]

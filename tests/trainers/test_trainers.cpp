@@ -17,6 +17,7 @@
 #include "trainers/checkpoint.hpp"
 #include "trainers/config.hpp"
 #include "trainers/intrinsic.hpp"
+#include "trainers/llm_policy.hpp"
 #include "trainers/mlp.hpp"
 #include "trainers/ppo.hpp"
 #include "trainers/ratings.hpp"
@@ -751,6 +752,58 @@ TEST_CASE("IGE-LLM bonus is D(s_t, a_t) for the action taken in the state it was
     for (int i = 0; i < 4; ++i) CHECK(out[static_cast<size_t>(i)] == want[t][i]);
     env->step(act);
   }
+}
+
+TEST_CASE("bsuite DeepSea: a rating of \"left\"/\"right\" goes to the index that makes that move") {
+  // bsuite's per-cell mapping (--randomize-actions true) makes index 1 "right" in some cells only:
+  // the bonus of an action index is the rating of the move it made in its cell, and the LLM
+  // policy plays the index of the move it rates best.
+  Executor exec(1);
+  const int n = 12, envs = 16;
+  SceneArgs args{{"size", std::to_string(n)}, {"variant", "bsuite"}};
+  auto env = make_env("deepsea", args, envs, exec);
+  const auto* ds = dynamic_cast<const deepsea::DeepSeaEnv*>(env.get());
+  REQUIRE(ds != nullptr);
+  REQUIRE_FALSE(env->task().names_are_indices);
+  REQUIRE(env->task().action_names == std::vector<std::string>{"left", "right"});
+  env->reset(3);
+  LlmConfig lc;
+  auto svc = make_rating_service(lc, env->task(), "", false, 1);
+  auto m = make_ige(1.0, *svc, envs);
+  Pcg32 rng = Pcg32::from(5, 0);
+  int right_is_0 = 0, checked = 0, nonzero = 0;
+  for (int t = 0; t < n; ++t) {
+    std::vector<int32_t> act(envs), named(static_cast<size_t>(envs) * 2);
+    std::vector<uint64_t> keys(envs);
+    env->state_keys(keys);
+    env->named_actions(named);
+    std::vector<float> want(envs);
+    for (int i = 0; i < envs; ++i) {
+      const comp::GridPosition p = ds->positions()[static_cast<size_t>(i)];
+      const int right = ds->cell(p.row, p.col).right_action;
+      CHECK(named[2 * static_cast<size_t>(i)] == 1 - right);
+      CHECK(named[2 * static_cast<size_t>(i) + 1] == right);
+      right_is_0 += right == 0;
+      // Envs 0..7 play the move to the right, the others at random.
+      act[static_cast<size_t>(i)] = i < 8 ? right : static_cast<int32_t>(rng.below(2));
+      const RuleAnswer r = env->task().rules(env->state_text(i), env->task().action_names);
+      want[static_cast<size_t>(i)] = r.ratings[act[static_cast<size_t>(i)] == right ? 1 : 0];
+    }
+    std::vector<float> out(envs);
+    m->on_step(StepView{*env, t, keys, act}, exec, out);
+    for (int i = 0; i < envs; ++i) {
+      CHECK(out[static_cast<size_t>(i)] == want[static_cast<size_t>(i)]);
+      nonzero += out[static_cast<size_t>(i)] > 0;
+      ++checked;
+    }
+    env->step(act);
+  }
+  CHECK(right_is_0 > 0);  // the mapping was exercised
+  CHECK(nonzero > 8 * n / 2);
+  // The error-free rater's argmax walks the diagonal: every episode reaches the goal.
+  auto eval = make_env("deepsea", args, 8, exec);
+  EvalResult e = evaluate_llm_argmax(*eval, *svc, 7, exec);
+  CHECK(e.success == 1.0);
 }
 
 TEST_CASE("staggered starts spread DeepSea's envs over its rows, the same on 1 or 2 threads") {
