@@ -44,9 +44,10 @@ if(IGE_PYTHON3)
     get_filename_component(tname ${t} NAME_WE)
     add_test(NAME apps_${tname} COMMAND ${IGE_PYTHON3} ${t} $<TARGET_FILE:ige>
              WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
-    # IGE_SANITIZE: the build's sanitizer ("", address, thread), for checks a sanitizer cannot run.
+    # IGE_SANITIZE: the build's sanitizer ("", address, thread), for checks a sanitizer cannot run;
+    # IGE_TEST_TIMEOUT_SCALE: the multiplier of the scripts' own time limits on one command.
     set_tests_properties(apps_${tname} PROPERTIES TIMEOUT ${IGE_TIMEOUT_600}
-                         ENVIRONMENT "IGE_SANITIZE=${IGE_SANITIZE}")
+                         ENVIRONMENT "IGE_SANITIZE=${IGE_SANITIZE};IGE_TEST_TIMEOUT_SCALE=${IGE_TEST_TIMEOUT_SCALE}")
   endforeach()
 endif()
 

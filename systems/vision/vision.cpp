@@ -341,7 +341,15 @@ VisionSystem::VisionSystem(const SceneGeometry& geometry, int num_envs, VisionCo
   }
 
   Impl& m = *impl_;
+#if defined(__SANITIZE_THREAD__)
+  // Under ThreadSanitizer Embree builds on the calling thread: its TBB workers (libtbb and
+  // libembree3 are not built with TSan) take a new device's builds through hand-offs TSan cannot
+  // see, so a worker started for an earlier device read the next device's config strings as a
+  // race (22 December, test_scenes). The trees and rays are the same; only the build is serial.
+  m.device = rtcNewDevice("verbose=0,threads=1");
+#else
   m.device = rtcNewDevice("verbose=0");
+#endif
   if (!m.device)
     throw RuntimeFailure("vision: Embree device failed to start (error " +
                          std::to_string(static_cast<int>(rtcGetDeviceError(nullptr))) + ")");

@@ -24,8 +24,13 @@ def check(cond, msg):
         print("FAIL:", msg)
 
 
+# A sanitizer build's time limits are scaled (IGE_TEST_TIMEOUT_SCALE, set by ctest).
+TIMEOUT_SCALE = float(os.environ.get("IGE_TEST_TIMEOUT_SCALE") or 1)
+
+
 def ige(*args, timeout=300):
-    return subprocess.run([IGE, *args], capture_output=True, text=True, timeout=timeout)
+    return subprocess.run([IGE, *args], capture_output=True, text=True,
+                          timeout=timeout * TIMEOUT_SCALE)
 
 
 def metrics_without_times(path):
@@ -57,7 +62,8 @@ def killed_and_resumed(method, tmp, rng):
         proc = subprocess.Popen([IGE, *train_args(method, broken, steps)],
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         t0 = time.time()
-        while not os.path.exists(resume) and proc.poll() is None and time.time() - t0 < 120:
+        while (not os.path.exists(resume) and proc.poll() is None
+               and time.time() - t0 < 120 * TIMEOUT_SCALE):
             time.sleep(0.005)
         # Somewhere after the first resume file: any later update, mid-rollout or mid-write.
         time.sleep(rng.uniform(0.0, 0.8 * duration))
@@ -104,7 +110,8 @@ def main():
         resume = os.path.join(out, "size12", "ige", "lambdadefault", "seed1", "checkpoint",
                               "resume.bin")
         t0 = time.time()
-        while not os.path.exists(resume) and proc.poll() is None and time.time() - t0 < 120:
+        while (not os.path.exists(resume) and proc.poll() is None
+               and time.time() - t0 < 120 * TIMEOUT_SCALE):
             time.sleep(0.005)
         time.sleep(rng.uniform(0.0, 1.0))
         killed = proc.poll() is None
@@ -132,7 +139,7 @@ def main():
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         resume = os.path.join(out, "checkpoint", "resume.bin")
         t0 = time.time()
-        while not os.path.exists(resume) and time.time() - t0 < 120:
+        while not os.path.exists(resume) and time.time() - t0 < 120 * TIMEOUT_SCALE:
             time.sleep(0.01)
         proc.send_signal(signal.SIGKILL)
         proc.wait()
