@@ -138,10 +138,10 @@ void DistributedVecEnv::named_actions(std::span<int32_t> out) const {
   const size_t a = task().action_names.size();
   local_named_.resize(static_cast<size_t>(local_->num_envs()) * a);
   local_->named_actions(local_named_);
-  std::vector<size_t> counts(count_);
-  for (size_t& c : counts) c *= a;
+  if (named_count_.empty())
+    for (size_t c : count_) named_count_.push_back(c * a);
   Comm::Kind kind(comm_, "env");
-  comm_.allgather<int32_t>(local_named_, out, counts);
+  comm_.allgather<int32_t>(local_named_, out, named_count_);
 }
 
 std::string DistributedVecEnv::state_text(int env) const {

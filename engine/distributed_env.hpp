@@ -75,6 +75,7 @@ class DistributedVecEnv final : public VecEnv {
   std::vector<uint8_t> local_success_;
   mutable std::vector<uint64_t> local_keys_;
   mutable std::vector<int32_t> local_named_;
+  mutable std::vector<size_t> named_count_;  // per rank: its envs x action names
 };
 
 }  // namespace ige

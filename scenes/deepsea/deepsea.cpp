@@ -80,9 +80,7 @@ const SceneInfo& scene_info() {
     i.oracle = [](const VecEnv& env, int e) -> int32_t {
       const auto* ds = dynamic_cast<const DeepSeaEnv*>(&env);
       IGE_ASSERT(ds != nullptr, "deepsea's oracle takes a DeepSea env");
-      if (ds->config().variant == Variant::kPaper) return 1;
-      const comp::GridPosition p = ds->positions()[static_cast<size_t>(e)];
-      return ds->cell(p.row, p.col).right_action;
+      return ds->right_action(e);
     };
     return i;
   }();
@@ -431,13 +429,17 @@ void DeepSeaEnv::state_keys(std::span<uint64_t> out) const {
     out[i] = static_cast<uint64_t>(pos[i].row) * n + static_cast<uint64_t>(pos[i].col);
 }
 
+int32_t DeepSeaEnv::right_action(int env) const {
+  if (cfg_.variant == Variant::kPaper) return 1;
+  const GridPosition p = positions()[static_cast<size_t>(env)];
+  return cell(p.row, p.col).right_action;
+}
+
 void DeepSeaEnv::named_actions(std::span<int32_t> out) const {
-  auto pos = positions();
-  const bool paper = cfg_.variant == Variant::kPaper;
-  for (size_t i = 0; i < pos.size(); ++i) {
-    const int32_t right = paper ? 1 : cell(pos[i].row, pos[i].col).right_action;
-    out[2 * i] = 1 - right;  // "down" / "left"
-    out[2 * i + 1] = right;  // "down-right" / "right"
+  for (int i = 0; i < num_envs(); ++i) {
+    const int32_t right = right_action(i);
+    out[2 * static_cast<size_t>(i)] = 1 - right;  // "down" / "left"
+    out[2 * static_cast<size_t>(i) + 1] = right;  // "down-right" / "right"
   }
 }
 
