@@ -144,6 +144,17 @@ void DistributedVecEnv::named_actions(std::span<int32_t> out) const {
   comm_.allgather<int32_t>(local_named_, out, named_count_);
 }
 
+bool DistributedVecEnv::one_hot_observations(std::span<int32_t> out) const {
+  local_hot_.resize(static_cast<size_t>(local_->num_envs()));
+  if (!local_->one_hot_observations(local_hot_)) return false;  // the same scene on every rank
+  if (out.size() != static_cast<size_t>(total_))
+    throw UsageError("one_hot_observations: room for " + std::to_string(out.size()) + " columns, " +
+                     std::to_string(total_) + " envs");
+  Comm::Kind kind(comm_, "env");
+  comm_.allgather<int32_t>(local_hot_, out, count_);
+  return true;
+}
+
 std::string DistributedVecEnv::state_text(int env) const {
   if (!mine(env))
     throw UsageError("state_text: env " + std::to_string(env) + " is held by another MPI rank; " +

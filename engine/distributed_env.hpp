@@ -43,6 +43,7 @@ class DistributedVecEnv final : public VecEnv {
 
   void state_keys(std::span<uint64_t> out) const override;
   void named_actions(std::span<int32_t> out) const override;
+  bool one_hot_observations(std::span<int32_t> out) const override;
   /// Only for this rank's envs; state_texts serves any env.
   std::string state_text(int env) const override;
   std::vector<std::string> state_texts(std::span<const int> envs) const override;
@@ -74,7 +75,7 @@ class DistributedVecEnv final : public VecEnv {
   std::vector<double> ret_;        // this rank's envs' returns since their reset (for is_success)
   std::vector<uint8_t> local_success_;
   mutable std::vector<uint64_t> local_keys_;
-  mutable std::vector<int32_t> local_named_;
+  mutable std::vector<int32_t> local_named_, local_hot_;
   mutable std::vector<size_t> named_count_;  // per rank: its envs x action names
 };
 

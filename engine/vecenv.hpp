@@ -122,6 +122,14 @@ class VecEnv {
   /// [num_envs x action_names.size()]: the action index that makes the move action_names[j] in
   /// env i's current state (identity unless task().names_are_indices is false).
   virtual void named_actions(std::span<int32_t> out) const;
+  /// Whether every observation row is one-hot (all zeros but at most one 1, as bsuite DeepSea's
+  /// grid); if so, `out` [num_envs] gets the column of each env's 1 in observations() (-1: an
+  /// all-zero row), so a learner can keep a column instead of obs_dim() floats. False (and `out`
+  /// untouched) for any other env. A distributed env gathers the columns: every rank calls it.
+  virtual bool one_hot_observations(std::span<int32_t> out) const {
+    (void)out;
+    return false;
+  }
   /// phi(s): env `env`'s current state as text for the LLM.
   virtual std::string state_text(int env) const = 0;
   /// state_text of each of `envs`, in that order (a distributed env gathers them from the ranks

@@ -5,3 +5,5 @@ add_library(ige_trainers mlp.cpp policy.cpp config.cpp intrinsic.cpp ppo.cpp llm
 target_include_directories(ige_trainers PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(ige_trainers PUBLIC ige_engine ige_llm nlohmann_json::nlohmann_json)
 ige_setup_target(ige_trainers)
+# Adam's loop vectorises only when sqrt need not set errno (its argument is never negative).
+set_source_files_properties(mlp.cpp PROPERTIES COMPILE_OPTIONS -fno-math-errno)

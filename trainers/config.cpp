@@ -126,6 +126,7 @@ const std::vector<ConfigField>& config_fields() {
       field("ppo", "obs_clip", "", "", &C::ppo, &P::obs_clip),
       field("ppo", "hidden", "", "", &C::ppo, &P::hidden),
       field("ppo", "chunk_rows", "", "", &C::ppo, &P::chunk_rows),
+      field("ppo", "one_hot_rows", "", "", &C::ppo, &P::one_hot_rows),
       field("ppo", "stagger_steps", "stagger-steps",
             "before training, every env takes this many random actions and restarts after a "
             "random one of them, so that episodes of one length do not run in lock-step "

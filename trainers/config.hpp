@@ -40,6 +40,10 @@ struct PpoConfig {
   double obs_clip = 5.0;
   std::vector<int> hidden = {64, 64};  ///< tanh hidden layers of actor and critic
   int chunk_rows = 256;                ///< rows per fixed GEMM chunk (threads take whole chunks)
+  /// An env whose observations are one-hot rows (bsuite DeepSea's grid) is trained from each
+  /// row's column instead of its N x N floats (the same sums in another order; the rows x
+  /// inputs passes become rows + inputs). false: the dense rows, as any other env's.
+  bool one_hot_rows = true;
   /// Staggered starts: before training, every env takes this many uniformly random actions and
   /// restarts after a random one of them, so that envs whose episodes all last the same number
   /// of steps (DeepSea's) do not run in lock-step, where every rollout would hold one band of

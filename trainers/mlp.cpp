@@ -138,67 +138,186 @@ void Mlp::forward(const Eigen::Ref<const Mat>& x, MlpWork& w, std::span<const in
     split_input(x, group, w);
   }
   if (w.split) gather_split_weights(w);
-  for (size_t l = 0; l < layers; ++l) {
+  Mat& out = w.h[1];
+  out.resize(x.rows(), sizes_[1]);
+  if (w.split) {
+    const Mat shared = w.x0 * weight(0);  // one row per group
+    out.noalias() = w.xs * w.ws;
+    for (Eigen::Index r = 0; r < out.rows(); ++r)
+      out.row(r) += shared.row(w.row_group[static_cast<size_t>(r)]);
+  } else {
+    out.noalias() = x * weight(0);
+  }
+  out.rowwise() += bias(0);
+  if (layers > 1) out = out.array().tanh();
+  forward_layers(1, w);
+}
+
+void Mlp::forward_layers(size_t from, MlpWork& w) const {
+  const size_t layers = sizes_.size() - 1;
+  for (size_t l = from; l < layers; ++l) {
     Mat& out = w.h[l + 1];
-    out.resize(x.rows(), sizes_[l + 1]);
-    if (l == 0 && w.split) {
-      const Mat shared = w.x0 * weight(0);  // one row per group
-      out.noalias() = w.xs * w.ws;
-      for (Eigen::Index r = 0; r < out.rows(); ++r)
-        out.row(r) += shared.row(w.row_group[static_cast<size_t>(r)]);
-    } else if (l == 0)
-      out.noalias() = x * weight(0);
-    else
-      out.noalias() = w.h[l] * weight(l);
+    out.resize(w.h[l].rows(), sizes_[l + 1]);
+    out.noalias() = w.h[l] * weight(l);
     out.rowwise() += bias(l);
     if (l + 1 < layers) out = out.array().tanh();
   }
 }
 
-void Mlp::backward(const Eigen::Ref<const Mat>& x, MlpWork& w, const Eigen::Ref<const Mat>& dout,
-                   std::span<float> grad, bool want_dx) const {
+Mat Mlp::shared_product(const Mat& base, const std::vector<int32_t>* active) const {
+  IGE_ASSERT(base.cols() == sizes_[0], "shared_product: a base row of another width");
+  Mat s(base.rows(), sizes_[1]);
+  if (!active) {
+    s.noalias() = base * weight(0);
+    return s;
+  }
+  const std::vector<int32_t>& cols = *active;
+  const Eigen::Index k = static_cast<Eigen::Index>(cols.size());
+  Mat bs(base.rows(), k), ws(k, sizes_[1]);
+  const ConstMatMap wt = weight(0);
+  for (Eigen::Index c = 0; c < k; ++c) {
+    bs.col(c) = base.col(cols[static_cast<size_t>(c)]);
+    ws.row(c) = wt.row(cols[static_cast<size_t>(c)]);
+  }
+  s.noalias() = bs * ws;
+  return s;
+}
+
+void Mlp::forward_one_hot(const OneHotRows& x, const Mat& shared, MlpWork& w) const {
+  const size_t layers = sizes_.size() - 1;
+  const Eigen::Index n = x.rows();
+  IGE_ASSERT(x.base && x.group.size() == x.hot.size() && x.value.size() == x.hot.size(),
+             "forward_one_hot: one group, column and value per row");
+  IGE_ASSERT(shared.rows() == x.base->rows() && shared.cols() == sizes_[1],
+             "forward_one_hot: shared is not shared_product of this base");
+  w.split = false;
+  w.h.resize(layers + 1);
+  Mat& out = w.h[1];
+  out.resize(n, sizes_[1]);
+  const ConstMatMap wt = weight(0);
+  const Mat& base = *x.base;
+  for (Eigen::Index r = 0; r < n; ++r) {
+    const size_t u = static_cast<size_t>(r);
+    const Eigen::Index g = x.group[u], k = x.hot[u];
+    out.row(r) = shared.row(g);
+    if (k >= 0) out.row(r) += (x.value[u] - base(g, k)) * wt.row(k);
+  }
+  out.rowwise() += bias(0);
+  if (layers > 1) out = out.array().tanh();
+  forward_layers(1, w);
+}
+
+void Mlp::backward_layers(MlpWork& w, const Eigen::Ref<const Mat>& dout,
+                          std::span<float> grad) const {
   const size_t layers = sizes_.size() - 1;
   w.d.resize(layers + 1);
   w.d[layers] = dout;
-  for (size_t l = layers; l-- > 0;) {
+  for (size_t l = layers - 1; l > 0; --l) {
     Mat& dz = w.d[l + 1];  // d loss / d pre-activation of layer l's output
     MatMap gw(grad.data() + w_off_[l], sizes_[l], sizes_[l + 1]);
     Eigen::Map<RowVec> gb(grad.data() + b_off_[l], sizes_[l + 1]);
-    if (l == 0 && w.split) {
-      Mat dsum = Mat::Zero(w.x0.rows(), dz.cols());  // dz summed over each group's rows
-      for (Eigen::Index r = 0; r < dz.rows(); ++r)
-        dsum.row(w.row_group[static_cast<size_t>(r)]) += dz.row(r);
-      gw.noalias() += w.x0.transpose() * dsum;  // the shared columns (x0 is 0 in the others)
-      const Mat gs = w.xs.transpose() * dz;
-      for (size_t c = 0; c < w.cols.size(); ++c)
-        gw.row(w.cols[c]) += gs.row(static_cast<Eigen::Index>(c));
-    } else if (l == 0)
-      gw.noalias() += x.transpose() * dz;
-    else
-      gw.noalias() += w.h[l].transpose() * dz;
+    gw.noalias() += w.h[l].transpose() * dz;
     gb += dz.colwise().sum();
-    if (l > 0) {
-      Mat& dh = w.d[l];
-      dh.resize(dz.rows(), sizes_[l]);
-      dh.noalias() = dz * weight(l).transpose();
-      dh.array() *= 1.0f - w.h[l].array().square();  // tanh' = 1 - tanh^2
-    } else if (want_dx) {
-      w.dx.resize(dz.rows(), sizes_[0]);
-      w.dx.noalias() = dz * weight(0).transpose();
-    }
+    Mat& dh = w.d[l];
+    dh.resize(dz.rows(), sizes_[l]);
+    dh.noalias() = dz * weight(l).transpose();
+    dh.array() *= 1.0f - w.h[l].array().square();  // tanh' = 1 - tanh^2
+  }
+}
+
+void Mlp::backward_one_hot(const OneHotRows& x, MlpWork& w, const Eigen::Ref<const Mat>& dout,
+                           std::span<float> grad, std::span<float> group_dz) const {
+  backward_layers(w, dout, grad);
+  const Mat& dz = w.d[1];
+  const Eigen::Index h = sizes_[1];
+  IGE_ASSERT(group_dz.size() == static_cast<size_t>(x.base->rows() * h),
+             "backward_one_hot: group_dz holds groups x out of layer 0");
+  Eigen::Map<RowVec> gb(grad.data() + b_off_[0], h);
+  gb += dz.colwise().sum();
+  MatMap gsum(group_dz.data(), x.base->rows(), h);
+  w.hot_dz.resize(dz.rows(), h);
+  const Mat& base = *x.base;
+  for (Eigen::Index r = 0; r < dz.rows(); ++r) {
+    const size_t u = static_cast<size_t>(r);
+    const Eigen::Index g = x.group[u], k = x.hot[u];
+    gsum.row(g) += dz.row(r);
+    if (k >= 0) w.hot_dz.row(r) = (x.value[u] - base(g, k)) * dz.row(r);
+  }
+}
+
+void Mlp::add_hot_grad(std::span<const int32_t> hot, const MlpWork& w,
+                       std::span<float> grad) const {
+  MatMap gw(grad.data() + w_off_[0], sizes_[0], sizes_[1]);
+  for (size_t r = 0; r < hot.size(); ++r)
+    if (hot[r] >= 0) gw.row(hot[r]) += w.hot_dz.row(static_cast<Eigen::Index>(r));
+}
+
+void Mlp::add_shared_grad(const Mat& base, std::span<const float> group_dz, std::span<float> grad,
+                          const std::vector<int32_t>* active) const {
+  MatMap gw(grad.data() + w_off_[0], sizes_[0], sizes_[1]);
+  ConstMatMap gsum(group_dz.data(), base.rows(), sizes_[1]);
+  if (!active) {
+    gw.noalias() += base.transpose() * gsum;
+    return;
+  }
+  const std::vector<int32_t>& cols = *active;
+  const Eigen::Index k = static_cast<Eigen::Index>(cols.size());
+  Mat bs(base.rows(), k);
+  for (Eigen::Index c = 0; c < k; ++c) bs.col(c) = base.col(cols[static_cast<size_t>(c)]);
+  const Mat gs = bs.transpose() * gsum;
+  for (Eigen::Index c = 0; c < k; ++c) gw.row(cols[static_cast<size_t>(c)]) += gs.row(c);
+}
+
+void Mlp::backward(const Eigen::Ref<const Mat>& x, MlpWork& w, const Eigen::Ref<const Mat>& dout,
+                   std::span<float> grad, bool want_dx) const {
+  backward_layers(w, dout, grad);
+  Mat& dz = w.d[1];  // d loss / d pre-activation of layer 0's output
+  MatMap gw(grad.data() + w_off_[0], sizes_[0], sizes_[1]);
+  Eigen::Map<RowVec> gb(grad.data() + b_off_[0], sizes_[1]);
+  if (w.split) {
+    Mat dsum = Mat::Zero(w.x0.rows(), dz.cols());  // dz summed over each group's rows
+    for (Eigen::Index r = 0; r < dz.rows(); ++r)
+      dsum.row(w.row_group[static_cast<size_t>(r)]) += dz.row(r);
+    gw.noalias() += w.x0.transpose() * dsum;  // the shared columns (x0 is 0 in the others)
+    const Mat gs = w.xs.transpose() * dz;
+    for (size_t c = 0; c < w.cols.size(); ++c)
+      gw.row(w.cols[c]) += gs.row(static_cast<Eigen::Index>(c));
+  } else {
+    gw.noalias() += x.transpose() * dz;
+  }
+  gb += dz.colwise().sum();
+  if (want_dx) {
+    w.dx.resize(dz.rows(), sizes_[0]);
+    w.dx.noalias() = dz * weight(0).transpose();
   }
 }
 
 void Adam::step(std::span<float> p, std::span<const float> g, float lr, float b1, float b2) {
+  const std::pair<size_t, size_t> all[1] = {{0, p.size()}};
+  step(p, g, lr, all, b1, b2);
+}
+
+void Adam::step(std::span<float> p, std::span<const float> g, float lr,
+                std::span<const std::pair<size_t, size_t>> ranges, float b1, float b2) {
   ++t_;
   const float c1 = 1.0f - std::pow(b1, static_cast<float>(t_));
   const float c2 = 1.0f - std::pow(b2, static_cast<float>(t_));
   const float step = lr / c1;
   const float sc2 = std::sqrt(c2);
-  for (size_t i = 0; i < p.size(); ++i) {
-    m_[i] = b1 * m_[i] + (1 - b1) * g[i];
-    v_[i] = b2 * v_[i] + (1 - b2) * g[i] * g[i];
-    p[i] -= step * m_[i] / (std::sqrt(v_[i]) / sc2 + eps_);
+  // Distinct arrays (restrict) and sqrt without errno (this file's -fno-math-errno): the loop
+  // vectorises, with the same IEEE operations per element as one at a time.
+  float* __restrict pp = p.data();
+  float* __restrict m = m_.data();
+  float* __restrict v = v_.data();
+  const float* __restrict gg = g.data();
+  const float eps = eps_;
+  for (const auto& [lo, hi] : ranges) {
+    IGE_ASSERT(lo <= hi && hi <= p.size(), "Adam::step: a range past the parameters");
+    for (size_t i = lo; i < hi; ++i) {
+      m[i] = b1 * m[i] + (1 - b1) * gg[i];
+      v[i] = b2 * v[i] + (1 - b2) * gg[i] * gg[i];
+      pp[i] -= step * m[i] / (std::sqrt(v[i]) / sc2 + eps);
+    }
   }
 }
 
@@ -215,6 +334,30 @@ void RunningMeanStd::update(std::span<const float> x, size_t rows) {
       double e = x[r * d + j] - bm_[j];
       bv_[j] += e * e;
     }
+  merge(rows);
+}
+
+void RunningMeanStd::update_one_hot(std::span<const int32_t> hot) {
+  const size_t d = dim(), rows = hot.size();
+  if (rows == 0 || d == 0) return;
+  counts_.assign(d, 0);
+  for (int32_t k : hot) {
+    IGE_ASSERT(k < static_cast<int32_t>(d), "update_one_hot: a column past dim()");
+    if (k >= 0) ++counts_[static_cast<size_t>(k)];
+  }
+  bm_.resize(d);
+  bv_.resize(d);
+  const double n = static_cast<double>(rows);
+  for (size_t j = 0; j < d; ++j) {
+    const double c = static_cast<double>(counts_[j]), m = c / n;
+    bm_[j] = m;
+    bv_[j] = c * (1 - m) * (1 - m) + (n - c) * m * m;  // c ones and n - c zeros
+  }
+  merge(rows);
+}
+
+void RunningMeanStd::merge(size_t rows) {
+  const size_t d = dim();
   const double n = static_cast<double>(rows), tot = count_ + n;
   for (size_t j = 0; j < d; ++j) {
     double bvar = bv_[j] / n, delta = bm_[j] - mean_[j];
@@ -223,6 +366,17 @@ void RunningMeanStd::update(std::span<const float> x, size_t rows) {
     var_[j] = m2 / tot;
   }
   count_ = tot;
+}
+
+void RunningMeanStd::one_hot_values(float clip, std::span<float> zero, std::span<float> one) const {
+  const size_t d = dim();
+  IGE_ASSERT(zero.size() == d && one.size() == d, "one_hot_values: dim() values each");
+  const double c = clip;
+  for (size_t j = 0; j < d; ++j) {
+    const double sd = std::sqrt(var_[j] + 1e-8);
+    zero[j] = static_cast<float>(std::clamp((0.0 - mean_[j]) / sd, -c, c));
+    one[j] = static_cast<float>(std::clamp((1.0 - mean_[j]) / sd, -c, c));
+  }
 }
 
 void RunningMeanStd::normalize(std::span<const float> x, size_t rows, std::span<float> out,
@@ -241,6 +395,13 @@ void RunningMeanStd::normalize(std::span<const float> x, size_t rows, std::span<
 double l2_norm(std::span<const float> g) {
   double s = 0;
   for (float x : g) s += static_cast<double>(x) * x;
+  return std::sqrt(s);
+}
+
+double l2_norm(std::span<const float> g, std::span<const std::pair<size_t, size_t>> ranges) {
+  double s = 0;
+  for (const auto& [lo, hi] : ranges)
+    for (size_t i = lo; i < hi; ++i) s += static_cast<double>(g[i]) * g[i];
   return std::sqrt(s);
 }
 

@@ -8,6 +8,7 @@
 #include <Eigen/Dense>
 #include <cstdint>
 #include <span>
+#include <utility>
 #include <vector>
 
 #include "engine/rng.hpp"
@@ -38,6 +39,21 @@ struct MlpWork {
   Eigen::Index split_rows = 0, split_cols = 0;
   std::vector<uint32_t> varies;
   Mat xs, ws, x0;
+  Mat hot_dz;  ///< backward_one_hot: row r = (value[r] - base[group[r], hot[r]]) dz_r of layer 0
+};
+
+/// A batch of one-hot rows after normalisation, kept compact: row r is `base` row group[r]
+/// (what a 0 normalises to in each column, one row per normaliser statistics) with column
+/// hot[r] holding value[r] (what the 1 normalises to), or the base row as it is where hot[r] is
+/// -1 (an all-zero observation). Rows x in() floats never exist: a layer-0 product costs
+/// rows x out values plus one base row per group.
+struct OneHotRows {
+  const Mat* base = nullptr;  ///< [groups x in]
+  std::span<const int32_t> group, hot;
+  std::span<const float> value;
+  /// The columns (sorted) where base may be nonzero, or null (any): the others are exactly 0.
+  const std::vector<int32_t>* active = nullptr;
+  Eigen::Index rows() const { return static_cast<Eigen::Index>(hot.size()); }
 };
 
 class Mlp {
@@ -77,6 +93,31 @@ class Mlp {
   /// pointer and shape.
   void forward(const Eigen::Ref<const Mat>& x, MlpWork& w, std::span<const int32_t> group = {},
                const MlpWork* split_of_x = nullptr) const;
+  /// base * W0 [groups x out of layer 0]: what the rows of each group share in layer 0.
+  /// `cols` (sorted; null: all): the columns where base may be nonzero (the others are left out
+  /// of the product: exactly zero in base, they add nothing).
+  Mat shared_product(const Mat& base, const std::vector<int32_t>* cols = nullptr) const;
+  /// w.h[L] = net(x) for the dense rows x stands for; `shared` = shared_product(*x.base). The
+  /// same sums as forward() on the dense rows, in another order.
+  void forward_one_hot(const OneHotRows& x, const Mat& shared, MlpWork& w) const;
+  /// backward() for the last forward_one_hot on `x`, except layer 0's weight rows: `grad` gets
+  /// every other parameter's part, `group_dz` ([groups x out of layer 0], row-major) += layer
+  /// 0's dz summed over each group's rows, and w.hot_dz keeps each row's share of its hot
+  /// column's weight row. The caller completes W0's gradient with add_hot_grad (each chunk's
+  /// rows, in chunk order) and add_shared_grad (the groups' sums): W0's block of `grad` is never
+  /// touched here, so a chunk's buffer need not hold it.
+  void backward_one_hot(const OneHotRows& x, MlpWork& w, const Eigen::Ref<const Mat>& dout,
+                        std::span<float> grad, std::span<float> group_dz) const;
+  /// grad's W0 rows hot[r] += w.hot_dz row r, in row order (rows with hot -1 add nothing).
+  void add_hot_grad(std::span<const int32_t> hot, const MlpWork& w, std::span<float> grad) const;
+  /// grad's W0 block += base^T group_dz (with `cols`: its rows `cols` only, as shared_product).
+  void add_shared_grad(const Mat& base, std::span<const float> group_dz, std::span<float> grad,
+                       const std::vector<int32_t>* cols = nullptr) const;
+  /// The floats of W0's block at the start of params() (and of a gradient laid out like it).
+  size_t first_weight_floats() const {
+    return static_cast<size_t>(sizes_[0]) * static_cast<size_t>(sizes_[1]);
+  }
+
   /// Adds d(loss)/d(params) to `grad` (num_params floats) given dout = d(loss)/d(output) of the
   /// last forward on `x`; with `want_dx` also fills w.dx.
   void backward(const Eigen::Ref<const Mat>& x, MlpWork& w, const Eigen::Ref<const Mat>& dout,
@@ -90,6 +131,11 @@ class Mlp {
                    MlpWork& w) const;
   /// Fills w.ws = W[cols, :] for the split in w.
   void gather_split_weights(MlpWork& w) const;
+  /// Layers from..L of a forward whose layer from-1 output w.h[from] is filled (pre-bias for
+  /// from = 1 is not: w.h[1] holds the finished activation).
+  void forward_layers(size_t from, MlpWork& w) const;
+  /// Backward through layers L..1 (down to dz of layer 0 in w.d[1]), adding their gradients.
+  void backward_layers(MlpWork& w, const Eigen::Ref<const Mat>& dout, std::span<float> grad) const;
   std::vector<int> sizes_;
   std::vector<size_t> w_off_, b_off_;
   FloatVec params_;
@@ -100,6 +146,11 @@ class Adam {
  public:
   explicit Adam(size_t n = 0, float eps = 1e-5f) : m_(n, 0.0f), v_(n, 0.0f), eps_(eps) {}
   void step(std::span<float> params, std::span<const float> grad, float lr, float beta1 = 0.9f,
+            float beta2 = 0.999f);
+  /// step() on the elements in `ranges` ([begin, end), ascending) only: the others must have a
+  /// zero gradient and zero moments now, where step() leaves them as they are anyway.
+  void step(std::span<float> params, std::span<const float> grad, float lr,
+            std::span<const std::pair<size_t, size_t>> ranges, float beta1 = 0.9f,
             float beta2 = 0.999f);
   int64_t steps() const { return t_; }
   void set_steps(int64_t t) { t_ = t; }
@@ -122,6 +173,12 @@ class RunningMeanStd {
   size_t dim() const { return mean_.size(); }
   /// Adds `rows` rows of `dim()` values (row-major).
   void update(std::span<const float> x, size_t rows);
+  /// update() for `rows` one-hot rows given by the column of their 1 (-1: an all-zero row): the
+  /// same statistics from each column's count, in O(rows + dim()) instead of O(rows x dim()).
+  void update_one_hot(std::span<const int32_t> hot);
+  /// What normalize() makes of a 0 (`zero`) and of a 1 (`one`) in each column: a one-hot row's
+  /// normalised values.
+  void one_hot_values(float clip, std::span<float> zero, std::span<float> one) const;
   /// out = clip((x - mean) / sqrt(var + eps), -clip, clip), row by row.
   void normalize(std::span<const float> x, size_t rows, std::span<float> out, float clip) const;
   const std::vector<double>& mean() const { return mean_; }
@@ -135,6 +192,9 @@ class RunningMeanStd {
   std::vector<double> mean_, var_;
   double count_ = 1e-4;  // as in the usual implementations: no division by zero at the start
   std::vector<double> bm_, bv_;
+  std::vector<int64_t> counts_;
+  /// The Chan et al. merge of a batch of `rows` rows with mean bm_ and summed squares bv_.
+  void merge(size_t rows);
 };
 
 /// Snapshot pieces for resumable training (engine/snapshot.hpp): the parameters, Adam's moments
@@ -148,5 +208,8 @@ void load_state(ByteReader& r, RunningMeanStd& s, const char* what);
 
 /// sqrt(sum g^2) in index order.
 double l2_norm(std::span<const float> g);
+/// l2_norm of the elements in `ranges` (ascending): the same bits as l2_norm(g) when every
+/// other element is zero.
+double l2_norm(std::span<const float> g, std::span<const std::pair<size_t, size_t>> ranges);
 
 }  // namespace ige::train

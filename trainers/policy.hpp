@@ -47,6 +47,12 @@ void forward_batch(const ActorCritic& ac, std::span<const float> obs, int rows, 
                    Executor& exec, ForwardWork& work, std::span<float> logits,
                    std::span<float> values, bool want_values = true, Comm* comm = nullptr);
 
+/// forward_batch of the one-hot rows x stands for (Mlp::forward_one_hot; x.base holds the
+/// normalised rows of its groups).
+void forward_batch(const ActorCritic& ac, const OneHotRows& x, int chunk_rows, Executor& exec,
+                   ForwardWork& work, std::span<float> logits, std::span<float> values,
+                   bool want_values = true, Comm* comm = nullptr);
+
 /// Samples from softmax(logits[0..a)) with u uniform in [0, 1) (a <= 64); returns the action and
 /// its log-probability.
 inline int sample_softmax(const float* l, int a, float u, float* logp) {

@@ -122,7 +122,21 @@ PpoTrainer::PpoTrainer(VecEnv& env, VecEnv* eval_env, const TrainConfig& config,
     need_obs_ = need_obs_ || m->needs_obs();
   }
   const size_t rows = static_cast<size_t>(n_) * t_;
-  obs_.resize(rows * d_);
+  if (cfg_.ppo.one_hot_rows) {
+    next_col_.resize(static_cast<size_t>(n_));
+    hot_ = env_.one_hot_observations(next_col_);  // a collective on a DistributedVecEnv
+  }
+  if (hot_) {
+    hot_base_.resize(t_, d_);
+    step_base_.resize(1, d_);
+    hot_col_.resize(rows), hot_step_.resize(rows), hot_val_.resize(rows);
+    zero_group_.assign(static_cast<size_t>(n_), 0);
+    seen_.assign(static_cast<size_t>(d_), 0);
+    next_val_.resize(static_cast<size_t>(n_)), one_val_.resize(static_cast<size_t>(d_));
+  } else {
+    obs_.resize(rows * d_);
+    next_obs_n_.resize(static_cast<size_t>(n_) * d_);
+  }
   logits_.resize(rows * a_);
   const size_t h = static_cast<size_t>(heads_);
   logp_.resize(rows), values_.resize(rows * h), rew_e_.resize(rows), boot_.resize(rows);
@@ -133,13 +147,16 @@ PpoTrainer::PpoTrainer(VecEnv& env, VecEnv* eval_env, const TrainConfig& config,
   bonus_.assign(modules_.size(), FloatVec(rows, 0.0f));
   keys_.resize(static_cast<size_t>(n_));
   next_value_.resize(static_cast<size_t>(n_) * h);
-  next_obs_n_.resize(static_cast<size_t>(n_) * d_);
   step_logits_.resize(static_cast<size_t>(n_) * a_);
   ep_ret_.assign(static_cast<size_t>(n_), 0.0);
   for (int i = 0; i < n_; ++i)
     env_rng_.push_back(Pcg32::from(cfg_.seed ^ 0x5A3B1E, static_cast<uint64_t>(i)));
   rng_ = Pcg32::from(cfg_.seed, 0x0BDA7E);
-  grad_.resize(ac_.actor.num_params() + ac_.critic.num_params());
+  tail_a_ = ac_.actor.num_params() + ac_.critic.num_params();
+  tail_c_ =
+      tail_a_ + (hot_ ? static_cast<size_t>(t_) * static_cast<size_t>(ac_.actor.sizes()[1]) : 0);
+  grad_.resize(tail_c_ +
+               (hot_ ? static_cast<size_t>(t_) * static_cast<size_t>(ac_.critic.sizes()[1]) : 0));
   idx_.resize(rows);
 }
 
@@ -184,14 +201,25 @@ void PpoTrainer::collect(float progress) {
     const size_t row0 = static_cast<size_t>(t) * n_;
     auto raw = env_.observations();
     t0 = Clock::now();
-    if (ac_.norm_obs) ac_.obs_rms.update(raw, static_cast<size_t>(n_));
-    std::span<float> on(obs_.data() + row0 * d_, nd);
-    ac_.normalize(raw, static_cast<size_t>(n_), on);
-    forward_batch(
-        ac_, on, n_, cfg_.ppo.chunk_rows, exec_, fwork_,
-        std::span<float>(logits_.data() + row0 * a_, static_cast<size_t>(n_) * a_),
-        std::span<float>(values_.data() + row0 * heads_, static_cast<size_t>(n_) * heads_), true,
-        comm_);
+    const std::span<float> step_logits(logits_.data() + row0 * a_, static_cast<size_t>(n_) * a_);
+    const std::span<float> step_values(values_.data() + row0 * heads_,
+                                       static_cast<size_t>(n_) * heads_);
+    if (hot_) {
+      const std::span<int32_t> cols(hot_col_.data() + row0, static_cast<size_t>(n_));
+      const std::span<float> vals(hot_val_.data() + row0, static_cast<size_t>(n_));
+      one_hot_rows_now(cols, vals, true);
+      mark_active(cols);
+      hot_base_.row(t) = step_base_.row(0);
+      std::fill_n(hot_step_.begin() + static_cast<ptrdiff_t>(row0), n_, t);
+      forward_batch(ac_, OneHotRows{&step_base_, zero_group_, cols, vals, &active_},
+                    cfg_.ppo.chunk_rows, exec_, fwork_, step_logits, step_values, true, comm_);
+    } else {
+      if (ac_.norm_obs) ac_.obs_rms.update(raw, static_cast<size_t>(n_));
+      std::span<float> on(obs_.data() + row0 * d_, nd);
+      ac_.normalize(raw, static_cast<size_t>(n_), on);
+      forward_batch(ac_, on, n_, cfg_.ppo.chunk_rows, exec_, fwork_, step_logits, step_values, true,
+                    comm_);
+    }
     // Sampling: env i always draws from its own stream, so the split over threads is free.
     exec_.parallel_for(n_, 256, [&](int b, int e) {
       for (int i = b; i < e; ++i) {
@@ -274,10 +302,65 @@ void PpoTrainer::collect(float progress) {
   }
   // V(s_T) for the bootstrap of the last step.
   t0 = Clock::now();
-  ac_.normalize(env_.observations(), static_cast<size_t>(n_), next_obs_n_);
-  forward_batch(ac_, next_obs_n_, n_, cfg_.ppo.chunk_rows, exec_, fwork_, step_logits_, next_value_,
-                true, comm_);
+  if (hot_) {
+    one_hot_rows_now(next_col_, next_val_, false);
+    forward_batch(ac_, OneHotRows{&step_base_, zero_group_, next_col_, next_val_, &active_},
+                  cfg_.ppo.chunk_rows, exec_, fwork_, step_logits_, next_value_, true, comm_);
+  } else {
+    ac_.normalize(env_.observations(), static_cast<size_t>(n_), next_obs_n_);
+    forward_batch(ac_, next_obs_n_, n_, cfg_.ppo.chunk_rows, exec_, fwork_, step_logits_,
+                  next_value_, true, comm_);
+  }
   times_.inference += since(t0);
+}
+
+void PpoTrainer::mark_active(std::span<const int32_t> cols) {
+  bool added = false;
+  for (int32_t c : cols)
+    if (c >= 0 && !seen_[static_cast<size_t>(c)]) {
+      seen_[static_cast<size_t>(c)] = 1;
+      active_.push_back(c);
+      added = true;
+    }
+  if (!added) return;
+  std::sort(active_.begin(), active_.end());
+  rebuild_ranges();
+}
+
+void PpoTrainer::rebuild_ranges() {
+  auto of = [&](const Mlp& net, std::vector<std::pair<size_t, size_t>>& out) {
+    const size_t h = static_cast<size_t>(net.sizes()[1]);
+    out.clear();
+    for (int32_t c : active_) {
+      const size_t lo = static_cast<size_t>(c) * h;
+      if (!out.empty() && out.back().second == lo)
+        out.back().second = lo + h;
+      else
+        out.emplace_back(lo, lo + h);
+    }
+    out.emplace_back(net.first_weight_floats(), net.num_params());
+  };
+  of(ac_.actor, ranges_a_);
+  of(ac_.critic, ranges_c_);
+  ranges_grad_ = ranges_a_;
+  const size_t na = ac_.actor.num_params();
+  for (const auto& [lo, hi] : ranges_c_) ranges_grad_.emplace_back(na + lo, na + hi);
+}
+
+void PpoTrainer::one_hot_rows_now(std::span<int32_t> cols, std::span<float> vals,
+                                  bool update_stats) {
+  if (!env_.one_hot_observations(cols))
+    throw UsageError("--scene: the env stopped giving one-hot observations");
+  const std::span<float> zero(step_base_.row(0).data(), static_cast<size_t>(d_));
+  if (ac_.norm_obs) {
+    if (update_stats) ac_.obs_rms.update_one_hot(cols);
+    ac_.obs_rms.one_hot_values(static_cast<float>(cfg_.ppo.obs_clip), zero, one_val_);
+  } else {
+    std::fill(zero.begin(), zero.end(), 0.0f);
+    std::fill(one_val_.begin(), one_val_.end(), 1.0f);
+  }
+  for (size_t i = 0; i < cols.size(); ++i)
+    vals[i] = cols[i] >= 0 ? one_val_[static_cast<size_t>(cols[i])] : 0.0f;
 }
 
 void PpoTrainer::compute_advantages() {
@@ -382,7 +465,7 @@ float ppo_sample_loss(const PpoSample& s, float clip, float ent_coef, float vf_c
 void PpoTrainer::update(float lr) {
   const int rows = n_ * t_;
   const int mbs = cfg_.ppo.minibatches, chunk = cfg_.ppo.chunk_rows;
-  const size_t na = ac_.actor.num_params();
+  const size_t na = ac_.actor.num_params(), nc = ac_.critic.num_params();
   const float clip = static_cast<float>(cfg_.ppo.clip);
   const float ent = static_cast<float>(cfg_.ppo.ent_coef),
               vf = static_cast<float>(cfg_.ppo.vf_coef);
@@ -408,20 +491,49 @@ void PpoTrainer::update(float lr) {
       const float inv_m = 1.0f / static_cast<float>(m);
       const size_t chunks = static_cast<size_t>((m + chunk - 1) / chunk);
       if (cwork_.size() < chunks) cwork_.resize(chunks);
+      // One-hot rows: what each rollout step's base row gives layer 0, once per minibatch.
+      const Mat shared_a = hot_ ? ac_.actor.shared_product(hot_base_, &active_) : Mat();
+      const Mat shared_c = hot_ ? ac_.critic.shared_product(hot_base_, &active_) : Mat();
+      const size_t ha = static_cast<size_t>(ac_.actor.sizes()[1]) * static_cast<size_t>(t_),
+                   hc = static_cast<size_t>(ac_.critic.sizes()[1]) * static_cast<size_t>(t_);
+      auto rows_of = [&](const ChunkWork& w) {
+        return OneHotRows{&hot_base_, w.step, w.hot, w.value, &active_};
+      };
+      const std::pair<size_t, size_t> sparse[2] = {{0, ac_.actor.first_weight_floats()},
+                                                   {na, na + ac_.critic.first_weight_floats()}};
+      const std::span<const std::pair<size_t, size_t>> sparse_blocks =
+          hot_ ? std::span<const std::pair<size_t, size_t>>(sparse)
+               : std::span<const std::pair<size_t, size_t>>();
       chunked_grad(
           exec_, m, chunk, bufs_, grad_,
           [&](int c, int b0, int n, std::span<float> gbuf) {
             ChunkWork& w = cwork_[static_cast<size_t>(c)];
-            w.x.resize(n, d_);
             w.step.resize(static_cast<size_t>(n));
+            if (hot_) {
+              w.hot.resize(static_cast<size_t>(n));
+              w.value.resize(static_cast<size_t>(n));
+            } else {
+              w.x.resize(n, d_);
+            }
             for (int i = 0; i < n; ++i) {
               size_t k = static_cast<size_t>(idx_[static_cast<size_t>(lo + b0 + i)]);
-              w.x.row(i) = ConstMatMap(obs_.data() + k * d_, 1, d_);
-              // obs_ row k was normalised at step k / n_ (the statistics move every step)
-              w.step[static_cast<size_t>(i)] = static_cast<int32_t>(k / static_cast<size_t>(n_));
+              const size_t u = static_cast<size_t>(i);
+              // row k was normalised at step k / n_ (the statistics move every step)
+              w.step[u] = static_cast<int32_t>(k / static_cast<size_t>(n_));
+              if (hot_) {
+                w.hot[u] = hot_col_[k];
+                w.value[u] = hot_val_[k];
+              } else {
+                w.x.row(i) = ConstMatMap(obs_.data() + k * d_, 1, d_);
+              }
             }
-            ac_.actor.forward(w.x, w.wa, w.step);
-            ac_.critic.forward(w.x, w.wc, w.step, &w.wa);
+            if (hot_) {
+              ac_.actor.forward_one_hot(rows_of(w), shared_a, w.wa);
+              ac_.critic.forward_one_hot(rows_of(w), shared_c, w.wc);
+            } else {
+              ac_.actor.forward(w.x, w.wa, w.step);
+              ac_.critic.forward(w.x, w.wc, w.step, &w.wa);
+            }
             const Mat& lg = w.wa.h.back();
             const Mat& v = w.wc.h.back();
             w.dl.resize(n, a_);
@@ -449,17 +561,46 @@ void PpoTrainer::update(float lr) {
                 w.dv(i, 1) = dv * inv_m;
               }
             }
-            ac_.actor.backward(w.x, w.wa, w.dl, gbuf.subspan(0, na));
-            ac_.critic.backward(w.x, w.wc, w.dv, gbuf.subspan(na));
+            if (hot_) {
+              ac_.actor.backward_one_hot(rows_of(w), w.wa, w.dl, gbuf.subspan(0, na),
+                                         gbuf.subspan(tail_a_, ha));
+              ac_.critic.backward_one_hot(rows_of(w), w.wc, w.dv, gbuf.subspan(na, nc),
+                                          gbuf.subspan(tail_c_, hc));
+            } else {
+              ac_.actor.backward(w.x, w.wa, w.dl, gbuf.subspan(0, na));
+              ac_.critic.backward(w.x, w.wc, w.dv, gbuf.subspan(na, nc));
+            }
           },
-          comm_);
-      double norm = l2_norm(grad_);
+          comm_, sparse_blocks,
+          [&](std::span<float> acc, int c) {
+            const ChunkWork& w = cwork_[static_cast<size_t>(c)];
+            ac_.actor.add_hot_grad(w.hot, w.wa, acc.subspan(0, na));
+            ac_.critic.add_hot_grad(w.hot, w.wc, acc.subspan(na, nc));
+          });
+      const std::span<float> params_grad = std::span<float>(grad_).first(na + nc);
+      if (hot_) {
+        ac_.actor.add_shared_grad(hot_base_, std::span<const float>(grad_).subspan(tail_a_, ha),
+                                  params_grad.first(na), &active_);
+        ac_.critic.add_shared_grad(hot_base_, std::span<const float>(grad_).subspan(tail_c_, hc),
+                                   params_grad.subspan(na), &active_);
+      }
+      // One-hot rows: the rows of no column seen are 0 in the gradient and Adam's moments.
+      const double norm = hot_ ? l2_norm(params_grad, ranges_grad_) : l2_norm(params_grad);
       if (cfg_.ppo.max_grad_norm > 0 && norm > cfg_.ppo.max_grad_norm) {
         float s = static_cast<float>(cfg_.ppo.max_grad_norm / (norm + 1e-6));
-        for (auto& x : grad_) x *= s;
+        if (hot_)
+          for (const auto& [b, e] : ranges_grad_)
+            for (size_t k = b; k < e; ++k) params_grad[k] *= s;
+        else
+          for (auto& x : params_grad) x *= s;
       }
-      adam_actor_.step(ac_.actor.params(), std::span<const float>(grad_).subspan(0, na), lr);
-      adam_critic_.step(ac_.critic.params(), std::span<const float>(grad_).subspan(na), lr);
+      if (hot_) {
+        adam_actor_.step(ac_.actor.params(), params_grad.first(na), lr, ranges_a_);
+        adam_critic_.step(ac_.critic.params(), params_grad.subspan(na), lr, ranges_c_);
+      } else {
+        adam_actor_.step(ac_.actor.params(), params_grad.first(na), lr);
+        adam_critic_.step(ac_.critic.params(), params_grad.subspan(na), lr);
+      }
     }
   }
 }
@@ -604,6 +745,24 @@ void PpoTrainer::load_state(ByteReader& r) {
   env_.load_state(r);
   if (!r.at_end()) r.fail("it has bytes past the end");
   resumed_ = true;
+  if (hot_) {
+    // The columns seen so far: those the normaliser has a mean for, and any whose weight rows
+    // Adam has moved (a superset is exact: Adam leaves zero rows as they are).
+    active_.clear();
+    std::fill(seen_.begin(), seen_.end(), 0);
+    std::vector<int32_t> cols;
+    auto moved = [&](const Mlp& net, const Adam& a, int j) {
+      const size_t h = static_cast<size_t>(net.sizes()[1]), lo = static_cast<size_t>(j) * h;
+      for (size_t k = lo; k < lo + h; ++k)
+        if (a.m()[k] != 0.0f || a.v()[k] != 0.0f) return true;
+      return false;
+    };
+    for (int j = 0; j < d_; ++j)
+      if (ac_.obs_rms.mean()[static_cast<size_t>(j)] != 0.0 || moved(ac_.actor, adam_actor_, j) ||
+          moved(ac_.critic, adam_critic_, j))
+        cols.push_back(j);
+    mark_active(cols);
+  }
 }
 
 }  // namespace ige::train

@@ -188,9 +188,33 @@ class PpoTrainer {
   struct ChunkWork {
     Mat x, dl, dv;
     std::vector<int32_t> step;  ///< each row's rollout step (its normaliser statistics)
+    std::vector<int32_t> hot;   ///< one-hot rows: each row's column (step is its group)
+    FloatVec value;             ///< one-hot rows: what each row's 1 normalised to
     MlpWork wa, wc;
   };
   std::vector<ChunkWork> cwork_;
+  // One-hot observations kept compact (ppo.one_hot_rows, and an env whose rows are one-hot:
+  // VecEnv::one_hot_observations): obs_ and next_obs_n_ stay empty, and row k of the rollout is
+  // hot_base_ row k / N (what a 0 normalised to at that step) with column hot_col_[k] holding
+  // hot_val_[k] (what its 1 normalised to). The gradient grad_ then ends with each network's
+  // layer-0 dz summed per rollout step (Mlp::backward_one_hot).
+  bool hot_ = false;
+  Mat hot_base_, step_base_;
+  std::vector<int32_t> hot_col_, hot_step_, zero_group_, next_col_;
+  FloatVec hot_val_, next_val_, one_val_;
+  size_t tail_a_ = 0, tail_c_ = 0;  // offsets in grad_ of the actor's and critic's dz sums
+  // The columns any rollout held (sorted): elsewhere the base rows are exactly 0, and so are
+  // layer 0's weight rows' gradients and Adam moments, so the products, Adam and the gradient
+  // norm leave them out (the same bits as over every row). ranges_*_: the parameters that
+  // leaves, in the actor's, the critic's and grad_'s indices.
+  std::vector<uint8_t> seen_;
+  std::vector<int32_t> active_;
+  std::vector<std::pair<size_t, size_t>> ranges_a_, ranges_c_, ranges_grad_;
+  void mark_active(std::span<const int32_t> cols);
+  void rebuild_ranges();
+  /// env_'s one-hot rows now into cols / vals (what they normalise to with the current
+  /// statistics), step_base_ their base row; `update_stats` first adds them to the normaliser.
+  void one_hot_rows_now(std::span<int32_t> cols, std::span<float> vals, bool update_stats);
   FloatVec trunc_obs_, trunc_vals_, trunc_logits_, trunc_raw_;
   ForwardWork trunc_work_;
   std::vector<int> trunc_idx_;

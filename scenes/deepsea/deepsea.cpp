@@ -443,6 +443,14 @@ void DeepSeaEnv::named_actions(std::span<int32_t> out) const {
   }
 }
 
+bool DeepSeaEnv::one_hot_observations(std::span<int32_t> out) const {
+  if (cfg_.variant != Variant::kBsuite) return false;
+  IGE_ASSERT(out.size() == static_cast<size_t>(num_envs()), "one column per env");
+  const auto hot = world().column<OneHotIndex>(agents_);
+  for (size_t i = 0; i < out.size(); ++i) out[i] = hot[i].index;
+  return true;
+}
+
 std::string DeepSeaEnv::state_text(int env) const {
   GridPosition p = positions()[static_cast<size_t>(env)];
   const int n = cfg_.size;

@@ -74,6 +74,8 @@ class DeepSeaEnv final : public BatchEnv {
   std::string state_text(int env) const override;
   /// bsuite: per env, the index of "left" then of "right" in its current cell (the cell's mapping).
   void named_actions(std::span<int32_t> out) const override;
+  /// bsuite: the cell of each env's 1 (its OneHotIndex); the paper variant's 4 floats are not.
+  bool one_hot_observations(std::span<int32_t> out) const override;
   /// The action index that moves env `env` right from its current cell (down-right: always 1).
   int32_t right_action(int env) const;
   /// The grid as flat boxes (deepsea_geometry.cpp): open rows light, traps red, the goal green,

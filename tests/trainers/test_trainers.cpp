@@ -196,6 +196,82 @@ TEST_CASE("a wide one-hot input's split first layer gives the dense layer's outp
   CHECK_FALSE(w.split);
 }
 
+TEST_CASE("one-hot rows kept as columns give the dense rows' layer output and gradient") {
+  // Rows of two normaliser states (two base rows), one column each set to its value, one row
+  // all base (hot -1): forward_one_hot / backward_one_hot + add_hot_grad + add_shared_grad
+  // against forward / backward on the dense rows they stand for.
+  const int d = 300, rows = 37, h = 16;
+  Mlp net({d, h, 8, 3});
+  Pcg32 rng = Pcg32::from(5, 6);
+  net.init_orthogonal(rng, 1.0f, 1.0f);
+  for (auto& p : net.params()) p += 0.1f * static_cast<float>(rng.normal());
+  Mat base(2, d);
+  for (int i = 0; i < base.size(); ++i) base.data()[i] = static_cast<float>(rng.normal());
+  std::vector<int32_t> group(rows), hot(rows);
+  std::vector<float> value(rows);
+  Mat x(rows, d);
+  for (int i = 0; i < rows; ++i) {
+    const size_t u = static_cast<size_t>(i);
+    group[u] = i % 2;
+    hot[u] = i == 5 ? -1 : static_cast<int32_t>(rng.next_u32() % d);
+    value[u] = static_cast<float>(rng.normal()) + 2.0f;
+    x.row(i) = base.row(group[u]);
+    if (hot[u] >= 0) x(i, hot[u]) = value[u];
+  }
+  Mat dout(rows, 3);
+  for (int i = 0; i < dout.size(); ++i) dout.data()[i] = static_cast<float>(rng.normal());
+  MlpWork wd, wh;
+  net.forward(x, wd);
+  const OneHotRows oh{&base, group, hot, value};
+  net.forward_one_hot(oh, net.shared_product(base), wh);
+  CHECK((wh.h.back() - wd.h.back()).cwiseAbs().maxCoeff() < 1e-5f);
+  std::vector<float> gd(net.num_params(), 0.0f), gh(net.num_params(), 0.0f);
+  std::vector<float> gsum(2 * h, 0.0f);
+  net.backward(x, wd, dout, gd);
+  net.backward_one_hot(oh, wh, dout, gh, gsum);
+  // Layer 0's weights are left to the caller: still zero here.
+  const size_t w0 = net.first_weight_floats();
+  CHECK(w0 == static_cast<size_t>(d * h));
+  CHECK(std::all_of(gh.begin(), gh.begin() + static_cast<ptrdiff_t>(w0),
+                    [](float v) { return v == 0.0f; }));
+  net.add_hot_grad(hot, wh, gh);
+  net.add_shared_grad(base, gsum, gh);
+  double worst = 0, scale = 0;
+  for (size_t k = 0; k < gd.size(); ++k) {
+    worst = std::max(worst, static_cast<double>(std::abs(gd[k] - gh[k])));
+    scale = std::max(scale, static_cast<double>(std::abs(gd[k])));
+  }
+  CHECK(scale > 0.1);
+  CHECK(worst < 1e-4);
+
+  // The normaliser: update_one_hot gives update's statistics, one_hot_values normalize's values.
+  RunningMeanStd a(static_cast<size_t>(d)), b(static_cast<size_t>(d));
+  Mat dense = Mat::Zero(rows, d);
+  for (int i = 0; i < rows; ++i)
+    if (hot[static_cast<size_t>(i)] >= 0) dense(i, hot[static_cast<size_t>(i)]) = 1.0f;
+  for (int rep = 0; rep < 3; ++rep) {
+    a.update(std::span<const float>(dense.data(), static_cast<size_t>(dense.size())),
+             static_cast<size_t>(rows));
+    b.update_one_hot(hot);
+  }
+  for (int j = 0; j < d; ++j) {
+    CHECK(b.mean()[static_cast<size_t>(j)] == doctest::Approx(a.mean()[static_cast<size_t>(j)]));
+    CHECK(b.var()[static_cast<size_t>(j)] ==
+          doctest::Approx(a.var()[static_cast<size_t>(j)]).epsilon(1e-12));
+  }
+  FloatVec normed(static_cast<size_t>(dense.size()));
+  a.normalize(std::span<const float>(dense.data(), static_cast<size_t>(dense.size())),
+              static_cast<size_t>(rows), normed, 5.0f);
+  std::vector<float> zero(static_cast<size_t>(d)), one(static_cast<size_t>(d));
+  b.one_hot_values(5.0f, zero, one);
+  for (int i = 0; i < rows; ++i)
+    for (int j = 0; j < d; ++j) {
+      const bool is_hot = hot[static_cast<size_t>(i)] == j;
+      CHECK(normed[static_cast<size_t>(i * d + j)] ==
+            doctest::Approx(is_hot ? one[static_cast<size_t>(j)] : zero[static_cast<size_t>(j)]));
+    }
+}
+
 TEST_CASE("the PPO loss's gradient matches finite differences, clipped and not") {
   // Samples away from the kinks (ratio at 1 +- clip, value at old +- clip): positive and negative
   // advantages, ratios inside and past the clip range, values inside and past theirs.
@@ -324,6 +400,65 @@ TEST_CASE("PPO gives the same metrics and weights with 1 and 2 threads") {
   // And the second head changes the training (not a switch that does nothing).
   RunOut one = run("rnd", 1, 6, kSteps, kEnvs);
   CHECK(one.actor != a.actor);
+}
+
+TEST_CASE(
+    "bsuite DeepSea's one-hot rows trained as columns: the dense rows' weights, on 1 or 2 "
+    "threads") {
+  // ppo.one_hot_rows (the default) against the dense rows of the same run. The same sums in
+  // another order: after one update of one gradient step the weights agree to float rounding.
+  // (Over more steps they drift apart as any change of summation order makes them drift, a
+  // change of ppo.chunk_rows included: Adam's step is about lr for any gradient above its eps,
+  // so rounding noise in a small gradient moves a weight by a visible amount.) The compact path
+  // gives the same bits on 1 and 2 threads over several updates.
+  auto train = [](bool compact, int threads, const std::string& method, int heads, int updates,
+                  int epochs) {
+    Executor exec(threads);
+    TrainConfig c = small_config(2 * kTestGrain + 64, 0);
+    c.env_steps =
+        std::max<int64_t>(1, static_cast<int64_t>(updates) * c.ppo.num_envs * c.ppo.rollout_steps);
+    c.ppo.one_hot_rows = compact;
+    c.ppo.intrinsic_head = heads == 2;
+    c.ppo.epochs = epochs;
+    c.ppo.minibatches = epochs == 1 ? 1 : 4;
+    c.intrinsic.method = method;
+    c.threads = threads;
+    SceneArgs a{{"size", "20"}, {"variant", "bsuite"}};  // 400 inputs: the dense path splits
+    deepsea::Config dc = deepsea::parse_config(a);
+    dc.grain = kTestGrain;
+    deepsea::DeepSeaEnv env(dc, c.ppo.num_envs, exec);
+    auto eval = make_env("deepsea", a, c.eval_envs, exec);
+    std::unique_ptr<llm::RatingService> svc;
+    if (method_uses_llm(method)) svc = make_rating_service(c.llm, env.task(), "", false, c.seed);
+    PpoTrainer t(env, eval.get(), c, exec,
+                 make_modules(c, static_cast<int>(env.obs_dim()), 2, svc.get()), svc.get());
+    if (updates > 0) t.train({});
+    std::vector<float> w(t.model().actor.params().begin(), t.model().actor.params().end());
+    w.insert(w.end(), t.model().critic.params().begin(), t.model().critic.params().end());
+    return std::make_pair(w, t.history());
+  };
+  auto worst = [](const std::vector<float>& a, const std::vector<float>& b) {
+    REQUIRE(a.size() == b.size());
+    double m = 0;
+    for (size_t k = 0; k < a.size(); ++k)
+      m = std::max(m, static_cast<double>(std::abs(a[k] - b[k])));
+    return m;
+  };
+  for (const auto& [method, heads] : {std::pair<std::string, int>{"ige", 1}, {"rl", 2}}) {
+    CAPTURE(method);
+    const auto init = train(true, 1, method, heads, 0, 1);  // no update: the initial weights
+    const auto dense = train(false, 1, method, heads, 1, 1),
+               one = train(true, 1, method, heads, 1, 1);
+    CHECK(worst(init.first, one.first) > 1e-4);  // the step moved the weights
+    CHECK(worst(dense.first, one.first) < 1e-6);
+    const auto a = train(true, 1, method, heads, 3, 4), b = train(true, 2, method, heads, 3, 4);
+    CHECK(a.first == b.first);
+    REQUIRE(a.second.size() == b.second.size());
+    for (size_t i = 0; i < a.second.size(); ++i) {
+      CHECK(a.second[i].train_return == b.second[i].train_return);
+      CHECK(a.second[i].eval_return == b.second[i].eval_return);
+    }
+  }
 }
 
 TEST_CASE("GAE of two value heads: a hand-worked 3-step rollout, episodic and not") {
