@@ -1,4 +1,5 @@
 // `ige bench train`: one JSON row of whole-training env-steps/s and its time shares.
+#include <algorithm>
 #include <nlohmann/json.hpp>
 #include <thread>
 
@@ -21,7 +22,11 @@ BenchRegistrar reg("train", [](CLI::App& bench) {
   cmd->add_option("--repeats", *repeats, "timed runs, the fastest kept (the machine is shared)")
       ->capture_default_str();
   cmd->add_flag("--json", *json, "one JSON row (the output is always one JSON row)");
-  cmd->callback([f, json, repeats] {
+  auto dense = std::make_shared<bool>(false);
+  cmd->add_flag("--against-dense", *dense,
+                "also train with ppo.one_hot_rows false (a one-hot env's N x N floats), in the "
+                "same process, after the timed runs: dense_steps_per_s and compact_over_dense");
+  cmd->callback([f, json, repeats, dense] {
     train::TrainConfig c = f->resolve();
     if (!f->given("env-steps")) c.env_steps = 2000000;
     if (!f->given("evals")) c.evals = 1;
@@ -30,6 +35,14 @@ BenchRegistrar reg("train", [](CLI::App& bench) {
     for (int i = 1; i < *repeats; ++i) {
       auto again = bench::bench_train(f->scene.scene(), f->scene.args(), c);
       if (again.env_steps_per_s > r.env_steps_per_s) r = again;
+    }
+    double dense_sps = 0;
+    if (*dense) {
+      train::TrainConfig d = c;
+      d.ppo.one_hot_rows = false;
+      for (int i = 0; i < *repeats; ++i)
+        dense_sps = std::max(
+            dense_sps, bench::bench_train(f->scene.scene(), f->scene.args(), d).env_steps_per_s);
     }
     SceneArgs a = f->scene.args();
     nlohmann::json j{{"bench", "train"},
@@ -44,6 +57,7 @@ BenchRegistrar reg("train", [](CLI::App& bench) {
                      {"epochs", c.ppo.epochs},
                      {"minibatches", c.ppo.minibatches},
                      {"hidden", c.ppo.hidden},
+                     {"one_hot_rows", c.ppo.one_hot_rows},
                      {"env_steps", r.env_steps},
                      {"wall_s", r.wall_s},
                      {"env_steps_per_s", r.env_steps_per_s},
@@ -59,6 +73,10 @@ BenchRegistrar reg("train", [](CLI::App& bench) {
                      {"llm_queries", r.llm_queries},
                      {"dict_size", r.dict_size},
                      {"hardware_threads", std::thread::hardware_concurrency()}};
+    if (*dense) {
+      j["dense_steps_per_s"] = dense_sps;
+      j["compact_over_dense"] = r.env_steps_per_s / dense_sps;
+    }
     print_json_line(j.dump());
   });
 });

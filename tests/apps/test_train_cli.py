@@ -331,6 +331,12 @@ def test_experiment_and_bench(tmp):
     assert row["env_steps_per_s"] > 0 and row["env_steps"] >= 20000
     shares = row["share"]
     assert abs(sum(shares.values()) - 1.0) < 1e-6 and shares["update"] > 0
+    # bsuite's one-hot rows, against the dense rows in the same process.
+    row = json.loads(ige("bench", "train", "--scene", "deepsea", "--variant", "bsuite", "--size",
+                         "20", "--envs", "64", "--threads", "1", "--env-steps", "8192",
+                         "--against-dense").stdout)
+    assert row["one_hot_rows"] is True and row["dense_steps_per_s"] > 0, row
+    assert abs(row["compact_over_dense"] - row["env_steps_per_s"] / row["dense_steps_per_s"]) < 1e-9
 
 
 if __name__ == "__main__":
