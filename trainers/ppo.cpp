@@ -132,6 +132,7 @@ PpoTrainer::PpoTrainer(VecEnv& env, VecEnv* eval_env, const TrainConfig& config,
     hot_col_.resize(rows), hot_step_.resize(rows), hot_val_.resize(rows);
     zero_group_.assign(static_cast<size_t>(n_), 0);
     seen_.assign(static_cast<size_t>(d_), 0);
+    rebuild_ranges();  // no column yet: Adam and the norm still take every other parameter
     next_val_.resize(static_cast<size_t>(n_)), one_val_.resize(static_cast<size_t>(d_));
   } else {
     obs_.resize(rows * d_);
