@@ -393,9 +393,8 @@ void RunningMeanStd::normalize(std::span<const float> x, size_t rows, std::span<
 }
 
 double l2_norm(std::span<const float> g) {
-  double s = 0;
-  for (float x : g) s += static_cast<double>(x) * x;
-  return std::sqrt(s);
+  const std::pair<size_t, size_t> all[1] = {{0, g.size()}};
+  return l2_norm(g, all);
 }
 
 double l2_norm(std::span<const float> g, std::span<const std::pair<size_t, size_t>> ranges) {

@@ -129,7 +129,7 @@ PpoTrainer::PpoTrainer(VecEnv& env, VecEnv* eval_env, const TrainConfig& config,
   if (hot_) {
     hot_base_.resize(t_, d_);
     step_base_.resize(1, d_);
-    hot_col_.resize(rows), hot_step_.resize(rows), hot_val_.resize(rows);
+    hot_col_.resize(rows), hot_val_.resize(rows);
     zero_group_.assign(static_cast<size_t>(n_), 0);
     seen_.assign(static_cast<size_t>(d_), 0);
     rebuild_ranges();  // no column yet: Adam and the norm still take every other parameter
@@ -137,6 +137,9 @@ PpoTrainer::PpoTrainer(VecEnv& env, VecEnv* eval_env, const TrainConfig& config,
   } else {
     obs_.resize(rows * d_);
     next_obs_n_.resize(static_cast<size_t>(n_) * d_);
+    // Dense rows: Adam and the norm take every parameter.
+    const size_t na = ac_.actor.num_params(), nc = ac_.critic.num_params();
+    ranges_a_ = {{0, na}}, ranges_c_ = {{0, nc}}, ranges_grad_ = {{0, na + nc}};
   }
   logits_.resize(rows * a_);
   const size_t h = static_cast<size_t>(heads_);
@@ -211,7 +214,6 @@ void PpoTrainer::collect(float progress) {
       one_hot_rows_now(cols, vals, true);
       mark_active(cols);
       hot_base_.row(t) = step_base_.row(0);
-      std::fill_n(hot_step_.begin() + static_cast<ptrdiff_t>(row0), n_, t);
       forward_batch(ac_, OneHotRows{&step_base_, zero_group_, cols, vals, &active_},
                     cfg_.ppo.chunk_rows, exec_, fwork_, step_logits, step_values, true, comm_);
     } else {
@@ -585,23 +587,16 @@ void PpoTrainer::update(float lr) {
         ac_.critic.add_shared_grad(hot_base_, std::span<const float>(grad_).subspan(tail_c_, hc),
                                    params_grad.subspan(na), &active_);
       }
-      // One-hot rows: the rows of no column seen are 0 in the gradient and Adam's moments.
-      const double norm = hot_ ? l2_norm(params_grad, ranges_grad_) : l2_norm(params_grad);
+      // ranges_*_: every parameter, less (one-hot rows) the layer-0 rows of no column seen, which
+      // are 0 in the gradient and Adam's moments.
+      const double norm = l2_norm(params_grad, ranges_grad_);
       if (cfg_.ppo.max_grad_norm > 0 && norm > cfg_.ppo.max_grad_norm) {
         float s = static_cast<float>(cfg_.ppo.max_grad_norm / (norm + 1e-6));
-        if (hot_)
-          for (const auto& [b, e] : ranges_grad_)
-            for (size_t k = b; k < e; ++k) params_grad[k] *= s;
-        else
-          for (auto& x : params_grad) x *= s;
+        for (const auto& [b, e] : ranges_grad_)
+          for (size_t k = b; k < e; ++k) params_grad[k] *= s;
       }
-      if (hot_) {
-        adam_actor_.step(ac_.actor.params(), params_grad.first(na), lr, ranges_a_);
-        adam_critic_.step(ac_.critic.params(), params_grad.subspan(na), lr, ranges_c_);
-      } else {
-        adam_actor_.step(ac_.actor.params(), params_grad.first(na), lr);
-        adam_critic_.step(ac_.critic.params(), params_grad.subspan(na), lr);
-      }
+      adam_actor_.step(ac_.actor.params(), params_grad.first(na), lr, ranges_a_);
+      adam_critic_.step(ac_.critic.params(), params_grad.subspan(na), lr, ranges_c_);
     }
   }
 }

@@ -200,14 +200,14 @@ class PpoTrainer {
   // layer-0 dz summed per rollout step (Mlp::backward_one_hot).
   bool hot_ = false;
   Mat hot_base_, step_base_;
-  std::vector<int32_t> hot_col_, hot_step_, zero_group_, next_col_;
+  std::vector<int32_t> hot_col_, zero_group_, next_col_;
   FloatVec hot_val_, next_val_, one_val_;
   size_t tail_a_ = 0, tail_c_ = 0;  // offsets in grad_ of the actor's and critic's dz sums
   // The columns any rollout held (sorted): elsewhere the base rows are exactly 0, and so are
   // layer 0's weight rows' gradients and Adam moments, so the base products, Adam and the
   // gradient norm leave them out (Adam and the norm: the same bits as over every row; the
   // products: the same sums less exact zeros). ranges_*_: the parameters that leaves, in the
-  // actor's, the critic's and grad_'s indices.
+  // actor's, the critic's and grad_'s indices (dense rows: every parameter).
   std::vector<uint8_t> seen_;
   std::vector<int32_t> active_;
   std::vector<std::pair<size_t, size_t>> ranges_a_, ranges_c_, ranges_grad_;
