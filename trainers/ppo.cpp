@@ -153,6 +153,7 @@ PpoTrainer::PpoTrainer(VecEnv& env, VecEnv* eval_env, const TrainConfig& config,
   next_value_.resize(static_cast<size_t>(n_) * h);
   step_logits_.resize(static_cast<size_t>(n_) * a_);
   ep_ret_.assign(static_cast<size_t>(n_), 0.0);
+  ep_len_.assign(static_cast<size_t>(n_), 0);
   for (int i = 0; i < n_; ++i)
     env_rng_.push_back(Pcg32::from(cfg_.seed ^ 0x5A3B1E, static_cast<uint64_t>(i)));
   rng_ = Pcg32::from(cfg_.seed, 0x0BDA7E);
@@ -187,9 +188,11 @@ void PpoTrainer::stagger() {
     for (int i = 0; i < n_; ++i) {
       const size_t u = static_cast<size_t>(i);
       ep_ret_[u] = term[u] | trunc[u] ? 0.0 : ep_ret_[u] + rew[u];
+      ep_len_[u] = term[u] | trunc[u] ? 0 : ep_len_[u] + 1;
       if (cut[u] == t) {
         env_.reset_next(i);
         ep_ret_[u] = 0;
+        ep_len_[u] = 0;
       }
     }
   }
@@ -198,6 +201,7 @@ void PpoTrainer::stagger() {
 void PpoTrainer::collect(float progress) {
   const size_t nd = static_cast<size_t>(n_) * d_;
   auto t0 = Clock::now();
+  ep_ret_sum_ = 0, ep_len_sum_ = 0, ep_count_ = 0;
   for (size_t m = 0; m < modules_.size(); ++m)
     if (decays(*modules_[m]))
       w_now_ = std::max(0.0, 1.0 - progress / cfg_.intrinsic.decay_fraction);
@@ -257,10 +261,16 @@ void PpoTrainer::collect(float progress) {
       if (heads_ == 2) boot_i_[k] = 0;
       done_[k] = term[static_cast<size_t>(i)] | trunc[static_cast<size_t>(i)];
       ep_ret_[static_cast<size_t>(i)] += rew[static_cast<size_t>(i)];
+      ++ep_len_[static_cast<size_t>(i)];
       if (done_[k]) {
-        train_ret_sum_ += env_.normalized_return(ep_ret_[static_cast<size_t>(i)]);
+        const double ret = env_.normalized_return(ep_ret_[static_cast<size_t>(i)]);
+        train_ret_sum_ += ret;
         ++train_eps_;
+        ep_ret_sum_ += ret;
+        ep_len_sum_ += static_cast<double>(ep_len_[static_cast<size_t>(i)]);
+        ++ep_count_;
         ep_ret_[static_cast<size_t>(i)] = 0;
+        ep_len_[static_cast<size_t>(i)] = 0;
         if (trunc[static_cast<size_t>(i)] && !term[static_cast<size_t>(i)]) trunc_idx_.push_back(i);
       }
     }
@@ -423,7 +433,7 @@ void gae(const GaeRollout& r, int head, std::span<const float> rew, float gamma,
 }
 
 float ppo_value_loss(float vn, float vo, float r, float clip, float vf_coef, bool clip_value,
-                     float* dvalue) {
+                     float* dvalue, float* value_sq) {
   float vloss = (vn - r) * (vn - r), dvi = vn - r;
   if (clip_value) {
     const float vc = vo + std::clamp(vn - vo, -clip, clip);
@@ -433,11 +443,12 @@ float ppo_value_loss(float vn, float vo, float r, float clip, float vf_coef, boo
     }
   }
   *dvalue = vf_coef * dvi;
+  if (value_sq) *value_sq = vloss;
   return 0.5f * vf_coef * vloss;
 }
 
 float ppo_sample_loss(const PpoSample& s, float clip, float ent_coef, float vf_coef,
-                      bool clip_value, float* dlogits, float* dvalue) {
+                      bool clip_value, float* dlogits, float* dvalue, PpoSampleTerms* terms) {
   const int a = s.num_actions;
   IGE_ASSERT(a >= 1 && a <= 64, "ppo_sample_loss takes 1 to 64 actions");
   float mx = s.logits[0];
@@ -452,7 +463,8 @@ float ppo_sample_loss(const PpoSample& s, float clip, float ent_coef, float vf_c
     h -= p[j] * lp[j];
   }
   const float adv = s.adv;
-  const float ratio = std::exp(lp[s.action] - s.old_logp);
+  const float log_ratio = lp[s.action] - s.old_logp;
+  const float ratio = std::exp(log_ratio);
   const float l1 = -adv * ratio, l2 = -adv * std::clamp(ratio, 1 - clip, 1 + clip);
   // The max picks l1 unless the clipped term is larger, where the ratio is past the clip range
   // and l2 is flat in it.
@@ -461,7 +473,14 @@ float ppo_sample_loss(const PpoSample& s, float clip, float ent_coef, float vf_c
     dlogits[j] = dlp * ((j == s.action ? 1.0f : 0.0f) - p[j]);
     dlogits[j] += ent_coef * p[j] * (lp[j] + h);  // d(-ent * H)/d logit_j
   }
-  const float vl = ppo_value_loss(s.value, s.old_value, s.ret, clip, vf_coef, clip_value, dvalue);
+  const float vl = ppo_value_loss(s.value, s.old_value, s.ret, clip, vf_coef, clip_value, dvalue,
+                                  terms ? &terms->value_sq : nullptr);
+  if (terms) {
+    terms->policy_loss = std::max(l1, l2);
+    terms->entropy = h;
+    terms->log_ratio = log_ratio;
+    terms->ratio = ratio;
+  }
   return std::max(l1, l2) - ent_coef * h + vl;
 }
 
@@ -473,6 +492,8 @@ void PpoTrainer::update(float lr) {
   const float ent = static_cast<float>(cfg_.ppo.ent_coef),
               vf = static_cast<float>(cfg_.ppo.vf_coef);
   for (int i = 0; i < rows; ++i) idx_[static_cast<size_t>(i)] = i;
+  const bool split = comm_ && comm_->size() > 1;
+  stat_chunks_.clear(), stat_mb_chunks_.clear();
   for (int epoch = 0; epoch < cfg_.ppo.epochs; ++epoch) {
     shuffle_indices(idx_, rng_);
     for (int mb = 0; mb < mbs; ++mb) {
@@ -511,6 +532,7 @@ void PpoTrainer::update(float lr) {
           exec_, m, chunk, bufs_, grad_,
           [&](int c, int b0, int n, std::span<float> gbuf) {
             ChunkWork& w = cwork_[static_cast<size_t>(c)];
+            w.sums = LossSums{};
             w.step.resize(static_cast<size_t>(n));
             if (hot_) {
               w.hot.resize(static_cast<size_t>(n));
@@ -555,13 +577,26 @@ void PpoTrainer::update(float lr) {
               smp.ret = ret_[kv];
               float* dl = w.dl.row(i).data();
               float dv = 0;
-              ppo_sample_loss(smp, clip, ent, vf, cfg_.ppo.clip_value, dl, &dv);
+              PpoSampleTerms terms;
+              ppo_sample_loss(smp, clip, ent, vf, cfg_.ppo.clip_value, dl, &dv,
+                              stats_on_ ? &terms : nullptr);
               for (int j = 0; j < a_; ++j) dl[j] *= inv_m;
               w.dv(i, 0) = dv * inv_m;
+              float value_sq_i = 0;
               if (heads_ == 2) {
                 ppo_value_loss(v(i, 1), values_[kv + 1], ret_[kv + 1], clip, vf,
-                               cfg_.ppo.clip_value, &dv);
+                               cfg_.ppo.clip_value, &dv, stats_on_ ? &value_sq_i : nullptr);
                 w.dv(i, 1) = dv * inv_m;
+              }
+              if (stats_on_) {
+                LossSums& st = w.sums;
+                st.samples += 1;
+                st.policy += terms.policy_loss;
+                st.value_sq += terms.value_sq;
+                st.value_sq_i += value_sq_i;
+                st.entropy += terms.entropy;
+                st.kl += (static_cast<double>(terms.ratio) - 1.0) - terms.log_ratio;
+                st.clipped += std::abs(terms.ratio - 1.0f) > clip ? 1 : 0;
               }
             }
             if (hot_) {
@@ -580,6 +615,14 @@ void PpoTrainer::update(float lr) {
             ac_.actor.add_hot_grad(w.hot, w.wa, acc.subspan(0, na));
             ac_.critic.add_hot_grad(w.hot, w.wc, acc.subspan(na, nc));
           });
+      if (stats_on_) {
+        // The chunks chunked_grad gave this rank, in chunk order.
+        const int cs = static_cast<int>(chunks);
+        const int c0 = split ? comm_->first(comm_->rank(), cs) : 0;
+        const int c1 = split ? comm_->first(comm_->rank() + 1, cs) : cs;
+        for (int c = c0; c < c1; ++c) stat_chunks_.push_back(cwork_[static_cast<size_t>(c)].sums);
+        stat_mb_chunks_.push_back(cs);
+      }
       const std::span<float> params_grad = std::span<float>(grad_).first(na + nc);
       if (hot_) {
         ac_.actor.add_shared_grad(hot_base_, std::span<const float>(grad_).subspan(tail_a_, ha),
@@ -599,6 +642,50 @@ void PpoTrainer::update(float lr) {
       adam_critic_.step(ac_.critic.params(), params_grad.subspan(na), lr, ranges_c_);
     }
   }
+  if (!stats_on_) return;
+  // The chunk sums of every minibatch in chunk order: one process's order on any threads, and
+  // under MPI too (rank r holds chunks [first(r, C), first(r + 1, C)) of each minibatch).
+  loss_sums_ = LossSums{};
+  if (!split) {
+    for (const LossSums& c : stat_chunks_) loss_sums_.add(c);
+    return;
+  }
+  const int ranks = comm_->size();
+  std::vector<size_t> count(static_cast<size_t>(ranks), 0), at(static_cast<size_t>(ranks), 0);
+  for (int r = 0; r < ranks; ++r)
+    for (int cs : stat_mb_chunks_)
+      count[static_cast<size_t>(r)] +=
+          static_cast<size_t>(comm_->first(r + 1, cs) - comm_->first(r, cs));
+  IGE_ASSERT(count[static_cast<size_t>(comm_->rank())] == stat_chunks_.size(),
+             "update statistics: chunk count mismatch");
+  size_t total = 0;
+  for (int r = 0; r < ranks; ++r)
+    at[static_cast<size_t>(r)] = total, total += count[static_cast<size_t>(r)];
+  std::vector<LossSums> all(total);
+  {
+    Comm::Kind kind(*comm_, "stats");
+    comm_->allgather<LossSums>(stat_chunks_, all, count);
+  }
+  for (int cs : stat_mb_chunks_)
+    for (int r = 0; r < ranks; ++r)
+      for (int c = comm_->first(r, cs); c < comm_->first(r + 1, cs); ++c)
+        loss_sums_.add(all[at[static_cast<size_t>(r)]++]);
+}
+
+double PpoTrainer::explained_variance() const {
+  const size_t rows = static_cast<size_t>(n_) * t_, h = static_cast<size_t>(heads_);
+  double mr = 0, md = 0;
+  for (size_t k = 0; k < rows; ++k) {
+    mr += ret_[k * h];
+    md += static_cast<double>(ret_[k * h]) - values_[k * h];
+  }
+  mr /= static_cast<double>(rows), md /= static_cast<double>(rows);
+  double vr = 0, vd = 0;
+  for (size_t k = 0; k < rows; ++k) {
+    const double er = ret_[k * h] - mr, ed = static_cast<double>(ret_[k * h]) - values_[k * h] - md;
+    vr += er * er, vd += ed * ed;
+  }
+  return vr == 0 ? std::nan("") : 1.0 - vd / vr;
 }
 
 MetricsRow PpoTrainer::make_row(double wall) {
@@ -635,6 +722,7 @@ void PpoTrainer::train(const Hooks& hooks) {
     steps_done_ = 0;
   }
   const int64_t first = steps_done_ / per;
+  stats_on_ = static_cast<bool>(hooks.on_update_stats) || (comm_ && comm_->size() > 1);
   while (next_eval <= steps_done_) next_eval += eval_every;
   for (int64_t u = first; u < updates; ++u) {
     const float progress =
@@ -643,15 +731,40 @@ void PpoTrainer::train(const Hooks& hooks) {
         cfg_.ppo.anneal_lr
             ? cfg_.ppo.lr * (1.0 - static_cast<double>(u) / static_cast<double>(updates))
             : cfg_.ppo.lr);
+    const auto tu = Clock::now();
     collect(progress);
     auto t0 = Clock::now();
     compute_advantages();
+    const double ev = stats_on_ ? explained_variance() : 0.0;
     update(lr);
     RolloutView view{t_, n_, d_, a_, raw_obs_, raw_next_, act_, done_};
     for (auto& m : modules_) m->update(view, exec_, rng_, progress);
     times_.update += since(t0);
+    const double wall_u = since(tu);
     steps_done_ += per;
     if (hooks.on_update) hooks.on_update(steps_done_, total);
+    if (hooks.on_update_stats) {
+      UpdateStats s;
+      s.update = u + 1;
+      s.env_steps = steps_done_;
+      const LossSums& l = loss_sums_;
+      const double n = std::max(1.0, l.samples);
+      s.policy_loss = l.policy / n;
+      s.value_loss = 0.5 * l.value_sq / n;
+      s.value_loss_intrinsic = heads_ == 2 ? 0.5 * l.value_sq_i / n : UpdateStats::kNaN;
+      s.entropy = l.entropy / n;
+      s.approx_kl = l.kl / n;
+      s.clip_fraction = l.clipped / n;
+      s.explained_variance = ev;
+      s.learning_rate = lr;
+      s.sps = wall_u > 0 ? static_cast<double>(per) / wall_u : 0;
+      if (ep_count_ > 0) {
+        s.episode_return = ep_ret_sum_ / static_cast<double>(ep_count_);
+        s.episode_length = ep_len_sum_ / static_cast<double>(ep_count_);
+      }
+      s.episodes = ep_count_;
+      hooks.on_update_stats(s);
+    }
     if (steps_done_ >= next_eval || u + 1 == updates) {
       while (next_eval <= steps_done_) next_eval += eval_every;
       t0 = Clock::now();
@@ -680,8 +793,9 @@ void PpoTrainer::train(const Hooks& hooks) {
 }
 
 namespace {
-constexpr uint64_t kStateVersion = 1;
-}
+// 2: each env's episode length (ep_len_) after the episode returns.
+constexpr uint64_t kStateVersion = 2;
+}  // namespace
 
 void PpoTrainer::save_state(ByteWriter& w) const {
   w.put<uint64_t>(kStateVersion);
@@ -694,6 +808,7 @@ void PpoTrainer::save_state(ByteWriter& w) const {
   w.put_vec(env_rng_);
   w.put(rng_);
   w.put_vec(ep_ret_);
+  w.put_vec(ep_len_);
   w.put(w_now_);
   w.put(train_ret_sum_);
   w.put(intrinsic_sum_);
@@ -724,6 +839,7 @@ void PpoTrainer::load_state(ByteReader& r) {
   r.get_into(std::span<Pcg32>(env_rng_), "the envs' sampling streams");
   rng_ = r.get<Pcg32>();
   r.get_into(std::span<double>(ep_ret_), "the episode returns");
+  r.get_into(std::span<int64_t>(ep_len_), "the episode lengths");
   w_now_ = r.get<double>();
   train_ret_sum_ = r.get<double>();
   intrinsic_sum_ = r.get<double>();

@@ -11,6 +11,7 @@
 #include <chrono>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <span>
 #include <vector>
@@ -37,18 +38,31 @@ struct PpoSample {
   float old_logp = 0, adv = 0, value = 0, old_value = 0, ret = 0;
 };
 
+/// The parts of one sample's PPO loss that the update's diagnostics (UpdateStats) sum: read off
+/// the loss's own computation, so asking for them changes none of its results.
+struct PpoSampleTerms {
+  float policy_loss = 0;  ///< max(-A r, -A clip(r, 1 - c, 1 + c))
+  float entropy = 0;      ///< H(pi)
+  float log_ratio = 0;    ///< log pi(a) - log pi_old(a)
+  float ratio = 0;        ///< r = exp(log_ratio)
+  float value_sq = 0;     ///< max((v - R)^2, (v_c - R)^2), or (v - R)^2 without value clipping
+};
+
 /// The clipped PPO loss of one sample with its entropy bonus and (clipped) value loss:
 ///   max(-A r, -A clip(r, 1 - c, 1 + c)) - ent H(pi) + vf / 2 max((v - R)^2, (v_c - R)^2),
 /// r = pi(a) / pi_old(a), v_c = v_old + clip(v - v_old, -c, c) (value clipping when
 /// `clip_value`). Writes d(loss)/d(logits) to `dlogits` (num_actions floats) and d(loss)/d(value)
-/// to `dvalue`; returns the loss. The update scales both by 1 / minibatch size.
+/// to `dvalue`; returns the loss. The update scales both by 1 / minibatch size. `terms`, if not
+/// null, gets the loss's parts.
 float ppo_sample_loss(const PpoSample& s, float clip, float ent_coef, float vf_coef,
-                      bool clip_value, float* dlogits, float* dvalue);
+                      bool clip_value, float* dlogits, float* dvalue,
+                      PpoSampleTerms* terms = nullptr);
 
 /// The (clipped) value loss vf / 2 max((v - R)^2, (v_c - R)^2) of one value head alone (the
-/// second head of PpoConfig::intrinsic_head); writes d(loss)/d(v) to `dvalue`.
+/// second head of PpoConfig::intrinsic_head); writes d(loss)/d(v) to `dvalue`, and to `value_sq`,
+/// if not null, max((v - R)^2, (v_c - R)^2) (PpoSampleTerms::value_sq).
 float ppo_value_loss(float value, float old_value, float ret, float clip, float vf_coef,
-                     bool clip_value, float* dvalue);
+                     bool clip_value, float* dvalue, float* value_sq = nullptr);
 
 /// A rollout of T steps x N envs as GAE reads it: row t * N + i; `values` [T N x heads] (the
 /// critic's heads of each row, extrinsic first), `next_values` [N x heads] (V(s_T)), `done` [T N]
@@ -105,6 +119,52 @@ EvalResult evaluate_greedy(const ActorCritic& ac, VecEnv& env, uint64_t seed, Ex
 EvalResult evaluate_sampled(const ActorCritic& ac, VecEnv& env, uint64_t seed, Executor& exec,
                             int chunk_rows);
 
+/// What one PPO update measured (CleanRL's logged quantities). The loss terms are means over
+/// every minibatch sample of every epoch as the gradient saw it (the weights before that
+/// minibatch's Adam step, the advantage normalised as used). Each gradient chunk sums its samples
+/// in double and the chunk sums are added in chunk order, so 1 and N threads give the same bits;
+/// under split_updates_over each rank's chunk sums are gathered (one allgather an update) and
+/// added in the same order, so R ranks give one process's bits too. Computed only while
+/// Hooks::on_update_stats is set, and under split_updates_over always (the gather is a collective:
+/// a hook on rank 0 alone is fine). Neither changes the training.
+struct UpdateStats {
+  static constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  /// 1-based index of the update just done, counted from the run's start (a resumed run too).
+  int64_t update = 0;
+  /// Env steps after it (env_steps()).
+  int64_t env_steps = 0;
+  /// Mean clipped surrogate max(-A r, -A clip(r, 1 - c, 1 + c)), r = pi(a) / pi_old(a).
+  double policy_loss = 0;
+  /// Mean value loss of the first (extrinsic; with one head the only) head,
+  /// 0.5 max((v - R)^2, (v_c - R)^2) (0.5 (v - R)^2 without clip_value), without vf_coef.
+  double value_loss = 0;
+  /// The same of the intrinsic head (ppo.intrinsic_head); NaN with one head.
+  double value_loss_intrinsic = kNaN;
+  /// Mean entropy of the policy, in nats.
+  double entropy = 0;
+  /// Mean (r - 1) - log r (Schulman's k3, CleanRL's approx_kl) of the gradient's float r and
+  /// log r, summed in double: >= 0 but for rounding (about 1e-8 where r is near 1).
+  double approx_kl = 0;
+  /// Share of the samples with |r - 1| > clip (the float r of the gradient).
+  double clip_fraction = 0;
+  /// 1 - Var(R - V_old) / Var(R) over the rollout's rows, first head (R its GAE return, V_old
+  /// the value at collection); NaN when Var(R) = 0.
+  double explained_variance = kNaN;
+  /// Adam's step size in this update (the annealed value, as the float used).
+  double learning_rate = 0;
+  /// The rollout's env steps / wall seconds of its collect and update (evaluation aside).
+  double sps = 0;
+  /// Mean return of the training episodes that ended in this update's rollout, normalised as
+  /// MetricsRow::train_return (VecEnv::normalized_return of the extrinsic return since the
+  /// episode's reset, steps before the rollout included); NaN when none ended.
+  double episode_return = kNaN;
+  /// Their mean length: env steps from the episode's reset to its end, that step included
+  /// (stagger steps and earlier rollouts' steps count); NaN when none ended.
+  double episode_length = kNaN;
+  /// How many training episodes ended in this update's rollout (terminated or truncated).
+  int64_t episodes = 0;
+};
+
 class PpoTrainer {
  public:
   /// `eval_env` may be null (no evaluation). `ratings` is the IGE-LLM service, if any (for the
@@ -118,6 +178,8 @@ class PpoTrainer {
     std::function<void(int64_t done, int64_t total)> on_update;
     /// After each whole update and its evaluation, if any: a point save_state can resume from.
     std::function<void(int64_t updates_done)> on_boundary;
+    /// After each update, right after on_update (before its evaluation, if any).
+    std::function<void(const UpdateStats&)> on_update_stats;
   };
   /// Trains for config.env_steps env steps (rounded up to whole rollouts); after load_state it
   /// goes on from the update the state was saved at.
@@ -155,6 +217,8 @@ class PpoTrainer {
   void compute_advantages();
   void update(float lr);
   MetricsRow make_row(double wall);
+  /// UpdateStats::explained_variance of the rollout now in values_ and ret_.
+  double explained_variance() const;
 
   VecEnv& env_;
   VecEnv* eval_env_;
@@ -180,17 +244,33 @@ class PpoTrainer {
   std::vector<uint64_t> keys_;
   FloatVec next_value_, next_obs_n_, step_logits_;
   std::vector<double> ep_ret_;
+  std::vector<int64_t> ep_len_;  // each env's steps since its episode's reset (saved)
   ForwardWork fwork_;
   // Update scratch.
   std::vector<int> idx_;
   FloatVec grad_;
   std::vector<FloatVec> bufs_;
+  // UpdateStats' sums over a chunk's samples (and over the update, in chunk order).
+  struct LossSums {
+    double samples = 0, policy = 0, value_sq = 0, value_sq_i = 0, entropy = 0, kl = 0, clipped = 0;
+    void add(const LossSums& o) {
+      samples += o.samples, policy += o.policy, value_sq += o.value_sq, value_sq_i += o.value_sq_i;
+      entropy += o.entropy, kl += o.kl, clipped += o.clipped;
+    }
+  };
+  bool stats_on_ = false;                   // train(): the update computes UpdateStats' sums
+  std::vector<LossSums> stat_chunks_;       // this rank's chunks' sums, minibatch by minibatch
+  std::vector<int> stat_mb_chunks_;         // each minibatch's chunk count (over every rank)
+  LossSums loss_sums_;                      // the last update's total
+  double ep_ret_sum_ = 0, ep_len_sum_ = 0;  // episodes ended in this rollout (UpdateStats)
+  int64_t ep_count_ = 0;
   struct ChunkWork {
     Mat x, dl, dv;
     std::vector<int32_t> step;  ///< each row's rollout step (its normaliser statistics)
     std::vector<int32_t> hot;   ///< one-hot rows: each row's column (step is its group)
     FloatVec value;             ///< one-hot rows: what each row's 1 normalised to
     MlpWork wa, wc;
+    LossSums sums;  ///< this chunk's samples (stats_on_)
   };
   std::vector<ChunkWork> cwork_;
   // One-hot observations kept compact (ppo.one_hot_rows, and an env whose rows are one-hot:
