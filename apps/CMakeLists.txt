@@ -2,7 +2,7 @@
 file(GLOB IGE_APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_executable(ige ${IGE_APP_SOURCES})
 target_include_directories(ige PRIVATE ${PROJECT_SOURCE_DIR})
-target_link_libraries(ige PRIVATE ige_scenes ige_bench CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(ige PRIVATE ige_scenes ige_runner ige_bench CLI11::CLI11 nlohmann_json::nlohmann_json)
 foreach(lib ige_trainers ige_llm ige_render ige_vision ige_physics)
   if(TARGET ${lib})
     target_link_libraries(ige PRIVATE ${lib})

@@ -3,7 +3,7 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
-#include "apps/cmd_train_run.hpp"
+#include "apps/train_flags.hpp"
 #include "bench/train_bench.hpp"
 #include "engine/error.hpp"
 

@@ -1,6 +1,6 @@
 // `ige eval`: runs a policy (oracle, random, or a trained checkpoint) for a number of episodes
 // and prints the success rate, mean extrinsic return and mean episode length (decisions). The
-// loop itself is apps/eval_run.cpp's, shared with `ige robustness`.
+// loop itself is runner/evaluation.cpp's, shared with `ige robustness`.
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -8,13 +8,15 @@
 #include <memory>
 
 #include "apps/command.hpp"
-#include "apps/eval_run.hpp"
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
+#include "runner/evaluation.hpp"
+#include "runner/progress.hpp"
 #include "scenes/registry.hpp"
 #include "scenes/roman/roman_env.hpp"
 
 namespace ige::app {
+using namespace ige::run;  // evaluation: runner/evaluation.hpp
 namespace {
 
 struct EvalOptions {
@@ -27,7 +29,7 @@ struct EvalOptions {
   int envs = 0;
   int threads = 2;
   uint64_t seed = 0;
-  bool json = false;
+  bool json = false, quiet = false, envs_given = false;
 };
 
 void run_eval(const EvalOptions& o) {
@@ -41,7 +43,9 @@ void run_eval(const EvalOptions& o) {
   if (o.greedy && o.policy != "checkpoint")
     throw UsageError("--greedy: only with --policy checkpoint");
   if (o.episodes < 1) throw UsageError("--episodes must be at least 1");
-  if (o.threads < 1) throw UsageError("--threads must be at least 1");
+  if (o.threads < 1 || o.threads > 256) throw UsageError("--threads: must be 1 to 256");
+  if (o.envs_given && o.envs < 1)
+    throw UsageError("--envs must be at least 1 (leave it out for one env per episode, up to 64)");
   const int envs = eval_env_count(o.envs, o.episodes);
 
   // A checkpoint is evaluated on its own scene and scene flags unless flags say otherwise.
@@ -62,7 +66,10 @@ void run_eval(const EvalOptions& o) {
   spec.epsilon = o.epsilon;
   spec.episodes = o.episodes;
   spec.seed = o.seed;
+  run::TerminalProgress bar(!o.quiet, "eval ");
+  spec.progress = [&bar](int done, int total) { bar.update(done, total, "episodes"); };
   EvalStats s = run_episodes(*env, spec);
+  bar.close();
 
   const double n = s.episodes;
   nlohmann::json row{{"scene", scene},
@@ -125,7 +132,11 @@ CommandRegistrar reg("eval", [](CLI::App& app) {
   cmd->add_option("--threads", o->threads, "Threads")->capture_default_str();
   cmd->add_option("--seed", o->seed, "Seed")->capture_default_str();
   cmd->add_flag("--json", o->json, "One JSON row");
-  cmd->callback([o] { run_eval(*o); });
+  cmd->add_flag("--quiet", o->quiet, "no progress output (a bar with an ETA on a terminal)");
+  cmd->callback([o, cmd] {
+    o->envs_given = cmd->count("--envs") > 0;
+    run_eval(*o);
+  });
 });
 
 }  // namespace

@@ -3,7 +3,7 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
-#include "apps/cmd_train_run.hpp"
+#include "apps/train_flags.hpp"
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
 #include "scenes/registry.hpp"

@@ -10,10 +10,10 @@
 #include <nlohmann/json.hpp>
 
 #include "apps/command.hpp"
-#include "apps/eval_run.hpp"
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
 #include "engine/rng.hpp"
+#include "runner/evaluation.hpp"
 #include "scenes/registry.hpp"
 #include "scenes/roman/roman_env.hpp"
 #include "systems/render/camera.hpp"
@@ -23,6 +23,7 @@
 #include "trainers/checkpoint.hpp"
 
 namespace ige::app {
+using namespace ige::run;  // evaluation: runner/evaluation.hpp
 namespace {
 
 struct RenderOptions {
@@ -103,68 +104,6 @@ void parse_vec3(const std::string& flag, const std::string& text, float out[3]) 
     throw UsageError(flag + ": expected three comma-separated numbers x,y,z, got '" + text + "'");
 }
 
-// The checkpoint records the scene and variant but not the scene's other settings (DeepSea's
-// paper observation is normalised, so a size-8 policy would load on size 16). The run folder's
-// config.json holds the task as the trainer saw it: its goal text is made from the full scene
-// config, so a different one means the checkpoint is for another scene setup.
-void check_run_task(const std::string& checkpoint, const VecEnv& env) {
-  namespace fs = std::filesystem;
-  fs::path p(checkpoint);
-  if (fs::is_regular_file(p)) p = p.parent_path();
-  for (const fs::path& dir : {p, p.parent_path()}) {
-    std::ifstream in(dir / "config.json");
-    if (!in) continue;
-    nlohmann::json j = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
-    // (a config.json that is not a run's, or damaged, gives nothing to check against)
-    if (j.is_discarded() || !j.is_object() || !j.contains("task") || !j["task"].is_object()) return;
-    const nlohmann::json& t = j["task"];
-    if (!t.contains("goal") || !t["goal"].is_string()) return;
-    // (a missing or non-integer max_episode_steps differs from any task's)
-    const bool steps_match = t.contains("max_episode_steps") &&
-                             t["max_episode_steps"].is_number_integer() &&
-                             t["max_episode_steps"].get<int64_t>() == env.task().max_episode_steps;
-    if (t["goal"].get<std::string>() != env.task().goal || !steps_match)
-      throw UsageError(
-          "--checkpoint: trained on " +
-          (j.contains("scene") && j["scene"].is_string() ? j["scene"].get<std::string>() : "?") +
-          " with flags " + (j.contains("scene_args") ? j["scene_args"].dump() : std::string("{}")) +
-          ", which is not the scene given here (pass the same scene flags)");
-    return;
-  }
-}
-
-// The action a policy takes in env 0. The oracle is the scene's own (its SceneInfo's).
-class Policy {
- public:
-  Policy(const std::string& name, const VecEnv& env, uint64_t seed, const std::string& checkpoint)
-      : name_(name), env_(env), rng_(Pcg32::from(seed, 0x72656e646572ULL)) {
-    if (name_ == "checkpoint") {
-      // Loads and checks against the env's scene, variant and spaces (UsageError on a mismatch).
-      trained_ =
-          std::make_unique<train::CheckpointPolicy>(train::CheckpointPolicy::load(checkpoint));
-      trained_->check_env(env);
-      check_run_task(checkpoint, env);
-    }
-    if (name_ == "oracle") oracle_ = scene_oracle(env);
-  }
-  int32_t act() {
-    if (name_ == "random") return static_cast<int32_t>(rng_.below(env_.action_space().n));
-    if (trained_) {
-      int32_t a = 0;
-      trained_->act(env_.observations().first(env_.obs_dim()), 1, std::span<int32_t>(&a, 1));
-      return a;
-    }
-    return oracle_(env_, 0);
-  }
-
- private:
-  std::string name_;
-  const VecEnv& env_;
-  Pcg32 rng_;
-  std::function<int32_t(const VecEnv&, int)> oracle_;
-  std::unique_ptr<train::CheckpointPolicy> trained_;
-};
-
 std::string frame_name(int episode, int t) {
   char buf[64];
   std::snprintf(buf, sizeof buf, "ep%03d_t%06d.png", episode, t);
@@ -198,7 +137,7 @@ void run_render(const RenderOptions& o) {
   auto env = make_env(o.scene.scene(), o.scene.args(), 1, exec);
   const SceneGeometry* geometry = env->geometry();
   if (!geometry) throw UsageError("--scene " + o.scene.scene() + " has no geometry to draw");
-  Policy policy(o.policy, *env, o.seed, o.checkpoint);
+  EnvZeroPolicy policy(o.policy, *env, o.seed, o.checkpoint);
   // Frames are named by the step count of the scene's clock: env steps for DeepSea, physics steps
   // for ROMAN, whose env step (one gating decision) runs --decision-steps physics steps. The
   // scene gives no hook inside a decision, so ROMAN frames come at decision boundaries and

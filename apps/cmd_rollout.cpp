@@ -3,15 +3,16 @@
 
 #include "apps/actions_arg.hpp"
 #include "apps/command.hpp"
-#include "apps/eval_run.hpp"
 #include "apps/rollout_fields.hpp"
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
 #include "engine/rng.hpp"
+#include "runner/evaluation.hpp"
 #include "scenes/registry.hpp"
 #include "trainers/checkpoint.hpp"
 
 namespace ige::app {
+using namespace ige::run;  // evaluation: runner/evaluation.hpp
 namespace {
 
 struct RolloutOptions {

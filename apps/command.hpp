@@ -67,6 +67,11 @@ class SceneFlags {
   std::vector<Flag> flags_;
 };
 
+/// How the user started this program (argv[0], e.g. "build/ige"), for commands a message tells
+/// them to run.
+const std::string& program_name();
+void set_program_name(const char* argv0);
+
 /// Prints one JSON value on its own line on stdout and flushes (one row per record).
 void print_json_line(const std::string& json);
 

@@ -2,10 +2,14 @@
 #include <algorithm>
 #include <cstdio>
 #include <exception>
+#include <string>
+#include <vector>
 
 #include "apps/command.hpp"
+#include "apps/interrupt.hpp"
 #include "engine/comm.hpp"
 #include "engine/error.hpp"
+#include "runner/version.hpp"
 #include "scenes/registry.hpp"
 
 namespace ige::app {
@@ -38,6 +42,21 @@ void set_argv_scene(int argc, char** argv) {
     if (a == "--scene" && i + 1 < argc) v = argv[i + 1];
     if (a.rfind("--scene=", 0) == 0) v = a.substr(8);
   }
+}
+
+namespace {
+std::string& program_name_value() {
+  static std::string v = "ige";
+  return v;
+}
+}  // namespace
+
+const std::string& program_name() {
+  return program_name_value();
+}
+
+void set_program_name(const char* argv0) {
+  if (argv0 && *argv0) program_name_value() = argv0;
 }
 
 void SceneFlags::add_to(CLI::App* cmd, const std::string& default_scene,
@@ -94,6 +113,74 @@ void print_json_line(const std::string& json) {
   std::fflush(stdout);
 }
 
+namespace {
+
+size_t edit_distance(const std::string& a, const std::string& b) {
+  std::vector<size_t> row(b.size() + 1);
+  for (size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (size_t i = 1; i <= a.size(); ++i) {
+    size_t diag = row[0];
+    row[0] = i;
+    for (size_t j = 1; j <= b.size(); ++j) {
+      const size_t up = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diag + (a[i - 1] == b[j - 1] ? 0 : 1)});
+      diag = up;
+    }
+  }
+  return row[b.size()];
+}
+
+// The candidate nearest `word` (2 edits off, or a third of its letters up to 3), or "".
+std::string nearest(const std::string& word, const std::vector<std::string>& candidates) {
+  std::string best;
+  size_t best_d = std::min<size_t>(3, std::max<size_t>(2, word.size() / 3)) + 1;
+  for (const auto& c : candidates) {
+    const size_t d = edit_distance(word, c);
+    if (d < best_d) best = c, best_d = d;
+  }
+  return best;
+}
+
+// The deepest subcommand of `app` the user gave.
+const CLI::App* deepest(const CLI::App& app) {
+  for (const CLI::App* sub : app.get_subcommands())
+    if (sub->parsed()) return deepest(*sub);
+  return &app;
+}
+
+// CLI11's message for an unexpected argument, with the nearest flag of the command it was given
+// to ("--metod": did you mean --method?), or the nearest command for a mistyped one.
+std::string explain(const CLI::App& app, const CLI::ParseError& e, int argc, char** argv) {
+  std::string msg = e.what();
+  const CLI::App* cmd = deepest(app);
+  std::vector<std::string> commands;
+  for (const CLI::App* sub : cmd->get_subcommands({})) commands.push_back(sub->get_name());
+  // A first word that is no command ("ige trian").
+  if (cmd == &app && argc > 1 && argv[1][0] != '-') {
+    const std::string word = argv[1];
+    const std::string n = nearest(word, commands);
+    std::string all;
+    for (const auto& c : commands) all += (all.empty() ? "" : ", ") + c;
+    return "'" + word + "' is not an ige command" +
+           (n.empty() ? "" : "; did you mean '" + n + "'?") + " (commands: " + all + ")";
+  }
+  std::vector<std::string> flags;
+  for (const CLI::Option* o : cmd->get_options())
+    for (const std::string& l : o->get_lnames()) flags.push_back("--" + l);
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a.rfind("--", 0) != 0) continue;
+    const std::string name = a.substr(0, a.find('='));
+    if (std::find(flags.begin(), flags.end(), name) != flags.end()) continue;
+    if (msg.find(name) == std::string::npos) continue;
+    const std::string n = nearest(name, flags);
+    if (!n.empty()) return msg + "; did you mean " + n + "?";
+  }
+  return msg;
+}
+
+}  // namespace
+
 }  // namespace ige::app
 
 int main(int argc, char** argv) {
@@ -103,6 +190,7 @@ int main(int argc, char** argv) {
       "lab.\nRun `ige COMMAND --help` for a command's flags."};
   app.require_subcommand(1);
   app.set_help_all_flag("--help-all", "Help for every command");
+  app.set_version_flag("--version", ige::run::version_line(), "The version and git commit");
   try {
     ige::Comm::init(&argc, &argv);  // MPI, when mpirun started this process
   } catch (const ige::UsageError& e) {
@@ -110,6 +198,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   set_argv_scene(argc, argv);
+  set_program_name(argc > 0 ? argv[0] : nullptr);
   for (auto& c : commands()) c.setup(app);
   // Under mpirun a failure on one rank ends them all (the others would wait for it); the
   // message says which rank.
@@ -129,8 +218,12 @@ int main(int argc, char** argv) {
     return app.exit(e);
   } catch (const CLI::CallForAllHelp& e) {
     return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const ExitWith& e) {
+    return e.code;  // a signal stopped the command, which said so
   } catch (const CLI::ParseError& e) {
-    return fail("", e.what(), 2);
+    return fail("", explain(app, e, argc, argv).c_str(), 2);
   } catch (const ige::UsageError& e) {
     return fail("", e.what(), 2);
   } catch (const ige::RuntimeFailure& e) {

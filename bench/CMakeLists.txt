@@ -2,7 +2,7 @@
 file(GLOB IGE_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_library(ige_bench ${IGE_BENCH_SOURCES})
 target_include_directories(ige_bench PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(ige_bench PUBLIC ige_scenes)
+target_link_libraries(ige_bench PUBLIC ige_scenes ige_runner)
 foreach(lib ige_trainers ige_llm ige_render ige_vision ige_physics)
   if(TARGET ${lib})
     target_link_libraries(ige_bench PUBLIC ${lib})

@@ -5,13 +5,8 @@
 #include <chrono>
 #include <filesystem>
 
-#include "engine/executor.hpp"
 #include "engine/rng.hpp"
-#include "scenes/registry.hpp"
-#include "systems/llm/rating_service.hpp"
-#include "trainers/intrinsic.hpp"
-#include "trainers/ppo.hpp"
-#include "trainers/ratings.hpp"
+#include "runner/training.hpp"
 
 namespace ige::bench {
 
@@ -19,20 +14,20 @@ TrainBenchResult bench_train(const std::string& scene, const SceneArgs& args,
                              const train::TrainConfig& c) {
   namespace fs = std::filesystem;
   TrainBenchResult r;
-  Executor exec(c.threads);
-  auto env = make_env(scene, args, c.ppo.num_envs, exec);
-  std::unique_ptr<llm::RatingService> ratings;
+  // The run as every face assembles it (runner/training.hpp), without eval envs or a run folder;
+  // the dictionary in a temporary file, removed after.
   fs::path dict =
       fs::temp_directory_path() / ("ige-bench-train-" + std::to_string(::getpid()) + ".sqlite");
-  if (train::method_uses_llm(c.intrinsic.method))
-    ratings = train::make_rating_service(
-        c.llm, env->task(), c.llm.dictionary.empty() ? dict.string() : c.llm.dictionary, c.llm.cot,
-        c.seed);
-  auto modules = train::make_modules(c, static_cast<int>(env->obs_dim()), env->action_space().n,
-                                     ratings.get());
-  train::TrainConfig cfg = c;
-  cfg.evals = 1;
-  train::PpoTrainer trainer(*env, nullptr, cfg, exec, std::move(modules), ratings.get());
+  run::RunSpec spec;
+  spec.scene = scene;
+  spec.args = args;
+  spec.config = c;
+  spec.config.evals = 1;
+  if (spec.config.llm.dictionary.empty()) spec.config.llm.dictionary = dict.string();
+  run::AssembledRun a = run::assemble(spec, /*with_eval=*/false);
+  VecEnv* env = a.env.get();
+  train::PpoTrainer& trainer = *a.trainer;
+  std::unique_ptr<llm::RatingService>& ratings = a.ratings;
   trainer.train({});
   const auto& t = trainer.times();
   r.env_steps = trainer.env_steps();
@@ -57,8 +52,8 @@ TrainBenchResult bench_train(const std::string& scene, const SceneArgs& args,
   const int n = c.ppo.num_envs;
   std::vector<int32_t> pool(static_cast<size_t>(n) * 61);
   Pcg32 rng = Pcg32::from(c.seed, 7);
-  for (auto& a : pool)
-    a = static_cast<int32_t>(rng.below(static_cast<uint32_t>(env->action_space().n)));
+  for (auto& act : pool)
+    act = static_cast<int32_t>(rng.below(static_cast<uint32_t>(env->action_space().n)));
   const long long steps = r.env_steps / n;
   env->reset(c.seed);
   auto t0 = std::chrono::steady_clock::now();

@@ -38,4 +38,41 @@ bool read_whole_file(const std::filesystem::path& path, std::string& out) {
   return true;
 }
 
+AppendFile::AppendFile(const std::filesystem::path& path) : path_(path) {
+  fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+  if (fd_ < 0) throw RuntimeFailure("cannot write " + path.string());
+}
+
+AppendFile::~AppendFile() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+AppendFile::AppendFile(AppendFile&& o) noexcept : path_(std::move(o.path_)), fd_(o.fd_) {
+  o.fd_ = -1;
+}
+
+AppendFile& AppendFile::operator=(AppendFile&& o) noexcept {
+  if (this != &o) {
+    if (fd_ >= 0) ::close(fd_);
+    path_ = std::move(o.path_);
+    fd_ = o.fd_;
+    o.fd_ = -1;
+  }
+  return *this;
+}
+
+void AppendFile::append(const std::string& text) {
+  if (fd_ < 0) throw RuntimeFailure("cannot write " + path_.string() + ": not open");
+  size_t off = 0;
+  while (off < text.size()) {
+    ssize_t w = ::write(fd_, text.data() + off, text.size() - off);
+    if (w <= 0) throw RuntimeFailure("cannot append to " + path_.string());
+    off += static_cast<size_t>(w);
+  }
+}
+
+void AppendFile::sync() {
+  if (fd_ >= 0 && ::fsync(fd_) != 0) throw RuntimeFailure("cannot sync " + path_.string());
+}
+
 }  // namespace ige

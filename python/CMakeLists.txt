@@ -20,7 +20,7 @@ if(NOT Python_FOUND OR NOT pybind11_FOUND)
   return()
 endif()
 pybind11_add_module(_ige NO_EXTRAS module.cpp)  # no LTO or strip: built as the rest
-target_link_libraries(_ige PRIVATE ige_scenes)
+target_link_libraries(_ige PRIVATE ige_scenes ige_runner)
 if(TARGET ige_render)
   target_link_libraries(_ige PRIVATE ige_render)
   target_compile_definitions(_ige PRIVATE IGE_PY_RENDER)

@@ -10,6 +10,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <span>
@@ -19,7 +20,12 @@
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
 #include "engine/vecenv.hpp"
+#include "runner/metrics.hpp"
+#include "runner/record.hpp"
+#include "runner/training.hpp"
+#include "runner/version.hpp"
 #include "scenes/registry.hpp"
+#include "trainers/checkpoint.hpp"
 #ifdef IGE_PY_RENDER
 #include "systems/render/camera.hpp"
 #include "systems/render/renderer.hpp"
@@ -226,6 +232,88 @@ py::dict space_dict(const Space& s) {
   return d;
 }
 
+// A JSON value as the Python object json.loads gives.
+py::object to_python(const nlohmann::json& j) {
+  return py::module_::import("json").attr("loads")(j.dump());
+}
+
+// ige.train's run: the run library in this process, the GIL released while it trains. Python's
+// callbacks run with the GIL held on this thread; after every update the pending signals are
+// checked (PyErr_CheckSignals: Ctrl-C's KeyboardInterrupt), and a Python exception, from a
+// signal or a callback, stops the run at that update's boundary (resumable) and is raised
+// once the summary is written.
+py::object train_run(const std::string& scene, const std::map<std::string, std::string>& keys,
+                     const std::string& out, const std::string& resume, int threads, bool force,
+                     py::object progress, py::object on_update) {
+  run::RunSpec spec;
+  if (!resume.empty()) {
+    spec = run::resume_spec(resume, threads);
+  } else {
+    spec = run::resolve(run::request_from_keys(scene, keys));
+    spec.out = out;
+    run::claim_run_folder(out, force);
+  }
+  std::unique_ptr<py::error_already_set> error;  // the first Python exception, raised at the end
+  bool stop = false;
+  auto guarded = [&](const std::function<void()>& f) {
+    if (error) return;
+    py::gil_scoped_acquire gil;
+    try {
+      f();
+    } catch (py::error_already_set& e) {
+      error = std::make_unique<py::error_already_set>(std::move(e));
+      stop = true;
+    }
+  };
+  run::RunCallbacks cb;
+  cb.on_progress = [&](int64_t, int64_t) {
+    guarded([] {
+      if (PyErr_CheckSignals() != 0) throw py::error_already_set();
+    });
+  };
+  if (!progress.is_none())
+    cb.on_eval = [&](const train::MetricsRow& r) {
+      guarded([&] { progress(to_python(run::metrics_json(r))); });
+    };
+  if (!on_update.is_none())
+    cb.on_update = [&](const train::UpdateStats& u) {
+      guarded([&] { on_update(to_python(run::update_json(u))); });
+    };
+  cb.stop_requested = [&] { return stop; };
+  nlohmann::json summary;
+  {
+    py::gil_scoped_release release;
+    summary = run::run_training(spec, cb);
+  }
+  summary["out"] = spec.out;
+  if (error) {
+    if (summary.value("interrupted", false) && summary["resume"].is_string())
+      PySys_WriteStderr(
+          "ige.train: stopped at %lld env steps; resume with ige.train(resume=%s) "
+          "or `%s`\n",
+          static_cast<long long>(summary.value("env_steps", int64_t{0})),
+          py::repr(py::str(spec.out)).cast<std::string>().c_str(),
+          summary["resume"].get<std::string>().c_str());
+    error->restore();
+    throw py::error_already_set();
+  }
+  return to_python(summary);
+}
+
+// Observations from Python as [rows x obs_dim] floats: one observation (1-D) or a batch (2-D).
+py::array_t<float, py::array::c_style | py::array::forcecast> policy_rows(
+    const train::CheckpointPolicy& p, const py::array& obs, int& rows, bool& single) {
+  auto a = py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(obs);
+  if (!a) throw py::type_error("observations must be a numeric array");
+  const int d = p.obs_dim();
+  single = a.ndim() == 1;
+  if (!(a.ndim() == 1 && a.shape(0) == d) && !(a.ndim() == 2 && a.shape(1) == d))
+    throw UsageError("observations: expected shape (" + std::to_string(d) + ",) or (N, " +
+                     std::to_string(d) + "), got " + std::string(py::str(obs.attr("shape"))));
+  rows = single ? 1 : static_cast<int>(a.shape(0));
+  return a;
+}
+
 }  // namespace
 
 PYBIND11_MODULE(_ige, m) {
@@ -239,6 +327,50 @@ PYBIND11_MODULE(_ige, m) {
     }
   });
   m.def("scene_names", &ige::scene_names, "The scenes of this build");
+  m.def("version", [] { return std::string(ige::run::version()); });
+  m.def("git_commit", [] { return std::string(ige::run::git_commit()); });
+  m.def("train", &train_run, py::arg("scene"), py::arg("keys"), py::arg("out"), py::arg("resume"),
+        py::arg("threads"), py::arg("force"), py::arg("progress"), py::arg("on_update"),
+        "One training run of the run library (runner/training.hpp) in this process");
+  py::class_<ige::train::CheckpointPolicy>(m, "CheckpointPolicy")
+      .def_static("load", &ige::train::CheckpointPolicy::load, py::arg("path"))
+      .def_property_readonly("obs_dim", &ige::train::CheckpointPolicy::obs_dim)
+      .def_property_readonly("num_actions", &ige::train::CheckpointPolicy::num_actions)
+      .def_property_readonly("info",
+                             [](const ige::train::CheckpointPolicy& p) {
+                               const auto& i = p.info();
+                               py::dict d;
+                               d["scene"] = i.scene;
+                               d["variant"] = i.variant;
+                               d["method"] = i.method;
+                               d["action_names"] = i.action_names;
+                               d["env_steps"] = i.env_steps;
+                               return d;
+                             })
+      .def(
+          "act",
+          [](ige::train::CheckpointPolicy& p, const py::array& obs) {
+            int rows = 0;
+            bool single = false;
+            auto a = policy_rows(p, obs, rows, single);
+            py::array_t<int32_t> out(rows);
+            p.act(std::span<const float>(a.data(), static_cast<size_t>(a.size())), rows,
+                  std::span<int32_t>(out.mutable_data(), static_cast<size_t>(rows)));
+            return out;
+          },
+          py::arg("obs"), "Greedy actions (argmax, first maximum on ties), one per row")
+      .def(
+          "probabilities",
+          [](ige::train::CheckpointPolicy& p, const py::array& obs) {
+            int rows = 0;
+            bool single = false;
+            auto a = policy_rows(p, obs, rows, single);
+            py::array_t<float> out({rows, p.num_actions()});
+            p.probabilities(std::span<const float>(a.data(), static_cast<size_t>(a.size())), rows,
+                            std::span<float>(out.mutable_data(), static_cast<size_t>(out.size())));
+            return out;
+          },
+          py::arg("obs"), "softmax(logits) per row: [rows x num_actions]");
   m.def(
       "scene_flags",
       [](const std::string& scene) {

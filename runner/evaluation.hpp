@@ -14,7 +14,7 @@
 #include "scenes/scene_args.hpp"
 #include "trainers/checkpoint.hpp"
 
-namespace ige::app {
+namespace ige::run {
 
 /// An `ige train --out DIR` run: its checkpoint and what DIR/config.json says of its setup.
 struct TrainedRun {
@@ -93,4 +93,26 @@ EvalStats run_episodes(VecEnv& env, const EvalSpec& spec);
 /// spec (2: envs play episodes back to back; 1: rounds). Stored results key on it.
 inline constexpr int kEvalLoopRevision = 2;
 
-}  // namespace ige::app
+/// The checkpoint records the scene and variant but not the scene's other settings (DeepSea's
+/// paper observation is normalised, so a size-8 policy would load on size 16); the run folder's
+/// config.json holds the task as the trainer saw it. Throws UsageError naming --checkpoint when
+/// its goal text or episode length differ from `env`'s (another scene setup).
+void check_run_task(const std::string& checkpoint, const VecEnv& env);
+
+/// The action a policy ("random", "oracle" or "checkpoint") takes in env 0 of `env`, one step at
+/// a time (`ige render`): the checkpoint greedy, random draws from its own stream of `seed`.
+class EnvZeroPolicy {
+ public:
+  EnvZeroPolicy(const std::string& name, const VecEnv& env, uint64_t seed,
+                const std::string& checkpoint);
+  int32_t act();
+
+ private:
+  std::string name_;
+  const VecEnv& env_;
+  Pcg32 rng_;
+  std::function<int32_t(const VecEnv&, int)> oracle_;
+  std::unique_ptr<train::CheckpointPolicy> trained_;
+};
+
+}  // namespace ige::run

@@ -1,7 +1,5 @@
-// `ige experiment`: a grid of training runs (methods x sizes x lambdas x seeds; roman: methods x
-// lambdas x seeds of one case) and the paper's figures as PNG (matplotlib via /usr/bin/python3
-// and scripts/plot_experiment.py), with the CSV behind each figure. A run whose folder holds a
-// completed summary of the same config is kept, so a killed experiment resumes.
+#include "runner/experiment.hpp"
+
 #include <unistd.h>
 
 #include <algorithm>
@@ -12,22 +10,18 @@
 #include <fstream>
 #include <sstream>
 
-#include "apps/cmd_train_run.hpp"
-#include "apps/plot_script.hpp"
 #include "engine/comm.hpp"
 #include "engine/error.hpp"
+#include "runner/metrics.hpp"
+#include "runner/plot.hpp"
+#include "runner/progress.hpp"
+#include "runner/record.hpp"
+#include "runner/training.hpp"
 #include "scenes/registry.hpp"
 
-namespace ige::app {
+namespace ige::run {
 namespace {
 namespace fs = std::filesystem;
-
-struct ExperimentOptions {
-  TrainFlags train;
-  std::string methods = "rl,ige", sizes = "8", lambdas, plot_script, python = "/usr/bin/python3";
-  std::string seeds = "paper";  ///< paper, N, or one count per --sizes entry
-  std::string size_steps;       ///< env steps per --sizes entry (empty: --env-steps for all)
-};
 
 // Solved: the first evaluation from which eval_success stays >= 0.9 to the run's end.
 constexpr double kSolved = 0.9;
@@ -115,10 +109,10 @@ bool revision_at_least(const std::string& revision, const std::string& since) {
   return s >= 0 && n >= s;
 }
 
-bool same_config(const nlohmann::json& c, const RunOptions& r);
+bool same_config(const nlohmann::json& c, const RunSpec& r);
 
 // The run in `dir` was started with exactly this config (scene, its flags, policy, training).
-bool same_run(const fs::path& dir, const RunOptions& r) {
+bool same_run(const fs::path& dir, const RunSpec& r) {
   std::ifstream cf(dir / "config.json");
   if (!cf) return false;
   nlohmann::json c = nlohmann::json::parse(cf, nullptr, false);
@@ -130,7 +124,7 @@ bool same_run(const fs::path& dir, const RunOptions& r) {
   }
 }
 
-bool same_config(const nlohmann::json& c, const RunOptions& r) {
+bool same_config(const nlohmann::json& c, const RunSpec& r) {
   // The thread count is not part of what a run computes (same seed, same numbers with any
   // count): a run finished with another --threads is kept.
   nlohmann::json had, want = train::to_json(r.config);
@@ -162,30 +156,31 @@ bool same_config(const nlohmann::json& c, const RunOptions& r) {
       return false;
     if (info.args_of_revision) args = info.args_of_revision(revision, std::move(args));
   }
-  return args == r.args && c.value("policy", "") == (r.policy.empty() ? "ppo" : r.policy) &&
-         had == want;
+  return args == r.args && c.value("policy", "") == policy_name(r.policy) && had == want;
 }
 
-void run(ExperimentOptions& o) {
+}  // namespace
+
+nlohmann::json run_experiment(const ExperimentSpec& o) {
   auto methods = split(o.methods, "--methods");
   // A scene with a --size flag (DeepSea) has one panel per grid size; one without (ROMAN) has one
   // panel, named by its --case when it has one.
-  const SceneInfo& info = scene_info(o.train.scene.scene());
+  const SceneInfo& info = scene_info(o.base.scene);
   const bool sized = info.has_flag("size");
-  if (!sized && o.train.given("sizes"))
+  if (!sized && o.sizes_given)
     throw UsageError("--sizes: --scene " + info.name + " has no grid sizes" +
                      (info.has_flag("case") ? "; it trains one --case" : ""));
   auto panel = [&] {
     if (!info.has_flag("case")) return info.name;
-    const SceneArgs a = o.train.scene.args();
+    const SceneArgs a = o.base.scene_args;
     if (a.count("case")) return "case" + a.at("case");
     for (const auto& f : info.flags)
       if (f.name == "case") return "case" + f.default_value;
     return info.name;
   };
   // The scene's own --size names a one-size grid; with --sizes as well it would be overridden.
-  const SceneArgs given_args = o.train.scene.args();
-  if (sized && given_args.count("size") && o.train.given("sizes"))
+  const SceneArgs given_args = o.base.scene_args;
+  if (sized && given_args.count("size") && o.sizes_given)
     throw UsageError("--size and --sizes: give one of them (--sizes 64,128 for a grid of sizes)");
   const std::string size_list = sized && given_args.count("size") ? given_args.at("size") : o.sizes;
   auto sizes = sized ? split(size_list, "--sizes") : std::vector<std::string>{panel()};
@@ -202,7 +197,7 @@ void run(ExperimentOptions& o) {
       const std::string& g = given[given.size() == 1 ? 0 : i];
       int n = 0;
       if (g == "paper") {
-        SceneArgs a = o.train.scene.args();
+        SceneArgs a = o.base.scene_args;
         if (sized) a["size"] = sizes[i];
         n = info.paper_seeds ? info.paper_seeds(a) : 1;
       } else {
@@ -219,8 +214,7 @@ void run(ExperimentOptions& o) {
   std::vector<int64_t> steps_of;
   if (!o.size_steps.empty()) {
     if (!sized) throw UsageError("--size-steps: --scene " + info.name + " has no grid sizes");
-    if (o.train.given("env-steps"))
-      throw UsageError("--size-steps and --env-steps: give one of them");
+    if (o.env_steps_given) throw UsageError("--size-steps and --env-steps: give one of them");
     for (const std::string& g : split(o.size_steps, "--size-steps")) {
       char* end = nullptr;
       const long long v = std::strtoll(g.c_str(), &end, 10);
@@ -242,10 +236,11 @@ void run(ExperimentOptions& o) {
       if (*end || !(v >= 0)) throw UsageError("--lambdas: '" + l + "' is not a lambda >= 0");
     }
   const std::string script = find_script("plot_experiment.py", o.plot_script);
-  const std::string out = o.train.out.empty() ? "runs/experiment" : o.train.out;
+  check_python(o.python);
+  const std::string& out = o.out;
   // Resolve every config first, so a bad value fails before the first run.
   struct Run {
-    RunOptions opt;
+    RunSpec opt;
     std::string method, size, lambda;
     uint64_t seed;
   };
@@ -255,38 +250,31 @@ void run(ExperimentOptions& o) {
       for (auto& lam : lambdas)
         for (int s = 1; s <= seeds_of[si]; ++s) {
           const std::string& size = sizes[si];
-          TrainFlags f = o.train;
-          f.method = m;
-          f.method_chosen = true;  // over a --config file's method, with m's own defaults
-          train::TrainConfig c = f.resolve();
-          c.intrinsic.method = (m == "llm-argmax" || m == "llm-cot-argmax") ? "ige" : m;
-          if (m == "llm-cot-argmax") c.llm.cot = true;
+          RunRequest req = o.base;
+          req.method = m;  // over a --config file's method, with m's own defaults
+          train::TrainConfig c = resolve_config(req);
           c.seed = static_cast<uint64_t>(s);
           if (!steps_of.empty()) c.env_steps = steps_of[si];
-          if (!lam.empty()) {
-            double v = std::stod(lam);
-            if (train::method_uses_llm(c.intrinsic.method))
-              c.intrinsic.lambda_ige = v;
-            else
-              c.intrinsic.lambda_count = c.intrinsic.lambda_icm = c.intrinsic.lambda_rnd = v;
-          }
+          if (!lam.empty()) set_lambda(c, m, std::stod(lam));
           train::validate(c);
           Run r;
           r.method = m, r.size = size, r.lambda = lam, r.seed = c.seed;
-          r.opt.scene = o.train.scene.scene();
-          r.opt.args = o.train.scene.args();
+          r.opt.scene = o.base.scene;
+          r.opt.args = o.base.scene_args;
           if (sized) r.opt.args["size"] = size;
           r.opt.config = c;
-          r.opt.policy = (m == "llm-argmax" || m == "llm-cot-argmax") ? m : "";
+          r.opt.policy = policy_of_method(m);
           r.opt.out = (fs::path(out) / (!sized ? size : "size" + size) / m /
                        ("lambda" + (lam.empty() ? std::string("default") : lam)) /
                        ("seed" + std::to_string(s)))
                           .string();
-          r.opt.progress = !o.train.quiet;
           r.opt.label = "[" + (!sized ? size : "size " + size) + " " + m +
                         (lam.empty() ? "" : " lambda " + lam) + " seed " + std::to_string(s) + "] ";
           runs.push_back(std::move(r));
         }
+  for (size_t k = 0; k < runs.size(); ++k)  // "[run 3/12 size 8 rl seed 1] "
+    runs[k].opt.label = "[run " + std::to_string(k + 1) + "/" + std::to_string(runs.size()) + " " +
+                        runs[k].opt.label.substr(1);
   // Under mpirun the runs are dealt out over the ranks (run i to rank i mod R), each trained by
   // its rank alone; once every rank is done, rank 0 reads every run's files and writes the
   // experiment's, the same as one process writes.
@@ -299,26 +287,37 @@ void run(ExperimentOptions& o) {
     const bool same = same_run(r.opt.out, r.opt);
     if (same && run_completed(r.opt.out)) {
       ++kept;
-      if (!o.train.quiet) std::fprintf(stderr, "%sfinished before, kept\n", r.opt.label.c_str());
+      if (!o.quiet) std::fprintf(stderr, "%sfinished before, kept\n", r.opt.label.c_str());
       continue;
     }
     // A run of this config that was killed goes on from its last resume file.
     r.opt.resume = same && fs::exists(fs::path(r.opt.out) / "checkpoint" / "resume.bin");
+    bool stopped = false;
+    auto train_it = [&] {
+      TerminalProgress progress(!o.quiet, r.opt.label);  // each rank trains its runs alone
+      RunCallbacks cb = progress.callbacks();
+      cb.stop_requested = o.stop_requested;
+      stopped = run_training(r.opt, cb).value("interrupted", false);
+      progress.close();
+    };
     try {
-      run_training(r.opt);
+      train_it();
     } catch (const UsageError& e) {
       if (!r.opt.resume) throw;
       std::fprintf(stderr, "%scannot resume (%s): trained again\n", r.opt.label.c_str(), e.what());
       r.opt.resume = false;
-      run_training(r.opt);
+      train_it();
     }
+    if (stopped)
+      return {{"interrupted", true}, {"runs", runs.size()}, {"done", i},
+              {"kept", kept},        {"out", out},          {"stopped_run", r.opt.out}};
   }
   {
     int all = 0;
     for (const std::string& k : comm.allgather_strings({std::to_string(kept)})) all += std::stoi(k);
     kept = all;
   }
-  if (!comm.root()) return;
+  if (!comm.root()) return nullptr;
   fs::create_directories(out);
   std::ofstream curves(fs::path(out) / "curves.csv"), finals(fs::path(out) / "final.csv");
   curves << "size,method,lambda,seed,env_steps,eval_return,eval_success,eval_return_sample,"
@@ -335,29 +334,21 @@ void run(ExperimentOptions& o) {
         throw RuntimeFailure("experiment: " + (fs::path(r.opt.out) / "summary.json").string() +
                              " is missing or not a finished run's");
     }
-    const double lam = r.lambda.empty() ? (train::method_uses_llm(r.opt.config.intrinsic.method)
-                                               ? r.opt.config.intrinsic.lambda_ige
-                                               : r.opt.config.intrinsic.lambda_count)
-                                        : std::stod(r.lambda);
-    std::ifstream m(fs::path(r.opt.out) / "metrics.csv");
-    std::string line;
-    std::getline(m, line);
+    const double lam = r.lambda.empty() ? lambda_of(r.opt.config) : std::stod(r.lambda);
+    // metrics.csv by column name (runner/metrics.hpp); runs from before the sampled evaluation
+    // lack its columns: empty fields.
+    const CsvTable m = CsvTable::read((fs::path(r.opt.out) / "metrics.csv").string());
     long long solved_at = -1;  // env steps of the first evaluation of the final run >= kSolved
-    while (std::getline(m, line)) {
-      std::stringstream in(line);
-      std::vector<std::string> col;
-      std::string x;
-      while (std::getline(in, x, ',')) col.push_back(x);
-      if (col.size() < 5) continue;
-      if (std::strtod(col[4].c_str(), nullptr) >= kSolved) {
-        if (solved_at < 0) solved_at = std::strtoll(col[0].c_str(), nullptr, 10);
+    for (size_t row = 0; row < m.rows(); ++row) {
+      if (m.number(row, "eval_success").value_or(0) >= kSolved) {
+        if (solved_at < 0) solved_at = std::strtoll(m.text(row, "env_steps").c_str(), nullptr, 10);
       } else {
         solved_at = -1;
       }
-      // Runs from before the sampled evaluation have no columns 12 and 13: empty fields.
-      curves << r.size << "," << r.method << "," << lam << "," << r.seed << "," << col[0] << ","
-             << col[3] << "," << col[4] << "," << (col.size() > 11 ? col[11] : "") << ","
-             << (col.size() > 12 ? col[12] : "") << "\n";
+      curves << r.size << "," << r.method << "," << lam << "," << r.seed << ","
+             << m.text(row, "env_steps") << "," << m.text(row, "eval_return") << ","
+             << m.text(row, "eval_success") << "," << m.text(row, "eval_return_sample") << ","
+             << m.text(row, "eval_success_sample") << "\n";
     }
     finals << r.size << "," << r.method << "," << lam << "," << r.seed << ","
            << s["final_eval_return"].get<double>() << "," << s["final_eval_success"].get<double>()
@@ -383,45 +374,13 @@ void run(ExperimentOptions& o) {
   curves.close(), finals.close();
   write_summary(out, cells);
   run_plot(o.python, script, out);
-  std::fprintf(stderr, "experiment: %zu runs (%d kept from before); figures and CSVs in %s\n",
-               runs.size(), kept, out.c_str());
-  std::printf("%s\n", nlohmann::json{{"runs", runs.size()},
-                                     {"kept", kept},
-                                     {"out", out},
-                                     {"curves_csv", (fs::path(out) / "curves.csv").string()},
-                                     {"final_csv", (fs::path(out) / "final.csv").string()},
-                                     {"summary_csv", (fs::path(out) / "summary.csv").string()},
-                                     {"returns_png", (fs::path(out) / "returns.png").string()}}
-                          .dump()
-                          .c_str());
+  return {{"runs", runs.size()},
+          {"kept", kept},
+          {"out", out},
+          {"curves_csv", (fs::path(out) / "curves.csv").string()},
+          {"final_csv", (fs::path(out) / "final.csv").string()},
+          {"summary_csv", (fs::path(out) / "summary.csv").string()},
+          {"returns_png", (fs::path(out) / "returns.png").string()}};
 }
 
-CommandRegistrar reg("experiment", [](CLI::App& app) {
-  auto o = std::make_shared<ExperimentOptions>();
-  auto* cmd = app.add_subcommand(
-      "experiment",
-      "A grid of `ige train` runs and the paper's figures: DIR/returns.png (normalised eval "
-      "return vs env steps, mean and std over seeds, one panel per DeepSea size or the ROMAN "
-      "case) from DIR/curves.csv, DIR/lambda_sensitivity.png from DIR/final.csv when several "
-      "--lambdas are given, DIR/summary.csv and .md (per cell: solved seeds, mean and std of "
-      "the final return and success, median env steps to solve, solved = eval success >= 0.9 "
-      "from an evaluation to the end). Runs already finished with the same config are kept "
-      "(resume)");
-  o->train.add_to(cmd);
-  cmd->add_option("--methods", o->methods, "comma-separated methods")->capture_default_str();
-  cmd->add_option("--sizes", o->sizes, "comma-separated DeepSea sizes")->capture_default_str();
-  cmd->add_option("--seeds", o->seeds,
-                  "seeds per cell: paper (the paper's counts: DeepSea 5 up to size 64, 3 above; "
-                  "ROMAN 5), N (seeds 1..N everywhere), or one count per --sizes entry (5,5,3,3)")
-      ->capture_default_str();
-  cmd->add_option("--size-steps", o->size_steps,
-                  "env steps of each run, one count per --sizes entry (e.g. "
-                  "2000000,10000000,30000000,30000000; instead of --env-steps)");
-  cmd->add_option("--lambdas", o->lambdas, "comma-separated lambdas (default: --lambda)");
-  cmd->add_option("--plot-script", o->plot_script, "the plotting script (default: found)");
-  cmd->add_option("--python", o->python, "the Python with matplotlib")->capture_default_str();
-  cmd->callback([o] { run(*o); });
-});
-
-}  // namespace
-}  // namespace ige::app
+}  // namespace ige::run

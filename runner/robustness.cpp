@@ -1,13 +1,5 @@
-// `ige robustness`: every model (trained ROMAN runs, and the oracle or random policy by name) over
-// a grid of task cases x gating-observation noise, as the paper's robustness figure.
-//
-// Each cell is `ige eval` (apps/eval_run.cpp) on a fresh env set. Finished cells go to a journal,
-// DIR/robustness.cells.jsonl, one line each, written and fsync'ed before the next cell starts; a
-// rerun reuses every journal cell whose key (the model's checkpoint hash, case, noise, episodes,
-// seed, env count, greedy, scene flags, the scene's revision and the evaluation loop's) matches and
-// computes the rest. DIR/robustness.csv is rewritten from the journal in grid order after every
-// cell (temporary file, fsync, rename), so a killed and resumed grid gives the same CSV as an
-// unbroken one.
+#include "runner/robustness.hpp"
+
 #include <fcntl.h>
 #include <sys/file.h>
 #include <unistd.h>
@@ -23,18 +15,17 @@
 #include <set>
 #include <sstream>
 
-#include "apps/command.hpp"
-#include "apps/eval_run.hpp"
-#include "apps/plot_script.hpp"
 #include "engine/comm.hpp"
 #include "engine/durable_file.hpp"
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
+#include "runner/evaluation.hpp"
+#include "runner/plot.hpp"
 #include "scenes/registry.hpp"
 #include "scenes/roman/config.hpp"
 #include "scenes/roman/roman_env.hpp"
 
-namespace ige::app {
+namespace ige::run {
 namespace {
 namespace fs = std::filesystem;
 
@@ -42,16 +33,6 @@ constexpr const char* kCsv = "robustness.csv";
 constexpr const char* kJournal = "robustness.cells.jsonl";
 constexpr const char* kHeader =
     "run,method,seed,case,noise,episodes,successes,success_rate,mean_decisions\n";
-
-struct RobustnessOptions {
-  SceneFlags scene;  // without --scene, --case and --noise-cm, which the grid sets
-  std::vector<std::string> runs;
-  std::string cases = "1-7", noise = "0,0.5,1,1.5,2", out = "runs/robustness";
-  std::string plot_script, python = "/usr/bin/python3";
-  int episodes = 100, envs = 0, threads = 2;
-  uint64_t seed = 0;
-  bool greedy = false, quiet = false;
-};
 
 // The shortest text that reads back as the same double (0.5 -> "0.5").
 std::string shortest(double v) {
@@ -192,15 +173,17 @@ std::string csv_text(const std::vector<Model>& models, const std::vector<Cell>& 
   return s;
 }
 
-void run(const RobustnessOptions& o) {
+}  // namespace
+
+nlohmann::json run_robustness(const RobustnessSpec& o) {
   if (o.runs.empty())
     throw UsageError("--runs: give one or more `ige train --scene roman` run folders (or oracle)");
   if (o.episodes < 1) throw UsageError("--episodes must be at least 1");
-  if (o.threads < 1) throw UsageError("--threads must be at least 1");
+  if (o.threads < 1 || o.threads > 256) throw UsageError("--threads: must be 1 to 256");
   const int envs = eval_env_count(o.envs, o.episodes);
   const std::vector<int> cases = parse_cases(o.cases);
   const std::vector<std::string> noises = parse_noise(o.noise);
-  const SceneArgs given = o.scene.args();
+  const SceneArgs& given = o.scene_args;
 
   // Every model and its setup, checked before anything is written.
   std::vector<Model> models;
@@ -271,6 +254,7 @@ void run(const RobustnessOptions& o) {
   if (writer) fs::create_directories(dir, ec);
   if (ec) throw UsageError("--out: cannot create '" + dir.string() + "': " + ec.message());
   const std::string script = writer ? find_script("plot_robustness.py", o.plot_script) : "";
+  if (writer) check_python(o.python);
   std::unique_ptr<Journal> journal;
   if (writer) journal = std::make_unique<Journal>(dir / kJournal);
   int reused = 0;
@@ -308,6 +292,11 @@ void run(const RobustnessOptions& o) {
   const int pending = static_cast<int>(open_cells.size());
   const size_t ranks = static_cast<size_t>(comm.size());
   for (size_t round = 0; round * ranks < open_cells.size(); ++round) {
+    if (ranks == 1 && o.stop_requested && o.stop_requested()) {
+      if (progress && tty) std::fputc('\n', stderr);
+      return {{"interrupted", true}, {"cells", cells.size()},      {"computed", computed},
+              {"reused", reused},    {"left", pending - computed}, {"csv", (dir / kCsv).string()}};
+    }
     const size_t k = round * ranks + static_cast<size_t>(comm.rank());
     std::string line;  // this rank's cell of the round as its journal line, or none
     const auto t0 = Clock::now();
@@ -371,48 +360,14 @@ void run(const RobustnessOptions& o) {
     }
     if (writer) write_file_durably(dir / kCsv, csv_text(models, cells));
   }
-  if (!writer) return;
+  if (!writer) return nullptr;
   run_plot(o.python, script, o.out);
-  std::printf("%s\n", nlohmann::json{{"cells", cells.size()},
-                                     {"computed", computed},
-                                     {"reused", reused},
-                                     {"mpi_ranks", comm.size()},
-                                     {"csv", (dir / kCsv).string()},
-                                     {"png", (dir / "robustness.png").string()}}
-                          .dump()
-                          .c_str());
+  return {{"cells", cells.size()},
+          {"computed", computed},
+          {"reused", reused},
+          {"mpi_ranks", comm.size()},
+          {"csv", (dir / kCsv).string()},
+          {"png", (dir / "robustness.png").string()}};
 }
 
-CommandRegistrar reg("robustness", [](CLI::App& app) {
-  auto o = std::make_shared<RobustnessOptions>();
-  auto* cmd = app.add_subcommand(
-      "robustness",
-      "ROMAN: every model over task cases x gating-observation noise. Writes DIR/robustness.csv "
-      "(run, method, seed, case, noise, episodes, successes, success_rate, mean_decisions) and "
-      "DIR/robustness.png (one heatmap per model). Resumable: finished cells are kept in "
-      "DIR/robustness.cells.jsonl and a rerun computes only the missing ones.");
-  cmd->add_option("--runs", o->runs,
-                  "`ige train --scene roman --out DIR` run folders; `oracle` and `random` name "
-                  "those fixed policies")
-      ->expected(1, -1);
-  cmd->add_option("--cases", o->cases, "task cases, e.g. 1-7 or 2,4,7")->capture_default_str();
-  cmd->add_option("--noise-cm", o->noise,
-                  "gating-observation noise levels in cm (std on the observation's object "
-                  "positions), 0 to 2")
-      ->capture_default_str();
-  cmd->add_option("--episodes", o->episodes, "episodes per cell")->capture_default_str();
-  cmd->add_option("--envs", o->envs, "env instances per cell (default: one per episode, up to 64)");
-  cmd->add_option("--threads", o->threads, "threads")->capture_default_str();
-  cmd->add_option("--seed", o->seed, "evaluation seed")->capture_default_str();
-  cmd->add_flag("--greedy", o->greedy, "trained runs: argmax actions instead of sampling");
-  cmd->add_option("--out", o->out, "output folder")->capture_default_str();
-  cmd->add_option("--plot-script", o->plot_script, "the plotting script (default: found)");
-  cmd->add_option("--python", o->python, "the Python with matplotlib")->capture_default_str();
-  cmd->add_flag("--quiet", o->quiet, "no progress output");
-  // The runs' own scene flags apply; these override them for every model.
-  o->scene.add_to(cmd, roman::scene_info().name, {"scene", "case", "noise-cm"});
-  cmd->callback([o] { run(*o); });
-});
-
-}  // namespace
-}  // namespace ige::app
+}  // namespace ige::run

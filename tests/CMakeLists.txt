@@ -35,6 +35,7 @@ foreach(layer systems trainers)
   endforeach()
   ige_add_test_binary(test_${layer} ${layer} ${libs})
 endforeach()
+ige_add_test_binary(test_runner runner ige_runner)
 
 # Command-line checks: the built `ige` against reference models and expected errors.
 find_program(IGE_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
@@ -67,6 +68,13 @@ if(IGE_PYTHON3 AND TARGET _ige)
                    ${CMAKE_BINARY_DIR}/python $<TARGET_FILE:ige>
            WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
   set_tests_properties(python_test_module PROPERTIES TIMEOUT ${IGE_TIMEOUT_600})
+  # The run library's Python face: in-process training, Ctrl-C and resume, ige.Policy, policy.npz.
+  add_test(NAME python_test_run
+           COMMAND ${IGE_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_run.py
+                   ${CMAKE_BINARY_DIR}/python $<TARGET_FILE:ige>
+           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(python_test_run PROPERTIES TIMEOUT ${IGE_TIMEOUT_600}
+                       ENVIRONMENT "IGE_TEST_TIMEOUT_SCALE=${IGE_TEST_TIMEOUT_SCALE}")
 endif()
 
 # Fuzz targets (tests/fuzz/fuzz_*.cpp): the normal suite replays each one's corpus and the crashes

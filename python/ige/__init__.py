@@ -4,6 +4,8 @@
     envs = ige.vector.make("ige:DeepSea-v0", num_envs=4096, threads=2, seed=0, size=64)
     obs, info = envs.reset(seed=0)          # numpy views of the engine's buffers (no copy)
     obs, rew, term, trunc, info = envs.step(actions)   # one C++ call, the GIL released
+    summary = ige.train(scene="deepsea", size=8, method="ige", env_steps=200000, out="runs/x")
+    policy = ige.Policy.load("runs/x"); policy.predict(obs[0], deterministic=True)
 
 `gymnasium.make("ige:DeepSea-v0", size=64)`, `"ige:DeepSeaBsuite-v0"` and `"ige:Roman-v0"` (case,
 noise_cm, arm, ...) work when Gymnasium is installed; without it the same classes work with plain
@@ -16,10 +18,15 @@ from . import spaces
 from . import envs as _envs
 from . import vector
 from .training import train
+from .policy import Policy, npz_probabilities
 from . import llm
 
+__version__ = _ige.version()
+git_commit = _ige.git_commit()
+
 IgeEnv = _envs.IgeEnv
-__all__ = ["ENV_IDS", "IgeEnv", "make", "vector", "spaces", "scene_flags", "train", "llm"]
+__all__ = ["ENV_IDS", "IgeEnv", "make", "vector", "spaces", "scene_flags", "train", "Policy",
+           "npz_probabilities", "llm", "__version__", "git_commit"]
 
 
 def make(env_id, **kwargs):

@@ -65,19 +65,19 @@ Dictionary::Dictionary(const std::string& path, bool read_only) : path_(path) {
       Stmt v(db_, "PRAGMA user_version", path_);
       if (sqlite3_step(v.s) == SQLITE_ROW) version = sqlite3_column_int(v.s, 0);
     } catch (const RuntimeFailure&) {
-      throw RuntimeFailure("--dictionary " + path +
-                           ": not a rating dictionary (not an SQLite file); left untouched");
+      throw UsageError("--dictionary " + path +
+                       ": not a rating dictionary (not an SQLite file); left untouched");
     }
     if (has_tables && !has_ratings)
-      throw RuntimeFailure("--dictionary " + path +
-                           ": not a rating dictionary (an SQLite file without a ratings table); "
-                           "left untouched");
+      throw UsageError("--dictionary " + path +
+                       ": not a rating dictionary (an SQLite file without a ratings table); "
+                       "left untouched");
     if (version > kSchemaVersion)
-      throw RuntimeFailure("--dictionary " + path + ": written by a newer ige (schema " +
-                           std::to_string(version) + ", this build reads up to " +
-                           std::to_string(kSchemaVersion) + "); left untouched");
+      throw UsageError("--dictionary " + path + ": written by a newer ige (schema " +
+                       std::to_string(version) + ", this build reads up to " +
+                       std::to_string(kSchemaVersion) + "); left untouched");
     if (read_only && !has_ratings)
-      throw RuntimeFailure("--dictionary " + path + ": not a rating dictionary (no ratings table)");
+      throw UsageError("--dictionary " + path + ": not a rating dictionary (no ratings table)");
     exec("PRAGMA journal_mode=WAL");
     // NORMAL in WAL mode: a committed transaction survives a killed process (only a power loss
     // could drop the last ones), and commits stay cheap.
@@ -104,10 +104,14 @@ Dictionary::Dictionary(const std::string& path, bool read_only) : path_(path) {
     sqlite3_close(db_);
     db_ = nullptr;
     throw;
+  } catch (const UsageError&) {  // the file is not one: the user's to change (exit 2)
+    sqlite3_close(db_);
+    db_ = nullptr;
+    throw;
   } catch (...) {
     sqlite3_close(db_);
     db_ = nullptr;
-    throw RuntimeFailure("--dictionary " + path + ": not a rating dictionary (no ratings table)");
+    throw UsageError("--dictionary " + path + ": not a rating dictionary (no ratings table)");
   }
 }
 
@@ -210,6 +214,13 @@ void Dictionary::insert(const DictKey& key, const std::vector<std::string>& acti
     sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
     throw;
   }
+}
+
+std::vector<std::string> Dictionary::scenes() const {
+  std::vector<std::string> out;
+  Stmt s(db_, "SELECT DISTINCT scene FROM ratings ORDER BY scene", path_);
+  while (sqlite3_step(s.s) == SQLITE_ROW) out.push_back(s.col(0));
+  return out;
 }
 
 DictStats Dictionary::stats() const {

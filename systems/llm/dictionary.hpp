@@ -66,6 +66,8 @@ class Dictionary {
               const std::vector<DictEntry>& entries, const std::string& backend,
               const std::string& model);
   DictStats stats() const;
+  /// The scenes whose ratings the file holds ("deepsea/paper", "roman/case7", ...), sorted.
+  std::vector<std::string> scenes() const;
   void dump(const std::function<void(const DictRow&)>& fn) const;
 
  private:

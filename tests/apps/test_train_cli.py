@@ -96,6 +96,40 @@ def test_outputs_and_threads(tmp):
     assert [r[3:sample - 1] for r in me] == [r[3:sample - 1] for r in ma]
 
 
+UPDATE_COLUMNS = ["update", "env_steps", "policy_loss", "value_loss", "value_loss_intrinsic",
+                  "entropy", "approx_kl", "clip_fraction", "explained_variance", "learning_rate",
+                  "sps", "episodes", "episode_return", "episode_length"]
+
+
+def test_version_and_updates(tmp):
+    # `ige --version` names the build's commit (as git says, when built from a git tree), and
+    # config.json and summary.json record it.
+    v = ige("--version").stdout.strip()
+    assert v.startswith("ige ") and "(commit " in v, v
+    commit = v.split("(commit ")[1].rstrip(")")
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    head = subprocess.run(["git", "-C", root, "rev-parse", "HEAD"], capture_output=True, text=True)
+    if head.returncode == 0:
+        assert commit.split("-")[0] == head.stdout.strip(), (commit, head.stdout)
+    out = os.path.join(tmp, "u")
+    s = train(out, "--size", "6", "--method", "ige", "--env-steps", "40000", "--envs", "128",
+              "--evals", "2")
+    cfg = json.load(open(os.path.join(out, "config.json")))
+    assert cfg["ige"]["git_commit"] == commit and s["ige"]["git_commit"] == commit, (cfg["ige"], s)
+    # updates.csv: one row per PPO update with CleanRL's diagnostics, by name.
+    with open(os.path.join(out, "updates.csv")) as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0].keys()) == UPDATE_COLUMNS, list(rows[0].keys())
+    per = 128 * 16  # envs x the rollout steps (trainers/config.hpp)
+    assert len(rows) == (40000 + per - 1) // per, len(rows)
+    assert [int(r["update"]) for r in rows] == list(range(1, len(rows) + 1))
+    for r in rows:
+        assert 0 <= float(r["clip_fraction"]) <= 1 and float(r["approx_kl"]) >= -1e-6, r
+        assert 0 < float(r["entropy"]) <= 0.6932 and float(r["value_loss"]) >= 0, r
+        assert r["value_loss_intrinsic"] == "", r  # one value head
+    assert os.path.isfile(os.path.join(out, "checkpoint", "policy.npz"))
+
+
 def test_method_defaults(tmp):
     # RND trains as Burda et al. 2018 by default: two value heads, the intrinsic return
     # non-episodic at 0.99, advantages 2 : 1; the extrinsic gamma stays the scene's. Flags and
@@ -343,6 +377,7 @@ if __name__ == "__main__":
     with tempfile.TemporaryDirectory() as tmp:
         test_bad_input(tmp)
         test_outputs_and_threads(tmp)
+        test_version_and_updates(tmp)
         test_method_defaults(tmp)
         test_dictionary_reuse_and_llm_commands(tmp)
         test_llm_policies(tmp)

@@ -274,17 +274,18 @@ raises(TypeError, lambda: v.step(np.zeros(64, dtype=np.float32)), "integers")
 raises(ValueError, lambda: ige.make("Roman-v0", case=9), "--case")
 raises(ValueError, raises_later, "render_mode", "rgb_array")
 
-# 8. ige.train: the C++ trainer, its summary and progress rows; a bad key is a ValueError.
+# 8. ige.train: the run library in-process, its summary and progress rows (metrics.csv's names);
+# a bad key is a ValueError. (tests/python/test_run.py: no process, Ctrl-C, resume, Policy.)
 import tempfile  # noqa: E402
 
-os.environ["IGE_BINARY"] = IGE
 with tempfile.TemporaryDirectory() as tmp:
     rows = []
     s = ige.train(scene="deepsea", size=8, method="rl", env_steps=200000, out=tmp,
                   progress=rows.append)
     check("final_eval_return" in s and s.get("completed") is True and s["out"] == tmp,
           f"ige.train summary: {s}")
-    check(rows and rows[-1].get("steps", 0) >= 200000, f"ige.train progress rows: {rows[-1:]}")
+    check(rows and rows[-1].get("env_steps", 0) >= 200000 and "eval_success" in rows[-1],
+          f"ige.train progress rows: {rows[-1:]}")
     check(os.path.isfile(os.path.join(tmp, "metrics.csv")), "ige.train wrote metrics.csv")
 raises(ValueError, lambda: ige.train(scene="deepsea", metod="rl"), "--metod")
 

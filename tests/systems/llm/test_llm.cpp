@@ -350,13 +350,14 @@ int user_version(const std::string& path) {
   sqlite3_close(db);
   return v;
 }
-// Opening `path` for writing fails with a message holding `words`, and the file is unchanged.
+// Opening `path` for writing fails with a UsageError (exit 2: the user gives another file) whose
+// message holds `words`, and the file is unchanged.
 void refused_untouched(const std::string& path, const std::string& words) {
   const std::string before = file_bytes(path);
   std::string msg;
   try {
     Dictionary d(path);
-  } catch (const RuntimeFailure& e) {
+  } catch (const UsageError& e) {
     msg = e.what();
   }
   CHECK_MESSAGE(msg.find(words) != std::string::npos, msg);

@@ -1,0 +1,126 @@
+"""Nothing a user does loses a run: `ige train` into a folder that holds a run is refused (exit 2)
+and leaves it byte-identical, --force overwrites, two default runs get two folders; SIGINT 2.5 s
+into a run stops it within 10 s with exit 130, the resume command on stderr and summary.json
+"completed": false, rerunning the same command is refused naming --resume, and `--resume` then
+gives an unbroken run's metrics.csv (times aside) and policy.json; SIGTERM exits 143; an
+interrupted `ige experiment` exits 130 and goes on when run again.
+
+Usage: test_interrupt.py path/to/ige
+"""
+import hashlib
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+IGE = os.path.abspath(sys.argv[1])
+SCALE = float(os.environ.get("IGE_TEST_TIMEOUT_SCALE") or 1)
+failures = []
+
+
+def check(cond, msg):
+    if not cond:
+        failures.append(msg)
+        print("FAIL:", msg)
+
+
+def ige(*args, cwd=None):
+    return subprocess.run([IGE, *args], capture_output=True, text=True, timeout=600 * SCALE,
+                          cwd=cwd)
+
+
+def tree_digest(d):
+    h = {}
+    for root, _, files in os.walk(d):
+        for f in files:
+            p = os.path.join(root, f)
+            h[os.path.relpath(p, d)] = hashlib.sha256(open(p, "rb").read()).hexdigest()
+    return h
+
+
+def metrics_without_times(path):
+    with open(path) as f:
+        return [",".join([r.split(",")[0]] + r.split(",")[3:]) for r in f.read().splitlines()]
+
+
+def interrupt(args, sig, after):
+    """Starts `ige ARGS`, sends `sig` after `after` seconds; (returncode, stderr, seconds to stop)."""
+    p = subprocess.Popen([IGE, *args], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    time.sleep(after)
+    t0 = time.time()
+    p.send_signal(sig)
+    try:
+        _, err = p.communicate(timeout=60 * SCALE)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        _, err = p.communicate()
+    return p.returncode, err, time.time() - t0
+
+
+tmp = tempfile.mkdtemp(prefix="ige-test-interrupt-")
+small = ["train", "--scene", "deepsea", "--size", "6", "--env-steps", "20000", "--quiet"]
+
+# 1. An explicit --out that holds a run is refused and left as it was; --force overwrites.
+first = os.path.join(tmp, "first")
+check(ige(*small, "--out", first).returncode == 0, "first run")
+before = tree_digest(first)
+r = ige(*small, "--method", "ige", "--out", first)
+check(r.returncode == 2 and "--force" in r.stderr and len(r.stderr.strip().splitlines()) == 1,
+      f"training into a finished run: {r.returncode} {r.stderr}")
+check(tree_digest(first) == before, "the finished run is byte-identical after the refusal")
+r = ige(*small, "--method", "ige", "--out", first, "--force")
+check(r.returncode == 0 and json.load(open(os.path.join(first, "config.json")))["train"]
+      ["intrinsic"]["method"] == "ige", f"--force overwrites: {r.stderr[-200:]}")
+
+# 2. Two default runs never share a folder.
+cwd = os.path.join(tmp, "cwd")
+os.makedirs(cwd)
+check(ige(*small, cwd=cwd).returncode == 0 and ige(*small, cwd=cwd).returncode == 0, "default runs")
+runs = os.listdir(os.path.join(cwd, "runs"))
+check(len(runs) == 2 and all(r.startswith("deepsea-rl-seed1-") for r in runs), f"default folders {runs}")
+
+# 3. SIGINT 2.5 s in: stopped within 10 s, resumable, and resumed to the unbroken run's files.
+long = ["train", "--scene", "deepsea", "--size", "20", "--method", "ige", "--env-steps", "3000000",
+        "--threads", "2"]
+broken, whole = os.path.join(tmp, "broken"), os.path.join(tmp, "whole")
+rc, err, took = interrupt([*long, "--out", broken], signal.SIGINT, 2.5)
+check(rc == 130 and took < 10 * SCALE, f"SIGINT: exit {rc} after {took:.1f} s")
+check(f"train --resume {broken}" in err, f"the resume command is printed: {err[-300:]}")
+s = json.load(open(os.path.join(broken, "summary.json")))
+check(s["completed"] is False and s["interrupted"] is True and s["env_steps"] < 3000000, f"summary {s}")
+r = ige(*long, "--out", broken)
+check(r.returncode == 2 and "--resume" in r.stderr, f"rerunning the same command: {r.stderr}")
+r = ige("train", "--resume", broken, "--quiet")
+check(r.returncode == 0, f"--resume: {r.stderr[-300:]}")
+check(ige(*long, "--out", whole, "--quiet").returncode == 0, "the unbroken run")
+check(metrics_without_times(os.path.join(broken, "metrics.csv")) ==
+      metrics_without_times(os.path.join(whole, "metrics.csv")), "resumed metrics.csv")
+check(open(os.path.join(broken, "checkpoint", "policy.json"), "rb").read() ==
+      open(os.path.join(whole, "checkpoint", "policy.json"), "rb").read(), "resumed policy.json")
+
+# 4. SIGTERM (a cluster's preemption): exit 143, resumable.
+term = os.path.join(tmp, "term")
+rc, err, took = interrupt([*long, "--out", term, "--quiet"], signal.SIGTERM, 2.0)
+check(rc == 143 and os.path.isfile(os.path.join(term, "checkpoint", "resume.bin")),
+      f"SIGTERM: exit {rc}, {err[-200:]}")
+
+# 5. ige experiment: SIGINT stops the grid (exit 130, says how to go on); the same command
+# again finishes it.
+exp = os.path.join(tmp, "exp")
+grid = ["experiment", "--scene", "deepsea", "--sizes", "20", "--methods", "ige", "--seeds", "2",
+        "--env-steps", "2000000", "--threads", "2", "--out", exp, "--quiet"]
+rc, err, took = interrupt(grid, signal.SIGINT, 2.0)
+check(rc == 130 and "run the same command again" in err, f"experiment SIGINT: {rc} {err[-300:]}")
+r = ige(*grid)
+check(r.returncode == 0 and json.loads(r.stdout.strip().splitlines()[-1])["runs"] == 2,
+      f"experiment rerun: {r.returncode} {r.stderr[-300:]}")
+
+shutil.rmtree(tmp, ignore_errors=True)
+if failures:
+    print(f"{len(failures)} failure(s)")
+    sys.exit(1)
+print("ok")
