@@ -52,7 +52,10 @@ CommandRegistrar reg("train", [](CLI::App& app) {
   cmd->add_option("--resume", *resume,
                   "go on with the run in DIR from its last resume file (DIR/checkpoint/"
                   "resume.bin, see --checkpoint-every) with the config it was started with; "
-                  "the finished run's metrics.csv and weights equal an unbroken run's");
+                  "the finished run's metrics.csv and weights equal an unbroken run's. With "
+                  "--env-steps N: a new budget; a finished run is extended from its final state "
+                  "(the LR annealing and w_i follow the new budget from there on, so both step "
+                  "back up; the updates before stay as trained)");
   cmd->callback([f, resume, force, cmd] {
     run::RunSpec spec;
     if (!resume->empty()) {
@@ -63,11 +66,16 @@ CommandRegistrar reg("train", [](CLI::App& app) {
       // The run's own config.json decides; only what changes no result may be given beside it.
       for (const CLI::Option* opt : cmd->get_options())
         if (opt->count() > 0 && opt->get_name() != "--resume" && opt->get_name() != "--threads" &&
-            opt->get_name() != "--quiet")
+            opt->get_name() != "--quiet" && opt->get_name() != "--env-steps")
           throw UsageError("--resume takes the run's config from DIR/config.json; " +
-                           opt->get_name() + " cannot be given with it (only --threads, --quiet)");
+                           opt->get_name() +
+                           " cannot be given with it (only --env-steps, --threads, --quiet)");
       // --threads parsed and range-checked as every flag is (the rest of resolving is unused).
-      spec = run::resume_spec(*resume, f->given("threads") ? f->resolve().threads : 0);
+      const bool steps = f->given("env-steps");
+      const train::TrainConfig given =
+          (f->given("threads") || steps) ? f->resolve() : train::TrainConfig{};
+      spec = run::resume_spec(*resume, f->given("threads") ? given.threads : 0,
+                              steps ? given.env_steps : 0);
     } else {
       spec = run::resolve(f->request());
       // The default folder is new for every run; an explicit one must not hold another run.

@@ -72,8 +72,14 @@ void RunRecord::save_checkpoint(const train::ActorCritic& ac, const train::Check
   write_policy_npz((dir_ / "checkpoint" / "policy.npz").string(), ac);
 }
 
-bool RunRecord::read_resume(std::string& bytes) const {
-  return read_whole_file(resume_file(), bytes);
+bool RunRecord::read_resume(std::string& bytes, bool final) const {
+  return read_whole_file(final ? final_file() : resume_file(), bytes);
+}
+
+void RunRecord::save_final(const std::string& bytes) {
+  if (!writer_) return;
+  write_file_durably(final_file(), bytes);
+  remove_resume();
 }
 
 void RunRecord::save_resume(const std::string& bytes) {
@@ -108,8 +114,10 @@ void claim_run_folder(const std::string& dir, bool force) {
   if (!a_run) return;
   if (!force) {
     if (run_completed(dir))
-      throw UsageError("--out: '" + dir +
-                       "' holds a finished run; give --force to overwrite it, or another --out");
+      throw UsageError(
+          "--out: '" + dir +
+          "' holds a finished run; give --force to overwrite it, `ige train --resume " + dir +
+          " --env-steps N` to extend it, or another --out");
     if (fs::exists(d / "checkpoint" / "resume.bin"))
       throw UsageError("--out: '" + dir + "' holds an interrupted run; `ige train --resume " + dir +
                        "` finishes it, --force starts over");

@@ -7,6 +7,7 @@
 ///   DIR/checkpoint/policy.json the trained actor-critic (trainers/checkpoint.hpp), and
 ///   DIR/checkpoint/policy.npz  its weights for NumPy (runner/npz.hpp)
 ///   DIR/checkpoint/resume.bin  the whole training state at an update boundary
+///   DIR/checkpoint/final.bin   a finished run's last state (to extend it)
 ///   DIR/summary.json           how it ended
 /// Only the writing rank records: a RunRecord made with `writer` false writes nothing.
 #include <filesystem>
@@ -26,6 +27,8 @@ class RunRecord {
 
   const std::filesystem::path& dir() const { return dir_; }
   std::filesystem::path resume_file() const { return dir_ / "checkpoint" / "resume.bin"; }
+  /// A finished run's last state, which `--resume DIR --env-steps N` extends.
+  std::filesystem::path final_file() const { return dir_ / "checkpoint" / "final.bin"; }
   std::filesystem::path summary_file() const { return dir_ / "summary.json"; }
 
   /// Creates the folder (UsageError naming --out when it cannot) and removes a stale
@@ -41,12 +44,14 @@ class RunRecord {
   void add_update(const train::UpdateStats& s);
   /// policy.json and policy.npz.
   void save_checkpoint(const train::ActorCritic& ac, const train::CheckpointInfo& info);
-  /// The resume file's bytes; false when there is none.
-  bool read_resume(std::string& bytes) const;
+  /// The resume file's bytes (`final`: the finished run's final.bin); false when there is none.
+  bool read_resume(std::string& bytes, bool final = false) const;
   /// Syncs the CSVs (their rows up to here are then durable, as the state is), then writes the
   /// resume file.
   void save_resume(const std::string& bytes);
   void remove_resume();
+  /// A finished run: the resume file goes, its final state is kept as final.bin.
+  void save_final(const std::string& bytes);
   void write_summary(const nlohmann::json& summary);
 
  private:

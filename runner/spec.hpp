@@ -68,6 +68,9 @@ struct RunSpec {
   /// Go on from out/checkpoint/resume.bin: metrics.csv and updates.csv are cut back to the rows
   /// the resume file holds and the run continues from there.
   bool resume = false;
+  /// With `resume`: go on from a finished run's out/checkpoint/final.bin to a larger
+  /// config.env_steps (ige train --resume DIR --env-steps N).
+  bool extend = false;
   /// The MPI ranks the run is split over (null or one rank: this process alone). Every rank runs
   /// it with the same spec; rank 0 writes the outputs, the others write nothing.
   Comm* comm = nullptr;

@@ -5,6 +5,7 @@
 #include <fstream>
 
 #include "engine/distributed_env.hpp"
+#include "engine/durable_file.hpp"
 #include "engine/error.hpp"
 #include "engine/snapshot.hpp"
 #include "runner/record.hpp"
@@ -30,6 +31,13 @@ std::unique_ptr<VecEnv> make_split_env(const std::string& scene, const SceneArgs
                      std::to_string(comm.size()) + " MPI ranks; give at least one per rank");
   const int share = comm.first(comm.rank() + 1, n) - comm.first(comm.rank(), n);
   return std::make_unique<DistributedVecEnv>(make_env(scene, args, share, exec), n, comm);
+}
+
+std::string slurp_config(const fs::path& dir) {
+  std::string text;
+  if (!read_whole_file(dir / "config.json", text))
+    throw UsageError("--resume: '" + (dir / "config.json").string() + "' cannot be read");
+  return text;
 }
 
 // The run's stop at an update boundary (RunCallbacks::stop_requested).
@@ -198,13 +206,31 @@ nlohmann::json run_training(const RunSpec& s, const RunCallbacks& cb) {
   const TaskInfo& task = a.env->task();
   RunRecord rec(s.out, writer);
   std::string resume_bytes;
-  if (s.resume && !rec.read_resume(resume_bytes))
+  if (s.resume && s.extend && !rec.read_resume(resume_bytes, true))
+    throw UsageError("--resume: '" + rec.final_file().string() +
+                     "' does not exist (a run finished by an older ige, or one whose env has no "
+                     "snapshot); it cannot be extended");
+  if (s.resume && !s.extend && !rec.read_resume(resume_bytes))
     throw UsageError("--resume: '" + rec.resume_file().string() +
                      "' does not exist (the run wrote no resume file: it stopped before its "
                      "first --checkpoint-every updates, or ran with --checkpoint-every 0); "
                      "train it again without --resume");
   rec.open();
   if (!s.resume) rec.write_config(config_json(s, task, a.dictionary, comm.size()));
+  if (s.resume && writer) {
+    // A new budget (--resume --env-steps) is the run's config from now on; what it had before
+    // is recorded.
+    nlohmann::json cfg = nlohmann::json::parse(slurp_config(rec.dir()), nullptr, false);
+    const int64_t before =
+        cfg.is_object() && cfg.contains("train") ? cfg["train"].value("env_steps", int64_t{0}) : 0;
+    if (cfg.is_object() && before != c.env_steps) {
+      nlohmann::json t = train::to_json(c);
+      t["threads"] = cfg["train"].value("threads", c.threads);  // the thread count as started
+      cfg["train"] = t;
+      cfg["budgets_before"].push_back(before);
+      rec.write_config(cfg);
+    }
+  }
 
   nlohmann::json summary{{"completed", false}, {"method", c.intrinsic.method}};
   try {
@@ -298,7 +324,13 @@ nlohmann::json run_training(const RunSpec& s, const RunCallbacks& cb) {
       }
       info.env_steps = trainer.env_steps();
       rec.save_checkpoint(trainer.model(), info);
-      rec.remove_resume();  // finished: nothing left to resume
+      if (no_snapshot.empty() && writer) {  // finished: its last state kept to extend it
+        ByteWriter w;
+        trainer.save_state(w);
+        rec.save_final(w.data());
+      } else {
+        rec.remove_resume();
+      }
       summary = summarize_ppo(s, a, rec.dir(), true);
     }
   } catch (const std::exception& e) {
@@ -314,7 +346,7 @@ nlohmann::json run_training(const RunSpec& s, const RunCallbacks& cb) {
   return summary;
 }
 
-RunSpec resume_spec(const std::string& dir, int threads) {
+RunSpec resume_spec(const std::string& dir, int threads, int64_t env_steps) {
   const fs::path cfg = fs::path(dir) / "config.json";
   std::ifstream in(cfg);
   if (!in)
@@ -339,8 +371,21 @@ RunSpec resume_spec(const std::string& dir, int threads) {
   } catch (const nlohmann::json::exception& e) {
     throw UsageError("--resume: '" + cfg.string() + "' is damaged: " + e.what());
   }
-  if (run_completed(dir))
-    throw UsageError("--resume: the run in '" + dir + "' has finished (summary.json)");
+  if (run_completed(dir)) {
+    const int64_t done = read_summary(dir).value("env_steps", int64_t{0});
+    if (env_steps <= 0)
+      throw UsageError("--resume: the run in '" + dir + "' has finished (summary.json, " +
+                       std::to_string(done) +
+                       " env steps); give --env-steps above that to extend it");
+    if (env_steps <= done)
+      throw UsageError("--env-steps: the run in '" + dir + "' has done " + std::to_string(done) +
+                       " env steps; give more to extend it");
+    o.extend = true;
+  }
+  if (env_steps > 0) {
+    o.config.env_steps = env_steps;
+    train::validate(o.config);
+  }
   if (threads > 0) o.config.threads = threads;
   o.out = dir;
   o.resume = true;

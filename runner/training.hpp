@@ -53,8 +53,12 @@ nlohmann::json run_training(const RunSpec& spec, const RunCallbacks& callbacks =
 
 /// The run in `dir` as `ige train --resume DIR` continues it: scene, its flags and the training
 /// config from DIR/config.json (`threads` > 0 replaces the thread count, which changes no
-/// result). Throws UsageError naming what is missing or finished.
-RunSpec resume_spec(const std::string& dir, int threads);
+/// result). `env_steps` > 0 sets a new budget: a finished run is then extended from its final
+/// state (checkpoint/final.bin), an interrupted one goes on to it. The LR annealing and the IGE
+/// weight w_i follow the new budget from the resume point on (what a run of that budget has at
+/// that update: both step back up), the updates before stay as trained. Throws UsageError naming
+/// what is missing, finished (without a larger --env-steps) or too small.
+RunSpec resume_spec(const std::string& dir, int threads, int64_t env_steps = 0);
 
 /// The command that resumes the run in `dir`: "ige train --resume DIR".
 std::string resume_command(const std::string& dir);

@@ -6,11 +6,12 @@
 
 namespace ige::roman {
 
-/// How the Panda is simulated. kDynamic (default): a Bullet multibody driven by joint velocity
-/// motors within their rated efforts (the full model). kKinematic: the joints integrate the same
-/// velocity commands within their limits and the links move as kinematic bodies, objects stay
-/// dynamic, physics at 400 Hz (the fast model, about 11x the decisions/s; not the default: its
-/// links pass through static furniture and shove what they touch: README.md, ROMAN lab).
+/// How the Panda is simulated. kKinematic (default, the model every ROMAN result was trained
+/// in): the joints integrate the velocity commands within their limits and the links move as
+/// kinematic bodies, objects stay dynamic, physics at 400 Hz (the fast model, about 11x the
+/// decisions/s; its links pass through static furniture and shove what they touch: README.md,
+/// ROMAN lab). kDynamic: a Bullet multibody driven by joint velocity motors within their rated
+/// efforts (the full model, kept to validate the fast one).
 enum class ArmMode { kDynamic, kKinematic };
 const char* arm_mode_name(ArmMode m);
 
@@ -27,7 +28,7 @@ struct Config {
   int frame_every = 5;        ///< perception updates per camera frame (2 Hz), plus one per decision
   bool dense_reward = false;  ///< add 0.1 per sub-task newly done (ROMAN's dense term)
   double episode_s = 240;     ///< episode limit, simulated seconds
-  ArmMode arm = ArmMode::kDynamic;
+  ArmMode arm = ArmMode::kKinematic;
   std::string urdf;  ///< the Panda URDF (default: assets/panda/panda.urdf)
   /// Perceive visibility with the Embree ray-cast camera (systems/vision) when this build has it;
   /// false: the ground-truth rule (perception.hpp), the same anchors and noise.

@@ -300,9 +300,9 @@ const SceneInfo& scene_info() {
         {"skill-noise-cm", "std of the noise on what the skills perceive, 0 to 2 cm (ROMAN's 0.5)",
          arg_text(d.skill_noise_cm)},
         {"arm",
-         "dynamic (the full Bullet multibody) or kinematic (about 11x faster, physics at 400 Hz; "
-         "stiff joints "
-         "integrated from the IK command, validated against dynamic in the README)",
+         "kinematic (the model of every ROMAN result: about 11x faster, physics at 400 Hz, joints "
+         "integrated from the IK command, validated against dynamic in the README) or dynamic "
+         "(the full Bullet multibody, kept to validate the fast one)",
          arm_mode_name(d.arm)},
         {"perception", "camera (Embree ray casts) or truth (ground-truth rule)",
          d.use_vision ? "camera" : "truth"},
@@ -339,7 +339,9 @@ const SceneInfo& scene_info() {
                           {"intrinsic_head", true},
                           {"gamma_intrinsic", 0.9}}},
                         {"intrinsic", {{"count_hash", "simhash"}}},
-                        {"eval_envs", 16}};
+                        {"eval_envs", 16},
+                        // The budget of the README's ROMAN results (about 20 min on 2 cores).
+                        {"env_steps", 102400}};
     i.make = [](const SceneArgs& args, int num_envs, Executor& exec) -> std::unique_ptr<VecEnv> {
       return std::make_unique<RomanEnv>(parse_config(args), num_envs, exec);
     };
@@ -347,14 +349,18 @@ const SceneInfo& scene_info() {
     // 2: the fast model's 3 solver iterations and friction rows (16 December 2026).
     // 3: the fast model's physics at 400 Hz (17 December 2026).
     // 4: the fast model's furniture links meet no static body (17 December 2026).
-    i.revision = "4";
-    // Revision 3 is revision 4 with --static-contacts true (the camera culling is exact): a 4,096-
+    // 5: --arm defaults to kinematic (before: dynamic) (23 December 2026).
+    i.revision = "5";
+    // Revision 4 is revision 5 with --arm dynamic written out where no --arm was given. Revision 3
+    // is revision 4 with --static-contacts true (the camera culling is exact): a 4,096-
     // decision `ige train` of ige, case 7, gave the same metrics.csv and policy.json bytes at
     // both (17 December 2026). Revision 2 differs in more than defaults.
     i.exact_since = "3";
     // Runs of an earlier revision are evaluated in the fast model they were trained in unless the
     // flags say otherwise: before 3 at 1000 Hz, before 4 with the furniture's table contacts.
     i.args_of_revision = [](const std::string& revision, SceneArgs args) {
+      // Before 5 the default arm was the dynamic one.
+      if (!args.count("arm")) args["arm"] = "dynamic";
       auto arm = args.find("arm");
       if (arm == args.end() || arm->second != "kinematic") return args;
       const bool before3 = revision.empty() || revision == "1" || revision == "2";

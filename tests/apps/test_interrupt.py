@@ -119,6 +119,23 @@ r = ige(*grid)
 check(r.returncode == 0 and json.loads(r.stdout.strip().splitlines()[-1])["runs"] == 2,
       f"experiment rerun: {r.returncode} {r.stderr[-300:]}")
 
+# 6. --resume extends a finished run given a larger --env-steps, and is refused otherwise.
+ext = os.path.join(tmp, "ext")
+check(ige(*small, "--evals", "4", "--out", ext).returncode == 0, "a run to extend")
+rows_before = open(os.path.join(ext, "metrics.csv")).read().splitlines()
+r = ige("train", "--resume", ext, "--quiet")
+check(r.returncode == 2 and "--env-steps" in r.stderr, f"--resume of a finished run: {r.stderr}")
+r = ige("train", "--resume", ext, "--env-steps", "10000", "--quiet")
+check(r.returncode == 2 and "--env-steps" in r.stderr, f"--resume with fewer steps: {r.stderr}")
+r = ige("train", "--resume", ext, "--env-steps", "60000", "--quiet")
+s = json.load(open(os.path.join(ext, "summary.json")))
+rows_after = open(os.path.join(ext, "metrics.csv")).read().splitlines()
+cfg = json.load(open(os.path.join(ext, "config.json")))
+check(r.returncode == 0 and s["completed"] and s["env_steps"] >= 60000 and
+      rows_after[:len(rows_before)] == rows_before and len(rows_after) > len(rows_before) and
+      cfg["train"]["env_steps"] == 60000 and cfg["budgets_before"] == [20000],
+      f"extended: {r.returncode} {r.stderr[-200:]} {s.get('env_steps')} {cfg.get('budgets_before')}")
+
 shutil.rmtree(tmp, ignore_errors=True)
 if failures:
     print(f"{len(failures)} failure(s)")

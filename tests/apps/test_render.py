@@ -122,16 +122,17 @@ with tempfile.TemporaryDirectory() as tmp:
     r = run("--scene", "deepsea", "--policy", "checkpoint", "--out", os.path.join(tmp, "x"))
     check(r.returncode == 2 and "--checkpoint" in r.stderr, f"--policy checkpoint alone: {r.stderr!r}")
 
-    # ROMAN: the oracle's case-1 episode, frames named by physics step (one per 1 s decision),
-    # with the vision camera's view and id image beside each frame.
+    # ROMAN: the oracle's case-1 episode, frames named by physics step (one per 1 s decision: 400
+    # steps of the default kinematic arm's 400 Hz), with the vision camera's view and id image
+    # beside each frame.
     out = os.path.join(tmp, "roman")
     r = run("--scene", "roman", "--case", "1", "--policy", "oracle", "--width", "160",
             "--height", "120", "--vision-debug", "--out", out)
     check(r.returncode == 0, f"roman render: {r.stderr}")
     files = sorted(f for f in os.listdir(out) if f.endswith(".png")) if os.path.isdir(out) else []
     check(len(files) >= 2 and files[0] == "ep000_t000000.png" and
-          all(f == f"ep000_t{1000 * i:06d}.png" for i, f in enumerate(files)),
-          f"roman frames every 1000 physics steps: {files}")
+          all(f == f"ep000_t{400 * i:06d}.png" for i, f in enumerate(files)),
+          f"roman frames every 400 physics steps: {files}")
     if len(files) >= 2:
         a = mpimg.imread(os.path.join(out, files[0]))
         b = mpimg.imread(os.path.join(out, files[-1]))

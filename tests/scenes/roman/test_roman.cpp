@@ -64,8 +64,10 @@ TEST_CASE("the rates follow the arm model unless given: one decision per simulat
     return std::vector<int>{c.physics_hz, c.decision_steps, c.control_every, c.perceive_every,
                             c.max_episode_steps()};
   };
-  CHECK(rates({}) == std::vector<int>{1000, 1000, 10, 100, 240});
+  // The default arm is the kinematic one (the model of every ROMAN result).
+  CHECK(rates({}) == std::vector<int>{400, 400, 4, 40, 240});
   CHECK(rates({{"arm", "kinematic"}}) == std::vector<int>{400, 400, 4, 40, 240});
+  CHECK(rates({{"arm", "dynamic"}}) == std::vector<int>{1000, 1000, 10, 100, 240});
   CHECK(rates({{"arm", "kinematic"}, {"physics-hz", "1000"}}) ==
         std::vector<int>{1000, 1000, 10, 100, 240});
   CHECK(rates({{"arm", "kinematic"}, {"decision-steps", "100"}}) ==
@@ -75,7 +77,8 @@ TEST_CASE("the rates follow the arm model unless given: one decision per simulat
     const roman::Config c = roman::parse_config(a).resolved();
     return std::vector<int>{c.camera_width, c.camera_height, c.furniture_static_contacts};
   };
-  CHECK(camera({}) == std::vector<int>{160, 120, 1});
+  CHECK(camera({}) == std::vector<int>{160, 120, 0});
+  CHECK(camera({{"arm", "dynamic"}}) == std::vector<int>{160, 120, 1});
   CHECK(camera({{"arm", "kinematic"}}) == std::vector<int>{160, 120, 0});
   CHECK(camera({{"arm", "kinematic"}, {"camera-px", "80x60"}, {"static-contacts", "true"}}) ==
         std::vector<int>{80, 60, 1});
