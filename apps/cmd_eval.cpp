@@ -117,7 +117,7 @@ CommandRegistrar reg("eval", [](CLI::App& app) {
       "(uniform actions) and checkpoint (the model of an `ige train --out DIR` run, sampled from "
       "its softmax, or argmax with --greedy; on the run's scene and scene flags, which given "
       "flags override).");
-  o->scene.add_to(cmd, roman::scene_info().name);
+  o->scene.add_to(cmd);  // the default scene, as every command
   cmd->add_option("--policy", o->policy, "oracle, random or checkpoint")->capture_default_str();
   cmd->add_option("--checkpoint", o->checkpoint,
                   "--policy checkpoint: the run folder (DIR/checkpoint/policy.json)");

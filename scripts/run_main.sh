@@ -8,8 +8,9 @@ cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 bash scripts/build.sh
 BUILD_DIR=${IGE_BUILD_DIR:-build}
-OUT=${IGE_RUN_DIR:-runs/main-deepsea64-ige}
+# A new folder every time (ige train refuses to overwrite a finished run).
+OUT=${IGE_RUN_DIR:-runs/main-deepsea64-ige-$(date +%Y%m%d-%H%M%S)}
 "$BUILD_DIR/ige" train --scene deepsea --variant paper --size 64 --method ige --llm rules \
   --lambda 0.1 --env-steps 5000000 --envs 1024 --threads 2 --seed 1 --out "$OUT"
 echo "run_main: results in $OUT: summary.json (final_eval_return), metrics.csv, config.json,"
-echo "run_main: checkpoint/policy.json, dictionary.sqlite (see: $BUILD_DIR/ige llm stats --dictionary $OUT/dictionary.sqlite --json)"
+echo "run_main: updates.csv, checkpoint/policy.json, dictionary.sqlite (see: $BUILD_DIR/ige llm stats --dictionary $OUT/dictionary.sqlite --json)"

@@ -3,7 +3,7 @@
 set -euo pipefail
 PKGS=(cmake ninja-build g++ ccache pkg-config
       libeigen3-dev libtbb-dev doctest-dev nlohmann-json3-dev libcli11-dev
-      libsqlite3-dev libpng-dev libcurl4-openssl-dev libcpp-httplib-dev
+      libsqlite3-dev libpng-dev libcurl4-openssl-dev libcpp-httplib-dev libzip-dev
       libbullet-dev libembree-dev libosmesa6-dev liburdfdom-dev libutfcpp-dev
       python3 python3-dev python3-matplotlib python3-numpy python3-cloudpickle
       python3-typing-extensions pybind11-dev
