@@ -21,7 +21,9 @@ CommandRegistrar reg("experiment", [](CLI::App& app) {
       "the final return and success, median env steps to solve, solved = eval success >= 0.9 "
       "from an evaluation to the end). Runs already finished with the same config are kept "
       "(resume)");
-  f->add_to(cmd);
+  f->add_to(cmd, true,
+            "the grid's folder (default runs/experiment); a rerun keeps its finished runs and "
+            "resumes a stopped one");
   cmd->add_option("--methods", o->methods, "comma-separated methods")->capture_default_str();
   cmd->add_option("--sizes", o->sizes, "comma-separated DeepSea sizes")->capture_default_str();
   cmd->add_option("--seeds", o->seeds,

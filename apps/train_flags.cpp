@@ -36,7 +36,7 @@ train::TrainConfig help_defaults(const std::string& scene) {
 
 }  // namespace
 
-void TrainFlags::add_to(CLI::App* c, bool with_out) {
+void TrainFlags::add_to(CLI::App* c, bool with_out, const std::string& out_help) {
   cmd = c;
   scene.add_to(c);
   const train::TrainConfig d = help_defaults(scene.help_scene());
@@ -63,10 +63,11 @@ void TrainFlags::add_to(CLI::App* c, bool with_out) {
   c->add_flag("--llm-cot", llm_cot, "chain-of-thought prompts for ige (llm-cot-argmax always)");
   c->add_option("--config", config_file, "JSON file with any keys of DIR/config.json's \"train\"");
   if (with_out)
-    c->add_option(
-        "--out", out,
-        "run folder (default runs/SCENE-METHOD-seedN-DATE-TIME, new for every run); one that "
-        "holds another run is refused (see --force, --resume)");
+    c->add_option("--out", out,
+                  out_help.empty() ? "run folder (default runs/SCENE-METHOD-seedN-DATE-TIME, new "
+                                     "for every run); one that holds another run is refused "
+                                     "(see --force, --resume)"
+                                   : out_help);
   c->add_flag("--quiet", quiet, "no progress output");
 }
 

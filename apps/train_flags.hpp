@@ -19,8 +19,9 @@ struct TrainFlags {
   bool llm_cot = false, quiet = false;
   CLI::App* cmd = nullptr;
 
-  /// Adds the flags; `with_out` adds --out (not for the bench).
-  void add_to(CLI::App* c, bool with_out = true);
+  /// Adds the flags; `with_out` adds --out (not for the bench) with `out_help` (default: a
+  /// training run's folder).
+  void add_to(CLI::App* c, bool with_out = true, const std::string& out_help = "");
   /// Whether the user gave --name.
   bool given(const std::string& name) const;
   /// The value given for a config field's flag, or "" when not given.

@@ -52,6 +52,16 @@ if(IGE_PYTHON3)
   endforeach()
 endif()
 
+# The documentation (tests/docs): docs/cli.md is this build's --help, relative links resolve, no
+# machine-local paths, and the `sh test` code blocks of README.md and docs/ run and exit 0.
+if(IGE_PYTHON3)
+  add_test(NAME docs_test_docs
+           COMMAND ${IGE_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/docs/test_docs.py $<TARGET_FILE:ige>
+           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(docs_test_docs PROPERTIES TIMEOUT ${IGE_TIMEOUT_600}
+                       ENVIRONMENT "IGE_TEST_TIMEOUT_SCALE=${IGE_TEST_TIMEOUT_SCALE}")
+endif()
+
 # MPI (built with it and mpiexec found): 2 ranks against one process (tests/mpi).
 if(IGE_PYTHON3 AND IGE_MPI AND MPIEXEC_EXECUTABLE)
   add_test(NAME mpi_test_mpi

@@ -57,18 +57,13 @@ const SceneInfo& scene_info() {
         {"stochastic", "bsuite: the windy version, true|false", arg_text(d.stochastic)},
         {"max-steps", "time limit in steps that sets truncated", "none"},
     };
-    // No PPO setting of its own but staggered starts: the engine's generic one (16-step rollouts,
-    // GAE lambda 0.95, entropy 0.01) is DeepSea's for every method. Chosen method-neutrally by
-    // scripts/tune_deepsea.py (20 December: rl, count, icm, rnd and ige on tuning seeds 101 and
-    // 102, sizes 64 at 10M and 128 at 20M env steps, score = mean over methods of the final
-    // sampled return): generic 0.700, 64-step rollouts with GAE lambda 1 (this scene's defaults
-    // until then, chosen on IGE runs) 0.600, the same with entropy 0.03 0.436. README, "DeepSea
-    // results", has the table.
-    // Staggered starts (one episode of random steps, each env restarting at a random one): every
-    // DeepSea episode lasts exactly its longest, so envs started together would stay in
-    // lock-step and every 16-step rollout would hold one band of rows only, the top rows trained
-    // once per episode's worth of updates. With it, IGE (rules) at 128 solved seeds 1 and 3 that
-    // it failed without (21 December; README, "DeepSea results").
+    // No PPO setting of its own: the trainer's generic one (trainers/config.hpp: 16-step
+    // rollouts, GAE lambda 0.95, entropy 0.01) is DeepSea's for every method, so the methods are
+    // compared on one setting (scripts/tune_deepsea.py scores candidate settings over all methods).
+    // The one default it sets is staggered starts (one episode of random steps, each env
+    // restarting at a random one): every DeepSea episode lasts exactly its longest, so envs
+    // started together would stay in lock-step and every 16-step rollout would hold one band of
+    // rows only, the top rows trained once per episode's worth of updates.
     i.train_defaults = {{"ppo", {{"stagger_steps", -1}}}};
     i.make = [](const SceneArgs& args, int num_envs, Executor& exec) -> std::unique_ptr<VecEnv> {
       return std::make_unique<DeepSeaEnv>(parse_config(args), num_envs, exec);

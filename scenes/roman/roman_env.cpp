@@ -322,13 +322,11 @@ const SceneInfo& scene_info() {
         {"urdf", "the Panda URDF", "the one in the repository"},
     };
     // Seconds of physics per decision: far fewer, longer-lived envs than DeepSea, so short
-    // rollouts and many epochs per sample. Two value heads: the intrinsic reward at gamma 0.9
-    // (an effective horizon of about one skill: with one head at 0.99 the advantages of a
-    // decision drowned in the noise of the next hundred and PPO settled on confidently wrong
-    // skills), the task's +1 at 0.99 (with one head at 0.9 it was worth 0.01 after case 7's 44
-    // decisions and case 7 was never finished). Case 7 (seed 1, rules rater = oracle-like upper
-    // bound, 102,400 decisions): IGE 0.94 greedy, 1.00 sampled; rl, rnd, count, icm 0.00
-    // (README, Training on ROMAN). Picked on IGE's result; every method trains with these.
+    // rollouts and many epochs per sample. Two value heads: the intrinsic reward at gamma 0.9,
+    // an effective horizon of about one skill, so a decision's bonus is credited to that
+    // decision rather than spread over the many after it; the task's +1 at 0.99, so it still
+    // reaches the first of case 7's forty-odd decisions (at 0.9 it would be worth about 0.01
+    // there). Every method trains with these.
     // The count baseline over continuous observations: SimHash codes (Tang et al. 2017).
     i.train_defaults = {{"ppo",
                          {{"num_envs", 64},
@@ -340,21 +338,21 @@ const SceneInfo& scene_info() {
                           {"gamma_intrinsic", 0.9}}},
                         {"intrinsic", {{"count_hash", "simhash"}}},
                         {"eval_envs", 16},
-                        // The budget of the README's ROMAN results (about 20 min on 2 cores).
+                        // A default run's budget: 200 updates of 64 envs x 8 decisions.
                         {"env_steps", 102400}};
     i.make = [](const SceneArgs& args, int num_envs, Executor& exec) -> std::unique_ptr<VecEnv> {
       return std::make_unique<RomanEnv>(parse_config(args), num_envs, exec);
     };
     i.paper_seeds = [](const SceneArgs&) { return 5; };  // the paper's ROMAN runs
-    // 2: the fast model's 3 solver iterations and friction rows (16 December 2026).
-    // 3: the fast model's physics at 400 Hz (17 December 2026).
-    // 4: the fast model's furniture links meet no static body (17 December 2026).
-    // 5: --arm defaults to kinematic (before: dynamic) (23 December 2026).
+    // What each revision changed:
+    // 2: the fast model's 3 solver iterations and friction rows.
+    // 3: the fast model's physics at 400 Hz.
+    // 4: the fast model's furniture links meet no static body.
+    // 5: --arm defaults to kinematic (before: dynamic).
     i.revision = "5";
     // Revision 4 is revision 5 with --arm dynamic written out where no --arm was given. Revision 3
-    // is revision 4 with --static-contacts true (the camera culling is exact): a 4,096-
-    // decision `ige train` of ige, case 7, gave the same metrics.csv and policy.json bytes at
-    // both (17 December 2026). Revision 2 differs in more than defaults.
+    // is revision 4 with --static-contacts true (the camera culling is exact, so nothing else
+    // differs). Revision 2 differs in more than defaults.
     i.exact_since = "3";
     // Runs of an earlier revision are evaluated in the fast model they were trained in unless the
     // flags say otherwise: before 3 at 1000 Hz, before 4 with the furniture's table contacts.

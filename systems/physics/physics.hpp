@@ -115,8 +115,9 @@ struct WorldSpec {
   bool skip_quiet_steps = true;
   /// With skip_quiet_steps: also skip the step when the grasp is a kinematic link's rigid grasp
   /// of a rigid body that sits still in it and is 2 cm clear of every other body (carried): the
-  /// body then moves welded to its holder. Off by default: in the ROMAN lab's bench it never fired
-  /// (the same hash and skipped share with it on or off; bench/README.md).
+  /// body then moves welded to its holder. Off by default: a scene turns it on where its carried
+  /// objects travel clear of everything (while a body is held, the check tests its distance to
+  /// every other body each step).
   bool skip_carry_steps = false;
   std::vector<MultiBodySpec> multibodies;
   std::vector<RigidBodySpec> bodies;

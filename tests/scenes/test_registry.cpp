@@ -39,9 +39,18 @@ TEST_CASE("a flag of another scene, or of none, is refused by every scene, namin
     for (const SceneInfo* other : scenes())
       for (const auto& f : other->flags) {
         if (s->has_flag(f.name)) continue;
-        CHECK_THROWS_WITH_AS(make_env(s->name, {{f.name, f.default_value}}, 1, exec),
-                             doctest::Contains(("belongs to --scene " + other->name).c_str()),
-                             UsageError);
+        // The message names every scene the flag belongs to ("--scene a or --scene b").
+        std::string msg;
+        try {
+          make_env(s->name, {{f.name, f.default_value}}, 1, exec);
+        } catch (const UsageError& e) {
+          msg = e.what();
+        }
+        CAPTURE(msg);
+        const size_t owners = msg.find("(it belongs to ");
+        REQUIRE(owners != std::string::npos);
+        const std::string list = msg.substr(owners, msg.find(')', owners) - owners) + " ";
+        CHECK(list.find("--scene " + other->name + " ") != std::string::npos);
       }
   }
 }
