@@ -77,7 +77,7 @@ if(IGE_PYTHON3 AND TARGET _ige)
            COMMAND ${IGE_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_module.py
                    ${CMAKE_BINARY_DIR}/python $<TARGET_FILE:ige>
            WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
-  set_tests_properties(python_test_module PROPERTIES TIMEOUT ${IGE_TIMEOUT_600})
+  set_tests_properties(python_test_module PROPERTIES TIMEOUT ${IGE_TIMEOUT_600} SKIP_RETURN_CODE 77)
   # The run library's Python face: in-process training, Ctrl-C and resume, ige.Policy, policy.npz.
   add_test(NAME python_test_run
            COMMAND ${IGE_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/python/test_run.py

@@ -208,12 +208,20 @@ with tempfile.TemporaryDirectory() as tmp:
         check(os.listdir(full) == [], f"full disk: nothing left behind: {os.listdir(full)}")
 
     # A folder that exists but cannot be written: an error, no PNG, no temporary left as a PNG.
-    if os.geteuid() != 0:  # root writes anywhere
-        ro = os.path.join(tmp, "ro")
-        os.mkdir(ro, 0o555)
-        r = run("--scene", "deepsea", "--out", ro)
-        check(r.returncode == 1 and "cannot write" in r.stderr, f"read-only --out: {r.stderr!r}")
-        check(os.listdir(ro) == [], "nothing left in a read-only folder")
+    # Root writes anywhere, so as root the command runs as the unprivileged user nobody.
+    ro = os.path.join(tmp, "ro")
+    os.mkdir(ro, 0o555)
+    as_user = None
+    if os.geteuid() == 0:
+        os.chmod(tmp, 0o755)  # nobody must reach the folder to be refused by it
+
+        def as_user():
+            os.setgid(65534)
+            os.setuid(65534)
+    r = subprocess.run([IGE, "render", "--scene", "deepsea", "--out", ro], capture_output=True,
+                       text=True, timeout=300, preexec_fn=as_user)
+    check(r.returncode == 1 and "cannot write" in r.stderr, f"read-only --out: {r.stderr!r}")
+    check(os.listdir(ro) == [], "nothing left in a read-only folder")
 
 # `ige bench render`: one JSON row with frames/s and the shares of the frame time.
 import json  # noqa: E402

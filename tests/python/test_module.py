@@ -311,4 +311,7 @@ with tempfile.TemporaryDirectory() as tmp:
 if failures:
     print(f"{len(failures)} failure(s)")
     sys.exit(1)
+if gym is None:  # ctest reports exit 77 as skipped (SKIP_RETURN_CODE): a part did not run
+    print("ok, but the Gymnasium checks were SKIPPED")
+    sys.exit(77)
 print("ok")
