@@ -14,6 +14,7 @@
 #include "engine/executor.hpp"
 #include "engine/rng.hpp"
 #include "runner/evaluation.hpp"
+#include "runner/progress.hpp"
 #include "scenes/registry.hpp"
 #include "scenes/roman/roman_env.hpp"
 #include "systems/render/camera.hpp"
@@ -39,7 +40,7 @@ struct RenderOptions {
   std::string camera_pos, camera_target;
   float fov = 0;
   render::PngOptions png;
-  bool vision_debug = false;
+  bool vision_debug = false, quiet = false;
 };
 
 // The vision system's own camera as a render camera: the same pinhole (vertical field of view,
@@ -53,46 +54,6 @@ render::Camera render_camera(const vision::Camera& v, float far) {
   c.near_plane = 0.01f;
   c.far_plane = far;
   return c;
-}
-
-// An id image as colours: each object id its own hue (golden-ratio steps round the colour
-// wheel, so neighbouring ids differ), background black. RGBA rows top-down.
-void colour_ids(std::span<const uint16_t> ids, std::vector<uint8_t>& rgba) {
-  rgba.resize(ids.size() * 4);
-  for (size_t i = 0; i < ids.size(); ++i) {
-    uint8_t* p = &rgba[4 * i];
-    p[3] = 255;
-    if (ids[i] == vision::VisionSystem::kNoObject) {
-      p[0] = p[1] = p[2] = 0;
-      continue;
-    }
-    float h = std::fmod(0.618034f * static_cast<float>(ids[i] + 1), 1.0f) * 6.0f;
-    float x = 1.0f - std::abs(std::fmod(h, 2.0f) - 1.0f);
-    float r = 0, g = 0, b = 0;
-    switch (static_cast<int>(h)) {
-      case 0:
-        r = 1, g = x;
-        break;
-      case 1:
-        r = x, g = 1;
-        break;
-      case 2:
-        g = 1, b = x;
-        break;
-      case 3:
-        g = x, b = 1;
-        break;
-      case 4:
-        r = x, b = 1;
-        break;
-      default:
-        r = 1, b = x;
-        break;
-    }
-    p[0] = static_cast<uint8_t>(40 + 215 * r);
-    p[1] = static_cast<uint8_t>(40 + 215 * g);
-    p[2] = static_cast<uint8_t>(40 + 215 * b);
-  }
 }
 
 // "x,y,z" -> three floats, or a UsageError naming the flag.
@@ -224,7 +185,7 @@ void run_render(const RenderOptions& o) {
       const std::string stem = name.substr(0, name.size() - 4);
       render::write_png((vis_dir / (stem + "_view.png")).string(), vis_renderer->rgba(), vcam.width,
                         vcam.height, /*bottom_up=*/true, o.png);
-      colour_ids(vis->id_image(0), id_rgba);
+      vision::colour_ids(vis->id_image(0), id_rgba);
       render::write_png((vis_dir / (stem + "_ids.png")).string(), id_rgba.data(), vcam.width,
                         vcam.height, /*bottom_up=*/false, o.png);
     }
@@ -232,6 +193,9 @@ void run_render(const RenderOptions& o) {
     last = name;
   };
 
+  // Progress in env steps, each episode counted at the task's longest until it ends.
+  const int64_t longest = std::max<int64_t>(1, env->task().max_episode_steps);
+  run::TerminalProgress bar(!o.quiet, "render ");
   for (int ep = 0; ep < o.episodes; ++ep) {
     // Each episode starts from a reset of its own (seeded as `ige eval` seeds its rounds, so
     // episode 0 is eval's first); the policy's random stream runs on.
@@ -243,9 +207,12 @@ void run_render(const RenderOptions& o) {
       env->step(std::span<const int32_t>(&a, 1));
       const bool done = env->terminated()[0] || env->truncated()[0];
       if (t % every_steps == 0 || done) frame(ep, t * clock_per_step);
+      bar.update(ep * longest + (done ? longest : std::min<int64_t>(t, longest - 1)),
+                 o.episodes * longest);
       if (done) break;
     }
   }
+  bar.close();
   std::printf("ige render: %d frames of %d episode%s (%s, %dx%d) written to %s (%s .. %s)\n",
               frames, o.episodes, o.episodes == 1 ? "" : "s", env->task().scene.c_str(), o.width,
               o.height, fs::absolute(o.out).lexically_normal().string().c_str(), first.c_str(),
@@ -289,6 +256,7 @@ CommandRegistrar reg("render", [](CLI::App& app) {
   cmd->add_flag("--vision-debug", o->vision_debug,
                 "Also write, per frame, the vision camera's view and its object-id image to "
                 "OUT/vision/ (EEE_tTTTTTT_view.png, _ids.png)");
+  cmd->add_flag("--quiet", o->quiet, "no progress output (a bar with an ETA on a terminal)");
   cmd->callback([o] { run_render(*o); });
 });
 

@@ -7,6 +7,8 @@ PKGS=(cmake ninja-build g++ ccache pkg-config
       libbullet-dev libembree-dev libosmesa6-dev liburdfdom-dev libutfcpp-dev
       python3 python3-dev python3-matplotlib python3-numpy python3-cloudpickle
       python3-typing-extensions pybind11-dev
+      python3-torch  # only for examples/ppo_deepsea.py (PyTorch 1.13, CPU: 158 new packages, 571 MB
+                     # installed, about 55 s here); the build and the rest of the tests do without
       libopenmpi-dev openmpi-bin  # optional (mpirun -np R ige ...); the build works without
       openssl)  # the CLI: the TLS test makes its own CA
 missing=()

@@ -87,6 +87,18 @@ if(IGE_PYTHON3 AND TARGET _ige)
                        ENVIRONMENT "IGE_TEST_TIMEOUT_SCALE=${IGE_TEST_TIMEOUT_SCALE}")
 endif()
 
+# examples/ run with small budgets: PPO in PyTorch over ige.vector, a local rater server behind
+# --llm openai, ROMAN's train/eval/render script. Exit 77 (skipped) without PyTorch or the module.
+if(IGE_PYTHON3)
+  add_test(NAME examples_test_examples
+           COMMAND ${IGE_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/examples/test_examples.py
+                   $<TARGET_FILE:ige> ${CMAKE_BINARY_DIR}/python
+           WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(examples_test_examples PROPERTIES TIMEOUT ${IGE_TIMEOUT_600}
+                       SKIP_RETURN_CODE 77
+                       ENVIRONMENT "IGE_TEST_TIMEOUT_SCALE=${IGE_TEST_TIMEOUT_SCALE}")
+endif()
+
 # Fuzz targets (tests/fuzz/fuzz_*.cpp): the normal suite replays each one's corpus and the crashes
 # it found (tests/fuzz/corpus/TARGET/) through replay_main.cpp; a clang build with -DIGE_FUZZ=ON
 # also links them with libFuzzer (scripts/fuzz.sh).

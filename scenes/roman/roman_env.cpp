@@ -357,8 +357,10 @@ const SceneInfo& scene_info() {
     // Runs of an earlier revision are evaluated in the fast model they were trained in unless the
     // flags say otherwise: before 3 at 1000 Hz, before 4 with the furniture's table contacts.
     i.args_of_revision = [](const std::string& revision, SceneArgs args) {
-      // Before 5 the default arm was the dynamic one.
-      if (!args.count("arm")) args["arm"] = "dynamic";
+      // Before 5 the default arm was the dynamic one (a run of 5 or later keeps today's default).
+      const bool before5 = revision.empty() || revision == "1" || revision == "2" ||
+                           revision == "3" || revision == "4";
+      if (before5 && !args.count("arm")) args["arm"] = "dynamic";
       auto arm = args.find("arm");
       if (arm == args.end() || arm->second != "kinematic") return args;
       const bool before3 = revision.empty() || revision == "1" || revision == "2";

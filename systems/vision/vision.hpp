@@ -183,4 +183,8 @@ class VisionSystem {
   std::unique_ptr<Impl> impl_;
 };
 
+/// An id image as colours for people to look at: each object id its own hue (golden-ratio steps
+/// round the colour wheel, so neighbouring ids differ), background black; RGBA, rows as given.
+void colour_ids(std::span<const uint16_t> ids, std::vector<uint8_t>& rgba);
+
 }  // namespace ige::vision

@@ -58,6 +58,16 @@ TEST_CASE("the arm model's forward kinematics matches the Bullet multibody built
   CHECK(z[2] < -0.99f);
 }
 
+TEST_CASE("a run's flags as its revision trained it: before 5 no --arm meant dynamic") {
+  const auto& of = roman::scene_info().args_of_revision;
+  REQUIRE(of);
+  CHECK(of(roman::scene_info().revision, {}).count("arm") == 0);  // today's default: kinematic
+  CHECK(of("4", {}).at("arm") == "dynamic");
+  CHECK(of("", {}).at("arm") == "dynamic");
+  CHECK(of("4", {{"arm", "kinematic"}}).at("arm") == "kinematic");
+  CHECK(of("3", {{"arm", "kinematic"}}).at("static-contacts") == "true");
+}
+
 TEST_CASE("the rates follow the arm model unless given: one decision per simulated second") {
   auto rates = [](SceneArgs a) {
     const roman::Config c = roman::parse_config(a).resolved();
