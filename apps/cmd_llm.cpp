@@ -106,7 +106,7 @@ CommandRegistrar reg("llm", [](CLI::App& app) {
       "prefill",
       "Rate every reachable state up front (breadth first over action prefixes from reset; exact "
       "for deterministic scenes such as DeepSea)");
-  o->prefill.add_to(p, false);
+  o->prefill.add_to(p, false, "", /*llm_only=*/true);
   p->get_option("--dictionary")->required();
   p->add_option("--max-states", o->max_states, "stop after this many states")
       ->capture_default_str();

@@ -93,6 +93,7 @@ void SceneFlags::add_to(CLI::App* cmd, const std::string& default_scene,
       if (!f) continue;
       flag.opt = cmd->add_option("--" + flag.name, flag.value,
                                  f->help + " (default " + f->default_value + ")");
+      flag.opt->type_name(f->type);
       flag.opt->group(s->name == help_scene_ ? "Scene flags (--scene " + s->name + ")"
                                              : "Flags of --scene " + s->name);
       break;

@@ -36,32 +36,37 @@ train::TrainConfig help_defaults(const std::string& scene) {
 
 }  // namespace
 
-void TrainFlags::add_to(CLI::App* c, bool with_out, const std::string& out_help) {
+void TrainFlags::add_to(CLI::App* c, bool with_out, const std::string& out_help, bool llm_only) {
   cmd = c;
   scene.add_to(c);
   const train::TrainConfig d = help_defaults(scene.help_scene());
   method = d.intrinsic.method;
   lambda = d.intrinsic.lambda_ige;
-  c->add_option("--method", method,
-                "rl, count, icm, rnd, ige, ige+count, ige+icm, ige+rnd, or the untrained LLM "
-                "policies llm-argmax, llm-cot-argmax")
-      ->capture_default_str();
-  c->add_option("--lambda", lambda,
-                "lambda of the method's intrinsic term (IGE-LLM's lambda_i; for count/icm/rnd "
-                "their scale)")
-      ->capture_default_str();
+  if (!llm_only)
+    c->add_option("--method", method,
+                  "rl, count, icm, rnd, ige, ige+count, ige+icm, ige+rnd, or the untrained LLM "
+                  "policies llm-argmax, llm-cot-argmax")
+        ->capture_default_str();
+  if (!llm_only)
+    c->add_option("--lambda", lambda,
+                  "lambda of the method's intrinsic term (IGE-LLM's lambda_i; for count/icm/rnd "
+                  "their scale)")
+        ->capture_default_str();
   const auto& fields = train::config_fields();
   values_.assign(fields.size(), "");
   for (size_t i = 0; i < fields.size(); ++i) {
     const train::ConfigField& f = fields[i];
     if (f.flag.empty()) continue;
+    if (llm_only && f.section != "llm" && f.flag != "seed" && f.flag != "threads") continue;
     const nlohmann::json v = f.get(d);
     const std::string def = default_text(v);
     auto* o = c->add_option("--" + f.flag, values_[i], f.help)->type_name(type_name(v));
     if (!def.empty()) o->default_str(def);
   }
   c->add_flag("--llm-cot", llm_cot, "chain-of-thought prompts for ige (llm-cot-argmax always)");
-  c->add_option("--config", config_file, "JSON file with any keys of DIR/config.json's \"train\"");
+  if (!llm_only)
+    c->add_option("--config", config_file,
+                  "JSON file with any keys of DIR/config.json's \"train\"");
   if (with_out)
     c->add_option("--out", out,
                   out_help.empty() ? "run folder (default runs/SCENE-METHOD-seedN-DATE-TIME, new "

@@ -20,8 +20,10 @@ struct TrainFlags {
   CLI::App* cmd = nullptr;
 
   /// Adds the flags; `with_out` adds --out (not for the bench) with `out_help` (default: a
-  /// training run's folder).
-  void add_to(CLI::App* c, bool with_out = true, const std::string& out_help = "");
+  /// training run's folder). `llm_only`: only the scene's, the rater's (llm-*), --seed and
+  /// --threads (ige llm prefill, which trains nothing).
+  void add_to(CLI::App* c, bool with_out = true, const std::string& out_help = "",
+              bool llm_only = false);
   /// Whether the user gave --name.
   bool given(const std::string& name) const;
   /// The value given for a config field's flag, or "" when not given.

@@ -22,6 +22,9 @@ struct SceneFlag {
   std::string name;
   std::string help;
   std::string default_value;
+  /// What help shows as the value's type: INT, FLOAT, BOOL, PATH, "WxH", "{a,b}" for one of a
+  /// list, TEXT otherwise.
+  std::string type = "TEXT";
 };
 
 struct SceneInfo {

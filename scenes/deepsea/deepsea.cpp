@@ -49,13 +49,14 @@ const SceneInfo& scene_info() {
     i.name = "deepsea";
     i.summary = "the N x N DeepSea grid (the paper's variant or bsuite's)";
     i.flags = {
-        {"variant", "bsuite or paper", variant_name(d.variant)},
-        {"size", "grid size N, 1 to " + std::to_string(kMaxSize), std::to_string(d.size)},
+        {"variant", "bsuite or paper", variant_name(d.variant), "{bsuite,paper}"},
+        {"size", "grid size N, 1 to " + std::to_string(kMaxSize), std::to_string(d.size), "INT"},
         {"randomize-actions", "bsuite: per-cell random action mapping, true|false",
-         arg_text(d.randomize_actions)},
-        {"mapping-seed", "bsuite: seed of the action mapping", std::to_string(d.mapping_seed)},
-        {"stochastic", "bsuite: the windy version, true|false", arg_text(d.stochastic)},
-        {"max-steps", "time limit in steps that sets truncated", "none"},
+         arg_text(d.randomize_actions), "BOOL"},
+        {"mapping-seed", "bsuite: seed of the action mapping", std::to_string(d.mapping_seed),
+         "INT"},
+        {"stochastic", "bsuite: the windy version, true|false", arg_text(d.stochastic), "BOOL"},
+        {"max-steps", "time limit in steps that sets truncated", "none", "INT"},
     };
     // No PPO setting of its own: the trainer's generic one (trainers/config.hpp: 16-step
     // rollouts, GAE lambda 0.95, entropy 0.01) is DeepSea's for every method, so the methods are

@@ -292,34 +292,36 @@ const SceneInfo& scene_info() {
     i.name = "roman";
     i.summary = "the ROMAN lab: a Panda's gating network over seven skills";
     i.flags = {
-        {"case", "task case 1 to 7", std::to_string(d.case_id)},
+        {"case", "task case 1 to 7", std::to_string(d.case_id), "INT"},
         {"noise-cm",
          "the robustness test's noise: std of the Gaussian noise on the object positions of the "
          "gating network's observation, fresh every decision, 0 to 2 cm",
-         arg_text(d.noise_cm)},
+         arg_text(d.noise_cm), "FLOAT"},
         {"skill-noise-cm", "std of the noise on what the skills perceive, 0 to 2 cm (ROMAN's 0.5)",
-         arg_text(d.skill_noise_cm)},
+         arg_text(d.skill_noise_cm), "FLOAT"},
         {"arm",
          "kinematic (the model of every ROMAN result: about 11x faster, physics at 400 Hz, joints "
          "integrated from the IK command, validated against dynamic in the README) or dynamic "
          "(the full Bullet multibody, kept to validate the fast one)",
-         arm_mode_name(d.arm)},
+         arm_mode_name(d.arm), "{kinematic,dynamic}"},
         {"perception", "camera (Embree ray casts) or truth (ground-truth rule)",
-         d.use_vision ? "camera" : "truth"},
+         d.use_vision ? "camera" : "truth", "{camera,truth}"},
         {"camera-px", "the camera's image, WIDTHxHEIGHT (visibility from 4 pixels at 160x120)",
-         std::to_string(d.camera_width) + "x" + std::to_string(d.camera_height)},
+         std::to_string(d.camera_width) + "x" + std::to_string(d.camera_height), "WxH"},
         {"static-contacts",
          "the drawer, door and button links collide with the table (their joints hold them clear "
          "of it), true|false",
-         "true with --arm dynamic, false with --arm kinematic"},
+         "true with --arm dynamic, false with --arm kinematic", "BOOL"},
         {"decision-steps", "physics steps per decision",
-         "the physics rate: one decision per simulated second"},
+         "the physics rate: one decision per simulated second", "INT"},
         {"physics-hz", "physics rate in Hz, 100 to 10000",
          std::to_string(default_physics_hz(ArmMode::kDynamic)) + " with --arm dynamic, " +
-             std::to_string(default_physics_hz(ArmMode::kKinematic)) + " with --arm kinematic"},
-        {"dense-reward", "add the dense progress term, true|false", arg_text(d.dense_reward)},
-        {"episode-s", "episode limit in simulated seconds", arg_text(d.episode_s)},
-        {"urdf", "the Panda URDF", "the one in the repository"},
+             std::to_string(default_physics_hz(ArmMode::kKinematic)) + " with --arm kinematic",
+         "INT"},
+        {"dense-reward", "add the dense progress term, true|false", arg_text(d.dense_reward),
+         "BOOL"},
+        {"episode-s", "episode limit in simulated seconds", arg_text(d.episode_s), "FLOAT"},
+        {"urdf", "the Panda URDF", "the one in the repository", "PATH"},
     };
     // Seconds of physics per decision: far fewer, longer-lived envs than DeepSea, so short
     // rollouts and many epochs per sample. Two value heads: the intrinsic reward at gamma 0.9,

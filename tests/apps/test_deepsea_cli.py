@@ -134,7 +134,7 @@ for flag, args in bad.items():
 
 # Help shows the defaults of the scene it is asked about (the scene's registry entry).
 for scene, want in (("deepsea", {"--rollout-steps INT=16", "--envs INT=1024", "--lr FLOAT=0.001",
-                                 "--size TEXT", "(default 8)"}),
+                                 "--size INT", "(default 8)"}),
                     ("roman", {"--rollout-steps INT=8", "--epochs INT=8", "--envs INT=64",
                                "--eval-envs INT=16", "(default 7)", "--gamma FLOAT=0.99",
                                "--intrinsic-head BOOL=true", "--gamma-intrinsic FLOAT=0.9"})):
