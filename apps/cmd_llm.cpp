@@ -1,4 +1,5 @@
 // `ige llm stats|dump|prefill`: the rating dictionary from the command line.
+#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <nlohmann/json.hpp>
@@ -6,6 +7,7 @@
 #include "apps/train_flags.hpp"
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
+#include "runner/progress.hpp"
 #include "scenes/registry.hpp"
 #include "systems/llm/dictionary.hpp"
 #include "systems/llm/prefill.hpp"
@@ -78,8 +80,17 @@ void prefill(const LlmOptions& o) {
   const SceneArgs args = o.prefill.scene.args();
   auto probe = make_env(scene, args, 1, exec);
   auto svc = train::make_rating_service(c.llm, probe->task(), o.dictionary, c.llm.cot, c.seed);
-  auto r = llm::prefill([&](int n) { return make_env(scene, args, n, exec); }, *svc, c.seed,
-                        o.max_states);
+  const auto t0 = std::chrono::steady_clock::now();
+  auto r = llm::prefill(
+      [&](int n) { return make_env(scene, args, n, exec); }, *svc, c.seed, o.max_states,
+      [&](const llm::PrefillResult& p) {
+        if (o.prefill.quiet) return;
+        const double s =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        std::fprintf(stderr, "llm prefill: depth %d, %lld states found, %lld newly rated, %s\n",
+                     p.depth, static_cast<long long>(p.states_found),
+                     static_cast<long long>(p.states_rated), run::duration_text(s).c_str());
+      });
   nlohmann::json j{{"dictionary", o.dictionary},
                    {"states_found", r.states_found},
                    {"states_rated", r.states_rated},

@@ -6,7 +6,8 @@
 namespace ige::llm {
 
 PrefillResult prefill(const EnvFactory& make, RatingService& ratings, uint64_t seed,
-                      int64_t max_states) {
+                      int64_t max_states,
+                      const std::function<void(const PrefillResult&)>& on_depth) {
   PrefillResult r;
   std::unordered_set<uint64_t> seen;
   std::vector<std::vector<int32_t>> frontier;
@@ -56,6 +57,10 @@ PrefillResult prefill(const EnvFactory& make, RatingService& ratings, uint64_t s
     r.states_rated += ratings.rate_states(new_keys, texts);
     frontier = std::move(next);
     r.depth = depth + 1;
+    if (on_depth) {
+      r.states_found = static_cast<int64_t>(seen.size());
+      on_depth(r);
+    }
   }
   r.states_found = static_cast<int64_t>(seen.size());
   return r;

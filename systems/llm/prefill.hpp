@@ -21,7 +21,9 @@ struct PrefillResult {
 
 using EnvFactory = std::function<std::unique_ptr<VecEnv>(int num_envs)>;
 
+/// `on_depth` (optional): called after every depth level with the counts so far (progress).
 PrefillResult prefill(const EnvFactory& make, RatingService& ratings, uint64_t seed,
-                      int64_t max_states);
+                      int64_t max_states,
+                      const std::function<void(const PrefillResult&)>& on_depth = nullptr);
 
 }  // namespace ige::llm

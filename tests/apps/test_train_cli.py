@@ -166,8 +166,14 @@ def test_dictionary_reuse_and_llm_commands(tmp):
     st = json.loads(ige("llm", "stats", "--dictionary", d, "--json").stdout)
     assert st["states"] >= s1["dictionary_states"] and st["entries"] == 2 * st["states"]
     # Prefill rates every reachable state; a run on it then asks the rater nothing.
-    pf = json.loads(ige("llm", "prefill", "--scene", "deepsea", "--size", "8", "--dictionary", d).stdout)
+    p = ige("llm", "prefill", "--scene", "deepsea", "--size", "8", "--dictionary", d)
+    pf = json.loads(p.stdout)
     assert pf["states_found"] == 8 * 7 // 2
+    # One progress line per depth (the last one's count is the total).
+    depths = [l for l in p.stderr.splitlines() if l.startswith("llm prefill: depth")]
+    assert len(depths) == pf["depth"] and f"{pf['states_found']} states found" in depths[-1], p.stderr
+    quiet = ige("llm", "prefill", "--scene", "deepsea", "--size", "8", "--dictionary", d, "--quiet")
+    assert quiet.stderr == "", quiet.stderr
     s3 = train(os.path.join(tmp, "d3"), "--size", "8", "--method", "ige", "--env-steps", "30000",
                "--envs", "64", "--dictionary", d, "--seed", "11")
     assert s3["llm_queries"] == 0 and s3["dictionary_states"] == 28
