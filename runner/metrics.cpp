@@ -12,6 +12,65 @@ namespace ige::run {
 
 namespace {
 
+// One column of a schema: its name, its value in a row, and how the CSV writes it ("%lld": an
+// integer, also in JSON). A NaN value (not measured) is an empty CSV field and a JSON null.
+template <class Row>
+struct Column {
+  const char* name;
+  double (*get)(const Row&);
+  const char* format;
+};
+
+// metrics.csv, in file order.
+const Column<train::MetricsRow> kMetrics[] = {
+    {"env_steps", [](const train::MetricsRow& r) { return double(r.env_steps); }, "%lld"},
+    {"wall_s", [](const train::MetricsRow& r) { return r.wall_s; }, "%.3f"},
+    {"sps", [](const train::MetricsRow& r) { return r.sps; }, "%.1f"},
+    {"eval_return", [](const train::MetricsRow& r) { return r.eval_return; }, "%.6f"},
+    {"eval_success", [](const train::MetricsRow& r) { return r.eval_success; }, "%.6f"},
+    {"train_return", [](const train::MetricsRow& r) { return r.train_return; }, "%.6f"},
+    {"intrinsic_mean", [](const train::MetricsRow& r) { return r.intrinsic_mean; }, "%.6g"},
+    {"w_i", [](const train::MetricsRow& r) { return r.w_i; }, "%.6f"},
+    {"llm_queries", [](const train::MetricsRow& r) { return double(r.llm_queries); }, "%lld"},
+    {"dict_hits", [](const train::MetricsRow& r) { return double(r.dict_hits); }, "%lld"},
+    {"dict_size", [](const train::MetricsRow& r) { return double(r.dict_size); }, "%lld"},
+    // NaN when not evaluated (--eval-sample false).
+    {"eval_return_sample", [](const train::MetricsRow& r) { return r.eval_return_sample; }, "%.6f"},
+    {"eval_success_sample", [](const train::MetricsRow& r) { return r.eval_success_sample; },
+     "%.6f"},
+};
+
+// updates.csv, in file order.
+const Column<train::UpdateStats> kUpdates[] = {
+    {"update", [](const train::UpdateStats& u) { return double(u.update); }, "%lld"},
+    {"env_steps", [](const train::UpdateStats& u) { return double(u.env_steps); }, "%lld"},
+    {"policy_loss", [](const train::UpdateStats& u) { return u.policy_loss; }, "%.7g"},
+    {"value_loss", [](const train::UpdateStats& u) { return u.value_loss; }, "%.7g"},
+    {"value_loss_intrinsic", [](const train::UpdateStats& u) { return u.value_loss_intrinsic; },
+     "%.7g"},
+    {"entropy", [](const train::UpdateStats& u) { return u.entropy; }, "%.7g"},
+    {"approx_kl", [](const train::UpdateStats& u) { return u.approx_kl; }, "%.7g"},
+    {"clip_fraction", [](const train::UpdateStats& u) { return u.clip_fraction; }, "%.7g"},
+    {"explained_variance", [](const train::UpdateStats& u) { return u.explained_variance; },
+     "%.7g"},
+    {"learning_rate", [](const train::UpdateStats& u) { return u.learning_rate; }, "%.7g"},
+    {"sps", [](const train::UpdateStats& u) { return u.sps; }, "%.1f"},
+    {"episodes", [](const train::UpdateStats& u) { return double(u.episodes); }, "%lld"},
+    {"episode_return", [](const train::UpdateStats& u) { return u.episode_return; }, "%.7g"},
+    {"episode_length", [](const train::UpdateStats& u) { return u.episode_length; }, "%.7g"},
+};
+
+bool integer(const char* format) {
+  return format[1] == 'l';  // "%lld"
+}
+
+template <class Row, size_t N>
+std::vector<std::string> names(const Column<Row> (&cols)[N]) {
+  std::vector<std::string> out;
+  for (const auto& c : cols) out.push_back(c.name);
+  return out;
+}
+
 std::string header_of(const std::vector<std::string>& cols) {
   std::string h;
   for (const auto& c : cols) {
@@ -21,31 +80,42 @@ std::string header_of(const std::vector<std::string>& cols) {
   return h + "\n";
 }
 
-// printf into a string.
-template <class... A>
-std::string fmt(const char* f, A... a) {
+template <class Row, size_t N>
+std::string line_of(const Column<Row> (&cols)[N], const Row& r) {
+  std::string s;
   char buf[64];
-  std::snprintf(buf, sizeof buf, f, a...);
-  return buf;
+  for (const auto& c : cols) {
+    if (&c != cols) s += ',';
+    const double v = c.get(r);
+    if (std::isnan(v)) continue;  // not measured: an empty field
+    if (integer(c.format))
+      std::snprintf(buf, sizeof buf, c.format, static_cast<long long>(v));
+    else
+      std::snprintf(buf, sizeof buf, c.format, v);
+    s += buf;
+  }
+  return s + "\n";
 }
 
-// A value that may be missing (NaN): "" in the CSV, null in JSON.
-std::string maybe(double v, const char* f) {
-  return std::isnan(v) ? std::string() : fmt(f, v);
-}
-nlohmann::json maybe_json(double v) {
-  return std::isnan(v) ? nlohmann::json() : nlohmann::json(v);
+template <class Row, size_t N>
+nlohmann::json json_of(const Column<Row> (&cols)[N], const Row& r) {
+  nlohmann::json j = nlohmann::json::object();
+  for (const auto& c : cols) {
+    const double v = c.get(r);
+    if (std::isnan(v))
+      j[c.name] = nullptr;
+    else if (integer(c.format))
+      j[c.name] = static_cast<int64_t>(v);
+    else
+      j[c.name] = v;
+  }
+  return j;
 }
 
 }  // namespace
 
 const std::vector<std::string>& metrics_columns() {
-  static const std::vector<std::string> cols{
-      "env_steps",          "wall_s",       "sps",
-      "eval_return",        "eval_success", "train_return",
-      "intrinsic_mean",     "w_i",          "llm_queries",
-      "dict_hits",          "dict_size",    "eval_return_sample",
-      "eval_success_sample"};
+  static const std::vector<std::string> cols = names(kMetrics);
   return cols;
 }
 
@@ -54,56 +124,15 @@ std::string metrics_header() {
 }
 
 std::string metrics_line(const train::MetricsRow& r) {
-  std::string s = fmt("%lld", static_cast<long long>(r.env_steps));
-  s += ',';
-  s += fmt("%.3f", r.wall_s);
-  s += ',';
-  s += fmt("%.1f", r.sps);
-  s += ',';
-  s += fmt("%.6f", r.eval_return);
-  s += ',';
-  s += fmt("%.6f", r.eval_success);
-  s += ',';
-  s += fmt("%.6f", r.train_return);
-  s += ',';
-  s += fmt("%.6g", r.intrinsic_mean);
-  s += ',';
-  s += fmt("%.6f", r.w_i);
-  s += ',';
-  s += fmt("%lld", static_cast<long long>(r.llm_queries));
-  s += ',';
-  s += fmt("%lld", static_cast<long long>(r.dict_hits));
-  s += ',';
-  s += fmt("%lld", static_cast<long long>(r.dict_size));
-  // Not evaluated (--eval-sample false): empty fields.
-  s += ',';
-  s += maybe(r.eval_return_sample, "%.6f");
-  s += ',';
-  s += maybe(r.eval_success_sample, "%.6f");
-  return s + "\n";
+  return line_of(kMetrics, r);
 }
 
 nlohmann::json metrics_json(const train::MetricsRow& r) {
-  return {{"env_steps", r.env_steps},
-          {"wall_s", r.wall_s},
-          {"sps", r.sps},
-          {"eval_return", r.eval_return},
-          {"eval_success", r.eval_success},
-          {"train_return", r.train_return},
-          {"intrinsic_mean", r.intrinsic_mean},
-          {"w_i", r.w_i},
-          {"llm_queries", r.llm_queries},
-          {"dict_hits", r.dict_hits},
-          {"dict_size", r.dict_size},
-          {"eval_return_sample", maybe_json(r.eval_return_sample)},
-          {"eval_success_sample", maybe_json(r.eval_success_sample)}};
+  return json_of(kMetrics, r);
 }
 
 const std::vector<std::string>& update_columns() {
-  static const std::vector<std::string> cols{
-      "update",  "env_steps", "policy_loss",    "value_loss",         "value_loss_intrinsic",
-      "entropy", "approx_kl", "clip_fraction",  "explained_variance", "learning_rate",
-      "sps",     "episodes",  "episode_return", "episode_length"};
+  static const std::vector<std::string> cols = names(kUpdates);
   return cols;
 }
 
@@ -112,51 +141,11 @@ std::string updates_header() {
 }
 
 std::string update_line(const train::UpdateStats& u) {
-  std::string s = fmt("%lld", static_cast<long long>(u.update));
-  s += ',';
-  s += fmt("%lld", static_cast<long long>(u.env_steps));
-  s += ',';
-  s += maybe(u.policy_loss, "%.7g");
-  s += ',';
-  s += maybe(u.value_loss, "%.7g");
-  s += ',';
-  s += maybe(u.value_loss_intrinsic, "%.7g");
-  s += ',';
-  s += maybe(u.entropy, "%.7g");
-  s += ',';
-  s += maybe(u.approx_kl, "%.7g");
-  s += ',';
-  s += maybe(u.clip_fraction, "%.7g");
-  s += ',';
-  s += maybe(u.explained_variance, "%.7g");
-  s += ',';
-  s += maybe(u.learning_rate, "%.7g");
-  s += ',';
-  s += fmt("%.1f", u.sps);
-  s += ',';
-  s += fmt("%lld", static_cast<long long>(u.episodes));
-  s += ',';
-  s += maybe(u.episode_return, "%.7g");
-  s += ',';
-  s += maybe(u.episode_length, "%.7g");
-  return s + "\n";
+  return line_of(kUpdates, u);
 }
 
 nlohmann::json update_json(const train::UpdateStats& u) {
-  return {{"update", u.update},
-          {"env_steps", u.env_steps},
-          {"policy_loss", maybe_json(u.policy_loss)},
-          {"value_loss", maybe_json(u.value_loss)},
-          {"value_loss_intrinsic", maybe_json(u.value_loss_intrinsic)},
-          {"entropy", maybe_json(u.entropy)},
-          {"approx_kl", maybe_json(u.approx_kl)},
-          {"clip_fraction", maybe_json(u.clip_fraction)},
-          {"explained_variance", maybe_json(u.explained_variance)},
-          {"learning_rate", maybe_json(u.learning_rate)},
-          {"sps", u.sps},
-          {"episodes", u.episodes},
-          {"episode_return", maybe_json(u.episode_return)},
-          {"episode_length", maybe_json(u.episode_length)}};
+  return json_of(kUpdates, u);
 }
 
 CsvTable CsvTable::read(const std::string& path) {
