@@ -302,11 +302,11 @@ py::object train_run(const std::string& scene, const std::map<std::string, std::
 
 // Observations from Python as [rows x obs_dim] floats: one observation (1-D) or a batch (2-D).
 py::array_t<float, py::array::c_style | py::array::forcecast> policy_rows(
-    const train::CheckpointPolicy& p, const py::array& obs, int& rows, bool& single) {
+    const train::CheckpointPolicy& p, const py::array& obs, int& rows) {
   auto a = py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(obs);
   if (!a) throw py::type_error("observations must be a numeric array");
   const int d = p.obs_dim();
-  single = a.ndim() == 1;
+  const bool single = a.ndim() == 1;
   if (!(a.ndim() == 1 && a.shape(0) == d) && !(a.ndim() == 2 && a.shape(1) == d))
     throw UsageError("observations: expected shape (" + std::to_string(d) + ",) or (N, " +
                      std::to_string(d) + "), got " + std::string(py::str(obs.attr("shape"))));
@@ -351,8 +351,7 @@ PYBIND11_MODULE(_ige, m) {
           "act",
           [](ige::train::CheckpointPolicy& p, const py::array& obs) {
             int rows = 0;
-            bool single = false;
-            auto a = policy_rows(p, obs, rows, single);
+            auto a = policy_rows(p, obs, rows);
             py::array_t<int32_t> out(rows);
             p.act(std::span<const float>(a.data(), static_cast<size_t>(a.size())), rows,
                   std::span<int32_t>(out.mutable_data(), static_cast<size_t>(rows)));
@@ -363,8 +362,7 @@ PYBIND11_MODULE(_ige, m) {
           "probabilities",
           [](ige::train::CheckpointPolicy& p, const py::array& obs) {
             int rows = 0;
-            bool single = false;
-            auto a = policy_rows(p, obs, rows, single);
+            auto a = policy_rows(p, obs, rows);
             py::array_t<float> out({rows, p.num_actions()});
             p.probabilities(std::span<const float>(a.data(), static_cast<size_t>(a.size())), rows,
                             std::span<float>(out.mutable_data(), static_cast<size_t>(out.size())));
