@@ -23,6 +23,14 @@ void BatchEnv::finalize(Space obs_space, Space act_space, TaskInfo task) {
                                   : max_episode_steps_;
   obs_dim_ = obs_space_.flat_size();
   size_t n = static_cast<size_t>(num_envs());
+  replay_ = replays_episodes();
+  if (replay_) {
+    IGE_ASSERT(task_.max_episode_steps > 0, "a scene that replays episodes needs a time limit");
+    episode_start_.assign(n, {});
+    episode_actions_.assign(n, {});
+    for (auto& a : episode_actions_) a.reserve(static_cast<size_t>(task_.max_episode_steps));
+    replay_actions_.assign(n, 0);
+  }
   obs_.assign(n * obs_dim_, 0.0f);
   final_obs_.assign(n * obs_dim_, 0.0f);
   reward_.assign(n, 0.0f);
@@ -99,6 +107,10 @@ void BatchEnv::finish_episode(int i) {
 void BatchEnv::restart_env(int i) {
   const size_t u = static_cast<size_t>(i);
   world_.column<EpisodeClock>(episode_table_)[u].steps = 0;
+  if (replay_) {
+    world_.save_env(i, episode_start_[u]);
+    episode_actions_[u].clear();
+  }
   reset_env(i, world_.column<Pcg32>(episode_table_)[u]);
 }
 
@@ -142,6 +154,8 @@ void BatchEnv::reset_next(int env) {
 void BatchEnv::step(std::span<const int32_t> actions) {
   IGE_ASSERT(actions.size() == static_cast<size_t>(num_envs()), "one action per env instance");
   actions_ = actions;
+  if (replay_)  // before the step: an episode it ends starts a fresh log in the auto-reset
+    for (size_t i = 0; i < actions.size(); ++i) episode_actions_[i].push_back(actions[i]);
   schedule_.run(exec_, num_envs());
   actions_ = {};
 }
@@ -167,7 +181,23 @@ void BatchEnv::save_state(ByteWriter& w) const {
   w.put_vec(reward_);
   w.put_vec(terminated_);
   w.put_vec(truncated_);
+  if (replay_)
+    for (int i = 0; i < num_envs(); ++i) {
+      w.put_string(episode_start_[static_cast<size_t>(i)]);
+      w.put_vec(episode_actions_[static_cast<size_t>(i)]);
+    }
   save_scene_state(w);
+}
+
+void BatchEnv::replay_env(int i, const std::string& start, const std::vector<int32_t>& log) {
+  const size_t u = static_cast<size_t>(i);
+  world_.load_env(i, start);
+  restart_env(i);  // reset_env rebuilds what lives outside the World
+  for (int32_t a : log) {
+    replay_actions_[u] = a;
+    schedule_.run_envs(i, i + 1);
+  }
+  episode_actions_[u] = log;
 }
 
 void BatchEnv::load_state(ByteReader& r) {
@@ -177,11 +207,53 @@ void BatchEnv::load_state(ByteReader& r) {
   if (r.get<uint64_t>() != static_cast<uint64_t>(num_envs()))
     r.fail("it holds another number of envs");
   world_.load(r);
-  r.get_into(std::span<float>(obs_), "observations");
-  r.get_into(std::span<float>(final_obs_), "final observations");
-  r.get_into(std::span<float>(reward_), "rewards");
-  r.get_into(std::span<uint8_t>(terminated_), "terminated flags");
-  r.get_into(std::span<uint8_t>(truncated_), "truncated flags");
+  std::vector<float> obs(obs_.size()), final_obs(final_obs_.size()), reward(reward_.size());
+  std::vector<uint8_t> term(terminated_.size()), trunc(truncated_.size());
+  r.get_into(std::span<float>(obs), "observations");
+  r.get_into(std::span<float>(final_obs), "final observations");
+  r.get_into(std::span<float>(reward), "rewards");
+  r.get_into(std::span<uint8_t>(term), "terminated flags");
+  r.get_into(std::span<uint8_t>(trunc), "truncated flags");
+  if (replay_) {
+    const size_t n = static_cast<size_t>(num_envs());
+    std::vector<uint64_t> saved(n);
+    for (size_t i = 0; i < n; ++i) saved[i] = world_.env_hash(static_cast<int>(i));
+    std::vector<std::string> start(n);
+    std::vector<std::vector<int32_t>> log(n);
+    for (size_t i = 0; i < n; ++i) {
+      start[i] = r.get_string();
+      r.get_vec(log[i]);
+      std::string rows;
+      world_.save_env(static_cast<int>(i), rows);
+      if (start[i].size() != rows.size()) r.fail("an env's rows are of another layout");
+      if (log[i].size() > static_cast<size_t>(task_.max_episode_steps))
+        r.fail("an episode's actions run past the time limit");
+    }
+    // Each env's episode replayed on its own (envs are independent), side by side.
+    actions_ = replay_actions_;
+    std::vector<uint8_t> diverged(n, 0);
+    exec_.parallel_for(
+        static_cast<int>(n), 1,
+        [&](int b, int e) {
+          for (int i = b; i < e; ++i) {
+            const size_t u = static_cast<size_t>(i);
+            replay_env(i, start[u], log[u]);
+            diverged[u] = world_.env_hash(i) != saved[u];
+          }
+        },
+        /*balance=*/true);
+    actions_ = {};
+    for (size_t i = 0; i < n; ++i)
+      if (diverged[i])
+        r.fail("replaying env " + std::to_string(i) + "'s episode (" +
+               std::to_string(log[i].size()) +
+               " steps) did not end in the saved state (a file of another build or machine?)");
+  }
+  obs_ = std::move(obs);
+  final_obs_ = std::move(final_obs);
+  reward_ = std::move(reward);
+  terminated_ = std::move(term);
+  truncated_ = std::move(trunc);
   load_scene_state(r);
 }
 

@@ -79,8 +79,13 @@ class BatchEnv : public VecEnv {
   double bytes_per_env() const override;
 
   /// The World's tables and the step outputs, plus what the scene keeps beside them
-  /// (save_scene_state); unsupported where the scene says state_outside_world().
-  std::string snapshot_unsupported() const override { return state_outside_world(); }
+  /// (save_scene_state); unsupported where the scene says state_outside_world(). A scene that
+  /// rebuilds its outside state at every reset (replays_episodes) is saved as each env's World
+  /// rows when its episode began and the actions since; a load replays them and checks that the
+  /// replay ends in the saved rows.
+  std::string snapshot_unsupported() const override {
+    return replays_episodes() ? "" : state_outside_world();
+  }
   void save_state(ByteWriter& w) const override;
   void load_state(ByteReader& r) override;
 
@@ -96,6 +101,11 @@ class BatchEnv : public VecEnv {
   /// Empty when the World, the step outputs and save_scene_state hold the scene's whole state;
   /// else what lives elsewhere (then the env cannot be snapshot).
   virtual std::string state_outside_world() const { return ""; }
+  /// True for a scene whose state outside the World (a physics engine's worlds) reset_env rebuilds
+  /// from scratch, so that an env's state is a function of its World rows when its episode began
+  /// and the actions since: snapshots then replay episodes (see save_state). Costs a copy of the
+  /// env's rows per reset and one int per env per step; every system must be env-local.
+  virtual bool replays_episodes() const { return false; }
   /// State the scene keeps outside the World that a later step reads (default: none).
   virtual void save_scene_state(ByteWriter&) const {}
   virtual void load_scene_state(ByteReader&) {}
@@ -147,6 +157,8 @@ class BatchEnv : public VecEnv {
   void start_env(int i, Pcg32 rng);
   /// Clears the step outputs (rewards, flags, final observations) after a reset of every env.
   void clear_outputs();
+  /// replays_episodes: puts env i back to its episode's start rows and steps it through `log`.
+  void replay_env(int i, const std::string& start, const std::vector<int32_t>& log);
 
   World world_;
   Schedule schedule_;
@@ -160,6 +172,11 @@ class BatchEnv : public VecEnv {
   std::vector<float> obs_, final_obs_, reward_;
   std::vector<uint8_t> terminated_, truncated_;
   std::span<const int32_t> actions_;
+  // replays_episodes: per env, its World rows as its episode began and the actions since.
+  bool replay_ = false;
+  std::vector<std::string> episode_start_;
+  std::vector<std::vector<int32_t>> episode_actions_;
+  std::vector<int32_t> replay_actions_;  // the actions a replay step reads (one slot per env)
 };
 
 }  // namespace ige

@@ -147,6 +147,18 @@ const std::vector<std::vector<int>>& Schedule::stages() {
   return stages_;
 }
 
+void Schedule::run_envs(int env_begin, int env_end) {
+  build();
+  IGE_ASSERT(std::all_of(systems_.begin(), systems_.end(),
+                         [](const SystemDesc& s) { return s.env_local; }),
+             "run_envs needs a schedule of env-local systems");
+  if (env_begin >= env_end) return;
+  for (const auto& stage : stages_)
+    for (int i : stage)
+      call(systems_[static_cast<size_t>(i)], slot_of_system_[static_cast<size_t>(i)], env_begin,
+           env_end);
+}
+
 void Schedule::run(Executor& exec, int num_envs) {
   build();
   if (systems_.empty() || num_envs <= 0) return;

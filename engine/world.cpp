@@ -1,5 +1,7 @@
 #include "engine/world.hpp"
 
+#include <cstring>
+
 #include "engine/error.hpp"
 #include "engine/hash.hpp"
 
@@ -62,6 +64,44 @@ void World::load(ByteReader& r) {
       r.get_into(t->column_bytes_mut(c), t->name().c_str());
     }
   }
+}
+
+// Env `env` owns rows [env * rows_per_env, (env + 1) * rows_per_env) of every per-env table; its
+// state is those slices of every column, in table and column order.
+void World::save_env(int env, std::string& out) const {
+  out.clear();
+  for (const auto& t : tables_) {
+    if (t->shared()) continue;
+    for (size_t c = 0; c < t->components().size(); ++c) {
+      auto bytes = t->column_bytes(c);
+      const size_t slice = bytes.size() / static_cast<size_t>(num_envs_);
+      out.append(reinterpret_cast<const char*>(bytes.data()) + static_cast<size_t>(env) * slice,
+                 slice);
+    }
+  }
+}
+
+void World::load_env(int env, std::string_view in) {
+  size_t pos = 0;
+  for (auto& t : tables_) {
+    if (t->shared()) continue;
+    for (size_t c = 0; c < t->components().size(); ++c) {
+      auto bytes = t->column_bytes_mut(c);
+      const size_t slice = bytes.size() / static_cast<size_t>(num_envs_);
+      IGE_ASSERT(pos + slice <= in.size(), "load_env: rows of another World's layout");
+      std::memcpy(bytes.data() + static_cast<size_t>(env) * slice, in.data() + pos, slice);
+      pos += slice;
+    }
+  }
+  IGE_ASSERT(pos == in.size(), "load_env: rows of another World's layout");
+}
+
+uint64_t World::env_hash(int env) const {
+  std::string rows;
+  save_env(env, rows);
+  StateHasher h;
+  h.add_bytes(rows.data(), rows.size());
+  return h.digest();
 }
 
 double World::bytes_per_env() const {

@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "engine/component.hpp"
@@ -61,6 +62,13 @@ class World {
   void save(ByteWriter& w) const;
   /// Restores what save() wrote; throws UsageError when the tables or columns differ.
   void load(ByteReader& r);
+  /// The rows env `env` owns in every per-env table (shared tables are left out), as raw bytes in
+  /// table and column order: one env's state, for a resume that replays its episode.
+  void save_env(int env, std::string& out) const;
+  /// Restores what save_env wrote for an env of this World's layout (asserts the size).
+  void load_env(int env, std::string_view bytes);
+  /// Hash of the rows env `env` owns (equal for equal rows).
+  uint64_t env_hash(int env) const;
   /// Bytes of component storage per env instance: per-env rows plus the shared rows / num_envs.
   double bytes_per_env() const;
 

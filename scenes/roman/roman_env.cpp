@@ -149,7 +149,7 @@ void RomanEnv::reset_env(int env, Pcg32& rng) {
   world().column<Perception>(final_)[u] = world().column<Perception>(robot_)[u];
   world().column<SkillState>(final_)[u] = world().column<SkillState>(robot_)[u];
 
-  phys_->restore_initial(env);
+  phys_->rebuild(env);  // a fresh world: the episode depends on nothing before it
   apply_case_layout(*phys_, lab_, ids_, env, cfg_.case_id);
   // The hand's start, randomised per axis, reached by IK from the ready posture.
   HandState& hand = world().column<HandState>(robot_)[u];
@@ -351,11 +351,13 @@ const SceneInfo& scene_info() {
     // 3: the fast model's physics at 400 Hz.
     // 4: the fast model's furniture links meet no static body.
     // 5: --arm defaults to kinematic (before: dynamic).
-    i.revision = "5";
-    // Revision 4 is revision 5 with --arm dynamic written out where no --arm was given. Revision 3
-    // is revision 4 with --static-contacts true (the camera culling is exact, so nothing else
-    // differs). Revision 2 differs in more than defaults.
-    i.exact_since = "3";
+    // 6: every reset builds the env's Bullet world afresh (before, contact caches, broadphase
+    //    pairs and sleep timers carried over from the last episode); runs can be resumed.
+    i.revision = "6";
+    // Revision 5 differs from 6 in more than defaults (what a reset keeps), as 2 from 3. Among
+    // 3-5: revision 4 is 5 with --arm dynamic written out where no --arm was given, 3 is 4 with
+    // --static-contacts true (the camera culling is exact, so nothing else differs).
+    i.exact_since = "6";
     // Runs of an earlier revision are evaluated in the fast model they were trained in unless the
     // flags say otherwise: before 3 at 1000 Hz, before 4 with the furniture's table contacts.
     i.args_of_revision = [](const std::string& revision, SceneArgs args) {

@@ -91,11 +91,10 @@ class RomanEnv final : public BatchEnv {
 
  private:
   void reset_env(int env, Pcg32& rng) override;
-  /// Bullet's worlds (bodies, contacts, solver caches) and Embree's scenes are not in the World.
-  std::string state_outside_world() const override {
-    return "ROMAN's physics and camera state (Bullet worlds, Embree scenes) live outside the "
-           "engine's tables and cannot be saved yet, so a ROMAN run cannot be resumed";
-  }
+  /// Bullet's worlds and Embree's scenes are not in the World, but reset_env builds the env's
+  /// Bullet world afresh and the camera keeps nothing across episodes, so a snapshot replays
+  /// each env's episode (BatchEnv::replays_episodes).
+  bool replays_episodes() const override { return true; }
   void add_systems();
   void evaluate(int env);
   void observe(int env);

@@ -144,6 +144,8 @@ struct PhysicsWorlds::Impl {
   }
 
   void build_env(EnvWorld& w);
+  // Removes every object from w's world (before its parts are destroyed).
+  void tear_down(EnvWorld& w) const;
   // A kinematic multibody's bodies at its present joint positions; `teleport`: also as their
   // previous pose, so Bullet sees no motion in the next step.
   void place_kinematic(EnvWorld& w, size_t m, bool teleport) const;
@@ -176,7 +178,9 @@ void grasp_near_callback(btBroadphasePair& pair, btCollisionDispatcher& d,
 }  // namespace
 
 void PhysicsWorlds::Impl::build_env(EnvWorld& w) {
-  w.config = std::make_unique<btDefaultCollisionConfiguration>();
+  // The collision configuration is mostly memory pools (manifolds, algorithms); a rebuilt world
+  // keeps its env's, which every object's removal has emptied.
+  if (!w.config) w.config = std::make_unique<btDefaultCollisionConfiguration>();
   w.dispatcher = std::make_unique<btCollisionDispatcher>(w.config.get());
   w.dispatcher->setNearCallback(grasp_near_callback);
   w.broadphase = std::make_unique<btDbvtBroadphase>();
@@ -374,18 +378,35 @@ PhysicsWorlds::PhysicsWorlds(const WorldSpec& spec, int num_envs)
   for (int e = 0; e < num_envs; ++e) restore_initial(e);
 }
 
+void PhysicsWorlds::Impl::tear_down(EnvWorld& w) const {
+  if (!w.world) return;
+  if (w.grasp) w.world->removeMultiBodyConstraint(w.grasp.get());
+  if (w.grasp_typed) w.world->removeConstraint(w.grasp_typed.get());
+  for (auto& r : w.kin_store) w.world->removeRigidBody(r.get());
+  for (auto& m : w.motor_store) w.world->removeMultiBodyConstraint(m.get());
+  for (auto& l : w.limits) w.world->removeMultiBodyConstraint(l.get());
+  for (auto& r : w.rigids) w.world->removeRigidBody(r.get());
+  for (auto& c : w.colliders) w.world->removeCollisionObject(c.get());
+  for (size_t m = 0; m < w.mbs.size(); ++m)
+    if (!spec.multibodies[m].kinematic) w.world->removeMultiBody(w.mbs[m].get());
+}
+
 PhysicsWorlds::~PhysicsWorlds() {
-  for (auto& w : impl_->envs) {
-    if (w->grasp) w->world->removeMultiBodyConstraint(w->grasp.get());
-    if (w->grasp_typed) w->world->removeConstraint(w->grasp_typed.get());
-    for (auto& r : w->kin_store) w->world->removeRigidBody(r.get());
-    for (auto& m : w->motor_store) w->world->removeMultiBodyConstraint(m.get());
-    for (auto& l : w->limits) w->world->removeMultiBodyConstraint(l.get());
-    for (auto& r : w->rigids) w->world->removeRigidBody(r.get());
-    for (auto& c : w->colliders) w->world->removeCollisionObject(c.get());
-    for (size_t m = 0; m < w->mbs.size(); ++m)
-      if (!impl_->spec.multibodies[m].kinematic) w->world->removeMultiBody(w->mbs[m].get());
-  }
+  for (auto& w : impl_->envs) impl_->tear_down(*w);
+}
+
+void PhysicsWorlds::rebuild(int env) {
+  Impl& s = *impl_;
+  auto& slot = s.envs[static_cast<size_t>(env)];
+  const uint64_t skipped = slot->skipped;
+  s.tear_down(*slot);
+  auto config = std::move(slot->config);
+  slot.reset();
+  slot = std::make_unique<EnvWorld>();
+  slot->config = std::move(config);
+  s.build_env(*slot);
+  slot->skipped = skipped;
+  restore_initial(env);
 }
 
 int PhysicsWorlds::num_envs() const {

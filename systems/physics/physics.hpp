@@ -151,6 +151,10 @@ class PhysicsWorlds {
   /// Back to the spec's start: joints at 0 (clamped into limits), bodies at their spec poses, all
   /// velocities, motor targets, forces and grasps cleared.
   void restore_initial(int env);
+  /// A fresh Bullet world for env `env`, as the constructor builds it, then restore_initial: no
+  /// contact cache, broadphase pair, solver warm start or sleep timer survives, so what follows
+  /// depends only on what is set from here on (a resume replays an episode from it).
+  void rebuild(int env);
   void set_joint_position(int env, int joint, float q);
   void set_body_pose(int env, int rigid_body, const float pos[3], const float quat[4]);
   /// After set_joint_position / set_body_pose: updates the multibodies' link transforms.

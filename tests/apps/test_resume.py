@@ -1,7 +1,8 @@
 """`ige train --resume`: a run killed with SIGKILL at a random update and resumed ends with the
 metrics.csv (times aside) and the weights of an unbroken run, for IGE (rating dictionary and its
 counters), RND (its networks, normalisers and discounted returns) and count (its table); bad
-resumes are refused with exit 2 and a message naming what to change.
+resumes are refused with exit 2 and a message naming what to change; and a ROMAN run (the fast
+arm, case 1, a resume file per update) killed and resumed ends as the unbroken one.
 
 Usage: test_resume.py path/to/ige
 """
@@ -45,12 +46,19 @@ def train_args(method, out, steps):
             "--quiet", "--out", out]
 
 
-def killed_and_resumed(method, tmp, rng):
+def roman_args(method, out, steps):
+    # The fast arm on case 1, episodes of 12 s (envs are reset mid-run), a resume file per update.
+    return ["train", "--scene", "roman", "--arm", "kinematic", "--case", "1", "--episode-s", "12",
+            "--method", method, "--envs", "8", "--rollout-steps", "4", "--env-steps", str(steps),
+            "--evals", "3", "--eval-envs", "2", "--checkpoint-every", "1", "--seed", "3",
+            "--quiet", "--out", out]
+
+
+def killed_and_resumed(method, tmp, rng, args=train_args, steps=600000, late=0.8):
     """Runs `method` unbroken and killed at a random update then resumed: (unbroken, resumed)."""
-    steps = 600000
     full = os.path.join(tmp, method + "-full")
     t0 = time.time()
-    p = ige(*train_args(method, full, steps))
+    p = ige(*args(method, full, steps))
     duration = time.time() - t0
     check(p.returncode == 0, "%s unbroken run: %s" % (method, p.stderr[-400:]))
     check(not os.path.exists(os.path.join(full, "checkpoint", "resume.bin")),
@@ -59,14 +67,14 @@ def killed_and_resumed(method, tmp, rng):
     resume = os.path.join(broken, "checkpoint", "resume.bin")
     for attempt in range(5):
         shutil.rmtree(broken, ignore_errors=True)
-        proc = subprocess.Popen([IGE, *train_args(method, broken, steps)],
+        proc = subprocess.Popen([IGE, *args(method, broken, steps)],
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         t0 = time.time()
         while (not os.path.exists(resume) and proc.poll() is None
                and time.time() - t0 < 120 * TIMEOUT_SCALE):
             time.sleep(0.005)
         # Somewhere after the first resume file: any later update, mid-rollout or mid-write.
-        time.sleep(rng.uniform(0.0, 0.8 * duration))
+        time.sleep(rng.uniform(0.0, late * duration))
         if proc.poll() is None:
             proc.send_signal(signal.SIGKILL)
             proc.wait()
@@ -152,14 +160,18 @@ def main():
               "torn resume file: " + p.stderr)
         check(open(os.path.join(out, "metrics.csv")).read() == before,
               "a refused resume left metrics.csv as it was")
-        # A scene whose state cannot be saved says so, and trains on without a resume file.
-        out = os.path.join(tmp, "roman")
-        p = ige("train", "--scene", "roman", "--arm", "kinematic", "--perception", "truth",
-                "--episode-s", "4", "--envs", "2", "--rollout-steps", "2", "--env-steps", "8",
-                "--evals", "1", "--eval-envs", "1", "--checkpoint-every", "1", "--out", out)
-        check(p.returncode == 0 and "cannot be saved" in p.stderr, "roman: " + p.stderr[-400:])
-        check(not os.path.exists(os.path.join(out, "checkpoint", "resume.bin")),
-              "roman wrote no resume file")
+        # ROMAN: Bullet's worlds are rebuilt at every reset and a resume replays each env's
+        # episode, so a run killed after a resume file ends as the unbroken one.
+        os.makedirs(os.path.join(tmp, "roman"))
+        full, broken = killed_and_resumed("ige", os.path.join(tmp, "roman"), rng, roman_args,
+                                          8 * 4 * 10, late=0.3)
+        a = metrics_without_times(os.path.join(full, "metrics.csv"))
+        b = metrics_without_times(os.path.join(broken, "metrics.csv"))
+        check(len(a) == 4, "roman: 3 evaluations in the unbroken run (%d rows)" % len(a))
+        check(a == b, "roman: resumed metrics.csv differs:\n%s\n%s" % (a, b))
+        wa = open(os.path.join(full, "checkpoint", "policy.json"), "rb").read()
+        wb = open(os.path.join(broken, "checkpoint", "policy.json"), "rb").read()
+        check(wa == wb, "roman: resumed weights differ from the unbroken run's")
     if failures:
         print("%d failure(s)" % len(failures))
         sys.exit(1)

@@ -329,9 +329,9 @@ def test_experiment_and_bench(tmp):
     p = ige(*rargs)
     assert "finished before, kept" not in p.stderr, p.stderr
     assert json.load(open(cfg_path))["scene_revision"] == revision
-    # A run of revision 3 is revision 4 with --static-contacts true: kept when that is asked
-    # for, trained again under the default (false); revision 2 differs in more than defaults.
-    for old, extra, kept in (("3", [], False), ("3", ["--static-contacts", "true"], True),
+    # Revision 5 differs from 6 in more than defaults (a reset kept Bullet's contact caches),
+    # so its runs and those before it are trained again whatever the flags.
+    for old, extra, kept in (("5", [], False), ("3", ["--static-contacts", "true"], False),
                              ("2", ["--static-contacts", "true", "--physics-hz", "1000"], False),
                              ("99", [], False)):  # a later revision's run: never kept
         p = ige(*(rargs + extra))  # a run of today's revision with these flags

@@ -132,8 +132,8 @@ TEST_CASE("a substep loop runs its members in order per substep, `every` thins a
                             auto a = std::as_const(w).column<A>(t);
                             auto cc = w.column<C>(t);
                             for (int i = b; i < e; ++i)
-                              cc[static_cast<size_t>(i)].v = cc[static_cast<size_t>(i)].v * 100 +
-                                                             a[static_cast<size_t>(i)].v;
+                              cc[static_cast<size_t>(i)].v =
+                                  cc[static_cast<size_t>(i)].v * 100 + a[static_cast<size_t>(i)].v;
                           },
                       .every = 4,
                       .offset = 1});
@@ -197,4 +197,24 @@ TEST_CASE("profiling counts time per system and per substep member") {
   CHECK(s.substep_members(1).empty());
   s.reset_profile();
   for (const auto& [name, sec] : s.profile()) CHECK(sec == 0.0);
+}
+
+TEST_CASE("run_envs runs every stage over the given envs only, on the calling thread") {
+  World w(4);
+  TableId t = w.create_table<A, B>("t", 1);
+  Schedule s;
+  s.add({.name = "a", .reads = {}, .writes = ids<A>(), .fn = [&](int b, int e) {
+           for (int i = b; i < e; ++i) w.column<A>(t)[static_cast<size_t>(i)].v += 1;
+         }});
+  s.add({.name = "b", .reads = ids<A>(), .writes = ids<B>(), .fn = [&](int b, int e) {
+           for (int i = b; i < e; ++i)
+             w.column<B>(t)[static_cast<size_t>(i)].v =
+                 10 * std::as_const(w).column<A>(t)[static_cast<size_t>(i)].v;
+         }});
+  s.run_envs(2, 3);
+  s.run_envs(2, 3);
+  for (int i = 0; i < 4; ++i) {
+    CHECK(w.column<A>(t)[static_cast<size_t>(i)].v == (i == 2 ? 2 : 0));
+    CHECK(w.column<B>(t)[static_cast<size_t>(i)].v == (i == 2 ? 20 : 0));  // b saw a's write
+  }
 }

@@ -76,3 +76,25 @@ TEST_CASE("the state hash sees every column and only the state") {
   w2.column<Vel>(t2)[7].dy = 3;
   CHECK(w1.state_hash() == w2.state_hash());
 }
+
+TEST_CASE("one env's rows: saved, restored and hashed alone, shared tables left out") {
+  World w(4);
+  TableId t = w.create_table<Pos, Vel>("bodies", 3);
+  TableId s = w.create_shared_table<Tag>("lab", 2);
+  for (size_t r = 0; r < 12; ++r) w.column<Pos>(t)[r].x = static_cast<float>(r);
+  std::string rows;
+  w.save_env(2, rows);
+  CHECK(rows.size() == 3 * (sizeof(Pos) + sizeof(Vel)));
+  const uint64_t h2 = w.env_hash(2), h1 = w.env_hash(1);
+  CHECK(h1 != h2);
+  for (size_t r = 0; r < 12; ++r) w.column<Pos>(t)[r].x = -1.0f;  // every env changed
+  w.column<Tag>(s)[0].v = 99;
+  CHECK(w.env_hash(2) != h2);
+  w.load_env(2, rows);
+  CHECK(w.env_hash(2) == h2);
+  CHECK(w.column<Pos>(t)[6].x == 6.0f);  // env 2's first row back
+  CHECK(w.column<Pos>(t)[8].x == 8.0f);
+  CHECK(w.column<Pos>(t)[5].x == -1.0f);  // env 1 as it was
+  CHECK(w.column<Pos>(t)[9].x == -1.0f);  // env 3 as it was
+  CHECK(w.column<Tag>(s)[0].v == 99);     // a shared table is no env's
+}

@@ -343,6 +343,54 @@ TEST_CASE("the same seed gives the same state hash with 1 and 2 threads") {
   CHECK(run(1) == run(2));
 }
 
+// A snapshot holds each env's rows as its episode began and the actions since; a load replays
+// them (reset_env builds the Bullet world afresh). Episodes of 6 s: every env is reset mid-run.
+TEST_CASE("a snapshot mid-episode resumes to the unbroken run, either arm model") {
+  for (roman::ArmMode arm : {roman::ArmMode::kKinematic, roman::ArmMode::kDynamic}) {
+    CAPTURE(roman::arm_mode_name(arm));
+    roman::Config cfg;
+    cfg.arm = arm;
+    cfg.case_id = 7;
+    cfg.episode_s = 6;
+    cfg.noise_cm = 1.0;
+    const int before = 4, after = arm == roman::ArmMode::kKinematic ? 8 : 4;
+    Pcg32 pick = Pcg32::from(5, 0);
+    std::vector<std::vector<int32_t>> acts;
+    for (int d = 0; d < before + after; ++d) {
+      std::vector<int32_t> a(4);
+      for (auto& x : a) x = static_cast<int32_t>(pick.next_u32() % roman::kNumSkills);
+      acts.push_back(a);
+    }
+    Executor two(2);
+    RomanEnv whole(cfg, 4, two);
+    whole.reset(17);
+    ByteWriter at;
+    std::vector<uint64_t> hashes;
+    for (int d = 0; d < before + after; ++d) {
+      if (d == before) whole.save_state(at);
+      whole.step(acts[static_cast<size_t>(d)]);
+      if (d >= before) hashes.push_back(whole.state_hash());
+    }
+    Executor one(1);  // another thread count: the same state
+    RomanEnv resumed(cfg, 4, one);
+    resumed.reset(99);  // whatever it held is replaced
+    ByteReader in(at.data(), "snapshot");
+    resumed.load_state(in);
+    for (int d = before; d < before + after; ++d) {
+      resumed.step(acts[static_cast<size_t>(d)]);
+      CHECK(resumed.state_hash() == hashes[static_cast<size_t>(d - before)]);
+    }
+    // Another task's lab replays the same actions elsewhere: refused, naming the replay.
+    roman::Config other = cfg;
+    other.case_id = 3;
+    RomanEnv wrong(other, 4, one);
+    wrong.reset(17);
+    ByteReader again(at.data(), "snapshot");
+    CHECK_THROWS_WITH_AS(wrong.load_state(again), doctest::Contains("did not end in the saved"),
+                         UsageError);
+  }
+}
+
 TEST_CASE("geometry lists every shape with the object names vision and render need") {
   Executor exec(1);
   roman::Config cfg;
