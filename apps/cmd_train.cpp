@@ -23,9 +23,12 @@ void report(const run::RunSpec& spec, const nlohmann::json& s) {
                  static_cast<long long>(s["llm_misses"].get<int64_t>()));
   std::printf("%s\n", s.dump().c_str());
   if (s.value("interrupted", false) && s["resume"].is_string())
-    std::fprintf(stderr, "train: stopped at %lld env steps; resume with: %s train --resume %s\n",
-                 static_cast<long long>(s.value("env_steps", int64_t{0})), program_name().c_str(),
-                 spec.out.c_str());
+    std::fprintf(stderr, "train: stopped at %lld env steps; resume with: %s%s train --resume %s\n",
+                 static_cast<long long>(s.value("env_steps", int64_t{0})),
+                 Comm::world().size() > 1
+                     ? ("mpirun -np " + std::to_string(Comm::world().size()) + " ").c_str()
+                     : "",
+                 program_name().c_str(), spec.out.c_str());
   else if (s.value("interrupted", false))
     std::fprintf(stderr, "train: stopped at %lld env steps; this run cannot be resumed (%s)\n",
                  static_cast<long long>(s.value("env_steps", int64_t{0})),
@@ -55,14 +58,11 @@ CommandRegistrar reg("train", [](CLI::App& app) {
                   "the finished run's metrics.csv and weights equal an unbroken run's. With "
                   "--env-steps N: a new budget; a finished run is extended from its final state "
                   "(the LR annealing and w_i follow the new budget from there on, so both step "
-                  "back up; the updates before stay as trained)");
+                  "back up; the updates before stay as trained). A run split over R MPI ranks "
+                  "keeps one state file per rank and resumes under mpirun -np R");
   cmd->callback([f, resume, force, cmd] {
     run::RunSpec spec;
     if (!resume->empty()) {
-      if (Comm::world().size() > 1)
-        throw UsageError(
-            "--resume: a run split over MPI ranks writes no resume file; run "
-            "--resume without mpirun, for a run trained without it");
       // The run's own config.json decides; only what changes no result may be given beside it.
       for (const CLI::Option* opt : cmd->get_options())
         if (opt->count() > 0 && opt->get_name() != "--resume" && opt->get_name() != "--threads" &&
@@ -83,7 +83,7 @@ CommandRegistrar reg("train", [](CLI::App& app) {
           f->out.empty() ? run::unique_run_folder(run::default_out(spec, f->method)) : f->out;
       if (Comm::world().root()) run::claim_run_folder(spec.out, *force);
     }
-    spec.comm = &Comm::world();  // under mpirun: split over its ranks (refused with --resume)
+    spec.comm = &Comm::world();  // under mpirun: split over its ranks
     run::TerminalProgress progress(!f->quiet && Comm::world().root(), "");
     run::RunCallbacks cb = progress.callbacks();
     // Ctrl-C / SIGTERM: the run stops at its next update boundary, resumable. Under mpirun the

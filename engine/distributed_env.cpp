@@ -198,4 +198,35 @@ uint64_t DistributedVecEnv::state_hash() const {
   return h.digest();
 }
 
+void DistributedVecEnv::save_state(ByteWriter& w) const {
+  w.put<uint64_t>(static_cast<uint64_t>(comm_.size()));
+  w.put<uint64_t>(static_cast<uint64_t>(comm_.rank()));
+  local_->save_state(w);
+  w.put_vec(obs_);
+  w.put_vec(final_obs_);
+  w.put_vec(reward_);
+  w.put_vec(term_);
+  w.put_vec(trunc_);
+  w.put_vec(success_);
+  w.put_vec(ret_);
+  w.put_vec(local_success_);
+}
+
+void DistributedVecEnv::load_state(ByteReader& r) {
+  const auto ranks = r.get<uint64_t>();
+  if (ranks != static_cast<uint64_t>(comm_.size()))
+    r.fail("it holds a run split over " + std::to_string(ranks) + " ranks, not " +
+           std::to_string(comm_.size()));
+  if (r.get<uint64_t>() != static_cast<uint64_t>(comm_.rank())) r.fail("it is another rank's");
+  local_->load_state(r);
+  r.get_into(std::span<float>(obs_), "observations");
+  r.get_into(std::span<float>(final_obs_), "final observations");
+  r.get_into(std::span<float>(reward_), "rewards");
+  r.get_into(std::span<uint8_t>(term_), "terminated flags");
+  r.get_into(std::span<uint8_t>(trunc_), "truncated flags");
+  r.get_into(std::span<uint8_t>(success_), "success flags");
+  r.get_into(std::span<double>(ret_), "returns");
+  r.get_into(std::span<uint8_t>(local_success_), "local success flags");
+}
+
 }  // namespace ige

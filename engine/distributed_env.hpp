@@ -51,10 +51,11 @@ class DistributedVecEnv final : public VecEnv {
   /// A hash of every rank's local hash, in rank order (not the one-process hash).
   uint64_t state_hash() const override;
   double bytes_per_env() const override { return local_->bytes_per_env(); }
-  std::string snapshot_unsupported() const override {
-    return "resume files are not written for a run split over " + std::to_string(comm_.size()) +
-           " MPI ranks";
-  }
+  /// This rank's part: its local env's state and its copy of the gathered outputs. Each rank
+  /// saves and loads its own (the run keeps one file per rank); a load checks the rank and size.
+  std::string snapshot_unsupported() const override { return local_->snapshot_unsupported(); }
+  void save_state(ByteWriter& w) const override;
+  void load_state(ByteReader& r) override;
 
  private:
   void gather();

@@ -11,7 +11,17 @@
 namespace ige::run {
 namespace fs = std::filesystem;
 
-RunRecord::RunRecord(const std::string& dir, bool writer) : dir_(dir), writer_(writer) {}
+namespace {
+// A split run's resume.bin / final.bin: this line, then JSON {"ranks": R, "slot": s}.
+constexpr const char* kRanksMagic = "ige split-run state\n";
+
+std::string rank_file(const char* kind, int rank, int slot) {
+  return std::string(kind) + ".rank" + std::to_string(rank) + "." + std::to_string(slot) + ".bin";
+}
+}  // namespace
+
+RunRecord::RunRecord(const std::string& dir, bool writer, Comm* comm)
+    : dir_(dir), writer_(writer), comm_(comm && comm->size() > 1 ? comm : nullptr) {}
 
 void RunRecord::open() {
   if (!writer_) return;
@@ -72,29 +82,91 @@ void RunRecord::save_checkpoint(const train::ActorCritic& ac, const train::Check
   write_policy_npz((dir_ / "checkpoint" / "policy.npz").string(), ac);
 }
 
-bool RunRecord::read_resume(std::string& bytes, bool final) const {
-  return read_whole_file(final ? final_file() : resume_file(), bytes);
+bool RunRecord::read_resume(std::string& bytes, bool final) {
+  const fs::path pointer = final ? final_file() : resume_file();
+  if (!read_whole_file(pointer, bytes)) return false;
+  const std::string magic = kRanksMagic;
+  const bool split_file = bytes.compare(0, magic.size(), magic) == 0;
+  const int ranks = comm_ ? comm_->size() : 1;
+  int had = 1, slot = 0;
+  if (split_file) {
+    const auto j = nlohmann::json::parse(bytes.substr(magic.size()), nullptr, false);
+    if (!j.is_object() || !j.contains("ranks") || !j.contains("slot"))
+      throw UsageError("--resume: '" + pointer.string() + "' is damaged");
+    had = j["ranks"].get<int>();
+    slot = j["slot"].get<int>();
+  }
+  if (had != ranks)
+    throw UsageError(
+        "--resume: the run in '" + dir_.string() + "' was " +
+        (had > 1 ? "split over " + std::to_string(had) + " MPI ranks" : "one process") +
+        "; resume it with `" + (had > 1 ? "mpirun -np " + std::to_string(had) + " " : "") +
+        "ige train --resume " + dir_.string() + "`");
+  if (!comm_) return true;
+  const fs::path mine =
+      dir_ / "checkpoint" / rank_file(final ? "final" : "resume", comm_->rank(), slot);
+  if (!read_whole_file(mine, bytes))
+    throw UsageError("--resume: '" + mine.string() + "' is missing (its rank's state)");
+  return true;
+}
+
+void RunRecord::save_ranks(const char* kind, const std::string& bytes) {
+  // The slot the pointer does not name: the named set stays whole until this one is.
+  const fs::path pointer = dir_ / "checkpoint" / (std::string(kind) + ".bin");
+  int slot = 0;
+  std::string text;
+  const std::string magic = kRanksMagic;
+  if (read_whole_file(pointer, text) && text.compare(0, magic.size(), magic) == 0) {
+    const auto j = nlohmann::json::parse(text.substr(magic.size()), nullptr, false);
+    if (j.is_object() && j.value("slot", 1) == 0) slot = 1;
+  }
+  std::error_code ec;
+  fs::create_directories(dir_ / "checkpoint", ec);
+  write_file_durably(dir_ / "checkpoint" / rank_file(kind, comm_->rank(), slot), bytes);
+  comm_->allgather_strings({""});  // every rank's file is on disk
+  if (writer_) {
+    const nlohmann::json j{{"ranks", comm_->size()}, {"slot", slot}};
+    write_file_durably(pointer, magic + j.dump() + "\n");
+  }
+}
+
+void RunRecord::remove_kind(const char* kind) const {
+  std::error_code ec;
+  fs::remove(dir_ / "checkpoint" / (std::string(kind) + ".bin"), ec);
+  const std::string prefix = std::string(kind) + ".rank";
+  for (const auto& e : fs::directory_iterator(dir_ / "checkpoint", ec))
+    if (e.path().filename().string().rfind(prefix, 0) == 0) fs::remove(e.path(), ec);
 }
 
 void RunRecord::save_final(const std::string& bytes) {
+  if (comm_) {
+    save_ranks("final", bytes);
+    comm_->allgather_strings({""});  // final.bin names them before the resume files go
+    if (writer_) remove_kind("resume");
+    return;
+  }
   if (!writer_) return;
   write_file_durably(final_file(), bytes);
   remove_resume();
 }
 
 void RunRecord::save_resume(const std::string& bytes) {
+  if (writer_) {
+    metrics_.sync();
+    updates_.sync();
+  }
+  if (comm_) {
+    save_ranks("resume", bytes);
+    return;
+  }
   if (!writer_) return;
-  metrics_.sync();
-  updates_.sync();
   std::error_code ec;
   fs::create_directories(resume_file().parent_path(), ec);
   write_file_durably(resume_file(), bytes);
 }
 
 void RunRecord::remove_resume() {
-  if (!writer_) return;
-  std::error_code ec;
-  fs::remove(resume_file(), ec);
+  if (writer_) remove_kind("resume");
 }
 
 void RunRecord::write_summary(const nlohmann::json& summary) {

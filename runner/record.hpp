@@ -9,12 +9,17 @@
 ///   DIR/checkpoint/resume.bin  the whole training state at an update boundary
 ///   DIR/checkpoint/final.bin   a finished run's last state (to extend it)
 ///   DIR/summary.json           how it ended
-/// Only the writing rank records: a RunRecord made with `writer` false writes nothing.
+/// Only the writing rank records: a RunRecord made with `writer` false writes nothing, except,
+/// for a run split over MPI ranks, its own rank's state: each rank r writes
+/// checkpoint/resume.rank<r>.<slot>.bin (and final.rank<r>.<slot>.bin), two slots taken in turn,
+/// and once every rank has written, rank 0 points resume.bin (final.bin) at that slot. A kill
+/// while the ranks write leaves the last complete set named.
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
+#include "engine/comm.hpp"
 #include "engine/durable_file.hpp"
 #include "trainers/checkpoint.hpp"
 #include "trainers/ppo.hpp"
@@ -23,7 +28,8 @@ namespace ige::run {
 
 class RunRecord {
  public:
-  RunRecord(const std::string& dir, bool writer);
+  /// `comm`: the run's ranks when it is split over several (each then keeps its own state).
+  RunRecord(const std::string& dir, bool writer, Comm* comm = nullptr);
 
   const std::filesystem::path& dir() const { return dir_; }
   std::filesystem::path resume_file() const { return dir_ / "checkpoint" / "resume.bin"; }
@@ -44,8 +50,10 @@ class RunRecord {
   void add_update(const train::UpdateStats& s);
   /// policy.json and policy.npz.
   void save_checkpoint(const train::ActorCritic& ac, const train::CheckpointInfo& info);
-  /// The resume file's bytes (`final`: the finished run's final.bin); false when there is none.
-  bool read_resume(std::string& bytes, bool final = false) const;
+  /// The resume file's bytes (`final`: the finished run's final.bin), this rank's for a split
+  /// run; false when there is none. UsageError when the file is of a run split over another
+  /// number of ranks (naming the mpirun command that resumes it).
+  bool read_resume(std::string& bytes, bool final = false);
   /// Syncs the CSVs (their rows up to here are then durable, as the state is), then writes the
   /// resume file.
   void save_resume(const std::string& bytes);
@@ -55,8 +63,13 @@ class RunRecord {
   void write_summary(const nlohmann::json& summary);
 
  private:
+  // A split run's state files: this rank's in `slot`, then (after every rank's) the pointer.
+  void save_ranks(const char* kind, const std::string& bytes);
+  void remove_kind(const char* kind) const;
+
   std::filesystem::path dir_;
   bool writer_;
+  Comm* comm_ = nullptr;  // several ranks
   AppendFile metrics_, updates_;
 };
 

@@ -184,8 +184,9 @@ AssembledRun assemble(const RunSpec& s, bool with_eval) {
   return a;
 }
 
-std::string resume_command(const std::string& dir) {
-  return "ige train --resume " + dir;
+std::string resume_command(const std::string& dir, int ranks) {
+  return (ranks > 1 ? "mpirun -np " + std::to_string(ranks) + " " : std::string()) +
+         "ige train --resume " + dir;
 }
 
 nlohmann::json run_training(const RunSpec& s, const RunCallbacks& cb) {
@@ -194,17 +195,13 @@ nlohmann::json run_training(const RunSpec& s, const RunCallbacks& cb) {
   Comm& comm = s.comm ? *s.comm : Comm::self();
   const bool split = comm.size() > 1;
   const bool writer = comm.root();  // rank 0 writes every output; the others none
-  if (split && s.resume)
-    throw UsageError(
-        "--resume: a run split over MPI ranks writes no resume file; resume it "
-        "without mpirun only if it was trained without");
   auto say = [&](const std::string& m) {
     if (cb.on_message && writer) cb.on_message(m);
   };
   // Everything that can reject the input happens before the first file is written.
   AssembledRun a = assemble(s);
   const TaskInfo& task = a.env->task();
-  RunRecord rec(s.out, writer);
+  RunRecord rec(s.out, writer, &comm);  // a split run: every rank keeps its own state
   std::string resume_bytes;
   if (s.resume && s.extend && !rec.read_resume(resume_bytes, true))
     throw UsageError("--resume: '" + rec.final_file().string() +
@@ -281,10 +278,10 @@ nlohmann::json run_training(const RunSpec& s, const RunCallbacks& cb) {
       train::PpoTrainer::Hooks hooks;
       hooks.on_boundary = [&](int64_t u) {
         if (cb.stop_requested && cb.stop_requested()) {
-          if (no_snapshot.empty() && writer) save_resume();
+          if (no_snapshot.empty()) save_resume();
           throw Stopped{};
         }
-        if (c.checkpoint_every > 0 && no_snapshot.empty() && writer && u % c.checkpoint_every == 0)
+        if (c.checkpoint_every > 0 && no_snapshot.empty() && u % c.checkpoint_every == 0)
           save_resume();
       };
       hooks.on_update = [&](int64_t d, int64_t t) {
@@ -312,7 +309,7 @@ nlohmann::json run_training(const RunSpec& s, const RunCallbacks& cb) {
         summary = summarize_ppo(s, a, rec.dir(), false);
         summary["interrupted"] = true;
         if (no_snapshot.empty()) {
-          summary["resume"] = resume_command(s.out);
+          summary["resume"] = resume_command(s.out, comm.size());
         } else {
           summary["resume"] = nullptr;
           summary["resume_unsupported"] = no_snapshot;
@@ -324,7 +321,7 @@ nlohmann::json run_training(const RunSpec& s, const RunCallbacks& cb) {
       }
       info.env_steps = trainer.env_steps();
       rec.save_checkpoint(trainer.model(), info);
-      if (no_snapshot.empty() && writer) {  // finished: its last state kept to extend it
+      if (no_snapshot.empty()) {  // finished: its last state kept to extend it
         ByteWriter w;
         trainer.save_state(w);
         rec.save_final(w.data());

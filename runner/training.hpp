@@ -60,7 +60,8 @@ nlohmann::json run_training(const RunSpec& spec, const RunCallbacks& callbacks =
 /// what is missing, finished (without a larger --env-steps) or too small.
 RunSpec resume_spec(const std::string& dir, int threads, int64_t env_steps = 0);
 
-/// The command that resumes the run in `dir`: "ige train --resume DIR".
-std::string resume_command(const std::string& dir);
+/// The command that resumes the run in `dir`: "ige train --resume DIR", after "mpirun -np R"
+/// for a run split over R > 1 ranks.
+std::string resume_command(const std::string& dir, int ranks = 1);
 
 }  // namespace ige::run

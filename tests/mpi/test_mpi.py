@@ -1,15 +1,18 @@
 """`mpirun -np 2 ige ...` against one process: a split training run ends with one process's
 metrics.csv (times aside) and weights (DeepSea with IGE and RND, IGE in bsuite's variant, and a
-short ROMAN run); the two ranks ask the rater once per state (the dictionary's query count);
+short ROMAN run), also when killed after its resume files (one per rank) and resumed on 2
+ranks; the two ranks ask the rater once per state (the dictionary's query count);
 `ige robustness` and `ige experiment` spread over the ranks write the same CSVs; bad splits are refused with exit 2.
 
 Usage: test_mpi.py path/to/ige path/to/mpiexec   (registered only for builds with MPI)
 """
 import json
 import os
+import signal
 import subprocess
 import sys
 import tempfile
+import time
 
 IGE, MPIEXEC = sys.argv[1], sys.argv[2]
 failures = []
@@ -86,6 +89,42 @@ with tempfile.TemporaryDirectory() as tmp:
              "--evals", "2", "--seed", "2"]
     same_training("roman", roman, tmp)
 
+    # A split run killed after its first resume files (one per rank), resumed on 2 ranks, ends
+    # with one process's files; without mpirun the resume is refused, naming the command.
+    killed = os.path.join(tmp, "killed")
+    args = ["train", *deepsea, "--method", "ige", "--checkpoint-every", "1", "--threads", "1",
+            "--quiet", "--out", killed]
+    proc = subprocess.Popen([MPIEXEC, "-np", "2", "--oversubscribe", IGE, *args], env=MPI_ENV,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    pointer = os.path.join(killed, "checkpoint", "resume.bin")
+    t0 = time.time()
+    while not os.path.exists(pointer) and proc.poll() is None and time.time() - t0 < 300:
+        time.sleep(0.005)
+    time.sleep(0.3)
+    was_running = proc.poll() is None
+    os.killpg(proc.pid, signal.SIGKILL)  # mpirun and both ranks
+    proc.wait()
+    check(was_running, "the split run was still running when killed")
+    names = sorted(os.listdir(os.path.join(killed, "checkpoint")))
+    check(any(n.startswith("resume.rank0.") for n in names) and
+          any(n.startswith("resume.rank1.") for n in names), f"one resume file per rank: {names}")
+    p = run("train", "--resume", killed)
+    check(p.returncode == 2 and "mpirun -np 2" in p.stderr,
+          f"a split run resumed in one process: {p.returncode} {p.stderr[-400:]}")
+    p = run("train", "--resume", killed, "--quiet", ranks=2)
+    check(p.returncode == 0, f"split resume: {p.stderr[-600:]}")
+    if p.returncode == 0:
+        ma = metrics_without_times(os.path.join(tmp, "ige-1", "metrics.csv"))
+        mb = metrics_without_times(os.path.join(killed, "metrics.csv"))
+        check(ma == mb, f"killed and resumed on 2 ranks: metrics.csv differs:\n{ma}\n{mb}")
+        check(read(os.path.join(tmp, "ige-1", "checkpoint", "policy.json")) ==
+              read(os.path.join(killed, "checkpoint", "policy.json")),
+              "killed and resumed on 2 ranks: the weights differ")
+        names = os.listdir(os.path.join(killed, "checkpoint"))
+        check(not any(n.startswith("resume") for n in names) and "final.bin" in names,
+              f"a finished split run keeps final files, no resume files: {names}")
+
     # The robustness grid: cells dealt out over the ranks, one process's CSV.
     grid = ["robustness", "--runs", "oracle", "random", os.path.join(tmp, "roman-1"), "--arm",
             "kinematic", "--cases", "1-2", "--noise-cm", "0,1", "--episodes", "3", "--envs", "3",
@@ -120,8 +159,8 @@ with tempfile.TemporaryDirectory() as tmp:
     check(p.returncode == 2 and "--eval-envs: 1 envs cannot be split over 2 MPI ranks" in p.stderr
           and not os.path.exists(bad), f"--eval-envs 1 on 2 ranks: {p.returncode} {p.stderr[-500:]}")
     p = run("train", "--resume", os.path.join(tmp, "rnd-1"), ranks=2)
-    check(p.returncode == 2 and "split over MPI ranks" in p.stderr,
-          f"--resume on 2 ranks: {p.returncode} {p.stderr[-500:]}")
+    check(p.returncode == 2 and "has finished" in p.stderr,
+          f"--resume of a finished run on 2 ranks: {p.returncode} {p.stderr[-500:]}")
 
 print("test_mpi:", "FAILED" if failures else "ok", len(failures))
 sys.exit(1 if failures else 0)
