@@ -3,7 +3,8 @@ and leaves it byte-identical, --force overwrites, two default runs get two folde
 into a run stops it within 10 s with exit 130, the resume command on stderr and summary.json
 "completed": false, rerunning the same command is refused naming --resume, and `--resume` then
 gives an unbroken run's metrics.csv (times aside) and policy.json; SIGTERM exits 143; an
-interrupted `ige experiment` exits 130 and goes on when run again.
+interrupted `ige experiment` exits 130 and goes on when run again; a second SIGINT quits at
+once; an interrupted `ige robustness` exits 130 and its rerun gives the unbroken grid's CSV.
 
 Usage: test_interrupt.py path/to/ige
 """
@@ -135,6 +136,44 @@ check(r.returncode == 0 and s["completed"] and s["env_steps"] >= 60000 and
       rows_after[:len(rows_before)] == rows_before and len(rows_after) > len(rows_before) and
       cfg["train"]["env_steps"] == 60000 and cfg["budgets_before"] == [20000],
       f"extended: {r.returncode} {r.stderr[-200:]} {s.get('env_steps')} {cfg.get('budgets_before')}")
+
+# 7. A second Ctrl-C exits at once, mid-update (a ROMAN update of the full arm model takes
+# seconds), leaving no summary written by an orderly stop.
+twice = os.path.join(tmp, "twice")
+p = subprocess.Popen([IGE, "train", "--scene", "roman", "--arm", "dynamic", "--case", "1",
+                      "--envs", "4", "--rollout-steps", "64", "--env-steps", "100000", "--threads",
+                      "1", "--quiet", "--out", twice],
+                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+time.sleep(2.5)
+p.send_signal(signal.SIGINT)
+time.sleep(0.3)
+t0 = time.time()
+p.send_signal(signal.SIGINT)
+try:
+    _, err = p.communicate(timeout=30 * SCALE)
+except subprocess.TimeoutExpired:
+    p.kill()
+    _, err = p.communicate()
+took = time.time() - t0
+check(p.returncode == 130 and took < 2 * SCALE and "again to quit at once" in err,
+      f"second SIGINT: exit {p.returncode} after {took:.1f} s: {err[-300:]}")
+check(not os.path.exists(os.path.join(twice, "summary.json")),
+      "a second SIGINT quits before any orderly stop writes summary.json")
+
+# 8. ige robustness: SIGINT keeps the finished cells (exit 130, says how to go on); the same
+# command again computes only the rest and gives the unbroken grid's CSV.
+grid = ["robustness", "--runs", "oracle", "random", "--arm", "kinematic", "--cases", "1-3",
+        "--noise-cm", "0,1,2", "--episodes", "4", "--threads", "1", "--quiet"]
+whole_grid, cut_grid = os.path.join(tmp, "grid-whole"), os.path.join(tmp, "grid-cut")
+r = ige(*grid, "--out", whole_grid)
+check(r.returncode == 0, f"robustness: {r.stderr[-300:]}")
+rc, err, took = interrupt([*grid, "--out", cut_grid], signal.SIGINT, 3.0)
+check(rc == 130 and "run the same command again" in err, f"robustness SIGINT: {rc} {err[-300:]}")
+r = ige(*grid, "--out", cut_grid)
+check(r.returncode == 0 and
+      open(os.path.join(whole_grid, "robustness.csv")).read() ==
+      open(os.path.join(cut_grid, "robustness.csv")).read(),
+      f"robustness rerun after SIGINT: {r.returncode} {r.stderr[-300:]}")
 
 shutil.rmtree(tmp, ignore_errors=True)
 if failures:
