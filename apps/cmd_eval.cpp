@@ -67,6 +67,7 @@ void run_eval(const EvalOptions& o) {
   spec.episodes = o.episodes;
   spec.seed = o.seed;
   run::TerminalProgress bar(!o.quiet, "eval ");
+  bar.plain_every(10);  // in a log: a line every 10 s and one at the end
   spec.progress = [&bar](int done, int total) { bar.update(done, total, "episodes"); };
   EvalStats s = run_episodes(*env, spec);
   bar.close();

@@ -23,9 +23,22 @@ TerminalProgress::TerminalProgress(bool on, std::string label)
     : on_(on), tty_(::isatty(2) != 0), label_(std::move(label)) {}
 
 void TerminalProgress::update(int64_t done, int64_t total, const char* unit) {
-  if (!on_ || !tty_) return;
+  if (!on_) return;
   const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
   if (first_done_ < 0) first_done_ = done > 0 ? done - 1 : 0;
+  if (!tty_) {
+    // A log: a plain line every plain_every_s seconds, and at the end once one was printed.
+    if (plain_every_s_ <= 0) return;
+    const bool due = t - plain_last_ >= plain_every_s_ || (done >= total && plain_last_ > 0);
+    if (!due) return;
+    plain_last_ = t;
+    const double rate = t > 0 ? static_cast<double>(done - first_done_) / t : 0;
+    const double eta = rate > 0 ? static_cast<double>(total - done) / rate : -1;
+    std::fprintf(stderr, "%s%lld/%lld %s, %s elapsed, ETA %s\n", label_.c_str(),
+                 static_cast<long long>(done), static_cast<long long>(total), unit,
+                 duration_text(t).c_str(), duration_text(eta).c_str());
+    return;
+  }
   if (t - last_draw_ < 0.2 && done < total) return;
   last_draw_ = t;
   const int width = 30;
