@@ -229,7 +229,9 @@ void BatchEnv::load_state(ByteReader& r) {
       if (log[i].size() > static_cast<size_t>(task_.max_episode_steps))
         r.fail("an episode's actions run past the time limit");
     }
-    // Each env's episode replayed on its own (envs are independent), side by side.
+    // Each env's episode replayed on its own (envs are independent), side by side; the schedule
+    // is built first (run_envs would build it lazily, from every thread at once).
+    schedule_.build();
     actions_ = replay_actions_;
     std::vector<uint8_t> diverged(n, 0);
     exec_.parallel_for(

@@ -81,7 +81,8 @@ class Schedule {
   void run(Executor& exec, int num_envs);
   /// Runs every system once over envs [env_begin, env_end) on the calling thread, stage by stage:
   /// what run() would do to those envs (every system must be env-local). Calls for disjoint env
-  /// ranges may run side by side (a resume replays each env's episode this way).
+  /// ranges may run side by side once build() has run (a resume replays each env's episode this
+  /// way).
   void run_envs(int env_begin, int env_end);
 
   /// stages()[k] lists the indices of the systems in stage k.

@@ -353,7 +353,7 @@ TEST_CASE("a snapshot mid-episode resumes to the unbroken run, either arm model"
     cfg.case_id = 7;
     cfg.episode_s = 6;
     cfg.noise_cm = 1.0;
-    const int before = 4, after = arm == roman::ArmMode::kKinematic ? 8 : 4;
+    const int before = 4, after = arm == roman::ArmMode::kKinematic ? 8 : 4;  // decisions
     Pcg32 pick = Pcg32::from(5, 0);
     std::vector<std::vector<int32_t>> acts;
     for (int d = 0; d < before + after; ++d) {
@@ -361,8 +361,11 @@ TEST_CASE("a snapshot mid-episode resumes to the unbroken run, either arm model"
       for (auto& x : a) x = static_cast<int32_t>(pick.next_u32() % roman::kNumSkills);
       acts.push_back(a);
     }
-    Executor two(2);
-    RomanEnv whole(cfg, 4, two);
+    // Another thread count on each side: the kinematic run replays on 1 thread, the dynamic one
+    // on 2 (the envs' replays side by side).
+    const bool kin = arm == roman::ArmMode::kKinematic;
+    Executor first(kin ? 2 : 1), second(kin ? 1 : 2);
+    RomanEnv whole(cfg, 4, first);
     whole.reset(17);
     ByteWriter at;
     std::vector<uint64_t> hashes;
@@ -371,8 +374,7 @@ TEST_CASE("a snapshot mid-episode resumes to the unbroken run, either arm model"
       whole.step(acts[static_cast<size_t>(d)]);
       if (d >= before) hashes.push_back(whole.state_hash());
     }
-    Executor one(1);  // another thread count: the same state
-    RomanEnv resumed(cfg, 4, one);
+    RomanEnv resumed(cfg, 4, second);
     resumed.reset(99);  // whatever it held is replaced
     ByteReader in(at.data(), "snapshot");
     resumed.load_state(in);
@@ -383,7 +385,7 @@ TEST_CASE("a snapshot mid-episode resumes to the unbroken run, either arm model"
     // Another task's lab replays the same actions elsewhere: refused, naming the replay.
     roman::Config other = cfg;
     other.case_id = 3;
-    RomanEnv wrong(other, 4, one);
+    RomanEnv wrong(other, 4, second);
     wrong.reset(17);
     ByteReader again(at.data(), "snapshot");
     CHECK_THROWS_WITH_AS(wrong.load_state(again), doctest::Contains("did not end in the saved"),
