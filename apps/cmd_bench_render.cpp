@@ -49,6 +49,18 @@ void run(const Options& o) {
                    {"png_filter", o.png.filter},
                    {"baseline_png_ms", r.baseline_png_ms},
                    {"png_speedup", r.png_speedup},
+                   {"render_frames_per_s", r.render_frames_per_s},
+                   {"plain_draw_ms", r.plain_draw_ms},
+                   {"plain_frames_per_s", r.plain_frames_per_s},
+                   {"msaa_samples", r.samples},
+                   {"hud_ms", r.hud_ms},
+                   {"mp4_encoder", r.mp4_encoder},
+                   {"mp4_ms", r.mp4_ms},
+                   {"mp4_frames_per_s", r.mp4_frames_per_s},
+                   {"mp4_bytes_per_frame", r.mp4_bytes},
+                   {"gif_ms", r.gif_ms},
+                   {"gif_frames_per_s", r.gif_frames_per_s},
+                   {"gif_bytes_per_frame", r.gif_bytes},
                    {"gl", r.gl},
                    {"hardware_threads", std::thread::hardware_concurrency()}};
   if (o.json)
@@ -56,10 +68,15 @@ void run(const Options& o) {
   else
     std::printf(
         "%s %dx%d: %.1f frames/s (draw %.1f%%, png %.1f%%, shapes %.1f%%; %.2f + %.2f ms), png "
-        "%.0f B, libpng defaults %.2f ms (x%.2f)\n",
+        "%.0f B, libpng defaults %.2f ms (x%.2f)\n"
+        "  rendering %.1f frames/s with shadows and %dx MSAA (%.1f without: %.2f ms a draw); HUD "
+        "%.2f ms\n  encoding: mp4 (%s) %.1f frames/s, %.0f B a frame; gif %.1f frames/s, %.0f B "
+        "a frame\n",
         env->task().scene.c_str(), r.width, r.height, r.frames_per_s, 100 * r.draw_share,
         100 * r.png_share, 100 * r.geometry_share, r.draw_ms, r.png_ms, r.png_bytes,
-        r.baseline_png_ms, r.png_speedup);
+        r.baseline_png_ms, r.png_speedup, r.render_frames_per_s, r.samples, r.plain_frames_per_s,
+        r.plain_draw_ms, r.hud_ms, r.mp4_encoder.c_str(), r.mp4_frames_per_s, r.mp4_bytes,
+        r.gif_frames_per_s, r.gif_bytes);
 }
 
 BenchRegistrar reg("render", [](CLI::App& bench) {
@@ -67,7 +84,9 @@ BenchRegistrar reg("render", [](CLI::App& bench) {
   auto* cmd = bench.add_subcommand(
       "render",
       "Offscreen frames/s (OSMesa draw + PNG file) of one env instance, the share of time in "
-      "drawing and in PNG encoding, against PNG at libpng's defaults in the same run.");
+      "drawing and in PNG encoding, against PNG at libpng's defaults in the same run; beside "
+      "them the draw without shadows and anti-aliasing, the HUD, and video encoding frames/s "
+      "(MP4 H.264 and GIF, as ige render --video streams them).");
   o->scene.add_to(cmd);
   cmd->add_option("--width", o->width, "Frame width, 1 to 8192")->capture_default_str();
   cmd->add_option("--height", o->height, "Frame height, 1 to 8192")->capture_default_str();

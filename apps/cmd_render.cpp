@@ -1,5 +1,5 @@
-// `ige render`: plays episodes of one env instance and writes a PNG frame per step (or every N
-// steps) with the OSMesa renderer, then says where the frames went.
+// `ige render`: plays episodes of one env instance and films them (runner/film.hpp) into PNG
+// frames and / or a video (systems/render/video.hpp), then says where the frames went.
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -14,12 +14,14 @@
 #include "engine/executor.hpp"
 #include "engine/rng.hpp"
 #include "runner/evaluation.hpp"
+#include "runner/film.hpp"
 #include "runner/progress.hpp"
 #include "scenes/registry.hpp"
 #include "scenes/roman/roman_env.hpp"
 #include "systems/render/camera.hpp"
 #include "systems/render/png_writer.hpp"
 #include "systems/render/renderer.hpp"
+#include "systems/render/video.hpp"
 #include "systems/vision/vision.hpp"
 #include "trainers/checkpoint.hpp"
 
@@ -35,7 +37,10 @@ struct RenderOptions {
   int width = 640, height = 480;
   int every = 0;
   CLI::Option* every_opt = nullptr;  // unset: a frame every env step
-  std::string out;
+  std::string out, video;
+  double fps = 0, speed = 1;
+  std::string hud = "auto";
+  std::string camera = "default";
   uint64_t seed = 0;
   std::string camera_pos, camera_target;
   float fov = 0;
@@ -65,10 +70,16 @@ void parse_vec3(const std::string& flag, const std::string& text, float out[3]) 
     throw UsageError(flag + ": expected three comma-separated numbers x,y,z, got '" + text + "'");
 }
 
-std::string frame_name(int episode, int t) {
+std::string frame_name(int episode, int64_t t) {
   char buf[64];
-  std::snprintf(buf, sizeof buf, "ep%03d_t%06d.png", episode, t);
+  std::snprintf(buf, sizeof buf, "ep%03d_t%06lld.png", episode, static_cast<long long>(t));
   return buf;
+}
+
+std::string flags_text(const SceneArgs& args) {
+  std::string s;
+  for (const auto& [k, v] : args) s += (s.empty() ? "--" : " --") + k + " " + v;
+  return s.empty() ? "(the scene's defaults)" : s;
 }
 
 void run_render(const RenderOptions& o) {
@@ -88,100 +99,123 @@ void run_render(const RenderOptions& o) {
     throw UsageError("--policy checkpoint needs --checkpoint DIR (a run folder of ige train)");
   if (o.policy != "checkpoint" && !o.checkpoint.empty())
     throw UsageError("--checkpoint is only used with --policy checkpoint");
-  if (o.fov != 0 && (o.fov <= 0 || o.fov >= 180))
-    throw UsageError("--fov must be between 0 and 180 degrees, got " + std::to_string(o.fov));
-  float cam_pos[3], cam_target[3];
-  if (!o.camera_pos.empty()) parse_vec3("--camera-pos", o.camera_pos, cam_pos);
-  if (!o.camera_target.empty()) parse_vec3("--camera-target", o.camera_target, cam_target);
-
-  Executor exec(1);
-  auto env = make_env(o.scene.scene(), o.scene.args(), 1, exec);
-  const SceneGeometry* geometry = env->geometry();
-  if (!geometry) throw UsageError("--scene " + o.scene.scene() + " has no geometry to draw");
-  EnvZeroPolicy policy(o.policy, *env, o.seed, o.checkpoint);
-  // Frames are named by the step count of the scene's clock: env steps for DeepSea, physics steps
-  // for ROMAN, whose env step (one gating decision) runs --decision-steps physics steps. The
-  // scene gives no hook inside a decision, so ROMAN frames come at decision boundaries and
-  // --every must be a multiple of --decision-steps (lower that for finer frames: ROMAN's own
-  // scenes decide every 100 steps).
-  int clock_per_step = 1;
-  if (const auto* r = dynamic_cast<const roman::RomanEnv*>(env.get()))
-    clock_per_step = r->config().decision_steps;
-  const int every = every_given ? o.every : clock_per_step;
-  if (every % clock_per_step != 0)
-    throw UsageError("--every " + std::to_string(every) +
-                     ": roman frames come once per decision, every --decision-steps (" +
-                     std::to_string(clock_per_step) +
-                     ") physics steps; give a multiple of it, or lower --decision-steps (e.g. "
-                     "--decision-steps 100 --every 100)");
-  const int every_steps = every / clock_per_step;
-  if (o.vision_debug && !dynamic_cast<const roman::RomanEnv*>(env.get()))
-    throw UsageError("--vision-debug: only --scene roman has a vision camera");
-
-  // The camera is fixed for the whole run: the scene's default view of its start state, unless
-  // the flags place it.
-  env->reset(o.seed);
-  std::vector<ShapeInstance> shapes;
-  geometry->shapes(0, shapes);
-  const float aspect = static_cast<float>(o.width) / static_cast<float>(o.height);
-  render::View view = render::default_view(shapes, aspect);
-  render::Camera& cam = view.camera;
-  if (!o.camera_pos.empty() || !o.camera_target.empty()) {
-    cam.projection = render::Camera::Projection::kPerspective;
-    cam.up[0] = 0, cam.up[1] = 0, cam.up[2] = 1;
-    cam.near_plane = 0.01f, cam.far_plane = 1000.0f;
-    if (!o.camera_pos.empty()) std::copy(cam_pos, cam_pos + 3, cam.eye);
-    if (!o.camera_target.empty()) std::copy(cam_target, cam_target + 3, cam.target);
+  if (o.out.empty() && o.video.empty())
+    throw UsageError("--out DIR (PNG frames) or --video FILE.mp4|FILE.gif: give at least one");
+  bool hud = !o.video.empty();
+  if (o.hud == "true" || o.hud == "1")
+    hud = true;
+  else if (o.hud == "false" || o.hud == "0")
+    hud = false;
+  else if (o.hud != "auto")
+    throw UsageError("--hud must be true or false, got '" + o.hud + "'");
+  if (!(o.speed > 0) || o.speed > 1000)
+    throw UsageError("--speed must be above 0 and at most 1000, got " + std::to_string(o.speed));
+  if (o.fps < 0) throw UsageError("--fps must be above 0, got " + std::to_string(o.fps));
+  if (!o.video.empty()) {
+    render::video_format(o.video);  // the extension first: it names what to change
+    render::check_video(o.video, o.width, o.height, o.fps > 0 ? o.fps : 10.0);
   }
-  if (o.fov != 0) {
-    if (cam.projection == render::Camera::Projection::kOrthographic)
-      throw UsageError(
-          "--fov: the default " + env->task().scene +
-          " view is orthographic (top-down); give --camera-pos for a perspective view");
-    cam.fov_y_deg = o.fov;
+  run::FilmSpec fs_spec;
+  fs_spec.width = o.width, fs_spec.height = o.height;
+  fs_spec.camera = o.camera;
+  fs_spec.fov = o.fov;
+  fs_spec.hud = hud;
+  fs_spec.every = every_given ? o.every : 0;
+  if (!o.camera_pos.empty()) parse_vec3("--camera-pos", o.camera_pos, fs_spec.eye);
+  if (!o.camera_target.empty()) parse_vec3("--camera-target", o.camera_target, fs_spec.target);
+  fs_spec.eye_given = !o.camera_pos.empty();
+  fs_spec.target_given = !o.camera_target.empty();
+
+  // A checkpoint is filmed on its own scene and scene flags (DIR/config.json, as `ige eval`
+  // reads them), which given flags override.
+  std::string scene = o.scene.scene();
+  SceneArgs args = o.scene.args();
+  std::string run_note;
+  if (o.policy == "checkpoint") {
+    TrainedRun run = load_run(o.checkpoint);
+    args = run_scene_args(run, o.scene.scene_given() ? o.scene.scene() : "", args);
+    scene = run.scene;
+    run_note = "ige render: scene " + scene + " with the run's flags from " +
+               (fs::path(o.checkpoint) / "config.json").string() + ": " + flags_text(args);
+  }
+  Executor exec(1);
+  auto env = make_env(scene, args, 1, exec);
+  const SceneGeometry* geometry = env->geometry();
+  if (!geometry) throw UsageError("--scene " + scene + " has no geometry to draw");
+  EnvZeroPolicy policy(o.policy, *env, o.seed, o.checkpoint);
+  const auto* roman_env = dynamic_cast<const roman::RomanEnv*>(env.get());
+  if (o.vision_debug && !roman_env)
+    throw UsageError("--vision-debug: only --scene roman has a vision camera");
+  if (o.vision_debug && !roman_env->vision())
+    throw UsageError(
+        "--vision-debug: this env's perception is truth (no camera); give --perception camera");
+  if (roman_env && o.policy == "checkpoint")
+    run_note += " (arm model: " + std::string(roman::arm_mode_name(roman_env->config().arm)) + ")";
+
+  // The camera is fixed for the whole run: placed on the start state of the first episode.
+  env->reset(o.seed);
+  run::Film film(*env, fs_spec);
+  const double fps = o.fps > 0 ? o.fps : film.real_time_fps() * (roman_env ? o.speed : 1.0);
+  if (!o.video.empty()) {
+    try {
+      render::check_video(o.video, o.width, o.height, fps);
+    } catch (const UsageError& e) {
+      if (o.fps > 0) throw;
+      throw UsageError(std::string(e.what()) + " (the default rate: real time, one frame per " +
+                       "--every physics steps; give --fps or --speed)");
+    }
   }
 
   std::error_code ec;
-  fs::create_directories(o.out, ec);
-  if (ec || !fs::is_directory(o.out))
-    throw UsageError("--out: cannot create folder '" + o.out + "'" +
-                     (ec ? ": " + ec.message() : ": a file of that name exists"));
+  if (!o.out.empty()) {
+    fs::create_directories(o.out, ec);
+    if (ec || !fs::is_directory(o.out))
+      throw UsageError("--out: cannot create folder '" + o.out + "'" +
+                       (ec ? ": " + ec.message() : ": a file of that name exists"));
+  }
 
-  // --vision-debug: what the robot's ray-cast camera sees (systems/vision over the same shapes),
+  // --vision-debug: what the robot's ray-cast camera sees, as the env's own camera is set up (its
+  // size, its tracked objects, its pose), over the scene's collision shapes (what vision sees),
   // drawn from that camera, and its object-id image, into OUT/vision/.
   std::unique_ptr<vision::VisionSystem> vis;
   std::unique_ptr<render::Renderer> vis_renderer;
   std::vector<Pcg32> vis_rng{Pcg32::from(o.seed, 0x766973696f6eULL)};
-  std::vector<uint8_t> id_rgba;
-  const fs::path vis_dir = fs::path(o.out) / "vision";
+  std::vector<uint8_t> id_rgba, vis_view;
+  std::vector<ShapeInstance> vis_shapes;
+  const fs::path vis_dir = fs::path(o.out.empty() ? "." : o.out) / "vision";
   if (o.vision_debug) {
-    vision::VisionConfig vc;
+    if (o.out.empty()) throw UsageError("--vision-debug writes PNGs: give --out DIR");
+    vision::VisionConfig vc = roman_env->vision()->config();
     vc.store_images = true;
+    vc.tracked_pixels_only = false;  // the whole image, not only the tracked objects' pixels
     vis = std::make_unique<vision::VisionSystem>(*geometry, 1, vc);
     vis_renderer = std::make_unique<render::Renderer>(vc.camera.width, vc.camera.height);
-  }
-  if (vis) {
     fs::create_directories(vis_dir, ec);
     if (ec)
       throw UsageError("--out: cannot create folder '" + vis_dir.string() + "': " + ec.message());
   }
 
-  render::Renderer renderer(o.width, o.height);
+  std::unique_ptr<render::VideoWriter> video;
+  if (!o.video.empty())
+    video = std::make_unique<render::VideoWriter>(o.video, o.width, o.height, fps);
+  if (!run_note.empty()) std::printf("%s\n", run_note.c_str());
+
   int frames = 0;
   std::string first, last;
-  auto frame = [&](int episode, int t) {
-    geometry->shapes(0, shapes);
-    const size_t scene_shapes = shapes.size();
-    shapes.insert(shapes.end(), view.floor.begin(), view.floor.end());
-    renderer.draw(shapes, view.camera, view.lighting);
-    shapes.resize(scene_shapes);  // the vision camera sees the scene's shapes only
-    std::string name = frame_name(episode, t);
-    render::write_png((fs::path(o.out) / name).string(), renderer.rgba(), o.width, o.height,
-                      /*bottom_up=*/true, o.png);
+  auto sink = [&](const run::FilmFrame& f) {
+    const std::string name = frame_name(f.episode, f.clock);
+    if (!o.out.empty())
+      render::write_png((fs::path(o.out) / name).string(), f.rgba, f.width, f.height,
+                        /*bottom_up=*/true, o.png);
+    if (video) video->add(f.rgba, /*bottom_up=*/true);
     if (vis) {
+      // The state is the frame's, except for a ROMAN episode's last frame (the env has been
+      // reset by then): the vision view of that one shows the next start.
+      geometry->shapes(0, vis_shapes);
+      vis->set_camera(0, roman_env->vision()->camera(0));
       vis->update(0, 1, vis_rng);
       const vision::Camera& vcam = vis->camera(0);
-      vis_renderer->draw(shapes, render_camera(vcam, vis->config().far), view.lighting);
+      vis_renderer->draw(vis_shapes, render_camera(vcam, vis->config().far), film.view().lighting);
       const std::string stem = name.substr(0, name.size() - 4);
       render::write_png((vis_dir / (stem + "_view.png")).string(), vis_renderer->rgba(), vcam.width,
                         vcam.height, /*bottom_up=*/true, o.png);
@@ -196,27 +230,35 @@ void run_render(const RenderOptions& o) {
   // Progress in env steps, each episode counted at the task's longest until it ends.
   const int64_t longest = std::max<int64_t>(1, env->task().max_episode_steps);
   run::TerminalProgress bar(!o.quiet, "render ");
+  int successes = 0;
   for (int ep = 0; ep < o.episodes; ++ep) {
     // Each episode starts from a reset of its own (seeded as `ige eval` seeds its rounds, so
     // episode 0 is eval's first); the policy's random stream runs on.
-    env->reset(o.seed + static_cast<uint64_t>(ep) * 1000003ull);
-    if (vis) vis->reset_env(0);
-    frame(ep, 0);
-    for (int t = 1;; ++t) {
-      int32_t a = policy.act();
-      env->step(std::span<const int32_t>(&a, 1));
-      const bool done = env->terminated()[0] || env->truncated()[0];
-      if (t % every_steps == 0 || done) frame(ep, t * clock_per_step);
-      bar.update(ep * longest + (done ? longest : std::min<int64_t>(t, longest - 1)),
-                 o.episodes * longest);
-      if (done) break;
-    }
+    int64_t t = 0;
+    auto act = [&]() {
+      bar.update(ep * longest + std::min<int64_t>(t++, longest - 1), o.episodes * longest);
+      return policy.act();
+    };
+    run::FilmedEpisode e =
+        film.play(ep, o.seed + static_cast<uint64_t>(ep) * 1000003ull, act, sink);
+    successes += e.success ? 1 : 0;
+    bar.update((ep + 1) * longest, o.episodes * longest);
   }
   bar.close();
-  std::printf("ige render: %d frames of %d episode%s (%s, %dx%d) written to %s (%s .. %s)\n",
-              frames, o.episodes, o.episodes == 1 ? "" : "s", env->task().scene.c_str(), o.width,
-              o.height, fs::absolute(o.out).lexically_normal().string().c_str(), first.c_str(),
-              last.c_str());
+  if (video) video->finish();
+  const std::string what = std::to_string(frames) + " frames of " + std::to_string(o.episodes) +
+                           " episode" + (o.episodes == 1 ? "" : "s") + " (" + env->task().scene +
+                           ", " + std::to_string(o.width) + "x" + std::to_string(o.height) + ", " +
+                           film.describe() + ", " + std::to_string(successes) + " succeeded)";
+  if (!o.out.empty())
+    std::printf("ige render: %s written to %s (%s .. %s)\n", what.c_str(),
+                fs::absolute(o.out).lexically_normal().string().c_str(), first.c_str(),
+                last.c_str());
+  if (video)
+    std::printf("ige render: %s%s in %s (%s, %.3g frames/s)\n", o.out.empty() ? what.c_str() : "",
+                o.out.empty() ? "" : "the same frames",
+                fs::absolute(o.video).lexically_normal().string().c_str(), video->encoder().c_str(),
+                fps);
   if (vis)
     std::printf("ige render: the vision camera's view and object-id image of each frame in %s\n",
                 fs::absolute(vis_dir).lexically_normal().string().c_str());
@@ -226,23 +268,40 @@ CommandRegistrar reg("render", [](CLI::App& app) {
   auto o = std::make_shared<RenderOptions>();
   auto* cmd = app.add_subcommand(
       "render",
-      "Play episodes of one env instance and write one PNG frame per step (or every --every "
-      "steps, and always the last) to --out as epEEE_tTTTTTT.png, drawn offscreen with OSMesa. "
-      "Turn them into a video with e.g. ffmpeg -framerate 10 -i DIR/ep000_t%06d.png out.mp4.");
+      "Play episodes of one env instance and film them, drawn offscreen with OSMesa: a video "
+      "(--video FILE.mp4 or FILE.gif: every episode in the one file, one after another) and/or "
+      "one PNG per frame in --out DIR (epEEE_tTTTTTT.png, T the scene's clock: DeepSea env "
+      "steps, ROMAN physics steps). A frame per env step, or every --every clock steps; the first "
+      "and last of each episode always. With --policy checkpoint the run's own scene flags "
+      "(RUN/config.json) are used, as ige eval does; given flags override them.");
   o->scene.add_to(cmd);
   cmd->add_option("--policy", o->policy, "random, oracle or checkpoint")->capture_default_str();
   cmd->add_option("--checkpoint", o->checkpoint,
                   "Run folder of a trained policy (with --policy "
-                  "checkpoint)");
+                  "checkpoint); its scene flags are used");
   cmd->add_option("--episodes", o->episodes, "Episodes to play, 1 to 999")->capture_default_str();
-  cmd->add_option("--width", o->width, "Frame width in pixels, 1 to 8192")->capture_default_str();
-  cmd->add_option("--height", o->height, "Frame height in pixels, 1 to 8192")
+  cmd->add_option("--width", o->width, "Frame width in pixels, 1 to 8192 (even for MP4)")
+      ->capture_default_str();
+  cmd->add_option("--height", o->height, "Frame height in pixels, 1 to 8192 (even for MP4)")
       ->capture_default_str();
   o->every_opt = cmd->add_option("--every", o->every,
-                                 "A frame every N steps (roman: physics steps, a multiple of "
-                                 "--decision-steps; default: "
-                                 "every env step); the first and last always");
-  cmd->add_option("--out", o->out, "Folder for the frames (created if missing)")->required();
+                                 "A frame every N clock steps (roman: physics steps, any N, "
+                                 "independent of --decision-steps; default: every env step); the "
+                                 "first and last always");
+  cmd->add_option("--out", o->out, "Folder for PNG frames (created if missing)");
+  cmd->add_option("--video", o->video,
+                  "Video file: .mp4 (H.264, libx264) or .gif; all episodes in this one file");
+  cmd->add_option("--fps", o->fps,
+                  "Video frame rate (default: deepsea 4 steps/s; roman real time, physics rate / "
+                  "--every, times --speed)");
+  cmd->add_option("--speed", o->speed, "roman: playback speed factor of the default --fps")
+      ->capture_default_str();
+  cmd->add_option("--hud", o->hud,
+                  "true|false: step and time, action or skill, reward, success at the end, roman's "
+                  "OI states (default: true with --video, false for PNGs only)");
+  cmd->add_option("--camera", o->camera,
+                  "Camera preset: default, front, side, top, robot (roman: the robot's own camera)")
+      ->capture_default_str();
   cmd->add_option("--seed", o->seed, "Seed of the env and the random policy")
       ->capture_default_str();
   cmd->add_option("--camera-pos", o->camera_pos, "Eye position x,y,z in metres (default: scene's)");
@@ -254,8 +313,9 @@ CommandRegistrar reg("render", [](CLI::App& app) {
   cmd->add_option("--png-filter", o->png.filter, "PNG row filter: none, sub, up, paeth, all")
       ->capture_default_str();
   cmd->add_flag("--vision-debug", o->vision_debug,
-                "Also write, per frame, the vision camera's view and its object-id image to "
-                "OUT/vision/ (EEE_tTTTTTT_view.png, _ids.png)");
+                "Also write, per frame, the robot camera's view and its object-id image (the env's "
+                "own camera: its size and tracked objects) to OUT/vision/ (EEE_tTTTTTT_view.png, "
+                "_ids.png)");
   cmd->add_flag("--quiet", o->quiet, "no progress output (a bar with an ETA on a terminal)");
   cmd->callback([o] { run_render(*o); });
 });

@@ -2,7 +2,10 @@
 /// Rendering throughput: frames of one env instance drawn offscreen (OSMesa, llvmpipe) and
 /// written as PNG files, the time split into fetching the shapes, drawing and PNG encoding. The
 /// baseline twin in the same run writes the same frames with libpng's own defaults (zlib level 6,
-/// adaptive filters), so `png_speedup` shows what the chosen PNG settings buy.
+/// adaptive filters), so `png_speedup` shows what the chosen PNG settings buy. Beside them, per
+/// frame: the same frame drawn without shadows and anti-aliasing (`plain_draw_ms`), the HUD
+/// painted over it, and the frame encoded into an MP4 (H.264) and a GIF, each streamed to its
+/// encoder as `ige render --video` does.
 #include <cstdint>
 #include <string>
 
@@ -18,8 +21,17 @@ struct RenderBenchResult {
   double draw_ms = 0, png_ms = 0, geometry_ms = 0;           ///< per frame
   double png_bytes = 0;                                      ///< mean file size
   double baseline_png_ms = 0, png_speedup = 0;               ///< libpng defaults; baseline / ours
-  int shapes = 0;                                            ///< shapes in the first frame
-  std::string gl;                                            ///< what OSMesa gave
+  double render_frames_per_s = 0;  ///< shapes + draw only (shadows, MSAA, as ige render draws)
+  double plain_draw_ms = 0;        ///< the same frame without shadows and anti-aliasing
+  double plain_frames_per_s = 0;   ///< shapes + plain draw
+  double hud_ms = 0;               ///< painting the HUD
+  double mp4_ms = 0, gif_ms = 0;   ///< encoding one frame (H.264 via libavcodec; GIF via giflib)
+  double mp4_frames_per_s = 0, gif_frames_per_s = 0;  ///< encoding alone
+  double mp4_bytes = 0, gif_bytes = 0;                ///< per frame, of the finished files
+  std::string mp4_encoder;                            ///< e.g. libx264
+  int samples = 0;                                    ///< MSAA samples (-1: none)
+  int shapes = 0;                                     ///< shapes in the first frame
+  std::string gl;                                     ///< what OSMesa gave
 };
 
 /// Renders `frames` frames of env 0 of `env` (reset with `seed`, stepped with random actions

@@ -42,6 +42,9 @@ class SceneGeometry {
   virtual ~SceneGeometry() = default;
   /// Every shape of env `env` in world coordinates, static ones included, in a stable order.
   virtual void shapes(int env, std::vector<ShapeInstance>& out) const = 0;
+  /// The shapes to draw (render, not vision): by default shapes(); a scene may draw an object in
+  /// more detail than its collision primitives (ROMAN's Panda: rounded housings and links).
+  virtual void visual_shapes(int env, std::vector<ShapeInstance>& out) const { shapes(env, out); }
   /// Names of the object ids (index = ShapeInstance::object).
   virtual std::vector<std::string> object_names() const = 0;
 };

@@ -105,11 +105,16 @@ void Schedule::call(const SystemDesc& s, int slot, int b, int e) const {
 void Schedule::run_loop(const Loop& loop, int b, int e) const {
   const size_t m = loop.members.size();
   for (int i = b; i < e; ++i)
-    for (int k = 0; k < loop.count; ++k)
+    for (int k = 0; k < loop.count; ++k) {
       for (size_t j = 0; j < m; ++j) {
         const SystemDesc& s = loop.members[j];
         if (k % s.every == s.offset) call(s, loop.slot[j], i, i + 1);
       }
+      if (observer_) {
+        RunningSystemScope outside(nullptr);
+        observer_(i, k);
+      }
+    }
 }
 
 void Schedule::reset_profile() {

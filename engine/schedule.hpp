@@ -86,6 +86,14 @@ class Schedule {
   /// The members of a substep loop, by the loop node's index in systems(); empty for others.
   const std::vector<SystemDesc>& substep_members(int system) const;
 
+  /// Calls `f(env, substep)` after every substep of every substep loop (k = 0 .. count - 1), per
+  /// env, on the thread that runs it; empty: none. For code that watches inside a step without
+  /// changing it (`ige render --every`, frames between decisions): `f` must only read, and runs
+  /// outside the access check (it is no system). Costs one test per substep when empty.
+  void set_substep_observer(std::function<void(int env, int substep)> f) {
+    observer_ = std::move(f);
+  }
+
   /// Profiling: with it on, every system call (substep members included) adds its wall time to
   /// the system's total (summed over threads). For benches; it costs two clock reads per call.
   void set_profiling(bool on) { profiling_ = on; }
@@ -122,6 +130,7 @@ class Schedule {
   std::unique_ptr<std::atomic<int64_t>[]> slot_ns_;  // nanoseconds per slot
   int slot_capacity_ = 0;
   bool profiling_ = false;
+  std::function<void(int, int)> observer_;
   std::vector<std::vector<int>> stages_;
   bool built_ = false;
   bool fused_ = false;

@@ -134,10 +134,10 @@ class VecEnvHandle {
       renderer_ = std::make_unique<render::Renderer>(width, height);
     }
     shapes_.clear();
-    g->shapes(env, shapes_);
-    render::View view =
-        render::default_view(shapes_, static_cast<float>(width) / static_cast<float>(height));
-    shapes_.insert(shapes_.end(), view.floor.begin(), view.floor.end());
+    g->visual_shapes(env, shapes_);
+    render::View view = render::default_view(
+        shapes_, static_cast<float>(width) / static_cast<float>(height), height);
+    shapes_.insert(shapes_.end(), view.backdrop.begin(), view.backdrop.end());
     renderer_->draw(shapes_, view.camera, view.lighting);
     py::array_t<uint8_t> out({height, width, 3});
     auto o = out.mutable_unchecked<3>();

@@ -14,9 +14,13 @@ add_custom_target(ige_version
   COMMENT "ige: version and git commit")
 
 add_library(ige_runner spec.cpp metrics.cpp npz.cpp record.cpp training.cpp progress.cpp
-            evaluation.cpp experiment.cpp robustness.cpp plot.cpp ${IGE_VERSION_CPP})
+            evaluation.cpp film.cpp experiment.cpp robustness.cpp plot.cpp ${IGE_VERSION_CPP})
 add_dependencies(ige_runner ige_version)
 target_include_directories(ige_runner PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(ige_runner PUBLIC ige_scenes ige_trainers ige_llm nlohmann_json::nlohmann_json
-                      PRIVATE PkgConfig::LIBZIP)
+target_link_libraries(ige_runner PUBLIC ige_scenes ige_trainers ige_llm ige_render
+                      nlohmann_json::nlohmann_json PRIVATE PkgConfig::LIBZIP)
+if(TARGET ige_vision)  # runner/film.cpp: ROMAN's own camera (--camera robot)
+  target_link_libraries(ige_runner PUBLIC ige_vision)
+  target_compile_definitions(ige_runner PRIVATE IGE_ROMAN_VISION)
+endif()
 ige_setup_target(ige_runner)

@@ -5,6 +5,8 @@ PKGS=(cmake ninja-build g++ ccache pkg-config
       libeigen3-dev libtbb-dev doctest-dev nlohmann-json3-dev libcli11-dev
       libsqlite3-dev libpng-dev libcurl4-openssl-dev libcpp-httplib-dev libzip-dev
       libbullet-dev libembree-dev libosmesa6-dev liburdfdom-dev libutfcpp-dev
+      libavcodec-dev libavformat-dev libavutil-dev libswscale-dev libgif-dev  # videos (ige render)
+      libfreetype-dev fonts-dejavu-core  # the HUD's text
       python3 python3-dev python3-matplotlib python3-numpy python3-cloudpickle
       python3-typing-extensions pybind11-dev
       python3-torch  # only for examples/ppo_deepsea.py (PyTorch 1.13, CPU: 158 new packages, 571 MB

@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "engine/error.hpp"
+
 namespace ige::render {
 namespace {
 
@@ -106,7 +108,45 @@ Camera frame_bounds(const Bounds& b, const float from_dir[3], float fov_y_deg, f
   return cam;
 }
 
-View default_view(std::span<const ShapeInstance> shapes, float aspect) {
+namespace {
+
+// The floor: 0.75 m (a lab bench's height) under the lowest shape, 12 m square, blue-grey. The far
+// plane moves back to take it in (depth precision is ample at these distances).
+void add_floor(std::span<const ShapeInstance> shapes, View& v) {
+  Bounds all = bounds_of(shapes);
+  ShapeInstance floor;
+  floor.kind = ShapeInstance::Kind::kBox;
+  floor.category = ShapeInstance::Category::kScenery;
+  floor.size[0] = 6.0f, floor.size[1] = 6.0f, floor.size[2] = 0.005f;
+  floor.pos[0] = 0.5f * (all.lo[0] + all.hi[0]);
+  floor.pos[1] = 0.5f * (all.lo[1] + all.hi[1]);
+  floor.pos[2] = all.lo[2] - 0.75f - floor.size[2];
+  floor.rgb[0] = 0.38f, floor.rgb[1] = 0.42f, floor.rgb[2] = 0.50f;
+  v.backdrop.push_back(floor);
+  float far = v.camera.far_plane;
+  for (int i = 0; i < 8; ++i) {
+    float dx = floor.pos[0] + ((i & 1) ? 6.0f : -6.0f) - v.camera.eye[0];
+    float dy = floor.pos[1] + ((i & 2) ? 6.0f : -6.0f) - v.camera.eye[1];
+    float dz = ((i & 4) ? all.hi[2] : floor.pos[2]) - v.camera.eye[2];
+    far = std::max(far, std::sqrt(dx * dx + dy * dy + dz * dz));
+  }
+  v.camera.far_plane = far;
+  v.camera.near_plane = std::min(v.camera.near_plane, 0.05f);
+}
+
+ShapeInstance flat(float x0, float y0, float x1, float y1, float z, const float rgb[3]) {
+  ShapeInstance s;
+  s.kind = ShapeInstance::Kind::kBox;
+  s.category = ShapeInstance::Category::kScenery;
+  s.size[0] = 0.5f * (x1 - x0), s.size[1] = 0.5f * (y1 - y0), s.size[2] = 0.001f;
+  s.pos[0] = 0.5f * (x0 + x1), s.pos[1] = 0.5f * (y0 + y1), s.pos[2] = z;
+  for (int k = 0; k < 3; ++k) s.rgb[k] = rgb[k];
+  return s;
+}
+
+}  // namespace
+
+View default_view(std::span<const ShapeInstance> shapes, float aspect, int height_px) {
   using Cat = ShapeInstance::Category;
   View v;
   const Cat cells[] = {Cat::kGridCell};
@@ -114,39 +154,89 @@ View default_view(std::span<const ShapeInstance> shapes, float aspect) {
   Bounds g = bounds_of(shapes, grid);
   if (!bounds_of(shapes, cells).empty) {
     Bounds all = bounds_of(shapes);
-    v.camera =
-        top_down(g.lo[0], g.lo[1], g.hi[0], g.hi[1], std::max(1.0f, 2.0f * all.hi[2] + 1.0f));
+    // Square cells: widen the shorter side of the view to the frame's aspect, grid centred.
+    float x0 = g.lo[0], x1 = g.hi[0], y0 = g.lo[1], y1 = g.hi[1];
+    const float w = x1 - x0, h = y1 - y0;
+    if (w / h < aspect) {
+      const float extra = 0.5f * (h * aspect - w);
+      x0 -= extra, x1 += extra;
+    } else if (w / h > aspect) {
+      const float extra = 0.5f * (w / aspect - h);
+      y0 -= extra, y1 += extra;
+    }
+    v.camera = top_down(x0, y0, x1, y1, std::max(1.0f, 2.0f * all.hi[2] + 1.0f));
     v.lighting.key_dir[0] = 0, v.lighting.key_dir[1] = 0, v.lighting.key_dir[2] = 1;
+    v.lighting.specular = 0;
+    v.lighting.shadows = false;
+    v.lighting.antialias = false;
+    v.grid_cols = static_cast<int>(std::lround(w));
+    v.grid_rows = static_cast<int>(std::lround(h));
+    // Grid lines (dark, about a tenth of a cell, 1 pixel at least) between the cells, drawn over
+    // the cells and under the agent; only where a cell is 6 pixels or more.
+    const float cell_px = height_px > 0 ? static_cast<float>(height_px) / (y1 - y0) : 0.0f;
+    const float z_cells = 0.5f * (g.lo[2] + g.hi[2]) + 0.012f;
+    if (cell_px >= 6.0f) {
+      const float line = std::max(1.0f / cell_px, 0.06f) * 0.5f;
+      const float rgb[3] = {0.55f, 0.57f, 0.62f};
+      for (int c = 0; c <= v.grid_cols; ++c) {
+        const float x = g.lo[0] + static_cast<float>(c);
+        v.backdrop.push_back(flat(x - line, g.lo[1], x + line, g.hi[1], z_cells, rgb));
+      }
+      for (int r = 0; r <= v.grid_rows; ++r) {
+        const float y = g.lo[1] + static_cast<float>(r);
+        v.backdrop.push_back(flat(g.lo[0], y - line, g.hi[0], y + line, z_cells, rgb));
+      }
+    }
+    // The goal: a gold ring inside its cell (under the agent, which covers it on arrival).
+    const Cat goal[] = {Cat::kGoal};
+    Bounds gb = bounds_of(shapes, goal);
+    if (!gb.empty) {
+      const float gold[3] = {1.0f, 0.78f, 0.05f};
+      const float x0g = gb.lo[0], x1g = gb.hi[0], y0g = gb.lo[1], y1g = gb.hi[1];
+      const float t = 0.14f * std::min(x1g - x0g, y1g - y0g), in = 0.08f * (x1g - x0g);
+      const float z = z_cells + 0.004f;
+      v.backdrop.push_back(flat(x0g + in, y0g + in, x1g - in, y0g + in + t, z, gold));
+      v.backdrop.push_back(flat(x0g + in, y1g - in - t, x1g - in, y1g - in, z, gold));
+      v.backdrop.push_back(flat(x0g + in, y0g + in, x0g + in + t, y1g - in, z, gold));
+      v.backdrop.push_back(flat(x1g - in - t, y0g + in, x1g - in, y1g - in, z, gold));
+    }
     return v;
+  }
+  return preset_view("default", shapes, aspect, height_px);
+}
+
+View preset_view(const std::string& name, std::span<const ShapeInstance> shapes, float aspect,
+                 int height_px) {
+  using Cat = ShapeInstance::Category;
+  float from[3];
+  if (name == "default") {
+    // From behind the robot's left shoulder (robots face +x in our scenes), above: the arm and
+    // what it works on stay in view instead of hiding behind the workspace's furniture.
+    from[0] = -1.0f, from[1] = -1.2f, from[2] = 1.5f;
+  } else if (name == "front") {
+    from[0] = 1.0f, from[1] = -0.25f, from[2] = 0.7f;
+  } else if (name == "side") {
+    from[0] = 0.05f, from[1] = -1.0f, from[2] = 0.45f;
+  } else if (name == "top") {
+    from[0] = 0.0f, from[1] = -0.02f, from[2] = 1.0f;
+  } else {
+    throw UsageError("--camera: unknown camera '" + name +
+                     "'; allowed: default, front, side, top, robot");
+  }
+  View v;
+  const Cat cells[] = {Cat::kGridCell};
+  if (!bounds_of(shapes, cells).empty) {
+    if (name != "default" && name != "top")
+      throw UsageError("--camera " + name +
+                       ": a grid world is drawn from above only (default or top)");
+    return default_view(shapes, aspect, height_px);
   }
   const Cat workspace[] = {Cat::kActor, Cat::kTaskObject, Cat::kGoal};
   Bounds w = bounds_of(shapes, workspace);
   if (w.empty) w = bounds_of(shapes);
   if (w.empty) return v;  // nothing to frame: the default camera
-  // From behind the robot's left shoulder (robots face +x in our scenes), above: the arm and what
-  // it works on stay in view instead of hiding behind the workspace's furniture.
-  const float from[3] = {-1.0f, -1.2f, 1.5f};
   v.camera = frame_bounds(w, from, 45.0f, aspect);
-  // The floor: 0.75 m (a lab bench's height) under the lowest shape, 12 m square, blue-grey. The
-  // far plane moves back to take it in (depth precision is ample at these distances).
-  Bounds all = bounds_of(shapes);
-  ShapeInstance floor;
-  floor.kind = ShapeInstance::Kind::kBox;
-  floor.category = Cat::kScenery;
-  floor.size[0] = 6.0f, floor.size[1] = 6.0f, floor.size[2] = 0.005f;
-  floor.pos[0] = 0.5f * (all.lo[0] + all.hi[0]);
-  floor.pos[1] = 0.5f * (all.lo[1] + all.hi[1]);
-  floor.pos[2] = all.lo[2] - 0.75f - floor.size[2];
-  floor.rgb[0] = 0.38f, floor.rgb[1] = 0.42f, floor.rgb[2] = 0.50f;
-  v.floor.push_back(floor);
-  float far = v.camera.far_plane;
-  for (int i = 0; i < 4; ++i) {
-    float dx = floor.pos[0] + ((i & 1) ? 6.0f : -6.0f) - v.camera.eye[0];
-    float dy = floor.pos[1] + ((i & 2) ? 6.0f : -6.0f) - v.camera.eye[1];
-    float dz = floor.pos[2] - v.camera.eye[2];
-    far = std::max(far, std::sqrt(dx * dx + dy * dy + dz * dz));
-  }
-  v.camera.far_plane = far;
+  add_floor(shapes, v);
   return v;
 }
 

@@ -3,6 +3,7 @@
 /// data, so a command line or a scene can build one; helpers frame a grid from above or a set of
 /// shapes in perspective.
 #include <span>
+#include <string>
 #include <vector>
 
 #include "engine/geometry.hpp"
@@ -22,12 +23,17 @@ struct Camera {
   float near_plane = 0.01f, far_plane = 100.0f;  ///< clip distances along the view direction
 };
 
-/// Directional light plus ambient: colour * min(1, ambient + key * max(0, n.key_dir) +
-/// head * max(0, n.to_eye)). The head light (from the eye) keeps faces turned from the key light
-/// readable. With key_dir pointing at the eye, faces facing the eye get exactly their colour.
+/// Directional light plus ambient, per pixel: colour * (ambient + key * max(0, n.key_dir) * lit +
+/// head * max(0, n.to_eye)) + specular * max(0, n.h)^48 * lit, clamped to 1, where lit (0..1) is
+/// 0 in the key light's shadow. The head light (from the eye) keeps faces turned from the key
+/// light readable. With key_dir pointing at the eye, no specular and no shadows, faces facing the
+/// eye get exactly their colour.
 struct Lighting {
   float key_dir[3] = {0.35f, -0.45f, 0.82f};  ///< towards the light, world frame (normalised)
   float ambient = 0.3f, key = 0.55f, head = 0.15f;
+  float specular = 0.18f;  ///< Blinn-Phong highlight of the key light
+  bool shadows = true;     ///< the key light casts shadows (a shadow map)
+  bool antialias = true;   ///< 4x MSAA (when the GL has it)
 };
 
 /// World-axis-aligned bounds of shapes (exact for boxes, spheres, cylinders and capsules).
@@ -52,19 +58,31 @@ Camera frame_bounds(const Bounds& b, const float from_dir[3], float fov_y_deg, f
 struct View {
   Camera camera;
   Lighting lighting;
-  /// A floor to draw under a 3-D scene (the lab's floor, a table height under the lowest shape),
-  /// so the frame shows the room instead of empty background; none for grid worlds.
-  std::vector<ShapeInstance> floor;
+  /// Render-side shapes drawn with the scene's (vision and physics never see them): the lab's
+  /// floor under a 3-D scene, so the frame shows the room instead of empty background; a grid
+  /// world's grid lines and the ring that marks its goal.
+  std::vector<ShapeInstance> backdrop;
+  /// A grid world: the grid's cells are unit squares [0, grid_cols] x [0, grid_rows] (0: none).
+  int grid_cols = 0, grid_rows = 0;
 };
 
 /// The default view of a scene from its shapes alone (no scene code needed):
 ///  - a grid world (there are kGridCell shapes): straight down on the bounds of the kGridCell,
-///    kHazard and kGoal shapes, filling the frame, lit from the eye so every cell shows exactly
-///    its colour;
+///    kHazard and kGoal shapes, with square cells (the grid centred, the rest background), lit
+///    from the eye so every cell shows exactly its colour, no shadows and no anti-aliasing (cell
+///    borders fall on pixel borders); grid lines between the cells where cells are at least 6
+///    pixels wide in a frame `height_px` rows high (0: none), and a gold ring around the goal;
 ///  - otherwise: a perspective view from the behind-left of the actor, above, of the workspace
 ///    (kActor, kTaskObject and kGoal shapes; every shape when there are none of those), all in
-///    frame.
-View default_view(std::span<const ShapeInstance> shapes, float aspect);
+///    frame, over a floor.
+View default_view(std::span<const ShapeInstance> shapes, float aspect, int height_px = 0);
+
+/// The camera presets of `ige render --camera`: "default" (default_view), "front" (facing the
+/// actor from the workspace's far side), "side" (from the actor's left), "top" (straight down);
+/// each frames the workspace as default_view does. Throws UsageError naming --camera for another
+/// name ("robot", the robot's own camera, is the app's: it needs the scene's vision camera).
+View preset_view(const std::string& name, std::span<const ShapeInstance> shapes, float aspect,
+                 int height_px = 0);
 
 /// The column-major 4x4 view-projection matrix of `c` for an image of aspect width / height.
 void view_projection(const Camera& c, float aspect, float out[16]);

@@ -5,6 +5,7 @@
 #include <GL/glcorearb.h>
 #include <GL/osmesa.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 #include <vector>
@@ -14,11 +15,12 @@
 namespace ige::render {
 namespace {
 
-// Lighting is computed per vertex (Gouraud): llvmpipe runs the fragment shader for every pixel on
-// the CPU, so a fragment shader that only writes its interpolated colour is what keeps a
-// 640 x 480 frame cheap. For flat faces (boxes, caps) under the directional key light the result
-// equals per-pixel lighting; spheres and cylinders are tessellated finely enough that it looks
-// the same.
+// Lighting is computed per pixel (Blinn-Phong: ambient, the key light's diffuse and specular
+// terms, and a head light from the eye that keeps faces turned from the key readable), and the key
+// light casts shadows through a shadow map: a depth-only pass seen from the light (orthographic,
+// fitted to the scene's shapes), sampled with 2 x 2 bilinear percentage-closer filtering. A grid
+// world's view turns shadows and specular off, lit from the eye, so every cell shows exactly its
+// colour.
 constexpr const char* kVertexShader = R"(#version 330 core
 layout(location = 0) in vec3 a_pos;
 layout(location = 1) in vec3 a_normal;
@@ -27,28 +29,73 @@ layout(location = 3) in vec3 i_pos;
 layout(location = 4) in vec3 i_scale;
 layout(location = 5) in vec3 i_rgb;
 uniform mat4 u_view_proj;
-uniform vec3 u_key_dir;
-uniform vec3 u_eye;
-uniform vec4 u_weights;   // ambient, key, head, orthographic (1: the eye is at infinity)
-uniform vec3 u_view_dir;  // towards the eye, for orthographic views
-out vec3 v_colour;
+uniform mat4 u_light_view_proj;
+out vec3 v_world;
+out vec3 v_normal;
+out vec3 v_rgb;
+out vec4 v_light;
 vec3 qrot(vec4 q, vec3 v) { return v + 2.0 * cross(q.xyz, cross(q.xyz, v) + q.w * v); }
 void main() {
   vec3 world = i_pos + qrot(i_quat, i_scale * a_pos);
   // Normals of a scaled mesh transform by the inverse scale (the inverse transpose of R * S).
-  vec3 n = normalize(qrot(i_quat, a_normal / max(i_scale, vec3(1e-6))));
-  vec3 to_eye = u_weights.w > 0.5 ? u_view_dir : normalize(u_eye - world);
-  float l = u_weights.x + u_weights.y * max(dot(n, u_key_dir), 0.0) +
-            u_weights.z * max(dot(n, to_eye), 0.0);
-  v_colour = min(i_rgb * l, vec3(1.0));
+  v_normal = qrot(i_quat, a_normal / max(i_scale, vec3(1e-6)));
+  v_world = world;
+  v_rgb = i_rgb;
+  v_light = u_light_view_proj * vec4(world, 1.0);
   gl_Position = u_view_proj * vec4(world, 1.0);
 }
 )";
 
 constexpr const char* kFragmentShader = R"(#version 330 core
-in vec3 v_colour;
+in vec3 v_world;
+in vec3 v_normal;
+in vec3 v_rgb;
+in vec4 v_light;
+uniform vec3 u_key_dir;
+uniform vec3 u_eye;
+uniform vec4 u_weights;   // ambient, key, head, orthographic (1: the eye is at infinity)
+uniform vec3 u_view_dir;  // towards the eye, for orthographic views
+uniform vec3 u_shadow;    // enabled, one shadow-map texel (uv units), specular weight
+uniform sampler2DShadow u_shadow_map;
 out vec4 o_colour;
-void main() { o_colour = vec4(v_colour, 1.0); }
+void main() {
+  vec3 n = normalize(v_normal);
+  vec3 to_eye = u_weights.w > 0.5 ? u_view_dir : normalize(u_eye - v_world);
+  float nd = dot(n, u_key_dir);
+  float lit = 1.0;
+  if (u_shadow.x > 0.5 && nd > 0.0) {
+    vec3 p = v_light.xyz / v_light.w * 0.5 + 0.5;
+    // Slope-scaled bias: surfaces grazed by the light need more to avoid self-shadowing.
+    p.z -= u_shadow.y * (1.0 + 3.0 * sqrt(max(0.0, 1.0 - nd * nd)) / max(nd, 0.2));
+    float t = u_shadow.y;
+    lit = 0.25 * (texture(u_shadow_map, p + vec3(-t, -t, 0.0)) +
+                  texture(u_shadow_map, p + vec3(t, -t, 0.0)) +
+                  texture(u_shadow_map, p + vec3(-t, t, 0.0)) +
+                  texture(u_shadow_map, p + vec3(t, t, 0.0)));
+  }
+  float diffuse = max(nd, 0.0) * lit;
+  float spec = 0.0;
+  if (u_shadow.z > 0.0 && nd > 0.0) {
+    vec3 h = normalize(u_key_dir + to_eye);
+    spec = u_shadow.z * pow(max(dot(n, h), 0.0), 48.0) * lit;
+  }
+  float l = u_weights.x + u_weights.y * diffuse + u_weights.z * max(dot(n, to_eye), 0.0);
+  o_colour = vec4(min(v_rgb * l + vec3(spec), vec3(1.0)), 1.0);
+}
+)";
+
+// The shadow pass: depth only, from the light.
+constexpr const char* kDepthVertexShader = R"(#version 330 core
+layout(location = 0) in vec3 a_pos;
+layout(location = 2) in vec4 i_quat;
+layout(location = 3) in vec3 i_pos;
+layout(location = 4) in vec3 i_scale;
+uniform mat4 u_light_view_proj;
+vec3 qrot(vec4 q, vec3 v) { return v + 2.0 * cross(q.xyz, cross(q.xyz, v) + q.w * v); }
+void main() { gl_Position = u_light_view_proj * vec4(i_pos + qrot(i_quat, i_scale * a_pos), 1.0); }
+)";
+constexpr const char* kDepthFragmentShader = R"(#version 330 core
+void main() {}
 )";
 
 struct Vertex {
@@ -158,6 +205,24 @@ GLuint compile(GLenum type, const char* src) {
   return s;
 }
 
+GLuint link_program(const char* vs_src, const char* fs_src) {
+  GLuint vs = compile(GL_VERTEX_SHADER, vs_src);
+  GLuint fs = compile(GL_FRAGMENT_SHADER, fs_src);
+  GLuint program = glCreateProgram();
+  glAttachShader(program, vs);
+  glAttachShader(program, fs);
+  glLinkProgram(program);
+  glDeleteShader(vs);
+  glDeleteShader(fs);
+  GLint ok = 0;
+  glGetProgramiv(program, GL_LINK_STATUS, &ok);
+  if (!ok) throw RuntimeFailure("render: shader link failed");
+  return program;
+}
+
+// The shadow map's side in texels: 2048 keeps a 2 m workspace at 1 mm per texel.
+constexpr int kShadowMapSize = 2048;
+
 }  // namespace
 
 void check_frame_size(int width, int height) {
@@ -174,14 +239,20 @@ struct Renderer::Impl {
   OSMesaContext ctx = nullptr;
   std::vector<uint8_t> frame;  // RGBA8, OSMesa renders into it
   std::string description;
-  GLuint program = 0;
-  GLint u_view_proj = -1, u_key_dir = -1, u_eye = -1, u_weights = -1, u_view_dir = -1;
+  GLuint program = 0, depth_program = 0;
+  GLint u_view_proj = -1, u_light_view_proj = -1, u_key_dir = -1, u_eye = -1, u_weights = -1,
+        u_view_dir = -1, u_shadow = -1, u_shadow_map = -1, u_depth_light_view_proj = -1;
   GLuint vao[kProtoCount] = {}, vbo[kProtoCount] = {}, ibo[kProtoCount] = {},
          inst[kProtoCount] = {};
   GLsizei index_count[kProtoCount] = {};
   size_t inst_capacity[kProtoCount] = {};
   std::vector<Instance> batch[kProtoCount];  // reused every frame: no allocation once warm
   float background[3] = {0.16f, 0.17f, 0.19f};
+  // The shadow map (a depth texture and its framebuffer), made on the first frame that needs it.
+  GLuint shadow_fbo = 0, shadow_tex = 0;
+  // Multisampled colour and depth to draw into, resolved into OSMesa's buffer (0: not available).
+  GLuint msaa_fbo = 0, msaa_colour = 0, msaa_depth = 0;
+  int samples = 0;
 
   void make_current() {
     if (!OSMesaMakeCurrent(ctx, frame.data(), GL_UNSIGNED_BYTE, width, height))
@@ -215,6 +286,68 @@ struct Renderer::Impl {
     }
     glBindVertexArray(0);
   }
+
+  void make_shadow_map() {
+    glGenTextures(1, &shadow_tex);
+    glBindTexture(GL_TEXTURE_2D, shadow_tex);
+    glTexImage2D(GL_TEXTURE_2D, 0, GL_DEPTH_COMPONENT24, kShadowMapSize, kShadowMapSize, 0,
+                 GL_DEPTH_COMPONENT, GL_UNSIGNED_INT, nullptr);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+    // Outside the light's frustum nothing casts a shadow: the border compares as lit.
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_S, GL_CLAMP_TO_BORDER);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_WRAP_T, GL_CLAMP_TO_BORDER);
+    const float border[4] = {1, 1, 1, 1};
+    glTexParameterfv(GL_TEXTURE_2D, GL_TEXTURE_BORDER_COLOR, border);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_COMPARE_MODE, GL_COMPARE_REF_TO_TEXTURE);
+    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_COMPARE_FUNC, GL_LEQUAL);
+    glGenFramebuffers(1, &shadow_fbo);
+    glBindFramebuffer(GL_FRAMEBUFFER, shadow_fbo);
+    glFramebufferTexture2D(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_TEXTURE_2D, shadow_tex, 0);
+    glDrawBuffer(GL_NONE);
+    glReadBuffer(GL_NONE);
+    if (glCheckFramebufferStatus(GL_FRAMEBUFFER) != GL_FRAMEBUFFER_COMPLETE)
+      throw RuntimeFailure("render: the shadow map's framebuffer is incomplete");
+    glBindFramebuffer(GL_FRAMEBUFFER, 0);
+  }
+
+  // 4x MSAA when the GL has it (llvmpipe does); else none, and frames are drawn aliased.
+  void make_msaa() {
+    GLint max_samples = 0;
+    glGetIntegerv(GL_MAX_SAMPLES, &max_samples);
+    if (max_samples < 4) return;
+    glGenRenderbuffers(1, &msaa_colour);
+    glBindRenderbuffer(GL_RENDERBUFFER, msaa_colour);
+    glRenderbufferStorageMultisample(GL_RENDERBUFFER, 4, GL_RGBA8, width, height);
+    glGenRenderbuffers(1, &msaa_depth);
+    glBindRenderbuffer(GL_RENDERBUFFER, msaa_depth);
+    glRenderbufferStorageMultisample(GL_RENDERBUFFER, 4, GL_DEPTH_COMPONENT24, width, height);
+    glGenFramebuffers(1, &msaa_fbo);
+    glBindFramebuffer(GL_FRAMEBUFFER, msaa_fbo);
+    glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_COLOR_ATTACHMENT0, GL_RENDERBUFFER, msaa_colour);
+    glFramebufferRenderbuffer(GL_FRAMEBUFFER, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, msaa_depth);
+    const bool ok = glCheckFramebufferStatus(GL_FRAMEBUFFER) == GL_FRAMEBUFFER_COMPLETE;
+    glBindFramebuffer(GL_FRAMEBUFFER, 0);
+    if (!ok) {
+      glDeleteFramebuffers(1, &msaa_fbo);
+      glDeleteRenderbuffers(1, &msaa_colour);
+      glDeleteRenderbuffers(1, &msaa_depth);
+      msaa_fbo = msaa_colour = msaa_depth = 0;
+      return;
+    }
+    samples = 4;
+  }
+
+  void draw_batches() {
+    for (int p = 0; p < kProtoCount; ++p) {
+      const auto& b = batch[p];
+      if (b.empty()) continue;
+      glBindVertexArray(vao[p]);
+      glDrawElementsInstanced(GL_TRIANGLES, index_count[p], GL_UNSIGNED_INT, nullptr,
+                              static_cast<GLsizei>(b.size()));
+    }
+    glBindVertexArray(0);
+  }
 };
 
 Renderer::Renderer(int width, int height) : impl_(std::make_unique<Impl>()) {
@@ -244,32 +377,26 @@ Renderer::Renderer(int width, int height) : impl_(std::make_unique<Impl>()) {
   m.description = std::string(reinterpret_cast<const char*>(glGetString(GL_VERSION))) + ", " +
                   reinterpret_cast<const char*>(glGetString(GL_RENDERER));
 
-  GLuint vs = compile(GL_VERTEX_SHADER, kVertexShader);
-  GLuint fs = compile(GL_FRAGMENT_SHADER, kFragmentShader);
-  m.program = glCreateProgram();
-  glAttachShader(m.program, vs);
-  glAttachShader(m.program, fs);
-  glLinkProgram(m.program);
-  glDeleteShader(vs);
-  glDeleteShader(fs);
-  GLint ok = 0;
-  glGetProgramiv(m.program, GL_LINK_STATUS, &ok);
-  if (!ok) throw RuntimeFailure("render: shader link failed");
+  m.program = link_program(kVertexShader, kFragmentShader);
   m.u_view_proj = glGetUniformLocation(m.program, "u_view_proj");
+  m.u_light_view_proj = glGetUniformLocation(m.program, "u_light_view_proj");
   m.u_key_dir = glGetUniformLocation(m.program, "u_key_dir");
   m.u_eye = glGetUniformLocation(m.program, "u_eye");
   m.u_weights = glGetUniformLocation(m.program, "u_weights");
   m.u_view_dir = glGetUniformLocation(m.program, "u_view_dir");
+  m.u_shadow = glGetUniformLocation(m.program, "u_shadow");
+  m.u_shadow_map = glGetUniformLocation(m.program, "u_shadow_map");
+  m.depth_program = link_program(kDepthVertexShader, kDepthFragmentShader);
+  m.u_depth_light_view_proj = glGetUniformLocation(m.depth_program, "u_light_view_proj");
 
   glGenVertexArrays(kProtoCount, m.vao);
   glGenBuffers(kProtoCount, m.vbo);
   glGenBuffers(kProtoCount, m.ibo);
   glGenBuffers(kProtoCount, m.inst);
   m.upload(kBoxProto, make_box());
-  m.upload(kSphereProto, make_sphere(12, 20));
-  m.upload(kCylinderProto, make_cylinder(20));
+  m.upload(kSphereProto, make_sphere(16, 28));
+  m.upload(kCylinderProto, make_cylinder(28));
 
-  glViewport(0, 0, width, height);
   glEnable(GL_DEPTH_TEST);
   glDepthFunc(GL_LESS);
   // Every prototype is closed and wound counter-clockwise seen from outside, so back faces can go:
@@ -283,11 +410,17 @@ Renderer::~Renderer() {
   Impl& m = *impl_;
   if (!m.ctx) return;
   if (OSMesaMakeCurrent(m.ctx, m.frame.data(), GL_UNSIGNED_BYTE, m.width, m.height)) {
+    if (m.shadow_fbo) glDeleteFramebuffers(1, &m.shadow_fbo);
+    if (m.shadow_tex) glDeleteTextures(1, &m.shadow_tex);
+    if (m.msaa_fbo) glDeleteFramebuffers(1, &m.msaa_fbo);
+    if (m.msaa_colour) glDeleteRenderbuffers(1, &m.msaa_colour);
+    if (m.msaa_depth) glDeleteRenderbuffers(1, &m.msaa_depth);
     glDeleteBuffers(kProtoCount, m.inst);
     glDeleteBuffers(kProtoCount, m.ibo);
     glDeleteBuffers(kProtoCount, m.vbo);
     glDeleteVertexArrays(kProtoCount, m.vao);
     glDeleteProgram(m.program);
+    glDeleteProgram(m.depth_program);
   }
   OSMesaDestroyContext(m.ctx);
 }
@@ -304,8 +437,14 @@ int Renderer::height() const {
 const uint8_t* Renderer::rgba() const {
   return impl_->frame.data();
 }
+uint8_t* Renderer::mutable_rgba() {
+  return impl_->frame.data();
+}
 const std::string& Renderer::gl_description() const {
   return impl_->description;
+}
+int Renderer::samples() const {
+  return impl_->samples;
 }
 
 std::array<uint8_t, 3> Renderer::pixel(int x, int y) const {
@@ -360,28 +499,6 @@ void Renderer::draw(std::span<const ShapeInstance> shapes, const Camera& camera,
       }
     }
   }
-
-  const float aspect = static_cast<float>(m.width) / static_cast<float>(m.height);
-  float vp[16];
-  view_projection(camera, aspect, vp);
-  float view_dir[3] = {camera.eye[0] - camera.target[0], camera.eye[1] - camera.target[1],
-                       camera.eye[2] - camera.target[2]};
-  float len =
-      std::sqrt(view_dir[0] * view_dir[0] + view_dir[1] * view_dir[1] + view_dir[2] * view_dir[2]);
-  for (float& v : view_dir) v = len > 0 ? v / len : 0.0f;
-  float kd[3] = {lighting.key_dir[0], lighting.key_dir[1], lighting.key_dir[2]};
-  float kl = std::sqrt(kd[0] * kd[0] + kd[1] * kd[1] + kd[2] * kd[2]);
-  for (float& v : kd) v = kl > 0 ? v / kl : 0.0f;
-
-  glClearColor(m.background[0], m.background[1], m.background[2], 1.0f);
-  glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
-  glUseProgram(m.program);
-  glUniformMatrix4fv(m.u_view_proj, 1, GL_FALSE, vp);
-  glUniform3fv(m.u_key_dir, 1, kd);
-  glUniform3fv(m.u_eye, 1, camera.eye);
-  glUniform3fv(m.u_view_dir, 1, view_dir);
-  glUniform4f(m.u_weights, lighting.ambient, lighting.key, lighting.head,
-              camera.projection == Camera::Projection::kOrthographic ? 1.0f : 0.0f);
   for (int p = 0; p < kProtoCount; ++p) {
     const auto& b = m.batch[p];
     if (b.empty()) continue;
@@ -396,11 +513,96 @@ void Renderer::draw(std::span<const ShapeInstance> shapes, const Camera& camera,
       m.inst_capacity[p] = cap;
     }
     glBufferSubData(GL_ARRAY_BUFFER, 0, bytes, b.data());
-    glBindVertexArray(m.vao[p]);
-    glDrawElementsInstanced(GL_TRIANGLES, m.index_count[p], GL_UNSIGNED_INT, nullptr,
-                            static_cast<GLsizei>(b.size()));
   }
-  glBindVertexArray(0);
+
+  const float aspect = static_cast<float>(m.width) / static_cast<float>(m.height);
+  float vp[16];
+  view_projection(camera, aspect, vp);
+  float view_dir[3] = {camera.eye[0] - camera.target[0], camera.eye[1] - camera.target[1],
+                       camera.eye[2] - camera.target[2]};
+  float len =
+      std::sqrt(view_dir[0] * view_dir[0] + view_dir[1] * view_dir[1] + view_dir[2] * view_dir[2]);
+  for (float& v : view_dir) v = len > 0 ? v / len : 0.0f;
+  float kd[3] = {lighting.key_dir[0], lighting.key_dir[1], lighting.key_dir[2]};
+  float kl = std::sqrt(kd[0] * kd[0] + kd[1] * kd[1] + kd[2] * kd[2]);
+  for (float& v : kd) v = kl > 0 ? v / kl : 0.0f;
+
+  // The shadow pass: an orthographic view along the key light over the shapes' bounds (shapes
+  // larger than 4 m, a floor, receive shadows but do not widen the light's frustum).
+  float light_vp[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+  bool shadows = lighting.shadows && !shapes.empty();
+  if (shadows) {
+    Bounds b;
+    for (const ShapeInstance& s : shapes) {
+      if (std::max({s.size[0], s.size[1], s.size[2]}) > 2.0f) continue;
+      Bounds one = bounds_of(std::span<const ShapeInstance>(&s, 1));
+      for (int k = 0; k < 3; ++k) {
+        b.lo[k] = b.empty ? one.lo[k] : std::min(b.lo[k], one.lo[k]);
+        b.hi[k] = b.empty ? one.hi[k] : std::max(b.hi[k], one.hi[k]);
+      }
+      b.empty = false;
+    }
+    shadows = !b.empty;
+    if (shadows) {
+      float c[3], r2 = 0;
+      for (int k = 0; k < 3; ++k) {
+        c[k] = 0.5f * (b.lo[k] + b.hi[k]);
+        r2 += 0.25f * (b.hi[k] - b.lo[k]) * (b.hi[k] - b.lo[k]);
+      }
+      const float r = std::max(0.05f, std::sqrt(r2));
+      Camera lc;
+      lc.projection = Camera::Projection::kOrthographic;
+      for (int k = 0; k < 3; ++k) lc.target[k] = c[k], lc.eye[k] = c[k] + 2.0f * r * kd[k];
+      lc.up[0] = 0, lc.up[1] = 0, lc.up[2] = 1;
+      if (std::abs(kd[2]) > 0.99f) lc.up[1] = 1, lc.up[2] = 0;
+      lc.ortho_half_width = lc.ortho_half_height = r;
+      lc.near_plane = 0.0f;
+      lc.far_plane = 4.0f * r;
+      view_projection(lc, 1.0f, light_vp);
+      if (!m.shadow_fbo) m.make_shadow_map();
+      glBindFramebuffer(GL_FRAMEBUFFER, m.shadow_fbo);
+      glViewport(0, 0, kShadowMapSize, kShadowMapSize);
+      glClear(GL_DEPTH_BUFFER_BIT);
+      glUseProgram(m.depth_program);
+      glUniformMatrix4fv(m.u_depth_light_view_proj, 1, GL_FALSE, light_vp);
+      // Front faces culled: the depth of the far side is stored, so lit faces do not shadow
+      // themselves (acne) while thin shapes still cast.
+      glCullFace(GL_FRONT);
+      m.draw_batches();
+      glCullFace(GL_BACK);
+    }
+  }
+
+  const bool msaa = lighting.antialias;
+  if (msaa && !m.msaa_fbo && m.samples == 0) {
+    m.make_msaa();
+    if (!m.samples) m.samples = -1;  // tried: none
+  }
+  const GLuint target = msaa && m.samples > 0 ? m.msaa_fbo : 0;
+  glBindFramebuffer(GL_FRAMEBUFFER, target);
+  glViewport(0, 0, m.width, m.height);
+  glClearColor(m.background[0], m.background[1], m.background[2], 1.0f);
+  glClear(GL_COLOR_BUFFER_BIT | GL_DEPTH_BUFFER_BIT);
+  glUseProgram(m.program);
+  glUniformMatrix4fv(m.u_view_proj, 1, GL_FALSE, vp);
+  glUniformMatrix4fv(m.u_light_view_proj, 1, GL_FALSE, light_vp);
+  glUniform3fv(m.u_key_dir, 1, kd);
+  glUniform3fv(m.u_eye, 1, camera.eye);
+  glUniform3fv(m.u_view_dir, 1, view_dir);
+  glUniform4f(m.u_weights, lighting.ambient, lighting.key, lighting.head,
+              camera.projection == Camera::Projection::kOrthographic ? 1.0f : 0.0f);
+  glUniform3f(m.u_shadow, shadows ? 1.0f : 0.0f, 1.0f / kShadowMapSize, lighting.specular);
+  glActiveTexture(GL_TEXTURE0);
+  glBindTexture(GL_TEXTURE_2D, m.shadow_tex);
+  glUniform1i(m.u_shadow_map, 0);
+  m.draw_batches();
+  if (target != 0) {
+    glBindFramebuffer(GL_READ_FRAMEBUFFER, target);
+    glBindFramebuffer(GL_DRAW_FRAMEBUFFER, 0);
+    glBlitFramebuffer(0, 0, m.width, m.height, 0, 0, m.width, m.height, GL_COLOR_BUFFER_BIT,
+                      GL_NEAREST);
+    glBindFramebuffer(GL_FRAMEBUFFER, 0);
+  }
   glFinish();  // OSMesa's frame buffer is complete only once GL has finished
   if (glGetError() != GL_NO_ERROR) throw RuntimeFailure("render: OpenGL reported an error");
 }
