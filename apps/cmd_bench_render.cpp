@@ -51,6 +51,8 @@ void run(const Options& o) {
                    {"png_speedup", r.png_speedup},
                    {"render_frames_per_s", r.render_frames_per_s},
                    {"plain_draw_ms", r.plain_draw_ms},
+                   {"aa_draw_ms", r.aa_draw_ms},
+                   {"aa_frames_per_s", r.aa_frames_per_s},
                    {"plain_frames_per_s", r.plain_frames_per_s},
                    {"msaa_samples", r.samples},
                    {"hud_ms", r.hud_ms},
@@ -69,14 +71,15 @@ void run(const Options& o) {
     std::printf(
         "%s %dx%d: %.1f frames/s (draw %.1f%%, png %.1f%%, shapes %.1f%%; %.2f + %.2f ms), png "
         "%.0f B, libpng defaults %.2f ms (x%.2f)\n"
-        "  rendering %.1f frames/s with shadows and %dx MSAA (%.1f without: %.2f ms a draw); HUD "
-        "%.2f ms\n  encoding: mp4 (%s) %.1f frames/s, %.0f B a frame; gif %.1f frames/s, %.0f B "
+        "  rendering %.1f frames/s with shadows (%.2f ms a draw), %.1f with %dx MSAA too, %.1f "
+        "without shadows (%.2f ms); HUD %.2f ms\n  encoding: mp4 (%s) %.1f frames/s, %.0f B a "
+        "frame; gif %.1f frames/s, %.0f B "
         "a frame\n",
         env->task().scene.c_str(), r.width, r.height, r.frames_per_s, 100 * r.draw_share,
         100 * r.png_share, 100 * r.geometry_share, r.draw_ms, r.png_ms, r.png_bytes,
-        r.baseline_png_ms, r.png_speedup, r.render_frames_per_s, r.samples, r.plain_frames_per_s,
-        r.plain_draw_ms, r.hud_ms, r.mp4_encoder.c_str(), r.mp4_frames_per_s, r.mp4_bytes,
-        r.gif_frames_per_s, r.gif_bytes);
+        r.baseline_png_ms, r.png_speedup, r.render_frames_per_s, r.draw_ms, r.aa_frames_per_s,
+        r.samples, r.plain_frames_per_s, r.plain_draw_ms, r.hud_ms, r.mp4_encoder.c_str(),
+        r.mp4_frames_per_s, r.mp4_bytes, r.gif_frames_per_s, r.gif_bytes);
 }
 
 BenchRegistrar reg("render", [](CLI::App& bench) {

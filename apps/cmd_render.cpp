@@ -40,6 +40,7 @@ struct RenderOptions {
   std::string out, video;
   double fps = 0, speed = 1;
   std::string hud = "auto";
+  bool aa = false, shadows = true;
   std::string camera = "default";
   uint64_t seed = 0;
   std::string camera_pos, camera_target;
@@ -120,6 +121,8 @@ void run_render(const RenderOptions& o) {
   fs_spec.camera = o.camera;
   fs_spec.fov = o.fov;
   fs_spec.hud = hud;
+  fs_spec.antialias = o.aa;
+  fs_spec.shadows = o.shadows;
   fs_spec.every = every_given ? o.every : 0;
   if (!o.camera_pos.empty()) parse_vec3("--camera-pos", o.camera_pos, fs_spec.eye);
   if (!o.camera_target.empty()) parse_vec3("--camera-target", o.camera_target, fs_spec.target);
@@ -299,6 +302,11 @@ CommandRegistrar reg("render", [](CLI::App& app) {
   cmd->add_option("--hud", o->hud,
                   "true|false: step and time, action or skill, reward, success at the end, roman's "
                   "OI states (default: true with --video, false for PNGs only)");
+  cmd->add_option("--aa", o->aa,
+                  "true|false: 4x MSAA anti-aliasing of 3-D frames (about 3x the draw time)")
+      ->capture_default_str();
+  cmd->add_option("--shadows", o->shadows, "true|false: the key light's shadows (3-D frames)")
+      ->capture_default_str();
   cmd->add_option("--camera", o->camera,
                   "Camera preset: default, front, side, top, robot (roman: the robot's own camera)")
       ->capture_default_str();

@@ -44,7 +44,9 @@ RenderBenchResult bench_render(VecEnv& env, int width, int height, int frames, i
   render::Lighting plain = view.lighting;
   plain.shadows = false;
   plain.antialias = false;
-  render::Renderer plain_renderer(width, height);
+  render::Lighting aa = view.lighting;
+  if (view.grid_cols == 0) aa.antialias = true;  // grid worlds are drawn without (exact cells)
+  render::Renderer plain_renderer(width, height), aa_renderer(width, height);
   render::HudPainter hud(height);
   render::Hud hud_text;
   hud_text.lines = {"ROMAN case 3  2.50 s  step 1000", "skill: open_drawer",
@@ -66,12 +68,13 @@ RenderBenchResult bench_render(VecEnv& env, int width, int height, int frames, i
   baseline.filter = "all";
 
   double t_geom = 0, t_draw = 0, t_png = 0, t_base = 0, bytes = 0, t_plain = 0, t_hud = 0,
-         t_mp4 = 0, t_gif = 0;
+         t_mp4 = 0, t_gif = 0, t_aa = 0;
   std::vector<int32_t> action(1);
   // One untimed frame first: llvmpipe compiles its shaders on the first draw.
   renderer.draw(shapes, view.camera, view.lighting);
   plain_renderer.draw(shapes, view.camera, plain);
-  r.samples = renderer.samples();
+  aa_renderer.draw(shapes, view.camera, aa);
+  r.samples = aa_renderer.samples();
   for (int f = 0; f < frames; ++f) {
     for (int s = 0; s < steps_per_frame; ++s) {
       action[0] = static_cast<int32_t>(rng.below(static_cast<uint32_t>(env.action_space().n)));
@@ -94,7 +97,10 @@ RenderBenchResult bench_render(VecEnv& env, int width, int height, int frames, i
     t_geom += secs(t0, t1), t_draw += secs(t1, t2), t_png += secs(t2, t3), t_base += secs(t3, t4);
     auto t5 = Clock::now();
     plain_renderer.draw(shapes, view.camera, plain);
+    auto t5b = Clock::now();
+    aa_renderer.draw(shapes, view.camera, aa);
     auto t6 = Clock::now();
+    t_plain += secs(t5, t5b), t_aa += secs(t5b, t6);
     std::copy(renderer.rgba(), renderer.rgba() + with_hud.size(), with_hud.begin());
     hud.draw(with_hud.data(), width, height, true, hud_text);
     auto t7 = Clock::now();
@@ -102,7 +108,7 @@ RenderBenchResult bench_render(VecEnv& env, int width, int height, int frames, i
     auto t8 = Clock::now();
     gif_writer->add(with_hud.data(), true);
     auto t9 = Clock::now();
-    t_plain += secs(t5, t6), t_hud += secs(t6, t7), t_mp4 += secs(t7, t8), t_gif += secs(t8, t9);
+    t_hud += secs(t6, t7), t_mp4 += secs(t7, t8), t_gif += secs(t8, t9);
     bytes += static_cast<double>(fs::file_size(path));
     // Keep the folder small: only the frame just written is needed.
     fs::remove(path);
@@ -120,6 +126,8 @@ RenderBenchResult bench_render(VecEnv& env, int width, int height, int frames, i
   fs::remove_all(dir);
   r.render_frames_per_s = frames / (t_geom + t_draw);
   r.plain_draw_ms = 1e3 * t_plain / frames;
+  r.aa_draw_ms = 1e3 * t_aa / frames;
+  r.aa_frames_per_s = frames / (t_geom + t_aa);
   r.plain_frames_per_s = frames / (t_geom + t_plain);
   r.hud_ms = 1e3 * t_hud / frames;
   if (mp4_writer) r.mp4_ms = 1e3 * t_mp4 / frames, r.mp4_frames_per_s = frames / t_mp4;

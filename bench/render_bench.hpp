@@ -3,9 +3,9 @@
 /// written as PNG files, the time split into fetching the shapes, drawing and PNG encoding. The
 /// baseline twin in the same run writes the same frames with libpng's own defaults (zlib level 6,
 /// adaptive filters), so `png_speedup` shows what the chosen PNG settings buy. Beside them, per
-/// frame: the same frame drawn without shadows and anti-aliasing (`plain_draw_ms`), the HUD
-/// painted over it, and the frame encoded into an MP4 (H.264) and a GIF, each streamed to its
-/// encoder as `ige render --video` does.
+/// frame: the same frame drawn with 4x MSAA (`aa_draw_ms`) and without shadows (`plain_draw_ms`),
+/// the HUD painted over it, and the frame encoded into an MP4 (H.264) and a GIF, each streamed to
+/// its encoder as `ige render --video` does.
 #include <cstdint>
 #include <string>
 
@@ -21,11 +21,12 @@ struct RenderBenchResult {
   double draw_ms = 0, png_ms = 0, geometry_ms = 0;           ///< per frame
   double png_bytes = 0;                                      ///< mean file size
   double baseline_png_ms = 0, png_speedup = 0;               ///< libpng defaults; baseline / ours
-  double render_frames_per_s = 0;  ///< shapes + draw only (shadows, MSAA, as ige render draws)
-  double plain_draw_ms = 0;        ///< the same frame without shadows and anti-aliasing
-  double plain_frames_per_s = 0;   ///< shapes + plain draw
-  double hud_ms = 0;               ///< painting the HUD
-  double mp4_ms = 0, gif_ms = 0;   ///< encoding one frame (H.264 via libavcodec; GIF via giflib)
+  double render_frames_per_s = 0;  ///< shapes + draw only (shadows, as ige render draws)
+  double aa_draw_ms = 0, aa_frames_per_s = 0;  ///< the same with 4x MSAA (ige render --aa true)
+  double plain_draw_ms = 0;                    ///< the same frame without shadows and anti-aliasing
+  double plain_frames_per_s = 0;               ///< shapes + plain draw
+  double hud_ms = 0;                           ///< painting the HUD
+  double mp4_ms = 0, gif_ms = 0;  ///< encoding one frame (H.264 via libavcodec; GIF via giflib)
   double mp4_frames_per_s = 0, gif_frames_per_s = 0;  ///< encoding alone
   double mp4_bytes = 0, gif_bytes = 0;                ///< per frame, of the finished files
   std::string mp4_encoder;                            ///< e.g. libx264

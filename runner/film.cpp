@@ -208,6 +208,10 @@ Film::Film(VecEnv& env, const FilmSpec& spec) : impl_(std::make_unique<Impl>(env
           " view is orthographic (top-down); give --camera-pos for a perspective view");
     cam.fov_y_deg = spec.fov;
   }
+  if (m.view.grid_cols == 0) {  // a grid world's view keeps its exact, unshadowed cells
+    m.view.lighting.antialias = spec.antialias;
+    m.view.lighting.shadows = spec.shadows;
+  }
   m.renderer = std::make_unique<render::Renderer>(spec.width, spec.height);
   if (spec.hud) m.hud = std::make_unique<render::HudPainter>(spec.height);
 }

@@ -28,6 +28,8 @@ struct FilmSpec {
   float eye[3] = {0, 0, 0}, target[3] = {0, 0, 0};
   float fov = 0;  ///< vertical field of view in degrees; 0: the view's own
   bool hud = true;
+  bool antialias = false;  ///< 4x MSAA (render::Lighting::antialias)
+  bool shadows = true;     ///< the key light's shadows (3-D scenes)
   /// A frame every `every` clock steps (ROMAN: physics steps, any N >= 1); 0: every env step. The
   /// first frame (the start state) and the last (the state the episode ended in) always.
   int every = 0;

@@ -33,7 +33,9 @@ struct Lighting {
   float ambient = 0.3f, key = 0.55f, head = 0.15f;
   float specular = 0.18f;  ///< Blinn-Phong highlight of the key light
   bool shadows = true;     ///< the key light casts shadows (a shadow map)
-  bool antialias = true;   ///< 4x MSAA (when the GL has it)
+  /// 4x MSAA (when the GL has it): smooth edges, but on llvmpipe about 3x the draw time of a
+  /// 640 x 480 ROMAN frame (bench/README.md, Rendering); off by default, `ige render --aa true`.
+  bool antialias = false;
 };
 
 /// World-axis-aligned bounds of shapes (exact for boxes, spheres, cylinders and capsules).

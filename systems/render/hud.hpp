@@ -3,7 +3,8 @@
 /// translucent panel, an optional banner (e.g. "SUCCESS") at the top right, and a row of
 /// labelled marks along the bottom (filled: on, hollow: off). Text is set with FreeType in
 /// DejaVu Sans Mono Bold (Debian's fonts-dejavu-core), anti-aliased, at a pixel size that grows
-/// with the frame's height (12 px at 240 rows and below, 18 px at 480), so a 320 x 240 frame stays readable.
+/// with the frame's height (12 px at 240 rows and below, 18 px at 480), so a 320 x 240 frame stays
+/// readable.
 #include <cstdint>
 #include <memory>
 #include <string>

@@ -220,8 +220,9 @@ GLuint link_program(const char* vs_src, const char* fs_src) {
   return program;
 }
 
-// The shadow map's side in texels: 2048 keeps a 2 m workspace at 1 mm per texel.
-constexpr int kShadowMapSize = 2048;
+// The shadow map's side in texels: 1024 keeps ROMAN's lab (about 2.5 m across) at 2.5 mm per
+// texel, and costs llvmpipe a third of 2048's time (bench/README.md, Rendering).
+constexpr int kShadowMapSize = 1024;
 
 }  // namespace
 

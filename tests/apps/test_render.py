@@ -50,8 +50,11 @@ def light(p):
 
 
 def cell(img, n, row, col):
+    # Square cells: the grid fills the frame's shorter side, centred along the longer one.
     h, w = img.shape[:2]
-    return rgb255(img, int((col + 0.5) * w / n), int((row + 0.5) * h / n))
+    size = min(w, h)
+    x0, y0 = (w - size) / 2, (h - size) / 2
+    return rgb255(img, int(x0 + (col + 0.5) * size / n), int(y0 + (row + 0.5) * size / n))
 
 
 with tempfile.TemporaryDirectory() as tmp:
@@ -144,8 +147,50 @@ with tempfile.TemporaryDirectory() as tmp:
         vis = sorted(os.listdir(os.path.join(out, "vision")))
         check(len(vis) == 2 * len(files) and vis[0] == "ep000_t000000_ids.png",
               f"vision debug frames: {vis[:4]}")
-    r = run("--scene", "roman", "--every", "500", "--out", os.path.join(tmp, "roman_bad"))
-    check(r.returncode == 2 and "--every" in r.stderr, f"roman --every 500: {r.stderr!r}")
+    r = run("--scene", "roman", "--every", "0", "--out", os.path.join(tmp, "roman_bad"))
+    check(r.returncode == 2 and "--every" in r.stderr, f"roman --every 0: {r.stderr!r}")
+    check(not os.path.exists(os.path.join(tmp, "roman_bad")), "roman --every 0: no folder made")
+
+    # --hud true draws text over the frames: they differ from --hud false's, and step to step.
+    hud, plain = os.path.join(tmp, "hud"), os.path.join(tmp, "plain")
+    for d, flag in ((hud, "true"), (plain, "false")):
+        r = run("--scene", "deepsea", "--size", "8", "--policy", "oracle", "--width", "160",
+                "--height", "120", "--hud", flag, "--out", d)
+        check(r.returncode == 0, f"--hud {flag}: {r.stderr}")
+    if os.path.isdir(hud) and os.path.isdir(plain):
+        names = sorted(os.listdir(hud))
+        check(names == sorted(os.listdir(plain)) and len(names) == 8, f"hud frames {names}")
+        imgs = [mpimg.imread(os.path.join(hud, f)) for f in names]
+        for f, img in zip(names, imgs):
+            other = mpimg.imread(os.path.join(plain, f))
+            check((abs(img - other).max(axis=2) > 2 / 255).mean() > 0.01, f"{f}: HUD drawn")
+        for a, b, f in zip(imgs, imgs[1:], names[1:]):
+            top = (abs(a[:30] - b[:30]).max(axis=2) > 2 / 255).mean()
+            check(top > 0.001, f"{f}: the HUD's text changes step to step ({top})")
+    r = run("--scene", "deepsea", "--hud", "maybe", "--out", os.path.join(tmp, "hud_bad"))
+    check(r.returncode == 2 and "--hud" in r.stderr, f"--hud maybe: {r.stderr!r}")
+
+    # A trained ROMAN policy filmed with no scene flags: the run's (a non-default physics rate,
+    # 200 Hz, so one decision is 200 steps) come from RUN/config.json, the command says so and
+    # names the arm model, and --every 100 gives a frame every 100 physics steps, inside
+    # decisions.
+    roman_run = os.path.join(tmp, "roman-run")
+    t = subprocess.run([IGE, "train", "--scene", "roman", "--case", "1", "--arm", "kinematic",
+                        "--perception", "truth", "--episode-s", "3", "--physics-hz", "200",
+                        "--env-steps", "32", "--envs", "2", "--eval-envs", "1", "--evals", "1",
+                        "--rollout-steps", "16", "--out", roman_run, "--quiet"],
+                       capture_output=True, text=True, timeout=300)
+    check(t.returncode == 0, f"roman train for the checkpoint: {t.stderr}")
+    if t.returncode == 0:
+        out = os.path.join(tmp, "roman-ckpt")
+        r = run("--policy", "checkpoint", "--checkpoint", roman_run, "--every", "100",
+                "--width", "64", "--height", "48", "--out", out)
+        check(r.returncode == 0, f"roman checkpoint render: {r.stderr}")
+        check("config.json" in r.stdout and "arm model: kinematic" in r.stdout and
+              "--physics-hz 200" in r.stdout, f"says which flags it used: {r.stdout!r}")
+        files = sorted(os.listdir(out)) if os.path.isdir(out) else []
+        want = [f"ep000_t{100 * i:06d}.png" for i in range(7)]  # 3 s at 200 Hz
+        check(files == want, f"a frame every 100 physics steps of the run's 200 Hz: {files}")
     for extra, flag in ((["--vision-debug"], "--vision-debug"), (["--fov", "30"], "--fov")):
         r = run("--scene", "deepsea", *extra, "--out", os.path.join(tmp, "ds_bad"))
         check(r.returncode == 2 and flag in r.stderr, f"deepsea {extra}: {r.stderr!r}")

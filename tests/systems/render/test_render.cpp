@@ -175,15 +175,20 @@ TEST_CASE("DeepSea frame of a size that does not divide the frame, and a non-squ
   deepsea::DeepSeaEnv env(paper(7), 1, exec);
   env.reset(0);
   Renderer r(100, 60);
+  r.set_background(0, 0, 0);
   std::vector<ShapeInstance> shapes;
   draw_deepsea(r, env, shapes);
+  // Square cells: the grid is 60 pixels wide, centred (columns 20 to 80), the rest background.
+  CHECK(r.pixel(5, 30) == Rgb{0, 0, 0});
+  CHECK(r.pixel(94, 30) == Rgb{0, 0, 0});
   for (int row = 0; row < 7; ++row)
     for (int col = 0; col < 7; ++col) {
       CAPTURE(row);
       CAPTURE(col);
-      // Pixel centres inside a cell's span [col * W / N, (col + 1) * W / N) belong to that cell.
-      int x0 = static_cast<int>(std::ceil(col * 100.0 / 7 - 0.5)),
-          x1 = static_cast<int>(std::ceil((col + 1) * 100.0 / 7 - 0.5)) - 1;
+      // Pixel centres inside a cell's span [20 + col * H / N, 20 + (col + 1) * H / N) belong to
+      // that cell.
+      int x0 = static_cast<int>(std::ceil(20 + col * 60.0 / 7 - 0.5)),
+          x1 = static_cast<int>(std::ceil(20 + (col + 1) * 60.0 / 7 - 0.5)) - 1;
       int y = static_cast<int>((row + 0.5) * 60 / 7);
       for (int x : {x0, x1}) {
         Rgb p = r.pixel(x, y);
@@ -197,6 +202,31 @@ TEST_CASE("DeepSea frame of a size that does not divide the frame, and a non-squ
           CHECK(is_light(p));
       }
     }
+}
+
+TEST_CASE("DeepSea view: grid lines between the cells and a gold ring on the goal") {
+  Executor exec(1);
+  deepsea::DeepSeaEnv env(paper(8), 1, exec);
+  env.reset(0);
+  Renderer r(256, 256);
+  std::vector<ShapeInstance> shapes;
+  env.geometry()->shapes(0, shapes);
+  render::View v = render::default_view(shapes, 1.0f, 256);
+  CHECK(v.grid_cols == 8);
+  CHECK(v.grid_rows == 8);
+  shapes.insert(shapes.end(), v.backdrop.begin(), v.backdrop.end());
+  r.draw(shapes, v.camera, v.lighting);
+  // A line at every cell border (pixel 32 k), the cell centres still light.
+  auto grey = [](Rgb p) { return p[0] < 180 && p[0] > 100 && p[2] < 190; };
+  CHECK(grey(r.pixel(64, 80)));
+  CHECK(grey(r.pixel(80, 64)));
+  CHECK(is_light(r.pixel(80, 80)));
+  // The goal cell (bottom right, 224..255): gold near its edge, green at its centre.
+  Rgb gold = r.pixel(230, 240);
+  CHECK((gold[0] > 200 && gold[1] > 150 && gold[2] < 80));
+  CHECK(is_green(r.pixel(240, 240)));
+  // Cells a few pixels wide get no lines (they would hide the cells), only the goal ring.
+  CHECK(render::default_view(shapes, 1.0f, 40).backdrop.size() == 4);
 }
 
 TEST_CASE("DeepSea N >= 128: the agent is drawn four cells wide") {
@@ -432,4 +462,87 @@ TEST_CASE("drawn from the vision camera, a ROMAN frame covers the pixels its id 
   CAPTURE(hits);
   CHECK(hits > total / 4);
   CHECK(agree > total * 99 / 100);  // measured: every pixel agrees
+}
+
+TEST_CASE("shadows: a box over a floor darkens the floor under it; MSAA smooths its edges") {
+  using K = ShapeInstance::Kind;
+  // A wide grey floor and a red box 0.3 m above it, the key light straight from above.
+  std::vector<ShapeInstance> v{
+      shape(K::kBox, Cat::kScenery, {1.0f, 1.0f, 0.01f}, {0, 0, 0}, {0.7f, 0.7f, 0.7f}),
+      shape(K::kBox, Cat::kTaskObject, {0.1f, 0.1f, 0.05f}, {0.3f, 0, 0.3f}, {0.9f, 0.1f, 0.1f})};
+  render::Camera cam = render::top_down(-1, -1, 1, 1, 3.0f);
+  render::Lighting light;
+  light.key_dir[0] = 0, light.key_dir[1] = 0, light.key_dir[2] = 1;
+  light.specular = 0;
+  Renderer r(64, 64);
+  // The floor at x = -0.3 (no box above it) and, under the box, hidden from the camera by the
+  // box itself: look at the floor just off the box's edge with a slanted light instead.
+  light.key_dir[0] = 0.6f;  // the light leans to +x: the shadow falls towards -x
+  light.shadows = false;
+  r.draw(v, cam, light);
+  auto px = [](float x) { return static_cast<int>((x + 1) * 32); };
+  const Rgb lit_off = r.pixel(px(0.05f), 32), free_off = r.pixel(px(-0.6f), 32);
+  light.shadows = true;
+  r.draw(v, cam, light);
+  const Rgb lit_on = r.pixel(px(0.05f), 32), free_on = r.pixel(px(-0.6f), 32);
+  CAPTURE(lit_off);
+  CAPTURE(lit_on);
+  // x = 0.05: the floor where the box's shadow falls (box 0.2..0.4, 0.3 m up, light slope 0.6 /
+  // 0.8: shifted 0.2 m to -x, so 0.0..0.2). Darker with shadows; the free floor unchanged.
+  CHECK(lit_on[0] + 40 < lit_off[0]);
+  CHECK(free_on == free_off);
+  CHECK(r.pixel(px(0.3f), 32)[0] > 150);  // the box itself is lit (no self-shadow)
+
+  // MSAA: along the box's slanted silhouette, pixels between the box's red and the floor's grey.
+  const float q = std::sin(0.3f);
+  v[1].quat[2] = q, v[1].quat[3] = std::cos(0.3f);  // turned 0.6 rad about z
+  auto mixed = [&](bool aa) {
+    light.antialias = aa;
+    light.shadows = false;
+    r.draw(v, cam, light);
+    int n = 0;
+    for (int y = 0; y < 64; ++y)
+      for (int x = 32; x < 64; ++x) {
+        Rgb p = r.pixel(x, y);
+        // neither the floor's grey (r == g) nor the box's red (g small)
+        if (p[0] > p[1] + 20 && p[1] > 40) ++n;
+      }
+    return n;
+  };
+  const int hard = mixed(false), smooth = mixed(true);
+  CAPTURE(hard);
+  CAPTURE(smooth);
+  CHECK(r.samples() == 4);
+  CHECK(smooth > hard + 10);
+}
+
+TEST_CASE("ROMAN's Panda is drawn with more and rounder shapes than its collision model") {
+  Executor exec(1);
+  auto env = make_env("roman", SceneArgs{{"case", "1"}}, 1, exec);
+  env->reset(0);
+  std::vector<ShapeInstance> coll, vis;
+  env->geometry()->shapes(0, coll);
+  env->geometry()->visual_shapes(0, vis);
+  auto robot = [](const std::vector<ShapeInstance>& s, ShapeInstance::Kind k) {
+    return std::count_if(s.begin(), s.end(), [k](const ShapeInstance& x) {
+      return x.category == Cat::kActor && x.kind == k;
+    });
+  };
+  CHECK(robot(coll, ShapeInstance::Kind::kCapsule) == 0);
+  CHECK(robot(vis, ShapeInstance::Kind::kCapsule) >= 10);
+  // Everything else is the same shapes in the same places.
+  auto others = [](const std::vector<ShapeInstance>& s) {
+    std::vector<std::array<float, 3>> p;
+    for (const auto& x : s)
+      if (x.category != Cat::kActor) p.push_back({x.pos[0], x.pos[1], x.pos[2]});
+    return p;
+  };
+  CHECK(others(coll) == others(vis));
+  // The visual arm stays within 8 cm of the collision arm's bounds.
+  const Cat actor[] = {Cat::kActor};
+  render::Bounds bc = render::bounds_of(coll, actor), bv = render::bounds_of(vis, actor);
+  for (int k = 0; k < 3; ++k) {
+    CHECK(std::abs(bc.lo[k] - bv.lo[k]) < 0.08f);
+    CHECK(std::abs(bc.hi[k] - bv.hi[k]) < 0.08f);
+  }
 }
