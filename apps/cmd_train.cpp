@@ -48,6 +48,12 @@ CommandRegistrar reg("train", [](CLI::App& app) {
   auto force = std::make_shared<bool>(false);
   cmd->add_flag("--force", *force,
                 "train into an --out that holds another run, deleting it (without: refused)");
+  auto video_every = std::make_shared<int>(0);
+  cmd->add_option("--video-every", *video_every,
+                  "film one greedy episode of the policy every K evaluations into "
+                  "DIR/videos/eval_STEPS.mp4 (320x240, with the HUD; own envs, no result changes; "
+                  "0: none)")
+      ->capture_default_str();
   auto resume = std::make_shared<std::string>();
   cmd->add_option("--resume", *resume,
                   "go on with the run in DIR from its last resume file (DIR/checkpoint/"
@@ -56,7 +62,10 @@ CommandRegistrar reg("train", [](CLI::App& app) {
                   "--env-steps N: a new budget; a finished run is extended from its final state "
                   "(the LR annealing and w_i follow the new budget from there on, so both step "
                   "back up; the updates before stay as trained)");
-  cmd->callback([f, resume, force, cmd] {
+  cmd->callback([f, resume, force, cmd, video_every] {
+    if (*video_every < 0)
+      throw UsageError("--video-every must be 0 (none) or more, got " +
+                       std::to_string(*video_every));
     run::RunSpec spec;
     if (!resume->empty()) {
       if (Comm::world().size() > 1)
@@ -83,6 +92,7 @@ CommandRegistrar reg("train", [](CLI::App& app) {
           f->out.empty() ? run::unique_run_folder(run::default_out(spec, f->method)) : f->out;
       if (Comm::world().root()) run::claim_run_folder(spec.out, *force);
     }
+    spec.video_every = *video_every;
     spec.comm = &Comm::world();  // under mpirun: split over its ranks (refused with --resume)
     run::TerminalProgress progress(!f->quiet && Comm::world().root(), "");
     run::RunCallbacks cb = progress.callbacks();

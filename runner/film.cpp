@@ -6,8 +6,12 @@
 
 #include "engine/batch_env.hpp"
 #include "engine/error.hpp"
+#include "engine/executor.hpp"
+#include "runner/evaluation.hpp"
+#include "scenes/registry.hpp"
 #include "scenes/roman/roman_env.hpp"
 #include "scenes/roman/task.hpp"
+#include "systems/render/video.hpp"
 #ifdef IGE_ROMAN_VISION
 #include "systems/vision/vision.hpp"
 #endif
@@ -326,6 +330,24 @@ FilmedEpisode Film::play(int episode, uint64_t reset_seed, const std::function<i
   out.episode_return = m.ret;
   m.sink = nullptr;
   return out;
+}
+
+int film_checkpoint(const std::string& dir, const std::string& scene, const SceneArgs& args,
+                    const std::string& path, uint64_t seed) {
+  Executor exec(1);
+  auto env = make_env(scene, args, 1, exec);
+  EnvZeroPolicy policy("checkpoint", *env, seed, dir);
+  FilmSpec spec;
+  spec.width = 320, spec.height = 240;
+  if (dynamic_cast<const roman::RomanEnv*>(env.get())) spec.every = 100;
+  env->reset(seed);
+  Film film(*env, spec);
+  render::VideoWriter video(path, spec.width, spec.height, film.real_time_fps());
+  film.play(
+      0, seed, [&] { return policy.act(); },
+      [&](const FilmFrame& f) { video.add(f.rgba, /*bottom_up=*/true); });
+  video.finish();
+  return video.frames();
 }
 
 }  // namespace ige::run

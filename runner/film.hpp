@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "engine/vecenv.hpp"
+#include "scenes/scene_args.hpp"
 #include "systems/render/camera.hpp"
 #include "systems/render/hud.hpp"
 #include "systems/render/renderer.hpp"
@@ -85,5 +86,12 @@ class Film {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+/// `ige train --video-every K`: one greedy episode of the checkpoint in run folder `dir` (its
+/// policy.json as just saved) on a fresh one-env instance of `scene` / `args`, reset with `seed`,
+/// filmed with the HUD at 320 x 240 into `path` (.mp4 or .gif; ROMAN a frame every 100 physics
+/// steps, in real time). The training's own envs are not touched. Returns the frames written.
+int film_checkpoint(const std::string& dir, const std::string& scene, const SceneArgs& args,
+                    const std::string& path, uint64_t seed);
 
 }  // namespace ige::run

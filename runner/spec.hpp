@@ -71,6 +71,9 @@ struct RunSpec {
   /// With `resume`: go on from a finished run's out/checkpoint/final.bin to a larger
   /// config.env_steps (ige train --resume DIR --env-steps N).
   bool extend = false;
+  /// Film one greedy episode of the checkpoint every `video_every` evaluations into
+  /// out/videos/eval_STEPS.mp4 (runner/film.hpp; 0: none). On its own envs: no result changes.
+  int video_every = 0;
   /// The MPI ranks the run is split over (null or one rank: this process alone). Every rank runs
   /// it with the same spec; rank 0 writes the outputs, the others write nothing.
   Comm* comm = nullptr;

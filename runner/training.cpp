@@ -1,6 +1,7 @@
 #include "runner/training.hpp"
 
 #include <chrono>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 
@@ -8,6 +9,7 @@
 #include "engine/durable_file.hpp"
 #include "engine/error.hpp"
 #include "engine/snapshot.hpp"
+#include "runner/film.hpp"
 #include "runner/record.hpp"
 #include "runner/version.hpp"
 #include "scenes/registry.hpp"
@@ -299,9 +301,20 @@ nlohmann::json run_training(const RunSpec& s, const RunCallbacks& cb) {
         if (!writer) return;
         rec.add_metrics(r);
         if (cb.on_eval) cb.on_eval(r);
-        if (++evals_seen % std::max(1, c.checkpoint_evals) == 0) {
+        ++evals_seen;
+        const bool film = s.video_every > 0 && evals_seen % s.video_every == 0;
+        if (evals_seen % std::max(1, c.checkpoint_evals) == 0 || film) {
           info.env_steps = r.env_steps;
           rec.save_checkpoint(trainer.model(), info);
+        }
+        if (film) {
+          // The checkpoint just saved, on an env of its own (the run's envs are not touched).
+          const fs::path dir = rec.dir() / "videos";
+          fs::create_directories(dir);
+          char name[64];
+          std::snprintf(name, sizeof name, "eval_%012lld.mp4", static_cast<long long>(r.env_steps));
+          film_checkpoint(rec.dir().string(), s.scene, s.args, (dir / name).string(), c.seed);
+          if (cb.on_message) cb.on_message("video of the greedy policy: " + (dir / name).string());
         }
       };
       try {

@@ -4,6 +4,7 @@
 #include <doctest/doctest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -157,5 +158,46 @@ TEST_CASE("ige render --video: MP4 and GIF with the frames and size asked, HUD p
   CHECK(run_ige("render --scene deepsea --video /no/such/dir/x.mp4", out) == 2);
   CHECK(!fs::exists(dir / "x.avi"));
   CHECK(!fs::exists(dir / "x.mp4"));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("ige train --video-every: a video of the greedy policy per K evaluations, results same") {
+  const fs::path dir =
+      fs::temp_directory_path() / ("ige_test_film_train_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  std::string out;
+  const std::string train =
+      "train --scene deepsea --size 8 --method rl --env-steps 4000 --envs 16 --threads 1 "
+      "--evals 4 --quiet --out ";
+  REQUIRE(run_ige(train + (dir / "filmed").string() + " --video-every 2", out) == 0);
+  REQUIRE(run_ige(train + (dir / "plain").string(), out) == 0);
+  std::vector<std::string> videos;
+  for (const auto& e : fs::directory_iterator(dir / "filmed" / "videos"))
+    videos.push_back(e.path().filename().string());
+  std::sort(videos.begin(), videos.end());
+  CHECK(videos == std::vector<std::string>{"eval_000000002048.mp4", "eval_000000004096.mp4"});
+  render::DecodedVideo v = render::read_video((dir / "filmed" / "videos" / videos.back()).string());
+  CHECK(v.frames == 8);
+  CHECK(v.width == 320);
+  CHECK(v.height == 240);
+  // metrics.csv without its timing columns (wall_s, sps): the same numbers, filmed or not.
+  auto numbers = [](const fs::path& p) {
+    std::ifstream in(p);
+    std::string line, all;
+    while (std::getline(in, line)) {
+      std::stringstream ss(line);
+      std::string cell;
+      for (int col = 0; std::getline(ss, cell, ','); ++col)
+        if (col != 1 && col != 2) all += cell + ",";
+      all += "\n";
+    }
+    return all;
+  };
+  CHECK(numbers(dir / "filmed" / "metrics.csv") == numbers(dir / "plain" / "metrics.csv"));
+  CHECK(numbers(dir / "plain" / "metrics.csv").size() > 100);
+  CHECK(run_ige("train --scene deepsea --video-every -1 --out " + (dir / "bad").string(), out) ==
+        2);
+  CHECK(out.find("--video-every") != std::string::npos);
+  CHECK(!fs::exists(dir / "bad"));
   fs::remove_all(dir);
 }
