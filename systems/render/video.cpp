@@ -1,5 +1,6 @@
 #include "systems/render/video.hpp"
 
+#include <fcntl.h>
 #include <gif_lib.h>
 #include <unistd.h>
 
@@ -14,6 +15,7 @@ extern "C" {
 #include <algorithm>
 #include <array>
 #include <cctype>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -308,7 +310,12 @@ struct VideoWriter::Impl {
 
   void open_gif() {
     int err = 0;
-    gif = EGifOpenFileName(tmp.c_str(), false, &err);
+    // Opened here, not by EGifOpenFileName (which makes the file 0600): 0666 under the umask,
+    // as every other file the program writes.
+    const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0666);
+    if (fd < 0) fail(std::string("cannot open: ") + std::strerror(errno));
+    gif = EGifOpenFileHandle(fd, &err);
+    if (!gif) ::close(fd);
     if (!gif) fail(std::string("cannot open: ") + GifErrorString(err));
     EGifSetGifVersion(gif, true);
     if (EGifPutScreenDesc(gif, width, height, 8, 0, nullptr) == GIF_ERROR)
