@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <memory>
 
@@ -72,14 +73,19 @@ void run_eval(const EvalOptions& o) {
   bar.close();
 
   const double n = s.episodes;
-  nlohmann::json row{{"scene", scene},
-                     {"policy", o.policy},
-                     {"variant", env->task().variant},
-                     {"episodes", s.episodes},
-                     {"success_rate", s.success_rate()},
-                     {"mean_return", s.return_sum / n},
-                     {"mean_decisions", s.decision_sum / n},
-                     {"seed", o.seed}};
+  nlohmann::json row{
+      {"scene", scene},
+      {"policy", o.policy},
+      {"variant", env->task().variant},
+      {"episodes", s.episodes},
+      {"success_rate", s.success_rate()},
+      {"mean_return", s.return_sum / n},
+      {"mean_decisions", s.decision_sum / n},
+      // the share of the task's sub-goals reached (VecEnv::progress); null for
+      // a scene that does not measure it
+      {"progress_mean",
+       std::isnan(s.progress_sum) ? nlohmann::json() : nlohmann::json(s.progress_mean())},
+      {"seed", o.seed}};
   if (o.policy == "oracle") row["epsilon"] = o.epsilon;
   if (o.policy == "checkpoint") {
     row["checkpoint"] = o.checkpoint;
@@ -101,17 +107,19 @@ void run_eval(const EvalOptions& o) {
     print_json_line(row.dump());
   else
     std::printf(
-        "%s %s %s%s: success %.3f, mean return %.3f, mean decisions %.1f over %d episodes\n",
+        "%s %s %s%s: success %.3f, mean return %.3f, mean decisions %.1f, progress %.3f over "
+        "%d episodes\n",
         scene.c_str(), env->task().variant.c_str(), o.policy.c_str(),
         o.policy == "checkpoint" ? (o.greedy ? " (greedy)" : " (sampled)") : "", s.success_rate(),
-        s.return_sum / n, s.decision_sum / n, s.episodes);
+        s.return_sum / n, s.decision_sum / n, s.progress_mean(), s.episodes);
 }
 
 CommandRegistrar reg("eval", [](CLI::App& app) {
   auto o = std::make_shared<EvalOptions>();
   auto* cmd = app.add_subcommand(
       "eval",
-      "Run a policy for --episodes episodes and print success_rate, mean_return, mean_decisions. "
+      "Run a policy for --episodes episodes and print success_rate, mean_return, mean_decisions, "
+      "progress_mean. "
       "Policies: oracle (the scene's optimal play from its true state: ROMAN's next skill the "
       "case needs, DeepSea's moves along the diagonal), random "
       "(uniform actions) and checkpoint (the model of an `ige train --out DIR` run, sampled from "

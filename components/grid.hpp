@@ -35,4 +35,13 @@ struct OneHotIndex {
 };
 static_assert(sizeof(OneHotIndex) == 4);
 
+/// How far the agent has kept to the optimal (diagonal) path this episode, the partial progress
+/// (DeepSeaEnv::progress): paper variant, the diagonal cells reached (the start counts); bsuite,
+/// the right moves made from a diagonal cell that kept the agent on it (the last row's paid move
+/// counts). Either way N when the whole path was followed.
+struct PathRows {
+  int32_t rows = 0;
+};
+static_assert(sizeof(PathRows) == 4);
+
 }  // namespace ige::comp

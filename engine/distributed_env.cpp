@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <limits>
 
 #include "engine/error.hpp"
 #include "engine/hash.hpp"
@@ -31,6 +32,9 @@ DistributedVecEnv::DistributedVecEnv(std::unique_ptr<VecEnv> local, int total, C
   term_.assign(n, 0), trunc_.assign(n, 0), success_.assign(n, 0);
   ret_.assign(static_cast<size_t>(mine), 0.0);
   local_success_.assign(static_cast<size_t>(mine), 0);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  local_progress_.assign(static_cast<size_t>(mine), nan);
+  progress_.assign(n, nan);
   local_keys_.resize(static_cast<size_t>(mine));
 }
 
@@ -49,9 +53,11 @@ void DistributedVecEnv::gather() {
     std::memcpy(p, obs.data() + j * d_, d_ * sizeof(float));
     std::memcpy(p + d_ * sizeof(float), fin.data() + j * d_, d_ * sizeof(float));
     std::memcpy(p + 2 * d_ * sizeof(float), &rew[j], sizeof(float));
-    p[2 * d_ * sizeof(float) + sizeof(float)] = static_cast<char>(te[j]);
-    p[2 * d_ * sizeof(float) + sizeof(float) + 1] = static_cast<char>(tr[j]);
-    p[2 * d_ * sizeof(float) + sizeof(float) + 2] = static_cast<char>(local_success_[j]);
+    std::memcpy(p + 2 * d_ * sizeof(float) + sizeof(float), &local_progress_[j], sizeof(double));
+    const size_t flags = 2 * d_ * sizeof(float) + sizeof(float) + sizeof(double);
+    p[flags] = static_cast<char>(te[j]);
+    p[flags + 1] = static_cast<char>(tr[j]);
+    p[flags + 2] = static_cast<char>(local_success_[j]);
   }
   recv_.resize(static_cast<size_t>(total_) * per);
   std::vector<size_t> bytes(count_.size());
@@ -62,9 +68,11 @@ void DistributedVecEnv::gather() {
     std::memcpy(obs_.data() + i * d_, p, d_ * sizeof(float));
     std::memcpy(final_obs_.data() + i * d_, p + d_ * sizeof(float), d_ * sizeof(float));
     std::memcpy(&reward_[i], p + 2 * d_ * sizeof(float), sizeof(float));
-    term_[i] = static_cast<uint8_t>(p[2 * d_ * sizeof(float) + sizeof(float)]);
-    trunc_[i] = static_cast<uint8_t>(p[2 * d_ * sizeof(float) + sizeof(float) + 1]);
-    success_[i] = static_cast<uint8_t>(p[2 * d_ * sizeof(float) + sizeof(float) + 2]);
+    std::memcpy(&progress_[i], p + 2 * d_ * sizeof(float) + sizeof(float), sizeof(double));
+    const size_t flags = 2 * d_ * sizeof(float) + sizeof(float) + sizeof(double);
+    term_[i] = static_cast<uint8_t>(p[flags]);
+    trunc_[i] = static_cast<uint8_t>(p[flags + 1]);
+    success_[i] = static_cast<uint8_t>(p[flags + 2]);
   }
 }
 
@@ -72,6 +80,8 @@ void DistributedVecEnv::reset(uint64_t seed) {
   local_->reset(seed);
   std::fill(ret_.begin(), ret_.end(), 0.0);
   std::fill(local_success_.begin(), local_success_.end(), uint8_t{0});
+  std::fill(local_progress_.begin(), local_progress_.end(),
+            std::numeric_limits<double>::quiet_NaN());
   gather();
 }
 
@@ -82,6 +92,8 @@ void DistributedVecEnv::reset_each(std::span<const uint64_t> seeds) {
   local_->reset_each(seeds.subspan(static_cast<size_t>(first_), ret_.size()));
   std::fill(ret_.begin(), ret_.end(), 0.0);
   std::fill(local_success_.begin(), local_success_.end(), uint8_t{0});
+  std::fill(local_progress_.begin(), local_progress_.end(),
+            std::numeric_limits<double>::quiet_NaN());
   gather();
 }
 
@@ -96,6 +108,7 @@ void DistributedVecEnv::reset_next(int env) {
     local_->reset_next(j);
     ret_[static_cast<size_t>(j)] = 0;
     local_success_[static_cast<size_t>(j)] = 0;
+    local_progress_[static_cast<size_t>(j)] = std::numeric_limits<double>::quiet_NaN();
     std::copy_n(
         local_->observations().begin() + static_cast<ptrdiff_t>(static_cast<size_t>(j) * d_), d_,
         obs_.begin() + static_cast<ptrdiff_t>(u * d_));
@@ -104,6 +117,7 @@ void DistributedVecEnv::reset_next(int env) {
   comm_.bcast_bytes(obs_.data() + u * d_, d_ * sizeof(float), owner);
   reward_[u] = 0.0f;
   term_[u] = trunc_[u] = success_[u] = 0;
+  progress_[u] = std::numeric_limits<double>::quiet_NaN();
 }
 
 void DistributedVecEnv::step(std::span<const int32_t> actions) {
@@ -116,8 +130,10 @@ void DistributedVecEnv::step(std::span<const int32_t> actions) {
   for (size_t j = 0; j < ret_.size(); ++j) {
     ret_[j] += rew[j];
     local_success_[j] = 0;
+    local_progress_[j] = std::numeric_limits<double>::quiet_NaN();
     if (te[j] | tr[j]) {
       local_success_[j] = local_->is_success(static_cast<int>(j), ret_[j]) ? 1 : 0;
+      local_progress_[j] = local_->progress(static_cast<int>(j));
       ret_[j] = 0;
     }
   }
@@ -126,6 +142,10 @@ void DistributedVecEnv::step(std::span<const int32_t> actions) {
 
 bool DistributedVecEnv::is_success(int env, double) const {
   return success_.at(static_cast<size_t>(env)) != 0;
+}
+
+double DistributedVecEnv::progress(int env) const {
+  return progress_.at(static_cast<size_t>(env));
 }
 
 void DistributedVecEnv::state_keys(std::span<uint64_t> out) const {

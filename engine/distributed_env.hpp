@@ -40,6 +40,8 @@ class DistributedVecEnv final : public VecEnv {
   /// The owner's verdict, taken right after the step on the return it summed itself from the
   /// env's rewards since its reset (the `episode_return` given here is not used).
   bool is_success(int env, double episode_return) const override;
+  /// The owner's progress, taken right after the step as is_success.
+  double progress(int env) const override;
 
   void state_keys(std::span<uint64_t> out) const override;
   void named_actions(std::span<int32_t> out) const override;
@@ -59,7 +61,7 @@ class DistributedVecEnv final : public VecEnv {
  private:
   void gather();
   /// Bytes of one env's row in gather's blocks.
-  size_t row_bytes() const { return 2 * d_ * sizeof(float) + sizeof(float) + 3; }
+  size_t row_bytes() const { return 2 * d_ * sizeof(float) + sizeof(float) + sizeof(double) + 3; }
   bool mine(int env) const { return env >= first_ && env < first_ + local_->num_envs(); }
   /// The rank that holds global env `env`.
   int owner_of(int env) const;
@@ -74,6 +76,7 @@ class DistributedVecEnv final : public VecEnv {
   std::vector<char> send_, recv_;  // gather's blocks
   std::vector<double> ret_;        // this rank's envs' returns since their reset (for is_success)
   std::vector<uint8_t> local_success_;
+  std::vector<double> local_progress_, progress_;  // NaN: not measured (or no episode ended)
   mutable std::vector<uint64_t> local_keys_;
   mutable std::vector<int32_t> local_named_, local_hot_;
   mutable std::vector<size_t> named_count_;  // per rank: its envs x action names

@@ -7,6 +7,7 @@
 /// step (their last observation is kept in final_observations()).
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <span>
 #include <string>
 #include <vector>
@@ -115,6 +116,15 @@ class VecEnv {
   /// reached the task's goal. Call it right after that step (before the next one): a scene may
   /// judge by the state the episode ended in rather than by the return.
   virtual bool is_success(int env, double episode_return) const = 0;
+  /// Partial progress of env `env`'s episode that ended in the last step: the share in [0, 1] of
+  /// the task's sub-goals it reached (1 when every one was; DeepSea: rows kept on the optimal
+  /// path / N; ROMAN: the case's sub-tasks done). Call it as is_success, right after that step;
+  /// for an env whose episode has not ended, that of the episode so far. NaN (the default) for a
+  /// scene that does not measure it.
+  virtual double progress(int env) const {
+    (void)env;
+    return std::numeric_limits<double>::quiet_NaN();
+  }
 
   /// A key per env of its current state (the state the next action is taken in), for counts and
   /// the LLM dictionary. Equal keys mean equal task states.

@@ -159,6 +159,7 @@ EvalStats run_episodes(VecEnv& env, const EvalSpec& o) {
   std::vector<uint8_t> ep_success(static_cast<size_t>(total));
   std::vector<double> ep_return(static_cast<size_t>(total));
   std::vector<int> ep_len(static_cast<size_t>(total));
+  std::vector<double> ep_progress(static_cast<size_t>(total));
   int started = 0, finished = 0;
   auto start = [&](size_t u) {
     if (started >= total) {
@@ -199,6 +200,7 @@ EvalStats run_episodes(VecEnv& env, const EvalSpec& o) {
       ep_success[kk] = ok ? 1 : 0;
       ep_return[kk] = ret[u];
       ep_len[kk] = len[u];
+      ep_progress[kk] = env.progress(i);
       // Where a failed episode stuck, for a scene that says (ROMAN: the first sub-task its last
       // state had not done).
       if (info.stuck_at && !ok) ++s.failed_at[info.stuck_at(env, i)];
@@ -211,6 +213,7 @@ EvalStats run_episodes(VecEnv& env, const EvalSpec& o) {
     s.successes += ep_success[k];
     s.return_sum += ep_return[k];
     s.decision_sum += ep_len[k];
+    s.progress_sum += ep_progress[k];
   }
   s.episodes = total;
   return s;

@@ -75,8 +75,11 @@ struct EvalSpec {
 struct EvalStats {
   int episodes = 0, successes = 0;
   double return_sum = 0, decision_sum = 0;
+  /// Sum of the episodes' partial progress (VecEnv::progress); NaN when the scene has none.
+  double progress_sum = 0;
   std::map<std::string, int> failed_at;  ///< ROMAN: failed episodes by the sub-task not done
   double success_rate() const { return episodes ? static_cast<double>(successes) / episodes : 0; }
+  double progress_mean() const { return episodes ? progress_sum / episodes : 0; }
 };
 
 /// The env count for `episodes` episodes: `envs` (at most `episodes`), or 0 for one env per

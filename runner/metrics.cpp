@@ -38,6 +38,10 @@ const Column<train::MetricsRow> kMetrics[] = {
     {"eval_return_sample", [](const train::MetricsRow& r) { return r.eval_return_sample; }, "%.6f"},
     {"eval_success_sample", [](const train::MetricsRow& r) { return r.eval_success_sample; },
      "%.6f"},
+    // Partial progress (VecEnv::progress); NaN (empty) for a scene without it.
+    {"eval_progress", [](const train::MetricsRow& r) { return r.eval_progress; }, "%.6f"},
+    {"eval_progress_sample", [](const train::MetricsRow& r) { return r.eval_progress_sample; },
+     "%.6f"},
 };
 
 // updates.csv, in file order.

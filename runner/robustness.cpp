@@ -6,9 +6,11 @@
 
 #include <charconv>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -32,7 +34,7 @@ namespace fs = std::filesystem;
 constexpr const char* kCsv = "robustness.csv";
 constexpr const char* kJournal = "robustness.cells.jsonl";
 constexpr const char* kHeader =
-    "run,method,seed,case,noise,episodes,successes,success_rate,mean_decisions\n";
+    "run,method,seed,case,noise,episodes,successes,success_rate,mean_decisions,progress\n";
 
 // The shortest text that reads back as the same double (0.5 -> "0.5").
 std::string shortest(double v) {
@@ -106,7 +108,16 @@ struct Cell {
   bool done = false;
   int episodes = 0, successes = 0;
   double decision_sum = 0;
+  /// Sum of the episodes' partial progress; NaN for a cell journaled before it was measured.
+  double progress_sum = std::numeric_limits<double>::quiet_NaN();
 };
+
+// A journal line's progress_sum (absent in lines written before it was measured: NaN).
+double progress_of(const nlohmann::json& j) {
+  return j.contains("progress_sum") && j["progress_sum"].is_number()
+             ? j["progress_sum"].get<double>()
+             : std::numeric_limits<double>::quiet_NaN();
+}
 
 // The journal: one JSON line per finished cell, appended with write + fsync.
 class Journal {
@@ -164,10 +175,12 @@ std::string csv_text(const std::vector<Model>& models, const std::vector<Cell>& 
   for (const Cell& c : cells) {
     if (!c.done) continue;
     const Model& m = models[c.model];
-    char buf[160];
-    std::snprintf(buf, sizeof buf, ",%d,%s,%d,%d,%.4f,%.3f\n", c.case_id, c.noise.c_str(),
+    char buf[160], progress[32] = "";  // the mean progress, empty when not measured
+    if (!std::isnan(c.progress_sum))
+      std::snprintf(progress, sizeof progress, "%.4f", c.progress_sum / c.episodes);
+    std::snprintf(buf, sizeof buf, ",%d,%s,%d,%d,%.4f,%.3f,%s\n", c.case_id, c.noise.c_str(),
                   c.episodes, c.successes, static_cast<double>(c.successes) / c.episodes,
-                  c.decision_sum / c.episodes);
+                  c.decision_sum / c.episodes, progress);
     s += m.name + "," + m.method + "," + m.seed + buf;
   }
   return s;
@@ -263,7 +276,8 @@ nlohmann::json run_robustness(const RobustnessSpec& o) {
     nlohmann::json d = nlohmann::json::array();
     for (size_t i = 0; i < cells.size(); ++i)
       if (const nlohmann::json* j = journal->find(cells[i].key))
-        d.push_back({i, j->at("episodes"), j->at("successes"), j->at("decision_sum")});
+        d.push_back({i, j->at("episodes"), j->at("successes"), j->at("decision_sum"),
+                     std::isnan(progress_of(*j)) ? nlohmann::json() : j->at("progress_sum")});
     done_cells = d.dump();
   }
   comm.bcast(done_cells);
@@ -273,6 +287,8 @@ nlohmann::json run_robustness(const RobustnessSpec& o) {
     c.episodes = e[1].get<int>();
     c.successes = e[2].get<int>();
     c.decision_sum = e[3].get<double>();
+    c.progress_sum =
+        e[4].is_number() ? e[4].get<double>() : std::numeric_limits<double>::quiet_NaN();
     ++reused;
   }
   const bool tty = ::isatty(2) != 0;
@@ -331,6 +347,7 @@ nlohmann::json run_robustness(const RobustnessSpec& o) {
                             {"successes", s.successes},
                             {"decision_sum", s.decision_sum},
                             {"return_sum", s.return_sum},
+                            {"progress_sum", s.progress_sum},
                             {"failed_at", s.failed_at}}
                  .dump();
     }
@@ -344,6 +361,7 @@ nlohmann::json run_robustness(const RobustnessSpec& o) {
       c.episodes = j.at("episodes").get<int>();
       c.successes = j.at("successes").get<int>();
       c.decision_sum = j.at("decision_sum").get<double>();
+      c.progress_sum = progress_of(j);
       if (writer) journal->append(j);
       ++computed;
       if (progress) {

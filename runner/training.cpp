@@ -1,6 +1,7 @@
 #include "runner/training.hpp"
 
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 
@@ -70,6 +71,11 @@ nlohmann::json llm_counts(const llm::RatingService* r) {
           {"dictionary_entries", r ? r->size() * r->num_actions() : 0}};
 }
 
+// A measured number, or null for NaN (not measured).
+nlohmann::json nan_null(double v) {
+  return std::isnan(v) ? nlohmann::json() : nlohmann::json(v);
+}
+
 // The summary of an LLM policy's evaluation.
 nlohmann::json summarize_llm(const RunSpec& s, const train::EvalResult& e, double wall,
                              const AssembledRun& a) {
@@ -79,6 +85,7 @@ nlohmann::json summarize_llm(const RunSpec& s, const train::EvalResult& e, doubl
                    {"final_eval_success", e.success},
                    {"final_eval_return_sample", e.mean_return},
                    {"final_eval_success_sample", e.success},
+                   {"final_eval_progress", nan_null(e.progress)},
                    {"env_steps", 0},
                    {"sps_mean", 0},
                    {"wall_s", wall}};
@@ -105,6 +112,7 @@ nlohmann::json summarize_ppo(const RunSpec& s, const AssembledRun& a, const fs::
       {"final_eval_success", h.empty() ? 0.0 : h.back().eval_success},
       {"final_eval_return_sample", sample(h.empty() ? 0 : h.back().eval_return_sample)},
       {"final_eval_success_sample", sample(h.empty() ? 0 : h.back().eval_success_sample)},
+      {"final_eval_progress", h.empty() ? nlohmann::json() : nan_null(h.back().eval_progress)},
       {"env_steps", trainer.env_steps()},
       {"sps_mean", t.total > 0 ? static_cast<double>(trainer.env_steps()) / t.total : 0},
       {"wall_s", t.total},
@@ -248,6 +256,7 @@ nlohmann::json run_training(const RunSpec& s, const RunCallbacks& cb) {
       // The LLM policy is the argmax of its ratings (ties at random): it samples nothing else.
       r.eval_return_sample = e.mean_return;
       r.eval_success_sample = e.success;
+      r.eval_progress = r.eval_progress_sample = e.progress;
       r.llm_queries = a.ratings->counters().queries;
       r.dict_hits = a.ratings->counters().hits;
       r.dict_size = a.ratings->size();

@@ -3,7 +3,8 @@
 
 One heatmap per model (the CSV's run column, in its order): x the task case (1..7, the horizon),
 y the gating-observation noise in cm, growing from top to bottom, each cell's text its success
-rate. Cells the grid has not finished yet stay blank.
+rate and, in brackets, its mean partial progress (the `progress` column: the share of the case's
+sub-tasks done, where the CSV has it). Cells the grid has not finished yet stay blank.
 
 Usage: plot_robustness.py DIR
 """
@@ -38,17 +39,24 @@ def main(out):
     for k, model in enumerate(models):
         ax = axes[k // cols][k % cols]
         grid = np.full((len(noises), len(cases)), np.nan)
+        prog = np.full((len(noises), len(cases)), np.nan)
         info = ""
         for r in rows:
             if r["run"] != model:
                 continue
-            grid[noises.index(float(r["noise"])), cases.index(int(r["case"]))] = float(r["success_rate"])
+            at = noises.index(float(r["noise"])), cases.index(int(r["case"]))
+            grid[at] = float(r["success_rate"])
+            if r.get("progress"):  # empty (or absent) in grids from before it was measured
+                prog[at] = float(r["progress"])
             info = r["method"] + (f", seed {r['seed']}" if r["seed"] else "") + f", {r['episodes']} episodes"
         image = ax.imshow(grid, vmin=0, vmax=1, cmap="RdYlGn", aspect="auto")
         for i in range(len(noises)):
             for j in range(len(cases)):
                 if not np.isnan(grid[i, j]):
-                    ax.text(j, i, f"{grid[i, j]:.2f}", ha="center", va="center", fontsize=8)
+                    text = f"{grid[i, j]:.2f}"
+                    if not np.isnan(prog[i, j]):
+                        text += f"\n({prog[i, j]:.2f})"
+                    ax.text(j, i, text, ha="center", va="center", fontsize=7)
         ax.set_xticks(range(len(cases)), [str(c) for c in cases])
         ax.set_yticks(range(len(noises)), [f"{n:g}" for n in noises])
         ax.set_xlabel("task case (horizon)")
@@ -64,7 +72,8 @@ def main(out):
         ax.set_title(f"{info}{sub}", fontsize=9)
     for k in range(len(models), nrows * cols):
         axes[k // cols][k % cols].axis("off")
-    fig.colorbar(image, ax=axes.ravel().tolist(), shrink=0.8, label="success rate")
+    fig.colorbar(image, ax=axes.ravel().tolist(), shrink=0.8,
+                 label="success rate (in brackets: mean progress)")
     path = os.path.join(out, "robustness.png")
     fig.savefig(path, dpi=120)
     print(path, file=sys.stderr)

@@ -24,7 +24,7 @@ EvalResult evaluate_episodes(VecEnv& env, uint64_t seed,
   std::vector<int32_t> act(static_cast<size_t>(n));
   std::vector<double> ret(static_cast<size_t>(n), 0.0);
   std::vector<uint8_t> finished(static_cast<size_t>(n), 0);
-  double sum = 0, succ = 0;
+  double sum = 0, succ = 0, prog = 0;
   int done_count = 0;
   const int max_t = env.task().max_episode_steps > 0 ? env.task().max_episode_steps + 1 : 100000;
   for (int t = 0; t < max_t && done_count < n; ++t) {
@@ -40,15 +40,20 @@ EvalResult evaluate_episodes(VecEnv& env, uint64_t seed,
         ++done_count;
         sum += env.normalized_return(ret[i]);
         succ += env.is_success(static_cast<int>(i), ret[i]) ? 1 : 0;
+        prog += env.progress(static_cast<int>(i));  // NaN when the scene has none
       }
     }
   }
   for (size_t i = 0; i < static_cast<size_t>(n); ++i)
-    if (!finished[i]) sum += env.normalized_return(ret[i]);
+    if (!finished[i]) {
+      sum += env.normalized_return(ret[i]);
+      prog += env.progress(static_cast<int>(i));  // the episode so far
+    }
   EvalResult r;
   r.episodes = n;
   r.mean_return = sum / n;
   r.success = succ / n;
+  r.progress = prog / n;
   return r;
 }
 
@@ -774,12 +779,15 @@ void PpoTrainer::train(const Hooks& hooks) {
             evaluate_greedy(ac_, *eval_env_, cfg_.seed + 1000003, exec_, cfg_.ppo.chunk_rows);
         row.eval_return = e.mean_return;
         row.eval_success = e.success;
+        row.eval_progress = e.progress;
         if (cfg_.eval_sample) {
           e = evaluate_sampled(ac_, *eval_env_, cfg_.seed + 1000003, exec_, cfg_.ppo.chunk_rows);
           row.eval_return_sample = e.mean_return;
           row.eval_success_sample = e.success;
+          row.eval_progress_sample = e.progress;
         } else {
-          row.eval_return_sample = row.eval_success_sample = std::nan("");
+          row.eval_return_sample = row.eval_success_sample = row.eval_progress_sample =
+              std::nan("");
         }
       }
       times_.eval += since(t0);
@@ -793,8 +801,9 @@ void PpoTrainer::train(const Hooks& hooks) {
 }
 
 namespace {
-// 2: each env's episode length (ep_len_) after the episode returns.
-constexpr uint64_t kStateVersion = 2;
+// 2: each env's episode length (ep_len_) after the episode returns. 3: MetricsRow's
+// eval_progress and eval_progress_sample.
+constexpr uint64_t kStateVersion = 3;
 }  // namespace
 
 void PpoTrainer::save_state(ByteWriter& w) const {

@@ -89,6 +89,9 @@ struct TimeShares {
 struct EvalResult {
   double mean_return = 0;  ///< mean normalised extrinsic return over the eval episodes
   double success = 0;      ///< share of eval episodes that reached the goal
+  /// Mean partial progress (VecEnv::progress) over the eval episodes; NaN when the scene does
+  /// not measure it.
+  double progress = 0;
   int episodes = 0;
 };
 
@@ -100,6 +103,9 @@ struct MetricsRow {
   /// NaN when TrainConfig::eval_sample is off.
   double eval_return_sample = 0, eval_success_sample = 0;
   double intrinsic_mean = 0, w_i = 0;
+  /// Mean partial progress (VecEnv::progress) of the greedy and of the sampled episodes; NaN
+  /// when the scene does not measure it (or the sampled evaluation is off).
+  double eval_progress = 0, eval_progress_sample = 0;
   int64_t llm_queries = 0, dict_hits = 0, dict_size = 0;
 };
 

@@ -15,6 +15,7 @@ using comp::CellKind;
 using comp::GridCell;
 using comp::GridPosition;
 using comp::OneHotIndex;
+using comp::PathRows;
 
 const char* variant_name(Variant v) {
   return v == Variant::kBsuite ? "bsuite" : "paper";
@@ -168,7 +169,7 @@ DeepSeaEnv::DeepSeaEnv(const Config& config, int num_envs, Executor& exec)
     }
 
   // Per-env entities: one agent per env instance, all in one table.
-  agents_ = world().create_table<GridPosition, BadEpisode, OneHotIndex>("agents", 1);
+  agents_ = world().create_table<GridPosition, BadEpisode, OneHotIndex, PathRows>("agents", 1);
 
   if (cfg_.variant == Variant::kBsuite) {
     // bsuite: the optimal policy collects 1 (times the chance that all N - 1 right moves succeed
@@ -183,6 +184,7 @@ DeepSeaEnv::DeepSeaEnv(const Config& config, int num_envs, Executor& exec)
   }
   last_pos_.resize(static_cast<size_t>(num_envs));
   last_bad_.resize(static_cast<size_t>(num_envs));
+  last_path_.resize(static_cast<size_t>(num_envs));
   add_systems();
 
   std::vector<std::string> names = cfg_.variant == Variant::kBsuite
@@ -237,14 +239,17 @@ void DeepSeaEnv::add_systems() {
     add(SystemDesc{
         .name = "move",
         .reads = ids<ActionBuffer>(),
-        .writes = ids<GridPosition>(),
+        .writes = ids<GridPosition, PathRows>(),
         .fn =
             [this, n](int b, int e) {
               GridPosition* __restrict pos = world().column<GridPosition>(agents_).data();
+              PathRows* __restrict path = world().column<PathRows>(agents_).data();
               const int32_t* __restrict act = actions().data();
               for (int i = b; i < e; ++i) {
                 pos[i].row = std::min(pos[i].row + 1, n - 1);
                 pos[i].col = std::min(pos[i].col + act[i], n - 1);
+                // Off the diagonal is for good (col <= row), so the last diagonal row counts.
+                if (pos[i].row == pos[i].col) path[i].rows = pos[i].row + 1;
               }
             },
     });
@@ -295,11 +300,12 @@ void DeepSeaEnv::add_systems() {
   add(SystemDesc{
       .name = "move",
       .reads = ids<ActionBuffer, GridCell>(),
-      .writes = ids<GridPosition, BadEpisode, RewardBuffer, Pcg32>(),
+      .writes = ids<GridPosition, BadEpisode, PathRows, RewardBuffer, Pcg32>(),
       .fn =
           [this, n, stochastic, move_cost](int b, int e) {
             GridPosition* pos = world().column<GridPosition>(agents_).data();
             BadEpisode* bad = world().column<BadEpisode>(agents_).data();
+            PathRows* path = world().column<PathRows>(agents_).data();
             const GridCell* cells = std::as_const(world()).column<GridCell>(cells_).data();
             const int32_t* act = actions().data();
             float* rew = reward_buffer().data();
@@ -311,10 +317,13 @@ void DeepSeaEnv::add_systems() {
               if (stochastic && p.row == n - 1 && (p.col == 0 || p.col == n - 1))
                 r += static_cast<float>(rng[i].normal());
               if (right) {
+                const bool on_path = p.row == p.col;
                 // The windy version: a right move fails with probability 1 / N.
                 if (!stochastic || rng[i].uniform_double() > 1.0 / n)
                   p.col = std::min(p.col + 1, n - 1);
                 r -= move_cost;
+                // Kept on the path: to the next diagonal cell, or the last row's paid move.
+                if (on_path && (p.col == p.row + 1 || p.row == n - 1)) path[i].rows = p.row + 1;
               } else {
                 if (p.row == p.col) bad[i].value = 1;  // it was on the optimal path and left it
                 p.col = std::max(p.col - 1, 0);
@@ -364,8 +373,11 @@ void DeepSeaEnv::reset_env(int env, Pcg32& /*rng*/) {
   BadEpisode& bad = world().column<BadEpisode>(agents_)[u];
   last_pos_[u] = pos;  // where the finished episode ended (read by position_after_step)
   last_bad_[u] = bad.value;
+  PathRows& path = world().column<PathRows>(agents_)[u];
+  last_path_[u] = path.rows;
   pos = GridPosition{0, 0};
   bad.value = 0;
+  path.rows = cfg_.variant == Variant::kPaper ? 1 : 0;  // the paper's start cell is on the path
   auto obs = obs_row(env);
   if (cfg_.variant == Variant::kPaper) {
     obs[0] = 0.0f;
@@ -387,11 +399,13 @@ std::span<const GridPosition> DeepSeaEnv::positions() const {
 void DeepSeaEnv::save_scene_state(ByteWriter& w) const {
   w.put_vec(last_pos_);
   w.put_vec(last_bad_);
+  w.put_vec(last_path_);
 }
 
 void DeepSeaEnv::load_scene_state(ByteReader& r) {
   r.get_into(std::span<comp::GridPosition>(last_pos_), "DeepSea's last positions");
   r.get_into(std::span<uint8_t>(last_bad_), "DeepSea's bad-episode flags");
+  r.get_into(std::span<int32_t>(last_path_), "DeepSea's path rows");
 }
 
 comp::GridPosition DeepSeaEnv::position_after_step(int env) const {
@@ -416,6 +430,14 @@ double DeepSeaEnv::normalized_return(double ret) const {
 
 bool DeepSeaEnv::is_success(int, double ret) const {
   return ret > 0.5;
+}
+
+double DeepSeaEnv::progress(int env) const {
+  const size_t u = static_cast<size_t>(env);
+  const int32_t rows = (terminated()[u] | truncated()[u])
+                           ? last_path_[u]
+                           : world().column<PathRows>(agents_)[u].rows;
+  return static_cast<double>(rows) / cfg_.size;
 }
 
 void DeepSeaEnv::state_keys(std::span<uint64_t> out) const {

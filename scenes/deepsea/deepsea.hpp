@@ -70,6 +70,9 @@ class DeepSeaEnv final : public BatchEnv {
 
   double normalized_return(double episode_return) const override;
   bool is_success(int env, double episode_return) const override;
+  /// Rows kept on the optimal (diagonal) path / N (comp::PathRows): 1 exactly when the episode
+  /// followed it to the goal's paid move, 1 / N (paper) or 0 (bsuite) when it left at once.
+  double progress(int env) const override;
   void state_keys(std::span<uint64_t> out) const override;
   std::string state_text(int env) const override;
   /// bsuite: per env, the index of "left" then of "right" in its current cell (the cell's mapping).
@@ -106,6 +109,7 @@ class DeepSeaEnv final : public BatchEnv {
   double optimal_ = 1, worst_ = 0;
   std::vector<comp::GridPosition> last_pos_;
   std::vector<uint8_t> last_bad_;
+  std::vector<int32_t> last_path_;        // the finished episode's PathRows (read by progress)
   mutable std::once_flag geometry_once_;  // made on first use by geometry()
   mutable std::unique_ptr<SceneGeometry> geometry_;
 };

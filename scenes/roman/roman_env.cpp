@@ -190,6 +190,9 @@ double RomanEnv::normalized_return(double ret) const {
 bool RomanEnv::is_success(int env, double) const {
   return task_success(oi_after_step(env), cfg_.case_id);
 }
+double RomanEnv::progress(int env) const {
+  return task_progress(oi_after_step(env), cfg_.case_id);
+}
 
 void RomanEnv::state_keys(std::span<uint64_t> out) const {
   for (size_t i = 0; i < out.size(); ++i) {

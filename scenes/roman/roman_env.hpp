@@ -54,6 +54,8 @@ class RomanEnv final : public BatchEnv {
   double normalized_return(double episode_return) const override;
   /// From the task state the episode ended in (task_success), not from the return.
   bool is_success(int env, double episode_return) const override;
+  /// The case's sub-tasks done when the episode ended (task_progress).
+  double progress(int env) const override;
   void state_keys(std::span<uint64_t> out) const override;
   std::string state_text(int env) const override;
   const SceneGeometry* geometry() const override;

@@ -113,6 +113,17 @@ bool task_success(const ObjectsOfInterest& oi, int case_id) {
   return oi_count(oi) == kNumOi && (case_id != 7 || oi.home);
 }
 
+double task_progress(const ObjectsOfInterest& oi, int case_id) {
+  const int first = std::clamp(kNumOi - case_id, 0, kNumOi - 1);
+  int goals = kNumOi - first, reached = 0;
+  for (int k = first; k < kNumOi; ++k) reached += oi_bit(oi, k) ? 1 : 0;
+  if (case_id == 7) {
+    goals += 1;
+    reached += oi_count(oi) == kNumOi && oi.home ? 1 : 0;
+  }
+  return static_cast<double>(reached) / goals;
+}
+
 float task_reward(const ObjectsOfInterest& oi, bool dense, comp::TaskProgress& tp, bool& success) {
   const int done = oi_count(oi);
   success = task_success(oi, tp.case_id);

@@ -41,6 +41,11 @@ void compute_oi(const LabIds& ids, const comp::Pose* poses, const comp::JointSta
 /// the hand home. Every sub-task counts, also those the case starts with done.
 bool task_success(const comp::ObjectsOfInterest& oi, int case_id);
 
+/// Partial progress in this (true) state: the share of case `case_id`'s sub-goals reached. Its
+/// sub-goals are its c sub-tasks (the last c of the chain; those the case starts with are not its
+/// own) and, in case 7, the hand home once all seven are done (so 1 exactly when task_success).
+double task_progress(const comp::ObjectsOfInterest& oi, int case_id);
+
 /// Reward and termination of a decision: +1 once the case's chain is done (case 7: and the hand
 /// home), plus 0.1 per newly done sub-task with `dense`. Updates `tp`.
 float task_reward(const comp::ObjectsOfInterest& oi, bool dense, comp::TaskProgress& tp,

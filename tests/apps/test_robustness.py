@@ -15,7 +15,7 @@ import time
 
 IGE = sys.argv[1]
 HEADER = ["run", "method", "seed", "case", "noise", "episodes", "successes", "success_rate",
-          "mean_decisions"]
+          "mean_decisions", "progress"]
 # Small and fast: the kinematic arm, the ground-truth visibility rule, 8 s episodes.
 FAST = ["--arm", "kinematic", "--perception", "truth", "--episode-s", "8"]
 failures = []
@@ -75,6 +75,9 @@ with tempfile.TemporaryDirectory() as tmp:
     check(all(r[1] == "oracle" and r[2] == "" for r in body[4:]), "oracle: no seed")
     check(all(r[5] == "4" and float(r[7]) == int(r[6]) / 4 for r in body), "episodes, rates")
     check(all(r[7] == "1.0000" for r in body[4:]), f"the oracle solves cases 1-2: {body[4:]}")
+    # progress: the case's sub-tasks done; 1 where every episode succeeded, never below success
+    check(all(r[9] == "1.0000" for r in body[4:]), f"the oracle's progress: {body[4:]}")
+    check(all(float(r[7]) <= float(r[9]) <= 1 for r in body), f"progress: {body}")
     with open(os.path.join(full, "robustness.png"), "rb") as f:
         check(f.read(8) == b"\x89PNG\r\n\x1a\n", "robustness.png is a PNG")
     reference = open(os.path.join(full, "robustness.csv"), "rb").read()

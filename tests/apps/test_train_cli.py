@@ -12,7 +12,7 @@ import tempfile
 IGE = sys.argv[1]
 HEADER = ["env_steps", "wall_s", "sps", "eval_return", "eval_success", "train_return",
           "intrinsic_mean", "w_i", "llm_queries", "dict_hits", "dict_size", "eval_return_sample",
-          "eval_success_sample"]
+          "eval_success_sample", "eval_progress", "eval_progress_sample"]
 
 
 def ige(*args, ok=True):
@@ -75,6 +75,10 @@ def test_outputs_and_threads(tmp):
     sample = HEADER.index("eval_success_sample")
     assert all(0.0 <= float(r[sample]) <= 1.0 for r in ma)
     assert sa["final_eval_success_sample"] == float(ma[-1][sample])
+    # Partial progress: DeepSea's rows kept on the path / N, at least the success rate
+    prog = HEADER.index("eval_progress")
+    assert all(float(r[HEADER.index("eval_success")]) <= float(r[prog]) <= 1.0 for r in ma)
+    assert sa["final_eval_progress"] == float(ma[-1][prog])
     timed = {HEADER.index(c) for c in ("wall_s", "sps")}
     for ra, rb in zip(ma, mb):
         assert [x for i, x in enumerate(ra) if i not in timed] == \

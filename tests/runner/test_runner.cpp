@@ -138,15 +138,20 @@ TEST_CASE("metrics.csv's schema: the historical bytes, read back by name") {
   r.eval_success = 1, r.train_return = 0.00275, r.intrinsic_mean = 0.0114807, r.w_i = 0.75;
   r.llm_queries = 45, r.dict_hits = 15353, r.dict_size = 45;
   r.eval_return_sample = 0.25, r.eval_success_sample = 0;
+  r.eval_progress = 0.625, r.eval_progress_sample = 0.5;
+  // The historical columns keep their bytes and places; eval_progress and eval_progress_sample
+  // (partial progress) come after them.
   CHECK(run::metrics_header() ==
         "env_steps,wall_s,sps,eval_return,eval_success,train_return,intrinsic_mean,w_i,"
-        "llm_queries,dict_hits,dict_size,eval_return_sample,eval_success_sample\n");
+        "llm_queries,dict_hits,dict_size,eval_return_sample,eval_success_sample,eval_progress,"
+        "eval_progress_sample\n");
   CHECK(run::metrics_line(r) ==
         "16384,0.038,426914.8,0.500000,1.000000,0.002750,0.0114807,0.750000,45,15353,45,"
-        "0.250000,0.000000\n");
+        "0.250000,0.000000,0.625000,0.500000\n");
   r.eval_return_sample = r.eval_success_sample = std::nan("");
+  r.eval_progress = r.eval_progress_sample = std::nan("");
   const std::string line = run::metrics_line(r);
-  CHECK(line.substr(line.size() - 3) == ",,\n");  // not evaluated: empty fields
+  CHECK(line.substr(line.size() - 5) == ",,,,\n");  // not evaluated: empty fields
   const run::CsvTable t = run::CsvTable::parse(run::metrics_header() + line, "m");
   REQUIRE(t.rows() == 1);
   CHECK(t.text(0, "dict_hits") == "15353");
@@ -157,6 +162,8 @@ TEST_CASE("metrics.csv's schema: the historical bytes, read back by name") {
   // An older file without the sampled columns reads them as empty.
   const run::CsvTable old = run::CsvTable::parse("env_steps,eval_success\n5,0.5\n", "old");
   CHECK(old.text(0, "eval_success_sample").empty());
+  CHECK_FALSE(old.number(0, "eval_progress").has_value());
+  CHECK(run::metrics_json(r)["eval_progress"].is_null());
   const std::string uh = run::updates_header();
   CHECK(run::update_columns().size() ==
         static_cast<size_t>(std::count(uh.begin(), uh.end(), ',') + 1));

@@ -405,3 +405,68 @@ TEST_CASE(
   CHECK_THROWS_AS(DistributedVecEnv(std::make_unique<DeepSeaEnv>(c, 19, exec), 20, Comm::self()),
                   UsageError);
 }
+
+TEST_CASE("progress: the rows kept on the optimal path / N, on hand-made episodes") {
+  Executor exec(1);
+  // Plays `seq` (actions by step) in env 0 and returns its progress once the episode ended.
+  auto progress_of = [](DeepSeaEnv& env, const std::vector<int>& seq) {
+    env.reset(0);
+    size_t k = 0;
+    play(env, [&](int, int) { return seq.at(k++); });
+    return env.progress(0);
+  };
+  SUBCASE("paper: the diagonal cells reached, the start counted") {
+    DeepSeaEnv env(paper(5), 1, exec);  // 4 steps; 1 = down-right
+    CHECK(progress_of(env, {1, 1, 1, 1}) == doctest::Approx(1.0));
+    CHECK(progress_of(env, {0, 1, 1, 1}) == doctest::Approx(1.0 / 5));
+    CHECK(progress_of(env, {1, 1, 0, 1}) == doctest::Approx(3.0 / 5));  // (0,0) (1,1) (2,2)
+    CHECK(progress_of(env, {1, 1, 1, 0}) == doctest::Approx(4.0 / 5));  // missed the goal
+    // The env started its next episode: progress reads the finished one until the next step.
+    CHECK(env.positions()[0].row == 0);
+    DeepSeaEnv one(paper(1), 1, exec);
+    CHECK(progress_of(one, {0}) == doctest::Approx(1.0));  // N = 1: the start is the goal
+  }
+  SUBCASE("bsuite: the right moves that kept the agent on the diagonal, the paid one included") {
+    DeepSeaEnv env(bsuite(4), 1, exec);  // 4 steps; 1 = right everywhere
+    CHECK(progress_of(env, {1, 1, 1, 1}) == doctest::Approx(1.0));
+    CHECK(progress_of(env, {0, 1, 1, 1}) == doctest::Approx(0.0));
+    CHECK(progress_of(env, {1, 0, 1, 1}) == doctest::Approx(1.0 / 4));
+    CHECK(progress_of(env, {1, 1, 1, 0}) == doctest::Approx(3.0 / 4));  // not the paid move
+    DeepSeaEnv mapped(bsuite(6, true), 1, exec);
+    mapped.reset(0);
+    play(mapped, [&](int r, int c) { return right_at(mapped, r, c); });
+    CHECK(mapped.progress(0) == doctest::Approx(1.0));
+  }
+  SUBCASE("progress is 1 exactly on success over random episodes, and the same split over ranks") {
+    for (Config cfg : {paper(7), bsuite(7, true)}) {
+      DeepSeaEnv env(cfg, 64, exec);
+      DistributedVecEnv dist(std::make_unique<DeepSeaEnv>(cfg, 64, exec), 64, Comm::world());
+      env.reset(3), dist.reset(3);
+      std::vector<double> ret(64, 0.0);
+      std::vector<int32_t> act(64);
+      Pcg32 rng = Pcg32::from(5, 0);
+      int ended = 0;
+      for (int t = 0; t < 40; ++t) {
+        for (auto& a : act) a = rng.uniform() < 0.8f ? 1 : 0;
+        // bsuite's mapping: mostly the right move, so some episodes reach the goal
+        if (cfg.variant == Variant::kBsuite)
+          for (int i = 0; i < 64; ++i)
+            if (act[static_cast<size_t>(i)]) act[static_cast<size_t>(i)] = env.right_action(i);
+        env.step(act), dist.step(act);
+        for (int i = 0; i < 64; ++i) {
+          const size_t u = static_cast<size_t>(i);
+          ret[u] += env.rewards()[u];
+          if (!env.terminated()[u] && !env.truncated()[u]) continue;
+          ++ended;
+          const double p = env.progress(i);
+          CHECK(p >= 0.0);
+          CHECK(p <= 1.0);
+          CHECK((p == 1.0) == env.is_success(i, ret[u]));
+          CHECK(dist.progress(i) == p);
+          ret[u] = 0;
+        }
+      }
+      CHECK(ended > 64);
+    }
+  }
+}

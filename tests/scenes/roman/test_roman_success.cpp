@@ -43,11 +43,35 @@ TEST_CASE("dense reward: six of seven sub-tasks done is not a success; the whole
   REQUIRE(ret6 > 0.5);  // what the old rule (return > 0.5) called a success
   CHECK_FALSE(ok6);
   CHECK(env.truncated()[0]);
+  CHECK(env.progress(0) == doctest::Approx(6.0 / 8));  // six sub-tasks of seven, not home
   // The whole chain and the hand home: a success (1 + 7 x 0.1).
   auto [ret7, ok7] = episode(env, -1);
   CAPTURE(ret7);
   CHECK(ok7);
   CHECK(ret7 == doctest::Approx(1.7).epsilon(1e-5));
+  CHECK(env.progress(0) == doctest::Approx(1.0));
+}
+
+TEST_CASE("progress: the case's sub-tasks done, on hand-made OI states") {
+  comp::ObjectsOfInterest oi{};
+  CHECK(roman::task_progress(oi, 7) == 0.0);
+  oi.drawer_open = oi.cover_removed = oi.door_open = 1;
+  CHECK(roman::task_progress(oi, 7) == doctest::Approx(3.0 / 8));  // case 7: 7 + home
+  CHECK(roman::task_progress(oi, 3) == 0.0);  // case 3's are the last three: none done
+  oi.rack_placed = oi.vial_in_rack = oi.rack_on_conveyor = 1;
+  CHECK(roman::task_progress(oi, 3) == doctest::Approx(2.0 / 3));  // button not pressed
+  oi.button_pressed = 1;
+  CHECK(roman::task_progress(oi, 3) == 1.0);
+  CHECK(roman::task_success(oi, 3));
+  oi.home = 0;
+  CHECK(roman::task_progress(oi, 7) == doctest::Approx(7.0 / 8));  // all done, hand away
+  oi.home = 1;
+  CHECK(roman::task_progress(oi, 7) == 1.0);
+  oi.drawer_open = 0;  // case 1 needs the button only; an earlier sub-task undone is not its own
+  CHECK(roman::task_progress(oi, 1) == 1.0);
+  CHECK(roman::task_progress(oi, 7) == doctest::Approx(6.0 / 8));
+  oi.home = 0;
+  CHECK(roman::task_progress(oi, 7) == doctest::Approx(6.0 / 8));
 }
 
 TEST_CASE("sparse reward: success follows the task state, as the return does") {
