@@ -14,7 +14,7 @@ add_custom_target(ige_version
   COMMENT "ige: version and git commit")
 
 add_library(ige_runner spec.cpp metrics.cpp npz.cpp record.cpp training.cpp progress.cpp
-            evaluation.cpp experiment.cpp robustness.cpp plot.cpp ${IGE_VERSION_CPP})
+            evaluation.cpp experiment.cpp robustness.cpp plot.cpp stats.cpp ${IGE_VERSION_CPP})
 add_dependencies(ige_runner ige_version)
 target_include_directories(ige_runner PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(ige_runner PUBLIC ige_scenes ige_trainers ige_llm nlohmann_json::nlohmann_json

@@ -16,6 +16,7 @@
 #include "runner/plot.hpp"
 #include "runner/progress.hpp"
 #include "runner/record.hpp"
+#include "runner/stats.hpp"
 #include "runner/training.hpp"
 #include "scenes/registry.hpp"
 
@@ -30,10 +31,31 @@ constexpr double kSolved = 0.9;
 struct Cell {
   std::string size, method;
   double lambda = 0;
-  std::vector<double> final_return, final_success, final_return_sample;
+  std::vector<double> final_return, final_success, final_return_sample, final_progress;
   std::vector<long long> solved_at;  // env steps, one per solved seed
   int seeds = 0;
+  std::string rater, error_model, error_rate;  // rater_of
 };
+
+// Who rated a run's states: "none" (no LLM term), "rules" (the offline oracle-like rater),
+// "openai/MODEL" or "replay"; the rules' error model ("none" at rate 0) and rate ("" when not
+// the rules).
+void rater_of(const train::TrainConfig& c, const std::string& method, Cell& cell) {
+  cell.rater = "none", cell.error_model = "", cell.error_rate = "";
+  if (!train::method_uses_llm(method)) return;
+  const train::LlmConfig& l = c.llm;
+  if (l.backend == "openai") {
+    cell.rater = "openai/" + l.model;
+  } else if (l.backend == "rules") {
+    char b[32];
+    std::snprintf(b, sizeof b, "%g", l.error_rate);
+    cell.rater = "rules";
+    cell.error_model = l.error_rate > 0 ? l.error_model : "none";
+    cell.error_rate = b;
+  } else {
+    cell.rater = l.backend;
+  }
+}
 
 double mean(const std::vector<double>& v) {
   double s = 0;
@@ -47,21 +69,71 @@ double stdev(const std::vector<double>& v) {  // population std (ddof 0), as the
   return v.empty() ? 0 : std::sqrt(s / static_cast<double>(v.size()));
 }
 std::string num(double x) {
+  if (std::isnan(x)) return "";
   char b[32];
   std::snprintf(b, sizeof b, "%.3f", x);
   return b;
 }
+std::string pval(double p) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.4g", p);
+  return b;
+}
+
+// The cell's final success: its mean's bootstrap interval over seeds (runner/stats.hpp).
+stats::Interval success_ci(const Cell& c) {
+  return stats::bootstrap_mean_ci(c.final_success);
+}
+
+// Each cell against the `rl` cell of its size (and lambda, when the grid has one of that
+// lambda): Fisher's exact test on solved seeds. Empty when the grid has no rl.
+nlohmann::json comparisons(const std::vector<Cell>& cells) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const Cell& c : cells) {
+    if (c.method == "rl") continue;
+    const Cell* base = nullptr;
+    for (const Cell& b : cells)
+      if (b.method == "rl" && b.size == c.size && (!base || b.lambda == c.lambda)) base = &b;
+    if (!base) continue;
+    const int a = static_cast<int>(c.solved_at.size()), b = c.seeds - a;
+    const int x = static_cast<int>(base->solved_at.size()), y = base->seeds - x;
+    char lam[32], blam[32];
+    std::snprintf(lam, sizeof lam, "%g", c.lambda);
+    std::snprintf(blam, sizeof blam, "%g", base->lambda);
+    out.push_back({{"size", c.size},
+                   {"method", c.method},
+                   {"lambda", lam},
+                   {"rater", c.rater},
+                   {"error_model", c.error_model},
+                   {"error_rate", c.error_rate},
+                   {"solved_seeds", a},
+                   {"seeds", c.seeds},
+                   {"baseline", "rl"},
+                   {"baseline_lambda", blam},
+                   {"baseline_solved_seeds", x},
+                   {"baseline_seeds", base->seeds},
+                   {"test", "fisher_exact"},
+                   {"p_two_sided", stats::fisher_exact_two_sided(a, b, x, y)},
+                   {"p_greater", stats::fisher_exact_greater(a, b, x, y)}});
+  }
+  return out;
+}
 
 // DIR/summary.csv and DIR/summary.md: per cell, solved seeds / seeds, mean and std of the final
-// greedy return and success (and the sampled return where evaluated), median steps to solve.
+// greedy return and success (and the sampled return where evaluated), median steps to solve, the
+// rater, the final success's 95 % bootstrap interval and IQM over seeds, the final progress;
+// DIR/summary.json: the cells and the comparisons against rl (Fisher's exact test).
 void write_summary(const std::string& out, const std::vector<Cell>& cells) {
   std::ofstream csv(fs::path(out) / "summary.csv"), md(fs::path(out) / "summary.md");
   csv << "size,method,lambda,seeds,solved_seeds,final_return_mean,final_return_std,"
          "final_success_mean,final_success_std,final_return_sample_mean,"
-         "median_steps_to_solve\n";
-  md << "| size | method | lambda | solved seeds | final return (mean +- std) | final success "
-        "(mean +- std) | sampled return | median steps to solve "
-        "|\n|---|---|---|---|---|---|---|---|\n";
+         "median_steps_to_solve,rater,error_model,error_rate,ci_low,ci_high,final_success_iqm,"
+         "final_progress_mean\n";
+  md << "| size | method | lambda | rater | solved seeds | final return (mean +- std) | final "
+        "success (mean +- std) | 95 % CI of the success (bootstrap over seeds) | sampled return | "
+        "final progress | median steps to solve "
+        "|\n|---|---|---|---|---|---|---|---|---|---|---|\n";
+  nlohmann::json jcells = nlohmann::json::array();
   for (const Cell& c : cells) {
     std::string median;
     if (!c.solved_at.empty()) {
@@ -75,16 +147,64 @@ void write_summary(const std::string& out, const std::vector<Cell>& cells) {
     const std::string sampled = c.final_return_sample.size() == static_cast<size_t>(c.seeds)
                                     ? num(mean(c.final_return_sample))
                                     : std::string();
+    const stats::Interval ci = success_ci(c);
+    // Progress only where every seed measured it (runs from before it, or a scene without it).
+    const double progress = c.final_progress.size() == static_cast<size_t>(c.seeds)
+                                ? stats::mean(c.final_progress)
+                                : std::nan("");
     csv << c.size << "," << c.method << "," << lam << "," << c.seeds << "," << c.solved_at.size()
         << "," << num(mean(c.final_return)) << "," << num(stdev(c.final_return)) << ","
         << num(mean(c.final_success)) << "," << num(stdev(c.final_success)) << "," << sampled << ","
-        << median << "\n";
-    md << "| " << c.size << " | " << c.method << " | " << lam << " | " << c.solved_at.size()
-       << " / " << c.seeds << " | " << num(mean(c.final_return)) << " +- "
+        << median << "," << c.rater << "," << c.error_model << "," << c.error_rate << ","
+        << num(ci.low) << "," << num(ci.high) << "," << num(stats::iqm(c.final_success)) << ","
+        << num(progress) << "\n";
+    std::string rater = c.rater;
+    if (!c.error_model.empty())
+      rater += c.error_model == "none" ? " (exact oracle, error rate 0)"
+                                       : " (" + c.error_model + ", p = " + c.error_rate + ")";
+    md << "| " << c.size << " | " << c.method << " | " << lam << " | " << rater << " | "
+       << c.solved_at.size() << " / " << c.seeds << " | " << num(mean(c.final_return)) << " +- "
        << num(stdev(c.final_return)) << " | " << num(mean(c.final_success)) << " +- "
-       << num(stdev(c.final_success)) << " | " << (sampled.empty() ? "-" : sampled) << " | "
+       << num(stdev(c.final_success)) << " | [" << num(ci.low) << ", " << num(ci.high) << "] | "
+       << (sampled.empty() ? "-" : sampled) << " | "
+       << (std::isnan(progress) ? std::string("-") : num(progress)) << " | "
        << (median.empty() ? "never" : median) << " |\n";
+    jcells.push_back({{"size", c.size},
+                      {"method", c.method},
+                      {"lambda", lam},
+                      {"rater", c.rater},
+                      {"error_model", c.error_model},
+                      {"error_rate", c.error_rate},
+                      {"seeds", c.seeds},
+                      {"solved_seeds", c.solved_at.size()},
+                      {"final_success_mean", mean(c.final_success)},
+                      {"ci_low", ci.low},
+                      {"ci_high", ci.high},
+                      {"final_success_iqm", stats::iqm(c.final_success)},
+                      {"final_progress_mean",
+                       std::isnan(progress) ? nlohmann::json() : nlohmann::json(progress)}});
   }
+  const nlohmann::json cmp = comparisons(cells);
+  if (!cmp.empty()) {
+    md << "\nSolved seeds against rl, Fisher's exact test (two-sided p; one-sided: the method "
+          "solves more often):\n\n| size | method | lambda | solved | rl solved | p (two-sided) | "
+          "p (one-sided) |\n|---|---|---|---|---|---|---|\n";
+    for (const auto& k : cmp)
+      md << "| " << k["size"].get<std::string>() << " | " << k["method"].get<std::string>() << " | "
+         << k["lambda"].get<std::string>() << " | " << k["solved_seeds"].get<int>() << " / "
+         << k["seeds"].get<int>() << " | " << k["baseline_solved_seeds"].get<int>() << " / "
+         << k["baseline_seeds"].get<int>() << " | " << pval(k["p_two_sided"].get<double>()) << " | "
+         << pval(k["p_greater"].get<double>()) << " |\n";
+  }
+  nlohmann::json j{{"cells", jcells},
+                   {"comparisons", cmp},
+                   {"statistics",
+                    {{"ci", "95 % percentile bootstrap of the mean final success over seeds"},
+                     {"bootstrap_resamples", 10000},
+                     {"bootstrap_seed", stats::kBootstrapSeed},
+                     {"iqm", "mean of the middle 50 % of seeds (scipy trim_mean 0.25)"},
+                     {"solved", "eval success >= 0.9 from an evaluation to the run's end"}}}};
+  std::ofstream(fs::path(out) / "summary.json") << j.dump(2) << "\n";
 }
 
 std::vector<std::string> split(const std::string& s, const std::string& flag) {
@@ -321,9 +441,9 @@ nlohmann::json run_experiment(const ExperimentSpec& o) {
   fs::create_directories(out);
   std::ofstream curves(fs::path(out) / "curves.csv"), finals(fs::path(out) / "final.csv");
   curves << "size,method,lambda,seed,env_steps,eval_return,eval_success,eval_return_sample,"
-            "eval_success_sample\n";
+            "eval_success_sample,eval_progress,eval_progress_sample\n";
   finals << "size,method,lambda,seed,final_eval_return,final_eval_success,env_steps,"
-            "final_eval_return_sample,final_eval_success_sample\n";
+            "final_eval_return_sample,final_eval_success_sample,final_eval_progress\n";
   std::vector<Cell> cells;
   for (auto& r : runs) {
     nlohmann::json s;
@@ -348,13 +468,15 @@ nlohmann::json run_experiment(const ExperimentSpec& o) {
       curves << r.size << "," << r.method << "," << lam << "," << r.seed << ","
              << m.text(row, "env_steps") << "," << m.text(row, "eval_return") << ","
              << m.text(row, "eval_success") << "," << m.text(row, "eval_return_sample") << ","
-             << m.text(row, "eval_success_sample") << "\n";
+             << m.text(row, "eval_success_sample") << "," << m.text(row, "eval_progress") << ","
+             << m.text(row, "eval_progress_sample") << "\n";
     }
     finals << r.size << "," << r.method << "," << lam << "," << r.seed << ","
            << s["final_eval_return"].get<double>() << "," << s["final_eval_success"].get<double>()
            << "," << s["env_steps"].get<long long>();
     // Empty for runs from before the sampled evaluation or trained with --eval-sample false.
-    for (const char* k : {"final_eval_return_sample", "final_eval_success_sample"}) {
+    for (const char* k :
+         {"final_eval_return_sample", "final_eval_success_sample", "final_eval_progress"}) {
       finals << ",";
       if (s.contains(k) && s[k].is_number()) finals << s[k].get<double>();
     }
@@ -362,13 +484,16 @@ nlohmann::json run_experiment(const ExperimentSpec& o) {
     curves.flush(), finals.flush();
     if (cells.empty() || cells.back().size != r.size || cells.back().method != r.method ||
         cells.back().lambda != lam)
-      cells.push_back(Cell{r.size, r.method, lam, {}, {}, {}, {}, 0});
+      cells.push_back(Cell{r.size, r.method, lam, {}, {}, {}, {}, {}, 0, "", "", ""});
     Cell& c = cells.back();
+    rater_of(r.opt.config, r.method, c);
     ++c.seeds;
     c.final_return.push_back(s["final_eval_return"].get<double>());
     c.final_success.push_back(s["final_eval_success"].get<double>());
     if (s.contains("final_eval_return_sample") && s["final_eval_return_sample"].is_number())
       c.final_return_sample.push_back(s["final_eval_return_sample"].get<double>());
+    if (s.contains("final_eval_progress") && s["final_eval_progress"].is_number())
+      c.final_progress.push_back(s["final_eval_progress"].get<double>());
     if (solved_at >= 0) c.solved_at.push_back(solved_at);
   }
   curves.close(), finals.close();
@@ -380,6 +505,7 @@ nlohmann::json run_experiment(const ExperimentSpec& o) {
           {"curves_csv", (fs::path(out) / "curves.csv").string()},
           {"final_csv", (fs::path(out) / "final.csv").string()},
           {"summary_csv", (fs::path(out) / "summary.csv").string()},
+          {"summary_json", (fs::path(out) / "summary.json").string()},
           {"returns_png", (fs::path(out) / "returns.png").string()}};
 }
 

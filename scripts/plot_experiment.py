@@ -5,7 +5,9 @@ DIR/returns.png: normalised evaluation return against env steps, mean and std sh
 seeds (greedy policy; dashed: the sampling policy's mean, where the runs evaluated it; dotted:
 an untrained policy's one evaluation), one panel per DeepSea size (the `size` column; for ROMAN
 it holds the task case, e.g. "case7"), one colour per method (and lambda when several), the
-legend beside the last panel.
+legend beside the last panel. Where the runs measured partial progress (curves.csv's
+eval_progress: the share of the task's sub-goals reached, DeepSea's rows kept on the optimal path,
+ROMAN's sub-tasks done), a second row of panels shows it the same way.
 DIR/lambda_sensitivity.png (when DIR/final.csv holds more than one lambda): final normalised
 return against lambda per method and size.
 """
@@ -44,17 +46,34 @@ def main(out):
                      for r in curves})
     cmap = plt.get_cmap("tab10" if len(labels) <= 10 else "tab20")
     colour = {label: cmap(i % cmap.N) for i, label in enumerate(labels)}
-    fig, axes = plt.subplots(1, len(sizes), figsize=(5 * len(sizes) + 2.6, 4), squeeze=False)
-    for ax, size in zip(axes[0], sizes):
+    # (older grids' curves.csv has no eval_progress column)
+    progress = any(r.get("eval_progress") for r in curves)
+    metrics = [("eval_return", "eval_return_sample", "normalised eval return")]
+    if progress:
+        metrics.append(("eval_progress", "eval_progress_sample", "eval progress (sub-goals reached)"))
+    fig, all_axes = plt.subplots(len(metrics), len(sizes), figsize=(5 * len(sizes) + 2.6, 4 * len(metrics)),
+                                 squeeze=False)
+    for (key, key_sample, ylabel), row_axes in zip(metrics, all_axes):
+        draw_row(row_axes, sizes, curves, lambdas, colour, key, key_sample, ylabel)
+    axes = all_axes[:1]
+    legend(axes)
+    fig.tight_layout()
+    fig.savefig(os.path.join(out, "returns.png"), dpi=120)
+    print(os.path.join(out, "returns.png"))
+    lambda_figure(out, finals, sizes, lambdas)
+
+
+def draw_row(axes, sizes, curves, lambdas, colour, key, key_sample, ylabel):
+    for ax, size in zip(axes, sizes):
         groups = defaultdict(lambda: defaultdict(dict))
         sampled = defaultdict(lambda: defaultdict(dict))  # the sampling policy's, when evaluated
         for r in curves:
-            if r["size"] != size:
+            if r["size"] != size or not r.get(key):
                 continue
             label = r["method"] + (f" (lambda {float(r['lambda']):g})" if len(lambdas) > 1 else "")
-            groups[label][int(r["seed"])][int(r["env_steps"])] = float(r["eval_return"])
-            if r.get("eval_return_sample"):
-                sampled[label][int(r["seed"])][int(r["env_steps"])] = float(r["eval_return_sample"])
+            groups[label][int(r["seed"])][int(r["env_steps"])] = float(r[key])
+            if r.get(key_sample):
+                sampled[label][int(r["seed"])][int(r["env_steps"])] = float(r[key_sample])
         for label, seeds in sorted(groups.items()):
             steps = sorted({s for run in seeds.values() for s in run})
             c = colour[label]
@@ -76,9 +95,12 @@ def main(out):
                 ax.plot(x, ys.mean(axis=0), linestyle="--", color=c)
         ax.set_title(title(size))
         ax.set_xlabel("env steps")
-        ax.set_ylabel("normalised eval return")
+        ax.set_ylabel(ylabel)
         ax.set_ylim(-0.05, 1.05)
         ax.grid(alpha=0.3)
+
+
+def legend(axes):
     handles, names = axes[0][-1].get_legend_handles_labels()
     for ax in axes[0][:-1]:  # methods only some panels have
         for h, n in zip(*ax.get_legend_handles_labels()):
@@ -90,9 +112,9 @@ def main(out):
     handles.append(plt.Rectangle((0, 0), 1, 1, color="grey", alpha=0.12))
     names.append("band: +- std over seeds")
     axes[0][-1].legend(handles, names, fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0))
-    fig.tight_layout()
-    fig.savefig(os.path.join(out, "returns.png"), dpi=120)
-    print(os.path.join(out, "returns.png"))
+
+
+def lambda_figure(out, finals, sizes, lambdas):
     if len(lambdas) > 1:
         fig, axes = plt.subplots(1, len(sizes), figsize=(5 * len(sizes), 4), squeeze=False)
         with open(os.path.join(out, "lambda_sensitivity.csv"), "w", newline="") as f:

@@ -236,8 +236,33 @@ def check_summary(out):
             assert int(row["median_steps_to_solve"]) == med
         else:
             assert row["median_steps_to_solve"] == ""
+        # The rater of every row, the bootstrap interval around the mean success, the IQM.
+        assert row["rater"] == ("none" if row["method"] in ("rl", "count", "icm", "rnd") else "rules")
+        if row["rater"] == "rules":
+            assert row["error_model"] == "none" and row["error_rate"] == "0", row
+        succ = [float(r["final_eval_success"]) for r in runs]
+        assert float(row["ci_low"]) <= float(row["final_success_mean"]) + 1e-3, row
+        assert float(row["final_success_mean"]) <= float(row["ci_high"]) + 1e-3, row
+        assert min(succ) - 1e-3 <= float(row["ci_low"]) and float(row["ci_high"]) <= max(succ) + 1e-3
+        assert min(succ) - 1e-3 <= float(row["final_success_iqm"]) <= max(succ) + 1e-3
+        prog = [float(r["final_eval_progress"]) for r in runs]
+        assert abs(float(row["final_progress_mean"]) - sum(prog) / len(prog)) < 1e-3, row
     md = open(os.path.join(out, "summary.md")).read()
-    assert md.count("\n") == len(summary) + 2
+    table = md.split("\n\n")[0].strip("\n").split("\n")  # header, rule, one line per cell
+    assert len(table) == len(summary) + 2, md
+    # summary.json: the cells again, and each method's solved seeds against rl's (Fisher).
+    sj = json.load(open(os.path.join(out, "summary.json")))
+    assert len(sj["cells"]) == len(summary)
+    others = [r for r in summary if r["method"] != "rl"]
+    has_rl = {r["size"] for r in summary if r["method"] == "rl"}
+    assert len(sj["comparisons"]) == sum(r["size"] in has_rl for r in others)
+    for c in sj["comparisons"]:
+        assert c["baseline"] == "rl" and c["test"] == "fisher_exact"
+        assert 0 < c["p_two_sided"] <= 1 and 0 < c["p_greater"] <= 1
+        if (c["solved_seeds"], c["seeds"]) == (c["baseline_solved_seeds"], c["baseline_seeds"]):
+            assert abs(c["p_two_sided"] - 1.0) < 1e-9, c
+    if sj["comparisons"]:
+        assert "Fisher's exact test" in md
 
 
 def test_experiment_and_bench(tmp):
