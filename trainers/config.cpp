@@ -176,7 +176,10 @@ const std::vector<ConfigField>& config_fields() {
             &C::llm, &L::error_rate),
       field("llm", "error_model", "llm-error-model",
             "rules: llm-like (a wrong answer rates a plausible wrong action best: DeepSea's other "
-            "move, ROMAN's later or visible skill) or flip (every rating r -> 1 - r)",
+            "move, ROMAN's later or visible skill), flip (every rating r -> 1 - r) or systematic "
+            "(one misconception over a band of states, DeepSea's rows or ROMAN's next sub-task, "
+            "graded with a confidence, fixed per seed and state key; chain-of-thought misrates "
+            "half the band)",
             &C::llm, &L::error_model),
       field("llm", "jitter", "llm-jitter",
             "rules: std of the Gaussian noise on every rating (seeded per state)", &C::llm,
@@ -391,9 +394,10 @@ void validate(const TrainConfig& c) {
   if (c.checkpoint_every < 0) throw UsageError("--checkpoint-every: must be >= 0 (0: never)");
   if (!(c.llm.error_rate >= 0 && c.llm.error_rate <= 1))
     throw UsageError("--llm-error-rate: must be in [0, 1]");
-  if (c.llm.error_model != "llm-like" && c.llm.error_model != "flip")
+  if (c.llm.error_model != "llm-like" && c.llm.error_model != "flip" &&
+      c.llm.error_model != "systematic")
     throw UsageError("--llm-error-model: unknown model '" + c.llm.error_model +
-                     "'; allowed: llm-like, flip");
+                     "'; allowed: llm-like, flip, systematic");
   if (!(c.llm.jitter >= 0 && c.llm.jitter <= 1))
     throw UsageError("--llm-jitter: must be in [0, 1]");
   if (c.llm.backend != "rules" && c.llm.backend != "openai" && c.llm.backend != "replay")

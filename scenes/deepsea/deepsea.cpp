@@ -130,6 +130,17 @@ RuleAnswer rate_state(const std::string& state, const std::vector<std::string>& 
       a.error = "unknown DeepSea action '" + name + "'";
     }
   }
+  // The systematic model's features: the cell, its rank among the cells an episode can be rated
+  // in (col <= row, row by row: a band of positions is a band of rows), and the move misread
+  // there (the plausible wrong one; none in the goal column).
+  const int n = gx + 1, rated_rows = bsuite ? n : std::max(1, n - 1);
+  const int r = std::clamp(y, 0, rated_rows - 1), c = std::clamp(x, 0, r);
+  const double total = 0.5 * rated_rows * (rated_rows + 1);
+  a.key = "deepsea x=" + std::to_string(x) + " y=" + std::to_string(y);
+  a.position = (0.5 * r * (r + 1) + c + 0.5) / total;
+  a.misread = a.plausible_wrong.empty() ? -1 : a.plausible_wrong.front();
+  a.feature_name = "row";
+  a.feature_value = y;
   return a;
 }
 }  // namespace

@@ -252,6 +252,11 @@ TaskRules task_rules(int case_id) {
     auto visible = [&](const char* obj) {
       return shown.find(std::string(",") + obj + ",") != std::string::npos;
     };
+    // The systematic model's misconception: the next sub-task read as done (its skill and the
+    // following one swapped in order), so the skill after it rated best; for the last sub-task,
+    // the one before it. None once the case's sub-tasks are done.
+    const bool all_done = next == kButton && any < 0;
+    const int misread_skill = all_done ? -1 : (next + 1 < kNumSkills ? next + 1 : next - 1);
     for (const auto& name : actions) {
       int k = -1;
       for (int j = 0; j < kNumSkills; ++j)
@@ -259,8 +264,24 @@ TaskRules task_rules(int case_id) {
       if (k < 0) a.error = "unknown ROMAN skill '" + name + "'";
       if (k >= 0 && k != next && (k > next || visible(kSkillObject[k])))
         a.plausible_wrong.push_back(static_cast<int>(a.ratings.size()));
+      if (k >= 0 && k == misread_skill) a.misread = static_cast<int>(a.ratings.size());
       a.ratings.push_back(k == next ? 1.0f : 0.0f);
     }
+    // Its features: the OI states and what is visible (phi(s) without the hand, which the
+    // dictionary's key does not hold either); its place: the region of its next sub-task (the
+    // case's c sub-tasks, then all done), states of one region spread over it by their key.
+    const size_t hand = state.find(". Hand position");
+    a.key = "roman " + state.substr(0, hand);
+    const int regions = kNumOi - first + 1;
+    const int region = all_done ? regions - 1 : std::clamp(next - first, 0, regions - 2);
+    uint64_t h = 1469598103934665603ull;  // FNV-1a of the key
+    for (unsigned char ch : a.key) h = (h ^ ch) * 1099511628211ull;
+    a.position = (region + static_cast<double>(h >> 11) * 0x1.0p-53) / regions;
+    a.feature_name = "subtasks_done";
+    int done = 0;
+    for (int k = first; k < kNumOi; ++k)
+      done += state.find(std::string(oi_name(k)) + "=true") != std::string::npos ? 1 : 0;
+    a.feature_value = done;
     return a;
   };
 }

@@ -42,17 +42,35 @@ class Rater {
                     std::span<RateReply> out, const ReplyCallback& on_reply = {}) = 0;
 };
 
-/// How the rules rater errs, to model an LLM's inaccuracy. Every draw comes from a stream seeded
-/// by (seed, prompt), so a state is always answered the same way and a dictionary stays one
-/// consistent opinion, whatever the order of the queries.
+/// How the rules rater errs, to model an LLM's inaccuracy. llm-like and flip draw from a stream
+/// seeded by (seed, prompt), systematic from (seed, the state's RuleAnswer::key), so a state is
+/// always answered the same way and a dictionary stays one consistent opinion, whatever the order
+/// of the queries.
 struct RuleErrors {
   /// "llm-like": in a share `rate` of states one of the task's plausible wrong actions
   /// (RuleAnswer::plausible_wrong) is rated 1 and the actions rated best take its old rating;
-  /// "flip": in a share `rate` of states every rating r becomes 1 - r (a stress test).
+  /// "flip": in a share `rate` of states every rating r becomes 1 - r (a stress test);
+  /// "systematic": one misconception over a region of states (systematic_affected): there the
+  /// scene's misread action (RuleAnswer::misread) is rated best with a confidence c in
+  /// [0.55, 0.95) drawn per (seed, key), every other rating r becoming r (1 - c); elsewhere the
+  /// rules' ratings. With chain-of-thought prompts the region is the first half of the plain
+  /// prompt's (kCotBandShare): reasoning corrects half the misconception.
   std::string model = "llm-like";
   double rate = 0;
   double jitter = 0;  ///< std of Gaussian noise on every rating, clamped to [0, 1]
 };
+
+/// The systematic model's confidence range and the share of its region chain-of-thought keeps.
+inline constexpr double kSystematicConfidenceLow = 0.55, kSystematicConfidenceHigh = 0.95;
+inline constexpr double kCotBandShare = 0.5;
+
+/// Whether the systematic model misrates the state `a` (the rules' answer with its features):
+/// its RuleAnswer::position lies in the band [o, o + rate) (wrapping at 1; with `cot`,
+/// [o, o + rate * kCotBandShare)), o drawn once per seed, and the scene names a misread action
+/// there. For any state the chance over seeds is `rate` (times kCotBandShare), so `rate` is the
+/// expected share of states affected; on DeepSea, whose positions are ranks among the reachable
+/// cells, it is the share for every seed (to one state).
+bool systematic_affected(const RuleAnswer& a, const RuleErrors& errors, uint64_t seed, bool cot);
 
 /// The offline rater: reads phi(s) and the action names back out of the prompt text and answers
 /// from the task's own rules (TaskInfo::rules, the scene's knowledge of good play: an oracle-like

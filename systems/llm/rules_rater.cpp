@@ -68,6 +68,10 @@ class RulesRater final : public Rater {
   uint64_t seed_;
 };
 
+void apply_per_prompt(RuleAnswer& a, const RuleErrors& errors, uint64_t seed,
+                      const std::string& prompt);
+void apply_systematic(RuleAnswer& a, const RuleErrors& errors, uint64_t seed, bool cot);
+
 }  // namespace
 
 std::string rules_reply_text(const RateRequest& request, const TaskRules& rules,
@@ -84,7 +88,25 @@ std::string rules_reply_text(const RateRequest& request, const TaskRules& rules,
     a.error = "the task's rules rated " + std::to_string(a.ratings.size()) + " of " +
               std::to_string(actions.size()) + " actions";
   if (!a.error.empty()) return "I cannot rate this state: " + a.error + ".";
-  // The modelled inaccuracy, drawn from this prompt's own stream.
+  const bool cot = prompt.find("Think step by step") != std::string::npos;
+  if (errors.model == "systematic") {
+    apply_systematic(a, errors, seed, cot);
+  } else {
+    apply_per_prompt(a, errors, seed, prompt);
+  }
+  std::string json = "{\"ratings\": {";
+  for (size_t i = 0; i < actions.size(); ++i)
+    json += (i ? ", \"" : "\"") + actions[i] + "\": " + fmt(a.ratings[i]);
+  json += "}}";
+  if (cot) return a.reasoning + "\n" + json;
+  return json;
+}
+
+namespace {
+
+// llm-like and flip: the modelled inaccuracy, drawn from this prompt's own stream.
+void apply_per_prompt(RuleAnswer& a, const RuleErrors& errors, uint64_t seed,
+                      const std::string& prompt) {
   Pcg32 rng = Pcg32::from(seed, fnv1a64(prompt));
   const bool wrong = errors.rate > 0 && rng.uniform_double() < errors.rate;
   if (wrong && errors.model == "flip") {
@@ -101,13 +123,42 @@ std::string rules_reply_text(const RateRequest& request, const TaskRules& rules,
   if (errors.jitter > 0)
     for (auto& x : a.ratings)
       x = std::clamp(x + static_cast<float>(errors.jitter * rng.normal()), 0.0f, 1.0f);
-  std::string json = "{\"ratings\": {";
-  for (size_t i = 0; i < actions.size(); ++i)
-    json += (i ? ", \"" : "\"") + actions[i] + "\": " + fmt(a.ratings[i]);
-  json += "}}";
-  if (prompt.find("Think step by step") != std::string::npos) return a.reasoning + "\n" + json;
-  return json;
 }
+
+}  // namespace
+
+bool systematic_affected(const RuleAnswer& a, const RuleErrors& errors, uint64_t seed, bool cot) {
+  if (a.position < 0 || a.misread < 0 || errors.rate <= 0) return false;
+  // The band [offset, offset + rate) of the positions, wrapping around 1, the offset drawn once
+  // per seed; with chain-of-thought the band's first kCotBandShare only.
+  Pcg32 band = Pcg32::from(seed, fnv1a64("systematic band"));
+  const double offset = band.uniform_double();
+  const double width = errors.rate * (cot ? kCotBandShare : 1.0);
+  double d = a.position - offset;
+  if (d < 0) d += 1;
+  return d < width;
+}
+
+namespace {
+
+// systematic: a misconception over a band of the scene's feature order (RuleAnswer::position),
+// graded: the misread action rated with a confidence c in [0.55, 0.95), every other rating r
+// scaled to r (1 - c); draws from the stream of (seed, the state's key).
+void apply_systematic(RuleAnswer& a, const RuleErrors& errors, uint64_t seed, bool cot) {
+  Pcg32 rng = Pcg32::from(seed, fnv1a64(a.key));
+  const double u = rng.uniform_double();  // drawn whether or not affected: one stream per key
+  if (systematic_affected(a, errors, seed, cot)) {
+    const float c = static_cast<float>(kSystematicConfidenceLow +
+                                       (kSystematicConfidenceHigh - kSystematicConfidenceLow) * u);
+    for (auto& x : a.ratings) x *= 1.0f - c;
+    a.ratings[static_cast<size_t>(a.misread)] = c;
+  }
+  if (errors.jitter > 0)
+    for (auto& x : a.ratings)
+      x = std::clamp(x + static_cast<float>(errors.jitter * rng.normal()), 0.0f, 1.0f);
+}
+
+}  // namespace
 
 std::unique_ptr<Rater> make_rules_rater(TaskRules rules, const RuleErrors& errors, uint64_t seed) {
   return std::make_unique<RulesRater>(std::move(rules), errors, seed);

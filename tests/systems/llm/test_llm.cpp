@@ -4,6 +4,7 @@
 #include <sqlite3.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -579,4 +580,169 @@ TEST_CASE("prefill rates every reachable DeepSea state") {
   CHECK(r.states_found == 9 * 10 / 2);
   CHECK(r.states_rated == 45);
   CHECK(svc.counters().queries == 45);
+}
+
+namespace {
+
+// phi(s) as ROMAN's state_text writes it: the first `done` sub-tasks done, the objects of
+// `visible` (a bit per perceived object) shown, the hand where given.
+std::string roman_text(int done, int visible, double hand_x = 0.3) {
+  static const char* oi[] = {"drawer_open",  "cover_removed",    "door_open",     "rack_placed",
+                             "vial_in_rack", "rack_on_conveyor", "button_pressed"};
+  static const char* obj[] = {"drawer_handle", "box_cover", "door_handle",
+                              "rack",          "vial",      "button"};
+  std::string s = "Objects of interest:";
+  for (int k = 0; k < 7; ++k) s += std::string(" ") + oi[k] + "=" + (k < done ? "true" : "false");
+  s += ". visible=";
+  bool first = true;
+  for (int k = 0; k < 6; ++k)
+    if (visible >> k & 1) s += (first ? "" : ",") + std::string(obj[k]), first = false;
+  char buf[128];
+  std::snprintf(buf, sizeof buf,
+                ". Hand position: x=%.2f y=0.10 z=0.40 (m); distance to start %.2f m.", hand_x,
+                hand_x / 3);
+  return s + buf;
+}
+
+std::vector<float> rate_one(Rater& r, const TaskInfo& t, const std::string& state,
+                            const std::vector<std::string>& actions, PromptStyle style) {
+  std::vector<RateRequest> q{{"", state_prompt(t, state, style)}};
+  std::vector<RateReply> rep(1);
+  r.rate(q, actions, rep);
+  REQUIRE(rep[0].ok);
+  return rep[0].ratings;
+}
+
+}  // namespace
+
+TEST_CASE("the systematic error model: a band of DeepSea rows, graded, its share the rate") {
+  const int n = 64;
+  TaskInfo t = deep_task(n);
+  std::vector<std::pair<int, int>> xy;
+  const std::vector<RateRequest> req = deep_requests(t, n, &xy);  // row by row, every rated cell
+  auto clean = make_rules_rater(t.rules, 0.0, 1);
+  std::vector<RateReply> c(req.size());
+  clean->rate(req, kDeep, c);
+  const double states = static_cast<double>(req.size());  // 63 x 64 / 2
+  for (double rate : {0.05, 0.1, 0.2}) {
+    for (uint64_t seed = 1; seed <= 12; ++seed) {
+      CAPTURE(rate);
+      CAPTURE(seed);
+      RuleErrors e;
+      e.model = "systematic";
+      e.rate = rate;
+      auto rater = make_rules_rater(t.rules, e, seed), again = make_rules_rater(t.rules, e, seed);
+      std::vector<RateReply> a(req.size()), b(req.size());
+      rater->rate(req, kDeep, a);
+      again->rate(req, kDeep, b);
+      std::vector<int> hit;
+      for (size_t i = 0; i < req.size(); ++i) {
+        REQUIRE(a[i].ok);
+        CHECK(a[i].ratings == b[i].ratings);  // fixed per (seed, state)
+        if (a[i].ratings == c[i].ratings) continue;
+        hit.push_back(static_cast<int>(i));
+        // Graded: the misread move best with a confidence in [0.55, 0.95), never 0 / 1.
+        const bool on_path = xy[i].first == xy[i].second;
+        const int misread = on_path ? 0 : 1;  // on the path "down"; off it "down-right"
+        const float conf = a[i].ratings[static_cast<size_t>(misread)];
+        CHECK(conf >= 0.545f);
+        CHECK(conf < 0.955f);
+        const float other = a[i].ratings[static_cast<size_t>(1 - misread)];
+        CHECK(other == doctest::Approx(c[i].ratings[static_cast<size_t>(1 - misread)] * (1 - conf))
+                           .epsilon(0.02));
+      }
+      // The share of states affected is the rate, to a state (the band's ends are cut in cells).
+      CHECK(std::abs(hit.size() - rate * states) <= 1.0);
+      // One band: consecutive cells in row order (wrapping from the last row to the first).
+      int breaks = 0;
+      for (size_t k = 1; k < hit.size(); ++k) breaks += hit[k] != hit[k - 1] + 1;
+      CHECK(breaks <= 1);
+      if (breaks == 1) {
+        CHECK(hit.front() == 0);
+        CHECK(hit.back() == static_cast<int>(req.size()) - 1);
+      }
+      // Chain of thought: half the band, inside the plain prompt's.
+      std::vector<RateRequest> cot_req;
+      for (const auto& [x, y] : xy)
+        cot_req.push_back({"", state_prompt(t,
+                                            "Agent position: x=" + std::to_string(x) +
+                                                ", y=" + std::to_string(y) +
+                                                ". Goal position: x=" + std::to_string(n - 1) +
+                                                ", y=" + std::to_string(n - 1) + ".",
+                                            PromptStyle::kChainOfThought)});
+      std::vector<RateReply> cot(req.size());
+      rater->rate(cot_req, kDeep, cot);
+      size_t cot_hit = 0;
+      for (size_t i = 0; i < req.size(); ++i) {
+        REQUIRE(cot[i].ok);
+        if (cot[i].ratings == c[i].ratings) continue;
+        ++cot_hit;
+        CHECK(cot[i].ratings == a[i].ratings);  // a state CoT misrates, the plain prompt does too
+      }
+      CHECK(std::abs(cot_hit - rate * kCotBandShare * states) <= 1.0);
+    }
+  }
+  // Rate 0: the exact rules.
+  RuleErrors zero;
+  zero.model = "systematic";
+  auto exact = make_rules_rater(t.rules, zero, 3);
+  std::vector<RateReply> z(req.size());
+  exact->rate(req, kDeep, z);
+  for (size_t i = 0; i < req.size(); ++i) CHECK(z[i].ratings == c[i].ratings);
+}
+
+TEST_CASE("the systematic error model on ROMAN: fixed per key, a region of next sub-tasks, rate") {
+  TaskInfo t = roman_task(7);
+  RuleErrors e;
+  e.model = "systematic";
+  e.rate = 0.2;
+  // Every state with sub-tasks left (done 0..6) and any visibility: 7 x 64 states.
+  std::vector<std::string> texts;
+  std::vector<RuleAnswer> answers;
+  for (int done = 0; done < 7; ++done)
+    for (int vis = 0; vis < 64; ++vis) {
+      texts.push_back(roman_text(done, vis));
+      answers.push_back(t.rules(texts.back(), kRoman));
+    }
+  // Over many seeds the share affected averages the rate (the band's place is uniform).
+  double share_sum = 0;
+  const int seeds = 400;
+  for (int s = 1; s <= seeds; ++s) {
+    int hit = 0;
+    for (const RuleAnswer& a : answers)
+      hit += systematic_affected(a, e, static_cast<uint64_t>(s), false);
+    share_sum += static_cast<double>(hit) / static_cast<double>(answers.size());
+  }
+  CHECK(share_sum / seeds == doctest::Approx(0.2).epsilon(0.1));
+  // Through the rater: the same OI states and visibility with the hand elsewhere (another
+  // prompt, one dictionary key) answer the same; an affected state rates the skill after the
+  // next one best, graded; with every state affected, the next skill is never the best.
+  RuleErrors all = e;
+  all.rate = 1.0;
+  auto rater = make_rules_rater(t.rules, e, 9), wrong = make_rules_rater(t.rules, all, 9);
+  int affected = 0;
+  for (int done = 0; done < 7; ++done)
+    for (int vis : {0, 5, 63}) {
+      const auto a1 =
+          rate_one(*rater, t, roman_text(done, vis, 0.30), kRoman, PromptStyle::kDirect);
+      const auto a2 =
+          rate_one(*rater, t, roman_text(done, vis, 0.55), kRoman, PromptStyle::kDirect);
+      CHECK(a1 == a2);
+      affected += a1[static_cast<size_t>(done)] != 1.0f;
+      const auto w = rate_one(*wrong, t, roman_text(done, vis), kRoman, PromptStyle::kDirect);
+      const size_t best = static_cast<size_t>(std::max_element(w.begin(), w.end()) - w.begin());
+      CHECK(best == static_cast<size_t>(done < 6 ? done + 1 : 5));
+      CHECK(w[best] > 0.5f);
+      CHECK(w[best] < 1.0f);
+      CHECK(w[static_cast<size_t>(done)] < 0.5f);
+    }
+  for (int done = 0; done < 7; ++done)
+    for (int vis = 1; vis < 64; vis += 2)
+      affected += rate_one(*rater, t, roman_text(done, vis), kRoman,
+                           PromptStyle::kDirect)[static_cast<size_t>(done)] != 1.0f;
+  CHECK(affected > 0);
+  CHECK(affected < 21 + 7 * 32);
+  // All done and home: nothing to misread.
+  const auto done_all = rate_one(*wrong, t, roman_text(7, 0), kRoman, PromptStyle::kDirect);
+  CHECK(done_all[6] == 1.0f);
 }
