@@ -101,9 +101,86 @@ void prefill(const LlmOptions& o) {
   print_json_line(j.dump());
 }
 
+// `ige llm agreement`: prefill's walk over the reachable states (the same dictionary written, so
+// training can reuse it), then every state's ratings against the scene's rules.
+void agreement(const LlmOptions& o) {
+  if (o.dictionary.empty()) throw UsageError("--dictionary: give the dictionary file to fill");
+  if (o.max_states < 1) throw UsageError("--max-states: must be >= 1");
+  train::TrainConfig c = o.prefill.resolve();
+  Executor exec(c.threads);
+  const std::string scene = o.prefill.scene.scene();
+  const SceneArgs args = o.prefill.scene.args();
+  auto probe = make_env(scene, args, 1, exec);
+  const TaskInfo task = probe->task();
+  if (!task.rules)
+    throw UsageError("--scene " + scene + ": the scene has no rules to measure agreement with");
+  auto svc = train::make_rating_service(c.llm, task, o.dictionary, c.llm.cot, c.seed);
+  llm::AgreementCounter count(*svc, task.rules, task.action_names);
+  const auto t0 = std::chrono::steady_clock::now();
+  auto r = llm::prefill(
+      [&](int n) { return make_env(scene, args, n, exec); }, *svc, c.seed, o.max_states,
+      [&](const llm::PrefillResult& p) {
+        if (o.prefill.quiet) return;
+        const double s =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        std::fprintf(stderr, "llm agreement: depth %d, %lld states found, %lld newly rated, %s\n",
+                     p.depth, static_cast<long long>(p.states_found),
+                     static_cast<long long>(p.states_rated), run::duration_text(s).c_str());
+      },
+      [&](uint64_t key, const std::string& text) { count.add(key, text); });
+  const llm::Agreement a = count.result();
+  nlohmann::json groups = nlohmann::json::array();
+  for (const auto& g : a.groups)
+    groups.push_back({{a.feature, g.value},
+                      {"states", g.states},
+                      {"argmax_agreement", g.argmax},
+                      {"mean_abs_error", g.abs_error},
+                      {"states_differing", g.differing}});
+  std::string rater = svc->backend();
+  if (c.llm.backend == "openai") rater += "/" + c.llm.model;
+  nlohmann::json j{
+      {"scene", scene},
+      {"variant", task.variant},
+      {"rater", rater},
+      {"error_model", c.llm.backend != "rules" ? std::string()
+                      : c.llm.error_rate > 0   ? c.llm.error_model
+                                               : std::string("none")},
+      {"error_rate", c.llm.backend == "rules" ? c.llm.error_rate : 0.0},
+      {"cot", c.llm.cot},
+      {"seed", c.seed},
+      {"dictionary", o.dictionary},
+      {"states", a.states},
+      {"states_found", r.states_found},
+      {"states_unrated", a.unrated},
+      {"truncated", r.truncated},
+      {"argmax_agreement", a.argmax_agreement},
+      {"mean_abs_error", a.mean_abs_error},
+      {"states_differing", a.differing},
+      {"share_differing",
+       a.states ? static_cast<double>(a.differing) / static_cast<double>(a.states) : 0.0},
+      {"by", a.feature},
+      {"groups", groups},
+      {"llm_queries", svc->counters().queries},
+      {"llm_failures", svc->counters().failures}};
+  if (o.json) {
+    print_json_line(j.dump());
+    return;
+  }
+  std::printf(
+      "%s %s, rater %s: %lld states, argmax agreement %.4f, mean absolute error %.4f, "
+      "%lld states differ from the rules\n",
+      scene.c_str(), task.variant.c_str(), rater.c_str(), static_cast<long long>(a.states),
+      a.argmax_agreement, a.mean_abs_error, static_cast<long long>(a.differing));
+  for (const auto& g : a.groups)
+    std::printf("  %s %d: %lld states, argmax agreement %.4f, mean absolute error %.4f\n",
+                a.feature.c_str(), g.value, static_cast<long long>(g.states), g.argmax,
+                g.abs_error);
+}
+
 CommandRegistrar reg("llm", [](CLI::App& app) {
   auto o = std::make_shared<LlmOptions>();
-  auto* cmd = app.add_subcommand("llm", "The LLM rating dictionary: stats, dump, prefill");
+  auto* cmd =
+      app.add_subcommand("llm", "The LLM rating dictionary: stats, dump, prefill, agreement");
   cmd->require_subcommand(1);
   auto* s = cmd->add_subcommand("stats", "Counts of the dictionary: states, entries, contexts");
   s->add_option("--dictionary", o->dictionary, "the SQLite dictionary")->required();
@@ -124,6 +201,25 @@ CommandRegistrar reg("llm", [](CLI::App& app) {
   p->callback([o] {
     o->dictionary = o->prefill.value("dictionary");
     prefill(*o);
+  });
+  // Its own options: a subcommand's flags bind to one TrainFlags each.
+  auto ag = std::make_shared<LlmOptions>();
+  auto* g = cmd->add_subcommand(
+      "agreement",
+      "Rate every reachable state as prefill does (into --dictionary, which training reuses) and "
+      "report how the rater agrees with the scene's rules, an exact oracle: states, "
+      "argmax_agreement (the share of the rater's best-rated actions the rules rate best), "
+      "mean_abs_error (per action), states_differing, and the same by a state feature (DeepSea: "
+      "row, ROMAN: subtasks_done). Any rater: openai, replay (the dictionary alone), rules with "
+      "an error model");
+  ag->prefill.add_to(g, false, "", /*llm_only=*/true);
+  g->get_option("--dictionary")->required();
+  g->add_option("--max-states", ag->max_states, "stop after this many states")
+      ->capture_default_str();
+  g->add_flag("--json", ag->json, "one JSON line");
+  g->callback([ag] {
+    ag->dictionary = ag->prefill.value("dictionary");
+    agreement(*ag);
   });
 });
 

@@ -1,13 +1,15 @@
 #include "systems/llm/prefill.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <unordered_set>
 #include <vector>
 
 namespace ige::llm {
 
 PrefillResult prefill(const EnvFactory& make, RatingService& ratings, uint64_t seed,
-                      int64_t max_states,
-                      const std::function<void(const PrefillResult&)>& on_depth) {
+                      int64_t max_states, const std::function<void(const PrefillResult&)>& on_depth,
+                      const StateVisitor& on_state) {
   PrefillResult r;
   std::unordered_set<uint64_t> seen;
   std::vector<std::vector<int32_t>> frontier;
@@ -17,7 +19,9 @@ PrefillResult prefill(const EnvFactory& make, RatingService& ratings, uint64_t s
     std::vector<uint64_t> k(1);
     env->state_keys(k);
     seen.insert(k[0]);
-    r.states_rated += ratings.rate_states(k, {env->state_text(0)});
+    const std::string text = env->state_text(0);
+    r.states_rated += ratings.rate_states(k, {text});
+    if (on_state) on_state(k[0], text);
     frontier.push_back({});
   }
   const int a = static_cast<int>(ratings.num_actions());
@@ -55,6 +59,8 @@ PrefillResult prefill(const EnvFactory& make, RatingService& ratings, uint64_t s
       }
     }
     r.states_rated += ratings.rate_states(new_keys, texts);
+    if (on_state)
+      for (size_t j = 0; j < new_keys.size(); ++j) on_state(new_keys[j], texts[j]);
     frontier = std::move(next);
     r.depth = depth + 1;
     if (on_depth) {
@@ -63,6 +69,62 @@ PrefillResult prefill(const EnvFactory& make, RatingService& ratings, uint64_t s
     }
   }
   r.states_found = static_cast<int64_t>(seen.size());
+  return r;
+}
+
+void AgreementCounter::add(uint64_t key, const std::string& text) {
+  const size_t a = actions_.size();
+  std::vector<float> got(a);
+  if (!ratings_.ratings_of(key, got)) {
+    ++sum_.unrated;
+    return;
+  }
+  const RuleAnswer want = rules_ ? rules_(text, actions_) : RuleAnswer{};
+  if (!want.error.empty() || want.ratings.size() != a) {
+    ++sum_.unrated;  // the rules cannot answer it: nothing to compare with
+    return;
+  }
+  const float best_got = *std::max_element(got.begin(), got.end());
+  const float best_want = *std::max_element(want.ratings.begin(), want.ratings.end());
+  int ties = 0, agree = 0;
+  double err = 0;
+  bool differs = false;
+  for (size_t k = 0; k < a; ++k) {
+    const double d = std::abs(static_cast<double>(got[k]) - want.ratings[k]);
+    err += d;
+    differs = differs || d > 0.005;  // the reply format's two decimals
+    if (got[k] == best_got) {
+      ++ties;
+      agree += want.ratings[k] == best_want ? 1 : 0;
+    }
+  }
+  const double arg = static_cast<double>(agree) / ties;
+  err /= static_cast<double>(a);
+  sum_.feature = want.feature_name;
+  AgreementGroup& g = by_[want.feature_value];
+  g.value = want.feature_value;
+  ++g.states;
+  g.argmax += arg;
+  g.abs_error += err;
+  g.differing += differs ? 1 : 0;
+  ++sum_.states;
+  sum_.argmax_agreement += arg;
+  sum_.mean_abs_error += err;
+  sum_.differing += differs ? 1 : 0;
+}
+
+Agreement AgreementCounter::result() const {
+  Agreement r = sum_;
+  if (r.states > 0) {
+    r.argmax_agreement /= static_cast<double>(r.states);
+    r.mean_abs_error /= static_cast<double>(r.states);
+  }
+  for (const auto& [v, g] : by_) {
+    AgreementGroup m = g;
+    m.argmax /= static_cast<double>(g.states);
+    m.abs_error /= static_cast<double>(g.states);
+    r.groups.push_back(m);
+  }
   return r;
 }
 

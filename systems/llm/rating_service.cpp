@@ -73,6 +73,15 @@ void RatingService::lookup(const VecEnv& env, std::span<const uint64_t> keys, Ex
   for (int i = 0; i < n; ++i) counters_.misses += found[static_cast<size_t>(i)] ? 0 : 1;
 }
 
+bool RatingService::ratings_of(uint64_t key, std::span<float> out) const {
+  auto it = slot_.find(key);
+  if (it == slot_.end()) return false;
+  const size_t a = actions_.size();
+  IGE_ASSERT(out.size() >= a, "room for every action's rating");
+  std::copy_n(ratings_.begin() + static_cast<ptrdiff_t>(it->second * a), a, out.begin());
+  return true;
+}
+
 int64_t RatingService::rate_states(const std::vector<uint64_t>& keys,
                                    const std::vector<std::string>& texts) {
   if (!rater_) return 0;

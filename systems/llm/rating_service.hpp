@@ -62,6 +62,8 @@ class RatingService {
   /// Rates the given states (phi(s) texts) now; for prefill. Returns how many were new.
   int64_t rate_states(const std::vector<uint64_t>& keys, const std::vector<std::string>& texts);
   bool has(uint64_t key) const { return slot_.count(key) != 0; }
+  /// The ratings of state `key` (num_actions() of them) into `out`; false when it has none.
+  bool ratings_of(uint64_t key, std::span<float> out) const;
 
   /// For resumable training: the states in the cache (in the order they came) and the counters.
   void save_state(ByteWriter& w) const;

@@ -45,10 +45,11 @@ def answer(prompt):
 
 
 class Server:
-    def __init__(self, faults=True, delay=0.0, tls=None, fault_kinds=None):
+    def __init__(self, faults=True, delay=0.0, tls=None, fault_kinds=None, answer_fn=None):
         # fault_kinds: the faults each state gets in turn before its valid answer (FAULTS by
         # default; scripts/soak.py adds "reset", a connection closed without a reply).
         self.faults, self.delay = faults, delay
+        self.answer = answer_fn or answer  # the valid ratings of a state prompt
         self.fault_kinds = list(fault_kinds or FAULTS)
         self.requests = 0  # POSTs that reached the handler (after any TLS handshake)
         self.lock = threading.Lock()
@@ -123,7 +124,7 @@ class Server:
                 else:
                     if outer.delay:
                         time.sleep(outer.delay)
-                    r = answer(user)
+                    r = outer.answer(user)
                     content = "Reasoning first.\n```json\n" + json.dumps({"ratings": r}) + "\n```"
                 chat = {"id": "x", "object": "chat.completion",
                         "choices": [{"index": 0, "message": {"role": "assistant", "content": content},
@@ -334,6 +335,58 @@ def test_tls(tmp):
     assert p.returncode == 2 and "--llm-ca-file" in p.stderr and "nope.pem" in p.stderr, p.stderr
 
 
+def misreads_row_2(prompt):
+    """The correct ratings, except in row y=2, where "down" is rated 1 and "down-right" 0."""
+    if re.search(r"Agent position: x=\d+, y=2\.", prompt):
+        return {"down": 1.0, "down-right": 0.0}
+    return answer(prompt)
+
+
+def test_agreement(tmp):
+    """`ige llm agreement` with the openai backend: every reachable state of DeepSea 6 rated once
+    (the paper variant's rows 0-4: 15 states), the agreement with the rules by row, and a
+    dictionary that replay and training reuse without asking again."""
+    srv = Server(faults=False, answer_fn=misreads_row_2)
+    env = dict(os.environ, OPENAI_API_KEY=KEY)
+    d = os.path.join(tmp, "agreement.sqlite")
+    base = [IGE, "llm", "agreement", "--scene", "deepsea", "--size", "6", "--dictionary", d,
+            "--json", "--quiet"]
+    p = subprocess.run(base + ["--llm", "openai", "--llm-url", srv.url, "--llm-model", "m"],
+                       capture_output=True, text=True, env=env, timeout=120)
+    assert p.returncode == 0, p.stderr
+    j = json.loads(p.stdout)
+    assert j["rater"] == "openai/m" and j["states"] == 15 and j["states_unrated"] == 0, j
+    assert len(srv.valid) == 15 and j["llm_queries"] == 15, (len(srv.valid), j)
+    # Row 2 (x = 0, 1, 2): on the path (2, 2) the argmax plays "down" (disagrees, error 1 per
+    # action); off it the rules rate both moves 0, so "down" agrees, at an error of 0.5.
+    assert abs(j["argmax_agreement"] - 14 / 15) < 1e-9, j
+    assert abs(j["mean_abs_error"] - 2 / 15) < 1e-6, j
+    assert j["states_differing"] == 3 and j["by"] == "row", j
+    rows = {g["row"]: g for g in j["groups"]}
+    assert sorted(rows) == [0, 1, 2, 3, 4] and [rows[r]["states"] for r in rows] == [1, 2, 3, 4, 5]
+    assert abs(rows[2]["argmax_agreement"] - 2 / 3) < 1e-9 and abs(rows[2]["mean_abs_error"] - 2 / 3) < 1e-6
+    assert all(rows[r]["argmax_agreement"] == 1 and rows[r]["mean_abs_error"] == 0 for r in (0, 1, 3, 4))
+    # The same numbers from the dictionary alone, with no request.
+    before = srv.requests
+    p = subprocess.run(base + ["--llm", "replay"], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    r = json.loads(p.stdout)
+    assert srv.requests == before
+    for k in ("states", "argmax_agreement", "mean_abs_error", "states_differing", "groups"):
+        assert r[k] == j[k], (k, r[k], j[k])
+    # Training on the cached ratings offline: no query, no miss.
+    out = os.path.join(tmp, "offline")
+    p = subprocess.run([IGE, "train", "--scene", "deepsea", "--size", "6", "--method", "ige",
+                        "--llm", "replay", "--dictionary", d, "--env-steps", "5000", "--envs", "64",
+                        "--evals", "1", "--quiet", "--out", out], capture_output=True, text=True,
+                       timeout=120)
+    assert p.returncode == 0, p.stderr
+    s = json.load(open(os.path.join(out, "summary.json")))
+    assert s["llm_misses"] == 0 and s["dictionary_states"] == 15, s
+    assert srv.requests == before
+    srv.httpd.shutdown()
+
+
 if __name__ == "__main__":
     with tempfile.TemporaryDirectory() as tmp:
         test_endpoint_errors(tmp)
@@ -341,4 +394,5 @@ if __name__ == "__main__":
         test_kill_minus_9(tmp)
         test_tls(tmp)
         test_shared_dictionary(tmp)
+        test_agreement(tmp)
     print("ok")
