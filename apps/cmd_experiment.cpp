@@ -19,8 +19,10 @@ CommandRegistrar reg("experiment", [](CLI::App& app) {
       "case) from DIR/curves.csv, DIR/lambda_sensitivity.png from DIR/final.csv when several "
       "--lambdas are given, DIR/summary.csv and .md (per cell: solved seeds, mean and std of "
       "the final return and success, median env steps to solve, solved = eval success >= 0.9 "
-      "from an evaluation to the end). Runs already finished with the same config are kept "
-      "(resume)");
+      "from an evaluation to the end; the rater, error model and rate; the 95 % bootstrap "
+      "interval over seeds and the IQM of the final success; the final progress), "
+      "DIR/summary.json (the cells, and Fisher's exact test of each method's solved seeds "
+      "against rl's). Runs already finished with the same config are kept (resume)");
   f->add_to(cmd, true,
             "the grid's folder (default runs/experiment); a rerun keeps its finished runs and "
             "resumes a stopped one");
