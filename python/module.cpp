@@ -437,6 +437,11 @@ PYBIND11_MODULE(_ige, m) {
            })
       .def("is_success",
            [](const VecEnvHandle& h, int env, double ret) { return h.env().is_success(env, ret); })
+      .def(
+          "progress", [](const VecEnvHandle& h, int env) { return h.env().progress(env); },
+          py::arg("env"),
+          "The share of the task's sub-goals env's episode reached (right after it ended; NaN "
+          "for a scene without it)")
       .def("normalized_return",
            [](const VecEnvHandle& h, double ret) { return h.env().normalized_return(ret); })
       .def("state_text", [](const VecEnvHandle& h, int env) { return h.env().state_text(env); })

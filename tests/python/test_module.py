@@ -116,6 +116,13 @@ check(f0.shape == (48, 64, 3) and f0.dtype == np.uint8 and len(np.unique(f0.resh
 e.step(1)
 check(not np.array_equal(f0, e.render()), "render: the frame follows the state")
 check(ige.make("DeepSea-v0", size=8).render() is None, "render without render_mode: None")
+# progress: the rows kept on the optimal path / N (DeepSea 5, the paper's variant: left at row 2)
+pe = ige.make("DeepSea-v0", size=5)
+pe.reset(seed=0)
+for a in (1, 1, 0, 1):
+    _, _, term, _, pinfo = pe.step(a)
+check(term and abs(pe.unwrapped._h.progress(0) - 3 / 5) < 1e-12 and not pinfo["is_success"],
+      f"progress after the episode: {pe.unwrapped._h.progress(0)}")
 raises_later = lambda: ige.make("DeepSea-v0", render_mode="human")  # noqa: E731
 
 # 3. The vector env's buffers: the same memory every step and after a reset; read-only views.
