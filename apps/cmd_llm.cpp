@@ -3,10 +3,14 @@
 #include <cstdio>
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <unordered_set>
+#include <vector>
 
 #include "apps/train_flags.hpp"
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
+#include "engine/rng.hpp"
+#include "runner/evaluation.hpp"
 #include "runner/progress.hpp"
 #include "scenes/registry.hpp"
 #include "systems/llm/dictionary.hpp"
@@ -21,7 +25,60 @@ struct LlmOptions {
   bool json = false;
   TrainFlags prefill;
   long long max_states = 1000000;
+  // agreement: 0 walks prefill's breadth-first states; > 0 the states `episodes` episodes of the
+  // epsilon-oracle visit (a scene whose states a walk over action prefixes does not reach).
+  int episodes = 0;
+  double epsilon = 0.3;
+  int envs = 0;
+  bool cot = false;  // agreement: the chain-of-thought prompts (llm-cot-argmax's)
 };
+
+// The states `o.episodes` episodes of the scene's oracle, taking a uniformly random action with
+// probability o.epsilon, visit: each new state key looked up (so rated into the dictionary) and
+// given to `visit` with its phi(s) text, in (step, env) order. Episode k of env u draws from its
+// own stream, so the states do not depend on the thread count.
+llm::PrefillResult walk_episodes(const LlmOptions& o, const std::string& scene,
+                                 const SceneArgs& args, uint64_t seed, Executor& exec,
+                                 llm::RatingService& svc, const llm::StateVisitor& visit) {
+  run::check_epsilon(o.epsilon, /*oracle=*/true);
+  const int n = run::eval_env_count(o.envs, o.episodes);
+  auto env = make_env(scene, args, n, exec);
+  const auto& oracle = run::scene_oracle(*env);
+  const size_t un = static_cast<size_t>(n), a = static_cast<size_t>(svc.num_actions());
+  std::vector<Pcg32> rng(un);
+  for (size_t u = 0; u < un; ++u) rng[u] = run::eval_policy_stream(seed, u);
+  std::vector<uint64_t> keys(un);
+  std::vector<float> ratings(un * a);
+  std::vector<uint8_t> found(un);
+  std::vector<int32_t> act(un);
+  std::unordered_set<uint64_t> seen;
+  llm::PrefillResult r;
+  env->reset(seed);
+  int finished = 0, started = n;
+  while (finished < o.episodes) {
+    env->state_keys(keys);
+    const int64_t before = svc.size();
+    svc.lookup(*env, keys, exec, ratings, found);
+    r.states_rated += svc.size() - before;
+    for (size_t u = 0; u < un; ++u)
+      if (seen.insert(keys[u]).second) visit(keys[u], env->state_text(static_cast<int>(u)));
+    if (static_cast<int64_t>(seen.size()) >= o.max_states) {
+      r.truncated = true;
+      break;
+    }
+    for (size_t u = 0; u < un; ++u)
+      act[u] = run::oracle_choice(oracle, *env, static_cast<int>(u), o.epsilon, rng[u]);
+    env->step(act);
+    ++r.depth;
+    for (size_t u = 0; u < un; ++u)
+      if (env->terminated()[u] | env->truncated()[u]) {
+        ++finished;
+        rng[u] = run::eval_policy_stream(seed, static_cast<uint64_t>(started++));
+      }
+  }
+  r.states_found = static_cast<int64_t>(seen.size());
+  return r;
+}
 
 void need_file(const std::string& path) {
   if (path.empty()) throw UsageError("--dictionary: give the dictionary file");
@@ -107,6 +164,7 @@ void agreement(const LlmOptions& o) {
   if (o.dictionary.empty()) throw UsageError("--dictionary: give the dictionary file to fill");
   if (o.max_states < 1) throw UsageError("--max-states: must be >= 1");
   train::TrainConfig c = o.prefill.resolve();
+  c.llm.cot = o.cot;
   Executor exec(c.threads);
   const std::string scene = o.prefill.scene.scene();
   const SceneArgs args = o.prefill.scene.args();
@@ -117,17 +175,25 @@ void agreement(const LlmOptions& o) {
   auto svc = train::make_rating_service(c.llm, task, o.dictionary, c.llm.cot, c.seed);
   llm::AgreementCounter count(*svc, task.rules, task.action_names);
   const auto t0 = std::chrono::steady_clock::now();
-  auto r = llm::prefill(
-      [&](int n) { return make_env(scene, args, n, exec); }, *svc, c.seed, o.max_states,
-      [&](const llm::PrefillResult& p) {
-        if (o.prefill.quiet) return;
-        const double s =
-            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        std::fprintf(stderr, "llm agreement: depth %d, %lld states found, %lld newly rated, %s\n",
-                     p.depth, static_cast<long long>(p.states_found),
-                     static_cast<long long>(p.states_rated), run::duration_text(s).c_str());
-      },
-      [&](uint64_t key, const std::string& text) { count.add(key, text); });
+  auto add = [&](uint64_t key, const std::string& text) { count.add(key, text); };
+  if (o.episodes < 0) throw UsageError("--episodes: must be >= 0 (0: prefill's walk)");
+  auto r =
+      o.episodes > 0
+          ? walk_episodes(o, scene, args, c.seed, exec, *svc, add)
+          : llm::prefill(
+                [&](int n) { return make_env(scene, args, n, exec); }, *svc, c.seed, o.max_states,
+                [&](const llm::PrefillResult& p) {
+                  if (o.prefill.quiet) return;
+                  const double s =
+                      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+                  std::fprintf(stderr,
+                               "llm agreement: depth %d, %lld states found, %lld newly "
+                               "rated, %s\n",
+                               p.depth, static_cast<long long>(p.states_found),
+                               static_cast<long long>(p.states_rated),
+                               run::duration_text(s).c_str());
+                },
+                add);
   const llm::Agreement a = count.result();
   nlohmann::json groups = nlohmann::json::array();
   for (const auto& g : a.groups)
@@ -151,6 +217,7 @@ void agreement(const LlmOptions& o) {
       {"dictionary", o.dictionary},
       {"states", a.states},
       {"states_found", r.states_found},
+      {"walk", o.episodes > 0 ? "episodes" : "prefill"},
       {"states_unrated", a.unrated},
       {"truncated", r.truncated},
       {"argmax_agreement", a.argmax_agreement},
@@ -217,6 +284,20 @@ CommandRegistrar reg("llm", [](CLI::App& app) {
   g->add_option("--max-states", ag->max_states, "stop after this many states")
       ->capture_default_str();
   g->add_flag("--json", ag->json, "one JSON line");
+  g->add_option("--episodes", ag->episodes,
+                "0: the states prefill's walk over action prefixes reaches (exact for DeepSea); N: "
+                "the states N episodes of the scene's oracle visit, with --epsilon random "
+                "decisions (ROMAN, whose walk stops where one decision leaves the state key as "
+                "it was)")
+      ->capture_default_str();
+  g->add_option("--epsilon", ag->epsilon,
+                "--episodes: the share of the oracle's decisions taken uniformly at random")
+      ->capture_default_str();
+  g->add_flag("--cot", ag->cot,
+              "rate with the chain-of-thought prompts (llm-cot-argmax's; another context of the "
+              "dictionary)");
+  g->add_option("--envs", ag->envs, "--episodes: envs playing them (0: one per episode, up to 64)")
+      ->capture_default_str();
   g->callback([ag] {
     ag->dictionary = ag->prefill.value("dictionary");
     agreement(*ag);

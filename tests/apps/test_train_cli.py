@@ -178,6 +178,26 @@ def test_dictionary_reuse_and_llm_commands(tmp):
     assert len(depths) == pf["depth"] and f"{pf['states_found']} states found" in depths[-1], p.stderr
     quiet = ige("llm", "prefill", "--scene", "deepsea", "--size", "8", "--dictionary", d, "--quiet")
     assert quiet.stderr == "", quiet.stderr
+    # Agreement with the rules: the exact rater agrees everywhere; the systematic error model at
+    # 0.1 misrates a band of 4 or 5 of DeepSea 10's 45 rated cells, graded; with the
+    # chain-of-thought prompts half the band, inside the plain prompt's; the states an
+    # epsilon-oracle visits are a subset of the walk's.
+    ag = ["llm", "agreement", "--scene", "deepsea", "--size", "10", "--json", "--quiet"]
+    exact = json.loads(ige(*ag, "--dictionary", os.path.join(tmp, "a0.sqlite")).stdout)
+    assert exact["states"] == 45 and exact["argmax_agreement"] == 1 and exact["mean_abs_error"] == 0
+    assert exact["error_model"] == "none" and exact["states_differing"] == 0
+    sysm = ["--llm-error-model", "systematic", "--llm-error-rate", "0.1"]
+    a1 = json.loads(ige(*ag, *sysm, "--dictionary", os.path.join(tmp, "a1.sqlite")).stdout)
+    assert a1["states"] == 45 and a1["states_differing"] in (4, 5), a1
+    assert a1["error_model"] == "systematic" and a1["by"] == "row" and len(a1["groups"]) == 9
+    bad = [g["row"] for g in a1["groups"] if g["states_differing"]]
+    assert bad == list(range(bad[0], bad[0] + len(bad))) and len(bad) <= 2, a1  # a band of rows
+    a2 = json.loads(ige(*ag, *sysm, "--cot", "--dictionary", os.path.join(tmp, "a2.sqlite")).stdout)
+    assert a2["cot"] is True and a2["states_differing"] in (2, 3), a2
+    assert set(g["row"] for g in a2["groups"] if g["states_differing"]) <= set(bad)
+    a3 = json.loads(ige(*ag, *sysm, "--episodes", "40", "--epsilon", "0.5", "--dictionary",
+                        os.path.join(tmp, "a3.sqlite")).stdout)
+    assert a3["walk"] == "episodes" and 10 <= a3["states"] <= 45 and a3["states_unrated"] == 0, a3
     s3 = train(os.path.join(tmp, "d3"), "--size", "8", "--method", "ige", "--env-steps", "30000",
                "--envs", "64", "--dictionary", d, "--seed", "11")
     assert s3["llm_queries"] == 0 and s3["dictionary_states"] == 28
