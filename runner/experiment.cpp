@@ -42,7 +42,8 @@ struct Cell {
 // the rules).
 void rater_of(const train::TrainConfig& c, const std::string& method, Cell& cell) {
   cell.rater = "none", cell.error_model = "", cell.error_rate = "";
-  if (!train::method_uses_llm(method)) return;
+  // The ige* methods and the LLM policies (llm-argmax, llm-cot-argmax) rate states.
+  if (!train::method_uses_llm(method) && policy_of_method(method) == Policy::Ppo) return;
   const train::LlmConfig& l = c.llm;
   if (l.backend == "openai") {
     cell.rater = "openai/" + l.model;

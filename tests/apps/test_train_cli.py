@@ -219,7 +219,7 @@ def test_llm_policies(tmp):
     assert s["completed"] and s["final_eval_return"] < 1.0  # a wrong state derails the argmax
 
 
-def check_summary(out):
+def check_summary(out, error=("none", "0")):
     """DIR/summary.csv against curves.csv and final.csv: solved seeds (eval_success >= 0.9 from an
     evaluation to the end), mean and population std of the final return, median steps to solve."""
     curves = list(csv.DictReader(open(os.path.join(out, "curves.csv"))))
@@ -257,9 +257,11 @@ def check_summary(out):
         else:
             assert row["median_steps_to_solve"] == ""
         # The rater of every row, the bootstrap interval around the mean success, the IQM.
-        assert row["rater"] == ("none" if row["method"] in ("rl", "count", "icm", "rnd") else "rules")
+        assert row["rater"] == ("none" if row["method"] in ("rl", "count", "icm", "rnd") else "rules"), row
         if row["rater"] == "rules":
-            assert row["error_model"] == "none" and row["error_rate"] == "0", row
+            assert (row["error_model"], row["error_rate"]) == error, row
+        else:
+            assert row["error_model"] == row["error_rate"] == "", row
         succ = [float(r["final_eval_success"]) for r in runs]
         assert float(row["ci_low"]) <= float(row["final_success_mean"]) + 1e-3, row
         assert float(row["final_success_mean"]) <= float(row["ci_high"]) + 1e-3, row
@@ -299,6 +301,12 @@ def test_experiment_and_bench(tmp):
     assert len(list(csv.DictReader(finals.splitlines()))) == 2 * 2 * 2
     assert json.loads(p.stdout.strip().splitlines()[-1])["kept"] == 0
     check_summary(out)
+    # An LLM policy's rows name the rater and its error model too.
+    lout = os.path.join(tmp, "exp-llm")
+    ige("experiment", "--scene", "deepsea", "--sizes", "5", "--methods", "rl,llm-argmax", "--seeds",
+        "2", "--env-steps", "4096", "--envs", "64", "--evals", "2", "--llm-error-model",
+        "systematic", "--llm-error-rate", "0.2", "--out", lout, "--quiet")
+    check_summary(lout, ("systematic", "0.2"))
     # Again: every run finished with the same config is kept, the CSVs are the same (another
     # thread count is the same config: it changes no number).
     for gone in ("final.csv", "curves.csv", "returns.png"):
