@@ -5,7 +5,8 @@ DIR/returns.png: normalised evaluation return against env steps, mean and std sh
 seeds (greedy policy; dashed: the sampling policy's mean, where the runs evaluated it; dotted:
 an untrained policy's one evaluation), one panel per DeepSea size (the `size` column; for ROMAN
 it holds the task case, e.g. "case7"), one colour per method (and lambda when several), the
-legend beside the last panel. Where the runs measured partial progress (curves.csv's
+legend beside the last panel, each method named with its rater (from DIR/summary.csv's rater,
+error_model and error_rate columns, where it has them). Where the runs measured partial progress (curves.csv's
 eval_progress: the share of the task's sub-goals reached, DeepSea's rows kept on the optimal path,
 ROMAN's sub-tasks done), a second row of panels shows it the same way.
 DIR/lambda_sensitivity.png (when DIR/final.csv holds more than one lambda): final normalised
@@ -36,7 +37,35 @@ def title(p):
     return f"DeepSea {p} x {p}" if p.isdigit() else f"ROMAN {p.replace('case', 'case ')}"
 
 
+def rater_text(row):
+    """A summary.csv row's rater as the legend names it ("" for a method without one)."""
+    rater = row.get("rater") or "none"
+    if rater == "none":
+        return ""
+    model, rate = row.get("error_model") or "", row.get("error_rate") or ""
+    if rater == "rules":
+        return "rater rules, exact oracle" if model in ("", "none") else f"rater rules, {model} p={rate}"
+    return f"rater {rater}"
+
+
+def raters(out):
+    """method -> its rater text, from DIR/summary.csv (grids from before it named none)."""
+    path = os.path.join(out, "summary.csv")
+    if not os.path.exists(path):
+        return {}
+    return {r["method"]: rater_text(r) for r in read(path)}
+
+
+RATERS = {}
+
+
+def suffix(label):
+    text = RATERS.get(label.split(" (lambda")[0], "")
+    return f"; {text}" if text else ""
+
+
 def main(out):
+    RATERS.update(raters(out))
     curves = read(os.path.join(out, "curves.csv"))
     finals = read(os.path.join(out, "final.csv"))
     sizes = sorted({r["size"] for r in curves} | {r["size"] for r in finals}, key=panel_key)
@@ -80,14 +109,14 @@ def draw_row(axes, sizes, curves, lambdas, colour, key, key_sample, ylabel):
             if len(steps) == 1:  # an untrained policy: one evaluation, drawn flat
                 vals = np.array([run[steps[0]] for run in seeds.values()])
                 ax.axhline(vals.mean(), linestyle=":", linewidth=2, color=c,
-                           label=f"{label} ({len(vals)} seeds, no training)")
+                           label=f"{label} ({len(vals)} seeds, no training{suffix(label)})")
                 continue
             # Seeds share the evaluation steps when their configs match; else the common ones.
             common = [s for s in steps if all(s in run for run in seeds.values())]
             y = np.array([[run[s] for s in common] for run in seeds.values()])
             x = np.array(common)
             m, sd = y.mean(axis=0), y.std(axis=0)
-            ax.plot(x, m, color=c, marker="o", markersize=3, label=f"{label} ({len(seeds)} seeds)")
+            ax.plot(x, m, color=c, marker="o", markersize=3, label=f"{label} ({len(seeds)} seeds{suffix(label)})")
             ax.fill_between(x, m - sd, m + sd, color=c, alpha=0.12, linewidth=0)
             ss = sampled.get(label, {})
             if ss and all(s in ss.get(k, {}) for k in seeds for s in common):
