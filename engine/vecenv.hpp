@@ -7,6 +7,7 @@
 /// step (their last observation is kept in final_observations()).
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <span>
 #include <string>
 #include <vector>
@@ -60,6 +61,21 @@ struct RuleAnswer {
   /// Actions (indices into the ones asked) a language model could plausibly rate best here by
   /// mistake: the llm-like error model picks among them.
   std::vector<int> plausible_wrong;
+  /// For the systematic error model (systems/llm RuleErrors), from the scene's own features:
+  /// `key`, the state's task features as text (the same for every state of one dictionary key,
+  /// so the model's draws are fixed per (seed, key)); `position`, the state's place in [0, 1)
+  /// along the scene's feature order, states that share a feature side by side (DeepSea: its rank
+  /// among the reachable cells, row by row; ROMAN: the case's next sub-task), -1 for none; and
+  /// `misread`, the action (index into the ones asked) the scene's misconception rates best in
+  /// this state (DeepSea: the other move; ROMAN: the skill of the sub-task after the next, as if
+  /// the next were done), -1 for none (the state is never misrated).
+  std::string key;
+  double position = -1;
+  int misread = -1;
+  /// The state feature `ige llm agreement` groups its states by (DeepSea: "row", ROMAN:
+  /// "subtasks_done", the case's own) and its value here.
+  std::string feature_name;
+  int feature_value = 0;
 };
 /// A task's own knowledge of good play, as the rules backend asks for it: the state as phi(s)
 /// text (the scene's state_text) and the action names to rate.
@@ -115,6 +131,15 @@ class VecEnv {
   /// reached the task's goal. Call it right after that step (before the next one): a scene may
   /// judge by the state the episode ended in rather than by the return.
   virtual bool is_success(int env, double episode_return) const = 0;
+  /// Partial progress of env `env`'s episode that ended in the last step: the share in [0, 1] of
+  /// the task's sub-goals it reached (1 when every one was; DeepSea: rows kept on the optimal
+  /// path / N; ROMAN: the case's sub-tasks done). Call it as is_success, right after that step;
+  /// for an env whose episode has not ended, that of the episode so far. NaN (the default) for a
+  /// scene that does not measure it.
+  virtual double progress(int env) const {
+    (void)env;
+    return std::numeric_limits<double>::quiet_NaN();
+  }
 
   /// A key per env of its current state (the state the next action is taken in), for counts and
   /// the LLM dictionary. Equal keys mean equal task states.

@@ -12,7 +12,7 @@ import tempfile
 IGE = sys.argv[1]
 HEADER = ["env_steps", "wall_s", "sps", "eval_return", "eval_success", "train_return",
           "intrinsic_mean", "w_i", "llm_queries", "dict_hits", "dict_size", "eval_return_sample",
-          "eval_success_sample"]
+          "eval_success_sample", "eval_progress", "eval_progress_sample"]
 
 
 def ige(*args, ok=True):
@@ -75,6 +75,10 @@ def test_outputs_and_threads(tmp):
     sample = HEADER.index("eval_success_sample")
     assert all(0.0 <= float(r[sample]) <= 1.0 for r in ma)
     assert sa["final_eval_success_sample"] == float(ma[-1][sample])
+    # Partial progress: DeepSea's rows kept on the path / N, at least the success rate
+    prog = HEADER.index("eval_progress")
+    assert all(float(r[HEADER.index("eval_success")]) <= float(r[prog]) <= 1.0 for r in ma)
+    assert sa["final_eval_progress"] == float(ma[-1][prog])
     timed = {HEADER.index(c) for c in ("wall_s", "sps")}
     for ra, rb in zip(ma, mb):
         assert [x for i, x in enumerate(ra) if i not in timed] == \
@@ -174,6 +178,26 @@ def test_dictionary_reuse_and_llm_commands(tmp):
     assert len(depths) == pf["depth"] and f"{pf['states_found']} states found" in depths[-1], p.stderr
     quiet = ige("llm", "prefill", "--scene", "deepsea", "--size", "8", "--dictionary", d, "--quiet")
     assert quiet.stderr == "", quiet.stderr
+    # Agreement with the rules: the exact rater agrees everywhere; the systematic error model at
+    # 0.1 misrates a band of 4 or 5 of DeepSea 10's 45 rated cells, graded; with the
+    # chain-of-thought prompts half the band, inside the plain prompt's; the states an
+    # epsilon-oracle visits are a subset of the walk's.
+    ag = ["llm", "agreement", "--scene", "deepsea", "--size", "10", "--json", "--quiet"]
+    exact = json.loads(ige(*ag, "--dictionary", os.path.join(tmp, "a0.sqlite")).stdout)
+    assert exact["states"] == 45 and exact["argmax_agreement"] == 1 and exact["mean_abs_error"] == 0
+    assert exact["error_model"] == "none" and exact["states_differing"] == 0
+    sysm = ["--llm-error-model", "systematic", "--llm-error-rate", "0.1"]
+    a1 = json.loads(ige(*ag, *sysm, "--dictionary", os.path.join(tmp, "a1.sqlite")).stdout)
+    assert a1["states"] == 45 and a1["states_differing"] in (4, 5), a1
+    assert a1["error_model"] == "systematic" and a1["by"] == "row" and len(a1["groups"]) == 9
+    bad = [g["row"] for g in a1["groups"] if g["states_differing"]]
+    assert bad == list(range(bad[0], bad[0] + len(bad))) and len(bad) <= 2, a1  # a band of rows
+    a2 = json.loads(ige(*ag, *sysm, "--cot", "--dictionary", os.path.join(tmp, "a2.sqlite")).stdout)
+    assert a2["cot"] is True and a2["states_differing"] in (2, 3), a2
+    assert set(g["row"] for g in a2["groups"] if g["states_differing"]) <= set(bad)
+    a3 = json.loads(ige(*ag, *sysm, "--episodes", "40", "--epsilon", "0.5", "--dictionary",
+                        os.path.join(tmp, "a3.sqlite")).stdout)
+    assert a3["walk"] == "episodes" and 10 <= a3["states"] <= 45 and a3["states_unrated"] == 0, a3
     s3 = train(os.path.join(tmp, "d3"), "--size", "8", "--method", "ige", "--env-steps", "30000",
                "--envs", "64", "--dictionary", d, "--seed", "11")
     assert s3["llm_queries"] == 0 and s3["dictionary_states"] == 28
@@ -195,7 +219,7 @@ def test_llm_policies(tmp):
     assert s["completed"] and s["final_eval_return"] < 1.0  # a wrong state derails the argmax
 
 
-def check_summary(out):
+def check_summary(out, error=("none", "0")):
     """DIR/summary.csv against curves.csv and final.csv: solved seeds (eval_success >= 0.9 from an
     evaluation to the end), mean and population std of the final return, median steps to solve."""
     curves = list(csv.DictReader(open(os.path.join(out, "curves.csv"))))
@@ -232,8 +256,35 @@ def check_summary(out):
             assert int(row["median_steps_to_solve"]) == med
         else:
             assert row["median_steps_to_solve"] == ""
+        # The rater of every row, the bootstrap interval around the mean success, the IQM.
+        assert row["rater"] == ("none" if row["method"] in ("rl", "count", "icm", "rnd") else "rules"), row
+        if row["rater"] == "rules":
+            assert (row["error_model"], row["error_rate"]) == error, row
+        else:
+            assert row["error_model"] == row["error_rate"] == "", row
+        succ = [float(r["final_eval_success"]) for r in runs]
+        assert float(row["ci_low"]) <= float(row["final_success_mean"]) + 1e-3, row
+        assert float(row["final_success_mean"]) <= float(row["ci_high"]) + 1e-3, row
+        assert min(succ) - 1e-3 <= float(row["ci_low"]) and float(row["ci_high"]) <= max(succ) + 1e-3
+        assert min(succ) - 1e-3 <= float(row["final_success_iqm"]) <= max(succ) + 1e-3
+        prog = [float(r["final_eval_progress"]) for r in runs]
+        assert abs(float(row["final_progress_mean"]) - sum(prog) / len(prog)) < 1e-3, row
     md = open(os.path.join(out, "summary.md")).read()
-    assert md.count("\n") == len(summary) + 2
+    table = md.split("\n\n")[0].strip("\n").split("\n")  # header, rule, one line per cell
+    assert len(table) == len(summary) + 2, md
+    # summary.json: the cells again, and each method's solved seeds against rl's (Fisher).
+    sj = json.load(open(os.path.join(out, "summary.json")))
+    assert len(sj["cells"]) == len(summary)
+    others = [r for r in summary if r["method"] != "rl"]
+    has_rl = {r["size"] for r in summary if r["method"] == "rl"}
+    assert len(sj["comparisons"]) == sum(r["size"] in has_rl for r in others)
+    for c in sj["comparisons"]:
+        assert c["baseline"] == "rl" and c["test"] == "fisher_exact"
+        assert 0 < c["p_two_sided"] <= 1 and 0 < c["p_greater"] <= 1
+        if (c["solved_seeds"], c["seeds"]) == (c["baseline_solved_seeds"], c["baseline_seeds"]):
+            assert abs(c["p_two_sided"] - 1.0) < 1e-9, c
+    if sj["comparisons"]:
+        assert "Fisher's exact test" in md
 
 
 def test_experiment_and_bench(tmp):
@@ -250,6 +301,12 @@ def test_experiment_and_bench(tmp):
     assert len(list(csv.DictReader(finals.splitlines()))) == 2 * 2 * 2
     assert json.loads(p.stdout.strip().splitlines()[-1])["kept"] == 0
     check_summary(out)
+    # An LLM policy's rows name the rater and its error model too.
+    lout = os.path.join(tmp, "exp-llm")
+    ige("experiment", "--scene", "deepsea", "--sizes", "5", "--methods", "rl,llm-argmax", "--seeds",
+        "2", "--env-steps", "4096", "--envs", "64", "--evals", "2", "--llm-error-model",
+        "systematic", "--llm-error-rate", "0.2", "--out", lout, "--quiet")
+    check_summary(lout, ("systematic", "0.2"))
     # Again: every run finished with the same config is kept, the CSVs are the same (another
     # thread count is the same config: it changes no number).
     for gone in ("final.csv", "curves.csv", "returns.png"):
