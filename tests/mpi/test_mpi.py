@@ -91,9 +91,12 @@ with tempfile.TemporaryDirectory() as tmp:
 
     # A split run killed after its first resume files (one per rank), resumed on 2 ranks, ends
     # with one process's files; without mpirun the resume is refused, naming the command.
-    killed = os.path.join(tmp, "killed")
-    args = ["train", *deepsea, "--method", "ige", "--checkpoint-every", "1", "--threads", "1",
-            "--quiet", "--out", killed]
+    # Short rollouts: 50 updates, so the kill lands well before the end.
+    killed, unbroken = os.path.join(tmp, "killed"), os.path.join(tmp, "unbroken")
+    args = ["train", *deepsea, "--method", "ige", "--rollout-steps", "8", "--checkpoint-every",
+            "1", "--threads", "1", "--quiet", "--out", killed]
+    p = run(*args[:-1], unbroken)
+    check(p.returncode == 0, f"the unbroken one-process run: {p.stderr[-300:]}")
     proc = subprocess.Popen([MPIEXEC, "-np", "2", "--oversubscribe", IGE, *args], env=MPI_ENV,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
@@ -103,8 +106,27 @@ with tempfile.TemporaryDirectory() as tmp:
         time.sleep(0.005)
     time.sleep(0.3)
     was_running = proc.poll() is None
-    os.killpg(proc.pid, signal.SIGKILL)  # mpirun and both ranks
+    # mpirun and both ranks (Open MPI may give the ranks process groups of their own, so each
+    # process that names the run folder is killed, and waited for).
+    os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
+    for _ in range(200):
+        alive = []
+        for pid in filter(str.isdigit, os.listdir("/proc")):
+            try:
+                with open(f"/proc/{pid}/cmdline", "rb") as f:
+                    if killed.encode() in f.read():
+                        alive.append(int(pid))
+            except OSError:
+                pass
+        for pid in alive:
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except OSError:
+                pass
+        if not alive:
+            break
+        time.sleep(0.05)
     check(was_running, "the split run was still running when killed")
     names = sorted(os.listdir(os.path.join(killed, "checkpoint")))
     check(any(n.startswith("resume.rank0.") for n in names) and
@@ -113,12 +135,12 @@ with tempfile.TemporaryDirectory() as tmp:
     check(p.returncode == 2 and "mpirun -np 2" in p.stderr,
           f"a split run resumed in one process: {p.returncode} {p.stderr[-400:]}")
     p = run("train", "--resume", killed, "--quiet", ranks=2)
-    check(p.returncode == 0, f"split resume: {p.stderr[-600:]}")
+    check(p.returncode == 0, f"split resume: {p.stderr[-3000:]}")
     if p.returncode == 0:
-        ma = metrics_without_times(os.path.join(tmp, "ige-1", "metrics.csv"))
+        ma = metrics_without_times(os.path.join(unbroken, "metrics.csv"))
         mb = metrics_without_times(os.path.join(killed, "metrics.csv"))
         check(ma == mb, f"killed and resumed on 2 ranks: metrics.csv differs:\n{ma}\n{mb}")
-        check(read(os.path.join(tmp, "ige-1", "checkpoint", "policy.json")) ==
+        check(read(os.path.join(unbroken, "checkpoint", "policy.json")) ==
               read(os.path.join(killed, "checkpoint", "policy.json")),
               "killed and resumed on 2 ranks: the weights differ")
         names = os.listdir(os.path.join(killed, "checkpoint"))
