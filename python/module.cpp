@@ -29,6 +29,7 @@
 #ifdef IGE_PY_RENDER
 #include "systems/render/camera.hpp"
 #include "systems/render/renderer.hpp"
+#include "systems/render/video.hpp"
 #endif
 
 namespace py = pybind11;
@@ -327,6 +328,55 @@ PYBIND11_MODULE(_ige, m) {
     }
   });
   m.def("scene_names", &ige::scene_names, "The scenes of this build");
+#ifdef IGE_PY_RENDER
+  // Video files from Python frames (ige.record): the writer `ige render --video` uses.
+  struct PyVideo {
+    std::unique_ptr<render::VideoWriter> w;
+    int width, height;
+  };
+  py::class_<PyVideo>(m, "VideoWriter")
+      .def(py::init([](const std::string& path, int width, int height, double fps) {
+             return PyVideo{std::make_unique<render::VideoWriter>(path, width, height, fps, "path"),
+                            width, height};
+           }),
+           py::arg("path"), py::arg("width"), py::arg("height"), py::arg("fps"))
+      .def(
+          "add",
+          [](PyVideo& v, py::array_t<uint8_t, py::array::c_style | py::array::forcecast> frame) {
+            if (frame.ndim() != 3 || (frame.shape(2) != 3 && frame.shape(2) != 4) ||
+                frame.shape(0) != v.height || frame.shape(1) != v.width)
+              throw UsageError("VideoWriter.add: a frame must be " + std::to_string(v.height) +
+                               " x " + std::to_string(v.width) +
+                               " x 3 (or 4) uint8, the writer's size");
+            const py::ssize_t n = frame.shape(0) * frame.shape(1), c = frame.shape(2);
+            std::vector<uint8_t> rgba(static_cast<size_t>(n * 4), 255);
+            const uint8_t* src = frame.data();
+            for (py::ssize_t i = 0; i < n; ++i)
+              for (py::ssize_t k = 0; k < c; ++k)
+                rgba[static_cast<size_t>(i * 4 + k)] = src[i * c + k];
+            py::gil_scoped_release release;
+            v.w->add(rgba.data(), false);
+          },
+          py::arg("frame"), "Appends one frame (height x width x 3 or 4 uint8, rows top-down)")
+      .def(
+          "finish", [](PyVideo& v) { v.w->finish(); },
+          "Flushes the encoder and renames the file into place (before it, the file is absent)")
+      .def_property_readonly("frames", [](const PyVideo& v) { return v.w->frames(); })
+      .def_property_readonly("encoder", [](const PyVideo& v) { return v.w->encoder(); });
+  m.def(
+      "read_video",
+      [](const std::string& path) {
+        const render::DecodedVideo v = render::read_video(path);
+        py::dict d;
+        d["width"] = v.width;
+        d["height"] = v.height;
+        d["frames"] = v.frames;
+        d["fps"] = v.fps;
+        d["codec"] = v.codec;
+        return d;
+      },
+      py::arg("path"), "A video file as libavformat decodes it: width, height, frames, fps, codec");
+#endif
   m.def("version", [] { return std::string(ige::run::version()); });
   m.def("git_commit", [] { return std::string(ige::run::git_commit()); });
   m.def("train", &train_run, py::arg("scene"), py::arg("keys"), py::arg("out"), py::arg("resume"),

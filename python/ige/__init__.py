@@ -20,13 +20,14 @@ from . import vector
 from .training import train
 from .policy import Policy, npz_probabilities
 from . import llm
+from .video import record
 
 __version__ = _ige.version()
 git_commit = _ige.git_commit()
 
 IgeEnv = _envs.IgeEnv
 __all__ = ["ENV_IDS", "IgeEnv", "make", "vector", "spaces", "scene_flags", "train", "Policy",
-           "npz_probabilities", "llm", "__version__", "git_commit"]
+           "npz_probabilities", "llm", "record", "__version__", "git_commit"]
 
 
 def make(env_id, **kwargs):

@@ -116,6 +116,21 @@ check(f0.shape == (48, 64, 3) and f0.dtype == np.uint8 and len(np.unique(f0.resh
 e.step(1)
 check(not np.array_equal(f0, e.render()), "render: the frame follows the state")
 check(ige.make("DeepSea-v0", size=8).render() is None, "render without render_mode: None")
+# ige.record: the env's frames through the video encoder, decoded back (frames, size, codec).
+import tempfile as _tf
+with _tf.TemporaryDirectory() as vd:
+    for ext, codec in (("gif", "gif"), ("mp4", "h264")):
+        path = os.path.join(vd, "ep." + ext)
+        rec = ige.record(e, path, episodes=2, policy=lambda o: 1, fps=4)
+        got = ige._ige.read_video(path)
+        # The always-right policy solves DeepSea 8 in 7 steps: 8 frames an episode (the reset's
+        # and one per step).
+        check(rec["frames"] == 16 and rec["successes"] == 2 and got["frames"] == 16 and
+              (got["width"], got["height"]) == (64, 48) and got["codec"] == codec,
+              f"record {ext}: {rec} decoded {got}")
+    raises(ValueError, lambda: ige.record(e, os.path.join(vd, "ep.avi")), ".mp4", ".gif")
+    check(not os.path.exists(os.path.join(vd, "ep.avi")), "a refused video leaves no file")
+    raises(ValueError, lambda: ige.record(ige.make("DeepSea-v0", size=8), "x.gif"), "rgb_array")
 # progress: the rows kept on the optimal path / N (DeepSea 5, the paper's variant: left at row 2)
 pe = ige.make("DeepSea-v0", size=5)
 pe.reset(seed=0)
