@@ -10,7 +10,9 @@
 #include "engine/durable_file.hpp"
 #include "engine/error.hpp"
 #include "engine/rng.hpp"
+#include "runner/spec.hpp"
 #include "scenes/registry.hpp"
+#include "trainers/config.hpp"
 
 namespace ige::run {
 namespace fs = std::filesystem;
@@ -74,6 +76,15 @@ TrainedRun load_run(const std::string& dir, const std::string& flag) {
         r.seed = std::to_string(j["train"]["seed"].get<uint64_t>());
       if (j.contains("train") && j["train"].contains("intrinsic"))
         r.method = j["train"]["intrinsic"].value("method", r.method);
+      if (j.contains("train") && j["train"].is_object()) {
+        train::TrainConfig c;
+        const nlohmann::json& l = j["train"].value("llm", nlohmann::json::object());
+        c.llm.backend = l.value("backend", c.llm.backend);
+        c.llm.error_rate = l.value("error_rate", c.llm.error_rate);
+        c.llm.error_model = l.value("error_model", c.llm.error_model);
+        c.llm.model = l.value("model", c.llm.model);
+        r.rater = rater_label(c, r.method);
+      }
     } catch (const nlohmann::json::exception& e) {
       throw UsageError(flag + ": '" + cfg.string() + "' is damaged: " + e.what());
     }

@@ -25,6 +25,7 @@ struct TrainedRun {
   std::string method;          ///< e.g. "rl", "ige"
   std::string seed;            ///< the training seed as text ("" without config.json)
   std::string scene_revision;  ///< config.json's `scene_revision` ("" when not recorded)
+  std::string rater = "?";     ///< run::rater_label of its training config ("?" without one)
   int64_t env_steps = 0;       ///< env steps behind the checkpoint
   std::string model_id;        ///< hash of policy.json: equal ids, equal models
   std::shared_ptr<train::CheckpointPolicy> policy;

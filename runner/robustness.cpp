@@ -34,7 +34,7 @@ namespace fs = std::filesystem;
 constexpr const char* kCsv = "robustness.csv";
 constexpr const char* kJournal = "robustness.cells.jsonl";
 constexpr const char* kHeader =
-    "run,method,seed,case,noise,episodes,successes,success_rate,mean_decisions,progress\n";
+    "run,method,seed,case,noise,episodes,successes,success_rate,mean_decisions,progress,rater\n";
 
 // The shortest text that reads back as the same double (0.5 -> "0.5").
 std::string shortest(double v) {
@@ -95,9 +95,10 @@ std::vector<std::string> parse_noise(const std::string& s) {
 struct Model {
   std::string name;  // as given in --runs: the CSV's run column
   std::string method, seed;
-  SceneArgs args;  // scene flags without case and noise-cm
-  std::string id;  // the journal's model key
-  TrainedRun run;  // policy set for trained runs
+  std::string rater = "none";  // who rated the run's states in training (run::rater_label)
+  SceneArgs args;              // scene flags without case and noise-cm
+  std::string id;              // the journal's model key
+  TrainedRun run;              // policy set for trained runs
 };
 
 struct Cell {
@@ -178,10 +179,10 @@ std::string csv_text(const std::vector<Model>& models, const std::vector<Cell>& 
     char buf[160], progress[32] = "";  // the mean progress, empty when not measured
     if (!std::isnan(c.progress_sum))
       std::snprintf(progress, sizeof progress, "%.4f", c.progress_sum / c.episodes);
-    std::snprintf(buf, sizeof buf, ",%d,%s,%d,%d,%.4f,%.3f,%s\n", c.case_id, c.noise.c_str(),
+    std::snprintf(buf, sizeof buf, ",%d,%s,%d,%d,%.4f,%.3f,%s,", c.case_id, c.noise.c_str(),
                   c.episodes, c.successes, static_cast<double>(c.successes) / c.episodes,
                   c.decision_sum / c.episodes, progress);
-    s += m.name + "," + m.method + "," + m.seed + buf;
+    s += m.name + "," + m.method + "," + m.seed + buf + m.rater + "\n";
   }
   return s;
 }
@@ -223,6 +224,7 @@ nlohmann::json run_robustness(const RobustnessSpec& o) {
                          std::to_string(roman::kNumSkills));
       m.method = m.run.method;
       m.seed = m.run.seed;
+      m.rater = m.run.rater;
       m.id = m.run.model_id;
       m.args = run_scene_args(m.run, roman::scene_info().name, given);
     }

@@ -1,5 +1,7 @@
 #include "runner/spec.hpp"
 
+#include <cstdio>
+
 #include <cerrno>
 #include <cstdlib>
 #include <filesystem>
@@ -37,6 +39,17 @@ void set_lambda(train::TrainConfig& c, const std::string& method, double lambda)
     c.intrinsic.lambda_ige = lambda;
   else
     c.intrinsic.lambda_count = c.intrinsic.lambda_icm = c.intrinsic.lambda_rnd = lambda;
+}
+
+std::string rater_label(const train::TrainConfig& c, const std::string& method) {
+  if (!train::method_uses_llm(method) && policy_of_method(method) == Policy::Ppo) return "none";
+  const train::LlmConfig& l = c.llm;
+  if (l.backend == "openai") return "openai/" + l.model;
+  if (l.backend != "rules") return l.backend;
+  if (!(l.error_rate > 0)) return "rules error 0 (oracle)";
+  char b[64];
+  std::snprintf(b, sizeof b, "rules p=%g %s", l.error_rate, l.error_model.c_str());
+  return b;
 }
 
 double lambda_of(const train::TrainConfig& c) {

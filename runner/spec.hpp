@@ -33,6 +33,10 @@ std::string trainer_method(const std::string& method);
 /// The lambda rule: `lambda` is lambda_i of IGE-LLM for the ige methods (ige, ige+count, ...),
 /// and the scale of the count, ICM and RND bonus for the others.
 void set_lambda(train::TrainConfig& c, const std::string& method, double lambda);
+
+/// Who rated a run's states, for tables: "none" (no LLM term: rl, count, icm, rnd),
+/// "rules error 0 (oracle)", "rules p=0.1 llm-like", "openai/MODEL", "replay".
+std::string rater_label(const train::TrainConfig& c, const std::string& method);
 /// The lambda set_lambda sets for `c`'s method.
 double lambda_of(const train::TrainConfig& c);
 

@@ -49,6 +49,8 @@ def main(out):
             if r.get("progress"):  # empty (or absent) in grids from before it was measured
                 prog[at] = float(r["progress"])
             info = r["method"] + (f", seed {r['seed']}" if r["seed"] else "") + f", {r['episodes']} episodes"
+            if r.get("rater") and r["rater"] != "none":  # the rater it trained with
+                info += f"\nrater: {r['rater']}"
         image = ax.imshow(grid, vmin=0, vmax=1, cmap="RdYlGn", aspect="auto")
         for i in range(len(noises)):
             for j in range(len(cases)):

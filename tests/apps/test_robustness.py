@@ -15,7 +15,7 @@ import time
 
 IGE = sys.argv[1]
 HEADER = ["run", "method", "seed", "case", "noise", "episodes", "successes", "success_rate",
-          "mean_decisions", "progress"]
+          "mean_decisions", "progress", "rater"]
 # Small and fast: the kinematic arm, the ground-truth visibility rule, 8 s episodes.
 FAST = ["--arm", "kinematic", "--perception", "truth", "--episode-s", "8"]
 failures = []
@@ -73,6 +73,7 @@ with tempfile.TemporaryDirectory() as tmp:
           f"grid order: {[(r[0], r[4], r[3]) for r in body]}")
     check(all(r[1] == "rl" and r[2] == "4" for r in body[:4]), "the run's method and seed")
     check(all(r[1] == "oracle" and r[2] == "" for r in body[4:]), "oracle: no seed")
+    check(all(r[10] == "none" for r in body), f"rl and the oracle name no rater: {body}")
     check(all(r[5] == "4" and float(r[7]) == int(r[6]) / 4 for r in body), "episodes, rates")
     check(all(r[7] == "1.0000" for r in body[4:]), f"the oracle solves cases 1-2: {body[4:]}")
     # progress: the case's sub-tasks done; 1 where every episode succeeded, never below success

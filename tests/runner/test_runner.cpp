@@ -273,3 +273,19 @@ TEST_CASE("an LLM-argmax run records its one evaluation and no trainer files") {
   CHECK(cfg["ige"]["version"] == run::version());
   fs::remove_all(d);
 }
+
+TEST_CASE("rater_label names who rated a run's states, for tables") {
+  train::TrainConfig c;
+  CHECK(run::rater_label(c, "rl") == "none");
+  CHECK(run::rater_label(c, "rnd") == "none");
+  CHECK(run::rater_label(c, "ige") == "rules error 0 (oracle)");
+  CHECK(run::rater_label(c, "llm-argmax") == "rules error 0 (oracle)");
+  c.llm.error_rate = 0.1;
+  CHECK(run::rater_label(c, "ige+count") == "rules p=0.1 llm-like");
+  c.llm.error_model = "systematic";
+  CHECK(run::rater_label(c, "ige") == "rules p=0.1 systematic");
+  c.llm.backend = "openai";
+  c.llm.model = "gpt-4o";
+  CHECK(run::rater_label(c, "ige") == "openai/gpt-4o");
+  CHECK(run::rater_label(c, "count") == "none");
+}
