@@ -1,10 +1,8 @@
 #include "scenes/scene_args.hpp"
 
-#include <cerrno>
 #include <cstdio>
-#include <cstdlib>
 
-#include "engine/error.hpp"
+#include "scenes/scene_flags.hpp"
 
 namespace ige {
 
@@ -16,39 +14,18 @@ std::string arg_string(const SceneArgs& a, const std::string& flag, const std::s
 long long arg_int(const SceneArgs& a, const std::string& flag, long long fallback, long long lo,
                   long long hi) {
   auto it = a.find(flag);
-  if (it == a.end()) return fallback;
-  const std::string& s = it->second;
-  errno = 0;
-  char* end = nullptr;
-  long long v = std::strtoll(s.c_str(), &end, 10);
-  if (s.empty() || *end != '\0' || errno == ERANGE)
-    throw UsageError("--" + flag + ": '" + s + "' is not an integer; allowed: " +
-                     std::to_string(lo) + " to " + std::to_string(hi));
-  if (v < lo || v > hi)
-    throw UsageError("--" + flag + ": " + s + " is out of range; allowed: " + std::to_string(lo) +
-                     " to " + std::to_string(hi));
-  return v;
+  return it == a.end() ? fallback : flag_int(flag, it->second, lo, hi);
 }
 
 double arg_double(const SceneArgs& a, const std::string& flag, double fallback, double lo,
                   double hi) {
   auto it = a.find(flag);
-  if (it == a.end()) return fallback;
-  const std::string& s = it->second;
-  char* end = nullptr;
-  double v = std::strtod(s.c_str(), &end);
-  if (s.empty() || *end != '\0' || !(v >= lo && v <= hi))
-    throw UsageError("--" + flag + ": '" + s + "' is not a number in " + std::to_string(lo) +
-                     " to " + std::to_string(hi));
-  return v;
+  return it == a.end() ? fallback : flag_double(flag, it->second, lo, hi);
 }
 
 bool arg_bool(const SceneArgs& a, const std::string& flag, bool fallback) {
   auto it = a.find(flag);
-  if (it == a.end()) return fallback;
-  if (it->second == "true" || it->second == "1") return true;
-  if (it->second == "false" || it->second == "0") return false;
-  throw UsageError("--" + flag + ": '" + it->second + "' is not a boolean; allowed: true, false");
+  return it == a.end() ? fallback : flag_bool(flag, it->second);
 }
 
 std::string arg_text(double v) {

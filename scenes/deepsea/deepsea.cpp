@@ -7,6 +7,7 @@
 #include <utility>
 
 #include "engine/error.hpp"
+#include "scenes/scene_flags.hpp"
 
 namespace ige::deepsea {
 
@@ -21,44 +22,57 @@ const char* variant_name(Variant v) {
   return v == Variant::kBsuite ? "bsuite" : "paper";
 }
 
+namespace {
+
+// Every DeepSea flag, once: its name, help, type, range, and the Config member it sets (whose
+// initialiser is the default help shows).
+const SceneFlagTable<Config>& table() {
+  static const SceneFlagTable<Config> t = [] {
+    SceneFlagTable<Config> f;
+    f.one_of("variant", "bsuite or paper", "a variant", &Config::variant,
+             std::vector<std::pair<std::string, Variant>>{
+                 {variant_name(Variant::kBsuite), Variant::kBsuite},
+                 {variant_name(Variant::kPaper), Variant::kPaper}});
+    f.integer("size", "grid size N, 1 to " + std::to_string(kMaxSize), &Config::size, 1, kMaxSize);
+    f.boolean("randomize-actions", "bsuite: per-cell random action mapping, true|false",
+              &Config::randomize_actions);
+    f.integer("mapping-seed", "bsuite: seed of the action mapping", &Config::mapping_seed, 0,
+              4294967295LL);
+    f.boolean("stochastic", "bsuite: the windy version, true|false", &Config::stochastic);
+    f.integer("max-steps", "time limit in steps that sets truncated", &Config::max_episode_steps, 0,
+              1 << 30, "none");
+    return f;
+  }();
+  return t;
+}
+
+}  // namespace
+
 Config parse_config(const SceneArgs& args) {
-  Config c;
-  std::string v = arg_string(args, "variant", "paper");
-  if (v == "bsuite")
-    c.variant = Variant::kBsuite;
-  else if (v == "paper")
-    c.variant = Variant::kPaper;
-  else
-    throw UsageError("--variant: unknown variant '" + v + "'; allowed: bsuite, paper");
-  c.size = static_cast<int>(arg_int(args, "size", c.size, 1, kMaxSize));
-  c.randomize_actions = arg_bool(args, "randomize-actions", c.randomize_actions);
-  c.mapping_seed =
-      static_cast<uint32_t>(arg_int(args, "mapping-seed", c.mapping_seed, 0, 4294967295LL));
-  c.stochastic = arg_bool(args, "stochastic", c.stochastic);
-  c.max_episode_steps = static_cast<int>(arg_int(args, "max-steps", 0, 0, 1 << 30));
-  if (c.variant == Variant::kPaper &&
-      (args.count("randomize-actions") || args.count("mapping-seed") || args.count("stochastic")))
-    throw UsageError(
-        "--randomize-actions, --mapping-seed and --stochastic belong to --variant bsuite");
+  const Config c = table().parse(args);
+  // The rows whose help starts "bsuite:" belong to that variant.
+  std::vector<std::string> bsuite_only;
+  bool given = false;
+  for (const auto& row : table().rows())
+    if (row.flag.help.rfind("bsuite:", 0) == 0) {
+      bsuite_only.push_back("--" + row.flag.name);
+      given = given || args.count(row.flag.name) > 0;
+    }
+  if (c.variant == Variant::kPaper && given) {
+    std::string names;
+    for (size_t k = 0; k < bsuite_only.size(); ++k)
+      names += (k == 0 ? "" : k + 1 == bsuite_only.size() ? " and " : ", ") + bsuite_only[k];
+    throw UsageError(names + " belong to --variant bsuite");
+  }
   return c;
 }
 
 const SceneInfo& scene_info() {
   static const SceneInfo info = [] {
-    const Config d;
     SceneInfo i;
     i.name = "deepsea";
     i.summary = "the N x N DeepSea grid (the paper's variant or bsuite's)";
-    i.flags = {
-        {"variant", "bsuite or paper", variant_name(d.variant), "{bsuite,paper}"},
-        {"size", "grid size N, 1 to " + std::to_string(kMaxSize), std::to_string(d.size), "INT"},
-        {"randomize-actions", "bsuite: per-cell random action mapping, true|false",
-         arg_text(d.randomize_actions), "BOOL"},
-        {"mapping-seed", "bsuite: seed of the action mapping", std::to_string(d.mapping_seed),
-         "INT"},
-        {"stochastic", "bsuite: the windy version, true|false", arg_text(d.stochastic), "BOOL"},
-        {"max-steps", "time limit in steps that sets truncated", "none", "INT"},
-    };
+    i.flags = table().flags();
     // No PPO setting of its own: the trainer's generic one (trainers/config.hpp: 16-step
     // rollouts, GAE lambda 0.95, entropy 0.01) is DeepSea's for every method, so the methods are
     // compared on one setting (scripts/tune_deepsea.py scores candidate settings over all methods).

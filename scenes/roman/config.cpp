@@ -2,9 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
+#include <utility>
+#include <vector>
 
-#include "engine/error.hpp"
+#include "scenes/scene_flags.hpp"
 
 namespace ige::roman {
 
@@ -38,42 +39,83 @@ std::string default_urdf_path() {
   return IGE_PANDA_URDF;
 }
 
+namespace {
+
+// Every ROMAN flag, once: its name, help, type, range, and the Config member it sets (whose
+// initialiser is the default help shows, unless the row says how the default follows the arm).
+const SceneFlagTable<Config>& table() {
+  static const SceneFlagTable<Config> t = [] {
+    SceneFlagTable<Config> f;
+    f.integer("case", "task case 1 to 7", &Config::case_id, 1, 7);
+    f.real("noise-cm",
+           "the robustness test's noise: std of the Gaussian noise on the object positions of the "
+           "gating network's observation, fresh every decision, 0 to 2 cm",
+           &Config::noise_cm, 0.0, 2.0);
+    f.real("skill-noise-cm",
+           "std of the noise on what the skills perceive, 0 to 2 cm (ROMAN's 0.5)",
+           &Config::skill_noise_cm, 0.0, 2.0);
+    f.one_of("arm",
+             "kinematic (the model of every ROMAN result: about 11x faster, physics at 400 Hz, "
+             "joints integrated from the IK command, validated against dynamic in the README) or "
+             "dynamic (the full Bullet multibody, kept to validate the fast one)",
+             "an arm model", &Config::arm,
+             std::vector<std::pair<std::string, ArmMode>>{
+                 {arm_mode_name(ArmMode::kKinematic), ArmMode::kKinematic},
+                 {arm_mode_name(ArmMode::kDynamic), ArmMode::kDynamic}});
+    f.one_of("perception", "camera (Embree ray casts) or truth (ground-truth rule)", "a back end",
+             &Config::use_vision,
+             std::vector<std::pair<std::string, bool>>{{"camera", true}, {"truth", false}});
+    f.size("camera-px", "the camera's image, WIDTHxHEIGHT (visibility from 4 pixels at 160x120)",
+           &Config::camera_width, &Config::camera_height, 8, 6, 1920, 1440);
+    const std::string contacts = "static-contacts";
+    f.add({contacts,
+           "the drawer, door and button links collide with the table (their joints hold them "
+           "clear of it), true|false",
+           "true with --arm dynamic, false with --arm kinematic", "BOOL"},
+          [contacts](Config& c, const std::string* text) {
+            if (text) c.furniture_static_contacts = flag_bool(contacts, *text) ? 1 : 0;
+          });
+    f.integer("decision-steps", "physics steps per decision", &Config::decision_steps, 1, 100000,
+              "the physics rate: one decision per simulated second");
+    f.integer("physics-hz", "physics rate in Hz, 100 to 10000", &Config::physics_hz, 100, 10000,
+              std::to_string(default_physics_hz(ArmMode::kDynamic)) + " with --arm dynamic, " +
+                  std::to_string(default_physics_hz(ArmMode::kKinematic)) +
+                  " with --arm kinematic");
+    f.boolean("dense-reward", "add the dense progress term, true|false", &Config::dense_reward);
+    f.real("episode-s", "episode limit in simulated seconds", &Config::episode_s, 0.001, 1e6);
+    f.path("urdf", "the Panda URDF", &Config::urdf, default_urdf_path, "the one in the repository");
+    return f;
+  }();
+  return t;
+}
+
+}  // namespace
+
 Config parse_config(const SceneArgs& args) {
-  Config c;
-  c.case_id = static_cast<int>(arg_int(args, "case", c.case_id, 1, 7));
-  c.noise_cm = arg_double(args, "noise-cm", c.noise_cm, 0.0, 2.0);
-  c.skill_noise_cm = arg_double(args, "skill-noise-cm", c.skill_noise_cm, 0.0, 2.0);
-  c.decision_steps = static_cast<int>(arg_int(args, "decision-steps", 0, 1, 100000));
-  c.physics_hz = static_cast<int>(arg_int(args, "physics-hz", 0, 100, 10000));
-  c.dense_reward = arg_bool(args, "dense-reward", c.dense_reward);
-  c.episode_s = arg_double(args, "episode-s", c.episode_s, 0.001, 1e6);
-  c.urdf = arg_string(args, "urdf", default_urdf_path());
-  const std::string arm = arg_string(args, "arm", arm_mode_name(c.arm));
-  if (arm == "kinematic")
-    c.arm = ArmMode::kKinematic;
-  else if (arm == "dynamic")
-    c.arm = ArmMode::kDynamic;
-  else
-    throw UsageError("--arm: '" + arm + "' is not an arm model; allowed: kinematic, dynamic");
-  const std::string per = arg_string(args, "perception", c.use_vision ? "camera" : "truth");
-  if (per != "camera" && per != "truth")
-    throw UsageError("--perception: '" + per + "' is not a back end; allowed: camera, truth");
-  c.use_vision = per == "camera";
-  if (args.count("camera-px")) {
-    const std::string& px = args.at("camera-px");
-    int w = 0, h = 0;
-    char tail = 0;
-    if (std::sscanf(px.c_str(), "%dx%d%c", &w, &h, &tail) != 2 || w < 8 || h < 6 || w > 1920 ||
-        h > 1440)
-      throw UsageError(
-          "--camera-px: '" + px +
-          "' is not an image size; give WIDTHxHEIGHT, 8x6 to 1920x1440 (e.g. 160x120)");
-    c.camera_width = w;
-    c.camera_height = h;
-  }
-  if (args.count("static-contacts"))
-    c.furniture_static_contacts = arg_bool(args, "static-contacts", true) ? 1 : 0;
-  return c;
+  return table().parse(args);
+}
+
+std::vector<SceneFlag> scene_flags() {
+  return table().flags();
+}
+
+// Revision 5 differs from 6 in more than defaults (what a reset keeps), as 2 from 3. Among 3-5:
+// revision 4 is 5 with --arm dynamic written out where no --arm was given, 3 is 4 with
+// --static-contacts true (the camera culling is exact, so nothing else differs). Runs of an
+// earlier revision are evaluated in the fast model they were trained in unless the flags say
+// otherwise: before 3 at 1000 Hz, before 4 with the furniture's table contacts.
+SceneArgs args_of_revision(const std::string& revision, SceneArgs args) {
+  // Before 5 the default arm was the dynamic one (a run of 5 or later keeps today's default).
+  const bool before5 =
+      revision.empty() || revision == "1" || revision == "2" || revision == "3" || revision == "4";
+  if (before5 && !args.count("arm")) args["arm"] = "dynamic";
+  auto arm = args.find("arm");
+  if (arm == args.end() || arm->second != "kinematic") return args;
+  const bool before3 = revision.empty() || revision == "1" || revision == "2";
+  const bool before4 = before3 || revision == "3";
+  if (before3 && !args.count("physics-hz")) args["physics-hz"] = "1000";
+  if (before4 && !args.count("static-contacts")) args["static-contacts"] = "true";
+  return args;
 }
 
 }  // namespace ige::roman

@@ -1,8 +1,10 @@
 #pragma once
 /// The ROMAN scene's configuration: a struct of defaults that flags override.
 #include <string>
+#include <vector>
 
 #include "scenes/scene_args.hpp"
+#include "scenes/scene_info.hpp"
 
 namespace ige::roman {
 
@@ -50,11 +52,15 @@ struct Config {
 /// grid at 200 to 1000 Hz: README, ROMAN lab).
 int default_physics_hz(ArmMode arm);
 
-/// Reads --case, --noise-cm, --skill-noise-cm, --arm, --perception, --camera-px, --decision-steps,
-/// --physics-hz, --static-contacts, --dense-reward, --episode-s, --urdf (the registry refuses any
-/// other flag). Rates not given stay 0, the contacts -1 (the arm model's defaults, see
-/// Config::resolved).
+/// The config the flags give, read through the scene's one flag table (config.cpp: each flag's
+/// name, type, range, default and help, once; the registry refuses any other flag). Rates not
+/// given stay 0, the contacts -1 (the arm model's defaults, see Config::resolved).
 Config parse_config(const SceneArgs& args);
+/// The same table's flags as help shows them (SceneInfo::flags).
+std::vector<SceneFlag> scene_flags();
+/// SceneInfo::args_of_revision: the flags that make a run of an older revision compute with the
+/// defaults it was trained with.
+SceneArgs args_of_revision(const std::string& revision, SceneArgs args);
 /// The URDF shipped in the repository.
 std::string default_urdf_path();
 

@@ -290,42 +290,10 @@ void RomanEnv::raw_physics_steps(int steps) {
 
 const SceneInfo& scene_info() {
   static const SceneInfo info = [] {
-    const Config d;
     SceneInfo i;
     i.name = "roman";
     i.summary = "the ROMAN lab: a Panda's gating network over seven skills";
-    i.flags = {
-        {"case", "task case 1 to 7", std::to_string(d.case_id), "INT"},
-        {"noise-cm",
-         "the robustness test's noise: std of the Gaussian noise on the object positions of the "
-         "gating network's observation, fresh every decision, 0 to 2 cm",
-         arg_text(d.noise_cm), "FLOAT"},
-        {"skill-noise-cm", "std of the noise on what the skills perceive, 0 to 2 cm (ROMAN's 0.5)",
-         arg_text(d.skill_noise_cm), "FLOAT"},
-        {"arm",
-         "kinematic (the model of every ROMAN result: about 11x faster, physics at 400 Hz, joints "
-         "integrated from the IK command, validated against dynamic in the README) or dynamic "
-         "(the full Bullet multibody, kept to validate the fast one)",
-         arm_mode_name(d.arm), "{kinematic,dynamic}"},
-        {"perception", "camera (Embree ray casts) or truth (ground-truth rule)",
-         d.use_vision ? "camera" : "truth", "{camera,truth}"},
-        {"camera-px", "the camera's image, WIDTHxHEIGHT (visibility from 4 pixels at 160x120)",
-         std::to_string(d.camera_width) + "x" + std::to_string(d.camera_height), "WxH"},
-        {"static-contacts",
-         "the drawer, door and button links collide with the table (their joints hold them clear "
-         "of it), true|false",
-         "true with --arm dynamic, false with --arm kinematic", "BOOL"},
-        {"decision-steps", "physics steps per decision",
-         "the physics rate: one decision per simulated second", "INT"},
-        {"physics-hz", "physics rate in Hz, 100 to 10000",
-         std::to_string(default_physics_hz(ArmMode::kDynamic)) + " with --arm dynamic, " +
-             std::to_string(default_physics_hz(ArmMode::kKinematic)) + " with --arm kinematic",
-         "INT"},
-        {"dense-reward", "add the dense progress term, true|false", arg_text(d.dense_reward),
-         "BOOL"},
-        {"episode-s", "episode limit in simulated seconds", arg_text(d.episode_s), "FLOAT"},
-        {"urdf", "the Panda URDF", "the one in the repository", "PATH"},
-    };
+    i.flags = scene_flags();
     // Seconds of physics per decision: far fewer, longer-lived envs than DeepSea, so short
     // rollouts and many epochs per sample. Two value heads: the intrinsic reward at gamma 0.9,
     // an effective horizon of about one skill, so a decision's bonus is credited to that
@@ -353,29 +321,14 @@ const SceneInfo& scene_info() {
     // 2: the fast model's 3 solver iterations and friction rows.
     // 3: the fast model's physics at 400 Hz.
     // 4: the fast model's furniture links meet no static body.
-    // 5: --arm defaults to kinematic (before: dynamic).
+    // 5: the kinematic arm by default (before: the dynamic one).
     // 6: every reset builds the env's Bullet world afresh (before, contact caches, broadphase
     //    pairs and sleep timers carried over from the last episode); runs can be resumed.
     i.revision = "6";
-    // Revision 5 differs from 6 in more than defaults (what a reset keeps), as 2 from 3. Among
-    // 3-5: revision 4 is 5 with --arm dynamic written out where no --arm was given, 3 is 4 with
-    // --static-contacts true (the camera culling is exact, so nothing else differs).
+    // Revision 5 differs from 6 in more than defaults (what a reset keeps), as 2 from 3; among
+    // 3-5 only the arm model's defaults changed (config.cpp's args_of_revision).
     i.exact_since = "6";
-    // Runs of an earlier revision are evaluated in the fast model they were trained in unless the
-    // flags say otherwise: before 3 at 1000 Hz, before 4 with the furniture's table contacts.
-    i.args_of_revision = [](const std::string& revision, SceneArgs args) {
-      // Before 5 the default arm was the dynamic one (a run of 5 or later keeps today's default).
-      const bool before5 = revision.empty() || revision == "1" || revision == "2" ||
-                           revision == "3" || revision == "4";
-      if (before5 && !args.count("arm")) args["arm"] = "dynamic";
-      auto arm = args.find("arm");
-      if (arm == args.end() || arm->second != "kinematic") return args;
-      const bool before3 = revision.empty() || revision == "1" || revision == "2";
-      const bool before4 = before3 || revision == "3";
-      if (before3 && !args.count("physics-hz")) args["physics-hz"] = "1000";
-      if (before4 && !args.count("static-contacts")) args["static-contacts"] = "true";
-      return args;
-    };
+    i.args_of_revision = args_of_revision;
     // The next skill the case needs, from the true OI states.
     i.oracle = [](const VecEnv& env, int e) -> int32_t {
       const auto* r = dynamic_cast<const RomanEnv*>(&env);

@@ -20,6 +20,7 @@
 #include "engine/snapshot.hpp"
 #include "scenes/registry.hpp"
 #include "scenes/scene_args.hpp"
+#include "scenes/scene_flags.hpp"
 #include "scenes/scene_info.hpp"
 
 namespace ige::corridor {
@@ -45,13 +46,21 @@ struct Config {
   int max_episode_steps = 0;  ///< time limit in steps (0: none)
 };
 
-/// Reads --length, --slip, --max-steps; a bad value throws UsageError naming the flag.
+/// Every flag once: its name, help, the member it sets (whose initialiser is the default help
+/// shows) and its range.
+const SceneFlagTable<Config>& flag_table() {
+  static const SceneFlagTable<Config> t =
+      SceneFlagTable<Config>()
+          .integer("length", "cells, 2 to 1000", &Config::length, 2, 1000)
+          .real("slip", "chance that a move fails, 0 to 1", &Config::slip, 0.0, 1.0)
+          .integer("max-steps", "time limit in steps that sets truncated",
+                   &Config::max_episode_steps, 0, 1 << 30, "none");
+  return t;
+}
+
+/// The config the flags give; a bad value throws UsageError naming the flag.
 Config parse_config(const SceneArgs& args) {
-  Config c;
-  c.length = static_cast<int>(arg_int(args, "length", c.length, 2, 1000));
-  c.slip = arg_double(args, "slip", c.slip, 0.0, 1.0);
-  c.max_episode_steps = static_cast<int>(arg_int(args, "max-steps", 0, 0, 1 << 30));
-  return c;
+  return flag_table().parse(args);
 }
 // --- end ---
 
@@ -196,15 +205,10 @@ class CorridorEnv final : public BatchEnv {
 // --- Step 5: the registry entry ---
 const SceneInfo& scene_info() {
   static const SceneInfo info = [] {
-    const Config d;
     SceneInfo i;
     i.name = "corridor";
     i.summary = "a one-dimensional corridor: walk right to the goal";
-    i.flags = {
-        {"length", "cells, 2 to 1000", std::to_string(d.length)},
-        {"slip", "chance that a move fails, 0 to 1", arg_text(d.slip)},
-        {"max-steps", "time limit in steps that sets truncated", "none"},
-    };
+    i.flags = flag_table().flags();
     i.train_defaults = {{"ppo", {{"rollout_steps", 32}}}};
     i.make = [](const SceneArgs& args, int num_envs, Executor& exec) -> std::unique_ptr<VecEnv> {
       return std::make_unique<CorridorEnv>(parse_config(args), num_envs, exec);
