@@ -14,7 +14,6 @@
 #include "runner/evaluation.hpp"
 #include "runner/progress.hpp"
 #include "scenes/registry.hpp"
-#include "scenes/roman/roman_env.hpp"
 
 namespace ige::app {
 using namespace ige::run;  // evaluation: runner/evaluation.hpp
@@ -96,14 +95,11 @@ void run_eval(const EvalOptions& o) {
     row["train_env_steps"] = run.env_steps;
     row["scene_args"] = args;  // the run's scene flags with the given ones over them
   }
-  if (const auto* roman_env = dynamic_cast<const roman::RomanEnv*>(env.get())) {
-    row["case"] = roman_env->config().case_id;
-    row["noise_cm"] = roman_env->config().noise_cm;
-    row["skill_noise_cm"] = roman_env->config().skill_noise_cm;
-    row["arm"] = roman::arm_mode_name(roman_env->config().arm);
-    row["perception"] = roman_env->config().use_vision ? "camera" : "truth";
-    row["failed_at"] = s.failed_at;  // failed episodes by the sub-task they did not get done
-  }
+  // The scene's own fields (ROMAN: case, noises, arm, perception), and where the failed episodes
+  // stuck for a scene that says.
+  const SceneInfo& info = scene_info(scene);
+  if (info.run_fields) row.update(info.run_fields(*env));
+  if (info.stuck_at) row["failed_at"] = s.failed_at;
   if (o.json)
     print_json_line(row.dump());
   else

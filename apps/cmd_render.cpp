@@ -17,7 +17,6 @@
 #include "runner/film.hpp"
 #include "runner/progress.hpp"
 #include "scenes/registry.hpp"
-#include "scenes/roman/roman_env.hpp"
 #include "systems/render/camera.hpp"
 #include "systems/render/png_writer.hpp"
 #include "systems/render/renderer.hpp"
@@ -146,19 +145,22 @@ void run_render(const RenderOptions& o) {
   const SceneGeometry* geometry = env->geometry();
   if (!geometry) throw UsageError("--scene " + scene + " has no geometry to draw");
   EnvZeroPolicy policy(o.policy, *env, o.seed, o.checkpoint);
-  const auto* roman_env = dynamic_cast<const roman::RomanEnv*>(env.get());
-  if (o.vision_debug && !roman_env)
-    throw UsageError("--vision-debug: only --scene roman has a vision camera");
-  if (o.vision_debug && !roman_env->vision())
+  const SceneInfo& info = scene_info(scene);
+  if (o.vision_debug && !info.vision)
+    throw UsageError("--vision-debug: --scene " + scene + " has no vision camera");
+  const vision::VisionSystem* env_vision = info.vision ? info.vision(*env) : nullptr;
+  if (o.vision_debug && !env_vision)
     throw UsageError(
         "--vision-debug: this env's perception is truth (no camera); give --perception camera");
-  if (roman_env && o.policy == "checkpoint")
-    run_note += " (arm model: " + std::string(roman::arm_mode_name(roman_env->config().arm)) + ")";
+  // The arm model a checkpoint is filmed in, for a scene that describes one (ROMAN).
+  if (o.policy == "checkpoint" && info.run_fields && info.run_fields(*env).contains("arm"))
+    run_note += " (arm model: " + info.run_field(*env, "arm").get<std::string>() + ")";
 
   // The camera is fixed for the whole run: placed on the start state of the first episode.
   env->reset(o.seed);
   run::Film film(*env, fs_spec);
-  const double fps = o.fps > 0 ? o.fps : film.real_time_fps() * (roman_env ? o.speed : 1.0);
+  const double fps =
+      o.fps > 0 ? o.fps : film.real_time_fps() * (film.seconds_per_clock() > 0 ? o.speed : 1.0);
   if (!o.video.empty()) {
     try {
       render::check_video(o.video, o.width, o.height, fps);
@@ -188,7 +190,7 @@ void run_render(const RenderOptions& o) {
   const fs::path vis_dir = fs::path(o.out.empty() ? "." : o.out) / "vision";
   if (o.vision_debug) {
     if (o.out.empty()) throw UsageError("--vision-debug writes PNGs: give --out DIR");
-    vision::VisionConfig vc = roman_env->vision()->config();
+    vision::VisionConfig vc = env_vision->config();
     vc.store_images = true;
     vc.tracked_pixels_only = false;  // the whole image, not only the tracked objects' pixels
     vis = std::make_unique<vision::VisionSystem>(*geometry, 1, vc);
@@ -215,7 +217,7 @@ void run_render(const RenderOptions& o) {
       // The state is the frame's, except for a ROMAN episode's last frame (the env has been
       // reset by then): the vision view of that one shows the next start.
       geometry->shapes(0, vis_shapes);
-      vis->set_camera(0, roman_env->vision()->camera(0));
+      vis->set_camera(0, env_vision->camera(0));
       vis->update(0, 1, vis_rng);
       const vision::Camera& vcam = vis->camera(0);
       vis_renderer->draw(vis_shapes, render_camera(vcam, vis->config().far), film.view().lighting);

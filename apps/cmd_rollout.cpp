@@ -3,7 +3,6 @@
 
 #include "apps/actions_arg.hpp"
 #include "apps/command.hpp"
-#include "apps/rollout_fields.hpp"
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
 #include "engine/rng.hpp"
@@ -37,6 +36,7 @@ void run_rollout(const RolloutOptions& o) {
   }
   Executor exec(1);
   auto env = make_env(scene, args, 1, exec);
+  const SceneInfo& info = scene_info(scene);
   check_epsilon(o.epsilon, oracle);
   if (!oracle && !model && o.policy != "actions")
     throw UsageError("--policy: unknown policy '" + o.policy +
@@ -89,7 +89,7 @@ void run_rollout(const RolloutOptions& o) {
     row["reward"] = env->rewards()[0];
     row["terminated"] = env->terminated()[0] != 0;
     row["truncated"] = env->truncated()[0] != 0;
-    add_rollout_fields(*env, 0, row);
+    if (info.step_fields) row.update(info.step_fields(*env, 0));  // the scene's own fields
     if (o.json) {
       print_json_line(row.dump());
     } else {

@@ -10,11 +10,16 @@
 #include <string>
 #include <vector>
 
+#include "engine/error.hpp"
 #include "engine/executor.hpp"
 #include "engine/vecenv.hpp"
 #include "scenes/scene_args.hpp"
 
 namespace ige {
+
+namespace vision {
+class VisionSystem;
+}
 
 /// One scene flag: name without dashes ("size"), help, and the default the scene applies
 /// when the flag is not given ("" when there is none, e.g. no time limit).
@@ -61,11 +66,44 @@ struct SceneInfo {
   /// Empty: only runs of `revision` itself are kept.
   std::string exact_since;
 
+  /// The scene's own fields of env `i`'s last step, which `ige rollout` prints beside the generic
+  /// ones (DeepSea: row, col; ROMAN: skill, OI states, what it perceives), read from the state
+  /// the step ended in (before an auto-reset). Null: none.
+  std::function<nlohmann::json(const VecEnv& env, int i)> step_fields;
+  /// The scene's own fields of an evaluation, which `ige eval` prints beside the generic ones
+  /// (ROMAN: its case, noises, arm model and perception as the env resolved them). Null: none.
+  std::function<nlohmann::json(const VecEnv& env)> run_fields;
+
+  /// The ray-cast camera system of env `env` (`ige render --vision-debug`), or null: the scene has
+  /// none, or this env perceives without one. Null hook: the scene has no vision camera.
+  std::function<const vision::VisionSystem*(const VecEnv& env)> vision;
+
+  /// run_fields(env)[key]; throws UsageError naming the scene and the field when the scene
+  /// describes no such field.
+  nlohmann::json run_field(const VecEnv& env, const std::string& key) const {
+    const nlohmann::json f = run_fields ? run_fields(env) : nlohmann::json::object();
+    if (!f.is_object() || !f.contains(key))
+      throw UsageError("--scene " + name + " describes no field '" + key + "'" +
+                       (f.empty() ? std::string(" (it describes none)") : ""));
+    return f.at(key);
+  }
+
   bool has_flag(const std::string& flag) const {
     for (const auto& f : flags)
       if (f.name == flag) return true;
     return false;
   }
 };
+
+/// `env` as scene `scene`'s own env type, inside that scene's SceneInfo hooks; throws
+/// RuntimeFailure naming the scene when `env` is another scene's.
+template <class Env>
+const Env& scene_env(const VecEnv& env, const std::string& scene) {
+  const auto* e = dynamic_cast<const Env*>(&env);
+  if (!e)
+    throw RuntimeFailure("a hook of --scene " + scene + " was given an env of --scene " +
+                         env.task().scene);
+  return *e;
+}
 
 }  // namespace ige

@@ -93,6 +93,17 @@ const SceneInfo& scene_info() {
       IGE_ASSERT(ds != nullptr, "deepsea's oracle takes a DeepSea env");
       return ds->right_action(e);
     };
+    // The cell the step ended in, and bsuite's bad-episode flag.
+    i.step_fields = [](const VecEnv& env, int e) {
+      const auto& ds = scene_env<DeepSeaEnv>(env, "deepsea");
+      nlohmann::json row = nlohmann::json::object();
+      const GridPosition p = ds.position_after_step(e);
+      row["row"] = p.row;
+      row["col"] = p.col;
+      if (ds.config().variant == Variant::kBsuite)
+        row["bad_episode"] = ds.bad_episode_after_step(e);
+      return row;
+    };
     return i;
   }();
   return info;

@@ -53,7 +53,7 @@ struct Config {
 };
 inline constexpr int kMaxSize = 4096;
 
-/// Reads --variant, --size, --randomize-actions, --mapping-seed, --stochastic, --max-steps.
+/// The config the flags give, read through the scene's one flag table (deepsea.cpp).
 Config parse_config(const SceneArgs& args);
 /// DeepSea's registry entry: those flags, its training defaults, its maker.
 const SceneInfo& scene_info();

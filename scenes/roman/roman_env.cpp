@@ -288,6 +288,47 @@ void RomanEnv::raw_physics_steps(int steps) {
   });
 }
 
+namespace {
+
+// SceneInfo::step_fields: the state the step ended in (before an auto-reset): skill, OI states,
+// visible objects, what the skills perceive, the gating observation and the true positions.
+nlohmann::json step_fields(const VecEnv& env, int i) {
+  const auto& re = scene_env<RomanEnv>(env, "roman");
+  nlohmann::json row = nlohmann::json::object();
+  row["skill"] = skill_name(re.skill_after_step(i));
+  const comp::ObjectsOfInterest& oi = re.oi_after_step(i);
+  nlohmann::json o = nlohmann::json::object();
+  for (int k = 0; k < kNumOi; ++k) o[oi_name(k)] = oi_bit(oi, k) != 0;
+  row["oi"] = o;
+  nlohmann::json vis = nlohmann::json::array();
+  const comp::Perception& per = re.perception_after_step(i);
+  for (int k = 0; k < comp::kNumPerceived; ++k)
+    if (per.visible[k]) vis.push_back(perceived_name(k));
+  row["visible"] = vis;
+  // What the skills perceive: the filtered camera estimate of each anchor (m).
+  nlohmann::json est = nlohmann::json::object();
+  for (int k = 0; k < comp::kNumPerceived; ++k)
+    est[perceived_name(k)] = {per.pos[k][0], per.pos[k][1], per.pos[k][2]};
+  row["perceived_pos"] = est;
+  // The gating observation exactly as the policy sees it (the last one of a finished episode).
+  const size_t d = env.observation_space().flat_size(), u = static_cast<size_t>(i);
+  const bool done = env.terminated()[u] || env.truncated()[u];
+  auto obs = (done ? env.final_observations() : env.observations()).subspan(u * d, d);
+  row["obs"] = std::vector<float>(obs.begin(), obs.end());
+  // The true anchor positions (m); not on an episode's last step (the env has reset by then).
+  if (!done) {
+    float pos[comp::kNumPerceived][3];
+    re.true_positions(i, pos);
+    nlohmann::json tp = nlohmann::json::object();
+    for (int k = 0; k < comp::kNumPerceived; ++k)
+      tp[perceived_name(k)] = {pos[k][0], pos[k][1], pos[k][2]};
+    row["true_pos"] = tp;
+  }
+  return row;
+}
+
+}  // namespace
+
 const SceneInfo& scene_info() {
   static const SceneInfo info = [] {
     SceneInfo i;
@@ -339,6 +380,17 @@ const SceneInfo& scene_info() {
       const auto* r = dynamic_cast<const RomanEnv*>(&env);
       IGE_ASSERT(r != nullptr, "roman's stuck_at takes a ROMAN env");
       return skill_name(oracle_action(r->oi_after_step(e)));
+    };
+    i.step_fields = [](const VecEnv& env, int e) { return step_fields(env, e); };
+    i.vision = [](const VecEnv& env) { return scene_env<RomanEnv>(env, "roman").vision(); };
+    // The flags as the env resolved them.
+    i.run_fields = [](const VecEnv& env) {
+      const Config& c = scene_env<RomanEnv>(env, "roman").config();
+      return nlohmann::json{{"case", c.case_id},
+                            {"noise_cm", c.noise_cm},
+                            {"skill_noise_cm", c.skill_noise_cm},
+                            {"arm", arm_mode_name(c.arm)},
+                            {"perception", c.use_vision ? "camera" : "truth"}};
     };
     return i;
   }();
