@@ -1,0 +1,203 @@
+#!/usr/bin/env python3
+"""The fast (kinematic) arm model against the full (dynamic) one under exploration (issue 37,
+item 4): the scene's oracle with a share epsilon of random decisions (epsilon 1: a uniformly
+random policy), on both models, episodes seeded alike. Per (arm, epsilon): success with a 95 %
+Wilson interval, mean decisions, and the share of episodes that end at the time limit (a state
+the oracle, still choosing 1 - epsilon of the decisions, could not finish from in time). Per
+(epsilon, OI state before, skill): each model's distribution of outcomes (the OI state after
+the decision) and their total-variation distance, so a reader sees where the models differ,
+not only whether the successes match.
+
+Each episode is one `ige rollout --scene roman --policy oracle --epsilon E --seed K --json`;
+finished episodes are appended to OUT/episodes.jsonl as they come, so a killed run goes on
+where it was when started again. Writes OUT/arm_models.csv, OUT/arm_models_tv.csv and
+OUT/arm_models.md.
+
+Usage: /usr/bin/python3 scripts/arm_models.py --ige build/ige --out DIR [--episodes 200]
+       [--epsilons 0.1,0.3,0.5,1] [--arms kinematic,dynamic] [--case 7] [--jobs 2] [--no-run]
+"""
+import argparse
+import collections
+import concurrent.futures
+import csv
+import json
+import math
+import os
+import subprocess
+import sys
+import threading
+import time
+
+# The scene's OI order (scenes/roman/task.cpp oi_bit: skill k does OI state k).
+OI = ["drawer_open", "cover_removed", "door_open", "rack_placed", "vial_in_rack",
+      "rack_on_conveyor", "button_pressed"]
+
+
+def bits(oi):
+    return "".join("1" if oi[k] else "0" for k in OI)
+
+
+def episode(ige, arm, eps, case, seed):
+    cmd = [ige, "rollout", "--scene", "roman", "--arm", arm, "--case", str(case), "--policy",
+           "oracle", "--epsilon", str(eps), "--seed", str(seed), "--json"]
+    p = subprocess.run(cmd, capture_output=True, text=True)
+    if p.returncode != 0:
+        raise RuntimeError(" ".join(cmd) + ": " + p.stderr.strip()[-300:])
+    rows = [json.loads(l) for l in p.stdout.splitlines() if l.startswith("{")]
+    before = "0" * len(OI)
+    steps = []
+    for r in rows:
+        after = bits(r["oi"])
+        steps.append([before, r["skill"], after])
+        before = after
+    last = rows[-1]
+    return {"arm": arm, "epsilon": eps, "seed": seed, "decisions": len(rows),
+            "success": bool(last["terminated"]), "truncated": bool(last["truncated"]),
+            "steps": steps}
+
+
+def wilson(k, n, z=1.96):
+    if n == 0:
+        return (float("nan"), float("nan"))
+    p = k / n
+    d = 1 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return (max(0.0, c - h), min(1.0, c + h))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--ige", default="build/ige")
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--episodes", type=int, default=200)
+    ap.add_argument("--epsilons", default="0.1,0.3,0.5,1")
+    ap.add_argument("--arms", default="kinematic,dynamic")
+    ap.add_argument("--case", type=int, default=7)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--no-run", action="store_true",
+                    help="only the tables, from the episodes already in OUT/episodes.jsonl")
+    a = ap.parse_args()
+    epsilons = [float(e) for e in a.epsilons.split(",")]
+    arms = a.arms.split(",")
+    for arm in arms:
+        if arm not in ("kinematic", "dynamic"):
+            sys.exit("arm_models: --arms takes kinematic and/or dynamic, not '%s'" % arm)
+    if a.episodes < 1 or a.jobs < 1 or any(not 0 <= e <= 1 for e in epsilons):
+        sys.exit("arm_models: --episodes and --jobs >= 1, --epsilons in [0, 1]")
+    os.makedirs(a.out, exist_ok=True)
+    journal = os.path.join(a.out, "episodes.jsonl")
+    done = {}
+    if os.path.exists(journal):
+        with open(journal) as f:
+            for line in f:
+                try:
+                    e = json.loads(line)
+                except json.JSONDecodeError:
+                    continue  # a line cut by a kill: computed again
+                done[(e["arm"], e["epsilon"], e["seed"])] = e
+    todo = [(arm, eps, s) for eps in epsilons for s in range(1, a.episodes + 1) for arm in arms
+            if (arm, eps, s) not in done and not a.no_run]
+    lock = threading.Lock()
+    t0, finished = time.time(), 0
+    if todo:
+        print("arm_models: %d episodes to run (%d kept)" % (len(todo), len(done)), file=sys.stderr)
+    with open(journal, "a") as out, concurrent.futures.ThreadPoolExecutor(a.jobs) as pool:
+        futures = [pool.submit(episode, a.ige, arm, eps, a.case, s) for arm, eps, s in todo]
+        for fut in concurrent.futures.as_completed(futures):
+            e = fut.result()
+            with lock:
+                out.write(json.dumps(e) + "\n")
+                out.flush()
+                os.fsync(out.fileno())
+                done[(e["arm"], e["epsilon"], e["seed"])] = e
+                finished += 1
+                el = time.time() - t0
+                if finished % 10 == 0 or finished == len(todo):
+                    eta = el / finished * (len(todo) - finished)
+                    print("arm_models: %d/%d episodes, %.0f s elapsed, ETA %.0f s" %
+                          (finished, len(todo), el, eta), file=sys.stderr)
+
+    # Per (arm, epsilon): success, interval, decisions, time-limit share.
+    rows = []
+    for eps in epsilons:
+        for arm in arms:
+            eps_ = [e for (ar, ep, _), e in done.items() if ar == arm and ep == eps]
+            n = len(eps_)
+            k = sum(e["success"] for e in eps_)
+            lo, hi = wilson(k, n)
+            rows.append({"arm": arm, "epsilon": eps, "episodes": n, "success": k / n if n else 0,
+                         "ci_low": lo, "ci_high": hi,
+                         "mean_decisions": sum(e["decisions"] for e in eps_) / max(1, n),
+                         "time_limit_share": sum(e["truncated"] for e in eps_) / max(1, n)})
+    with open(os.path.join(a.out, "arm_models.csv"), "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (round(v, 4) if isinstance(v, float) else v) for k, v in r.items()})
+
+    # Per (epsilon, OI before, skill): outcome distributions and their TV distance.
+    tv_rows = []
+    for eps in epsilons:
+        dist = {arm: collections.defaultdict(collections.Counter) for arm in arms}
+        for (arm, ep, _), e in done.items():
+            if ep != eps:
+                continue
+            for before, skill, after in e["steps"]:
+                dist[arm][(before, skill)][after] += 1
+        if len(arms) < 2:
+            continue
+        ka, kb = arms[0], arms[1]
+        for key in sorted(set(dist[ka]) | set(dist[kb])):
+            ca, cb = dist[ka][key], dist[kb][key]
+            na, nb = sum(ca.values()), sum(cb.values())
+            if na == 0 or nb == 0:
+                tv = float("nan")
+            else:
+                tv = 0.5 * sum(abs(ca[o] / na - cb[o] / nb) for o in set(ca) | set(cb))
+            tv_rows.append({"epsilon": eps, "oi_before": key[0], "skill": key[1],
+                            "n_" + ka: na, "n_" + kb: nb, "tv": tv,
+                            "top_" + ka: ";".join("%s:%d" % x for x in ca.most_common(3)),
+                            "top_" + kb: ";".join("%s:%d" % x for x in cb.most_common(3))})
+    if tv_rows:
+        with open(os.path.join(a.out, "arm_models_tv.csv"), "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(tv_rows[0].keys()))
+            w.writeheader()
+            for r in tv_rows:
+                w.writerow({k: (round(v, 4) if isinstance(v, float) else v) for k, v in r.items()})
+
+    # The summary page.
+    md = ["# Kinematic against dynamic arm under exploration (case %d)" % a.case, "",
+          "Policy: the scene's oracle with a share epsilon of uniformly random decisions (epsilon 1: "
+          "a random policy); no rater is involved. Episodes seeded 1..N alike on both models. "
+          "Success with a 95 % Wilson interval; time_limit_share: episodes ended at the time limit.",
+          "", "| epsilon | arm | episodes | success [95 % CI] | mean decisions | time-limit share |",
+          "|---|---|---|---|---|---|"]
+    for r in rows:
+        md.append("| %g | %s | %d | %.3f [%.3f, %.3f] | %.1f | %.3f |" %
+                  (r["epsilon"], r["arm"], r["episodes"], r["success"], r["ci_low"], r["ci_high"],
+                   r["mean_decisions"], r["time_limit_share"]))
+    if tv_rows:
+        md += ["", "Outcome distributions per (OI state before, skill): total-variation distance "
+               "between the models, pairs met at least 20 times on each, weighted by visits:", "",
+               "| epsilon | pairs | weighted TV | largest TV (OI before, skill, n kin / dyn) |",
+               "|---|---|---|---|"]
+        for eps in epsilons:
+            ok = [r for r in tv_rows if r["epsilon"] == eps and not math.isnan(r["tv"]) and
+                  r["n_" + arms[0]] >= 20 and r["n_" + arms[1]] >= 20]
+            if not ok:
+                continue
+            wsum = sum(r["n_" + arms[0]] + r["n_" + arms[1]] for r in ok)
+            wtv = sum(r["tv"] * (r["n_" + arms[0]] + r["n_" + arms[1]]) for r in ok) / wsum
+            top = max(ok, key=lambda r: r["tv"])
+            md.append("| %g | %d | %.3f | %.3f (%s, %s, %d / %d) |" %
+                      (eps, len(ok), wtv, top["tv"], top["oi_before"], top["skill"],
+                       top["n_" + arms[0]], top["n_" + arms[1]]))
+        md += ["", "OI bits in the order " + ", ".join(OI) + "."]
+    with open(os.path.join(a.out, "arm_models.md"), "w") as f:
+        f.write("\n".join(md) + "\n")
+    print(json.dumps({"episodes": len(done), "out": a.out}))
+
+
+if __name__ == "__main__":
+    main()
