@@ -34,29 +34,8 @@ struct Cell {
   std::vector<double> final_return, final_success, final_return_sample, final_progress;
   std::vector<long long> solved_at;  // env steps, one per solved seed
   int seeds = 0;
-  std::string rater, error_model, error_rate;  // rater_of
+  std::string rater, error_model, error_rate;  // run::rater_of
 };
-
-// Who rated a run's states: "none" (no LLM term), "rules" (the offline oracle-like rater),
-// "openai/MODEL" or "replay"; the rules' error model ("none" at rate 0) and rate ("" when not
-// the rules).
-void rater_of(const train::TrainConfig& c, const std::string& method, Cell& cell) {
-  cell.rater = "none", cell.error_model = "", cell.error_rate = "";
-  // The ige* methods and the LLM policies (llm-argmax, llm-cot-argmax) rate states.
-  if (!train::method_uses_llm(method) && policy_of_method(method) == Policy::Ppo) return;
-  const train::LlmConfig& l = c.llm;
-  if (l.backend == "openai") {
-    cell.rater = "openai/" + l.model;
-  } else if (l.backend == "rules") {
-    char b[32];
-    std::snprintf(b, sizeof b, "%g", l.error_rate);
-    cell.rater = "rules";
-    cell.error_model = l.error_rate > 0 ? l.error_model : "none";
-    cell.error_rate = b;
-  } else {
-    cell.rater = l.backend;
-  }
-}
 
 double mean(const std::vector<double>& v) {
   double s = 0;
@@ -487,7 +466,8 @@ nlohmann::json run_experiment(const ExperimentSpec& o) {
         cells.back().lambda != lam)
       cells.push_back(Cell{r.size, r.method, lam, {}, {}, {}, {}, {}, 0, "", "", ""});
     Cell& c = cells.back();
-    rater_of(r.opt.config, r.method, c);
+    const Rater who = rater_of(r.opt.config, r.method);
+    c.rater = who.name, c.error_model = who.error_model, c.error_rate = who.error_rate;
     ++c.seeds;
     c.final_return.push_back(s["final_eval_return"].get<double>());
     c.final_success.push_back(s["final_eval_success"].get<double>());

@@ -41,15 +41,26 @@ void set_lambda(train::TrainConfig& c, const std::string& method, double lambda)
     c.intrinsic.lambda_count = c.intrinsic.lambda_icm = c.intrinsic.lambda_rnd = lambda;
 }
 
-std::string rater_label(const train::TrainConfig& c, const std::string& method) {
-  if (!train::method_uses_llm(method) && policy_of_method(method) == Policy::Ppo) return "none";
+Rater rater_of(const train::TrainConfig& c, const std::string& method) {
+  // The ige* methods and the LLM policies (llm-argmax, llm-cot-argmax) rate states.
+  if (!train::method_uses_llm(method) && policy_of_method(method) == Policy::Ppo)
+    return {"none", "", ""};
   const train::LlmConfig& l = c.llm;
-  if (l.backend == "openai") return "openai/" + l.model;
-  if (l.backend != "rules") return l.backend;
-  if (!(l.error_rate > 0)) return "rules error 0 (oracle)";
-  char b[64];
-  std::snprintf(b, sizeof b, "rules p=%g %s", l.error_rate, l.error_model.c_str());
-  return b;
+  if (l.backend == "openai") return {"openai/" + l.model, "", ""};
+  if (l.backend != "rules") return {l.backend, "", ""};
+  char b[32];
+  std::snprintf(b, sizeof b, "%g", l.error_rate);
+  return {"rules", l.error_rate > 0 ? l.error_model : "none", b};
+}
+
+std::string Rater::label() const {
+  if (name != "rules") return name;
+  if (error_model == "none") return "rules error 0 (oracle)";
+  return "rules p=" + error_rate + " " + error_model;
+}
+
+std::string rater_label(const train::TrainConfig& c, const std::string& method) {
+  return rater_of(c, method).label();
 }
 
 double lambda_of(const train::TrainConfig& c) {

@@ -34,8 +34,17 @@ std::string trainer_method(const std::string& method);
 /// and the scale of the count, ICM and RND bonus for the others.
 void set_lambda(train::TrainConfig& c, const std::string& method, double lambda);
 
-/// Who rated a run's states, for tables: "none" (no LLM term: rl, count, icm, rnd),
-/// "rules error 0 (oracle)", "rules p=0.1 llm-like", "openai/MODEL", "replay".
+/// Who rated a run's states: `name` "none" (no LLM term: rl, count, icm, rnd), "rules" (the
+/// offline task-knowledge rater), "openai/MODEL" or "replay"; for the rules their error model
+/// ("none" at rate 0) and rate (as %g), empty otherwise.
+struct Rater {
+  std::string name, error_model, error_rate;
+  /// One label for tables: "none", "rules error 0 (oracle)", "rules p=0.1 llm-like",
+  /// "openai/MODEL", "replay".
+  std::string label() const;
+};
+Rater rater_of(const train::TrainConfig& c, const std::string& method);
+/// rater_of(c, method).label().
 std::string rater_label(const train::TrainConfig& c, const std::string& method);
 /// The lambda set_lambda sets for `c`'s method.
 double lambda_of(const train::TrainConfig& c);
