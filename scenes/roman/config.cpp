@@ -82,6 +82,11 @@ const SceneFlagTable<Config>& table() {
                   std::to_string(default_physics_hz(ArmMode::kKinematic)) +
                   " with --arm kinematic");
     f.boolean("dense-reward", "add the dense progress term, true|false", &Config::dense_reward);
+    f.one_of("observation",
+             "full (ROMAN's 41 values) or booleans (the 22 continuous ones, positions included, "
+             "set to 0 and no gating noise: an ablation of what the noise axis tests)",
+             "an observation", &Config::continuous_observation,
+             std::vector<std::pair<std::string, bool>>{{"full", true}, {"booleans", false}});
     f.real("episode-s", "episode limit in simulated seconds", &Config::episode_s, 0.001, 1e6);
     f.path("urdf", "the Panda URDF", &Config::urdf, default_urdf_path, "the one in the repository");
     return f;

@@ -29,7 +29,12 @@ struct Config {
   int perceive_every = 0;     ///< physics steps per perception update; 0: the rate's 10 Hz
   int frame_every = 5;        ///< perception updates per camera frame (2 Hz), plus one per decision
   bool dense_reward = false;  ///< add 0.1 per sub-task newly done (ROMAN's dense term)
-  double episode_s = 240;     ///< episode limit, simulated seconds
+  /// false (--observation booleans): the gating observation's 22 continuous values (hand
+  /// position, velocity, finger forces, the six object positions, the distance to the start) are
+  /// 0 and no gating noise is drawn; the button flag, OI booleans and visibility flags stay. An
+  /// ablation: what the robustness test's noise axis acts on.
+  bool continuous_observation = true;
+  double episode_s = 240;  ///< episode limit, simulated seconds
   ArmMode arm = ArmMode::kKinematic;
   std::string urdf;  ///< the Panda URDF (default: assets/panda/panda.urdf)
   /// Perceive visibility with the Embree ray-cast camera (systems/vision) when this build has it;

@@ -132,13 +132,17 @@ void RomanEnv::observe(int env) {
   const float sigma = static_cast<float>(cfg_.noise_cm * 0.01);
   auto o = obs_row(env);
   size_t k = 0;
-  for (int i = 0; i < 3; ++i) o[k++] = hand.pos[i];
-  for (int i = 0; i < 3; ++i) o[k++] = hand.vel[i];
-  for (int i = 0; i < 2; ++i) o[k++] = std::min(hand.finger_force[i] / 50.0f, 2.0f);
+  // --observation booleans: every continuous value is 0 and no gating noise is drawn.
+  const bool full = cfg_.continuous_observation;
+  const auto value = [full](float x) { return full ? x : 0.0f; };
+  for (int i = 0; i < 3; ++i) o[k++] = value(hand.pos[i]);
+  for (int i = 0; i < 3; ++i) o[k++] = value(hand.vel[i]);
+  for (int i = 0; i < 2; ++i) o[k++] = value(std::min(hand.finger_force[i] / 50.0f, 2.0f));
   for (int p : {kPDrawerHandle, kPBoxCover, kPDoorHandle, kPRack, kPVial, kPButton})
-    for (int i = 0; i < 3; ++i) o[k++] = per.seen[p][i] + sigma * static_cast<float>(rng.normal());
+    for (int i = 0; i < 3; ++i)
+      o[k++] = full ? per.seen[p][i] + sigma * static_cast<float>(rng.normal()) : 0.0f;
   o[k++] = oi.button_pressed;
-  o[k++] = hand.start_distance / 1.5f;
+  o[k++] = value(hand.start_distance / 1.5f);
   for (int i = 0; i < kNumOi; ++i) o[k++] = oi_bit(oi, i);
   for (int p = 0; p < comp::kNumPerceived; ++p) o[k++] = per.visible[p];
 }
@@ -390,7 +394,8 @@ const SceneInfo& scene_info() {
                             {"noise_cm", c.noise_cm},
                             {"skill_noise_cm", c.skill_noise_cm},
                             {"arm", arm_mode_name(c.arm)},
-                            {"perception", c.use_vision ? "camera" : "truth"}};
+                            {"perception", c.use_vision ? "camera" : "truth"},
+                            {"observation", c.continuous_observation ? "full" : "booleans"}};
     };
     return i;
   }();

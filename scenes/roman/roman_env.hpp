@@ -11,11 +11,12 @@
 /// The physics systems come from systems/physics (physics_systems.hpp); the controller, the
 /// perception and the task live in controller.cpp, perception.cpp and task.cpp.
 ///
-/// Observation (41 floats): ROMAN's 28 values (hand position, hand velocity, two finger forces,
-/// the positions of drawer handle, box cover, door handle, rack, vial and button where the camera
-/// last saw them plus the gating noise N(0, --noise-cm) drawn fresh at every decision, the
-/// button flag, the distance to the start / 1.5 m) then the seven OI booleans and six visibility
-/// flags (vial, rack, drawer_handle, box_cover, door_handle, button).
+/// Observation (41 floats; --observation booleans sets the continuous 22 to 0): ROMAN's 28 values
+/// (hand position, hand velocity, two finger forces, the positions of drawer handle, box cover,
+/// door handle, rack, vial and button where the camera last saw them plus the gating noise N(0,
+/// --noise-cm) drawn fresh at every decision, the button flag, the distance to the start / 1.5 m)
+/// then the seven OI booleans and six visibility flags (vial, rack, drawer_handle, box_cover,
+/// door_handle, button).
 ///
 /// ECS layout, per env: "bodies" (Pose per Bullet body) and "joints" (JointState, JointCommand
 /// per joint slot), written by the physics systems; "robot" (hand, skill, perception, camera

@@ -412,3 +412,39 @@ TEST_CASE("geometry lists every shape with the object names vision and render ne
   for (const auto& s : a) robot |= s.category == ShapeInstance::Category::kActor;
   CHECK(robot);
 }
+
+TEST_CASE("--observation booleans zeroes the continuous values and makes the noise axis inert") {
+  // Two batches of the same seed and actions, one with the robustness noise at 2 cm: with the
+  // booleans observation their observations are equal at every step and the 22 continuous values
+  // are 0; with the full one the noise shows in the object positions.
+  Executor exec(1);
+  auto observe = [&](const char* observation, const char* noise) {
+    auto env = make_env("roman",
+                        {{"case", "2"},
+                         {"perception", "truth"},
+                         {"observation", observation},
+                         {"noise-cm", noise}},
+                        2, exec);
+    env->reset(5);
+    std::vector<float> all(env->observations().begin(), env->observations().end());
+    const std::vector<int32_t> act{1, 0};  // PickDrop, Pull
+    for (int d = 0; d < 3; ++d) {
+      env->step(act);
+      all.insert(all.end(), env->observations().begin(), env->observations().end());
+    }
+    return all;
+  };
+  const auto quiet = observe("booleans", "0"), noisy = observe("booleans", "2");
+  CHECK(quiet == noisy);
+  const size_t d = static_cast<size_t>(roman::kObsDim);
+  bool some_flag_set = false;
+  for (size_t row = 0; row < quiet.size() / d; ++row) {
+    for (size_t j = 0; j < 26; ++j) CHECK(quiet[row * d + j] == 0.0f);  // hand and positions
+    CHECK(quiet[row * d + 27] == 0.0f);                                  // start distance
+    for (size_t j = 28; j < d; ++j) some_flag_set |= quiet[row * d + j] != 0.0f;
+  }
+  CHECK(some_flag_set);  // the OI and visibility flags are still there
+  CHECK(observe("full", "0") != observe("full", "2"));
+  CHECK_THROWS_WITH_AS(make_env("roman", {{"observation", "pixels"}}, 1, exec),
+                       doctest::Contains("--observation"), UsageError);
+}
