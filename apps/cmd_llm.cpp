@@ -53,15 +53,17 @@ llm::PrefillResult walk_episodes(const LlmOptions& o, const std::string& scene,
   std::vector<int32_t> act(un);
   std::unordered_set<uint64_t> seen;
   llm::PrefillResult r;
+  const StateKeys& states = require<StateKeys>(*env, "ige llm's episodes");
+  const StateTexts& texts = require<StateTexts>(*env, "ige llm's episodes");
   env->reset(seed);
   int finished = 0, started = n;
   while (finished < o.episodes) {
-    env->state_keys(keys);
+    states.state_keys(keys);
     const int64_t before = svc.size();
     svc.lookup(*env, keys, exec, ratings, found);
     r.states_rated += svc.size() - before;
     for (size_t u = 0; u < un; ++u)
-      if (seen.insert(keys[u]).second) visit(keys[u], env->state_text(static_cast<int>(u)));
+      if (seen.insert(keys[u]).second) visit(keys[u], texts.state_text(static_cast<int>(u)));
     if (static_cast<int64_t>(seen.size()) >= o.max_states) {
       r.truncated = true;
       break;
@@ -136,7 +138,8 @@ void prefill(const LlmOptions& o) {
   const std::string scene = o.prefill.scene.scene();
   const SceneArgs args = o.prefill.scene.args();
   auto probe = make_env(scene, args, 1, exec);
-  auto svc = train::make_rating_service(c.llm, probe->task(), o.dictionary, c.llm.cot, c.seed);
+  auto svc = train::make_rating_service(c.llm, probe->task(), scene_rules(scene, args),
+                                        o.dictionary, c.llm.cot, c.seed);
   const auto t0 = std::chrono::steady_clock::now();
   auto r = llm::prefill(
       [&](int n) { return make_env(scene, args, n, exec); }, *svc, c.seed, o.max_states,
@@ -170,10 +173,11 @@ void agreement(const LlmOptions& o) {
   const SceneArgs args = o.prefill.scene.args();
   auto probe = make_env(scene, args, 1, exec);
   const TaskInfo task = probe->task();
-  if (!task.rules)
+  llm::TaskRules rules = scene_rules(scene, args);
+  if (!rules)
     throw UsageError("--scene " + scene + ": the scene has no rules to measure agreement with");
-  auto svc = train::make_rating_service(c.llm, task, o.dictionary, c.llm.cot, c.seed);
-  llm::AgreementCounter count(*svc, task.rules, task.action_names);
+  auto svc = train::make_rating_service(c.llm, task, rules, o.dictionary, c.llm.cot, c.seed);
+  llm::AgreementCounter count(*svc, rules, task.action_names);
   const auto t0 = std::chrono::steady_clock::now();
   auto add = [&](uint64_t key, const std::string& text) { count.add(key, text); };
   if (o.episodes < 0) throw UsageError("--episodes: must be >= 0 (0: prefill's walk)");

@@ -142,8 +142,7 @@ void run_render(const RenderOptions& o) {
   }
   Executor exec(1);
   auto env = make_env(scene, args, 1, exec);
-  const SceneGeometry* geometry = env->geometry();
-  if (!geometry) throw UsageError("--scene " + scene + " has no geometry to draw");
+  const SceneGeometry* geometry = &require<SceneGeometry>(*env, "ige render");
   EnvZeroPolicy policy(o.policy, *env, o.seed, o.checkpoint);
   const SceneInfo& info = scene_info(scene);
   if (o.vision_debug && !info.vision)

@@ -3,7 +3,6 @@
 #include "apps/interrupt.hpp"
 #include "engine/comm.hpp"
 #include "runner/robustness.hpp"
-#include "scenes/roman/roman_env.hpp"
 
 namespace ige::app {
 namespace {
@@ -42,7 +41,7 @@ CommandRegistrar reg("robustness", [](CLI::App& app) {
   cmd->add_option("--python", o->spec.python, "the Python with matplotlib")->capture_default_str();
   cmd->add_flag("--quiet", o->spec.quiet, "no progress output");
   // The runs' own scene flags apply; these override them for every model.
-  o->scene.add_to(cmd, roman::scene_info().name, {"scene", "case", "noise-cm"});
+  o->scene.add_to(cmd, run::kRobustnessScene, {"scene", "case", "noise-cm"});
   cmd->callback([o] {
     o->spec.scene_args = o->scene.args();
     std::unique_ptr<InterruptGuard> guard;  // under mpirun the launcher ends the ranks

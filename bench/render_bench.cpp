@@ -23,8 +23,7 @@ RenderBenchResult bench_render(VecEnv& env, int width, int height, int frames, i
   auto secs = [](Clock::time_point a, Clock::time_point b) {
     return std::chrono::duration<double>(b - a).count();
   };
-  const SceneGeometry* geometry = env.geometry();
-  if (!geometry) throw UsageError("--scene " + env.task().scene + " has no geometry to draw");
+  const SceneGeometry* geometry = &require<SceneGeometry>(env, "the render bench");
   render::check_png_options(png);
   render::Renderer renderer(width, height);
   const fs::path dir =

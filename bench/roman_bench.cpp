@@ -86,7 +86,7 @@ RomanBenchResult bench_roman(const roman::Config& given, int envs, int threads, 
   if (with_vision_bench) {
     vision::VisionConfig vc;
     for (int p = 0; p < comp::kNumPerceived; ++p) vc.tracked.emplace_back(roman::perceived_name(p));
-    VisionBenchResult v = bench_vision(*env.geometry(), envs, threads, vc);
+    VisionBenchResult v = bench_vision(*env.capability<SceneGeometry>(), envs, threads, vc);
     r.rays_per_s = v.rays_per_s;
     r.baseline_rays_per_s = v.baseline_rays_per_s;
     r.vision_ratio = v.vision_ratio;

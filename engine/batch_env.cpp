@@ -14,21 +14,24 @@ BatchEnv::BatchEnv(int num_envs, Executor& exec, int max_episode_steps)
 }
 
 void BatchEnv::finalize(Space obs_space, Space act_space, TaskInfo task) {
-  obs_space_ = std::move(obs_space);
-  act_space_ = std::move(act_space);
-  task_ = std::move(task);
+  spec_.observation = std::move(obs_space);
+  spec_.action = std::move(act_space);
+  spec_.task = std::move(task);
+  TaskInfo& info = spec_.task;
   if (max_episode_steps_ > 0)
-    task_.max_episode_steps = task_.max_episode_steps > 0
-                                  ? std::min(task_.max_episode_steps, max_episode_steps_)
-                                  : max_episode_steps_;
-  obs_dim_ = obs_space_.flat_size();
+    info.max_episode_steps = info.max_episode_steps > 0
+                                 ? std::min(info.max_episode_steps, max_episode_steps_)
+                                 : max_episode_steps_;
+  obs_dim_ = spec_.observation.flat_size();
   size_t n = static_cast<size_t>(num_envs());
   replay_ = replays_episodes();
+  offer<SplitBatch>(this);
+  offer<Snapshots>(replay_ || state_outside_world().empty() ? this : nullptr);
   if (replay_) {
-    IGE_ASSERT(task_.max_episode_steps > 0, "a scene that replays episodes needs a time limit");
+    IGE_ASSERT(info.max_episode_steps > 0, "a scene that replays episodes needs a time limit");
     episode_start_.assign(n, {});
     episode_actions_.assign(n, {});
-    for (auto& a : episode_actions_) a.reserve(static_cast<size_t>(task_.max_episode_steps));
+    for (auto& a : episode_actions_) a.reserve(static_cast<size_t>(info.max_episode_steps));
     replay_actions_.assign(n, 0);
   }
   obs_.assign(n * obs_dim_, 0.0f);
@@ -171,9 +174,8 @@ uint64_t BatchEnv::state_hash() const {
 }
 
 void BatchEnv::save_state(ByteWriter& w) const {
-  const std::string why = snapshot_unsupported();
-  if (!why.empty()) throw UsageError(why);
-  w.put_string(task_.scene);
+  if (!capability<Snapshots>()) throw UsageError(state_outside_world());
+  w.put_string(task().scene);
   w.put<uint64_t>(static_cast<uint64_t>(num_envs()));
   world_.save(w);
   w.put_vec(obs_);
@@ -201,9 +203,8 @@ void BatchEnv::replay_env(int i, const std::string& start, const std::vector<int
 }
 
 void BatchEnv::load_state(ByteReader& r) {
-  const std::string why = snapshot_unsupported();
-  if (!why.empty()) throw UsageError(why);
-  if (r.get_string() != task_.scene) r.fail("it holds another scene's state");
+  if (!capability<Snapshots>()) throw UsageError(state_outside_world());
+  if (r.get_string() != task().scene) r.fail("it holds another scene's state");
   if (r.get<uint64_t>() != static_cast<uint64_t>(num_envs()))
     r.fail("it holds another number of envs");
   world_.load(r);
@@ -226,7 +227,7 @@ void BatchEnv::load_state(ByteReader& r) {
       std::string rows;
       world_.save_env(static_cast<int>(i), rows);
       if (start[i].size() != rows.size()) r.fail("an env's rows are of another layout");
-      if (log[i].size() > static_cast<size_t>(task_.max_episode_steps))
+      if (log[i].size() > static_cast<size_t>(task().max_episode_steps))
         r.fail("an episode's actions run past the time limit");
     }
     // Each env's episode replayed on its own (envs are independent), side by side; the schedule

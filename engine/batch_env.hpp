@@ -33,19 +33,19 @@ struct DoneBuffer {};         ///< the terminated flags (the scene's own episode
 struct TruncatedBuffer {};    ///< the truncated flags (written by the engine's time limit)
 struct ActionBuffer {};       ///< this step's actions (read-only)
 
-class BatchEnv : public VecEnv {
+/// It offers Snapshots (unless the scene says state_outside_world() and does not replay episodes)
+/// and SplitBatch; a scene offers its own capabilities in its constructor.
+class BatchEnv : public VecEnv, public Snapshots, public SplitBatch {
  public:
   /// `max_episode_steps` > 0 truncates episodes that reach it; 0 means no time limit.
   BatchEnv(int num_envs, Executor& exec, int max_episode_steps);
 
   int num_envs() const override { return world_.num_envs(); }
-  const Space& observation_space() const override { return obs_space_; }
-  const Space& action_space() const override { return act_space_; }
-  const TaskInfo& task() const override { return task_; }
+  const EnvSpec& spec() const override { return spec_; }
 
   void reset(uint64_t seed) override;
   void reset_each(std::span<const uint64_t> seeds) override;
-  void set_first_env(int first) override { first_env_ = first; }
+  void set_first_env(int first) override { first_env_ = first; }  // SplitBatch
   /// The global index of instance i (set_first_env's first + i): what a scene seeds by.
   uint64_t global_env(int i) const {
     return static_cast<uint64_t>(first_env_) + static_cast<uint64_t>(i);
@@ -76,16 +76,14 @@ class BatchEnv : public VecEnv {
   }
 
   uint64_t state_hash() const override;
-  double bytes_per_env() const override;
+  /// Memory per env: the World's rows and the step outputs, plus what a scene adds.
+  virtual double bytes_per_env() const;
 
-  /// The World's tables and the step outputs, plus what the scene keeps beside them
-  /// (save_scene_state); unsupported where the scene says state_outside_world(). A scene that
+  /// Snapshots: the World's tables and the step outputs, plus what the scene keeps beside them
+  /// (save_scene_state); not offered where the scene says state_outside_world(). A scene that
   /// rebuilds its outside state at every reset (replays_episodes) is saved as each env's World
   /// rows when its episode began and the actions since; a load replays them and checks that the
   /// replay ends in the saved rows.
-  std::string snapshot_unsupported() const override {
-    return replays_episodes() ? "" : state_outside_world();
-  }
   void save_state(ByteWriter& w) const override;
   void load_state(ByteReader& r) override;
 
@@ -99,7 +97,7 @@ class BatchEnv : public VecEnv {
   virtual void reset_env(int env, Pcg32& rng) = 0;
 
   /// Empty when the World, the step outputs and save_scene_state hold the scene's whole state;
-  /// else what lives elsewhere (then the env cannot be snapshot).
+  /// else what lives elsewhere (then the env offers no Snapshots).
   virtual std::string state_outside_world() const { return ""; }
   /// True for a scene whose state outside the World (a physics engine's worlds) reset_env rebuilds
   /// from scratch, so that an env's state is a function of its World rows when its episode began
@@ -110,7 +108,8 @@ class BatchEnv : public VecEnv {
   virtual void save_scene_state(ByteWriter&) const {}
   virtual void load_scene_state(ByteReader&) {}
 
-  /// Call at the end of the scene's constructor: sizes the buffers, adds the engine systems.
+  /// Call at the end of the scene's constructor: sizes the buffers, adds the engine systems,
+  /// offers Snapshots where the scene's state allows.
   void finalize(Space obs_space, Space act_space, TaskInfo task);
 
   // Mutable buffers; inside a system each needs its tag in the system's writes.
@@ -167,8 +166,7 @@ class BatchEnv : public VecEnv {
   int max_episode_steps_;
   size_t obs_dim_ = 0;
   int first_env_ = 0;  // set_first_env
-  Space obs_space_, act_space_;
-  TaskInfo task_;
+  EnvSpec spec_;
   std::vector<float> obs_, final_obs_, reward_;
   std::vector<uint8_t> terminated_, truncated_;
   std::span<const int32_t> actions_;

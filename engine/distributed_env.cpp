@@ -23,7 +23,13 @@ DistributedVecEnv::DistributedVecEnv(std::unique_ptr<VecEnv> local, int total, C
   if (mine < 1)
     throw UsageError(std::to_string(total) + " envs cannot be split over " +
                      std::to_string(comm.size()) + " MPI ranks: give at least one env per rank");
-  local_->set_first_env(first_);
+  require<SplitBatch>(*local_, "a batch split over MPI ranks").set_first_env(first_);
+  // The same scene on every rank: each forwards what its local env offers.
+  if (local_->capability<StateKeys>()) offer<StateKeys>(this);
+  if (local_->capability<StateTexts>()) offer<StateTexts>(this);
+  if (local_->capability<NamedActions>()) offer<NamedActions>(this);
+  if (local_->capability<OneHotObservations>()) offer<OneHotObservations>(this);
+  if (local_->capability<Snapshots>()) offer<Snapshots>(this);
   for (int r = 0; r < comm.size(); ++r) {
     count_.push_back(static_cast<size_t>(comm.first(r + 1, total) - comm.first(r, total)));
   }
@@ -149,7 +155,7 @@ double DistributedVecEnv::progress(int env) const {
 }
 
 void DistributedVecEnv::state_keys(std::span<uint64_t> out) const {
-  local_->state_keys(local_keys_);
+  local_->capability<StateKeys>()->state_keys(local_keys_);
   Comm::Kind kind(comm_, "env");
   comm_.allgather<uint64_t>(local_keys_, out, count_);
 }
@@ -157,29 +163,28 @@ void DistributedVecEnv::state_keys(std::span<uint64_t> out) const {
 void DistributedVecEnv::named_actions(std::span<int32_t> out) const {
   const size_t a = task().action_names.size();
   local_named_.resize(static_cast<size_t>(local_->num_envs()) * a);
-  local_->named_actions(local_named_);
+  local_->capability<NamedActions>()->named_actions(local_named_);
   if (named_count_.empty())
     for (size_t c : count_) named_count_.push_back(c * a);
   Comm::Kind kind(comm_, "env");
   comm_.allgather<int32_t>(local_named_, out, named_count_);
 }
 
-bool DistributedVecEnv::one_hot_observations(std::span<int32_t> out) const {
+void DistributedVecEnv::one_hot_columns(std::span<int32_t> out) const {
   local_hot_.resize(static_cast<size_t>(local_->num_envs()));
-  if (!local_->one_hot_observations(local_hot_)) return false;  // the same scene on every rank
+  local_->capability<OneHotObservations>()->one_hot_columns(local_hot_);
   if (out.size() != static_cast<size_t>(total_))
-    throw UsageError("one_hot_observations: room for " + std::to_string(out.size()) + " columns, " +
+    throw UsageError("one_hot_columns: room for " + std::to_string(out.size()) + " columns, " +
                      std::to_string(total_) + " envs");
   Comm::Kind kind(comm_, "env");
   comm_.allgather<int32_t>(local_hot_, out, count_);
-  return true;
 }
 
 std::string DistributedVecEnv::state_text(int env) const {
   if (!mine(env))
     throw UsageError("state_text: env " + std::to_string(env) + " is held by another MPI rank; " +
                      "use state_texts");
-  return local_->state_text(env - first_);
+  return local_->capability<StateTexts>()->state_text(env - first_);
 }
 
 int DistributedVecEnv::owner_of(int env) const {
@@ -191,7 +196,7 @@ int DistributedVecEnv::owner_of(int env) const {
 std::vector<std::string> DistributedVecEnv::state_texts(std::span<const int> envs) const {
   std::vector<std::string> own;
   for (int i : envs)
-    if (mine(i)) own.push_back(local_->state_text(i - first_));
+    if (mine(i)) own.push_back(local_->capability<StateTexts>()->state_text(i - first_));
   Comm::Kind kind(comm_, "env");
   std::vector<std::string> all = comm_.allgather_strings(own);
   // Rank r's texts come in the order its envs appear in `envs`, after those of ranks before it.
@@ -221,7 +226,7 @@ uint64_t DistributedVecEnv::state_hash() const {
 void DistributedVecEnv::save_state(ByteWriter& w) const {
   w.put<uint64_t>(static_cast<uint64_t>(comm_.size()));
   w.put<uint64_t>(static_cast<uint64_t>(comm_.rank()));
-  local_->save_state(w);
+  local_->capability<Snapshots>()->save_state(w);
   w.put_vec(obs_);
   w.put_vec(final_obs_);
   w.put_vec(reward_);
@@ -238,7 +243,7 @@ void DistributedVecEnv::load_state(ByteReader& r) {
     r.fail("it holds a run split over " + std::to_string(ranks) + " ranks, not " +
            std::to_string(comm_.size()));
   if (r.get<uint64_t>() != static_cast<uint64_t>(comm_.rank())) r.fail("it is another rank's");
-  local_->load_state(r);
+  local_->capability<Snapshots>()->load_state(r);
   r.get_into(std::span<float>(obs_), "observations");
   r.get_into(std::span<float>(final_obs_), "final observations");
   r.get_into(std::span<float>(reward_), "rewards");

@@ -5,8 +5,12 @@
 /// observations, rewards, flags), gathered in rank order. To the trainer it is one VecEnv of the
 /// global size, so a trainer run on every rank in lock-step computes what one process with the
 /// same total envs computes. Every call that changes or reads remote state (reset, reset_next,
-/// step, state_keys, named_actions, state_texts, state_hash) is a collective: call it on every rank
-/// alike.
+/// step, state_keys, named_actions, one_hot_columns, state_texts, state_hash) is a collective:
+/// call it on every rank alike.
+///
+/// The local env must offer SplitBatch. Of the other capabilities it forwards those a trainer
+/// asks for, each where the local env offers it: StateKeys, StateTexts, NamedActions,
+/// OneHotObservations (gathered) and Snapshots (each rank its own part).
 #include <memory>
 #include <vector>
 
@@ -15,15 +19,18 @@
 
 namespace ige {
 
-class DistributedVecEnv final : public VecEnv {
+class DistributedVecEnv final : public VecEnv,
+                                public StateKeys,
+                                public StateTexts,
+                                public NamedActions,
+                                public OneHotObservations,
+                                public Snapshots {
  public:
   /// `local` holds envs [comm.first(rank, total), comm.first(rank + 1, total)) of `total`.
   DistributedVecEnv(std::unique_ptr<VecEnv> local, int total, Comm& comm);
 
   int num_envs() const override { return total_; }
-  const Space& observation_space() const override { return local_->observation_space(); }
-  const Space& action_space() const override { return local_->action_space(); }
-  const TaskInfo& task() const override { return local_->task(); }
+  const EnvSpec& spec() const override { return local_->spec(); }
 
   void reset(uint64_t seed) override;
   void reset_each(std::span<const uint64_t> seeds) override;
@@ -36,7 +43,6 @@ class DistributedVecEnv final : public VecEnv {
   std::span<const uint8_t> terminated() const override { return term_; }
   std::span<const uint8_t> truncated() const override { return trunc_; }
 
-  double normalized_return(double r) const override { return local_->normalized_return(r); }
   /// The owner's verdict, taken right after the step on the return it summed itself from the
   /// env's rewards since its reset (the `episode_return` given here is not used).
   bool is_success(int env, double episode_return) const override;
@@ -45,17 +51,15 @@ class DistributedVecEnv final : public VecEnv {
 
   void state_keys(std::span<uint64_t> out) const override;
   void named_actions(std::span<int32_t> out) const override;
-  bool one_hot_observations(std::span<int32_t> out) const override;
+  void one_hot_columns(std::span<int32_t> out) const override;
   /// Only for this rank's envs; state_texts serves any env.
   std::string state_text(int env) const override;
   std::vector<std::string> state_texts(std::span<const int> envs) const override;
 
   /// A hash of every rank's local hash, in rank order (not the one-process hash).
   uint64_t state_hash() const override;
-  double bytes_per_env() const override { return local_->bytes_per_env(); }
   /// This rank's part: its local env's state and its copy of the gathered outputs. Each rank
   /// saves and loads its own (the run keeps one file per rank); a load checks the rank and size.
-  std::string snapshot_unsupported() const override { return local_->snapshot_unsupported(); }
   void save_state(ByteWriter& w) const override;
   void load_state(ByteReader& r) override;
 

@@ -1,9 +1,9 @@
 #pragma once
 /// Scene geometry as data, for the systems that look at a scene from outside its physics:
 /// vision (Embree rays) and render (OSMesa frames). A scene that has a 3-D (or drawable) form
-/// returns a SceneGeometry from VecEnv::geometry(); each env instance lists its shapes as
-/// primitives with world poses. Static shapes keep the same `object` id and size in every env, so
-/// a consumer can build one prototype per shape and instance it per env.
+/// offers a SceneGeometry (a VecEnv capability, engine/capabilities.hpp); each env instance lists
+/// its shapes as primitives with world poses. Static shapes keep the same `object` id and size in
+/// every env, so a consumer can build one prototype per shape and instance it per env.
 #include <cstdint>
 #include <string>
 #include <vector>

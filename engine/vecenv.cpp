@@ -1,5 +1,9 @@
 #include "engine/vecenv.hpp"
 
+#include <algorithm>
+
+#include "engine/error.hpp"
+
 namespace ige {
 
 std::string VecEnv::check_actions(std::span<const int32_t> actions) const {
@@ -14,30 +18,15 @@ std::string VecEnv::check_actions(std::span<const int32_t> actions) const {
   return {};
 }
 
-void VecEnv::save_state(ByteWriter&) const {
-  throw UsageError(snapshot_unsupported());
+double VecEnv::normalized_return(double ret) const {
+  const double worst = task().worst_return, best = task().optimal_return;
+  if (best <= worst) return ret >= best ? 1.0 : 0.0;
+  return std::clamp((ret - worst) / (best - worst), 0.0, 1.0);
 }
 
-void VecEnv::load_state(ByteReader&) {
-  throw UsageError(snapshot_unsupported());
-}
-
-std::vector<std::string> VecEnv::state_texts(std::span<const int> envs) const {
-  std::vector<std::string> out;
-  out.reserve(envs.size());
-  for (int i : envs) out.push_back(state_text(i));
-  return out;
-}
-
-void VecEnv::named_actions(std::span<int32_t> out) const {
-  const size_t a = task().action_names.size();
-  for (size_t k = 0; k < out.size(); ++k) out[k] = static_cast<int32_t>(k % a);
-}
-
-void VecEnv::set_first_env(int first) {
-  if (first != 0)
-    throw UsageError("this env (scene " + task().scene +
-                     ") cannot be split over processes: it has no global env index");
+void missing_capability(const VecEnv& env, std::string_view capability, std::string_view what_for) {
+  throw UsageError("--scene " + env.task().scene + " has no " + std::string(capability) +
+                   ", which " + std::string(what_for) + " needs");
 }
 
 }  // namespace ige

@@ -5,15 +5,19 @@
 /// instances in parallel -> observations [num_envs x obs_dim], rewards, terminated, truncated,
 /// written in place into buffers the env owns; finished envs are reset automatically in the same
 /// step (their last observation is kept in final_observations()).
+///
+/// The core below is what every scene has and every trainer uses; what only some consumers need
+/// (state keys and texts, named actions, one-hot columns, geometry, snapshots, the MPI split)
+/// is a capability a scene offers and a consumer asks for (engine/capabilities.hpp).
+#include <array>
 #include <cstdint>
-#include <functional>
 #include <limits>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
-#include "engine/geometry.hpp"
-#include "engine/snapshot.hpp"
+#include "engine/capabilities.hpp"
 
 namespace ige {
 
@@ -51,37 +55,6 @@ struct Space {
   }
 };
 
-/// The offline rater's answer for one state (systems/llm's rules backend): a rating in [0, 1] per
-/// action, in the order asked, a sentence of reasoning (for chain-of-thought replies), or an
-/// error saying why the state cannot be rated.
-struct RuleAnswer {
-  std::vector<float> ratings;
-  std::string reasoning;
-  std::string error;
-  /// Actions (indices into the ones asked) a language model could plausibly rate best here by
-  /// mistake: the llm-like error model picks among them.
-  std::vector<int> plausible_wrong;
-  /// For the systematic error model (systems/llm RuleErrors), from the scene's own features:
-  /// `key`, the state's task features as text (the same for every state of one dictionary key,
-  /// so the model's draws are fixed per (seed, key)); `position`, the state's place in [0, 1)
-  /// along the scene's feature order, states that share a feature side by side (DeepSea: its rank
-  /// among the reachable cells, row by row; ROMAN: the case's next sub-task), -1 for none; and
-  /// `misread`, the action (index into the ones asked) the scene's misconception rates best in
-  /// this state (DeepSea: the other move; ROMAN: the skill of the sub-task after the next, as if
-  /// the next were done), -1 for none (the state is never misrated).
-  std::string key;
-  double position = -1;
-  int misread = -1;
-  /// The state feature `ige llm agreement` groups its states by (DeepSea: "row", ROMAN:
-  /// "subtasks_done", the case's own) and its value here.
-  std::string feature_name;
-  int feature_value = 0;
-};
-/// A task's own knowledge of good play, as the rules backend asks for it: the state as phi(s)
-/// text (the scene's state_text) and the action names to rate.
-using TaskRules =
-    std::function<RuleAnswer(const std::string& state_text, const std::vector<std::string>&)>;
-
 /// What a scene tells the trainer and the LLM system about its task.
 struct TaskInfo {
   std::string scene;    ///< the scene's registry name (SceneInfo::name)
@@ -89,22 +62,30 @@ struct TaskInfo {
   std::string goal;     ///< the task, goal and constraints in plain words (for the system prompt)
   std::vector<std::string> action_names;
   int max_episode_steps = 0;  ///< the longest an episode can run (time limit or natural length)
-  /// The task's offline rater (`--llm rules`), or empty when the scene has none.
-  TaskRules rules;
-  /// Whether action_names[j] is action index j in every state (true), or the index that makes
-  /// that move depends on the state (bsuite DeepSea's per-cell mapping): then a rating of
-  /// action_names[j] belongs to VecEnv::named_actions' index, not to index j.
-  bool names_are_indices = true;
+  /// The extrinsic episode returns VecEnv::normalized_return maps to 0 (the worst) and 1 (the
+  /// optimal one).
+  double worst_return = 0, optimal_return = 1;
+};
+
+/// What a VecEnv is, as data (EnvPool's spec): its spaces and its task.
+struct EnvSpec {
+  Space observation, action;
+  TaskInfo task;
 };
 
 class VecEnv {
  public:
+  VecEnv() = default;
+  VecEnv(const VecEnv&) = delete;  // the capabilities point into the env itself
+  VecEnv& operator=(const VecEnv&) = delete;
   virtual ~VecEnv() = default;
 
   virtual int num_envs() const = 0;
-  virtual const Space& observation_space() const = 0;
-  virtual const Space& action_space() const = 0;
-  virtual const TaskInfo& task() const = 0;
+  virtual const EnvSpec& spec() const = 0;
+  const Space& observation_space() const { return spec().observation; }
+  const Space& action_space() const { return spec().action; }
+  const TaskInfo& task() const { return spec().task; }
+  size_t obs_dim() const { return observation_space().flat_size(); }
 
   /// Starts every env instance; env i draws from the stream (seed, i).
   virtual void reset(uint64_t seed) = 0;
@@ -125,8 +106,9 @@ class VecEnv {
   virtual std::span<const uint8_t> terminated() const = 0;        ///< [num_envs], 0 or 1
   virtual std::span<const uint8_t> truncated() const = 0;         ///< [num_envs], 0 or 1
 
-  /// An episode's extrinsic return mapped to [0, 1]: 1 = optimal, 0 = worst.
-  virtual double normalized_return(double episode_return) const = 0;
+  /// An episode's extrinsic return mapped to [0, 1] between the task's worst_return (0) and
+  /// optimal_return (1); when optimal_return <= worst_return, 1 from optimal_return on, else 0.
+  double normalized_return(double episode_return) const;
   /// Whether env `env`'s episode, which ended in the last step with this extrinsic return,
   /// reached the task's goal. Call it right after that step (before the next one): a scene may
   /// judge by the state the episode ended in rather than by the return.
@@ -141,48 +123,53 @@ class VecEnv {
     return std::numeric_limits<double>::quiet_NaN();
   }
 
-  /// A key per env of its current state (the state the next action is taken in), for counts and
-  /// the LLM dictionary. Equal keys mean equal task states.
-  virtual void state_keys(std::span<uint64_t> out) const = 0;
-  /// [num_envs x action_names.size()]: the action index that makes the move action_names[j] in
-  /// env i's current state (identity unless task().names_are_indices is false).
-  virtual void named_actions(std::span<int32_t> out) const;
-  /// Whether every observation row is one-hot (all zeros but at most one 1, as bsuite DeepSea's
-  /// grid); if so, `out` [num_envs] gets the column of each env's 1 in observations() (-1: an
-  /// all-zero row), so a learner can keep a column instead of obs_dim() floats. False (and `out`
-  /// untouched) for any other env. A distributed env gathers the columns: every rank calls it.
-  virtual bool one_hot_observations(std::span<int32_t> out) const {
-    (void)out;
-    return false;
-  }
-  /// phi(s): env `env`'s current state as text for the LLM.
-  virtual std::string state_text(int env) const = 0;
-  /// state_text of each of `envs`, in that order (a distributed env gathers them from the ranks
-  /// that hold them: every rank calls it with the same list).
-  virtual std::vector<std::string> state_texts(std::span<const int> envs) const;
-
-  /// This env's instances are envs [first, first + num_envs()) of a larger batch split over
-  /// processes (engine/distributed_env.hpp): reset(seed) gives instance i the stream of global
-  /// env first + i, and whatever else a scene seeds by env index uses the global index too.
-  /// Throws UsageError for an env that cannot be part of a split batch.
-  virtual void set_first_env(int first);
-
   /// Hash of the whole state (components and output buffers); equal across thread counts.
   virtual uint64_t state_hash() const = 0;
-  virtual double bytes_per_env() const = 0;
 
-  /// Snapshots for resumable training: empty when save_state / load_state capture this env's
-  /// whole state (so a restored env steps on exactly as the saved one would have), else why not.
-  virtual std::string snapshot_unsupported() const { return "this env cannot save its state"; }
-  /// Appends the whole state; throws UsageError (snapshot_unsupported()'s reason) when it cannot.
-  virtual void save_state(ByteWriter& w) const;
-  /// Restores a state save_state wrote for an env of the same scene, config and size.
-  virtual void load_state(ByteReader& r);
+  /// Capability T (engine/capabilities.hpp) if this env offers it, else null.
+  template <class T>
+  const T* capability() const {
+    return static_cast<const T*>(capabilities_[slot<T>()]);
+  }
+  template <class T>
+  T* capability() {
+    return static_cast<T*>(capabilities_[slot<T>()]);
+  }
 
-  /// The scene's shapes for vision and rendering, or null for a scene without them.
-  virtual const SceneGeometry* geometry() const { return nullptr; }
+ protected:
+  /// Offers capability T: call it in the constructor, as `offer<StateKeys>(this)`; null takes
+  /// an offer back.
+  template <class T>
+  void offer(T* c) {
+    capabilities_[slot<T>()] = c;
+  }
 
-  size_t obs_dim() const { return observation_space().flat_size(); }
+ private:
+  template <class T>
+  static constexpr size_t slot() {
+    static_assert(CapabilityInfo<T>::kIndex >= 0 && CapabilityInfo<T>::kIndex < kNumCapabilities);
+    return static_cast<size_t>(CapabilityInfo<T>::kIndex);
+  }
+  std::array<void*, kNumCapabilities> capabilities_{};  // each slot holds its interface's T*
 };
+
+/// The UsageError require<T> throws: it names the env's scene, the capability and `what_for`.
+[[noreturn]] void missing_capability(const VecEnv& env, std::string_view capability,
+                                     std::string_view what_for);
+
+/// Capability T of `env`; throws UsageError when the env has none, e.g. "--scene corridor has no
+/// state texts (StateTexts), which the LLM rating service needs".
+template <class T>
+const T& require(const VecEnv& env, std::string_view what_for) {
+  const T* c = env.capability<T>();
+  if (!c) missing_capability(env, CapabilityInfo<T>::kName, what_for);
+  return *c;
+}
+template <class T>
+T& require(VecEnv& env, std::string_view what_for) {
+  T* c = env.capability<T>();
+  if (!c) missing_capability(env, CapabilityInfo<T>::kName, what_for);
+  return *c;
+}
 
 }  // namespace ige

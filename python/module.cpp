@@ -128,8 +128,7 @@ class VecEnvHandle {
       throw UsageError("render: env " + std::to_string(env) + " out of range [0, " +
                        std::to_string(env_->num_envs()) + ")");
 #ifdef IGE_PY_RENDER
-    const SceneGeometry* g = env_->geometry();
-    if (!g) throw UsageError("render: scene " + env_->task().scene + " has no geometry to draw");
+    const SceneGeometry* g = &require<SceneGeometry>(*env_, "render");
     if (!renderer_ || renderer_->width() != width || renderer_->height() != height) {
       render::check_frame_size(width, height);
       renderer_ = std::make_unique<render::Renderer>(width, height);
@@ -494,6 +493,9 @@ PYBIND11_MODULE(_ige, m) {
           "for a scene without it)")
       .def("normalized_return",
            [](const VecEnvHandle& h, double ret) { return h.env().normalized_return(ret); })
-      .def("state_text", [](const VecEnvHandle& h, int env) { return h.env().state_text(env); })
+      .def("state_text",
+           [](const VecEnvHandle& h, int env) {
+             return require<StateTexts>(h.env(), "state_text").state_text(env);
+           })
       .def("state_hash", [](const VecEnvHandle& h) { return h.env().state_hash(); });
 }

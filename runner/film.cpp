@@ -9,8 +9,6 @@
 #include "engine/executor.hpp"
 #include "runner/evaluation.hpp"
 #include "scenes/registry.hpp"
-#include "scenes/roman/roman_env.hpp"
-#include "scenes/roman/task.hpp"
 #include "systems/render/video.hpp"
 #ifdef IGE_ROMAN_VISION
 #include "systems/vision/vision.hpp"
@@ -18,10 +16,6 @@
 
 namespace ige::run {
 namespace {
-
-// The OI states' short labels for the HUD, in kNumOi order.
-const char* kOiLabels[roman::kNumOi] = {"drawer", "cover",    "door",  "rack",
-                                        "vial",   "conveyor", "button"};
 
 std::string fmt(const char* f, double v) {
   char buf[64];
@@ -35,10 +29,11 @@ struct Film::Impl {
   VecEnv& env;
   FilmSpec spec;
   const SceneGeometry* geometry = nullptr;
-  const roman::RomanEnv* roman = nullptr;
+  const SceneInfo* scene = nullptr;  // the env's registry entry (its film hooks), or null
   BatchEnv* batch = nullptr;
-  int dps = 1;    // clock steps per env step
-  double hz = 0;  // clock steps per second (0: no time)
+  bool inside = false;  // the scene has a clock: frames inside a step (the substep observer)
+  int dps = 1;          // clock steps per env step
+  double hz = 0;        // clock steps per second (0: no time)
   render::View view;
   std::string camera_note;
   std::unique_ptr<render::Renderer> renderer;
@@ -53,7 +48,7 @@ struct Film::Impl {
   double ret = 0, last_reward = 0;
   bool any_reward = false;
   std::string action_name = "start";
-  std::vector<uint8_t> pending;  // ROMAN: the frame at the end of the last decision, no HUD
+  std::vector<uint8_t> pending;  // inside: the frame at the end of the last step, no HUD
   int frames = 0;
   const std::function<void(const FilmFrame&)>* sink = nullptr;
 
@@ -104,11 +99,15 @@ struct Film::Impl {
   render::Hud make_hud(int64_t clock, bool last, bool success, bool truncated) const {
     render::Hud h;
     const TaskInfo& task = env.task();
-    if (roman) {
-      h.lines.push_back("ROMAN case " + std::to_string(roman->config().case_id) + "  " +
-                        fmt("%.2f s", static_cast<double>(clock) / hz) + "  step " +
-                        std::to_string(clock));
-      h.lines.push_back("skill: " + action_name);
+    SceneHud own;
+    const bool has_own = scene && scene->film_hud;
+    if (has_own) own = scene->film_hud(env, last);
+    if (has_own) {
+      h.lines.push_back(
+          own.title +
+          (hz > 0 ? "  " + fmt("%.2f s", static_cast<double>(clock) / hz) : std::string()) +
+          "  step " + std::to_string(clock));
+      h.lines.push_back(own.action_word + ": " + action_name);
     } else {
       h.lines.push_back(task.scene + " " + task.variant + "  step " + std::to_string(clock) + "/" +
                         std::to_string(task.max_episode_steps));
@@ -120,11 +119,7 @@ struct Film::Impl {
       h.banner = success ? "SUCCESS" : truncated ? "TIME UP" : "FAILED";
       if (!success) h.banner_rgb[0] = 0.8f, h.banner_rgb[1] = 0.15f, h.banner_rgb[2] = 0.12f;
     }
-    if (roman) {
-      const comp::ObjectsOfInterest& oi = last ? roman->oi_after_step(0) : roman->oi(0);
-      for (int k = 0; k < roman::kNumOi; ++k)
-        h.marks.push_back(render::HudMark{kOiLabels[k], roman::oi_bit(oi, k) != 0});
-    }
+    for (const auto& [label, on] : own.marks) h.marks.push_back(render::HudMark{label, on});
     return h;
   }
 
@@ -153,31 +148,29 @@ Film::Film(VecEnv& env, const FilmSpec& spec) : impl_(std::make_unique<Impl>(env
   if (spec.fov != 0 && (spec.fov <= 0 || spec.fov >= 180))
     throw UsageError("--fov must be between 0 and 180 degrees, got " + std::to_string(spec.fov));
   if (env.num_envs() < 1) throw UsageError("film: the env has no instance");
-  m.geometry = env.geometry();
-  if (!m.geometry) throw UsageError("--scene " + env.task().scene + " has no geometry to draw");
-  m.roman = dynamic_cast<const roman::RomanEnv*>(&env);
+  m.geometry = &require<SceneGeometry>(env, "a film");
+  m.scene = find_scene(env.task().scene);
   m.batch = dynamic_cast<BatchEnv*>(&env);
-  if (m.roman) {
-    const roman::Config& c = m.roman->config();
-    m.dps = c.decision_steps;
-    m.hz = c.physics_hz > 0 ? c.physics_hz : roman::default_physics_hz(c.arm);
-    if (!m.batch) throw RuntimeFailure("film: a ROMAN env that is no BatchEnv");
+  if (m.scene && m.scene->film_clock) {
+    const SceneClock c = m.scene->film_clock(env);
+    m.inside = true;
+    m.dps = c.per_step;
+    m.hz = c.hz;
   }
-  if (m.dps <= 1 && spec.every > 1 && m.roman == nullptr) {
-    // DeepSea and other one-clock scenes: every N env steps.
-  }
+  if (m.inside && !m.batch)
+    throw RuntimeFailure("film: frames inside a step need a BatchEnv's schedule");
 
   const float aspect = static_cast<float>(spec.width) / static_cast<float>(spec.height);
   m.geometry->visual_shapes(0, m.shapes);
   if (spec.camera == "robot") {
 #ifdef IGE_ROMAN_VISION
-    const vision::VisionSystem* vis = m.roman ? m.roman->vision() : nullptr;
+    const bool has_camera = m.scene && m.scene->vision;
+    const vision::VisionSystem* vis = has_camera ? m.scene->vision(env) : nullptr;
     if (!vis)
-      throw UsageError(
-          "--camera robot: " +
-          std::string(m.roman ? "this env's perception is truth (no camera); give --perception "
-                                "camera, or another --camera"
-                              : "only --scene roman has a robot camera"));
+      throw UsageError("--camera robot: " +
+                       (has_camera ? std::string("this env's perception is truth (no camera); "
+                                                 "give --perception camera, or another --camera")
+                                   : "--scene " + env.task().scene + " has no robot camera"));
     const vision::Camera& vc = vis->camera(0);
     m.view = render::preset_view("default", m.shapes, aspect, spec.height);
     m.view.camera.projection = render::Camera::Projection::kPerspective;
@@ -261,16 +254,17 @@ FilmedEpisode Film::play(int episode, uint64_t reset_seed, const std::function<i
 
   const int every = m.spec.every;
   const size_t frame_bytes = static_cast<size_t>(m.spec.width) * m.spec.height * 4;
-  // ROMAN: inside each decision, a frame at every multiple of --every; the decision's last
-  // physics step is kept (no HUD yet) and handed on after the step, when its reward and whether
-  // the episode ended are known (the env's auto-reset has moved the bodies back by then).
+  // A step of several clock steps (ROMAN's decision): a frame at every multiple of --every inside
+  // it; the step's last clock step is kept (no HUD yet) and handed on after the step, when its
+  // reward and whether the episode ended are known (the env's auto-reset has moved the bodies
+  // back by then).
   struct ObserverGuard {
     BatchEnv* b;
     ~ObserverGuard() {
       if (b) b->schedule().set_substep_observer({});
     }
-  } guard{m.roman ? m.batch : nullptr};
-  if (m.roman) {
+  } guard{m.inside ? m.batch : nullptr};
+  if (m.inside) {
     m.pending.resize(frame_bytes);
     m.batch->schedule().set_substep_observer([&m, every, frame_bytes](int env, int k) {
       if (env != 0) return;
@@ -286,17 +280,18 @@ FilmedEpisode Film::play(int episode, uint64_t reset_seed, const std::function<i
   }
 
   const TaskInfo& task = m.env.task();
+  const NamedActions* per_state = m.env.capability<NamedActions>();
   std::vector<int32_t> named(task.action_names.size());
   FilmedEpisode out;
   for (;;) {
     const int32_t a = act();
     // The move's name: bsuite DeepSea's actions mean different moves per cell.
     m.action_name = std::to_string(a);
-    if (task.names_are_indices) {
+    if (!per_state) {
       if (a >= 0 && static_cast<size_t>(a) < task.action_names.size())
         m.action_name = task.action_names[static_cast<size_t>(a)];
     } else {
-      m.env.named_actions(named);
+      per_state->named_actions(named);
       for (size_t j = 0; j < named.size(); ++j)
         if (named[j] == a) m.action_name = task.action_names[j];
     }
@@ -310,7 +305,7 @@ FilmedEpisode Film::play(int episode, uint64_t reset_seed, const std::function<i
     const bool success = done && m.env.is_success(0, m.ret);
     const int64_t clock = m.steps * m.dps;
     const bool due = every > 0 ? clock % every == 0 : true;
-    if (m.roman) {
+    if (m.inside) {
       if (due || done) m.emit(m.pending.data(), clock, done, success, trunc && !term);
     } else {
       m.extend_trail();
@@ -339,7 +334,7 @@ int film_checkpoint(const std::string& dir, const std::string& scene, const Scen
   EnvZeroPolicy policy("checkpoint", *env, seed, dir);
   FilmSpec spec;
   spec.width = 320, spec.height = 240;
-  if (dynamic_cast<const roman::RomanEnv*>(env.get())) spec.every = 100;
+  if (scene_info(scene).film_clock) spec.every = 100;  // a frame every 100 clock steps
   env->reset(seed);
   Film film(*env, spec);
   render::VideoWriter video(path, spec.width, spec.height, film.real_time_fps());

@@ -24,8 +24,6 @@
 #include "runner/evaluation.hpp"
 #include "runner/plot.hpp"
 #include "scenes/registry.hpp"
-#include "scenes/roman/config.hpp"
-#include "scenes/roman/roman_env.hpp"
 
 namespace ige::run {
 namespace {
@@ -191,13 +189,15 @@ std::string csv_text(const std::vector<Model>& models, const std::vector<Cell>& 
 
 nlohmann::json run_robustness(const RobustnessSpec& o) {
   if (o.runs.empty())
-    throw UsageError("--runs: give one or more `ige train --scene roman` run folders (or oracle)");
+    throw UsageError("--runs: give one or more `ige train --scene " +
+                     std::string(kRobustnessScene) + "` run folders (or oracle)");
   if (o.episodes < 1) throw UsageError("--episodes must be at least 1");
   if (o.threads < 1 || o.threads > 256) throw UsageError("--threads: must be 1 to 256");
   const int envs = eval_env_count(o.envs, o.episodes);
   const std::vector<int> cases = parse_cases(o.cases);
   const std::vector<std::string> noises = parse_noise(o.noise);
   const SceneArgs& given = o.scene_args;
+  const SceneInfo& scene = scene_info(kRobustnessScene);
 
   // Every model and its setup, checked before anything is written.
   std::vector<Model> models;
@@ -213,27 +213,29 @@ nlohmann::json run_robustness(const RobustnessSpec& o) {
       m.args = given;
     } else {
       m.run = load_run(r, "--runs");
-      if (m.run.scene != roman::scene_info().name)
+      if (m.run.scene != scene.name)
         throw UsageError("--runs: '" + r + "' was trained on --scene " + m.run.scene +
-                         "; ige robustness evaluates ROMAN runs");
-      if (m.run.policy->obs_dim() != roman::kObsDim ||
-          m.run.policy->num_actions() != roman::kNumSkills)
-        throw UsageError("--runs: '" + r + "' takes " + std::to_string(m.run.policy->obs_dim()) +
-                         " observation values and " + std::to_string(m.run.policy->num_actions()) +
-                         " actions; ROMAN gives " + std::to_string(roman::kObsDim) + " and " +
-                         std::to_string(roman::kNumSkills));
+                         "; ige robustness evaluates --scene " + scene.name + " runs");
       m.method = m.run.method;
       m.seed = m.run.seed;
       m.rater = m.run.rater;
       m.id = m.run.model_id;
-      m.args = run_scene_args(m.run, roman::scene_info().name, given);
+      m.args = run_scene_args(m.run, scene.name, given);
     }
     m.args.erase("case");
     m.args.erase("noise-cm");
     SceneArgs probe = m.args;
     probe["case"] = std::to_string(cases.front());
     probe["noise-cm"] = noises.front();
-    roman::parse_config(probe);  // a bad scene flag fails here, naming it
+    Executor one(1);
+    auto env = make_env(scene.name, probe, 1, one);  // a bad scene flag fails here, naming it
+    const int actions = env->action_space().n;
+    if (m.run.policy && (static_cast<size_t>(m.run.policy->obs_dim()) != env->obs_dim() ||
+                         m.run.policy->num_actions() != actions))
+      throw UsageError("--runs: '" + r + "' takes " + std::to_string(m.run.policy->obs_dim()) +
+                       " observation values and " + std::to_string(m.run.policy->num_actions()) +
+                       " actions; --scene " + scene.name + " gives " +
+                       std::to_string(env->obs_dim()) + " and " + std::to_string(actions));
     models.push_back(std::move(m));
   }
 
@@ -254,7 +256,7 @@ nlohmann::json run_robustness(const RobustnessSpec& o) {
                            {"scene_args", m.args},
                            // What changes the numbers beside the flags: the scene's model and
                            // the evaluation loop.
-                           {"scene_revision", roman::scene_info().revision},
+                           {"scene_revision", scene.revision},
                            {"eval_loop", kEvalLoopRevision}};
         cells.push_back(Cell{mi, c, noise, key.dump()});
       }
@@ -325,7 +327,7 @@ nlohmann::json run_robustness(const RobustnessSpec& o) {
       SceneArgs args = m.args;
       args["case"] = std::to_string(c.case_id);
       args["noise-cm"] = c.noise;
-      auto env = make_env(roman::scene_info().name, args, envs, exec);
+      auto env = make_env(scene.name, args, envs, exec);
       EvalSpec spec;
       spec.policy = m.run.dir.empty() ? m.method : "checkpoint";
       spec.checkpoint = m.run.policy.get();

@@ -18,6 +18,10 @@
 
 namespace ige::run {
 
+/// The grid's scene (its `case` and `noise-cm` flags are the grid's axes), found through the
+/// registry (scenes/registry.hpp).
+inline constexpr const char* kRobustnessScene = "roman";
+
 struct RobustnessSpec {
   SceneArgs scene_args;  ///< over every model's own flags (without case and noise-cm)
   std::vector<std::string> runs;

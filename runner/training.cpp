@@ -181,8 +181,9 @@ AssembledRun assemble(const RunSpec& s, bool with_eval) {
     a.dictionary = c.llm.dictionary.empty() ? (fs::path(s.out) / "dictionary.sqlite").string()
                                             : c.llm.dictionary;
     if (comm.root()) check_dictionary_scene(a.dictionary, a.env->task().scene);
-    a.ratings = train::make_rating_service(c.llm, a.env->task(), a.dictionary, c.llm.cot, c.seed,
-                                           comm.size() > 1 ? &comm : nullptr);
+    a.ratings =
+        train::make_rating_service(c.llm, a.env->task(), scene_rules(s.scene, s.args), a.dictionary,
+                                   c.llm.cot, c.seed, comm.size() > 1 ? &comm : nullptr);
   }
   if (s.policy == Policy::Ppo) {
     auto modules = train::make_modules(c, static_cast<int>(a.env->obs_dim()),

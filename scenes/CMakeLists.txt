@@ -1,7 +1,7 @@
 # Flag parsing every scene shares.
 add_library(ige_scene_args scene_args.cpp scene_flags.cpp)
 target_include_directories(ige_scene_args PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(ige_scene_args PUBLIC ige_engine)
+target_link_libraries(ige_scene_args PUBLIC ige_engine ige_llm)
 ige_setup_target(ige_scene_args)
 
 ige_add_optional_subdirs(deepsea roman)

@@ -63,4 +63,9 @@ std::unique_ptr<VecEnv> make_env(const std::string& name, const SceneArgs& args,
   return info.make(args, num_envs, exec);
 }
 
+llm::TaskRules scene_rules(const std::string& name, const SceneArgs& args) {
+  const SceneInfo& info = scene_info(name);
+  return info.rules ? info.rules(args) : llm::TaskRules{};
+}
+
 }  // namespace ige

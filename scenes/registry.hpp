@@ -33,4 +33,8 @@ void check_scene_args(const SceneInfo& info, const SceneArgs& args);
 std::unique_ptr<VecEnv> make_env(const std::string& name, const SceneArgs& args, int num_envs,
                                  Executor& exec);
 
+/// Scene `name`'s offline rater for a run with `args` (SceneInfo::rules), empty when the scene
+/// has none.
+llm::TaskRules scene_rules(const std::string& name, const SceneArgs& args);
+
 }  // namespace ige

@@ -8,12 +8,14 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
 #include "engine/vecenv.hpp"
 #include "scenes/scene_args.hpp"
+#include "systems/llm/rules.hpp"
 
 namespace ige {
 
@@ -30,6 +32,21 @@ struct SceneFlag {
   /// What help shows as the value's type: INT, FLOAT, BOOL, PATH, "WxH", "{a,b}" for one of a
   /// list, TEXT otherwise.
   std::string type = "TEXT";
+};
+
+/// How films of the scene (runner/film.hpp: `ige render`, `ige train --video-every`) keep time.
+/// A scene with a clock is filmed inside its steps, through the schedule's substep observer.
+struct SceneClock {
+  int per_step = 1;  ///< clock steps per env step (ROMAN: the physics steps of a decision)
+  double hz = 0;     ///< clock steps per second; 0: the scene has no time
+};
+
+/// The scene's own lines of a film's HUD.
+struct SceneHud {
+  std::string title;                   ///< the first line's start, e.g. "ROMAN case 3"
+  std::string action_word = "action";  ///< what the second line calls an action ("skill")
+  /// Named flags shown as marks, e.g. ROMAN's OI states: (label, on).
+  std::vector<std::pair<std::string, bool>> marks;
 };
 
 struct SceneInfo {
@@ -74,9 +91,19 @@ struct SceneInfo {
   /// (ROMAN: its case, noises, arm model and perception as the env resolved them). Null: none.
   std::function<nlohmann::json(const VecEnv& env)> run_fields;
 
-  /// The ray-cast camera system of env `env` (`ige render --vision-debug`), or null: the scene has
-  /// none, or this env perceives without one. Null hook: the scene has no vision camera.
+  /// The ray-cast camera system of env `env` (`ige render --vision-debug`, `--camera robot`), or
+  /// null: this env perceives without one. Null hook: the scene has no vision camera.
   std::function<const vision::VisionSystem*(const VecEnv& env)> vision;
+
+  /// The task's offline rater for a run with these flags (`--llm rules`, `ige llm agreement`;
+  /// systems/llm/rules.hpp). Null: the scene has none.
+  std::function<llm::TaskRules(const SceneArgs& args)> rules;
+
+  /// Films: the clock of `env` (null: one clock step per env step, no time) and the HUD of its
+  /// env 0, of the state the last step ended in (`after_step`, before an auto-reset) or of the
+  /// state now (null: the generic HUD of scene, variant and step).
+  std::function<SceneClock(const VecEnv& env)> film_clock;
+  std::function<SceneHud(const VecEnv& env, bool after_step)> film_hud;
 
   /// run_fields(env)[key]; throws UsageError naming the scene and the field when the scene
   /// describes no such field.

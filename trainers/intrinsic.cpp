@@ -92,8 +92,8 @@ class IgeModule final : public IntrinsicModule {
   void on_step(const StepView& v, Executor& exec, std::span<float> out) override {
     svc_.lookup(v.env, v.keys, exec, ratings_, found_);
     const size_t a = static_cast<size_t>(svc_.num_actions());
-    const bool per_state = !v.env.task().names_are_indices;
-    if (per_state) v.env.named_actions(named_);
+    const NamedActions* per_state = v.env.capability<NamedActions>();
+    if (per_state) per_state->named_actions(named_);
     for (size_t i = 0; i < out.size(); ++i) {
       out[i] = 0.0f;
       if (!found_[i]) continue;
@@ -110,7 +110,7 @@ class IgeModule final : public IntrinsicModule {
   llm::RatingService& svc_;
   FloatVec ratings_;
   std::vector<uint8_t> found_;
-  std::vector<int32_t> named_;  // [envs x actions]: VecEnv::named_actions of s_t
+  std::vector<int32_t> named_;  // [envs x actions]: the env's NamedActions of s_t
 };
 
 class RndModule final : public IntrinsicModule {

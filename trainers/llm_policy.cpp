@@ -12,13 +12,19 @@ EvalResult evaluate_llm_argmax(VecEnv& env, llm::RatingService& ratings, uint64_
   std::vector<uint64_t> keys(static_cast<size_t>(n));
   std::vector<float> r(static_cast<size_t>(n) * a);
   std::vector<uint8_t> found(static_cast<size_t>(n));
-  std::vector<int32_t> named(static_cast<size_t>(n) * a);  // VecEnv::named_actions
+  std::vector<int32_t> named(static_cast<size_t>(n) * a);  // the env's NamedActions
+  const StateKeys& states = require<StateKeys>(env, "the LLM policy");
+  const NamedActions* per_state = env.capability<NamedActions>();
   std::vector<Pcg32> rng;
   for (int i = 0; i < n; ++i) rng.push_back(Pcg32::from(seed ^ 0x11A46A, static_cast<uint64_t>(i)));
   return evaluate_episodes(env, seed, [&](std::span<int32_t> act) {
-    env.state_keys(keys);
+    states.state_keys(keys);
     ratings.lookup(env, keys, exec, r, found);
-    env.named_actions(named);
+    if (per_state)
+      per_state->named_actions(named);
+    else  // action_names[j] is index j
+      for (size_t k = 0; k < named.size(); ++k)
+        named[k] = static_cast<int32_t>(k % static_cast<size_t>(a));
     for (int i = 0; i < n; ++i) {
       const float* ri = r.data() + static_cast<size_t>(i) * a;
       float best = -1;

@@ -129,7 +129,10 @@ PpoTrainer::PpoTrainer(VecEnv& env, VecEnv* eval_env, const TrainConfig& config,
   const size_t rows = static_cast<size_t>(n_) * t_;
   if (cfg_.ppo.one_hot_rows) {
     next_col_.resize(static_cast<size_t>(n_));
-    hot_ = env_.one_hot_observations(next_col_);  // a collective on a DistributedVecEnv
+    if (const auto* hot = env_.capability<OneHotObservations>()) {
+      hot->one_hot_columns(next_col_);  // a collective on a DistributedVecEnv
+      hot_ = true;
+    }
   }
   if (hot_) {
     hot_base_.resize(t_, d_);
@@ -242,7 +245,8 @@ void PpoTrainer::collect(float progress) {
     });
     times_.inference += since(t0);
     std::span<const int32_t> acts(act_.data() + row0, static_cast<size_t>(n_));
-    if (need_keys_) env_.state_keys(keys_);
+    if (need_keys_)
+      require<StateKeys>(env_, "the intrinsic modules (count, IGE-LLM)").state_keys(keys_);
     for (size_t m = 0; m < modules_.size(); ++m) {
       auto tm = Clock::now();
       modules_[m]->on_step(StepView{env_, t, keys_, acts}, exec_,
@@ -367,8 +371,7 @@ void PpoTrainer::rebuild_ranges() {
 
 void PpoTrainer::one_hot_rows_now(std::span<int32_t> cols, std::span<float> vals,
                                   bool update_stats) {
-  if (!env_.one_hot_observations(cols))
-    throw UsageError("--scene: the env stopped giving one-hot observations");
+  require<OneHotObservations>(env_, "the one-hot rows").one_hot_columns(cols);
   const std::span<float> zero(step_base_.row(0).data(), static_cast<size_t>(d_));
   if (ac_.norm_obs) {
     if (update_stats) ac_.obs_rms.update_one_hot(cols);
@@ -832,7 +835,7 @@ void PpoTrainer::save_state(ByteWriter& w) const {
   }
   w.put<uint8_t>(ratings_ != nullptr);
   if (ratings_) ratings_->save_state(w);
-  env_.save_state(w);
+  require<Snapshots>(env_, "a resume file").save_state(w);
 }
 
 void PpoTrainer::load_state(ByteReader& r) {
@@ -863,7 +866,7 @@ void PpoTrainer::load_state(ByteReader& r) {
   }
   if ((r.get<uint8_t>() != 0) != (ratings_ != nullptr)) r.fail("its run used the LLM otherwise");
   if (ratings_) ratings_->load_state(r);
-  env_.load_state(r);
+  require<Snapshots>(env_, "a resume file").load_state(r);
   if (!r.at_end()) r.fail("it has bytes past the end");
   resumed_ = true;
   if (hot_) {

@@ -191,8 +191,10 @@ class PpoTrainer {
   /// goes on from the update the state was saved at.
   void train(const Hooks& hooks);
 
-  /// Whether save_state can capture this run: empty, or why not (the env's reason).
-  std::string snapshot_unsupported() const { return env_.snapshot_unsupported(); }
+  /// Whether save_state can capture this run: empty, or why not (the env offers no Snapshots).
+  std::string snapshot_unsupported() const {
+    return env_.capability<Snapshots>() ? "" : "--scene " + env_.task().scene + " has no snapshots";
+  }
   /// The whole training state at an update boundary (on_boundary): weights, optimiser moments,
   /// normalisers, the intrinsic modules, the rating service's cache and counters, the env, every
   /// RNG stream, the statistics and metrics so far and the seconds spent. A run restored from it
@@ -280,7 +282,7 @@ class PpoTrainer {
   };
   std::vector<ChunkWork> cwork_;
   // One-hot observations kept compact (ppo.one_hot_rows, and an env whose rows are one-hot:
-  // VecEnv::one_hot_observations): obs_ and next_obs_n_ stay empty, and row k of the rollout is
+  // OneHotObservations): obs_ and next_obs_n_ stay empty, and row k of the rollout is
   // hot_base_ row k / N (what a 0 normalised to at that step) with column hot_col_[k] holding
   // hot_val_[k] (what its 1 normalised to). The gradient grad_ then ends with each network's
   // layer-0 dz summed per rollout step (Mlp::backward_one_hot).

@@ -2,12 +2,14 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <utility>
 
 #include "engine/error.hpp"
 
 namespace ige::train {
 
 std::unique_ptr<llm::RatingService> make_rating_service(const LlmConfig& c, const TaskInfo& task,
+                                                        llm::TaskRules rules,
                                                         const std::string& dict_path, bool cot,
                                                         uint64_t seed, Comm* comm) {
   const auto style = cot ? llm::PromptStyle::kChainOfThought : llm::PromptStyle::kDirect;
@@ -23,7 +25,7 @@ std::unique_ptr<llm::RatingService> make_rating_service(const LlmConfig& c, cons
     e.model = c.error_model;
     e.rate = c.error_rate;
     e.jitter = c.jitter;
-    rater = llm::make_rules_rater(task.rules, e, seed);
+    rater = llm::make_rules_rater(std::move(rules), e, seed);
   } else if (c.backend == "openai") {
     llm::OpenAiOptions o;
     o.base_url = c.url;

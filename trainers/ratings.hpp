@@ -10,11 +10,13 @@
 
 namespace ige::train {
 
-/// `cot` picks the chain-of-thought prompts. Throws UsageError for a missing key or URL, and for
-/// replay without a dictionary file. With `comm` (a run split over MPI ranks; a collective), the
-/// root makes the rater and opens the dictionary and the other ranks neither, sharing the root's
-/// (RatingService::share_over).
+/// `rules`: the scene's offline rater (SceneInfo::rules) for `--llm rules`, empty when it has
+/// none. `cot` picks the chain-of-thought prompts. Throws UsageError for a missing key or URL, and
+/// for replay without a dictionary file. With `comm` (a run split over MPI ranks; a collective),
+/// the root makes the rater and opens the dictionary and the other ranks neither, sharing the
+/// root's (RatingService::share_over).
 std::unique_ptr<llm::RatingService> make_rating_service(const LlmConfig& c, const TaskInfo& task,
+                                                        llm::TaskRules rules,
                                                         const std::string& dictionary_path,
                                                         bool cot, uint64_t seed,
                                                         Comm* comm = nullptr);

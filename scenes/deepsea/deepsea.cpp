@@ -67,6 +67,10 @@ Config parse_config(const SceneArgs& args) {
   return c;
 }
 
+namespace {
+llm::RuleAnswer rate_state(const std::string& state, const std::vector<std::string>& actions);
+}  // namespace
+
 const SceneInfo& scene_info() {
   static const SceneInfo info = [] {
     SceneInfo i;
@@ -104,16 +108,17 @@ const SceneInfo& scene_info() {
         row["bad_episode"] = ds.bad_episode_after_step(e);
       return row;
     };
+    i.rules = [](const SceneArgs&) -> llm::TaskRules { return rate_state; };
     return i;
   }();
   return info;
 }
 
 namespace {
-// The offline rater's rules (TaskInfo::rules), read from this scene's own state_text: the goal is
-// reachable only while the columns left to go do not exceed the rows left.
-RuleAnswer rate_state(const std::string& state, const std::vector<std::string>& actions) {
-  RuleAnswer a;
+// The offline rater's rules (SceneInfo::rules), read from this scene's own state_text: the goal
+// is reachable only while the columns left to go do not exceed the rows left.
+llm::RuleAnswer rate_state(const std::string& state, const std::vector<std::string>& actions) {
+  llm::RuleAnswer a;
   int x = 0, y = 0, gx = 0, gy = 0;
   const size_t at = state.find("Agent position:");
   if (at == std::string::npos ||
@@ -207,16 +212,17 @@ DeepSeaEnv::DeepSeaEnv(const Config& config, int num_envs, Executor& exec)
   // Per-env entities: one agent per env instance, all in one table.
   agents_ = world().create_table<GridPosition, BadEpisode, OneHotIndex, PathRows>("agents", 1);
 
+  TaskInfo task;
   if (cfg_.variant == Variant::kBsuite) {
     // bsuite: the optimal policy collects 1 (times the chance that all N - 1 right moves succeed
     // in the stochastic version) minus the move cost; the worst deterministic return pays N - 1
     // right moves without reaching the treasure.
     double no_cost = cfg_.stochastic ? std::pow(1.0 - 1.0 / n, n - 1) : 1.0;
-    optimal_ = no_cost - cfg_.unscaled_move_cost;
-    worst_ = -cfg_.unscaled_move_cost * (n - 1) / n;
+    task.optimal_return = no_cost - cfg_.unscaled_move_cost;
+    task.worst_return = -cfg_.unscaled_move_cost * (n - 1) / n;
   } else {
-    optimal_ = 1.0;
-    worst_ = n == 1 ? 1.0 : -1.0;
+    task.optimal_return = 1.0;
+    task.worst_return = n == 1 ? 1.0 : -1.0;
   }
   last_pos_.resize(static_cast<size_t>(num_envs));
   last_bad_.resize(static_cast<size_t>(num_envs));
@@ -233,14 +239,10 @@ DeepSeaEnv::DeepSeaEnv(const Config& config, int num_envs, Executor& exec)
   Space obs = cfg_.variant == Variant::kBsuite
                   ? Space::box({n, n}, 0.0f, 1.0f)
                   : Space::box({4}, 0.0f, 1.0f, {"agent_x", "agent_y", "goal_x", "goal_y"});
-  TaskInfo task;
   task.scene = "deepsea";
   task.variant = variant_name(cfg_.variant);
   task.action_names = names;
-  // bsuite's per-cell mapping makes index 1 "right" in some cells only (named_actions).
-  task.names_are_indices = !(cfg_.variant == Variant::kBsuite && cfg_.randomize_actions);
   task.max_episode_steps = cfg_.variant == Variant::kBsuite ? n : std::max(1, n - 1);
-  task.rules = rate_state;
   if (cfg_.variant == Variant::kPaper)
     task.goal = "DeepSea is a " + std::to_string(n) + " x " + std::to_string(n) +
                 " grid. The agent starts in the top-left cell (x=0, y=0) and every action moves it "
@@ -257,6 +259,13 @@ DeepSeaEnv::DeepSeaEnv(const Config& config, int num_envs, Executor& exec)
                 "; moving right in the last column at the bottom gives +1. Reach the bottom-right "
                 "cell.";
   finalize(std::move(obs), Space::discrete(2, action_labels), std::move(task));
+  geometry_ = make_geometry(*this);
+  offer<StateKeys>(this);
+  offer<StateTexts>(this);
+  offer<SceneGeometry>(geometry_.get());
+  if (cfg_.variant == Variant::kBsuite) offer<OneHotObservations>(this);
+  // bsuite's per-cell mapping makes index 1 "right" in some cells only.
+  if (cfg_.variant == Variant::kBsuite && cfg_.randomize_actions) offer<NamedActions>(this);
 }
 
 // The systems of one step, in the order their effects must appear. Each is a free-standing loop
@@ -459,11 +468,6 @@ const GridCell& DeepSeaEnv::cell(int row, int col) const {
   return world().column<GridCell>(cells_)[static_cast<size_t>(row * cfg_.size + col)];
 }
 
-double DeepSeaEnv::normalized_return(double ret) const {
-  if (optimal_ <= worst_) return ret >= optimal_ ? 1.0 : 0.0;
-  return std::clamp((ret - worst_) / (optimal_ - worst_), 0.0, 1.0);
-}
-
 bool DeepSeaEnv::is_success(int, double ret) const {
   return ret > 0.5;
 }
@@ -497,12 +501,11 @@ void DeepSeaEnv::named_actions(std::span<int32_t> out) const {
   }
 }
 
-bool DeepSeaEnv::one_hot_observations(std::span<int32_t> out) const {
-  if (cfg_.variant != Variant::kBsuite) return false;
+void DeepSeaEnv::one_hot_columns(std::span<int32_t> out) const {
+  IGE_ASSERT(cfg_.variant == Variant::kBsuite, "only bsuite's observations are one-hot");
   IGE_ASSERT(out.size() == static_cast<size_t>(num_envs()), "one column per env");
   const auto hot = world().column<OneHotIndex>(agents_);
   for (size_t i = 0; i < out.size(); ++i) out[i] = hot[i].index;
-  return true;
 }
 
 std::string DeepSeaEnv::state_text(int env) const {

@@ -62,13 +62,23 @@ const char* variant_name(Variant v);
 /// bsuite's action mapping: cell (r, c) -> the action index meaning "right".
 std::vector<uint8_t> bsuite_action_mapping(int size, uint32_t mapping_seed);
 
-class DeepSeaEnv final : public BatchEnv {
+/// The grid as flat boxes (deepsea_geometry.cpp): open rows light, traps red, the goal green,
+/// the agent blue where the last step left it (four cells wide for N >= 128).
+class DeepSeaEnv;
+std::unique_ptr<SceneGeometry> make_geometry(const DeepSeaEnv& env);
+
+/// Capabilities (engine/capabilities.hpp): StateKeys (the cell), StateTexts, SceneGeometry, and
+/// in the bsuite variant OneHotObservations, with the per-cell action mapping NamedActions.
+class DeepSeaEnv final : public BatchEnv,
+                         public StateKeys,
+                         public StateTexts,
+                         public NamedActions,
+                         public OneHotObservations {
  public:
   DeepSeaEnv(const Config& config, int num_envs, Executor& exec);
 
   const Config& config() const { return cfg_; }
 
-  double normalized_return(double episode_return) const override;
   bool is_success(int env, double episode_return) const override;
   /// Rows kept on the optimal (diagonal) path / N (comp::PathRows): 1 exactly when the episode
   /// followed it to the goal's paid move, 1 / N (paper) or 0 (bsuite) when it left at once.
@@ -78,12 +88,9 @@ class DeepSeaEnv final : public BatchEnv {
   /// bsuite: per env, the index of "left" then of "right" in its current cell (the cell's mapping).
   void named_actions(std::span<int32_t> out) const override;
   /// bsuite: the cell of each env's 1 (its OneHotIndex); the paper variant's 4 floats are not.
-  bool one_hot_observations(std::span<int32_t> out) const override;
+  void one_hot_columns(std::span<int32_t> out) const override;
   /// The action index that moves env `env` right from its current cell (down-right: always 1).
   int32_t right_action(int env) const;
-  /// The grid as flat boxes (deepsea_geometry.cpp): open rows light, traps red, the goal green,
-  /// the agent blue where the last step left it (four cells wide for N >= 128).
-  const SceneGeometry* geometry() const override;
 
   /// The agents' current positions (a finished env has already been reset to (0, 0)).
   std::span<const comp::GridPosition> positions() const;
@@ -95,8 +102,8 @@ class DeepSeaEnv final : public BatchEnv {
   const comp::GridCell& cell(int row, int col) const;
 
   /// Return of an optimal policy and of the worst one (for normalisation).
-  double optimal_return() const { return optimal_; }
-  double worst_return() const { return worst_; }
+  double optimal_return() const { return task().optimal_return; }
+  double worst_return() const { return task().worst_return; }
 
  private:
   void reset_env(int env, Pcg32& rng) override;
@@ -106,12 +113,10 @@ class DeepSeaEnv final : public BatchEnv {
 
   Config cfg_;
   TableId cells_ = 0, agents_ = 0;
-  double optimal_ = 1, worst_ = 0;
   std::vector<comp::GridPosition> last_pos_;
   std::vector<uint8_t> last_bad_;
-  std::vector<int32_t> last_path_;        // the finished episode's PathRows (read by progress)
-  mutable std::once_flag geometry_once_;  // made on first use by geometry()
-  mutable std::unique_ptr<SceneGeometry> geometry_;
+  std::vector<int32_t> last_path_;  // the finished episode's PathRows (read by progress)
+  std::unique_ptr<SceneGeometry> geometry_;
 };
 
 }  // namespace ige::deepsea

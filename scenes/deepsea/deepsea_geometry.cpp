@@ -7,7 +7,8 @@
 //
 // Shapes are flat boxes, the agent on top. The grid is static, so its boxes are made once: each
 // row is cut into runs of cells of one kind, and consecutive rows cut the same way share one box
-// per run. DeepSea's grid is then three boxes (the open rows, the traps, the goal) at any N,
+// per run (on first use: an env that is never drawn never pays for it). DeepSea's grid is then
+// three boxes (the open rows, the traps, the goal) at any N,
 // instead of N^2 cells (16 million at N = 4096): llvmpipe sets up every triangle on the CPU, so
 // the box count is what the frame time grows with (384 boxes took 6 ms at 640 x 480, 4 take 1.5).
 #include <mutex>
@@ -46,9 +47,35 @@ ShapeInstance flat_box(float x0, float y0, float x1, float y1, float z, ShapeIns
 
 class DeepSeaGeometry final : public SceneGeometry {
  public:
-  explicit DeepSeaGeometry(const DeepSeaEnv& env) : env_(env) {
+  explicit DeepSeaGeometry(const DeepSeaEnv& env) : env_(env) {}
+
+  void shapes(int env, std::vector<ShapeInstance>& out) const override {
+    std::call_once(grid_once_, [this] { make_grid(); });
+    const int n = env_.config().size;
+    const float fn = static_cast<float>(n);
+    out.assign(grid_.begin(), grid_.end());
+    // Where the last step left the agent: the terminal cell of a finished episode (before the
+    // automatic reset), so an episode's last frame shows how it ended. bsuite's row N (after its
+    // last step) is drawn on the bottom row.
+    comp::GridPosition p = env_.position_after_step(env);
+    const int row = std::min(p.row, n - 1);
+    const float half = n >= kBigAgentSize ? 2.0f : 0.5f;
+    const float cx = static_cast<float>(p.col) + 0.5f, cy = fn - static_cast<float>(row) - 0.5f;
+    ShapeInstance agent = flat_box(cx - half, cy - half, cx + half, cy + half, 0.05f,
+                                   ShapeInstance::Category::kActor, kAgent, kAgentRgb);
+    agent.dynamic = true;
+    out.push_back(agent);
+  }
+
+  std::vector<std::string> object_names() const override {
+    return {"cells", "traps", "goal", "agent"};
+  }
+
+ private:
+  // The static boxes: each row cut into runs of one kind, consecutive rows cut alike sharing one.
+  void make_grid() const {
     using comp::CellKind;
-    const int n = env.config().size;
+    const int n = env_.config().size;
     const float fn = static_cast<float>(n);
     struct Run {
       int c0, c1;
@@ -58,7 +85,7 @@ class DeepSeaGeometry final : public SceneGeometry {
     auto row_runs = [&](int r) {
       std::vector<Run> runs;
       for (int c = 0; c < n; ++c) {
-        CellKind k = env.cell(r, c).kind;
+        CellKind k = env_.cell(r, c).kind;
         if (runs.empty() || runs.back().kind != k)
           runs.push_back(Run{c, c + 1, k});
         else
@@ -90,37 +117,15 @@ class DeepSeaGeometry final : public SceneGeometry {
     }
   }
 
-  void shapes(int env, std::vector<ShapeInstance>& out) const override {
-    const int n = env_.config().size;
-    const float fn = static_cast<float>(n);
-    out.assign(grid_.begin(), grid_.end());
-    // Where the last step left the agent: the terminal cell of a finished episode (before the
-    // automatic reset), so an episode's last frame shows how it ended. bsuite's row N (after its
-    // last step) is drawn on the bottom row.
-    comp::GridPosition p = env_.position_after_step(env);
-    const int row = std::min(p.row, n - 1);
-    const float half = n >= kBigAgentSize ? 2.0f : 0.5f;
-    const float cx = static_cast<float>(p.col) + 0.5f, cy = fn - static_cast<float>(row) - 0.5f;
-    ShapeInstance agent = flat_box(cx - half, cy - half, cx + half, cy + half, 0.05f,
-                                   ShapeInstance::Category::kActor, kAgent, kAgentRgb);
-    agent.dynamic = true;
-    out.push_back(agent);
-  }
-
-  std::vector<std::string> object_names() const override {
-    return {"cells", "traps", "goal", "agent"};
-  }
-
- private:
   const DeepSeaEnv& env_;
-  std::vector<ShapeInstance> grid_;  // the static boxes, made once
+  mutable std::once_flag grid_once_;
+  mutable std::vector<ShapeInstance> grid_;  // the static boxes, made on first use
 };
 
 }  // namespace
 
-const SceneGeometry* DeepSeaEnv::geometry() const {
-  std::call_once(geometry_once_, [this] { geometry_ = std::make_unique<DeepSeaGeometry>(*this); });
-  return geometry_.get();
+std::unique_ptr<SceneGeometry> make_geometry(const DeepSeaEnv& env) {
+  return std::make_unique<DeepSeaGeometry>(env);
 }
 
 }  // namespace ige::deepsea

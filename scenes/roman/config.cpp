@@ -118,4 +118,16 @@ SceneArgs args_of_revision(const std::string& revision, SceneArgs args) {
   return args;
 }
 
+std::string case_variant(int case_id) {
+  return "case" + std::to_string(case_id);
+}
+
+nlohmann::json resolved_fields(const Config& c) {
+  return nlohmann::json{{"case", c.case_id},
+                        {"noise_cm", c.noise_cm},
+                        {"skill_noise_cm", c.skill_noise_cm},
+                        {"arm", arm_mode_name(c.arm)},
+                        {"perception", c.use_vision ? "camera" : "truth"}};
+}
+
 }  // namespace ige::roman

@@ -1,5 +1,6 @@
 #pragma once
 /// The ROMAN scene's configuration: a struct of defaults that flags override.
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -63,5 +64,10 @@ std::vector<SceneFlag> scene_flags();
 SceneArgs args_of_revision(const std::string& revision, SceneArgs args);
 /// The URDF shipped in the repository.
 std::string default_urdf_path();
+/// The task variant of case `case_id` (TaskInfo::variant: "case3").
+std::string case_variant(int case_id);
+/// SceneInfo::run_fields: the case, the noises, the arm model and the perception of `c` (as the
+/// env resolved them), named as here beside the flags they come from.
+nlohmann::json resolved_fields(const Config& c);
 
 }  // namespace ige::roman

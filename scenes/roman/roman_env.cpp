@@ -66,22 +66,22 @@ RomanEnv::RomanEnv(const Config& config, int num_envs, Executor& exec)
   Space obs = Space::box({kObsDim}, -2.0f, 2.0f, observation_labels());
   TaskInfo task;
   task.scene = "roman";
-  task.variant = "case" + std::to_string(cfg_.case_id);
+  task.variant = case_variant(cfg_.case_id);
   std::vector<std::string> names;
   for (int k = 0; k < kNumSkills; ++k) names.emplace_back(skill_name(k));
   task.action_names = names;
   task.max_episode_steps = cfg_.max_episode_steps();
   task.goal = task_goal(cfg_.case_id, cfg_.episode_s);
-  task.rules = task_rules(cfg_.case_id);
+  task.worst_return = 0;  // the returns lie in [0, 1] (a success's +1)
+  task.optimal_return = 1;
   finalize(std::move(obs), Space::discrete(kNumSkills, names), std::move(task));
+  offer<StateKeys>(this);
+  offer<StateTexts>(this);
+  offer<SceneGeometry>(geometry_.get());
 }
 
 RomanEnv::~RomanEnv() {
   perceiver_.reset();  // its camera reads geometry_, which goes after it
-}
-
-const SceneGeometry* RomanEnv::geometry() const {
-  return geometry_.get();
 }
 
 const vision::VisionSystem* RomanEnv::vision() const {
@@ -184,9 +184,6 @@ void RomanEnv::reset_env(int env, Pcg32& rng) {
   observe(env);
 }
 
-double RomanEnv::normalized_return(double ret) const {
-  return std::clamp(ret, 0.0, 1.0);
-}
 bool RomanEnv::is_success(int env, double) const {
   return task_success(oi_after_step(env), cfg_.case_id);
 }
@@ -385,12 +382,27 @@ const SceneInfo& scene_info() {
     i.vision = [](const VecEnv& env) { return scene_env<RomanEnv>(env, "roman").vision(); };
     // The flags as the env resolved them.
     i.run_fields = [](const VecEnv& env) {
+      return resolved_fields(scene_env<RomanEnv>(env, "roman").config());
+    };
+    i.rules = [](const SceneArgs& args) { return task_rules(parse_config(args).case_id); };
+    // Films: a frame every few of a decision's physics steps; the HUD shows the case and the OI
+    // states.
+    i.film_clock = [](const VecEnv& env) {
       const Config& c = scene_env<RomanEnv>(env, "roman").config();
-      return nlohmann::json{{"case", c.case_id},
-                            {"noise_cm", c.noise_cm},
-                            {"skill_noise_cm", c.skill_noise_cm},
-                            {"arm", arm_mode_name(c.arm)},
-                            {"perception", c.use_vision ? "camera" : "truth"}};
+      return SceneClock{
+          c.decision_steps,
+          static_cast<double>(c.physics_hz > 0 ? c.physics_hz : default_physics_hz(c.arm))};
+    };
+    i.film_hud = [](const VecEnv& env, bool after_step) {
+      static const char* const kOiLabels[kNumOi] = {"drawer", "cover",    "door",  "rack",
+                                                    "vial",   "conveyor", "button"};
+      const auto& re = scene_env<RomanEnv>(env, "roman");
+      SceneHud h;
+      h.title = "ROMAN case " + std::to_string(re.config().case_id);
+      h.action_word = "skill";
+      const comp::ObjectsOfInterest& oi = after_step ? re.oi_after_step(0) : re.oi(0);
+      for (int k = 0; k < kNumOi; ++k) h.marks.emplace_back(kOiLabels[k], oi_bit(oi, k) != 0);
+      return h;
     };
     return i;
   }();

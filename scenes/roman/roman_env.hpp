@@ -44,21 +44,22 @@ inline constexpr int kObsDim = 28 + kNumOi + comp::kNumPerceived;
 class Perceiver;
 class LabGeometry;
 
-class RomanEnv final : public BatchEnv {
+/// Capabilities (engine/capabilities.hpp): StateKeys (OI states and visibility), StateTexts,
+/// SceneGeometry (the lab, geometry.hpp), and BatchEnv's Snapshots (replayed episodes) and
+/// SplitBatch.
+class RomanEnv final : public BatchEnv, public StateKeys, public StateTexts {
  public:
   RomanEnv(const Config& config, int num_envs, Executor& exec);
   ~RomanEnv() override;
 
   const Config& config() const { return cfg_; }
 
-  double normalized_return(double episode_return) const override;
   /// From the task state the episode ended in (task_success), not from the return.
   bool is_success(int env, double episode_return) const override;
   /// The case's sub-tasks done when the episode ended (task_progress).
   double progress(int env) const override;
   void state_keys(std::span<uint64_t> out) const override;
   std::string state_text(int env) const override;
-  const SceneGeometry* geometry() const override;
   double bytes_per_env() const override;
   /// The World's hash plus the camera's (images, pixel counts) when it runs.
   uint64_t state_hash() const override;

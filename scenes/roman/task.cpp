@@ -210,12 +210,12 @@ int oracle_action(const ObjectsOfInterest& oi) {
   return kButton;  // all done: Button's plan ends at home
 }
 
-TaskRules task_rules(int case_id) {
+llm::TaskRules task_rules(int case_id) {
   // Case c runs the last c skills; the earlier sub-tasks are done at the start and are not the
   // agent's business, even if a skill disturbs them.
   const int first = std::clamp(kNumOi - case_id, 0, kNumOi - 1);
   return [first](const std::string& state, const std::vector<std::string>& actions) {
-    RuleAnswer a;
+    llm::RuleAnswer a;
     int next = -1, any = -1;
     for (int k = 0; k < kNumOi; ++k) {
       const std::string tok = std::string(oi_name(k)) + "=";

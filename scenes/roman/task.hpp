@@ -10,6 +10,7 @@
 #include "components/roman.hpp"
 #include "engine/vecenv.hpp"
 #include "scenes/roman/lab.hpp"
+#include "systems/llm/rules.hpp"
 
 namespace ige::roman {
 
@@ -64,10 +65,10 @@ std::string task_goal(int case_id, double episode_s);
 /// first sub-task of the chain that is not done, then Button again (which returns home).
 int oracle_action(const comp::ObjectsOfInterest& oi);
 
-/// The offline rater's rules for case `case_id` (TaskInfo::rules), read from the env's
+/// The offline rater's rules for case `case_id` (SceneInfo::rules), read from the env's
 /// state_text: 1 for the skill of the case's first unfinished sub-task, 0 for the others (an
 /// earlier sub-task undone while the case's are done: its skill; all done: Button, whose plan
 /// ends at home, as the oracle).
-TaskRules task_rules(int case_id);
+llm::TaskRules task_rules(int case_id);
 
 }  // namespace ige::roman

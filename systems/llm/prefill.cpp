@@ -17,9 +17,9 @@ PrefillResult prefill(const EnvFactory& make, RatingService& ratings, uint64_t s
     auto env = make(1);
     env->reset(seed);
     std::vector<uint64_t> k(1);
-    env->state_keys(k);
+    require<StateKeys>(*env, "prefill").state_keys(k);
     seen.insert(k[0]);
-    const std::string text = env->state_text(0);
+    const std::string text = require<StateTexts>(*env, "prefill").state_text(0);
     r.states_rated += ratings.rate_states(k, {text});
     if (on_state) on_state(k[0], text);
     frontier.push_back({});
@@ -39,7 +39,7 @@ PrefillResult prefill(const EnvFactory& make, RatingService& ratings, uint64_t s
     for (int j = 0; j < n; ++j) act[static_cast<size_t>(j)] = j % a;
     env->step(act);
     std::vector<uint64_t> keys(static_cast<size_t>(n));
-    env->state_keys(keys);
+    require<StateKeys>(*env, "prefill").state_keys(keys);
     auto term = env->terminated();
     auto trunc = env->truncated();
     std::vector<std::vector<int32_t>> next;
@@ -52,7 +52,7 @@ PrefillResult prefill(const EnvFactory& make, RatingService& ratings, uint64_t s
       p.push_back(j % a);
       next.push_back(std::move(p));
       new_keys.push_back(keys[static_cast<size_t>(j)]);
-      texts.push_back(env->state_text(j));
+      texts.push_back(env->capability<StateTexts>()->state_text(j));
       if (static_cast<int64_t>(seen.size()) >= max_states) {
         r.truncated = true;
         break;

@@ -1,7 +1,7 @@
 #pragma once
 /// Prefill: rate every reachable state up front. States are found breadth first by replaying
 /// action prefixes from reset (a vector env of frontier x actions instances per depth), with
-/// states told apart by VecEnv::state_keys; exact for scenes whose reset and steps are
+/// states told apart by their StateKeys; exact for scenes whose reset and steps are
 /// deterministic (DeepSea), a sample of what is reachable otherwise.
 #include <cstdint>
 #include <functional>
@@ -34,7 +34,7 @@ PrefillResult prefill(const EnvFactory& make, RatingService& ratings, uint64_t s
                       const std::function<void(const PrefillResult&)>& on_depth = nullptr,
                       const StateVisitor& on_state = nullptr);
 
-/// How a rater's ratings agree with the scene's rules (TaskInfo::rules, the exact oracle) over
+/// How a rater's ratings agree with the scene's rules (SceneInfo::rules, the exact oracle) over
 /// a set of states.
 struct AgreementGroup {
   int value = 0;          ///< the state feature's value (RuleAnswer::feature_value)

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "engine/vecenv.hpp"
+#include "systems/llm/rules.hpp"
 
 namespace ige::llm {
 
@@ -73,7 +74,7 @@ inline constexpr double kCotBandShare = 0.5;
 bool systematic_affected(const RuleAnswer& a, const RuleErrors& errors, uint64_t seed, bool cot);
 
 /// The offline rater: reads phi(s) and the action names back out of the prompt text and answers
-/// from the task's own rules (TaskInfo::rules, the scene's knowledge of good play: an oracle-like
+/// from the task's own rules (SceneInfo::rules, the scene's knowledge of good play: an oracle-like
 /// upper bound, not a language model) in exactly the reply format an LLM is asked for, with the
 /// errors of `errors`. A task without rules gets replies that say so (each a failed rating).
 std::unique_ptr<Rater> make_rules_rater(TaskRules rules, const RuleErrors& errors, uint64_t seed);

@@ -56,7 +56,8 @@ void RatingService::lookup(const VecEnv& env, std::span<const uint64_t> keys, Ex
   }
   counters_.hits += hits;
   if (!miss_keys_.empty() && (rater_ || comm_)) {
-    std::vector<std::string> texts = env.state_texts(miss_env_);
+    std::vector<std::string> texts =
+        require<StateTexts>(env, "the LLM rating service").state_texts(miss_env_);
     if (comm_)
       rate_shared(miss_keys_, texts);
     else

@@ -40,7 +40,8 @@ class RatingService {
 
   int num_actions() const { return static_cast<int>(actions_.size()); }
   /// For each env i: out[i * A + a] = D(s_i, a) and found[i] = 1, or found[i] = 0 on a miss.
-  /// `keys` are env.state_keys(); misses read env.state_text(i).
+  /// `keys` are the env's StateKeys; misses read its StateTexts (a UsageError when the env has
+  /// none and a rater or the root must be asked).
   void lookup(const VecEnv& env, std::span<const uint64_t> keys, Executor& exec,
               std::span<float> out, std::span<uint8_t> found);
 

@@ -231,12 +231,7 @@ class BufferEnv final : public BatchEnv {
                     }});
     finalize(Space::box({1}, 0, 1), Space::discrete(2, {"a", "b"}), TaskInfo{});
   }
-  double normalized_return(double r) const override { return r; }
   bool is_success(int, double) const override { return false; }
-  void state_keys(std::span<uint64_t> out) const override {
-    for (auto& k : out) k = 0;
-  }
-  std::string state_text(int) const override { return ""; }
 
  private:
   void reset_env(int env, Pcg32&) override { obs_row(env)[0] = 0; }

@@ -30,12 +30,7 @@ class CounterEnv final : public BatchEnv {
                     }});
     finalize(Space::box({1}, 0, 100), Space::discrete(2, {"stay", "count"}), TaskInfo{});
   }
-  double normalized_return(double r) const override { return r; }
   bool is_success(int, double r) const override { return r > 0; }
-  void state_keys(std::span<uint64_t> out) const override {
-    for (size_t i = 0; i < out.size(); ++i) out[i] = static_cast<uint64_t>(observations()[i]);
-  }
-  std::string state_text(int) const override { return ""; }
   int target(int env) { return world().column<Counter>(t_)[env].target; }
 
  private:

@@ -30,7 +30,8 @@ struct Rig {
     c.intrinsic.method = "ige+count";
     c.ppo.hidden = {4};
     c.threads = 1;
-    ratings = ige::train::make_rating_service(c.llm, env->task(), "", false, 1);
+    ratings = ige::train::make_rating_service(c.llm, env->task(),
+                                              ige::deepsea::scene_info().rules({}), "", false, 1);
     auto modules = ige::train::make_modules(c, static_cast<int>(env->obs_dim()),
                                             env->action_space().n, ratings.get());
     trainer = std::make_unique<ige::train::PpoTrainer>(*env, nullptr, c, exec, std::move(modules),

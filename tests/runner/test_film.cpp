@@ -11,6 +11,7 @@
 #include <sstream>
 #include <vector>
 
+#include "engine/batch_env.hpp"
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
 #include "runner/evaluation.hpp"
@@ -200,4 +201,31 @@ TEST_CASE("ige train --video-every: a video of the greedy policy per K evaluatio
   CHECK(out.find("--video-every") != std::string::npos);
   CHECK(!fs::exists(dir / "bad"));
   fs::remove_all(dir);
+}
+
+namespace {
+// A scene with no shapes (no SceneGeometry): nothing to film.
+class Shapeless final : public BatchEnv {
+ public:
+  explicit Shapeless(Executor& exec) : BatchEnv(1, exec, /*max_episode_steps=*/1) {
+    TaskInfo t;
+    t.scene = "shapeless";
+    t.action_names = {"a"};
+    finalize(Space::box({1}, 0, 1), Space::discrete(1, {"a"}), std::move(t));
+  }
+  bool is_success(int, double) const override { return false; }
+
+ private:
+  void reset_env(int env, Pcg32&) override { obs_row(env)[0] = 0; }
+};
+}  // namespace
+
+TEST_CASE("film: a scene without geometry is refused, naming it and SceneGeometry") {
+  Executor exec(1);
+  Shapeless env(exec);
+  run::FilmSpec spec;
+  CHECK_THROWS_WITH_AS(run::Film(env, spec),
+                       "--scene shapeless has no scene geometry (SceneGeometry), which a film "
+                       "needs",
+                       UsageError);
 }

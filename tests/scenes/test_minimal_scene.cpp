@@ -65,10 +65,10 @@ Config parse_config(const SceneArgs& args) {
 // --- end ---
 
 // --- Step 3: the offline rater's rules ---
-/// TaskInfo::rules: rates the actions from the scene's own state_text. The goal is always to the
+/// SceneInfo::rules: rates the actions from the scene's own state_text. The goal is always to the
 /// right, so "right" is rated 1 and "left" 0 (and "left" is the mistake an LLM might make).
-RuleAnswer rate_state(const std::string& state, const std::vector<std::string>& actions) {
-  RuleAnswer a;
+llm::RuleAnswer rate_state(const std::string& state, const std::vector<std::string>& actions) {
+  llm::RuleAnswer a;
   int length = 0, cell = 0, goal = 0;
   if (std::sscanf(state.c_str(), "Corridor of %d cells. Agent cell: %d. Goal cell: %d.", &length,
                   &cell, &goal) != 3) {
@@ -91,7 +91,9 @@ RuleAnswer rate_state(const std::string& state, const std::vector<std::string>& 
 // --- end ---
 
 // --- Step 4a: the env: tables, systems, spaces, finalize ---
-class CorridorEnv final : public BatchEnv {
+/// Beside BatchEnv's core it offers the capabilities counts and the LLM ask for (StateKeys,
+/// StateTexts; engine/capabilities.hpp).
+class CorridorEnv final : public BatchEnv, public StateKeys, public StateTexts {
  public:
   CorridorEnv(const Config& config, int num_envs, Executor& exec)
       : BatchEnv(num_envs, exec, config.max_episode_steps), cfg_(config) {
@@ -109,14 +111,15 @@ class CorridorEnv final : public BatchEnv {
                 " cells. 'left' moves the agent one cell left (not past cell 0), 'right' one cell "
                 "right. Reaching the last cell gives +1 and ends the episode.";
     task.action_names = {"left", "right"};
-    task.rules = rate_state;
+    task.worst_return = 0, task.optimal_return = 1;  // normalized_return: the goal's +1 is 1
     finalize(Space::box({1}, 0.0f, 1.0f, {"cell"}), Space::discrete(2, {"left", "right"}),
              std::move(task));
+    offer<StateKeys>(this);
+    offer<StateTexts>(this);
   }
   // --- end ---
 
   // --- Step 4b: what the trainer and the LLM ask of the env ---
-  double normalized_return(double ret) const override { return std::clamp(ret, 0.0, 1.0); }
   bool is_success(int, double ret) const override { return ret > 0.5; }
   void state_keys(std::span<uint64_t> out) const override {
     const auto pos = world().column<Position>(agents_);
@@ -216,6 +219,7 @@ const SceneInfo& scene_info() {
     // Optimal play: always right (a scene whose best action depends on the state reads it from
     // the env, as DeepSea's oracle does through dynamic_cast).
     i.oracle = [](const VecEnv&, int) -> int32_t { return 1; };
+    i.rules = [](const SceneArgs&) -> llm::TaskRules { return rate_state; };
     i.revision = "1";
     return i;
   }();
@@ -360,7 +364,7 @@ TEST_CASE("corridor: a snapshot restores every state; the offline rules read sta
   c.slip = 0.5;
   Executor exec(1);
   CorridorEnv env(c, 32, exec), copy(c, 32, exec);
-  CHECK(env.snapshot_unsupported().empty());  // the World and the step outputs hold it all
+  CHECK(env.capability<Snapshots>() != nullptr);  // the World and the step outputs hold it all
   env.reset(2);
   const std::vector<int32_t> right(32, 1);
   for (int s = 0; s < 3; ++s) env.step(right);
@@ -381,13 +385,14 @@ TEST_CASE("corridor: a snapshot restores every state; the offline rules read sta
   for (int i = 0; i < 32; ++i)
     CHECK(keys[static_cast<size_t>(i)] == static_cast<uint64_t>(env.cell(i)));
   const TaskInfo& task = env.task();
-  REQUIRE(static_cast<bool>(task.rules));
-  RuleAnswer a = task.rules(env.state_text(0), task.action_names);
+  REQUIRE(static_cast<bool>(corridor::scene_info().rules));
+  const llm::TaskRules rules = corridor::scene_info().rules({});
+  llm::RuleAnswer a = rules(env.state_text(0), task.action_names);
   CHECK(a.error.empty());
   CHECK(a.ratings == std::vector<float>{0.0f, 1.0f});
   CHECK(a.plausible_wrong == std::vector<int>{0});
-  CHECK_FALSE(task.rules("Grid size: 8 x 8.", task.action_names).error.empty());
-  CHECK_FALSE(task.rules(env.state_text(0), {"up"}).error.empty());
+  CHECK_FALSE(rules("Grid size: 8 x 8.", task.action_names).error.empty());
+  CHECK_FALSE(rules(env.state_text(0), {"up"}).error.empty());
 }
 
 TEST_CASE("corridor: its SceneInfo makes it from flags, refuses bad ones; its oracle solves it") {

@@ -73,7 +73,8 @@ RunOut run(const std::string& method, int threads, int size, int64_t steps, int 
   auto env = std::make_unique<deepsea::DeepSeaEnv>(dc, c.ppo.num_envs, exec);
   auto eval = make_env("deepsea", a, c.eval_envs, exec);
   std::unique_ptr<llm::RatingService> svc;
-  if (method_uses_llm(method)) svc = make_rating_service(c.llm, env->task(), "", false, c.seed);
+  if (method_uses_llm(method))
+    svc = make_rating_service(c.llm, env->task(), scene_rules("deepsea", {}), "", false, c.seed);
   auto mods = make_modules(c, static_cast<int>(env->obs_dim()), env->action_space().n, svc.get());
   PpoTrainer t(*env, eval.get(), c, exec, std::move(mods), svc.get());
   t.train({});
@@ -453,7 +454,8 @@ TEST_CASE(
     deepsea::DeepSeaEnv env(dc, c.ppo.num_envs, exec);
     auto eval = make_env("deepsea", a, c.eval_envs, exec);
     std::unique_ptr<llm::RatingService> svc;
-    if (method_uses_llm(method)) svc = make_rating_service(c.llm, env.task(), "", false, c.seed);
+    if (method_uses_llm(method))
+      svc = make_rating_service(c.llm, env.task(), scene_rules("deepsea", {}), "", false, c.seed);
     PpoTrainer t(env, eval.get(), c, exec,
                  make_modules(c, static_cast<int>(env.obs_dim()), 2, svc.get()), svc.get());
     if (updates > 0) t.train({});
@@ -546,7 +548,7 @@ TEST_CASE("w_i decays linearly to 0 over the decay fraction") {
   c.intrinsic.decay_fraction = 0.5;
   c.evals = 10;
   auto env = make_env("deepsea", {{"size", "5"}}, 16, exec);
-  auto svc = make_rating_service(c.llm, env->task(), "", false, 1);
+  auto svc = make_rating_service(c.llm, env->task(), scene_rules("deepsea", {}), "", false, 1);
   PpoTrainer t(*env, nullptr, c, exec, make_modules(c, 4, 2, svc.get()), svc.get());
   t.train({});
   const auto& h = t.history();
@@ -897,7 +899,7 @@ TEST_CASE("IGE-LLM bonus is D(s_t, a_t) for the action taken in the state it was
   auto env = make_env("deepsea", {{"size", "128"}}, 4, exec);
   env->reset(1);
   LlmConfig lc;
-  auto svc = make_rating_service(lc, env->task(), "", false, 1);
+  auto svc = make_rating_service(lc, env->task(), scene_rules("deepsea", {}), "", false, 1);
   auto m = make_ige(1.0, *svc, 4);
   std::vector<int32_t> act{0, 1, 0, 1};
   // t = 0: all at (0, 0), on the diagonal: down-right (1) is rated 1, down (0) is rated 0.
@@ -905,7 +907,7 @@ TEST_CASE("IGE-LLM bonus is D(s_t, a_t) for the action taken in the state it was
   const float want[2][4] = {{0, 1, 0, 1}, {0, 1, 0, 1}};
   for (int t = 0; t < 2; ++t) {
     std::vector<uint64_t> keys(4);
-    env->state_keys(keys);
+    env->capability<StateKeys>()->state_keys(keys);
     std::vector<float> out(4);
     m->on_step(StepView{*env, t, keys, act}, exec, out);
     for (int i = 0; i < 4; ++i) CHECK(out[static_cast<size_t>(i)] == want[t][i]);
@@ -923,19 +925,19 @@ TEST_CASE("bsuite DeepSea: a rating of \"left\"/\"right\" goes to the index that
   auto env = make_env("deepsea", args, envs, exec);
   const auto* ds = dynamic_cast<const deepsea::DeepSeaEnv*>(env.get());
   REQUIRE(ds != nullptr);
-  REQUIRE_FALSE(env->task().names_are_indices);
+  REQUIRE(env->capability<NamedActions>() != nullptr);
   REQUIRE(env->task().action_names == std::vector<std::string>{"left", "right"});
   env->reset(3);
   LlmConfig lc;
-  auto svc = make_rating_service(lc, env->task(), "", false, 1);
+  auto svc = make_rating_service(lc, env->task(), scene_rules("deepsea", {}), "", false, 1);
   auto m = make_ige(1.0, *svc, envs);
   Pcg32 rng = Pcg32::from(5, 0);
   int right_is_0 = 0, checked = 0, nonzero = 0;
   for (int t = 0; t < n; ++t) {
     std::vector<int32_t> act(envs), named(static_cast<size_t>(envs) * 2);
     std::vector<uint64_t> keys(envs);
-    env->state_keys(keys);
-    env->named_actions(named);
+    env->capability<StateKeys>()->state_keys(keys);
+    env->capability<NamedActions>()->named_actions(named);
     std::vector<float> want(envs);
     for (int i = 0; i < envs; ++i) {
       const comp::GridPosition p = ds->positions()[static_cast<size_t>(i)];
@@ -945,7 +947,8 @@ TEST_CASE("bsuite DeepSea: a rating of \"left\"/\"right\" goes to the index that
       right_is_0 += right == 0;
       // Envs 0..7 play the move to the right, the others at random.
       act[static_cast<size_t>(i)] = i < 8 ? right : static_cast<int32_t>(rng.below(2));
-      const RuleAnswer r = env->task().rules(env->state_text(i), env->task().action_names);
+      const llm::RuleAnswer r = scene_rules("deepsea", args)(
+          env->capability<StateTexts>()->state_text(i), env->task().action_names);
       want[static_cast<size_t>(i)] = r.ratings[act[static_cast<size_t>(i)] == right ? 1 : 0];
     }
     std::vector<float> out(envs);
@@ -1027,7 +1030,8 @@ StatsRun stats_run(int threads, bool hook, const std::string& method = "count",
   deepsea::DeepSeaEnv env(dc, c.ppo.num_envs, exec);
   auto eval = make_env("deepsea", a, c.eval_envs, exec);
   std::unique_ptr<llm::RatingService> svc;
-  if (method_uses_llm(method)) svc = make_rating_service(c.llm, env.task(), "", false, c.seed);
+  if (method_uses_llm(method))
+    svc = make_rating_service(c.llm, env.task(), scene_rules("deepsea", {}), "", false, c.seed);
   PpoTrainer t(env, eval.get(), c, exec,
                make_modules(c, static_cast<int>(env.obs_dim()), env.action_space().n, svc.get()),
                svc.get());

@@ -398,7 +398,7 @@ TEST_CASE("geometry lists every shape with the object names vision and render ne
   roman::Config cfg;
   RomanEnv env(cfg, 2, exec);
   env.reset(0);
-  const SceneGeometry* g = env.geometry();
+  const SceneGeometry* g = env.capability<SceneGeometry>();
   REQUIRE(g);
   auto names = g->object_names();
   for (const char* n : {"vial", "rack", "drawer_handle", "box_cover", "door_handle", "button"})

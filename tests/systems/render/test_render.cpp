@@ -49,7 +49,7 @@ deepsea::Config paper(int n) {
 
 // The DeepSea frame as ige render draws it: the default view of its shapes (top-down on the grid).
 void draw_deepsea(Renderer& r, const deepsea::DeepSeaEnv& env, std::vector<ShapeInstance>& shapes) {
-  env.geometry()->shapes(0, shapes);
+  env.capability<SceneGeometry>()->shapes(0, shapes);
   render::View v = render::default_view(shapes, static_cast<float>(r.width()) / r.height());
   REQUIRE(v.camera.projection == Camera::Projection::kOrthographic);
   r.draw(shapes, v.camera, v.lighting);
@@ -210,7 +210,7 @@ TEST_CASE("DeepSea view: grid lines between the cells and a gold ring on the goa
   env.reset(0);
   Renderer r(256, 256);
   std::vector<ShapeInstance> shapes;
-  env.geometry()->shapes(0, shapes);
+  env.capability<SceneGeometry>()->shapes(0, shapes);
   render::View v = render::default_view(shapes, 1.0f, 256);
   CHECK(v.grid_cols == 8);
   CHECK(v.grid_rows == 8);
@@ -370,10 +370,10 @@ TEST_CASE("PNG: round trip, rows flipped from GL order, nothing left on failure"
 TEST_CASE("a real ROMAN frame: the default view shows table, robot and objects, and moves") {
   Executor exec(1);
   auto env = make_env("roman", SceneArgs{{"case", "1"}}, 1, exec);
-  REQUIRE(env->geometry() != nullptr);
+  REQUIRE(env->capability<SceneGeometry>() != nullptr);
   env->reset(0);
   std::vector<ShapeInstance> shapes;
-  env->geometry()->shapes(0, shapes);
+  env->capability<SceneGeometry>()->shapes(0, shapes);
   Renderer r(320, 240);
   r.set_background(0, 0, 0);
   render::View v = render::default_view(shapes, 320.0f / 240.0f);
@@ -419,7 +419,7 @@ TEST_CASE("a real ROMAN frame: the default view shows table, robot and objects, 
   REQUIRE(it != names.end());
   std::vector<int32_t> button{static_cast<int32_t>(it - names.begin())};
   for (int k = 0; k < 2; ++k) env->step(button);
-  env->geometry()->shapes(0, shapes);
+  env->capability<SceneGeometry>()->shapes(0, shapes);
   r.draw(shapes, v.camera, v.lighting);
   size_t changed = 0;
   for (size_t i = 0; i < total * 4; ++i) changed += before[i] != r.rgba()[i];
@@ -433,7 +433,7 @@ TEST_CASE("drawn from the vision camera, a ROMAN frame covers the pixels its id 
   auto env = make_env("roman", SceneArgs{{"case", "3"}}, 1, exec);
   env->reset(0);
   vision::VisionConfig vc;
-  vision::VisionSystem vis(*env->geometry(), 1, vc);
+  vision::VisionSystem vis(*env->capability<SceneGeometry>(), 1, vc);
   std::vector<Pcg32> rng{Pcg32::from(0, 0)};
   vis.update(0, 1, rng);
   const vision::Camera& vcam = vis.camera(0);
@@ -445,7 +445,7 @@ TEST_CASE("drawn from the vision camera, a ROMAN frame covers the pixels its id 
   c.fov_y_deg = vcam.vfov_deg;
   c.far_plane = vc.far;
   std::vector<ShapeInstance> shapes;
-  env->geometry()->shapes(0, shapes);
+  env->capability<SceneGeometry>()->shapes(0, shapes);
   r.draw(shapes, c);
   auto ids = vis.id_image(0);
   size_t agree = 0, hits = 0;
@@ -521,8 +521,8 @@ TEST_CASE("ROMAN's Panda is drawn with more and rounder shapes than its collisio
   auto env = make_env("roman", SceneArgs{{"case", "1"}}, 1, exec);
   env->reset(0);
   std::vector<ShapeInstance> coll, vis;
-  env->geometry()->shapes(0, coll);
-  env->geometry()->visual_shapes(0, vis);
+  env->capability<SceneGeometry>()->shapes(0, coll);
+  env->capability<SceneGeometry>()->visual_shapes(0, vis);
   auto robot = [](const std::vector<ShapeInstance>& s, ShapeInstance::Kind k) {
     return std::count_if(s.begin(), s.end(), [k](const ShapeInstance& x) {
       return x.category == Cat::kActor && x.kind == k;

@@ -45,8 +45,8 @@ TEST_CASE("vision on the ROMAN lab: visibility matches the scene's ground truth 
     ige::vision::VisionConfig vc;  // the default camera is made for this workspace
     for (int k = 0; k < ige::comp::kNumPerceived; ++k)
       vc.tracked.emplace_back(ige::roman::perceived_name(k));
-    ige::vision::VisionSystem vis(*env.geometry(), envs, vc);
-    WithoutRobot bare_geometry(*env.geometry());
+    ige::vision::VisionSystem vis(*env.capability<ige::SceneGeometry>(), envs, vc);
+    WithoutRobot bare_geometry(*env.capability<ige::SceneGeometry>());
     ige::vision::VisionSystem bare(bare_geometry, envs, vc);
     std::vector<ige::Pcg32> rngs;
     for (int e = 0; e < envs; ++e) rngs.push_back(ige::Pcg32::from(5, static_cast<uint64_t>(e)));
@@ -85,9 +85,9 @@ TEST_CASE("vision on the ROMAN lab: tracked_pixels_only sees what the whole imag
   vc.store_images = false;
   for (int k = 0; k < ige::comp::kNumPerceived; ++k)
     vc.tracked.emplace_back(ige::roman::perceived_name(k));
-  ige::vision::VisionSystem whole(*env.geometry(), envs, vc);
+  ige::vision::VisionSystem whole(*env.capability<ige::SceneGeometry>(), envs, vc);
   vc.tracked_pixels_only = true;
-  ige::vision::VisionSystem part(*env.geometry(), envs, vc);
+  ige::vision::VisionSystem part(*env.capability<ige::SceneGeometry>(), envs, vc);
   const auto& info = ige::scene_info("roman");
   std::vector<int32_t> actions(envs);
   for (int t = 0; t < 12; ++t) {

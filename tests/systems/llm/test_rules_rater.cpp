@@ -1,4 +1,5 @@
-// The LLM system: reply parser, prompts, the rules rater, the SQLite dictionary and the rating
+// The offline rules rater: DeepSea and ROMAN states, tasks without rules, and its error models
+// (flips, llm-like, jitter, systematic).
 // service (cache, de-duplicated misses, replay).
 #include <doctest/doctest.h>
 #include <sqlite3.h>
@@ -19,121 +20,21 @@
 #include "systems/llm/rater.hpp"
 #include "systems/llm/rating_service.hpp"
 #include "systems/llm/reply.hpp"
+#include "tests/systems/llm/llm_fixtures.hpp"
 
 using namespace ige;
 using namespace ige::llm;
-namespace fs = std::filesystem;
-
-namespace {
-
-const std::vector<std::string> kDeep = {"down", "down-right"};
-const std::vector<std::string> kRoman = {"Pull",       "PickDrop", "RotateOpen", "PickPlace",
-                                         "PickInsert", "Push",     "Button"};
-
-std::string tmp_file(const std::string& name) {
-  fs::path p = fs::temp_directory_path() / ("ige-test-" + std::to_string(::getpid()) + "-" + name);
-  for (const char* s : {"", "-wal", "-shm"}) fs::remove(p.string() + s);
-  return p.string();
-}
-
-TaskInfo deep_task(int n) {
-  Executor exec(1);
-  auto env = make_env("deepsea", {{"size", std::to_string(n)}}, 1, exec);
-  return env->task();
-}
-
-// One prompt per DeepSea cell the agent can stand on before the last row (x <= y < n - 1), row
-// by row; `xy` (optional) gets the cells in the same order.
-std::vector<RateRequest> deep_requests(const TaskInfo& t, int n,
-                                       std::vector<std::pair<int, int>>* xy = nullptr) {
-  std::vector<RateRequest> req;
-  const std::string goal = std::to_string(n - 1);
-  for (int y = 0; y < n - 1; ++y)
-    for (int x = 0; x <= y; ++x) {
-      if (xy) xy->emplace_back(x, y);
-      req.push_back(
-          {"", state_prompt(t,
-                            "Agent position: x=" + std::to_string(x) + ", y=" + std::to_string(y) +
-                                ". Goal position: x=" + goal + ", y=" + goal + ".",
-                            PromptStyle::kDirect)});
-    }
-  return req;
-}
-
-// ROMAN's task (its rules rate within the case); made once per case: an env costs a Bullet world.
-TaskInfo roman_task(int case_id = 7) {
-  static std::map<int, TaskInfo> made;
-  if (!made.count(case_id)) {
-    Executor exec(1);
-    made[case_id] =
-        make_env("roman", {{"case", std::to_string(case_id)}, {"perception", "truth"}}, 1, exec)
-            ->task();
-  }
-  return made[case_id];
-}
-
-std::string roman_state(int done) {
-  static const char* names[] = {"drawer_open",  "cover_removed",    "door_open",     "rack_placed",
-                                "vial_in_rack", "rack_on_conveyor", "button_pressed"};
-  std::string s = "Hand at (0.30, 0.10, 0.40) m. ";
-  for (int k = 0; k < 7; ++k)
-    s += std::string(names[k]) + "=" + (k < done ? "true" : "false") + " ";
-  return s + "visible=drawer,box,door";
-}
-
-}  // namespace
-
-TEST_CASE("parse_reply finds the ratings in bare JSON, prose and code fences") {
-  auto r = parse_reply(R"({"ratings": {"down": 0.2, "down-right": 1}})", kDeep);
-  REQUIRE(r.ok);
-  CHECK(r.ratings == std::vector<float>{0.2f, 1.0f});
-  r = parse_reply(
-      "Sure! Here you go:\n```json\n{\"ratings\": {\"down-right\": 0.9, \"down\": 0.1}}\n```\nGood "
-      "luck {:",
-      kDeep);
-  REQUIRE(r.ok);
-  CHECK(r.ratings == std::vector<float>{0.1f, 0.9f});
-  // Chain of thought with a brace in the reasoning: the last object with "ratings" wins.
-  r = parse_reply(
-      "Think: set {a, b} matters. {\"note\": 1}\n{\"ratings\": {\"down\": 0, \"down-right\": 1, "
-      "\"extra\": 5}}",
-      kDeep);
-  REQUIRE(r.ok);
-  CHECK(r.ratings == std::vector<float>{0.0f, 1.0f});
-}
-
-TEST_CASE("parse_reply rejects prose, a missing action, out-of-range and non-numbers") {
-  CHECK_FALSE(parse_reply("I think down-right is best.", kDeep).ok);
-  auto r = parse_reply(R"({"ratings": {"down": 0.5}})", kDeep);
-  CHECK_FALSE(r.ok);
-  CHECK(r.error.find("down-right") != std::string::npos);
-  CHECK_FALSE(parse_reply(R"({"ratings": {"down": 1.5, "down-right": 0}})", kDeep).ok);
-  CHECK_FALSE(parse_reply(R"({"ratings": {"down": -0.1, "down-right": 0}})", kDeep).ok);
-  CHECK_FALSE(parse_reply(R"({"ratings": {"down": "high", "down-right": 0}})", kDeep).ok);
-  CHECK_FALSE(parse_reply(R"({"ratings": [0, 1]})", kDeep).ok);
-  CHECK_FALSE(parse_reply(R"({"rating": {"down": 0, "down-right": 1}})", kDeep).ok);
-}
-
-TEST_CASE("prompts name every action and carry phi(s); versions differ by style") {
-  TaskInfo t = deep_task(8);
-  std::string p = state_prompt(t, "Agent position: x=0, y=0.", PromptStyle::kDirect);
-  CHECK(p.find("- down\n") != std::string::npos);
-  CHECK(p.find("- down-right") != std::string::npos);
-  CHECK(p.find("Agent position: x=0, y=0.") != std::string::npos);
-  CHECK(system_prompt(t, PromptStyle::kDirect).find(t.goal) != std::string::npos);
-  CHECK(system_prompt(t, PromptStyle::kChainOfThought).find("step by step") != std::string::npos);
-  CHECK(prompt_version(PromptStyle::kDirect) != prompt_version(PromptStyle::kChainOfThought));
-}
+using namespace ige::llm::test;
 
 TEST_CASE("the rules rater reads DeepSea states from the prompt text") {
-  TaskInfo t = deep_task(8);
+  RatedTask t = deep_task(8);
   Executor exec(1);
   auto env = make_env("deepsea", {{"size", "8"}}, 1, exec);
   env->reset(0);
   auto rater = make_rules_rater(t.rules, 0.0, 1);
   std::vector<RateRequest> req{
       {system_prompt(t, PromptStyle::kDirect),
-       state_prompt(t, env->state_text(0), PromptStyle::kDirect)},
+       state_prompt(t, env->capability<StateTexts>()->state_text(0), PromptStyle::kDirect)},
       {"", state_prompt(t, "Grid size: 8 x 8. Agent position: x=0, y=3. Goal position: x=7, y=7.",
                         PromptStyle::kDirect)},
       {"", state_prompt(t, "Grid size: 8 x 8. Agent position: x=7, y=5. Goal position: x=7, y=7.",
@@ -150,7 +51,7 @@ TEST_CASE("the rules rater reads DeepSea states from the prompt text") {
 }
 
 TEST_CASE("the rules rater rates ROMAN: the first unfinished sub-task's skill") {
-  TaskInfo t = roman_task();
+  RatedTask t = roman_task();
   auto rater = make_rules_rater(t.rules, 0.0, 1);
   for (int done = 0; done < 7; ++done) {
     std::vector<RateRequest> req{{"", state_prompt(t, roman_state(done), PromptStyle::kDirect)}};
@@ -166,7 +67,7 @@ TEST_CASE("the rules rater rates Button once every sub-task is done but the hand
   // Case 7's last step: all seven OI states true, the hand away from its start. The oracle
   // (scenes/roman/task.cpp) picks Button, whose plan ends at home; a rater that rated every skill
   // 0 here left LLM-argmax a seven-way tie and IGE no guidance.
-  TaskInfo t = roman_task(7);
+  RatedTask t = roman_task(7);
   auto rater = make_rules_rater(t.rules, 0.0, 1);
   std::vector<RateRequest> req{{system_prompt(t, PromptStyle::kDirect),
                                 state_prompt(t, roman_state(7), PromptStyle::kDirect)},
@@ -179,7 +80,7 @@ TEST_CASE("the rules rater rates Button once every sub-task is done but the hand
       CHECK(r.ratings[static_cast<size_t>(k)] == (k == 6 ? 1.0f : 0.0f));  // Button
   }
   // A case whose own sub-tasks are done while an earlier one was undone: the oracle redoes it.
-  TaskInfo t2 = roman_task(2);
+  RatedTask t2 = roman_task(2);
   auto rater2 = make_rules_rater(t2.rules, 0.0, 1);
   std::string s = roman_state(7);
   s.replace(s.find("drawer_open=true"), 16, "drawer_open=false");
@@ -197,7 +98,7 @@ TEST_CASE("the rules rater rates ROMAN within the env's task case") {
   std::string s = roman_state(5);
   s.replace(s.find("drawer_open=true"), 16, "drawer_open=false");
   for (int c : {2, 7}) {
-    TaskInfo t = roman_task(c);
+    RatedTask t = roman_task(c);
     auto rater = make_rules_rater(t.rules, 0.0, 1);
     std::vector<RateRequest> req{{"", state_prompt(t, s, PromptStyle::kDirect)}};
     std::vector<RateReply> rep(1);
@@ -209,7 +110,7 @@ TEST_CASE("the rules rater rates ROMAN within the env's task case") {
 }
 
 TEST_CASE("a task without rules gets a failed rating that says so, not an invented one") {
-  TaskInfo t = deep_task(8);
+  RatedTask t = deep_task(8);
   t.rules = nullptr;
   auto rater = make_rules_rater(t.rules, 0.0, 1);
   std::vector<RateRequest> req{{"", state_prompt(t,
@@ -223,7 +124,7 @@ TEST_CASE("a task without rules gets a failed rating that says so, not an invent
 }
 
 TEST_CASE("the rules rater's error rate flips about that share of states, the same every time") {
-  TaskInfo t = deep_task(64);
+  RatedTask t = deep_task(64);
   auto rater = make_rules_rater(t.rules, 0.3, 7);
   std::vector<RateRequest> req = deep_requests(t, 64);
   std::vector<RateReply> a(req.size()), b(req.size());
@@ -245,7 +146,7 @@ TEST_CASE("the rules rater's error rate flips about that share of states, the sa
 }
 
 TEST_CASE("the llm-like error model: a plausible wrong action rated best, fixed per state") {
-  TaskInfo t = deep_task(64);
+  RatedTask t = deep_task(64);
   RuleErrors e;
   e.rate = 0.3;  // model "llm-like" is the default
   auto rater = make_rules_rater(t.rules, e, 7);
@@ -281,7 +182,7 @@ TEST_CASE("the llm-like error model: a plausible wrong action rated best, fixed 
 
   // ROMAN: with every state wrong, the skill rated best is a later sub-task's, never the right
   // one, and the right one is rated 0.
-  TaskInfo r = roman_task(7);
+  RatedTask r = roman_task(7);
   RuleErrors always;
   always.rate = 1.0;
   auto wrong_rater = make_rules_rater(r.rules, always, 3);
@@ -299,7 +200,7 @@ TEST_CASE("the llm-like error model: a plausible wrong action rated best, fixed 
 }
 
 TEST_CASE("rating jitter: within [0, 1], seeded per state, off by about sigma") {
-  TaskInfo t = deep_task(16);
+  RatedTask t = deep_task(16);
   RuleErrors e;
   e.jitter = 0.1;
   auto rater = make_rules_rater(t.rules, e, 5), again = make_rules_rater(t.rules, e, 5);
@@ -325,261 +226,6 @@ TEST_CASE("rating jitter: within [0, 1], seeded per state, off by about sigma") 
   const double rms = std::sqrt(sq / n);  // clamping at 0 and 1 makes it a little under sigma
   CHECK(rms > 0.04);
   CHECK(rms < 0.12);
-}
-
-namespace {
-std::string file_bytes(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-void sql(const std::string& path, const char* statement) {
-  sqlite3* db = nullptr;
-  REQUIRE(sqlite3_open(path.c_str(), &db) == SQLITE_OK);
-  REQUIRE(sqlite3_exec(db, statement, nullptr, nullptr, nullptr) == SQLITE_OK);
-  sqlite3_close(db);
-}
-int user_version(const std::string& path) {
-  sqlite3* db = nullptr;
-  sqlite3_stmt* st = nullptr;
-  REQUIRE(sqlite3_open(path.c_str(), &db) == SQLITE_OK);
-  REQUIRE(sqlite3_prepare_v2(db, "PRAGMA user_version", -1, &st, nullptr) == SQLITE_OK);
-  REQUIRE(sqlite3_step(st) == SQLITE_ROW);
-  int v = sqlite3_column_int(st, 0);
-  sqlite3_finalize(st);
-  sqlite3_close(db);
-  return v;
-}
-// Opening `path` for writing fails with a UsageError (exit 2: the user gives another file) whose
-// message holds `words`, and the file is unchanged.
-void refused_untouched(const std::string& path, const std::string& words) {
-  const std::string before = file_bytes(path);
-  std::string msg;
-  try {
-    Dictionary d(path);
-  } catch (const UsageError& e) {
-    msg = e.what();
-  }
-  CHECK_MESSAGE(msg.find(words) != std::string::npos, msg);
-  CHECK(msg.find("left untouched") != std::string::npos);
-  CHECK(file_bytes(path) == before);
-  CHECK_FALSE(std::filesystem::exists(path + "-wal"));
-}
-}  // namespace
-
-TEST_CASE("dictionary: a file that is not one, or of a newer schema, is refused and untouched") {
-  std::string text = tmp_file("notes.txt");
-  std::ofstream(text) << "these are my notes, not a database\n";
-  refused_untouched(text, "not an SQLite file");
-
-  std::string other = tmp_file("other.sqlite");
-  sql(other, "CREATE TABLE people(name TEXT); INSERT INTO people VALUES('ada')");
-  refused_untouched(other, "without a ratings table");
-
-  std::string newer = tmp_file("newer.sqlite");
-  { Dictionary d(newer); }
-  CHECK(user_version(newer) == Dictionary::kSchemaVersion);
-  sql(newer, "PRAGMA journal_mode=DELETE; PRAGMA user_version=7");
-  refused_untouched(newer, "newer ige (schema 7");
-
-  // A dictionary from before the version mark (user_version 0) opens and gets the mark.
-  std::string old = tmp_file("old.sqlite");
-  { Dictionary d(old); }
-  sql(old, "PRAGMA user_version=0");
-  { Dictionary d(old); }
-  CHECK(user_version(old) == Dictionary::kSchemaVersion);
-}
-
-TEST_CASE("dictionary: stores, reloads, counts; rejects out-of-range ratings") {
-  std::string path = tmp_file("dict.sqlite");
-  DictKey key{"deepsea/paper", "abc", "v1"};
-  {
-    Dictionary d(path);
-    d.add_context(key, "system");
-    d.insert(key, kDeep, {{5, "s5", {0.0f, 1.0f}}, {9, "s9", {0.5f, 0.25f}}}, "rules", "rules-v1");
-    CHECK_THROWS_AS(d.insert(key, kDeep, {{11, "s11", {2.0f, 0.0f}}}, "rules", "rules-v1"),
-                    RuntimeFailure);
-  }
-  Dictionary d(path, true);
-  DictStats s = d.stats();
-  CHECK(s.states == 2);
-  CHECK(s.entries == 4);
-  std::map<uint64_t, std::vector<float>> got;
-  d.load(key, kDeep, [&](uint64_t k, const std::vector<float>& r) { got[k] = r; });
-  CHECK(got.size() == 2);
-  CHECK(got[9] == std::vector<float>{0.5f, 0.25f});
-  int rows = 0;
-  d.dump([&](const DictRow& r) {
-    ++rows;
-    CHECK(r.backend == "rules");
-  });
-  CHECK(rows == 4);
-  CHECK_THROWS_AS(Dictionary(tmp_file("missing.sqlite"), true), RuntimeFailure);
-}
-
-namespace {
-// The rules rater behind another backend name (so the service treats it as remote), counting
-// the prompts it is asked.
-class CountingRemote final : public Rater {
- public:
-  CountingRemote(std::unique_ptr<Rater> inner, int* asked) : inner_(std::move(inner)), n_(asked) {}
-  std::string backend() const override { return "remote-test"; }
-  std::string model() const override { return "m"; }
-  void rate(std::span<const RateRequest> requests, const std::vector<std::string>& actions,
-            std::span<RateReply> out, const ReplyCallback& on_reply) override {
-    *n_ += static_cast<int>(requests.size());
-    inner_->rate(requests, actions, out, on_reply);
-  }
-
- private:
-  std::unique_ptr<Rater> inner_;
-  int* n_;
-};
-}  // namespace
-
-TEST_CASE("rating service: a remote rater is not asked for what a run sharing the file stored") {
-  std::string path = tmp_file("shared-svc.sqlite");
-  Executor exec(1);
-  auto env = make_env("deepsea", {{"size", "8"}}, 4, exec);
-  env->reset(3);
-  std::vector<uint64_t> keys(4);
-  std::vector<float> ra(8), rb(8);
-  std::vector<uint8_t> found(4);
-  int asked_a = 0, asked_b = 0;
-  auto remote = [&](int* n) {
-    return std::make_unique<CountingRemote>(make_rules_rater(env->task().rules, 0, 1), n);
-  };
-  // Both open the file while it is empty; A rates the start state first.
-  RatingService a(env->task(), PromptStyle::kDirect, remote(&asked_a), path);
-  RatingService b(env->task(), PromptStyle::kDirect, remote(&asked_b), path);
-  env->state_keys(keys);
-  a.lookup(*env, keys, exec, ra, found);
-  CHECK(asked_a == 1);
-  b.lookup(*env, keys, exec, rb, found);
-  CHECK(asked_b == 0);  // read back from the file, not asked
-  CHECK(b.counters().shared_hits == 1);
-  CHECK(b.counters().queries == 0);
-  CHECK(rb == ra);
-  for (int i = 0; i < 4; ++i) CHECK(found[static_cast<size_t>(i)] == 1);
-}
-
-TEST_CASE("rating service: a resumed run's cache and counters, and ratings stored after it") {
-  std::string path = tmp_file("resume-svc.sqlite");
-  Executor exec(1);
-  auto env = make_env("deepsea", {{"size", "8"}}, 2, exec);
-  std::vector<uint64_t> keys(2);
-  std::vector<float> r(4);
-  std::vector<uint8_t> found(2);
-  const std::vector<int32_t> right = {1, 1};
-  int asked = 0;
-  auto remote = [&] {
-    return std::make_unique<CountingRemote>(make_rules_rater(env->task().rules, 0, 1), &asked);
-  };
-  ByteWriter saved;
-  RatingCounters at_save, unbroken;
-  {
-    RatingService svc(env->task(), PromptStyle::kDirect, remote(), path);
-    env->reset(3);
-    env->state_keys(keys);
-    svc.lookup(*env, keys, exec, r, found);  // the start state
-    svc.save_state(saved);
-    at_save = svc.counters();
-    env->step(right);
-    env->state_keys(keys);
-    svc.lookup(*env, keys, exec, r, found);  // (1, 1): rated after the save, then "killed"
-    unbroken = svc.counters();
-    CHECK(svc.size() == 2);
-  }
-  CHECK(asked == 2);
-  RatingService resumed(env->task(), PromptStyle::kDirect, remote(), path);
-  CHECK(resumed.size() == 2);  // the file has both
-  ByteReader in(saved.data(), "test");
-  resumed.load_state(in);
-  CHECK(resumed.size() == 1);  // as at the save
-  CHECK(resumed.counters().queries == at_save.queries);
-  env->reset(3);
-  env->step(right);
-  env->state_keys(keys);
-  resumed.lookup(*env, keys, exec, r, found);
-  CHECK(asked == 2);  // served from the file, not asked again
-  CHECK(resumed.counters().queries == unbroken.queries);
-  CHECK(resumed.counters().hits == unbroken.hits);
-  CHECK(resumed.size() == 2);
-  CHECK(found[0] == 1);
-  CHECK(r[1] == 1.0f);  // (1, 1) is on the diagonal: right is rated 1
-  // A cache the file cannot give back is refused.
-  ByteWriter foreign;
-  foreign.put_vec(std::vector<uint64_t>{42});
-  foreign.put(RatingCounters{});
-  ByteReader bad(foreign.data(), "test");
-  CHECK_THROWS_AS(resumed.load_state(bad), UsageError);
-}
-
-TEST_CASE("rating service: de-duplicated misses, one query per state, replay counts misses") {
-  std::string path = tmp_file("svc.sqlite");
-  Executor exec(2);
-  auto env = make_env("deepsea", {{"size", "8"}}, 64, exec);
-  env->reset(3);
-  std::vector<uint64_t> keys(64);
-  std::vector<float> r(128);
-  std::vector<uint8_t> found(64);
-  {
-    RatingService svc(env->task(), PromptStyle::kDirect, make_rules_rater(env->task().rules, 0, 1),
-                      path);
-    env->state_keys(keys);
-    svc.lookup(*env, keys, exec, r, found);
-    CHECK(svc.counters().queries == 1);  // 64 envs, one start state
-    CHECK(svc.counters().hits == 0);
-    for (int i = 0; i < 64; ++i) CHECK(found[static_cast<size_t>(i)] == 1);
-    CHECK(r[1] == 1.0f);
-    std::vector<int32_t> act(64);
-    for (int i = 0; i < 64; ++i) act[static_cast<size_t>(i)] = i % 2;
-    env->step(act);
-    env->state_keys(keys);
-    svc.lookup(*env, keys, exec, r, found);
-    CHECK(svc.counters().queries == 3);  // two new states
-    CHECK(svc.size() == 3);
-  }
-  // A second service on the same file answers everything from D.
-  env->reset(3);
-  RatingService again(env->task(), PromptStyle::kDirect, make_rules_rater(env->task().rules, 0, 1),
-                      path);
-  CHECK(again.size() == 3);
-  env->state_keys(keys);
-  again.lookup(*env, keys, exec, r, found);
-  CHECK(again.counters().queries == 0);
-  CHECK(again.counters().hits == 64);
-  // Replay: no rater; an unseen state is a miss, never invented.
-  RatingService replay(env->task(), PromptStyle::kDirect, nullptr, path);
-  std::vector<int32_t> down(64, 0);
-  for (int s = 0; s < 3; ++s) env->step(down);
-  env->state_keys(keys);
-  replay.lookup(*env, keys, exec, r, found);
-  CHECK(replay.counters().misses == 64);
-  CHECK(found[0] == 0);
-  // A different size is another context: nothing shared.
-  auto env16 = make_env("deepsea", {{"size", "16"}}, 1, exec);
-  RatingService other(env16->task(), PromptStyle::kDirect,
-                      make_rules_rater(env16->task().rules, 0, 1), path);
-  CHECK(other.size() == 0);
-}
-
-TEST_CASE("prefill rates every reachable DeepSea state") {
-  std::string path = tmp_file("prefill.sqlite");
-  Executor exec(1);
-  auto env = make_env("deepsea", {{"size", "10"}}, 1, exec);
-  RatingService svc(env->task(), PromptStyle::kDirect, make_rules_rater(env->task().rules, 0, 1),
-                    path);
-  auto r = prefill(
-      [&](int n) {
-        return make_env("deepsea", {{"size", "10"}}, n, exec);
-      },
-      svc, 1, 100000);
-  // Rows 0..8 are decision states (the bottom row ends the episode): x <= y there.
-  CHECK(r.states_found == 9 * 10 / 2);
-  CHECK(r.states_rated == 45);
-  CHECK(svc.counters().queries == 45);
 }
 
 namespace {
@@ -617,7 +263,7 @@ std::vector<float> rate_one(Rater& r, const TaskInfo& t, const std::string& stat
 
 TEST_CASE("the systematic error model: a band of DeepSea rows, graded, its share the rate") {
   const int n = 64;
-  TaskInfo t = deep_task(n);
+  RatedTask t = deep_task(n);
   std::vector<std::pair<int, int>> xy;
   const std::vector<RateRequest> req = deep_requests(t, n, &xy);  // row by row, every rated cell
   auto clean = make_rules_rater(t.rules, 0.0, 1);
@@ -692,7 +338,7 @@ TEST_CASE("the systematic error model: a band of DeepSea rows, graded, its share
 }
 
 TEST_CASE("the systematic error model on ROMAN: fixed per key, a region of next sub-tasks, rate") {
-  TaskInfo t = roman_task(7);
+  RatedTask t = roman_task(7);
   RuleErrors e;
   e.model = "systematic";
   e.rate = 0.2;
