@@ -12,15 +12,14 @@
 #include "apps/command.hpp"
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
-#include "engine/rng.hpp"
 #include "runner/evaluation.hpp"
 #include "runner/film.hpp"
 #include "runner/progress.hpp"
 #include "scenes/registry.hpp"
-#include "systems/render/camera.hpp"
 #include "systems/render/png_writer.hpp"
 #include "systems/render/renderer.hpp"
 #include "systems/render/video.hpp"
+#include "systems/render/view.hpp"
 #include "systems/vision/vision.hpp"
 #include "trainers/checkpoint.hpp"
 
@@ -47,19 +46,6 @@ struct RenderOptions {
   render::PngOptions png;
   bool vision_debug = false, quiet = false;
 };
-
-// The vision system's own camera as a render camera: the same pinhole (vertical field of view,
-// aspect width / height), so the two images line up pixel for pixel.
-render::Camera render_camera(const vision::Camera& v, float far) {
-  render::Camera c;
-  c.projection = render::Camera::Projection::kPerspective;
-  for (int k = 0; k < 3; ++k)
-    c.eye[k] = v.position[k], c.target[k] = v.target[k], c.up[k] = v.up[k];
-  c.fov_y_deg = v.vfov_deg;
-  c.near_plane = 0.01f;
-  c.far_plane = far;
-  return c;
-}
 
 // "x,y,z" -> three floats, or a UsageError naming the flag.
 void parse_vec3(const std::string& flag, const std::string& text, float out[3]) {
@@ -184,8 +170,7 @@ void run_render(const RenderOptions& o) {
   // drawn from that camera, and its object-id image, into OUT/vision/.
   std::unique_ptr<vision::VisionSystem> vis;
   std::unique_ptr<render::Renderer> vis_renderer;
-  std::vector<Pcg32> vis_rng{Pcg32::from(o.seed, 0x766973696f6eULL)};
-  std::vector<uint8_t> id_rgba, vis_view;
+  std::vector<uint8_t> id_rgba;
   std::vector<ShapeInstance> vis_shapes;
   const fs::path vis_dir = fs::path(o.out.empty() ? "." : o.out) / "vision";
   if (o.vision_debug) {
@@ -194,7 +179,7 @@ void run_render(const RenderOptions& o) {
     vc.store_images = true;
     vc.tracked_pixels_only = false;  // the whole image, not only the tracked objects' pixels
     vis = std::make_unique<vision::VisionSystem>(*geometry, 1, vc);
-    vis_renderer = std::make_unique<render::Renderer>(vc.camera.width, vc.camera.height);
+    vis_renderer = std::make_unique<render::Renderer>(vc.width, vc.height);
     fs::create_directories(vis_dir, ec);
     if (ec)
       throw UsageError("--out: cannot create folder '" + vis_dir.string() + "': " + ec.message());
@@ -218,15 +203,17 @@ void run_render(const RenderOptions& o) {
       // reset by then): the vision view of that one shows the next start.
       geometry->shapes(0, vis_shapes);
       vis->set_camera(0, env_vision->camera(0));
-      vis->update(0, 1, vis_rng);
-      const vision::Camera& vcam = vis->camera(0);
-      vis_renderer->draw(vis_shapes, render_camera(vcam, vis->config().far), film.view().lighting);
+      vis->update_env(0);
+      // One camera type: the renderer draws through the vision camera itself, so the two images
+      // line up pixel for pixel.
+      vis_renderer->draw(vis_shapes, vis->camera(0), film.view().lighting);
       const std::string stem = name.substr(0, name.size() - 4);
-      render::write_png((vis_dir / (stem + "_view.png")).string(), vis_renderer->rgba(), vcam.width,
-                        vcam.height, /*bottom_up=*/true, o.png);
+      const int vw = vis->config().width, vh = vis->config().height;
+      render::write_png((vis_dir / (stem + "_view.png")).string(), vis_renderer->rgba(), vw, vh,
+                        /*bottom_up=*/true, o.png);
       vision::colour_ids(vis->id_image(0), id_rgba);
-      render::write_png((vis_dir / (stem + "_ids.png")).string(), id_rgba.data(), vcam.width,
-                        vcam.height, /*bottom_up=*/false, o.png);
+      render::write_png((vis_dir / (stem + "_ids.png")).string(), id_rgba.data(), vw, vh,
+                        /*bottom_up=*/false, o.png);
     }
     if (frames++ == 0) first = name;
     last = name;

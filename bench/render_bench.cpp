@@ -9,10 +9,10 @@
 
 #include "engine/error.hpp"
 #include "engine/rng.hpp"
-#include "systems/render/camera.hpp"
 #include "systems/render/hud.hpp"
 #include "systems/render/renderer.hpp"
 #include "systems/render/video.hpp"
+#include "systems/render/view.hpp"
 
 namespace ige::bench {
 

@@ -4,6 +4,7 @@
 #include <chrono>
 
 #include "bench/vision_bench.hpp"
+#include "scenes/roman/perception.hpp"
 
 namespace ige::bench {
 namespace {
@@ -85,6 +86,7 @@ RomanBenchResult bench_roman(const roman::Config& given, int envs, int threads, 
   // Vision on the lab's own shapes (the state the timed decisions left), against raw Embree.
   if (with_vision_bench) {
     vision::VisionConfig vc;
+    vc.camera = roman::robot_camera();
     for (int p = 0; p < comp::kNumPerceived; ++p) vc.tracked.emplace_back(roman::perceived_name(p));
     VisionBenchResult v = bench_vision(*env.geometry(), envs, threads, vc);
     r.rays_per_s = v.rays_per_s;

@@ -13,10 +13,10 @@
 #include <tuple>
 #include <vector>
 
+#include "engine/camera.hpp"
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
-#include "engine/rng.hpp"
-#include "systems/vision/shape_mesh.hpp"
+#include "systems/vision/embree_shapes.hpp"
 
 namespace ige::bench {
 namespace {
@@ -26,7 +26,7 @@ using Clock = std::chrono::steady_clock;
 // The flat twin refits its moving primitives (true) or rebuilds its scene (false); see RawFlat.
 constexpr bool kFlatRefit = false;
 
-using Kind = ShapeInstance::Kind;
+using Kind = ShapeKind;
 
 // The scene as the bench shows it to both sides: the wrapped scene's shapes, with the dynamic
 // ones lifted 0.1 mm on odd frames, so every frame moves them.
@@ -47,16 +47,15 @@ class NudgedGeometry : public SceneGeometry {
   int frame_ = 0;
 };
 
-// Both twins' camera: the pixel rays of vision::Camera in 4x4 tiles of rtcIntersect16 packets;
-// `object(rh, k)` names the object lane k hit.
+// Both twins' camera: the pixel rays of a w x h image of `cam` (as vision::pixel_ray gives them)
+// in 4x4 tiles of rtcIntersect16 packets; `object(rh, k)` names the object lane k hit.
 template <class ObjectOf>
-void cast_image(RTCScene scene, const vision::Camera& cam, float far, uint16_t* ids, float* depth,
+void cast_image(RTCScene scene, const Camera& cam, int w, int h, uint16_t* ids, float* depth,
                 ObjectOf object) {
   Eigen::Vector3f f, r, u;
-  cam.basis(f, r, u);
-  const float sy = std::tan(0.5f * cam.vfov_deg * 3.14159265f / 180.0f);
-  const float sx = sy * static_cast<float>(cam.width) / static_cast<float>(cam.height);
-  const int w = cam.width, h = cam.height;
+  camera_basis(cam, f, r, u);
+  const float sy = std::tan(0.5f * cam.fov_y_deg * 3.14159265f / 180.0f);
+  const float sx = sy * static_cast<float>(w) / static_cast<float>(h);
   RTCIntersectContext ctx;
   rtcInitIntersectContext(&ctx);
   ctx.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
@@ -73,10 +72,9 @@ void cast_image(RTCScene scene, const vision::Camera& cam, float far, uint16_t* 
         const float vv =
             (1.0f - 2.0f * (static_cast<float>(py) + 0.5f) / static_cast<float>(h)) * sy;
         const Eigen::Vector3f dir = f + uu * r + vv * u;
-        rh.ray.org_x[k] = cam.position.x(), rh.ray.org_y[k] = cam.position.y(),
-        rh.ray.org_z[k] = cam.position.z();
+        rh.ray.org_x[k] = cam.eye[0], rh.ray.org_y[k] = cam.eye[1], rh.ray.org_z[k] = cam.eye[2];
         rh.ray.dir_x[k] = dir.x(), rh.ray.dir_y[k] = dir.y(), rh.ray.dir_z[k] = dir.z();
-        rh.ray.tnear[k] = 0, rh.ray.tfar[k] = far, rh.ray.time[k] = 0;
+        rh.ray.tnear[k] = cam.near_plane, rh.ray.tfar[k] = cam.far_plane, rh.ray.time[k] = 0;
         rh.ray.mask[k] = 0xFFFFFFFFu, rh.ray.id[k] = 0, rh.ray.flags[k] = 0;
         rh.hit.geomID[k] = RTC_INVALID_GEOMETRY_ID;
         rh.hit.instID[0][k] = RTC_INVALID_GEOMETRY_ID;
@@ -99,16 +97,16 @@ void cast_image(RTCScene scene, const vision::Camera& cam, float far, uint16_t* 
 
 // The first twin: the same two-level structure as VisionSystem (one prototype scene per shape,
 // one instance per shape per env, a top-level scene per env) in plain Embree calls: no pose
-// cache, no counts, no perception; every frame sets every dynamic instance's transform.
+// cache, no counts; every frame sets every dynamic instance's transform.
 class RawInstanced {
  public:
-  RawInstanced(const SceneGeometry& geo, int envs, const vision::Camera& cam, float far)
-      : geo_(geo), cam_(cam), far_(far) {
+  RawInstanced(const SceneGeometry& geo, int envs, const Camera& cam, int width, int height)
+      : geo_(geo), cam_(cam), w_(width), h_(height) {
     device_ = rtcNewDevice("verbose=0");
     if (!device_) throw RuntimeFailure("vision bench: Embree device failed to start");
     rtcSetDeviceMemoryMonitorFunction(device_, &RawInstanced::on_memory, this);
     std::vector<ShapeInstance> shapes;
-    const size_t pixels = static_cast<size_t>(cam.width) * static_cast<size_t>(cam.height);
+    const size_t pixels = static_cast<size_t>(w_) * static_cast<size_t>(h_);
     ids_.assign(static_cast<size_t>(envs) * pixels, 0);
     depth_.assign(static_cast<size_t>(envs) * pixels, 0.0f);
     for (int e = 0; e < envs; ++e) {
@@ -149,8 +147,8 @@ class RawInstanced {
     }
     rtcCommitScene(d.scene);
     d.built = true;
-    const size_t pixels = static_cast<size_t>(cam_.width) * static_cast<size_t>(cam_.height);
-    cast_image(d.scene, cam_, far_, &ids_[static_cast<size_t>(env) * pixels],
+    const size_t pixels = static_cast<size_t>(w_) * static_cast<size_t>(h_);
+    cast_image(d.scene, cam_, w_, h_, &ids_[static_cast<size_t>(env) * pixels],
                &depth_[static_cast<size_t>(env) * pixels],
                [&](const RTCRayHit16& rh, int k) { return d.objects[rh.hit.instID[0][k]]; });
   }
@@ -196,7 +194,7 @@ class RawInstanced {
     } else {
       std::vector<float> verts;
       std::vector<uint32_t> tris;
-      vision::append_shape_mesh(s.kind, s.size, verts, tris);
+      vision::append_shape_triangles(s.kind, s.size, verts, tris);
       g = rtcNewGeometry(device_, RTC_GEOMETRY_TYPE_TRIANGLE);
       std::copy(verts.begin(), verts.end(),
                 static_cast<float*>(rtcSetNewGeometryBuffer(
@@ -220,8 +218,8 @@ class RawInstanced {
   }
 
   const SceneGeometry& geo_;
-  vision::Camera cam_;
-  float far_;
+  Camera cam_;
+  int w_, h_;
   RTCDevice device_ = nullptr;
   std::map<std::tuple<int, float, float, float>, RTCScene> protos_;
   std::vector<Env> envs_;
@@ -238,8 +236,8 @@ class RawInstanced {
 // kept because a refitted tree degrades when things move far, as the arm does in a decision.
 class RawFlat {
  public:
-  RawFlat(const SceneGeometry& geo, int envs, const vision::Camera& cam, float far, bool refit)
-      : geo_(geo), envs_(envs), cam_(cam), far_(far) {
+  RawFlat(const SceneGeometry& geo, int envs, const Camera& cam, int width, int height, bool refit)
+      : geo_(geo), envs_(envs), cam_(cam), w_(width), h_(height) {
     device_ = rtcNewDevice("verbose=0");
     if (!device_) throw RuntimeFailure("vision bench: Embree device failed to start");
     rtcSetDeviceMemoryMonitorFunction(device_, &RawFlat::on_memory, this);
@@ -255,7 +253,7 @@ class RawFlat {
       if (type == 0) {
         const size_t tris_before = g.tris.size();
         g.first_vert.push_back(g.local_verts.size() / 3);
-        vision::append_shape_mesh(s.kind, s.size, g.local_verts, g.tris);
+        vision::append_shape_triangles(s.kind, s.size, g.local_verts, g.tris);
         g.prim_shape.insert(g.prim_shape.end(), (g.tris.size() - tris_before) / 3,
                             static_cast<uint32_t>(i));
       } else {
@@ -263,7 +261,7 @@ class RawFlat {
       }
     }
     for (Group& g : groups_) g.first_vert.push_back(g.local_verts.size() / 3);
-    const size_t pixels = static_cast<size_t>(cam.width) * static_cast<size_t>(cam.height);
+    const size_t pixels = static_cast<size_t>(w_) * static_cast<size_t>(h_);
     ids_.assign(static_cast<size_t>(envs) * pixels, 0);
     depth_.assign(static_cast<size_t>(envs) * pixels, 0.0f);
     for (int e = 0; e < envs; ++e) {
@@ -357,8 +355,8 @@ class RawFlat {
     rtcCommitScene(d.scene);
     d.built = true;
 
-    const size_t pixels = static_cast<size_t>(cam_.width) * static_cast<size_t>(cam_.height);
-    cast_image(d.scene, cam_, far_, &ids_[static_cast<size_t>(env) * pixels],
+    const size_t pixels = static_cast<size_t>(w_) * static_cast<size_t>(h_);
+    cast_image(d.scene, cam_, w_, h_, &ids_[static_cast<size_t>(env) * pixels],
                &depth_[static_cast<size_t>(env) * pixels], [&](const RTCRayHit16& rh, int k) {
                  return d.objects[groups_[rh.hit.geomID[k]].prim_shape[rh.hit.primID[k]]];
                });
@@ -394,8 +392,8 @@ class RawFlat {
 
   const SceneGeometry& geo_;
   int envs_;
-  vision::Camera cam_;
-  float far_;
+  Camera cam_;
+  int w_, h_;
   RTCDevice device_ = nullptr;
   size_t ns_ = 0;
   std::vector<uint32_t> slot_;
@@ -412,17 +410,15 @@ VisionBenchResult bench_vision(const SceneGeometry& geometry, int envs, int thre
   if (threads < 1) throw UsageError("--threads must be >= 1");
   VisionBenchResult r;
   r.envs = envs, r.threads = threads;
-  r.width = cfg.camera.width, r.height = cfg.camera.height;
+  r.width = cfg.width, r.height = cfg.height;
   const double rays_per_frame = static_cast<double>(envs) * r.width * r.height;
   r.frames = frames > 0 ? frames : std::max(3, static_cast<int>(4e6 / rays_per_frame));
 
   NudgedGeometry geo(geometry);
   Executor exec(threads);
   vision::VisionSystem vis(geo, envs, cfg);
-  RawInstanced raw_inst(geo, envs, cfg.camera, cfg.far);
-  RawFlat raw_flat(geo, envs, cfg.camera, cfg.far, kFlatRefit);
-  std::vector<Pcg32> rngs;
-  for (int e = 0; e < envs; ++e) rngs.push_back(Pcg32::from(2024, static_cast<uint64_t>(e)));
+  RawInstanced raw_inst(geo, envs, cfg.camera, cfg.width, cfg.height);
+  RawFlat raw_flat(geo, envs, cfg.camera, cfg.width, cfg.height, kFlatRefit);
   // One shape list per env for the twins, grown once, reused across frames.
   std::vector<std::vector<ShapeInstance>> scratch(static_cast<size_t>(envs));
 
@@ -436,7 +432,7 @@ VisionBenchResult bench_vision(const SceneGeometry& geometry, int envs, int thre
       for (int f = 0; f < r.frames; ++f) {
         geo.set_frame(frame + f);
         if (side == 0) {
-          vis.update_all(exec, rngs);
+          vis.update_all(exec);
         } else {
           exec.parallel_for(envs, 1, [&](int b, int e) {
             for (int i = b; i < e; ++i) {

@@ -1,6 +1,6 @@
 #pragma once
 /// Vision throughput: VisionSystem (prototypes instanced per env, per-env top-level scenes,
-/// visibility and noisy positions) against two raw twins in plain Embree calls with the same
+/// pixel counts and visibility) against two raw twins in plain Embree calls with the same
 /// primitives (triangles for boxes and cylinders, sphere points, round linear curves), the same
 /// 4x4 tiles of rtcIntersect16 packets and the same id and depth images, run in the same process
 /// with the same threads: (1) the same two-level instancing without the engine's layers, (2) a
@@ -34,7 +34,7 @@ struct VisionBenchResult {
 };
 
 /// Times `frames` updates of all `envs` (0: enough for about 4e6 rays, at least 3) on each side,
-/// best of `repeats`. `cfg` gives the camera (default: the ROMAN workspace) and the noise.
+/// best of `repeats`. `cfg` gives the camera, the image size and the tracked objects.
 VisionBenchResult bench_vision(const SceneGeometry& geometry, int envs, int threads,
                                const vision::VisionConfig& cfg = {}, int frames = 0,
                                int repeats = 3);

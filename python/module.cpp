@@ -27,9 +27,9 @@
 #include "scenes/registry.hpp"
 #include "trainers/checkpoint.hpp"
 #ifdef IGE_PY_RENDER
-#include "systems/render/camera.hpp"
 #include "systems/render/renderer.hpp"
 #include "systems/render/video.hpp"
+#include "systems/render/view.hpp"
 #endif
 
 namespace py = pybind11;

@@ -78,7 +78,7 @@ struct Film::Impl {
       const float x = s.pos[0], y = s.pos[1];
       const float rgb[3] = {0.45f, 0.62f, 1.0f};
       ShapeInstance dot;
-      dot.kind = ShapeInstance::Kind::kBox;
+      dot.kind = ShapeKind::kBox;
       dot.category = ShapeInstance::Category::kScenery;
       dot.size[0] = dot.size[1] = 0.16f, dot.size[2] = 0.001f;
       dot.pos[0] = x, dot.pos[1] = y, dot.pos[2] = 0.03f;
@@ -178,17 +178,11 @@ Film::Film(VecEnv& env, const FilmSpec& spec) : impl_(std::make_unique<Impl>(env
           std::string(m.roman ? "this env's perception is truth (no camera); give --perception "
                                 "camera, or another --camera"
                               : "only --scene roman has a robot camera"));
-    const vision::Camera& vc = vis->camera(0);
     m.view = render::preset_view("default", m.shapes, aspect, spec.height);
-    m.view.camera.projection = render::Camera::Projection::kPerspective;
-    for (int k = 0; k < 3; ++k)
-      m.view.camera.eye[k] = vc.position[k], m.view.camera.target[k] = vc.target[k],
-      m.view.camera.up[k] = vc.up[k];
-    m.view.camera.fov_y_deg = vc.vfov_deg;
-    m.view.camera.near_plane = 0.01f;
-    m.view.camera.far_plane = 50.0f;
-    m.camera_note = "the robot's camera (" + std::to_string(vc.width) + "x" +
-                    std::to_string(vc.height) + " in the env)";
+    m.view.camera = vis->camera(0);
+    m.view.camera.far_plane = 50.0f;  // the floor beyond what the robot's rays reach
+    m.camera_note = "the robot's camera (" + std::to_string(vis->config().width) + "x" +
+                    std::to_string(vis->config().height) + " in the env)";
 #else
     throw UsageError("--camera robot: this build has no vision (Embree)");
 #endif
@@ -196,9 +190,9 @@ Film::Film(VecEnv& env, const FilmSpec& spec) : impl_(std::make_unique<Impl>(env
     m.view = render::preset_view(spec.camera, m.shapes, aspect, spec.height);
     m.camera_note = spec.camera + " camera";
   }
-  render::Camera& cam = m.view.camera;
+  Camera& cam = m.view.camera;
   if (spec.eye_given || spec.target_given) {
-    cam.projection = render::Camera::Projection::kPerspective;
+    cam.projection = Camera::Projection::kPerspective;
     cam.up[0] = 0, cam.up[1] = 0, cam.up[2] = 1;
     cam.near_plane = 0.01f, cam.far_plane = 1000.0f;
     if (spec.eye_given) std::copy(spec.eye, spec.eye + 3, cam.eye);
@@ -206,7 +200,7 @@ Film::Film(VecEnv& env, const FilmSpec& spec) : impl_(std::make_unique<Impl>(env
     m.camera_note = "camera at --camera-pos / --camera-target";
   }
   if (spec.fov != 0) {
-    if (cam.projection == render::Camera::Projection::kOrthographic)
+    if (cam.projection == Camera::Projection::kOrthographic)
       throw UsageError(
           "--fov: the default " + env.task().scene +
           " view is orthographic (top-down); give --camera-pos for a perspective view");

@@ -15,9 +15,9 @@
 
 #include "engine/vecenv.hpp"
 #include "scenes/scene_args.hpp"
-#include "systems/render/camera.hpp"
 #include "systems/render/hud.hpp"
 #include "systems/render/renderer.hpp"
+#include "systems/render/view.hpp"
 
 namespace ige::run {
 

@@ -31,7 +31,7 @@ enum Object : uint16_t { kCells = 0, kTraps = 1, kGoal = 2, kAgent = 3 };
 ShapeInstance flat_box(float x0, float y0, float x1, float y1, float z, ShapeInstance::Category cat,
                        uint16_t object, const float rgb[3]) {
   ShapeInstance s;
-  s.kind = ShapeInstance::Kind::kBox;
+  s.kind = ShapeKind::kBox;
   s.category = cat;
   s.object = object;
   s.size[0] = 0.5f * (x1 - x0);

@@ -42,7 +42,7 @@ namespace {
 
 physics::Primitive capsule_between(const Eigen::Vector3f& a, const Eigen::Vector3f& b, float r) {
   physics::Primitive p;
-  p.kind = physics::ShapeKind::kCapsule;
+  p.kind = ShapeKind::kCapsule;
   const Eigen::Vector3f d = b - a;
   p.size[0] = r;
   p.size[2] = 0.5f * d.norm();
@@ -54,7 +54,7 @@ physics::Primitive capsule_between(const Eigen::Vector3f& a, const Eigen::Vector
   return p;
 }
 
-physics::Primitive along_z(physics::ShapeKind kind, float r, float half, float z = 0) {
+physics::Primitive along_z(ShapeKind kind, float r, float half, float z = 0) {
   physics::Primitive p;
   p.kind = kind;
   p.size[0] = r;
@@ -94,7 +94,7 @@ LabGeometry::LabGeometry(const Lab& lab, const World& world, TableId bodies, int
     return nullptr;
   };
   // The base: a dark foot and a white column up to the first joint's origin.
-  add(0, along_z(physics::ShapeKind::kCylinder, 0.1f, 0.012f, 0.012f), dark);
+  add(0, along_z(ShapeKind::kCylinder, 0.1f, 0.012f, 0.012f), dark);
   for (size_t i = 0; i < arm.links.size(); ++i) {
     const physics::LinkSpec& l = arm.links[i];
     const size_t body = 1 + i;
@@ -113,22 +113,22 @@ LabGeometry::LabGeometry(const Lab& lab, const World& world, TableId bodies, int
       if ((o - mid).norm() > 1e-3f) add(parent_body, capsule_between(mid, o, bone_r), rgb);
     }
     if (const Look* lk = look_of(l.name)) {
-      add(body, along_z(physics::ShapeKind::kCapsule, lk->housing_r, lk->housing_half),
+      add(body, along_z(ShapeKind::kCapsule, lk->housing_r, lk->housing_half),
           l.name == "panda_link7" ? dark : white);
       if (l.name == "panda_link7") {  // the flange the hand sits on
-        add(body, along_z(physics::ShapeKind::kCylinder, 0.034f, 0.012f, 0.095f), grey);
+        add(body, along_z(ShapeKind::kCylinder, 0.034f, 0.012f, 0.095f), grey);
       }
     } else if (l.name == "panda_hand") {
       // The hand: a rounded white body across the fingers' travel, on a short dark neck.
       physics::Primitive body_box;
-      body_box.kind = physics::ShapeKind::kBox;
+      body_box.kind = ShapeKind::kBox;
       body_box.size[0] = 0.022f, body_box.size[1] = 0.085f, body_box.size[2] = 0.022f;
       body_box.pos[2] = 0.034f;
       add(body, body_box, white);
       physics::Primitive across = capsule_between(Eigen::Vector3f(0, -0.085f, 0.034f),
                                                   Eigen::Vector3f(0, 0.085f, 0.034f), 0.022f);
       add(body, across, white);
-      add(body, along_z(physics::ShapeKind::kCylinder, 0.03f, 0.006f, 0.006f), dark);
+      add(body, along_z(ShapeKind::kCylinder, 0.03f, 0.006f, 0.006f), dark);
     } else {
       // Fingers (and any other link): their collision shapes, dark.
       for (const physics::Primitive& p : l.shapes) add(body, p, dark);
@@ -151,7 +151,7 @@ void LabGeometry::emit(int env, bool visual, std::vector<ShapeInstance>& out) co
   auto push = [&](const Eigen::Quaternionf& bq, const Eigen::Vector3f& bt,
                   const physics::Primitive& p, uint16_t object, bool dynamic, const float* rgb) {
     ShapeInstance s;
-    s.kind = static_cast<ShapeInstance::Kind>(p.kind);
+    s.kind = p.kind;  // one shape vocabulary: the physics primitive's kind is the drawn one
     s.object = object;
     s.category = category(s.object);
     s.dynamic = dynamic;

@@ -58,6 +58,16 @@ void true_visibility(const float p[kNumPerceived][3], float door_q, uint8_t out[
   out[kPButton] = 1;
 }
 
+Camera robot_camera() {
+  Camera c;
+  c.eye[0] = 0.2f, c.eye[1] = 0.0f, c.eye[2] = 1.4f;
+  c.target[0] = 0.5f, c.target[1] = 0.0f, c.target[2] = 0.0f;
+  c.up[0] = 0.0f, c.up[1] = 0.0f, c.up[2] = 1.0f;
+  c.fov_y_deg = 60.0f;
+  c.far_plane = 20.0f;
+  return c;
+}
+
 int camera_min_pixels(int width, int height) {
   return std::max(1, static_cast<int>(std::lround(4.0 * width * height / (160.0 * 120.0))));
 }
@@ -71,11 +81,11 @@ Perceiver::Perceiver(const LabIds& ids, const SceneGeometry& geometry, int num_e
     // The camera decides visibility only (pixel counts); positions come from the anchors above
     // with the noise drawn in measure(), so both back ends share one anchor table and one noise.
     vision::VisionConfig vc;
-    vc.noise_cm = 0;
+    vc.camera = robot_camera();
     vc.store_images = false;
     vc.tracked_pixels_only = true;  // the same counts as the whole image, a fraction of the rays
-    vc.camera.width = width;
-    vc.camera.height = height;
+    vc.width = width;
+    vc.height = height;
     vc.min_pixels = camera_min_pixels(width, height);
     for (int p = 0; p < kNumPerceived; ++p) vc.tracked.emplace_back(perceived_name(p));
     vision_ = std::make_unique<vision::VisionSystem>(geometry, num_envs, vc);
@@ -164,7 +174,9 @@ void Perceiver::update(int env, bool frame, const comp::Pose* poses, const comp:
   if (frame) {
 #ifdef IGE_ROMAN_VISION
     if (vision_) {
-      vision_->update_env(env, rng);
+      vision_->update_env(env);
+      // Revision 6's stream: the draws of the old vision noise, 3 per object (see the header).
+      for (int k = 0; k < 3 * kNumPerceived; ++k) (void)rng.normal();
       for (int o = 0; o < kNumPerceived; ++o) {
         view.pixels[o] = vision_->pixel_count(env, kPerceivedObject[o]);
         per.visible[o] = vision_->visible(env, kPerceivedObject[o]) ? 1 : 0;
@@ -190,9 +202,6 @@ void Perceiver::reset(int env, const comp::Pose* poses, const comp::JointState* 
       per.seen[o][i] = truth[o][i];
       per.pos[o][i] = truth[o][i] + (sigma_ > 0 ? sigma_ * static_cast<float>(rng.normal()) : 0.0f);
     }
-#ifdef IGE_ROMAN_VISION
-  if (vision_) vision_->reset_env(env);
-#endif
   update(env, true, poses, joints, -1, per, view, rng);
 }
 

@@ -17,6 +17,7 @@
 
 #include "components/physics.hpp"
 #include "components/roman.hpp"
+#include "engine/camera.hpp"
 #include "engine/geometry.hpp"
 #include "engine/rng.hpp"
 #include "scenes/roman/task.hpp"
@@ -45,6 +46,12 @@ void true_visibility(const float pos[comp::kNumPerceived][3], float door_q,
 
 enum class Backend { kCamera, kTruth };
 
+/// The robot's camera (the camera back end's view): from 1.4 m above a point just in front of
+/// the robot's base (at the origin on the table top, x forward, z up) down to the middle of the
+/// table, a 60 degree vertical field of view that takes in chest, drawer, cabinet, conveyor and
+/// button at once; rays reach 20 m.
+Camera robot_camera();
+
 /// The camera sees an object from this many of its pixels: 4 at 160 x 120, scaled with the
 /// image's area, at least 1.
 int camera_min_pixels(int width, int height);
@@ -63,7 +70,11 @@ class Perceiver {
   const Anchor* anchors() const { return anchors_; }
 
   /// One perception update of env `env` from its poses and joints: a camera frame when `frame`
-  /// (else the last frame's visibility stands), then a measurement of every visible object.
+  /// (else the last frame's visibility stands), then a measurement of every visible object. A
+  /// camera frame first draws 3 normals per perceived object from `rng` and drops them: the
+  /// vision system used to draw them for a position noise this scene set to 0 (vision has no
+  /// noise now); without them every camera run's stream, so its numbers, would change (revision 6
+  /// keeps them).
   /// `held_body`: the body the hand holds (physics body index), -1 none.
   void update(int env, bool frame, const comp::Pose* poses, const comp::JointState* joints,
               int held_body, comp::Perception& per, comp::CameraView& view, Pcg32& rng) const;

@@ -13,12 +13,13 @@
 #include <vector>
 
 #include "components/physics.hpp"
+#include "engine/geometry.hpp"
 
 namespace ige::physics {
 
-/// Primitive collision shapes, sized like ige::ShapeInstance: box = half extents; sphere =
-/// radius in size[0]; capsule / cylinder = radius in size[0], half length along local z in size[2].
-enum class ShapeKind : uint8_t { kBox, kSphere, kCapsule, kCylinder };
+/// Primitive collision shapes: the scene-geometry vocabulary (engine/geometry.hpp), so vision and
+/// render draw a body's primitives with the kind the physics built them from.
+using ige::ShapeKind;
 
 struct Primitive {
   ShapeKind kind = ShapeKind::kBox;

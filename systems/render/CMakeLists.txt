@@ -8,7 +8,7 @@ find_package(PNG REQUIRED)
 find_package(Freetype REQUIRED)
 find_package(GIF REQUIRED)
 
-add_library(ige_render camera.cpp renderer.cpp png_writer.cpp hud.cpp video.cpp)
+add_library(ige_render view.cpp renderer.cpp png_writer.cpp hud.cpp video.cpp)
 target_include_directories(ige_render PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(ige_render PUBLIC ige_engine PRIVATE PkgConfig::OSMESA PkgConfig::LIBAV PNG::PNG
                       Freetype::Freetype GIF::GIF Eigen3::Eigen)

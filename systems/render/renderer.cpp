@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "engine/error.hpp"
+#include "engine/shape_mesh.hpp"
 
 namespace ige::render {
 namespace {
@@ -98,96 +99,11 @@ constexpr const char* kDepthFragmentShader = R"(#version 330 core
 void main() {}
 )";
 
-struct Vertex {
-  float pos[3], normal[3];
-};
-
 /// Per-shape data for the instanced draw (locations 2..5 of the vertex shader).
 struct Instance {
   float quat[4], pos[3], scale[3], rgb[3];
 };
 static_assert(sizeof(Instance) == 13 * sizeof(float));
-
-struct Mesh {
-  std::vector<Vertex> vertices;
-  std::vector<uint32_t> indices;
-};
-
-// Unit cube [-1, 1]^3 with one normal per face (flat shading), so a box's size is its half extents.
-Mesh make_box() {
-  Mesh m;
-  for (int axis = 0; axis < 3; ++axis)
-    for (int sign = -1; sign <= 1; sign += 2) {
-      int u = (axis + 1) % 3, v = (axis + 2) % 3;
-      uint32_t base = static_cast<uint32_t>(m.vertices.size());
-      const float corners[4][2] = {{-1, -1}, {1, -1}, {1, 1}, {-1, 1}};
-      for (const auto& c : corners) {
-        Vertex vx{};
-        vx.pos[axis] = static_cast<float>(sign);
-        vx.pos[u] = c[0] * static_cast<float>(sign);  // keeps the winding counter-clockwise outside
-        vx.pos[v] = c[1];
-        vx.normal[axis] = static_cast<float>(sign);
-        m.vertices.push_back(vx);
-      }
-      for (uint32_t i : {0u, 1u, 2u, 0u, 2u, 3u}) m.indices.push_back(base + i);
-    }
-  return m;
-}
-
-// Unit sphere, latitude-longitude grid, smooth normals.
-Mesh make_sphere(int stacks, int slices) {
-  Mesh m;
-  for (int i = 0; i <= stacks; ++i) {
-    float th = static_cast<float>(M_PI) * static_cast<float>(i) / static_cast<float>(stacks);
-    for (int j = 0; j <= slices; ++j) {
-      float ph =
-          2.0f * static_cast<float>(M_PI) * static_cast<float>(j) / static_cast<float>(slices);
-      float x = std::sin(th) * std::cos(ph), y = std::sin(th) * std::sin(ph), z = std::cos(th);
-      m.vertices.push_back(Vertex{{x, y, z}, {x, y, z}});
-    }
-  }
-  const uint32_t row = static_cast<uint32_t>(slices + 1);
-  for (uint32_t i = 0; i < static_cast<uint32_t>(stacks); ++i)
-    for (uint32_t j = 0; j < static_cast<uint32_t>(slices); ++j) {
-      uint32_t a = i * row + j, b = a + row;
-      for (uint32_t k : {a, b, a + 1, a + 1, b, b + 1}) m.indices.push_back(k);
-    }
-  return m;
-}
-
-// Unit cylinder: radius 1, z in [-1, 1], smooth sides and flat caps.
-Mesh make_cylinder(int slices) {
-  Mesh m;
-  for (int j = 0; j <= slices; ++j) {
-    float ph = 2.0f * static_cast<float>(M_PI) * static_cast<float>(j) / static_cast<float>(slices);
-    float x = std::cos(ph), y = std::sin(ph);
-    m.vertices.push_back(Vertex{{x, y, -1}, {x, y, 0}});
-    m.vertices.push_back(Vertex{{x, y, 1}, {x, y, 0}});
-  }
-  for (uint32_t j = 0; j < static_cast<uint32_t>(slices); ++j) {
-    uint32_t a = 2 * j;
-    for (uint32_t k : {a, a + 2, a + 1, a + 1, a + 2, a + 3}) m.indices.push_back(k);
-  }
-  for (int sign = -1; sign <= 1; sign += 2) {
-    uint32_t centre = static_cast<uint32_t>(m.vertices.size());
-    float z = static_cast<float>(sign);
-    m.vertices.push_back(Vertex{{0, 0, z}, {0, 0, z}});
-    for (int j = 0; j <= slices; ++j) {
-      float ph =
-          2.0f * static_cast<float>(M_PI) * static_cast<float>(j) / static_cast<float>(slices);
-      m.vertices.push_back(Vertex{{std::cos(ph), std::sin(ph), z}, {0, 0, z}});
-    }
-    for (uint32_t j = 0; j < static_cast<uint32_t>(slices); ++j) {
-      uint32_t a = centre + 1 + j;
-      if (sign > 0) {
-        for (uint32_t k : {centre, a, a + 1}) m.indices.push_back(k);
-      } else {
-        for (uint32_t k : {centre, a + 1, a}) m.indices.push_back(k);
-      }
-    }
-  }
-  return m;
-}
 
 enum Proto { kBoxProto = 0, kSphereProto = 1, kCylinderProto = 2, kProtoCount = 3 };
 
@@ -260,16 +176,16 @@ struct Renderer::Impl {
       throw RuntimeFailure("render: OSMesaMakeCurrent failed");
   }
 
-  void upload(Proto p, const Mesh& m) {
+  void upload(Proto p, const ShapeMesh& m) {
     glBindVertexArray(vao[p]);
     glBindBuffer(GL_ARRAY_BUFFER, vbo[p]);
-    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(m.vertices.size() * sizeof(Vertex)),
+    glBufferData(GL_ARRAY_BUFFER, static_cast<GLsizeiptr>(m.vertices.size() * sizeof(MeshVertex)),
                  m.vertices.data(), GL_STATIC_DRAW);
     glEnableVertexAttribArray(0);
-    glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, sizeof(Vertex), nullptr);
+    glVertexAttribPointer(0, 3, GL_FLOAT, GL_FALSE, sizeof(MeshVertex), nullptr);
     glEnableVertexAttribArray(1);
-    glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, sizeof(Vertex),
-                          reinterpret_cast<void*>(offsetof(Vertex, normal)));
+    glVertexAttribPointer(1, 3, GL_FLOAT, GL_FALSE, sizeof(MeshVertex),
+                          reinterpret_cast<void*>(offsetof(MeshVertex, normal)));
     glBindBuffer(GL_ELEMENT_ARRAY_BUFFER, ibo[p]);
     glBufferData(GL_ELEMENT_ARRAY_BUFFER,
                  static_cast<GLsizeiptr>(m.indices.size() * sizeof(uint32_t)), m.indices.data(),
@@ -394,9 +310,9 @@ Renderer::Renderer(int width, int height) : impl_(std::make_unique<Impl>()) {
   glGenBuffers(kProtoCount, m.vbo);
   glGenBuffers(kProtoCount, m.ibo);
   glGenBuffers(kProtoCount, m.inst);
-  m.upload(kBoxProto, make_box());
-  m.upload(kSphereProto, make_sphere(16, 28));
-  m.upload(kCylinderProto, make_cylinder(28));
+  m.upload(kBoxProto, box_mesh());
+  m.upload(kSphereProto, sphere_mesh(16, 28));
+  m.upload(kCylinderProto, cylinder_mesh(28));
 
   glEnable(GL_DEPTH_TEST);
   glDepthFunc(GL_LESS);
@@ -467,20 +383,20 @@ void Renderer::draw(std::span<const ShapeInstance> shapes, const Camera& camera,
     for (int k = 0; k < 4; ++k) in.quat[k] = s.quat[k];
     for (int k = 0; k < 3; ++k) in.pos[k] = s.pos[k], in.rgb[k] = s.rgb[k];
     switch (s.kind) {
-      case ShapeInstance::Kind::kBox:
+      case ShapeKind::kBox:
         for (int k = 0; k < 3; ++k) in.scale[k] = s.size[k];
         m.batch[kBoxProto].push_back(in);
         break;
-      case ShapeInstance::Kind::kSphere:
+      case ShapeKind::kSphere:
         in.scale[0] = in.scale[1] = in.scale[2] = s.size[0];
         m.batch[kSphereProto].push_back(in);
         break;
-      case ShapeInstance::Kind::kCylinder:
+      case ShapeKind::kCylinder:
         in.scale[0] = in.scale[1] = s.size[0];
         in.scale[2] = s.size[2];
         m.batch[kCylinderProto].push_back(in);
         break;
-      case ShapeInstance::Kind::kCapsule: {
+      case ShapeKind::kCapsule: {
         // A capsule = its cylinder plus a sphere at each end of the local z axis.
         in.scale[0] = in.scale[1] = s.size[0];
         in.scale[2] = s.size[2];

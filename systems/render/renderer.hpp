@@ -1,11 +1,12 @@
 #pragma once
 /// Offscreen frames of a scene's shapes with OSMesa (Mesa's off-screen OpenGL; llvmpipe, so no
 /// display and no GPU are needed, as on CI). One GL context per Renderer, made once and reused for
-/// every frame; the prototype meshes (box, sphere, cylinder; a capsule is a cylinder plus two
-/// spheres) are uploaded once, and each frame draws every shape of a kind in one instanced call
-/// with per-shape position, orientation, scale and colour. Lighting is per pixel, with the key
-/// light's shadows from a 2048 x 2048 shadow map, and 3-D frames are anti-aliased with 4x MSAA
-/// (a multisampled framebuffer resolved into OSMesa's buffer) when the GL offers it (Lighting).
+/// every frame; the prototype meshes (engine/shape_mesh.hpp's box, sphere and cylinder; a capsule
+/// is a cylinder plus two spheres) are uploaded once, and each frame draws every shape of a kind in
+/// one instanced call with per-shape position, orientation, scale and colour. Lighting is per
+/// pixel, with the key light's shadows from a 1024 x 1024 shadow map, and 3-D frames are
+/// anti-aliased with 4x MSAA (a multisampled framebuffer resolved into OSMesa's buffer) when the GL
+/// offers it (Lighting).
 ///
 /// Not thread-safe: OSMesa binds a context to the calling thread, so draw from one thread.
 #include <array>
@@ -15,7 +16,7 @@
 #include <string>
 
 #include "engine/geometry.hpp"
-#include "systems/render/camera.hpp"
+#include "systems/render/view.hpp"
 
 namespace ige::render {
 

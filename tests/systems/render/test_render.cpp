@@ -15,13 +15,13 @@
 #include "engine/executor.hpp"
 #include "scenes/deepsea/deepsea.hpp"
 #include "scenes/registry.hpp"
-#include "systems/render/camera.hpp"
+#include "scenes/roman/perception.hpp"
 #include "systems/render/png_writer.hpp"
 #include "systems/render/renderer.hpp"
+#include "systems/render/view.hpp"
 #include "systems/vision/vision.hpp"
 
 using namespace ige;
-using render::Camera;
 using render::Renderer;
 using Rgb = std::array<uint8_t, 3>;
 using Cat = ShapeInstance::Category;
@@ -62,9 +62,8 @@ Rgb cell_centre(const Renderer& r, int n, int row, int col) {
   return r.pixel(x, y);
 }
 
-ShapeInstance shape(ShapeInstance::Kind kind, Cat cat, std::array<float, 3> size,
-                    std::array<float, 3> pos, std::array<float, 3> rgb,
-                    std::array<float, 4> quat = {0, 0, 0, 1}) {
+ShapeInstance shape(ShapeKind kind, Cat cat, std::array<float, 3> size, std::array<float, 3> pos,
+                    std::array<float, 3> rgb, std::array<float, 4> quat = {0, 0, 0, 1}) {
   ShapeInstance s;
   s.kind = kind;
   s.category = cat;
@@ -76,7 +75,7 @@ ShapeInstance shape(ShapeInstance::Kind kind, Cat cat, std::array<float, 3> size
 // A ROMAN-like lab until the real scene's geometry is used: floor, table, an arm of capsules and
 // cylinders, and objects of interest (box, sphere, cylinder vial).
 std::vector<ShapeInstance> synthetic_lab(float arm_angle) {
-  using K = ShapeInstance::Kind;
+  using K = ShapeKind;
   std::vector<ShapeInstance> v;
   v.push_back(
       shape(K::kBox, Cat::kSupport, {0.6f, 0.4f, 0.02f}, {0.5f, 0, 0.40f}, {0.55f, 0.38f, 0.2f}));
@@ -103,7 +102,7 @@ std::vector<ShapeInstance> synthetic_lab(float arm_angle) {
   return v;
 }
 
-render::Camera lab_camera(const std::vector<ShapeInstance>& shapes, float aspect) {
+Camera lab_camera(const std::vector<ShapeInstance>& shapes, float aspect) {
   const float dir[3] = {1.2f, -1.6f, 1.0f};
   return render::frame_bounds(render::bounds_of(shapes), dir, 50.0f, aspect);
 }
@@ -295,8 +294,8 @@ TEST_CASE("a capsule is drawn with round ends") {
   Renderer r(64, 64);
   r.set_background(0, 0, 0);
   // A capsule along x (local z rotated onto x): radius 0.2, half length 0.5, seen from above.
-  auto cap = shape(ShapeInstance::Kind::kCapsule, Cat::kActor, {0.2f, 0, 0.5f}, {0, 0, 0},
-                   {1, 1, 1}, {0, 0.7071068f, 0, 0.7071068f});
+  auto cap = shape(ShapeKind::kCapsule, Cat::kActor, {0.2f, 0, 0.5f}, {0, 0, 0}, {1, 1, 1},
+                   {0, 0.7071068f, 0, 0.7071068f});
   std::vector<ShapeInstance> v{cap};
   r.draw(v, render::top_down(-1, -1, 1, 1));
   // x = 0.6 (past the cylinder's end at 0.5, inside the end sphere): covered; x = 0.75: not.
@@ -433,31 +432,26 @@ TEST_CASE("drawn from the vision camera, a ROMAN frame covers the pixels its id 
   auto env = make_env("roman", SceneArgs{{"case", "3"}}, 1, exec);
   env->reset(0);
   vision::VisionConfig vc;
+  vc.camera = roman::robot_camera();
   vision::VisionSystem vis(*env->geometry(), 1, vc);
-  std::vector<Pcg32> rng{Pcg32::from(0, 0)};
-  vis.update(0, 1, rng);
-  const vision::Camera& vcam = vis.camera(0);
-  Renderer r(vcam.width, vcam.height);
+  vis.update(0, 1);
+  const int w = vc.width, h = vc.height;
+  Renderer r(w, h);
   r.set_background(0, 0, 0);
-  Camera c;
-  for (int k = 0; k < 3; ++k)
-    c.eye[k] = vcam.position[k], c.target[k] = vcam.target[k], c.up[k] = vcam.up[k];
-  c.fov_y_deg = vcam.vfov_deg;
-  c.far_plane = vc.far;
   std::vector<ShapeInstance> shapes;
   env->geometry()->shapes(0, shapes);
-  r.draw(shapes, c);
+  r.draw(shapes, vis.camera(0));  // one camera type: the vision camera itself
   auto ids = vis.id_image(0);
   size_t agree = 0, hits = 0;
-  for (int y = 0; y < vcam.height; ++y)
-    for (int x = 0; x < vcam.width; ++x) {
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
       Rgb p = r.pixel(x, y);
       bool drawn = p[0] + p[1] + p[2] > 0;
-      bool hit = ids[static_cast<size_t>(y) * vcam.width + x] != vision::VisionSystem::kNoObject;
+      bool hit = ids[static_cast<size_t>(y) * w + x] != vision::VisionSystem::kNoObject;
       agree += drawn == hit;
       hits += hit;
     }
-  const size_t total = static_cast<size_t>(vcam.width) * vcam.height;
+  const size_t total = static_cast<size_t>(w) * h;
   CAPTURE(agree);
   CAPTURE(hits);
   CHECK(hits > total / 4);
@@ -465,12 +459,12 @@ TEST_CASE("drawn from the vision camera, a ROMAN frame covers the pixels its id 
 }
 
 TEST_CASE("shadows: a box over a floor darkens the floor under it; MSAA smooths its edges") {
-  using K = ShapeInstance::Kind;
+  using K = ShapeKind;
   // A wide grey floor and a red box 0.3 m above it, the key light straight from above.
   std::vector<ShapeInstance> v{
       shape(K::kBox, Cat::kScenery, {1.0f, 1.0f, 0.01f}, {0, 0, 0}, {0.7f, 0.7f, 0.7f}),
       shape(K::kBox, Cat::kTaskObject, {0.1f, 0.1f, 0.05f}, {0.3f, 0, 0.3f}, {0.9f, 0.1f, 0.1f})};
-  render::Camera cam = render::top_down(-1, -1, 1, 1, 3.0f);
+  Camera cam = render::top_down(-1, -1, 1, 1, 3.0f);
   render::Lighting light;
   light.key_dir[0] = 0, light.key_dir[1] = 0, light.key_dir[2] = 1;
   light.specular = 0;
@@ -523,13 +517,13 @@ TEST_CASE("ROMAN's Panda is drawn with more and rounder shapes than its collisio
   std::vector<ShapeInstance> coll, vis;
   env->geometry()->shapes(0, coll);
   env->geometry()->visual_shapes(0, vis);
-  auto robot = [](const std::vector<ShapeInstance>& s, ShapeInstance::Kind k) {
+  auto robot = [](const std::vector<ShapeInstance>& s, ShapeKind k) {
     return std::count_if(s.begin(), s.end(), [k](const ShapeInstance& x) {
       return x.category == Cat::kActor && x.kind == k;
     });
   };
-  CHECK(robot(coll, ShapeInstance::Kind::kCapsule) == 0);
-  CHECK(robot(vis, ShapeInstance::Kind::kCapsule) >= 10);
+  CHECK(robot(coll, ShapeKind::kCapsule) == 0);
+  CHECK(robot(vis, ShapeKind::kCapsule) >= 10);
   // Everything else is the same shapes in the same places.
   auto others = [](const std::vector<ShapeInstance>& s) {
     std::vector<std::array<float, 3>> p;

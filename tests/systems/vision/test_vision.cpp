@@ -4,21 +4,22 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <utility>
 #include <vector>
 
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
-#include "engine/rng.hpp"
+#include "systems/vision/embree_shapes.hpp"
 #include "systems/vision/vision.hpp"
 #include "tests/common/helpers.hpp"
 
 namespace {
 
+using ige::Camera;
 using ige::ShapeInstance;
-using ige::vision::Camera;
 using ige::vision::VisionConfig;
 using ige::vision::VisionSystem;
-using Kind = ShapeInstance::Kind;
+using Kind = ige::ShapeKind;
 using Cat = ShapeInstance::Category;
 
 enum Obj : uint16_t { kWall, kHidden, kBall, kCube, kCrate, kInside, kRod, kCan, kNumObjects };
@@ -82,11 +83,10 @@ class TestScene : public ige::SceneGeometry {
 
 VisionConfig test_config(int w = 96, int h = 72) {
   VisionConfig cfg;
-  cfg.camera.position = {-4, 0, 0};
-  cfg.camera.target = {0, 0, 0};
-  cfg.camera.up = {0, 0, 1};
-  cfg.camera.vfov_deg = 60;
-  cfg.camera.width = w, cfg.camera.height = h;
+  cfg.camera.eye[0] = -4, cfg.camera.eye[1] = 0, cfg.camera.eye[2] = 0;
+  cfg.camera.fov_y_deg = 60;
+  cfg.camera.far_plane = 20;
+  cfg.width = w, cfg.height = h;
   cfg.min_pixels = 3;
   return cfg;
 }
@@ -163,10 +163,8 @@ Truth trace(const std::vector<ShapeInstance>& shapes, const Eigen::Vector3d& o,
   return best;
 }
 
-std::vector<ige::Pcg32> streams(int envs, uint64_t seed = 7) {
-  std::vector<ige::Pcg32> r;
-  for (int e = 0; e < envs; ++e) r.push_back(ige::Pcg32::from(seed, static_cast<uint64_t>(e)));
-  return r;
+Eigen::Vector3f eye_of(const Camera& c) {
+  return {c.eye[0], c.eye[1], c.eye[2]};
 }
 
 }  // namespace
@@ -175,19 +173,20 @@ TEST_CASE("vision: id and depth images match an analytic ray caster") {
   TestScene scene(1);
   const VisionConfig cfg = test_config();
   VisionSystem vis(scene, 1, cfg);
-  auto rng = streams(1);
-  vis.update(0, 1, rng);
+  vis.update(0, 1);
   const auto ids = vis.id_image(0);
   const auto depth = vis.depth_image(0);
   const Camera& cam = vis.camera(0);
+  const int w = cfg.width, h = cfg.height;
+  auto ray = [&](int x, int y) { return ige::vision::pixel_ray(cam, w, h, x, y); };
   REQUIRE(ids.size() == 96u * 72u);
-  const Eigen::Vector3d o = cam.position.cast<double>();
+  const Eigen::Vector3d o = eye_of(cam).cast<double>();
   int compared = 0, id_mismatch = 0, hits = 0;
   double worst_exact = 0, worst_can = 0;
-  for (int y = 0; y < cam.height; ++y)
-    for (int x = 0; x < cam.width; ++x) {
-      const Truth t = trace(scene.per_env[0], o, cam.ray_direction(x, y).cast<double>());
-      const size_t p = static_cast<size_t>(y * cam.width + x);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const Truth t = trace(scene.per_env[0], o, ray(x, y).cast<double>());
+      const size_t p = static_cast<size_t>(y * w + x);
       ++compared;
       const int got = ids[p] == VisionSystem::kNoObject ? -1 : ids[p];
       if (got != t.object) {
@@ -215,19 +214,19 @@ TEST_CASE("vision: id and depth images match an analytic ray caster") {
   // depth of the analytic sphere hit (about 4 - 0.3 m: the camera is 4 m from the ball's centre).
   int bx = -1, by = -1;
   float best = 1e9f;
-  for (int y = 0; y < cam.height; ++y)
-    for (int x = 0; x < cam.width; ++x) {
-      const Eigen::Vector3f d = cam.ray_direction(x, y);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
+      const Eigen::Vector3f d = ray(x, y);
       CHECK(d.x() == doctest::Approx(1.0f));  // forward component is 1: depth is along the view
-      const Eigen::Vector3f at = cam.position + 4.0f * d;  // where the ray crosses x = 0
+      const Eigen::Vector3f at = eye_of(cam) + 4.0f * d;  // where the ray crosses x = 0
       const float miss = std::hypot(at.y() + 0.8f, at.z());
       if (miss < best) best = miss, bx = x, by = y;
     }
   REQUIRE(bx >= 0);
-  CHECK(ids[static_cast<size_t>(by * cam.width + bx)] == kBall);
+  CHECK(ids[static_cast<size_t>(by * w + bx)] == kBall);
   const double t_ball =
-      hit_sphere(o - Eigen::Vector3d(0, -0.8, 0), cam.ray_direction(bx, by).cast<double>(), 0.3);
-  CHECK(depth[static_cast<size_t>(by * cam.width + bx)] == doctest::Approx(t_ball).epsilon(1e-5));
+      hit_sphere(o - Eigen::Vector3d(0, -0.8, 0), ray(bx, by).cast<double>(), 0.3);
+  CHECK(depth[static_cast<size_t>(by * w + bx)] == doctest::Approx(t_ball).epsilon(1e-5));
   CHECK(t_ball == doctest::Approx(3.7).epsilon(0.01));
 }
 
@@ -239,8 +238,7 @@ TEST_CASE("vision: visibility follows occlusion and enclosure, per env") {
   for (auto& s : scene.per_env[2])
     if (s.object == kCrate && s.size[0] < 0.05f && s.pos[0] < -0.2f) s.pos[2] = -50.0f;
   VisionSystem vis(scene, 3, test_config());
-  auto rng = streams(3);
-  vis.update(0, 3, rng);
+  vis.update(0, 3);
   for (int obj : {kBall, kCube, kRod, kCan, kWall, kCrate}) {
     CAPTURE(obj);
     for (int e = 0; e < 3; ++e) CHECK(vis.visible(e, obj));
@@ -253,8 +251,6 @@ TEST_CASE("vision: visibility follows occlusion and enclosure, per env") {
   CHECK(vis.pixel_count(0, kInside) == 0);
   CHECK_FALSE(vis.visible(1, kInside));
   CHECK(vis.visible(2, kInside));
-  CHECK(vis.ever_seen(1, kHidden));
-  CHECK_FALSE(vis.ever_seen(0, kHidden));
 
   // Counts agree with the id image.
   const auto ids = vis.id_image(1);
@@ -264,68 +260,9 @@ TEST_CASE("vision: visibility follows occlusion and enclosure, per env") {
   // Move env 0's hidden sphere into the open and update again: only env 0's scene changes.
   scene.find(0, kHidden).pos[1] = -0.1f;
   scene.find(1, kHidden).pos[1] = 0.8f;
-  vis.update(0, 2, rng);
+  vis.update(0, 2);
   CHECK(vis.visible(0, kHidden));
   CHECK_FALSE(vis.visible(1, kHidden));
-  CHECK(vis.ever_seen(1, kHidden));  // it was seen before; last_seen keeps where
-  vis.reset_env(1);
-  CHECK_FALSE(vis.ever_seen(1, kHidden));
-
-  // The visible surface of the ball lies on its camera-facing half.
-  const Eigen::Vector3f c = vis.surface_centroid(0, kBall);
-  CHECK(c.x() < 0.0f);
-  CHECK(c.x() > -0.3f);
-  CHECK(std::abs(c.y() + 0.8f) < 0.05f);
-  CHECK(std::isnan(vis.surface_centroid(0, kInside).x()));
-}
-
-TEST_CASE("vision: zero noise gives exact anchors, sigma gives the right spread") {
-  TestScene scene(1);
-  VisionConfig cfg = test_config(8, 6);
-  SUBCASE("noise 0") {
-    VisionSystem vis(scene, 1, cfg);
-    auto rng = streams(1);
-    vis.update(0, 1, rng);
-    for (uint16_t obj : vis.tracked()) {
-      const ShapeInstance& s = scene.find(0, obj);
-      const Eigen::Vector3f p = vis.perceived_position(0, obj);
-      CHECK(p.x() == s.pos[0]);
-      CHECK(p.y() == s.pos[1]);
-      CHECK(p.z() == s.pos[2]);
-    }
-  }
-  SUBCASE("an anchor offset turns with its shape") {
-    cfg.anchors = {{"cube", Eigen::Vector3f(0.25f, 0, 0)}};  // the cube is turned 30 deg about z
-    VisionSystem vis(scene, 1, cfg);
-    auto rng = streams(1);
-    vis.update(0, 1, rng);
-    const Eigen::Vector3f p = vis.perceived_position(0, kCube);
-    CHECK(p.x() == doctest::Approx(0.25 * std::cos(0.5235988)));
-    CHECK(p.y() == doctest::Approx(-0.8 + 0.25 * std::sin(0.5235988)));
-    CHECK(p.z() == doctest::Approx(1.0));
-    cfg.anchors = {{"wall", Eigen::Vector3f(0, 0, 1)}};  // not tracked
-    CHECK_THROWS_WITH_AS(VisionSystem(scene, 1, cfg), doctest::Contains("'wall'"), ige::UsageError);
-  }
-  SUBCASE("noise 1.5 cm") {
-    cfg.noise_cm = 1.5;
-    VisionSystem vis(scene, 1, cfg);
-    auto rng = streams(1, 99);
-    const int updates = 1500;
-    double sum = 0, sum2 = 0;
-    long n = 0;
-    for (int u = 0; u < updates; ++u) {
-      vis.update(0, 1, rng);
-      for (uint16_t obj : vis.tracked()) {
-        const Eigen::Vector3f err = vis.perceived_position(0, obj) -
-                                    Eigen::Map<const Eigen::Vector3f>(scene.find(0, obj).pos);
-        for (int a = 0; a < 3; ++a) sum += err[a], sum2 += err[a] * err[a], ++n;
-      }
-    }
-    const double mean = sum / n, sd = std::sqrt(sum2 / n - mean * mean);
-    CHECK(n == updates * 6 * 3);  // hidden, ball, cube, inside, rod, can
-    CHECK(std::abs(mean) < 4 * 0.015 / std::sqrt(static_cast<double>(n)));
-    CHECK(sd == doctest::Approx(0.015).epsilon(0.03));
-  }
 }
 
 TEST_CASE("vision: equal hashes and outputs for 1 and 2 threads") {
@@ -335,20 +272,17 @@ TEST_CASE("vision: equal hashes and outputs for 1 and 2 threads") {
     scene.find(e, kBall).pos[2] = 0.05f * static_cast<float>(e);
     scene.find(e, kHidden).pos[1] = 0.8f - 0.2f * static_cast<float>(e);
   }
-  VisionConfig cfg = test_config(40, 30);
-  cfg.noise_cm = 2.0;
+  const VisionConfig cfg = test_config(40, 30);
   auto run = [&](int threads) {
     ige::Executor exec(threads);
     VisionSystem vis(scene, envs, cfg);
-    auto rng = streams(envs, 3);
-    vis.update_all(exec, rng);
-    vis.update_all(exec, rng);
-    std::vector<float> perceived;
+    vis.update_all(exec);
+    vis.update_all(exec);
+    std::vector<uint32_t> counts;
     for (int e = 0; e < envs; ++e)
-      for (uint16_t o : vis.tracked())
-        for (int a = 0; a < 3; ++a) perceived.push_back(vis.perceived_position(e, o)[a]);
+      for (int o = 0; o < kNumObjects; ++o) counts.push_back(vis.pixel_count(e, o));
     CHECK(vis.rays_cast() == 2ull * envs * 40 * 30);
-    return std::make_pair(vis.state_hash(), perceived);
+    return std::make_pair(vis.state_hash(), counts);
   };
   const auto one = run(1), two = run(2);
   CHECK(one.first == two.first);
@@ -367,8 +301,7 @@ TEST_CASE("vision: every packet width gives the same image") {
     VisionConfig cfg = test_config(30, 22);  // not a multiple of the tiles: partial packets
     cfg.packet = packet;
     VisionSystem vis(scene, 1, cfg);
-    auto rng = streams(1);
-    vis.update(0, 1, rng);
+    vis.update(0, 1);
     std::vector<uint16_t> ids(vis.id_image(0).begin(), vis.id_image(0).end());
     std::vector<float> depth(vis.depth_image(0).begin(), vis.depth_image(0).end());
     CHECK(vis.rays_cast() == 30u * 22u);
@@ -385,20 +318,22 @@ TEST_CASE("vision: every packet width gives the same image") {
 TEST_CASE("vision: bad configuration is a usage error naming the field") {
   TestScene scene(1);
   VisionConfig cfg = test_config();
-  cfg.noise_cm = -0.5;
-  CHECK_THROWS_WITH_AS(VisionSystem(scene, 1, cfg),
-                       doctest::Contains("--noise-cm must be between 0 and 2"), ige::UsageError);
-  cfg.noise_cm = 2.5;
-  CHECK_THROWS_AS(VisionSystem(scene, 1, cfg), ige::UsageError);
-  cfg = test_config();
   cfg.tracked = {"ball", "unicorn"};
   CHECK_THROWS_WITH_AS(VisionSystem(scene, 1, cfg), doctest::Contains("'unicorn'"),
                        ige::UsageError);
   cfg.tracked = {"ball", "ball"};
   CHECK_THROWS_WITH_AS(VisionSystem(scene, 1, cfg), doctest::Contains("twice"), ige::UsageError);
   cfg = test_config();
-  cfg.camera.width = 0;
-  CHECK_THROWS_AS(VisionSystem(scene, 1, cfg), ige::UsageError);
+  cfg.width = 0;
+  CHECK_THROWS_WITH_AS(VisionSystem(scene, 1, cfg), doctest::Contains("width"), ige::UsageError);
+  cfg = test_config();
+  cfg.camera.projection = Camera::Projection::kOrthographic;
+  CHECK_THROWS_WITH_AS(VisionSystem(scene, 1, cfg), doctest::Contains("perspective"),
+                       ige::UsageError);
+  cfg = test_config();
+  cfg.camera.far_plane = cfg.camera.near_plane;
+  CHECK_THROWS_WITH_AS(VisionSystem(scene, 1, cfg), doctest::Contains("far_plane"),
+                       ige::UsageError);
   cfg = test_config();
   cfg.packet = 3;
   CHECK_THROWS_WITH_AS(VisionSystem(scene, 1, cfg), doctest::Contains("packet"), ige::UsageError);
@@ -406,7 +341,7 @@ TEST_CASE("vision: bad configuration is a usage error naming the field") {
   cfg.tracked = {"ball"};
   VisionSystem vis(scene, 1, cfg);
   CHECK(vis.tracked().size() == 1);
-  CHECK_ASSERT_FIRES(vis.perceived_position(0, kCube));
+  CHECK_ASSERT_FIRES(vis.pixel_count(0, kNumObjects));
 }
 
 TEST_CASE("vision: per-env cameras, and counts without stored images") {
@@ -414,19 +349,18 @@ TEST_CASE("vision: per-env cameras, and counts without stored images") {
   VisionConfig cfg = test_config(32, 24);
   VisionSystem vis(scene, 2, cfg);
   Camera turned = cfg.camera;
-  turned.target = {0, 3, 0};  // env 1 looks away to the left, past the rod
+  turned.target[1] = 3;  // env 1 looks away to the left, past the rod
   vis.set_camera(1, turned);
-  Camera wrong_size = cfg.camera;
-  wrong_size.width = 31;
-  CHECK_THROWS_AS(vis.set_camera(1, wrong_size), ige::UsageError);
-  auto rng = streams(2);
-  vis.update(0, 2, rng);
+  Camera along_up = cfg.camera;
+  along_up.up[0] = 1, along_up.up[2] = 0;
+  CHECK_THROWS_WITH_AS(vis.set_camera(1, along_up), doctest::Contains("parallel"), ige::UsageError);
+  vis.update(0, 2);
   CHECK(vis.visible(0, kBall));
   CHECK_FALSE(vis.visible(1, kBall));
 
   cfg.store_images = false;
   VisionSystem lean(scene, 2, cfg);
-  lean.update(0, 2, rng);
+  lean.update(0, 2);
   CHECK(lean.id_image(0).empty());
   CHECK(lean.depth_image(0).empty());
   for (int obj = 0; obj < kNumObjects; ++obj)
@@ -434,16 +368,17 @@ TEST_CASE("vision: per-env cameras, and counts without stored images") {
   CHECK(lean.bytes_per_env() < vis.bytes_per_env());
 }
 
-TEST_CASE("vision: tracked_pixels_only gives the tracked objects' counts and centroids exactly") {
+TEST_CASE("vision: tracked_pixels_only gives the tracked objects' counts exactly") {
   TestScene scene(1);
   // Cameras: the default view, one close by and askew, one among the objects (shapes reaching
   // behind it: the whole image is cast), one looking away from everything.
   std::vector<Camera> cams(4, test_config(64, 48).camera);
-  cams[1].position = {-2.5f, -0.5f, 0.8f};
-  cams[1].target = {0.2f, -0.3f, -0.2f};
-  cams[2].position = {0, -0.8f, 0.5f};  // between the ball and the cube, looking along -y
-  cams[2].target = {0, -3, 0.5f};
-  cams[3].target = {-8, 0, 0};
+  auto place = [](Camera& c, Eigen::Vector3f eye, Eigen::Vector3f target) {
+    for (int k = 0; k < 3; ++k) c.eye[k] = eye[k], c.target[k] = target[k];
+  };
+  place(cams[1], {-2.5f, -0.5f, 0.8f}, {0.2f, -0.3f, -0.2f});
+  place(cams[2], {0, -0.8f, 0.5f}, {0, -3, 0.5f});  // between the ball and the cube, along -y
+  place(cams[3], {-4, 0, 0}, {-8, 0, 0});
   for (int packet : {16, 1}) {
     for (size_t c = 0; c < cams.size(); ++c) {
       CAPTURE(packet);
@@ -456,9 +391,8 @@ TEST_CASE("vision: tracked_pixels_only gives the tracked objects' counts and cen
       VisionSystem whole(scene, 1, cfg);
       cfg.tracked_pixels_only = true;
       VisionSystem part(scene, 1, cfg);
-      auto r1 = streams(1), r2 = streams(1);
-      whole.update(0, 1, r1);
-      part.update(0, 1, r2);
+      whole.update(0, 1);
+      part.update(0, 1);
       CHECK(part.rays_cast() <= whole.rays_cast());
       if (c == 0 || c == 1) CHECK(part.rays_cast() < whole.rays_cast());
       if (c == 2) CHECK(part.rays_cast() == whole.rays_cast());  // a tracked shape behind it
@@ -467,8 +401,6 @@ TEST_CASE("vision: tracked_pixels_only gives the tracked objects' counts and cen
         CAPTURE(obj);
         CHECK(part.pixel_count(0, obj) == whole.pixel_count(0, obj));
         CHECK(part.visible(0, obj) == whole.visible(0, obj));
-        const Eigen::Vector3f a = part.surface_centroid(0, obj), b = whole.surface_centroid(0, obj);
-        for (int k = 0; k < 3; ++k) CHECK(((std::isnan(a[k]) && std::isnan(b[k])) || a[k] == b[k]));
       }
       if (c != 2) CHECK(part.pixel_count(0, kWall) == 0);  // untracked: no partial count
     }
@@ -477,4 +409,86 @@ TEST_CASE("vision: tracked_pixels_only gives the tracked objects' counts and cen
   cfg.tracked_pixels_only = true;  // with stored images: refused
   CHECK_THROWS_WITH_AS(VisionSystem(scene, 1, cfg), doctest::Contains("store_images"),
                        ige::UsageError);
+}
+
+namespace {
+
+// Vision's box and cylinder triangles as they were before the mesh builder was shared
+// (systems/vision/vision.cpp, append_shape_mesh): 8 shared corners, a 32-gon from double cosines.
+void old_vision_mesh(ige::ShapeKind kind, const float size[3], std::vector<float>& verts,
+                     std::vector<uint32_t>& tris) {
+  auto v = [&](float x, float y, float z) { verts.insert(verts.end(), {x, y, z}); };
+  auto t = [&](uint32_t a, uint32_t b, uint32_t c) { tris.insert(tris.end(), {a, b, c}); };
+  if (kind == Kind::kBox) {
+    const float hx = size[0], hy = size[1], hz = size[2];
+    for (int i = 0; i < 8; ++i) v(i & 1 ? hx : -hx, i & 2 ? hy : -hy, i & 4 ? hz : -hz);
+    const uint32_t f[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4},
+                              {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
+    for (const auto& q : f) t(q[0], q[1], q[2]), t(q[0], q[2], q[3]);
+    return;
+  }
+  const float r = size[0], h = size[2];
+  const int n = 32;
+  for (int i = 0; i < n; ++i) {
+    const double a = 2.0 * 3.14159265358979323846 * i / n;
+    v(static_cast<float>(r * std::cos(a)), static_cast<float>(r * std::sin(a)), -h);
+    v(static_cast<float>(r * std::cos(a)), static_cast<float>(r * std::sin(a)), h);
+  }
+  v(0, 0, -h), v(0, 0, h);
+  for (uint32_t i = 0; i < 32; ++i) {
+    const uint32_t j = (i + 1) % 32;
+    t(2 * i, 2 * j, 2 * j + 1), t(2 * i, 2 * j + 1, 2 * i + 1);
+    t(64, 2 * j, 2 * i);
+    t(65, 2 * i + 1, 2 * j + 1);
+  }
+}
+
+double mesh_volume(const std::vector<float>& v, const std::vector<uint32_t>& t) {
+  double vol = 0;
+  for (size_t k = 0; k < t.size(); k += 3) {
+    const Eigen::Vector3d a(v[3 * t[k]], v[3 * t[k] + 1], v[3 * t[k] + 2]),
+        b(v[3 * t[k + 1]], v[3 * t[k + 1] + 1], v[3 * t[k + 1] + 2]),
+        c(v[3 * t[k + 2]], v[3 * t[k + 2] + 1], v[3 * t[k + 2] + 2]);
+    vol += a.dot(b.cross(c)) / 6.0;
+  }
+  return vol;
+}
+
+}  // namespace
+
+TEST_CASE("vision's triangles from the shared mesh builder: the surfaces it cast at before") {
+  // The same corners (to a float rounding of the cylinder's cosines), the same number of
+  // triangles, wound outwards, enclosing the same volume: only how a face is split in two and
+  // how often a corner is listed changed.
+  const float box[3] = {0.3f, 0.05f, 0.2f}, cyl[3] = {0.02f, 0, 0.06f};
+  for (const auto& [kind, size] : {std::pair{Kind::kBox, box}, std::pair{Kind::kCylinder, cyl}}) {
+    CAPTURE(static_cast<int>(kind));
+    std::vector<float> nv, ov;
+    std::vector<uint32_t> nt, ot;
+    nv.assign(6, 0.0f);  // vertices already there: the new indices must be offset past them
+    REQUIRE(ige::vision::append_shape_triangles(kind, size, nv, nt));
+    CHECK(*std::min_element(nt.begin(), nt.end()) == 2u);
+    nv.erase(nv.begin(), nv.begin() + 6);
+    for (uint32_t& i : nt) i -= 2;
+    old_vision_mesh(kind, size, ov, ot);
+    CHECK(nt.size() == ot.size());
+    const double scale = std::max({size[0], size[1], size[2]});
+    CHECK(mesh_volume(nv, nt) == doctest::Approx(mesh_volume(ov, ot)).epsilon(1e-5));
+    CHECK(mesh_volume(nv, nt) > 0);
+    // Each corner of either mesh is a corner of the other.
+    auto nearest = [](const std::vector<float>& from, const std::vector<float>& to, size_t i) {
+      double best = 1e30;
+      for (size_t j = 0; j < to.size(); j += 3)
+        best = std::min(best, std::hypot(double{from[i] - to[j]}, double{from[i + 1] - to[j + 1]},
+                                         double{from[i + 2] - to[j + 2]}));
+      return best;
+    };
+    for (size_t i = 0; i < nv.size(); i += 3) CHECK(nearest(nv, ov, i) < 1e-6 * scale);
+    for (size_t i = 0; i < ov.size(); i += 3) CHECK(nearest(ov, nv, i) < 1e-6 * scale);
+  }
+  std::vector<float> v;
+  std::vector<uint32_t> t;
+  const float ball[3] = {0.1f, 0, 0};
+  CHECK_FALSE(ige::vision::append_shape_triangles(Kind::kSphere, ball, v, t));
+  CHECK(v.empty());
 }

@@ -7,8 +7,8 @@
 #include <vector>
 
 #include "engine/executor.hpp"
-#include "engine/rng.hpp"
 #include "scenes/registry.hpp"
+#include "scenes/roman/perception.hpp"
 #include "scenes/roman/roman_env.hpp"
 #include "systems/vision/vision.hpp"
 #include "tests/common/helpers.hpp"
@@ -42,16 +42,15 @@ TEST_CASE("vision on the ROMAN lab: visibility matches the scene's ground truth 
     cfg.case_id = case_id;
     ige::roman::RomanEnv env(cfg, envs, exec);
     env.reset(11);
-    ige::vision::VisionConfig vc;  // the default camera is made for this workspace
+    ige::vision::VisionConfig vc;
+    vc.camera = ige::roman::robot_camera();
     for (int k = 0; k < ige::comp::kNumPerceived; ++k)
       vc.tracked.emplace_back(ige::roman::perceived_name(k));
     ige::vision::VisionSystem vis(*env.geometry(), envs, vc);
     WithoutRobot bare_geometry(*env.geometry());
     ige::vision::VisionSystem bare(bare_geometry, envs, vc);
-    std::vector<ige::Pcg32> rngs;
-    for (int e = 0; e < envs; ++e) rngs.push_back(ige::Pcg32::from(5, static_cast<uint64_t>(e)));
-    vis.update(0, envs, rngs);
-    bare.update(0, envs, rngs);
+    vis.update(0, envs);
+    bare.update(0, envs);
     int seen = 0;
     for (int e = 0; e < envs; ++e) {
       uint8_t truth[ige::comp::kNumPerceived];
@@ -82,6 +81,7 @@ TEST_CASE("vision on the ROMAN lab: tracked_pixels_only sees what the whole imag
   ige::roman::RomanEnv env(cfg, envs, exec);
   env.reset(3);
   ige::vision::VisionConfig vc;
+  vc.camera = ige::roman::robot_camera();
   vc.store_images = false;
   for (int k = 0; k < ige::comp::kNumPerceived; ++k)
     vc.tracked.emplace_back(ige::roman::perceived_name(k));
@@ -91,13 +91,8 @@ TEST_CASE("vision on the ROMAN lab: tracked_pixels_only sees what the whole imag
   const auto& info = ige::scene_info("roman");
   std::vector<int32_t> actions(envs);
   for (int t = 0; t < 12; ++t) {
-    std::vector<ige::Pcg32> r1, r2;
-    for (int e = 0; e < envs; ++e) {
-      r1.push_back(ige::Pcg32::from(5, static_cast<uint64_t>(e)));
-      r2.push_back(ige::Pcg32::from(5, static_cast<uint64_t>(e)));
-    }
-    whole.update(0, envs, r1);
-    part.update(0, envs, r2);
+    whole.update(0, envs);
+    part.update(0, envs);
     for (int e = 0; e < envs; ++e)
       for (uint16_t obj : whole.tracked()) {
         CAPTURE(t);

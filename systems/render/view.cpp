@@ -1,4 +1,4 @@
-#include "systems/render/camera.hpp"
+#include "systems/render/view.hpp"
 
 #include <Eigen/Geometry>
 #include <algorithm>
@@ -17,16 +17,16 @@ void half_extents(const ShapeInstance& s, float out[3]) {
   for (int i = 0; i < 3; ++i) {
     float a = std::abs(r(i, 2)), disc = std::sqrt(std::max(0.0f, 1.0f - a * a));
     switch (s.kind) {
-      case ShapeInstance::Kind::kBox:
+      case ShapeKind::kBox:
         out[i] = std::abs(r(i, 0)) * s.size[0] + std::abs(r(i, 1)) * s.size[1] + a * s.size[2];
         break;
-      case ShapeInstance::Kind::kSphere:
+      case ShapeKind::kSphere:
         out[i] = s.size[0];
         break;
-      case ShapeInstance::Kind::kCapsule:
+      case ShapeKind::kCapsule:
         out[i] = a * s.size[2] + s.size[0];
         break;
-      case ShapeInstance::Kind::kCylinder:
+      case ShapeKind::kCylinder:
         out[i] = a * s.size[2] + disc * s.size[0];
         break;
     }
@@ -115,7 +115,7 @@ namespace {
 void add_floor(std::span<const ShapeInstance> shapes, View& v) {
   Bounds all = bounds_of(shapes);
   ShapeInstance floor;
-  floor.kind = ShapeInstance::Kind::kBox;
+  floor.kind = ShapeKind::kBox;
   floor.category = ShapeInstance::Category::kScenery;
   floor.size[0] = 6.0f, floor.size[1] = 6.0f, floor.size[2] = 0.005f;
   floor.pos[0] = 0.5f * (all.lo[0] + all.hi[0]);
@@ -136,7 +136,7 @@ void add_floor(std::span<const ShapeInstance> shapes, View& v) {
 
 ShapeInstance flat(float x0, float y0, float x1, float y1, float z, const float rgb[3]) {
   ShapeInstance s;
-  s.kind = ShapeInstance::Kind::kBox;
+  s.kind = ShapeKind::kBox;
   s.category = ShapeInstance::Category::kScenery;
   s.size[0] = 0.5f * (x1 - x0), s.size[1] = 0.5f * (y1 - y0), s.size[2] = 0.001f;
   s.pos[0] = 0.5f * (x0 + x1), s.pos[1] = 0.5f * (y0 + y1), s.pos[2] = z;
@@ -241,15 +241,9 @@ View preset_view(const std::string& name, std::span<const ShapeInstance> shapes,
 }
 
 void view_projection(const Camera& c, float aspect, float out[16]) {
-  Eigen::Vector3f eye(c.eye[0], c.eye[1], c.eye[2]), target(c.target[0], c.target[1], c.target[2]);
-  Eigen::Vector3f up(c.up[0], c.up[1], c.up[2]);
-  Eigen::Vector3f f = (target - eye).normalized();
-  Eigen::Vector3f s = f.cross(up);
-  // An up vector along the view direction: pick another, so the basis stays defined.
-  if (s.squaredNorm() < 1e-12f)
-    s = f.cross(std::abs(f.z()) < 0.9f ? Eigen::Vector3f::UnitZ() : Eigen::Vector3f::UnitY());
-  s.normalize();
-  Eigen::Vector3f u = s.cross(f);
+  const Eigen::Vector3f eye(c.eye[0], c.eye[1], c.eye[2]);
+  Eigen::Vector3f f, s, u;
+  camera_basis(c, f, s, u);
   Eigen::Matrix4f view = Eigen::Matrix4f::Identity();
   view.block<1, 3>(0, 0) = s.transpose();
   view.block<1, 3>(1, 0) = u.transpose();

@@ -1,27 +1,14 @@
 #pragma once
-/// Cameras for offscreen frames: where the eye is, what it looks at, and how it projects. Plain
-/// data, so a command line or a scene can build one; helpers frame a grid from above or a set of
-/// shapes in perspective.
+/// Views for offscreen frames: a camera (engine/camera.hpp) with its light and the backdrop drawn
+/// with the scene, and the helpers that frame a grid from above or a set of shapes in perspective.
 #include <span>
 #include <string>
 #include <vector>
 
+#include "engine/camera.hpp"
 #include "engine/geometry.hpp"
 
 namespace ige::render {
-
-struct Camera {
-  enum class Projection { kPerspective, kOrthographic };
-  Projection projection = Projection::kPerspective;
-  float eye[3] = {2.0f, -2.0f, 1.5f};  ///< metres, world frame
-  float target[3] = {0, 0, 0};         ///< the point at the image centre
-  float up[3] = {0, 0, 1};             ///< world direction that points up in the image
-  float fov_y_deg = 45.0f;             ///< perspective: vertical field of view, (0, 180)
-  /// Orthographic: half the visible width and height around the target (view units); they need
-  /// not match the image's aspect, so a grid can fill a frame of any shape.
-  float ortho_half_width = 1.0f, ortho_half_height = 1.0f;
-  float near_plane = 0.01f, far_plane = 100.0f;  ///< clip distances along the view direction
-};
 
 /// Directional light plus ambient, per pixel: colour * (ambient + key * max(0, n.key_dir) * lit +
 /// head * max(0, n.to_eye)) + specular * max(0, n.h)^48 * lit, clamped to 1, where lit (0..1) is
