@@ -14,7 +14,7 @@ namespace {
 class CountModule final : public IntrinsicModule {
  public:
   CountModule(double lambda, const IntrinsicConfig& c, int obs_dim, uint64_t seed)
-      : IntrinsicModule(lambda),
+      : IntrinsicModule(IntrinsicKind::kCount, lambda),
         simhash_(c.count_hash == "simhash"),
         bits_(c.count_bits),
         d_(obs_dim) {
@@ -24,7 +24,6 @@ class CountModule final : public IntrinsicModule {
       for (float& x : a_) x = static_cast<float>(rng.normal());
     }
   }
-  std::string name() const override { return "count"; }
   bool needs_obs() const override { return true; }
   // Row by row in time-major, env order: the counts, and so the bonuses, do not depend on threads.
   void on_rollout(const RolloutView& r, Executor&, std::span<float> out) override {
@@ -79,14 +78,17 @@ class CountModule final : public IntrinsicModule {
 class IgeModule final : public IntrinsicModule {
  public:
   IgeModule(double lambda, llm::RatingService& s, int envs)
-      : IntrinsicModule(lambda),
+      : IntrinsicModule(IntrinsicKind::kIgeLlm, lambda),
         svc_(s),
         ratings_(static_cast<size_t>(envs) * s.num_actions()),
         found_(static_cast<size_t>(envs)),
         named_(static_cast<size_t>(envs) * s.num_actions()) {}
-  std::string name() const override { return "ige"; }
   bool needs_keys() const override { return true; }
-  bool decays() const override { return true; }
+  void report(MetricsRow& row) const override {
+    row.llm_queries = svc_.counters().queries;
+    row.dict_hits = svc_.counters().hits;
+    row.dict_size = svc_.size();
+  }
   // The rating of the action name whose move the agent's action index made in s_t (the index
   // itself unless the scene maps names to indices per state).
   void on_step(const StepView& v, Executor& exec, std::span<float> out) override {
@@ -117,7 +119,7 @@ class RndModule final : public IntrinsicModule {
  public:
   RndModule(double lambda, const IntrinsicConfig& c, int obs_dim, int envs, double gamma, int chunk,
             uint64_t seed)
-      : IntrinsicModule(lambda),
+      : IntrinsicModule(IntrinsicKind::kRnd, lambda),
         lr_(c.intrinsic_lr),
         proportion_(c.rnd_update_proportion),
         warmup_(c.rnd_warmup_rollouts),
@@ -134,7 +136,6 @@ class RndModule final : public IntrinsicModule {
     adam_ = Adam(pred_.num_params());
     grad_.assign(pred_.num_params(), 0.0f);
   }
-  std::string name() const override { return "rnd"; }
   bool needs_obs() const override { return true; }
   void save_state(ByteWriter& w) const override {
     ige::train::save_state(w, target_);
@@ -252,7 +253,7 @@ class RndModule final : public IntrinsicModule {
 class IcmModule final : public IntrinsicModule {
  public:
   IcmModule(double lambda, const IntrinsicConfig& c, int obs_dim, int na, int chunk, uint64_t seed)
-      : IntrinsicModule(lambda),
+      : IntrinsicModule(IntrinsicKind::kIcm, lambda),
         beta_(c.icm_beta),
         lr_(c.intrinsic_lr),
         chunk_(chunk),
@@ -272,7 +273,6 @@ class IcmModule final : public IntrinsicModule {
     grad_.assign(np_, 0.0f);
     params_.assign(np_, 0.0f);
   }
-  std::string name() const override { return "icm"; }
   bool needs_obs() const override { return true; }
   void save_state(ByteWriter& w) const override {
     ige::train::save_state(w, feat_);
@@ -407,6 +407,20 @@ class IcmModule final : public IntrinsicModule {
 
 }  // namespace
 
+const char* intrinsic_name(IntrinsicKind kind) {
+  switch (kind) {
+    case IntrinsicKind::kIgeLlm:
+      return "ige";
+    case IntrinsicKind::kCount:
+      return "count";
+    case IntrinsicKind::kIcm:
+      return "icm";
+    case IntrinsicKind::kRnd:
+      return "rnd";
+  }
+  return "?";
+}
+
 std::unique_ptr<IntrinsicModule> make_count(double lambda, const IntrinsicConfig& c, int obs_dim,
                                             uint64_t seed) {
   return std::make_unique<CountModule>(lambda, c, obs_dim, seed);
@@ -440,6 +454,8 @@ std::vector<std::unique_ptr<IntrinsicModule>> make_modules(const TrainConfig& c,
     m.push_back(make_rnd(ic.lambda_rnd, ic, obs_dim, c.ppo.num_envs,
                          c.ppo.intrinsic_head ? c.ppo.gamma_intrinsic : c.ppo.gamma,
                          c.ppo.chunk_rows, c.seed ^ 0x2ED));
+  if (ic.decay == "all")
+    for (auto& module : m) module->set_decays(true);
   return m;
 }
 

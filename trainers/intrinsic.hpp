@@ -3,8 +3,10 @@
 /// the rollout runs (on_step: the env is still in s_t, so state keys and phi(s) are at hand:
 /// count, IGE-LLM) or over the whole rollout at its end (on_rollout: batched networks: ICM,
 /// RND), and may learn from the rollout (update). The trainer adds
-/// r_c = r_e + sum_k lambda_k * w_k * b_k, with w_k decaying linearly from 1 to 0 for IGE-LLM
-/// (the paper's w_i) and w_k = 1 for the others (all decay with IntrinsicConfig::decay "all").
+/// r_c = r_e + sum_k lambda_k * w_k * b_k, with w_k decaying linearly from 1 to 0 where the
+/// module decays() (IGE-LLM's, the paper's w_i; every module's with IntrinsicConfig::decay
+/// "all") and w_k = 1 for the others. What a module is (kind()) decides where its seconds count
+/// (TimeShares::llm for IGE-LLM, else intrinsic).
 #include <cstdint>
 #include <memory>
 #include <span>
@@ -15,6 +17,7 @@
 #include "engine/executor.hpp"
 #include "engine/vecenv.hpp"
 #include "trainers/config.hpp"
+#include "trainers/metrics.hpp"
 #include "trainers/mlp.hpp"
 
 namespace ige::llm {
@@ -41,15 +44,29 @@ struct RolloutView {
   int rows() const { return steps * envs; }
 };
 
+/// What an intrinsic module is.
+enum class IntrinsicKind {
+  kIgeLlm,  ///< IGE-LLM: the rating service's D(s, a)
+  kCount,   ///< visit counts
+  kIcm,     ///< ICM's forward-model error
+  kRnd,     ///< RND's prediction error
+};
+/// The method-name part of a kind ("ige", "count", "icm", "rnd"), as a saved state names it.
+const char* intrinsic_name(IntrinsicKind kind);
+
 class IntrinsicModule {
  public:
-  explicit IntrinsicModule(double lambda) : lambda_(lambda) {}
+  /// w decays by default for IGE-LLM only (set_decays overrides it).
+  IntrinsicModule(IntrinsicKind kind, double lambda)
+      : kind_(kind), lambda_(lambda), decays_(kind == IntrinsicKind::kIgeLlm) {}
   virtual ~IntrinsicModule() = default;
-  virtual std::string name() const = 0;
+  IntrinsicKind kind() const { return kind_; }
+  std::string name() const { return intrinsic_name(kind_); }
   virtual bool needs_keys() const { return false; }
   virtual bool needs_obs() const { return false; }
-  /// Whether the weight w decays over training (IGE-LLM's w_i).
-  virtual bool decays() const { return false; }
+  /// Whether the weight w decays over training.
+  bool decays() const { return decays_; }
+  void set_decays(bool decays) { decays_ = decays; }
   /// Bonus of step t, one per env (out has num_envs values).
   virtual void on_step(const StepView& view, Executor& exec, std::span<float> out) {}
   /// Bonus of every transition of the rollout (out has rows() values), after it ends.
@@ -59,10 +76,15 @@ class IntrinsicModule {
   /// What the module has learnt or counted so far (resumable training); default: nothing.
   virtual void save_state(ByteWriter&) const {}
   virtual void load_state(ByteReader&) {}
+  /// Fills the metrics row's columns that describe this module (IGE-LLM: the rating service's
+  /// queries, dictionary hits and size); default: none.
+  virtual void report(MetricsRow&) const {}
   double lambda() const { return lambda_; }
 
  private:
+  IntrinsicKind kind_;
   double lambda_;
+  bool decays_;
 };
 
 /// 1 / sqrt(N(s')) with N counted over the visited states s' = s_{t+1}, the final state of an
@@ -86,7 +108,7 @@ std::unique_ptr<IntrinsicModule> make_rnd(double lambda, const IntrinsicConfig& 
 /// IGE-LLM: r_i = D(s_t, a_t) from the rating service (a miss gives 0 and is counted there).
 std::unique_ptr<IntrinsicModule> make_ige(double lambda, llm::RatingService& ratings, int num_envs);
 
-/// The modules of a method ("rl" gives none).
+/// The modules of a method ("rl" gives none); under IntrinsicConfig::decay "all" every one decays.
 std::vector<std::unique_ptr<IntrinsicModule>> make_modules(const TrainConfig& c, int obs_dim,
                                                            int num_actions,
                                                            llm::RatingService* ratings);

@@ -5,7 +5,7 @@
 
 #include "engine/executor.hpp"
 #include "engine/vecenv.hpp"
-#include "trainers/ppo.hpp"
+#include "trainers/evaluate.hpp"
 
 namespace ige::llm {
 class RatingService;
