@@ -175,7 +175,7 @@ class RndModule final : public IntrinsicModule {
         MlpWork& wt = work_[static_cast<size_t>(2 * c)];
         MlpWork& wp = work_[static_cast<size_t>(2 * c + 1)];
         target_.forward(x, wt);
-        pred_.forward(x, wp, {}, &wt);
+        pred_.forward(x, wp);
         MatMap(tgt_.data() + static_cast<size_t>(r0) * f, n, f) = wt.h.back();
         for (int i = 0; i < n; ++i)
           out[static_cast<size_t>(r0 + i)] =
