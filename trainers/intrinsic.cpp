@@ -17,18 +17,18 @@ class CountModule final : public IntrinsicModule {
       : IntrinsicModule(IntrinsicKind::kCount, lambda),
         simhash_(c.count_hash == "simhash"),
         bits_(c.count_bits),
-        d_(obs_dim) {
+        obs_dim_(obs_dim) {
     if (simhash_) {
       Pcg32 rng = Pcg32::from(seed, 0xC0047);
-      a_.resize(static_cast<size_t>(bits_) * static_cast<size_t>(d_));
-      for (float& x : a_) x = static_cast<float>(rng.normal());
+      projection_.resize(static_cast<size_t>(bits_) * static_cast<size_t>(obs_dim_));
+      for (float& x : projection_) x = static_cast<float>(rng.normal());
     }
   }
   bool needs_obs() const override { return true; }
   // Row by row in time-major, env order: the counts, and so the bonuses, do not depend on threads.
   void on_rollout(const RolloutView& r, Executor&, std::span<float> out) override {
     for (int row = 0; row < r.rows(); ++row) {
-      const float* s = r.next_obs.data() + static_cast<size_t>(row) * static_cast<size_t>(d_);
+      const float* s = r.next_obs.data() + static_cast<size_t>(row) * static_cast<size_t>(obs_dim_);
       const uint32_t n = ++counts_[code(s)];
       out[static_cast<size_t>(row)] = 1.0f / std::sqrt(static_cast<float>(n));
     }
@@ -55,14 +55,15 @@ class CountModule final : public IntrinsicModule {
   uint64_t code(const float* s) const {
     if (!simhash_) {  // the observation's values (-0 read as 0)
       StateHasher h;
-      for (int j = 0; j < d_; ++j) h.add(s[j] == 0.0f ? 0.0f : s[j]);
+      for (int j = 0; j < obs_dim_; ++j) h.add(s[j] == 0.0f ? 0.0f : s[j]);
       return h.digest();
     }
     uint64_t h = 0;
     for (int k = 0; k < bits_; ++k) {
-      const float* row = a_.data() + static_cast<size_t>(k) * static_cast<size_t>(d_);
+      const float* row =
+          projection_.data() + static_cast<size_t>(k) * static_cast<size_t>(obs_dim_);
       double dot = 0;
-      for (int j = 0; j < d_; ++j) dot += static_cast<double>(row[j]) * s[j];
+      for (int j = 0; j < obs_dim_; ++j) dot += static_cast<double>(row[j]) * s[j];
       if (dot > 0) h |= 1ull << k;
     }
     return h;
@@ -70,8 +71,8 @@ class CountModule final : public IntrinsicModule {
 
  private:
   bool simhash_;
-  int bits_, d_;
-  std::vector<float> a_;  // SimHash projection, bits x obs_dim
+  int bits_, obs_dim_;
+  std::vector<float> projection_;  // SimHash projection, bits x obs_dim
   std::unordered_map<uint64_t, uint32_t> counts_;
 };
 
@@ -79,21 +80,21 @@ class IgeModule final : public IntrinsicModule {
  public:
   IgeModule(double lambda, llm::RatingService& s, int envs)
       : IntrinsicModule(IntrinsicKind::kIgeLlm, lambda),
-        svc_(s),
+        service_(s),
         ratings_(static_cast<size_t>(envs) * s.num_actions()),
         found_(static_cast<size_t>(envs)),
         named_(static_cast<size_t>(envs) * s.num_actions()) {}
   bool needs_keys() const override { return true; }
   void report(MetricsRow& row) const override {
-    row.llm_queries = svc_.counters().queries;
-    row.dict_hits = svc_.counters().hits;
-    row.dict_size = svc_.size();
+    row.llm_queries = service_.counters().queries;
+    row.dict_hits = service_.counters().hits;
+    row.dict_size = service_.size();
   }
   // The rating of the action name whose move the agent's action index made in s_t (the index
   // itself unless the scene maps names to indices per state).
   void on_step(const StepView& v, Executor& exec, std::span<float> out) override {
-    svc_.lookup(v.env, v.keys, exec, ratings_, found_);
-    const size_t a = static_cast<size_t>(svc_.num_actions());
+    service_.lookup(v.env, v.keys, exec, ratings_, found_);
+    const size_t a = static_cast<size_t>(service_.num_actions());
     const bool per_state = !v.env.task().names_are_indices;
     if (per_state) v.env.named_actions(named_);
     for (size_t i = 0; i < out.size(); ++i) {
@@ -109,7 +110,7 @@ class IgeModule final : public IntrinsicModule {
   }
 
  private:
-  llm::RatingService& svc_;
+  llm::RatingService& service_;
   FloatVec ratings_;
   std::vector<uint8_t> found_;
   std::vector<int32_t> named_;  // [envs x actions]: VecEnv::named_actions of s_t
@@ -120,39 +121,39 @@ class RndModule final : public IntrinsicModule {
   RndModule(double lambda, const IntrinsicConfig& c, int obs_dim, int envs, double gamma, int chunk,
             uint64_t seed)
       : IntrinsicModule(IntrinsicKind::kRnd, lambda),
-        lr_(c.intrinsic_lr),
+        learning_rate_(c.intrinsic_lr),
         proportion_(c.rnd_update_proportion),
         warmup_(c.rnd_warmup_rollouts),
         gamma_(gamma),
         chunk_(chunk),
         obs_rms_(static_cast<size_t>(obs_dim)),
         ret_rms_(1),
-        rff_(static_cast<size_t>(envs), 0.0) {
+        discounted_returns_(static_cast<size_t>(envs), 0.0) {
     target_ = Mlp({obs_dim, 64, 64, c.feature_dim});
-    pred_ = Mlp({obs_dim, 64, 64, c.feature_dim});
+    predictor_ = Mlp({obs_dim, 64, 64, c.feature_dim});
     Pcg32 r1 = Pcg32::from(seed, 0x7A46E7), r2 = Pcg32::from(seed, 0x94ED);
     target_.init_orthogonal(r1, std::sqrt(2.0f), std::sqrt(2.0f));
-    pred_.init_orthogonal(r2, std::sqrt(2.0f), std::sqrt(2.0f));
-    adam_ = Adam(pred_.num_params());
-    grad_.assign(pred_.num_params(), 0.0f);
+    predictor_.init_orthogonal(r2, std::sqrt(2.0f), std::sqrt(2.0f));
+    adam_ = Adam(predictor_.num_params());
+    grad_.assign(predictor_.num_params(), 0.0f);
   }
   bool needs_obs() const override { return true; }
   void save_state(ByteWriter& w) const override {
     ige::train::save_state(w, target_);
-    ige::train::save_state(w, pred_);
+    ige::train::save_state(w, predictor_);
     ige::train::save_state(w, adam_);
     ige::train::save_state(w, obs_rms_);
     ige::train::save_state(w, ret_rms_);
-    w.put_vec(rff_);
+    w.put_vec(discounted_returns_);
     w.put<int32_t>(rollouts_);
   }
   void load_state(ByteReader& r) override {
     ige::train::load_state(r, target_, "rnd target");
-    ige::train::load_state(r, pred_, "rnd predictor");
+    ige::train::load_state(r, predictor_, "rnd predictor");
     ige::train::load_state(r, adam_, "rnd optimiser");
     ige::train::load_state(r, obs_rms_, "rnd observation normaliser");
     ige::train::load_state(r, ret_rms_, "rnd return normaliser");
-    r.get_into(std::span<double>(rff_), "rnd discounted returns");
+    r.get_into(std::span<double>(discounted_returns_), "rnd discounted returns");
     rollouts_ = r.get<int32_t>();
   }
 
@@ -163,20 +164,20 @@ class RndModule final : public IntrinsicModule {
       std::fill(out.begin(), out.begin() + rows, 0.0f);
       return;
     }
-    x_.resize(static_cast<size_t>(rows) * d);
-    obs_rms_.normalize(r.next_obs, static_cast<size_t>(rows), x_, 5.0f);
-    tgt_.resize(static_cast<size_t>(rows) * f);
+    inputs_.resize(static_cast<size_t>(rows) * d);
+    obs_rms_.normalize(r.next_obs, static_cast<size_t>(rows), inputs_, 5.0f);
+    targets_.resize(static_cast<size_t>(rows) * f);
     const int chunks = (rows + chunk_ - 1) / chunk_;
     if (static_cast<int>(work_.size()) < 2 * chunks) work_.resize(static_cast<size_t>(2 * chunks));
     exec.parallel_for(chunks, 1, [&](int cb, int ce) {
       for (int c = cb; c < ce; ++c) {
         int r0 = c * chunk_, n = std::min(chunk_, rows - r0);
-        ConstMatMap x(x_.data() + static_cast<size_t>(r0) * d, n, d);
+        ConstMatMap x(inputs_.data() + static_cast<size_t>(r0) * d, n, d);
         MlpWork& wt = work_[static_cast<size_t>(2 * c)];
         MlpWork& wp = work_[static_cast<size_t>(2 * c + 1)];
         target_.forward(x, wt);
-        pred_.forward(x, wp);
-        MatMap(tgt_.data() + static_cast<size_t>(r0) * f, n, f) = wt.h.back();
+        predictor_.forward(x, wp);
+        MatMap(targets_.data() + static_cast<size_t>(r0) * f, n, f) = wt.h.back();
         for (int i = 0; i < n; ++i)
           out[static_cast<size_t>(r0 + i)] =
               (wp.h.back().row(i) - wt.h.back().row(i)).squaredNorm() / static_cast<float>(f);
@@ -184,14 +185,15 @@ class RndModule final : public IntrinsicModule {
     });
     // Discounted intrinsic returns per env, carried across episode ends (intrinsic rewards are
     // non-episodic), only to scale the bonus.
-    rets_.resize(static_cast<size_t>(rows));
+    returns_.resize(static_cast<size_t>(rows));
     for (int t = 0; t < r.steps; ++t)
       for (int i = 0; i < r.envs; ++i) {
         size_t k = static_cast<size_t>(t) * r.envs + i;
-        rff_[static_cast<size_t>(i)] = rff_[static_cast<size_t>(i)] * gamma_ + out[k];
-        rets_[k] = static_cast<float>(rff_[static_cast<size_t>(i)]);
+        discounted_returns_[static_cast<size_t>(i)] =
+            discounted_returns_[static_cast<size_t>(i)] * gamma_ + out[k];
+        returns_[k] = static_cast<float>(discounted_returns_[static_cast<size_t>(i)]);
       }
-    ret_rms_.update(rets_, static_cast<size_t>(rows));
+    ret_rms_.update(returns_, static_cast<size_t>(rows));
     const float inv = 1.0f / static_cast<float>(std::sqrt(ret_rms_.var()[0] + 1e-8));
     for (int k = 0; k < rows; ++k) out[static_cast<size_t>(k)] *= inv;
   }
@@ -202,12 +204,12 @@ class RndModule final : public IntrinsicModule {
     constexpr int kMinibatches = 4;
     // The predictor's share of the samples, drawn row by row from the trainer's stream (in row
     // order: the same for any thread count); all of them when the proportion is 1.
-    idx_.clear();
+    sample_order_.clear();
     for (int i = 0; i < rows; ++i)
-      if (proportion_ >= 1 || rng.uniform_double() < proportion_) idx_.push_back(i);
-    if (idx_.empty()) return;
-    shuffle_indices(idx_, rng);
-    const int kept = static_cast<int>(idx_.size());
+      if (proportion_ >= 1 || rng.uniform_double() < proportion_) sample_order_.push_back(i);
+    if (sample_order_.empty()) return;
+    shuffle_indices(sample_order_, rng);
+    const int kept = static_cast<int>(sample_order_.size());
     const int mb = std::max(1, kept / kMinibatches);
     for (int m0 = 0; m0 + mb <= kept; m0 += mb) {
       const float scale = 2.0f / static_cast<float>(f * mb);
@@ -217,15 +219,15 @@ class RndModule final : public IntrinsicModule {
         ChunkWork& cw = cwork_[static_cast<size_t>(c)];
         cw.x.resize(n, d), cw.t.resize(n, f);
         for (int i = 0; i < n; ++i) {
-          int row = idx_[static_cast<size_t>(m0 + b0 + i)];
-          cw.x.row(i) = ConstMatMap(x_.data() + static_cast<size_t>(row) * d, 1, d);
-          cw.t.row(i) = ConstMatMap(tgt_.data() + static_cast<size_t>(row) * f, 1, f);
+          int row = sample_order_[static_cast<size_t>(m0 + b0 + i)];
+          cw.x.row(i) = ConstMatMap(inputs_.data() + static_cast<size_t>(row) * d, 1, d);
+          cw.t.row(i) = ConstMatMap(targets_.data() + static_cast<size_t>(row) * f, 1, f);
         }
-        pred_.forward(cw.x, cw.w);
+        predictor_.forward(cw.x, cw.w);
         cw.dout = (cw.w.h.back() - cw.t) * scale;
-        pred_.backward(cw.x, cw.w, cw.dout, g);
+        predictor_.backward(cw.x, cw.w, cw.dout, g);
       });
-      adam_.step(pred_.params(), grad_, static_cast<float>(lr_));
+      adam_.step(predictor_.params(), grad_, static_cast<float>(learning_rate_));
     }
   }
 
@@ -234,20 +236,20 @@ class RndModule final : public IntrinsicModule {
     Mat x, t, dout;
     MlpWork w;
   };
-  Mlp target_, pred_;
+  Mlp target_, predictor_;
   Adam adam_;
-  double lr_, proportion_;
+  double learning_rate_, proportion_;
   int warmup_;
   int rollouts_ = 0;  // rollouts seen by on_rollout
   double gamma_;
   int chunk_;
   RunningMeanStd obs_rms_, ret_rms_;
-  std::vector<double> rff_;
-  FloatVec x_, tgt_, rets_, grad_;
+  std::vector<double> discounted_returns_;
+  FloatVec inputs_, targets_, returns_, grad_;
   std::vector<MlpWork> work_;
   std::vector<FloatVec> bufs_;
   std::vector<ChunkWork> cwork_;
-  std::vector<int> idx_;
+  std::vector<int> sample_order_;
 };
 
 class IcmModule final : public IntrinsicModule {
@@ -255,36 +257,37 @@ class IcmModule final : public IntrinsicModule {
   IcmModule(double lambda, const IntrinsicConfig& c, int obs_dim, int na, int chunk, uint64_t seed)
       : IntrinsicModule(IntrinsicKind::kIcm, lambda),
         beta_(c.icm_beta),
-        lr_(c.intrinsic_lr),
+        learning_rate_(c.intrinsic_lr),
         chunk_(chunk),
-        na_(na),
-        f_(c.feature_dim),
+        num_actions_(na),
+        feature_dim_(c.feature_dim),
         obs_rms_(static_cast<size_t>(obs_dim)) {
-    feat_ = Mlp({obs_dim, 64, f_});
-    inv_ = Mlp({2 * f_, 64, na});
-    fwd_ = Mlp({f_ + na, 64, f_});
+    features_ = Mlp({obs_dim, 64, feature_dim_});
+    inverse_model_ = Mlp({2 * feature_dim_, 64, na});
+    forward_model_ = Mlp({feature_dim_ + na, 64, feature_dim_});
     Pcg32 r1 = Pcg32::from(seed, 0xFEA7), r2 = Pcg32::from(seed, 0x1A7),
           r3 = Pcg32::from(seed, 0xF3D);
-    feat_.init_orthogonal(r1, std::sqrt(2.0f), 1.0f);
-    inv_.init_orthogonal(r2, std::sqrt(2.0f), 0.01f);
-    fwd_.init_orthogonal(r3, std::sqrt(2.0f), 1.0f);
-    np_ = feat_.num_params() + inv_.num_params() + fwd_.num_params();
-    adam_ = Adam(np_);
-    grad_.assign(np_, 0.0f);
-    params_.assign(np_, 0.0f);
+    features_.init_orthogonal(r1, std::sqrt(2.0f), 1.0f);
+    inverse_model_.init_orthogonal(r2, std::sqrt(2.0f), 0.01f);
+    forward_model_.init_orthogonal(r3, std::sqrt(2.0f), 1.0f);
+    num_params_ =
+        features_.num_params() + inverse_model_.num_params() + forward_model_.num_params();
+    adam_ = Adam(num_params_);
+    grad_.assign(num_params_, 0.0f);
+    params_.assign(num_params_, 0.0f);
   }
   bool needs_obs() const override { return true; }
   void save_state(ByteWriter& w) const override {
-    ige::train::save_state(w, feat_);
-    ige::train::save_state(w, inv_);
-    ige::train::save_state(w, fwd_);
+    ige::train::save_state(w, features_);
+    ige::train::save_state(w, inverse_model_);
+    ige::train::save_state(w, forward_model_);
     ige::train::save_state(w, adam_);
     ige::train::save_state(w, obs_rms_);
   }
   void load_state(ByteReader& r) override {
-    ige::train::load_state(r, feat_, "icm features");
-    ige::train::load_state(r, inv_, "icm inverse model");
-    ige::train::load_state(r, fwd_, "icm forward model");
+    ige::train::load_state(r, features_, "icm features");
+    ige::train::load_state(r, inverse_model_, "icm inverse model");
+    ige::train::load_state(r, forward_model_, "icm forward model");
     ige::train::load_state(r, adam_, "icm optimiser");
     ige::train::load_state(r, obs_rms_, "icm observation normaliser");
   }
@@ -292,9 +295,10 @@ class IcmModule final : public IntrinsicModule {
   void on_rollout(const RolloutView& r, Executor& exec, std::span<float> out) override {
     const int rows = r.rows(), d = r.obs_dim;
     obs_rms_.update(r.obs, static_cast<size_t>(rows));
-    x1_.resize(static_cast<size_t>(rows) * d), x2_.resize(static_cast<size_t>(rows) * d);
-    obs_rms_.normalize(r.obs, static_cast<size_t>(rows), x1_, 5.0f);
-    obs_rms_.normalize(r.next_obs, static_cast<size_t>(rows), x2_, 5.0f);
+    obs_normed_.resize(static_cast<size_t>(rows) * d),
+        next_normed_.resize(static_cast<size_t>(rows) * d);
+    obs_rms_.normalize(r.obs, static_cast<size_t>(rows), obs_normed_, 5.0f);
+    obs_rms_.normalize(r.next_obs, static_cast<size_t>(rows), next_normed_, 5.0f);
     const int chunks = (rows + chunk_ - 1) / chunk_;
     if (cwork_.size() < static_cast<size_t>(chunks)) cwork_.resize(static_cast<size_t>(chunks));
     exec.parallel_for(chunks, 1, [&](int cb, int ce) {
@@ -313,22 +317,22 @@ class IcmModule final : public IntrinsicModule {
   void update(const RolloutView& r, Executor& exec, Pcg32& rng, float) override {
     const int rows = r.rows();
     constexpr int kMinibatches = 4;
-    idx_.resize(static_cast<size_t>(rows));
-    for (int i = 0; i < rows; ++i) idx_[static_cast<size_t>(i)] = i;
-    shuffle_indices(idx_, rng);
+    sample_order_.resize(static_cast<size_t>(rows));
+    for (int i = 0; i < rows; ++i) sample_order_[static_cast<size_t>(i)] = i;
+    shuffle_indices(sample_order_, rng);
     const int mb = std::max(1, rows / kMinibatches);
-    const size_t nf = feat_.num_params(), ni = inv_.num_params();
+    const size_t nf = features_.num_params(), ni = inverse_model_.num_params();
     for (int m0 = 0; m0 + mb <= rows; m0 += mb) {
       size_t chunks = static_cast<size_t>((mb + chunk_ - 1) / chunk_);
       if (cwork_.size() < chunks) cwork_.resize(chunks);
       chunked_grad(exec, mb, chunk_, bufs_, grad_, [&](int c, int b0, int n, std::span<float> g) {
         ChunkWork& w = cwork_[static_cast<size_t>(c)];
         forward(
-            r, b0, n, [&](int i) { return idx_[static_cast<size_t>(m0 + b0 + i)]; }, w);
+            r, b0, n, [&](int i) { return sample_order_[static_cast<size_t>(m0 + b0 + i)]; }, w);
         const float inv_m = 1.0f / static_cast<float>(mb);
         // Inverse model: softmax cross-entropy on a_t.
         Mat& lg = w.wi.h.back();
-        Mat dl(n, na_);
+        Mat dl(n, num_actions_);
         for (int i = 0; i < n; ++i) {
           float mx = lg.row(i).maxCoeff();
           Eigen::RowVectorXf p = (lg.row(i).array() - mx).exp().matrix();
@@ -337,18 +341,18 @@ class IcmModule final : public IntrinsicModule {
           dl.row(i) = p * ((1.0f - static_cast<float>(beta_)) * inv_m);
         }
         std::span<float> gf = g.subspan(0, nf), gi = g.subspan(nf, ni), gw = g.subspan(nf + ni);
-        inv_.backward(w.inv_in, w.wi, dl, gi, true);
-        Mat df1 = w.wi.dx.leftCols(f_), df2 = w.wi.dx.rightCols(f_);
+        inverse_model_.backward(w.inv_in, w.wi, dl, gi, true);
+        Mat df1 = w.wi.dx.leftCols(feature_dim_), df2 = w.wi.dx.rightCols(feature_dim_);
         // Forward model: squared error against phi(s') held fixed.
         Mat dp = (w.wfw.h.back() - w.wf2.h.back()) * (static_cast<float>(beta_) * inv_m);
-        fwd_.backward(w.fwd_in, w.wfw, dp, gw, true);
-        df1 += w.wfw.dx.leftCols(f_);
-        feat_.backward(w.x1, w.wf1, df1, gf);
-        feat_.backward(w.x2, w.wf2, df2, gf);
+        forward_model_.backward(w.fwd_in, w.wfw, dp, gw, true);
+        df1 += w.wfw.dx.leftCols(feature_dim_);
+        features_.backward(w.x1, w.wf1, df1, gf);
+        features_.backward(w.x2, w.wf2, df2, gf);
       });
       // One Adam over the three networks' parameters, laid end to end.
       pack();
-      adam_.step(params_, grad_, static_cast<float>(lr_));
+      adam_.step(params_, grad_, static_cast<float>(learning_rate_));
       unpack();
     }
   }
@@ -366,43 +370,43 @@ class IcmModule final : public IntrinsicModule {
     w.act.resize(static_cast<size_t>(n));
     for (int i = 0; i < n; ++i) {
       int row = row_of(i);
-      w.x1.row(i) = ConstMatMap(x1_.data() + static_cast<size_t>(row) * d, 1, d);
-      w.x2.row(i) = ConstMatMap(x2_.data() + static_cast<size_t>(row) * d, 1, d);
+      w.x1.row(i) = ConstMatMap(obs_normed_.data() + static_cast<size_t>(row) * d, 1, d);
+      w.x2.row(i) = ConstMatMap(next_normed_.data() + static_cast<size_t>(row) * d, 1, d);
       w.act[static_cast<size_t>(i)] = r.actions[static_cast<size_t>(row)];
     }
-    feat_.forward(w.x1, w.wf1);
-    feat_.forward(w.x2, w.wf2);
-    w.inv_in.resize(n, 2 * f_);
+    features_.forward(w.x1, w.wf1);
+    features_.forward(w.x2, w.wf2);
+    w.inv_in.resize(n, 2 * feature_dim_);
     w.inv_in << w.wf1.h.back(), w.wf2.h.back();
-    inv_.forward(w.inv_in, w.wi);
-    w.fwd_in.setZero(n, f_ + na_);
-    w.fwd_in.leftCols(f_) = w.wf1.h.back();
-    for (int i = 0; i < n; ++i) w.fwd_in(i, f_ + w.act[static_cast<size_t>(i)]) = 1.0f;
-    fwd_.forward(w.fwd_in, w.wfw);
+    inverse_model_.forward(w.inv_in, w.wi);
+    w.fwd_in.setZero(n, feature_dim_ + num_actions_);
+    w.fwd_in.leftCols(feature_dim_) = w.wf1.h.back();
+    for (int i = 0; i < n; ++i) w.fwd_in(i, feature_dim_ + w.act[static_cast<size_t>(i)]) = 1.0f;
+    forward_model_.forward(w.fwd_in, w.wfw);
   }
   void pack() {
-    auto a = feat_.params(), b = inv_.params(), c = fwd_.params();
+    auto a = features_.params(), b = inverse_model_.params(), c = forward_model_.params();
     std::copy(a.begin(), a.end(), params_.begin());
     std::copy(b.begin(), b.end(), params_.begin() + static_cast<ptrdiff_t>(a.size()));
     std::copy(c.begin(), c.end(), params_.begin() + static_cast<ptrdiff_t>(a.size() + b.size()));
   }
   void unpack() {
-    auto a = feat_.params(), b = inv_.params(), c = fwd_.params();
+    auto a = features_.params(), b = inverse_model_.params(), c = forward_model_.params();
     std::copy_n(params_.begin(), a.size(), a.begin());
     std::copy_n(params_.begin() + static_cast<ptrdiff_t>(a.size()), b.size(), b.begin());
     std::copy_n(params_.begin() + static_cast<ptrdiff_t>(a.size() + b.size()), c.size(), c.begin());
   }
 
-  double beta_, lr_;
-  int chunk_, na_, f_;
-  Mlp feat_, inv_, fwd_;
-  size_t np_ = 0;
+  double beta_, learning_rate_;
+  int chunk_, num_actions_, feature_dim_;
+  Mlp features_, inverse_model_, forward_model_;
+  size_t num_params_ = 0;
   Adam adam_;
   RunningMeanStd obs_rms_;
-  FloatVec grad_, params_, x1_, x2_;
+  FloatVec grad_, params_, obs_normed_, next_normed_;
   std::vector<FloatVec> bufs_;
   std::vector<ChunkWork> cwork_;
-  std::vector<int> idx_;
+  std::vector<int> sample_order_;
 };
 
 }  // namespace

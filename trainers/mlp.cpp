@@ -222,15 +222,15 @@ void Adam::step(std::span<float> p, std::span<const float> g, float lr,
 void RunningMeanStd::update(std::span<const float> x, size_t rows) {
   const size_t d = dim();
   if (rows == 0 || d == 0) return;
-  bm_.assign(d, 0.0);
-  bv_.assign(d, 0.0);
+  batch_mean_.assign(d, 0.0);
+  batch_squares_.assign(d, 0.0);
   for (size_t r = 0; r < rows; ++r)
-    for (size_t j = 0; j < d; ++j) bm_[j] += x[r * d + j];
-  for (size_t j = 0; j < d; ++j) bm_[j] /= static_cast<double>(rows);
+    for (size_t j = 0; j < d; ++j) batch_mean_[j] += x[r * d + j];
+  for (size_t j = 0; j < d; ++j) batch_mean_[j] /= static_cast<double>(rows);
   for (size_t r = 0; r < rows; ++r)
     for (size_t j = 0; j < d; ++j) {
-      double e = x[r * d + j] - bm_[j];
-      bv_[j] += e * e;
+      double e = x[r * d + j] - batch_mean_[j];
+      batch_squares_[j] += e * e;
     }
   merge(rows);
 }
@@ -243,13 +243,13 @@ void RunningMeanStd::update_one_hot(std::span<const int32_t> hot) {
     IGE_ASSERT(k < static_cast<int32_t>(d), "update_one_hot: a column past dim()");
     if (k >= 0) ++counts_[static_cast<size_t>(k)];
   }
-  bm_.resize(d);
-  bv_.resize(d);
+  batch_mean_.resize(d);
+  batch_squares_.resize(d);
   const double n = static_cast<double>(rows);
   for (size_t j = 0; j < d; ++j) {
     const double c = static_cast<double>(counts_[j]), m = c / n;
-    bm_[j] = m;
-    bv_[j] = c * (1 - m) * (1 - m) + (n - c) * m * m;  // c ones and n - c zeros
+    batch_mean_[j] = m;
+    batch_squares_[j] = c * (1 - m) * (1 - m) + (n - c) * m * m;  // c ones and n - c zeros
   }
   merge(rows);
 }
@@ -258,7 +258,7 @@ void RunningMeanStd::merge(size_t rows) {
   const size_t d = dim();
   const double n = static_cast<double>(rows), tot = count_ + n;
   for (size_t j = 0; j < d; ++j) {
-    double bvar = bv_[j] / n, delta = bm_[j] - mean_[j];
+    double bvar = batch_squares_[j] / n, delta = batch_mean_[j] - mean_[j];
     double m2 = var_[j] * count_ + bvar * n + delta * delta * count_ * n / tot;
     mean_[j] += delta * n / tot;
     var_[j] = m2 / tot;

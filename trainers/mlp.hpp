@@ -162,9 +162,10 @@ class RunningMeanStd {
  private:
   std::vector<double> mean_, var_;
   double count_ = 1e-4;  // as in the usual implementations: no division by zero at the start
-  std::vector<double> bm_, bv_;
+  std::vector<double> batch_mean_, batch_squares_;
   std::vector<int64_t> counts_;
-  /// The Chan et al. merge of a batch of `rows` rows with mean bm_ and summed squares bv_.
+  /// The Chan et al. merge of a batch of `rows` rows with mean batch_mean_ and summed squares
+  /// batch_squares_.
   void merge(size_t rows);
 };
 
