@@ -6,8 +6,8 @@
 ///            one_hot_observations, ppo.one_hot_rows): what the dense rows would compute, from
 ///            rows + inputs values instead of rows x inputs
 /// An encoding keeps the rollout's network inputs (what the rows normalised to at their step), runs
-/// the batched forwards of collection, and the forward and backward of each update chunk. The env
-/// is read here and in the trainer's collection only.
+/// the batched forwards of collection, and the forward and backward of each update chunk. The
+/// trainer reads the training env's observations here and in its collection (collect.cpp) only.
 #include <cstddef>
 #include <memory>
 #include <span>

@@ -129,8 +129,8 @@ class PpoTrainer {
   std::vector<Pcg32> action_streams_;  // env i's action sampling stream
   Pcg32 update_stream_;                // the learner's minibatch shuffles and the modules' updates
   ForwardWork forward_work_;
-  std::vector<uint64_t> state_keys_;      // VecEnv::state_keys of s_t (modules_need_keys_)
-  FloatVec next_logits_;                  // the actor's logits of s_T (unused)
+  std::vector<uint64_t> state_keys_;  // VecEnv::state_keys of s_t (modules_need_keys_)
+  FloatVec next_logits_;              // the actor's logits of s_T, computed beside V(s_T), not read
   std::vector<double> episode_returns_;   // each env's extrinsic return since its reset
   std::vector<int64_t> episode_lengths_;  // each env's steps since its episode's reset (saved)
   RolloutEpisodes rollout_episodes_;
