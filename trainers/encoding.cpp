@@ -14,20 +14,6 @@ struct NetSizes {
       : actor(ac.actor.num_params()), critic(ac.critic.num_params()) {}
 };
 
-/// What `ac`'s normaliser makes of one-hot rows `cols` now: `zero` (a 0 in each column), and
-/// vals[i] (row i's 1; 0 for an all-zero row, whose values are zero's). `one`: scratch.
-void normalise_one_hot(const ActorCritic& ac, std::span<const int32_t> cols, std::span<float> zero,
-                       std::span<float> one, std::span<float> vals) {
-  if (ac.norm_obs) {
-    ac.obs_rms.one_hot_values(ac.obs_clip, zero, one);
-  } else {
-    std::fill(zero.begin(), zero.end(), 0.0f);
-    std::fill(one.begin(), one.end(), 1.0f);
-  }
-  for (size_t i = 0; i < cols.size(); ++i)
-    vals[i] = cols[i] >= 0 ? one[static_cast<size_t>(cols[i])] : 0.0f;
-}
-
 class DenseEncoding final : public ObservationEncoding {
  public:
   DenseEncoding(const ActorCritic& ac, int steps, int envs, int chunk_rows, Executor& exec)
@@ -65,23 +51,26 @@ class DenseEncoding final : public ObservationEncoding {
 
   void forward_rows(const ActorCritic& ac, int chunk, std::span<const int> rows, MlpWork& actor,
                     MlpWork& critic) override {
-    Mat& x = inputs_[static_cast<size_t>(chunk)];
+    Input& in = inputs_[static_cast<size_t>(chunk)];
     const Eigen::Index n = static_cast<Eigen::Index>(rows.size());
-    x.resize(n, obs_dim_);
+    in.step.resize(rows.size());
+    in.x.resize(n, obs_dim_);
     for (Eigen::Index i = 0; i < n; ++i) {
       const size_t k = static_cast<size_t>(rows[static_cast<size_t>(i)]);
-      x.row(i) = ConstMatMap(rows_.data() + k * static_cast<size_t>(obs_dim_), 1, obs_dim_);
+      // row k was normalised at step k / num_envs (the statistics move every step)
+      in.step[static_cast<size_t>(i)] = static_cast<int32_t>(k / static_cast<size_t>(num_envs_));
+      in.x.row(i) = ConstMatMap(rows_.data() + k * static_cast<size_t>(obs_dim_), 1, obs_dim_);
     }
-    ac.actor.forward(x, actor);
-    ac.critic.forward(x, critic);
+    ac.actor.forward(in.x, actor, in.step);
+    ac.critic.forward(in.x, critic, in.step, &actor);
   }
 
   void backward_rows(const ActorCritic& ac, int chunk, MlpWork& actor, MlpWork& critic,
                      const Mat& dlogits, const Mat& dvalues, std::span<float> grad) const override {
-    const Mat& x = inputs_[static_cast<size_t>(chunk)];
+    const Input& in = inputs_[static_cast<size_t>(chunk)];
     const NetSizes p(ac);
-    ac.actor.backward(x, actor, dlogits, grad.subspan(0, p.actor));
-    ac.critic.backward(x, critic, dvalues, grad.subspan(p.actor, p.critic));
+    ac.actor.backward(in.x, actor, dlogits, grad.subspan(0, p.actor));
+    ac.critic.backward(in.x, critic, dvalues, grad.subspan(p.actor, p.critic));
   }
 
   std::span<const std::pair<size_t, size_t>> sparse_blocks() const override { return {}; }
@@ -91,11 +80,15 @@ class DenseEncoding final : public ObservationEncoding {
   const ActiveParams& active_params() const override { return active_; }
 
  private:
+  struct Input {
+    Mat x;
+    std::vector<int32_t> step;  ///< each row's rollout step (its normaliser statistics)
+  };
   int num_envs_, obs_dim_, chunk_rows_;
   Executor& exec_;
-  FloatVec rows_;            ///< [steps x envs x obs_dim] the rows as normalised at their step
-  FloatVec next_;            ///< s_T normalised
-  std::vector<Mat> inputs_;  ///< each update chunk's rows
+  FloatVec rows_;  ///< [steps x envs x obs_dim] the rows as normalised at their step
+  FloatVec next_;  ///< s_T normalised
+  std::vector<Input> inputs_;
   ActiveParams active_;
 };
 
@@ -241,9 +234,16 @@ class OneHotEncoding final : public ObservationEncoding {
                 std::span<int32_t> cols, std::span<float> vals) {
     if (!env.one_hot_observations(cols))
       throw UsageError("--scene: the env stopped giving one-hot observations");
-    if (ac.norm_obs && stats) stats->update_one_hot(cols);
-    normalise_one_hot(ac, cols, std::span<float>(step_base_.row(0).data(), step_base_.cols()),
-                      one_values_, vals);
+    const std::span<float> zero(step_base_.row(0).data(), static_cast<size_t>(obs_dim_));
+    if (ac.norm_obs) {
+      if (stats) stats->update_one_hot(cols);
+      ac.obs_rms.one_hot_values(ac.obs_clip, zero, one_values_);
+    } else {
+      std::fill(zero.begin(), zero.end(), 0.0f);
+      std::fill(one_values_.begin(), one_values_.end(), 1.0f);
+    }
+    for (size_t i = 0; i < cols.size(); ++i)
+      vals[i] = cols[i] >= 0 ? one_values_[static_cast<size_t>(cols[i])] : 0.0f;
   }
 
   /// Adds the columns not seen before to active_columns_ (kept sorted).
@@ -304,27 +304,6 @@ class OneHotEncoding final : public ObservationEncoding {
 };
 
 }  // namespace
-
-void InferenceInputs::forward(const VecEnv& env, const ActorCritic& ac, bool one_hot_rows,
-                              int chunk_rows, Executor& exec, ForwardWork& work,
-                              std::span<float> logits, std::span<float> values) {
-  const size_t n = static_cast<size_t>(env.num_envs()), d = static_cast<size_t>(ac.obs_dim);
-  const bool want_values = !values.empty();
-  columns_.resize(n);
-  if (one_hot_rows && env.one_hot_observations(columns_)) {
-    base_.resize(1, ac.obs_dim);
-    group_.assign(n, 0);
-    values_.resize(n), one_.resize(d);
-    normalise_one_hot(ac, columns_, std::span<float>(base_.data(), d), one_, values_);
-    forward_batch(ac, OneHotRows{&base_, group_, columns_, values_}, chunk_rows, exec, work, logits,
-                  values, want_values);
-    return;
-  }
-  dense_.resize(n * d);
-  ac.normalize(env.observations(), n, dense_);
-  forward_batch(ac, dense_, static_cast<int>(n), chunk_rows, exec, work, logits, values,
-                want_values);
-}
 
 std::unique_ptr<ObservationEncoding> make_dense_encoding(const ActorCritic& ac, int steps,
                                                          int num_envs, int chunk_rows,

@@ -77,23 +77,6 @@ class ObservationEncoding {
   virtual void restored(const ActorCritic& ac, const Adam& actor_adam, const Adam& critic_adam) {}
 };
 
-/// Inference (evaluation): the env's observations now, normalised with the statistics as they
-/// are, through the actor (and the critic with `values`): as one-hot columns where `one_hot_rows`
-/// and the env gives them (each call asks: a collective on a DistributedVecEnv), else as dense
-/// rows. Keeps no rollout.
-class InferenceInputs {
- public:
-  void forward(const VecEnv& env, const ActorCritic& ac, bool one_hot_rows, int chunk_rows,
-               Executor& exec, ForwardWork& work, std::span<float> logits,
-               std::span<float> values = {});
-
- private:
-  FloatVec dense_;
-  Mat base_;
-  std::vector<int32_t> columns_, group_;
-  FloatVec values_, one_;
-};
-
 /// Rows of `steps` x `env.num_envs()`: the one-hot encoding when ppo.one_hot_rows and the env's
 /// rows are one-hot now (a collective on a DistributedVecEnv), else the dense one.
 std::unique_ptr<ObservationEncoding> make_encoding(const VecEnv& env, const ActorCritic& ac,

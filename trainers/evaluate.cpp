@@ -1,7 +1,5 @@
 #include "trainers/evaluate.hpp"
 
-#include "trainers/encoding.hpp"
-
 #include <vector>
 
 namespace ige::train {
@@ -51,41 +49,40 @@ namespace {
 // into actions.
 EvalResult evaluate_policy(
     const ActorCritic& ac, VecEnv& env, uint64_t seed, Executor& exec, int chunk_rows,
-    bool one_hot_rows,
     const std::function<void(std::span<const float> logits, std::span<int32_t> act)>& pick) {
-  FloatVec logits(static_cast<size_t>(env.num_envs()) * static_cast<size_t>(ac.num_actions));
+  const int n = env.num_envs(), d = static_cast<int>(env.obs_dim()), a = ac.num_actions;
+  FloatVec obs(static_cast<size_t>(n) * d), logits(static_cast<size_t>(n) * a), vals;
   ForwardWork work;
-  InferenceInputs inputs;
   return evaluate_episodes(env, seed, [&](std::span<int32_t> act) {
-    inputs.forward(env, ac, one_hot_rows, chunk_rows, exec, work, logits);
+    ac.normalize(env.observations(), static_cast<size_t>(n), obs);
+    forward_batch(ac, obs, n, chunk_rows, exec, work, logits, vals, false);
     pick(logits, act);
   });
 }
 }  // namespace
 
 EvalResult evaluate_greedy(const ActorCritic& ac, VecEnv& env, uint64_t seed, Executor& exec,
-                           int chunk_rows, bool one_hot_rows) {
+                           int chunk_rows) {
   const int n = env.num_envs(), a = ac.num_actions;
-  return evaluate_policy(ac, env, seed, exec, chunk_rows, one_hot_rows,
+  return evaluate_policy(ac, env, seed, exec, chunk_rows,
                          [&](std::span<const float> logits, std::span<int32_t> act) {
                            greedy_actions(logits, n, a, act);
                          });
 }
 
 EvalResult evaluate_sampled(const ActorCritic& ac, VecEnv& env, uint64_t seed, Executor& exec,
-                            int chunk_rows, bool one_hot_rows) {
+                            int chunk_rows) {
   const size_t a = static_cast<size_t>(ac.num_actions);
   std::vector<Pcg32> rng;
   for (int i = 0; i < env.num_envs(); ++i)
     rng.push_back(Pcg32::from(seed ^ 0x5A3D1E0F2C4B6A79ull, static_cast<uint64_t>(i)));
-  return evaluate_policy(ac, env, seed, exec, chunk_rows, one_hot_rows,
-                         [&](std::span<const float> logits, std::span<int32_t> act) {
-                           for (size_t u = 0; u < act.size(); ++u) {
-                             float logp = 0;
-                             act[u] = sample_softmax(logits.data() + u * a, ac.num_actions,
-                                                     rng[u].uniform(), &logp);
-                           }
-                         });
+  return evaluate_policy(
+      ac, env, seed, exec, chunk_rows, [&](std::span<const float> logits, std::span<int32_t> act) {
+        for (size_t u = 0; u < act.size(); ++u) {
+          float logp = 0;
+          act[u] = sample_softmax(logits.data() + u * a, ac.num_actions, rng[u].uniform(), &logp);
+        }
+      });
 }
 
 }  // namespace ige::train

@@ -19,15 +19,13 @@ EvalResult evaluate_episodes(VecEnv& env, uint64_t seed,
                              const std::function<void(std::span<int32_t>)>& choose);
 
 /// Greedy evaluation: every eval env runs one episode (argmax actions, extrinsic reward only).
-/// `one_hot_rows`: the policy reads an env's one-hot rows as columns (InferenceInputs), as the
-/// trainer does (PpoConfig::one_hot_rows).
 EvalResult evaluate_greedy(const ActorCritic& ac, VecEnv& env, uint64_t seed, Executor& exec,
-                           int chunk_rows, bool one_hot_rows = true);
+                           int chunk_rows);
 
 /// Sampled evaluation: the episodes of evaluate_greedy (same seed, same starts), each env's
 /// actions drawn from the softmax with its own stream (seed, env index), so the result does not
 /// depend on the thread count.
 EvalResult evaluate_sampled(const ActorCritic& ac, VecEnv& env, uint64_t seed, Executor& exec,
-                            int chunk_rows, bool one_hot_rows = true);
+                            int chunk_rows);
 
 }  // namespace ige::train

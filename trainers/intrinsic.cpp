@@ -176,7 +176,7 @@ class RndModule final : public IntrinsicModule {
         MlpWork& wt = work_[static_cast<size_t>(2 * c)];
         MlpWork& wp = work_[static_cast<size_t>(2 * c + 1)];
         target_.forward(x, wt);
-        predictor_.forward(x, wp);
+        predictor_.forward(x, wp, {}, &wt);
         MatMap(targets_.data() + static_cast<size_t>(r0) * f, n, f) = wt.h.back();
         for (int i = 0; i < n; ++i)
           out[static_cast<size_t>(r0 + i)] =

@@ -1,6 +1,7 @@
 #include "trainers/mlp.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 
 #include "engine/error.hpp"
@@ -51,12 +52,102 @@ void Mlp::init_orthogonal(Pcg32& rng, float hidden_gain, float out_gain) {
   }
 }
 
-void Mlp::forward(const Eigen::Ref<const Mat>& x, MlpWork& w) const {
+bool Mlp::split_input(const Eigen::Ref<const Mat>& x, std::span<const int32_t> group,
+                      MlpWork& w) const {
+  w.split = false;
+  const Eigen::Index n = x.rows(), d = x.cols();
+  if (d < kSplitMinInputs || n < 2) return false;
+  // Rows of one group are compared with the group's first row (its leader).
+  w.row_group.resize(static_cast<size_t>(n));
+  w.leaders.clear();
+  if (group.empty()) {
+    std::fill(w.row_group.begin(), w.row_group.end(), 0);
+    w.leaders.push_back(0);
+  } else {
+    IGE_ASSERT(group.size() == static_cast<size_t>(n), "one group per row");
+    for (Eigen::Index r = 0; r < n; ++r) {
+      int g = 0;
+      const int G = static_cast<int>(w.leaders.size());
+      while (g < G && group[static_cast<size_t>(w.leaders[static_cast<size_t>(g)])] !=
+                          group[static_cast<size_t>(r)])
+        ++g;
+      if (g == G) {
+        if (G >= kSplitMaxGroups) return false;
+        w.leaders.push_back(static_cast<int>(r));
+      }
+      w.row_group[static_cast<size_t>(r)] = g;
+    }
+  }
+  // OR of the bit differences from the leader: a column is shared only where every row holds
+  // the leader's very bits (integer operations, which vectorise).
+  w.varies.assign(static_cast<size_t>(d), 0);
+  uint32_t* v = w.varies.data();
+  for (Eigen::Index r = 0; r < n; ++r) {
+    const float* xr = x.row(r).data();  // row-major: each row is contiguous
+    const float* x0 =
+        x.row(w.leaders[static_cast<size_t>(w.row_group[static_cast<size_t>(r)])]).data();
+    if (xr == x0) continue;
+    for (Eigen::Index j = 0; j < d; ++j)
+      v[j] |= std::bit_cast<uint32_t>(xr[j]) ^ std::bit_cast<uint32_t>(x0[j]);
+  }
+  w.cols.clear();
+  for (Eigen::Index j = 0; j < d; ++j)
+    if (v[j]) w.cols.push_back(static_cast<int>(j));
+  const Eigen::Index k = static_cast<Eigen::Index>(w.cols.size());
+  if (k > d / kSplitMaxShare) return false;
+  const Eigen::Index G = static_cast<Eigen::Index>(w.leaders.size());
+  w.x0.resize(G, d);
+  for (Eigen::Index g = 0; g < G; ++g) w.x0.row(g) = x.row(w.leaders[static_cast<size_t>(g)]);
+  w.xs.resize(n, k);
+  for (Eigen::Index c = 0; c < k; ++c) {
+    const int j = w.cols[static_cast<size_t>(c)];
+    w.x0.col(j).setZero();
+    w.xs.col(c) = x.col(j);
+  }
+  w.split_x = x.data(), w.split_rows = n, w.split_cols = d;
+  w.split = true;
+  return true;
+}
+
+void Mlp::gather_split_weights(MlpWork& w) const {
+  const ConstMatMap wt = weight(0);
+  const Eigen::Index k = static_cast<Eigen::Index>(w.cols.size());
+  w.ws.resize(k, sizes_[1]);
+  for (Eigen::Index c = 0; c < k; ++c) w.ws.row(c) = wt.row(w.cols[static_cast<size_t>(c)]);
+}
+
+void Mlp::forward(const Eigen::Ref<const Mat>& x, MlpWork& w, std::span<const int32_t> group,
+                  const MlpWork* split_of_x) const {
   const size_t layers = sizes_.size() - 1;
   w.h.resize(layers + 1);
+  if (split_of_x) {
+    IGE_ASSERT(split_of_x != &w, "a network's own work is no other's split");
+    w.split = split_of_x->split;
+    if (w.split) {
+      IGE_ASSERT(split_of_x->split_x == x.data() && split_of_x->split_rows == x.rows() &&
+                     split_of_x->split_cols == x.cols(),
+                 "split_of_x: another input's split");
+      w.split_x = x.data(), w.split_rows = x.rows(), w.split_cols = x.cols();
+      w.cols = split_of_x->cols;
+      w.leaders = split_of_x->leaders;
+      w.row_group = split_of_x->row_group;
+      w.x0 = split_of_x->x0;
+      w.xs = split_of_x->xs;
+    }
+  } else {
+    split_input(x, group, w);
+  }
+  if (w.split) gather_split_weights(w);
   Mat& out = w.h[1];
   out.resize(x.rows(), sizes_[1]);
-  out.noalias() = x * weight(0);
+  if (w.split) {
+    const Mat shared = w.x0 * weight(0);  // one row per group
+    out.noalias() = w.xs * w.ws;
+    for (Eigen::Index r = 0; r < out.rows(); ++r)
+      out.row(r) += shared.row(w.row_group[static_cast<size_t>(r)]);
+  } else {
+    out.noalias() = x * weight(0);
+  }
   out.rowwise() += bias(0);
   if (layers > 1) out = out.array().tanh();
   forward_layers(1, w);
@@ -99,6 +190,7 @@ void Mlp::forward_one_hot(const OneHotRows& x, const Mat& shared, MlpWork& w) co
              "forward_one_hot: one group, column and value per row");
   IGE_ASSERT(shared.rows() == x.base->rows() && shared.cols() == sizes_[1],
              "forward_one_hot: shared is not shared_product of this base");
+  w.split = false;
   w.h.resize(layers + 1);
   Mat& out = w.h[1];
   out.resize(n, sizes_[1]);
@@ -182,7 +274,17 @@ void Mlp::backward(const Eigen::Ref<const Mat>& x, MlpWork& w, const Eigen::Ref<
   Mat& dz = w.d[1];  // d loss / d pre-activation of layer 0's output
   MatMap gw(grad.data() + w_off_[0], sizes_[0], sizes_[1]);
   Eigen::Map<RowVec> gb(grad.data() + b_off_[0], sizes_[1]);
-  gw.noalias() += x.transpose() * dz;
+  if (w.split) {
+    Mat dsum = Mat::Zero(w.x0.rows(), dz.cols());  // dz summed over each group's rows
+    for (Eigen::Index r = 0; r < dz.rows(); ++r)
+      dsum.row(w.row_group[static_cast<size_t>(r)]) += dz.row(r);
+    gw.noalias() += w.x0.transpose() * dsum;  // the shared columns (x0 is 0 in the others)
+    const Mat gs = w.xs.transpose() * dz;
+    for (size_t c = 0; c < w.cols.size(); ++c)
+      gw.row(w.cols[c]) += gs.row(static_cast<Eigen::Index>(c));
+  } else {
+    gw.noalias() += x.transpose() * dz;
+  }
   gb += dz.colwise().sum();
   if (want_dx) {
     w.dx.resize(dz.rows(), sizes_[0]);

@@ -5,10 +5,6 @@
 ///
 /// Batches are row-major [rows x features]. Forward and backward work on a caller's workspace,
 /// so a fixed set of row chunks can run on any threads and give the same numbers.
-///
-/// One sparse input form: one-hot rows kept as their columns (OneHotRows, forward_one_hot and
-/// backward_one_hot), which the one-hot observation encoding (trainers/encoding.hpp) gives;
-/// every other input is a dense product.
 #include <Eigen/Dense>
 #include <cstdint>
 #include <span>
@@ -33,6 +29,16 @@ struct MlpWork {
   std::vector<Mat> h;  ///< h[l] = output of layer l (l = 1..L), h[L] the network output
   std::vector<Mat> d;  ///< backward scratch
   Mat dx;              ///< gradient with respect to the input (when asked for)
+  /// The first layer's split of a wide input (Mlp::kSplitMinInputs): `cols` the columns in
+  /// which some row differs from its group's first row (`leaders`; `row_group` each row's
+  /// group), `xs` = x[:, cols], `x0` = the leaders' rows with `cols` zeroed (what the rows of a
+  /// group share in the other columns), `ws` = W[cols, :]. `split` says it was taken.
+  bool split = false;
+  std::vector<int> cols, leaders, row_group;
+  const float* split_x = nullptr;  ///< the x (data, rows, cols) the split was made of
+  Eigen::Index split_rows = 0, split_cols = 0;
+  std::vector<uint32_t> varies;
+  Mat xs, ws, x0;
   Mat hot_dz;  ///< backward_one_hot: row r = (value[r] - base[group[r], hot[r]]) dz_r of layer 0
 };
 
@@ -67,8 +73,26 @@ class Mlp {
   /// `out_gain` for the last; zero biases.
   void init_orthogonal(Pcg32& rng, float hidden_gain, float out_gain);
 
+  /// The first layer of an input at least this wide looks for the columns that hold one value
+  /// in every row of x (one-hot grids such as bsuite DeepSea's: all but a few cells, also once
+  /// normalised and clipped). When at most in() / kSplitMaxShare columns vary, it computes
+  /// x W = x[:, varying] W[varying, :] + x0 W (one row for the constant part) and the gradient
+  /// likewise: the same sums in another order, for rows x varying instead of rows x in products.
+  /// `group` (optional, one tag per row) says which rows to compare: rows normalised with
+  /// different statistics share no constant, so each tag has its own x0 (at most
+  /// kSplitMaxGroups tags, else the dense product). The tags only choose the comparison: a
+  /// column that differs is always in the varying part, so the result never rests on them.
+  static constexpr int kSplitMinInputs = 256;
+  static constexpr int kSplitMaxShare = 8;
+  static constexpr int kSplitMaxGroups = 64;
+
   /// w.h[L] = net(x) for x [rows x in].
-  void forward(const Eigen::Ref<const Mat>& x, MlpWork& w) const;
+  /// `split_of_x`: the work of another network's forward on this very x (the actor's, for the
+  /// critic), whose split of x is taken instead of looking again (only its weights' rows are
+  /// gathered anew; `group` is then unused). It must be of the same x: checked by its data
+  /// pointer and shape.
+  void forward(const Eigen::Ref<const Mat>& x, MlpWork& w, std::span<const int32_t> group = {},
+               const MlpWork* split_of_x = nullptr) const;
   /// base * W0 [groups x out of layer 0]: what the rows of each group share in layer 0.
   /// `cols` (sorted; null: all): the columns where base may be nonzero (the others are left out
   /// of the product: exactly zero in base, they add nothing).
@@ -102,6 +126,11 @@ class Mlp {
  private:
   ConstMatMap weight(size_t l) const;
   Eigen::Map<const RowVec> bias(size_t l) const;
+  /// Fills w's split of x (see kSplitMinInputs); false when x is not worth splitting.
+  bool split_input(const Eigen::Ref<const Mat>& x, std::span<const int32_t> group,
+                   MlpWork& w) const;
+  /// Fills w.ws = W[cols, :] for the split in w.
+  void gather_split_weights(MlpWork& w) const;
   /// Layers from..L of a forward whose layer from-1 output w.h[from] is filled (pre-bias for
   /// from = 1 is not: w.h[1] holds the finished activation).
   void forward_layers(size_t from, MlpWork& w) const;

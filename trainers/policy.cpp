@@ -92,7 +92,7 @@ void forward_batch(const ActorCritic& ac, std::span<const float> obs, int rows, 
                    MatMap(logits.data() + static_cast<size_t>(r0) * a, n, a) = wa.h.back();
                    if (want_values) {
                      MlpWork& wc = work.critic[static_cast<size_t>(c)];
-                     ac.critic.forward(x, wc);
+                     ac.critic.forward(x, wc, {}, &wa);  // the same x: the actor's split of it
                      MatMap(values.data() + static_cast<size_t>(r0) * nv, n, nv) = wc.h.back();
                    }
                  });

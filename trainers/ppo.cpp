@@ -131,14 +131,12 @@ MetricsRow PpoTrainer::evaluate_now(double wall_s) {
   MetricsRow row = make_row(wall_s);
   if (!eval_env_) return row;
   const uint64_t seed = config_.seed + 1000003;
-  const int chunk_rows = config_.ppo.chunk_rows;
-  const bool one_hot_rows = config_.ppo.one_hot_rows;
-  EvalResult e = evaluate_greedy(model_, *eval_env_, seed, exec_, chunk_rows, one_hot_rows);
+  EvalResult e = evaluate_greedy(model_, *eval_env_, seed, exec_, config_.ppo.chunk_rows);
   row.eval_return = e.mean_return;
   row.eval_success = e.success;
   row.eval_progress = e.progress;
   if (config_.eval_sample) {
-    e = evaluate_sampled(model_, *eval_env_, seed, exec_, chunk_rows, one_hot_rows);
+    e = evaluate_sampled(model_, *eval_env_, seed, exec_, config_.ppo.chunk_rows);
     row.eval_return_sample = e.mean_return;
     row.eval_success_sample = e.success;
     row.eval_progress_sample = e.progress;

@@ -37,7 +37,7 @@ TEST_CASE(
     c.ppo.minibatches = epochs == 1 ? 1 : 4;
     c.intrinsic.method = method;
     c.threads = threads;
-    SceneArgs a{{"size", "20"}, {"variant", "bsuite"}};  // 400 inputs
+    SceneArgs a{{"size", "20"}, {"variant", "bsuite"}};  // 400 inputs: the dense path splits
     deepsea::Config dc = deepsea::parse_config(a);
     dc.grain = kTestGrain;
     deepsea::DeepSeaEnv env(dc, c.ppo.num_envs, exec);

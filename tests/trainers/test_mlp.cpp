@@ -47,6 +47,84 @@ TEST_CASE("MLP backward matches finite differences") {
   CHECK(w.dx(1, 2) == doctest::Approx((lp - loss(net)) / 1e-3).epsilon(0.03).scale(1.0));
 }
 
+TEST_CASE("a wide one-hot input's split first layer gives the dense layer's output and gradient") {
+  // bsuite DeepSea's observation, normalised: every column a constant except one per row, the
+  // constants of rows from two rollout steps (two normaliser states) different.
+  const int d = 512, rows = 40;
+  Mlp net({d, 16, 3});
+  Pcg32 rng = Pcg32::from(3, 4);
+  net.init_orthogonal(rng, 1.0f, 1.0f);
+  for (auto& p : net.params()) p += 0.1f * static_cast<float>(rng.normal());
+  Mat shared(2, d);
+  for (int i = 0; i < shared.size(); ++i) shared.data()[i] = static_cast<float>(rng.normal());
+  Mat x(rows, d);
+  std::vector<int32_t> step(rows);
+  for (int i = 0; i < rows; ++i) {
+    step[static_cast<size_t>(i)] = 7 * (i % 2);
+    x.row(i) = shared.row(i % 2);
+    x(i, static_cast<int>(rng.next_u32() % 60)) = 5.0f;
+  }
+  Mat dout(rows, 3);
+  for (int i = 0; i < dout.size(); ++i) dout.data()[i] = static_cast<float>(rng.normal());
+
+  MlpWork w;
+  net.forward(x, w);  // one group: every column differs somewhere
+  CHECK_FALSE(w.split);
+  net.forward(x, w, step);
+  REQUIRE(w.split);
+  CHECK(w.leaders.size() == 2);
+  CHECK(w.cols.size() <= 60);
+  std::vector<float> g(net.num_params(), 0.0f);
+  net.backward(x, w, dout, g, true);
+  // The reference: one row at a time takes the dense product (one row is never split).
+  std::vector<float> gref(net.num_params(), 0.0f);
+  Mat dxref(rows, d);
+  for (int i = 0; i < rows; ++i) {
+    MlpWork wi;
+    Mat xi = x.row(i);
+    net.forward(xi, wi);
+    CHECK_FALSE(wi.split);
+    for (int k = 0; k < 3; ++k) CHECK(w.h.back()(i, k) == doctest::Approx(wi.h.back()(0, k)));
+    Mat di = dout.row(i);
+    net.backward(xi, wi, di, gref, true);
+    dxref.row(i) = wi.dx;
+  }
+  double worst = 0;
+  for (size_t k = 0; k < g.size(); ++k)
+    worst = std::max(worst, static_cast<double>(std::abs(g[k] - gref[k])));
+  CHECK(worst < 1e-4);
+  CHECK((w.dx - dxref).cwiseAbs().maxCoeff() < 1e-4f);
+
+  // A second network on the same x (the critic) takes this split: the same numbers as its own.
+  Mlp critic({d, 8, 1});
+  critic.init_orthogonal(rng, 1.0f, 1.0f);
+  MlpWork wc, wown;
+  critic.forward(x, wc, {}, &w);
+  critic.forward(x, wown, step);
+  REQUIRE(wc.split);
+  CHECK(wc.h.back() == wown.h.back());
+  Mat dc = Mat::Constant(rows, 1, 0.5f);
+  std::vector<float> gc(critic.num_params(), 0.0f), gown(critic.num_params(), 0.0f);
+  critic.backward(x, wc, dc, gc);
+  critic.backward(x, wown, dc, gown);
+  CHECK(gc == gown);
+
+  // Every row the same (DeepSea's reset): nothing varies, the shared part alone.
+  Mat same = shared.row(0).replicate(rows, 1);
+  net.forward(same, w);
+  REQUIRE(w.split);
+  CHECK(w.cols.empty());
+  MlpWork w1;
+  Mat one = same.row(0);
+  net.forward(one, w1);
+  for (int k = 0; k < 3; ++k) CHECK(w.h.back()(rows - 1, k) == doctest::Approx(w1.h.back()(0, k)));
+
+  // Many varying columns: the dense product.
+  for (int i = 0; i < x.size(); ++i) x.data()[i] = static_cast<float>(rng.normal());
+  net.forward(x, w);
+  CHECK_FALSE(w.split);
+}
+
 TEST_CASE("one-hot rows kept as columns give the dense rows' layer output and gradient") {
   // Rows of two normaliser states (two base rows), one column each set to its value, one row
   // all base (hot -1): forward_one_hot / backward_one_hot + add_hot_grad + add_shared_grad
