@@ -25,7 +25,7 @@ struct RomanBenchResult {
   int envs = 0, threads = 0, decisions = 0, decision_steps = 0;
   double decisions_per_s = 0, physics_steps_per_s = 0;
   /// Of the timed physics steps, the share that took the quiet path (nothing awake near the arm,
-  /// or, with WorldSpec::skip_carry_steps, a held object carried clear of everything).
+  /// nothing grasped).
   double skipped_share = 0;
   double physics_ratio = 0;    ///< share of system time inside Bullet's step (see above)
   double utilisation = 0;      ///< system time / (threads x wall time), profiled pass

@@ -10,7 +10,7 @@ namespace ige {
 
 BatchEnv::BatchEnv(int num_envs, Executor& exec, int max_episode_steps)
     : world_(num_envs), exec_(exec), max_episode_steps_(max_episode_steps) {
-  episode_table_ = world_.create_table<Pcg32, EpisodeClock>("episode", 1);
+  episode_table_ = world_.create_table<Pcg32, EpisodeClock, Action>("episode", 1);
 }
 
 void BatchEnv::finalize(Space obs_space, Space act_space, TaskInfo task) {
@@ -29,7 +29,6 @@ void BatchEnv::finalize(Space obs_space, Space act_space, TaskInfo task) {
     episode_start_.assign(n, {});
     episode_actions_.assign(n, {});
     for (auto& a : episode_actions_) a.reserve(static_cast<size_t>(task_.max_episode_steps));
-    replay_actions_.assign(n, 0);
   }
   obs_.assign(n * obs_dim_, 0.0f);
   final_obs_.assign(n * obs_dim_, 0.0f);
@@ -153,11 +152,11 @@ void BatchEnv::reset_next(int env) {
 
 void BatchEnv::step(std::span<const int32_t> actions) {
   IGE_ASSERT(actions.size() == static_cast<size_t>(num_envs()), "one action per env instance");
-  actions_ = actions;
+  Action* __restrict act = world_.column<Action>(episode_table_).data();
+  for (size_t i = 0; i < actions.size(); ++i) act[i].value = actions[i];
   if (replay_)  // before the step: an episode it ends starts a fresh log in the auto-reset
     for (size_t i = 0; i < actions.size(); ++i) episode_actions_[i].push_back(actions[i]);
   schedule_.run(exec_, num_envs());
-  actions_ = {};
 }
 
 uint64_t BatchEnv::state_hash() const {
@@ -194,7 +193,7 @@ void BatchEnv::replay_env(int i, const std::string& start, const std::vector<int
   world_.load_env(i, start);
   restart_env(i);  // reset_env rebuilds what lives outside the World
   for (int32_t a : log) {
-    replay_actions_[u] = a;
+    world_.column<Action>(episode_table_)[u].value = a;
     schedule_.run_envs(i, i + 1);
   }
   episode_actions_[u] = log;
@@ -232,7 +231,6 @@ void BatchEnv::load_state(ByteReader& r) {
     // Each env's episode replayed on its own (envs are independent), side by side; the schedule
     // is built first (run_envs would build it lazily, from every thread at once).
     schedule_.build();
-    actions_ = replay_actions_;
     std::vector<uint8_t> diverged(n, 0);
     exec_.parallel_for(
         static_cast<int>(n), 1,
@@ -244,7 +242,6 @@ void BatchEnv::load_state(ByteReader& r) {
           }
         },
         /*balance=*/true);
-    actions_ = {};
     for (size_t i = 0; i < n; ++i)
       if (diverged[i])
         r.fail("replaying env " + std::to_string(i) + "'s episode (" +

@@ -1,7 +1,8 @@
 #pragma once
 /// BatchEnv: the VecEnv machinery every scene shares. It owns the World, the Schedule, the output
-/// buffers and a per-env "episode" table (RNG stream and step clock), and appends two systems to
-/// the scene's own: the time limit (sets truncated) and the automatic reset of finished envs.
+/// buffers and a per-env "episode" table (RNG stream, step clock and the step's action), and
+/// appends two systems to the scene's own: the time limit (sets truncated) and the automatic reset
+/// of finished envs.
 ///
 /// A scene derives from it, creates its tables and systems in its constructor, then calls
 /// finalize(). Its systems write observations, rewards and terminated flags through the spans
@@ -24,6 +25,13 @@ struct EpisodeClock {
 };
 static_assert(sizeof(EpisodeClock) == 4);
 
+/// The action of the step being taken, in BatchEnv's "episode" table: step() writes it before the
+/// systems run, and a system that acts on it declares it in its reads.
+struct Action {
+  int32_t value = 0;
+};
+static_assert(sizeof(Action) == 4);
+
 /// Tags for the output buffers, so systems can declare them in reads / writes. The accessors
 /// below check them like columns (engine/access.hpp): inside a system, a mutable buffer needs its
 /// tag in the system's writes, a read-only one in its reads or writes.
@@ -31,7 +39,6 @@ struct ObservationBuffer {};  ///< observations (obs_row, obs_buffer, observatio
 struct RewardBuffer {};       ///< rewards
 struct DoneBuffer {};         ///< the terminated flags (the scene's own episode ends)
 struct TruncatedBuffer {};    ///< the truncated flags (written by the engine's time limit)
-struct ActionBuffer {};       ///< this step's actions (read-only)
 
 class BatchEnv : public VecEnv {
  public:
@@ -135,11 +142,8 @@ class BatchEnv : public VecEnv {
     check_access<TruncatedBuffer>(true);
     return truncated_;
   }
-  /// This step's actions; inside a system it needs ActionBuffer in its reads.
-  std::span<const int32_t> actions() const {
-    check_access<ActionBuffer>(false);
-    return actions_;
-  }
+  /// This step's actions, the Action column: inside a system it needs Action in its reads.
+  std::span<const Action> actions() const { return world_.column<Action>(episode_table_); }
   /// The per-env RNG streams: a write of the Pcg32 column (declare Pcg32 in writes).
   std::span<Pcg32> rngs() { return world_.column<Pcg32>(episode_table_); }
   /// The per-env step clocks: a read of the EpisodeClock column.
@@ -171,12 +175,10 @@ class BatchEnv : public VecEnv {
   TaskInfo task_;
   std::vector<float> obs_, final_obs_, reward_;
   std::vector<uint8_t> terminated_, truncated_;
-  std::span<const int32_t> actions_;
   // replays_episodes: per env, its World rows as its episode began and the actions since.
   bool replay_ = false;
   std::vector<std::string> episode_start_;
   std::vector<std::vector<int32_t>> episode_actions_;
-  std::vector<int32_t> replay_actions_;  // the actions a replay step reads (one slot per env)
 };
 
 }  // namespace ige

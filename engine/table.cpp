@@ -32,7 +32,6 @@ Table::Table(std::string name, std::vector<ComponentId> components, int num_envs
       std::memcpy(p + r * info.size, info.default_value, info.size);
     columns_.emplace_back(p);
   }
-  entities_.resize(rows_);
 }
 
 int Table::column_index(ComponentId id) const {

@@ -4,7 +4,9 @@
 /// A per-env table holds the rows of *all* env instances, env-major: env e owns rows
 /// [e * rows_per_env, (e + 1) * rows_per_env). Thousands of tiny envs are therefore one table with
 /// long columns, and a system over an env range touches one contiguous slice of each column.
-/// A shared table (env == kSharedEnv) holds entities that every env instance sees, stored once.
+/// A shared table holds rows that every env instance sees, stored once. A row is addressed by
+/// (table, row); tables are made once, with fixed capacities, and rows are never added or removed,
+/// so no entity ids are handed out.
 #include <cstddef>
 #include <cstdint>
 #include <memory>
@@ -14,7 +16,6 @@
 
 #include "engine/access.hpp"
 #include "engine/component.hpp"
-#include "engine/entity.hpp"
 #include "engine/error.hpp"
 
 namespace ige {
@@ -59,9 +60,6 @@ class Table {
                        static_cast<size_t>(env_end - env_begin) * rpe);
   }
 
-  std::span<Entity> entities() { return entities_; }
-  std::span<const Entity> entities() const { return entities_; }
-
   /// Bytes of component data per row (all columns).
   size_t row_bytes() const;
   /// Raw bytes of column c, for hashing and snapshots.
@@ -84,7 +82,6 @@ class Table {
   std::string name_;
   std::vector<ComponentId> components_;  // sorted
   std::vector<std::unique_ptr<std::byte[], AlignedFree>> columns_;
-  std::vector<Entity> entities_;
   size_t rows_ = 0;
   int rows_per_env_ = 0;
   bool shared_ = false;

@@ -17,13 +17,22 @@ TableId World::add_table(std::string name, std::vector<ComponentId> components, 
   auto id = static_cast<TableId>(tables_.size());
   tables_.push_back(
       std::make_unique<Table>(std::move(name), std::move(components), num_envs_, rows, shared));
-  Table& t = *tables_.back();
-  auto ents = t.entities();
-  for (size_t r = 0; r < t.rows(); ++r) {
-    int32_t env = shared ? kSharedEnv : static_cast<int32_t>(r / static_cast<size_t>(rows));
-    ents[r] = registry_.create(EntityLocation{id, static_cast<uint32_t>(r), env});
-  }
   return id;
+}
+
+TableId World::table_holding(ComponentId id) const {
+  TableId found = static_cast<TableId>(tables_.size());
+  for (TableId t = 0; t < tables_.size(); ++t) {
+    if (!tables_[t]->has(id)) continue;
+    IGE_ASSERT(found == tables_.size(),
+               (std::string("tables ") + tables_[found]->name() + " and " + tables_[t]->name() +
+                " both hold " + component_info(id).name + ": a system cannot tell which it means")
+                   .c_str());
+    found = t;
+  }
+  IGE_ASSERT(found < tables_.size(),
+             (std::string("no table holds ") + component_info(id).name).c_str());
+  return found;
 }
 
 uint64_t World::state_hash() const {
@@ -107,9 +116,7 @@ uint64_t World::env_hash(int env) const {
 double World::bytes_per_env() const {
   double total = 0;
   for (const auto& t : tables_) {
-    double b =
-        static_cast<double>(t->row_bytes() + sizeof(Entity)) * static_cast<double>(t->rows());
-    total += b;
+    total += static_cast<double>(t->row_bytes()) * static_cast<double>(t->rows());
   }
   return total / num_envs_;
 }

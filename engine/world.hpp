@@ -1,6 +1,8 @@
 #pragma once
-/// The World: the batch of env instances. It owns the entity registry and the archetype tables;
-/// a scene creates its tables once (capacity fixed up front), so nothing allocates inside a step.
+/// The World: the batch of env instances. It owns the archetype tables; a scene creates its tables
+/// once (capacity fixed up front), so nothing allocates inside a step. A row is addressed by its
+/// table and index (env e owns rows [e * rows_per_env, (e + 1) * rows_per_env) of a per-env
+/// table); rows are never created or destroyed after that, so there are no entity ids.
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -8,7 +10,6 @@
 #include <vector>
 
 #include "engine/component.hpp"
-#include "engine/entity.hpp"
 #include "engine/snapshot.hpp"
 #include "engine/table.hpp"
 
@@ -22,16 +23,24 @@ class World {
 
   int num_envs() const { return num_envs_; }
 
-  /// A table with `rows_per_env` entities of components Cs... in every env instance.
+  /// A table with `rows_per_env` rows of components Cs... in every env instance.
   template <class... Cs>
   TableId create_table(std::string name, int rows_per_env) {
     return add_table(std::move(name), {component_id<Cs>()...}, rows_per_env, false);
   }
-  /// A table of `rows` entities shared by all env instances (stored once, env = kSharedEnv).
+  /// A table of `rows` rows shared by all env instances (stored once).
   template <class... Cs>
   TableId create_shared_table(std::string name, int rows) {
     return add_table(std::move(name), {component_id<Cs>()...}, rows, true);
   }
+
+  /// The one table that holds T (asserts when none or several do): where a system that names T
+  /// finds its rows (engine/env_system.hpp).
+  template <class T>
+  TableId table_of() const {
+    return table_holding(component_id<T>());
+  }
+  TableId table_holding(ComponentId id) const;
 
   Table& table(TableId id) { return *tables_[id]; }
   const Table& table(TableId id) const { return *tables_[id]; }
@@ -48,12 +57,6 @@ class World {
   std::span<const T> column(TableId id) const {
     return static_cast<const Table&>(*tables_[id]).column<T>();
   }
-
-  const EntityRegistry& entities() const { return registry_; }
-  /// The entity at a table row, and back.
-  Entity entity_at(TableId table, size_t row) const { return tables_[table]->entities()[row]; }
-  const EntityLocation& locate(Entity e) const { return registry_.location(e); }
-  int32_t env_of(Entity e) const { return registry_.location(e).env; }
 
   /// Hash of every column of every table, in table and column order; equal for equal states.
   uint64_t state_hash() const;
@@ -76,7 +79,6 @@ class World {
   TableId add_table(std::string name, std::vector<ComponentId> components, int rows, bool shared);
 
   int num_envs_;
-  EntityRegistry registry_;
   std::vector<std::unique_ptr<Table>> tables_;
 };
 

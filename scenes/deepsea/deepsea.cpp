@@ -274,16 +274,16 @@ void DeepSeaEnv::add_systems() {
     // move: 0 = down, 1 = down-right; both move one row down, down-right clamps at the edge.
     add(SystemDesc{
         .name = "move",
-        .reads = ids<ActionBuffer>(),
+        .reads = ids<Action>(),
         .writes = ids<GridPosition, PathRows>(),
         .fn =
             [this, n](int b, int e) {
               GridPosition* __restrict pos = world().column<GridPosition>(agents_).data();
               PathRows* __restrict path = world().column<PathRows>(agents_).data();
-              const int32_t* __restrict act = actions().data();
+              const Action* __restrict act = actions().data();
               for (int i = b; i < e; ++i) {
                 pos[i].row = std::min(pos[i].row + 1, n - 1);
-                pos[i].col = std::min(pos[i].col + act[i], n - 1);
+                pos[i].col = std::min(pos[i].col + act[i].value, n - 1);
                 // Off the diagonal is for good (col <= row), so the last diagonal row counts.
                 if (pos[i].row == pos[i].col) path[i].rows = pos[i].row + 1;
               }
@@ -335,7 +335,7 @@ void DeepSeaEnv::add_systems() {
   const float move_cost = static_cast<float>(cfg_.unscaled_move_cost / n);
   add(SystemDesc{
       .name = "move",
-      .reads = ids<ActionBuffer, GridCell>(),
+      .reads = ids<Action, GridCell>(),
       .writes = ids<GridPosition, BadEpisode, PathRows, RewardBuffer, Pcg32>(),
       .fn =
           [this, n, stochastic, move_cost](int b, int e) {
@@ -343,12 +343,12 @@ void DeepSeaEnv::add_systems() {
             BadEpisode* bad = world().column<BadEpisode>(agents_).data();
             PathRows* path = world().column<PathRows>(agents_).data();
             const GridCell* cells = std::as_const(world()).column<GridCell>(cells_).data();
-            const int32_t* act = actions().data();
+            const Action* act = actions().data();
             float* rew = reward_buffer().data();
             Pcg32* rng = rngs().data();
             for (int i = b; i < e; ++i) {
               GridPosition p = pos[i];
-              bool right = act[i] == cells[p.row * n + p.col].right_action;
+              bool right = act[i].value == cells[p.row * n + p.col].right_action;
               float r = (p.col == n - 1 && right) ? 1.0f : 0.0f;
               if (stochastic && p.row == n - 1 && (p.col == 0 || p.col == n - 1))
                 r += static_cast<float>(rng[i].normal());

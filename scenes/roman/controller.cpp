@@ -46,9 +46,9 @@ void search_aside(comp::SkillState& s, int ph, float z_now) {
 
 // Back to the approach of the grasp with the gripper open: a grasp that closed on nothing, or an
 // object lost on the way. False when no retry is left (the plan goes on and fails physically).
-bool retry(comp::SkillState& s, physics::PhysicsWorlds& phys, int env) {
+bool retry(comp::SkillState& s, comp::Grasp& grasp) {
   if (s.retry_phase < 0 || s.retries >= comp::kMaxRetries) return false;
-  phys.detach(env);
+  comp::let_go(grasp);
   ++s.retries;
   s.held = 0;
   s.gripper_closed = 0;
@@ -58,15 +58,17 @@ bool retry(comp::SkillState& s, physics::PhysicsWorlds& phys, int env) {
 }
 }  // namespace
 
-Eigen::Vector3f tcp_position(const Lab& lab, const LabIds& ids, const comp::JointState* joints) {
+Eigen::Vector3f tcp_position(const Lab& lab, const LabIds& ids,
+                             std::span<const comp::JointState> joints) {
   float q[7];
   for (int i = 0; i < 7; ++i) q[i] = joints[ids.arm_joint[i]].q;
   return lab.arm.tcp(q).translation();
 }
 
-void control_tick(const Lab& lab, const LabIds& ids, physics::PhysicsWorlds& phys, int env,
-                  const comp::JointState* js, const comp::Perception& per, comp::SkillState& s,
-                  comp::HandState& hand, comp::JointCommand* cmd) {
+void control_tick(const Lab& lab, const LabIds& ids, const physics::PhysicsWorlds& phys, int env,
+                  std::span<const comp::JointState> js, const comp::Perception& per,
+                  comp::SkillState& s, comp::HandState& hand, std::span<comp::JointCommand> cmd,
+                  comp::Grasp& grasp) {
   float q[7], qd[7];
   for (int i = 0; i < 7; ++i) {
     q[i] = js[ids.arm_joint[i]].q;
@@ -87,11 +89,11 @@ void control_tick(const Lab& lab, const LabIds& ids, physics::PhysicsWorlds& phy
   float yaw = 0, speed = 0.4f;
   if (s.skill >= 0 && s.num_phases > 0) {
     follow_estimate(per, hand.pos, s);
-    const bool holding = phys.attached_body(env) >= 0;
+    const bool holding = grasp.object >= 0;
     // The object slipped out of the grasp (the grasp let go): start the grasp again.
     if (s.held && !holding && s.phase < s.num_phases &&
         s.kind[s.phase] != static_cast<uint8_t>(PhaseKind::kRelease))
-      retry(s, phys, env);
+      retry(s, grasp);
     int ph = std::min(s.phase, s.num_phases - 1);
     if (s.phase < s.num_phases) {
       ++s.ticks_in_phase;
@@ -107,7 +109,7 @@ void control_tick(const Lab& lab, const LabIds& ids, physics::PhysicsWorlds& phy
           // several times the object's weight): not over the goal, try aside.
           // The contact scan only where a search could follow.
           if (can_search(s, ph) && x[2] - tp[2] > 0.008f &&
-              phys.held_support_force(env) > kBlockedN) {
+              phys.support_force(env, grasp.object, grasp.holder) > kBlockedN) {
             search_aside(s, ph, x[2]);
             break;
           }
@@ -120,19 +122,19 @@ void control_tick(const Lab& lab, const LabIds& ids, physics::PhysicsWorlds& phy
               phys.touching(env, ids.finger_body[0], s.grasp_object) &&
               phys.touching(env, ids.finger_body[1], s.grasp_object)) {
             float pivot[3] = {x[0], x[1], x[2]};
-            phys.attach(env, ids.hand_body, s.grasp_object, s.grasp_rigid != 0, pivot, kGraspForce);
+            comp::take_hold(grasp, ids.hand_body, s.grasp_object, pivot, kGraspForce);
             s.held = 1;
             s.ticks_in_phase = std::max(s.ticks_in_phase, 70);  // settle 0.1 s, then go on
           }
           // Closed on nothing after 0.8 s: open, back to the approach, grasp again.
-          if (s.ticks_in_phase > 80 && !s.held && retry(s, phys, env)) break;
+          if (s.ticks_in_phase > 80 && !s.held && retry(s, grasp)) break;
           next = s.ticks_in_phase > 80;
           break;
         case PhaseKind::kSetDown: {
           // Rests on something (a wrist sensor's reading of several times its weight), the arm
           // stopped against it, or nothing held any more.
-          next = !holding || phys.held_support_force(env) > kBlockedN || stalled ||
-                 s.ticks_in_phase > 300 || (tp - x).norm() < kTolerance;
+          next = !holding || phys.support_force(env, grasp.object, grasp.holder) > kBlockedN ||
+                 stalled || s.ticks_in_phase > 300 || (tp - x).norm() < kTolerance;
           // Let go where the hand stopped, not at the set-down's floor.
           if (next && ph + 1 < s.num_phases)
             for (int a = 0; a < 3; ++a) s.target[ph + 1][a] = x[a];
@@ -145,7 +147,7 @@ void control_tick(const Lab& lab, const LabIds& ids, physics::PhysicsWorlds& phy
         case PhaseKind::kRelease:
           s.gripper_closed = 0;
           s.held = 0;
-          phys.detach(env);
+          comp::let_go(grasp);
           next = s.ticks_in_phase > 30;
           break;
       }
@@ -187,7 +189,7 @@ void control_tick(const Lab& lab, const LabIds& ids, physics::PhysicsWorlds& phy
   for (int i = 0; i < 7; ++i) cmd[ids.arm_joint[i]].velocity = dq(i) * scale;
   // Once the grasp holds the object the fingers stop where they are: squeezing on would push a
   // small object around inside the grasp (one pad harder than the other).
-  const bool holding = s.held && phys.attached_body(env) >= 0;
+  const bool holding = s.held && grasp.object >= 0;
   const float fv = holding ? 0.0f : s.gripper_closed ? -kFingerSpeed : kFingerSpeed;
   cmd[ids.finger_joint[0]].velocity = fv;
   cmd[ids.finger_joint[1]].velocity = fv;

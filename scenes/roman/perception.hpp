@@ -16,7 +16,7 @@
 #include <memory>
 
 #include "components/physics.hpp"
-#include "components/roman.hpp"
+#include "scenes/roman/components.hpp"
 #include "engine/geometry.hpp"
 #include "engine/rng.hpp"
 #include "scenes/roman/task.hpp"

@@ -9,6 +9,7 @@
 #include "scenes/roman/controller.hpp"
 #include "scenes/roman/geometry.hpp"
 #include "scenes/roman/perception.hpp"
+#include "scenes/roman/systems.hpp"
 #ifdef IGE_ROMAN_VISION
 #include "systems/vision/vision.hpp"
 #endif
@@ -16,6 +17,7 @@
 namespace ige::roman {
 
 using comp::CameraView;
+using comp::EpisodeEnd;
 using comp::GatingNoise;
 using comp::HandState;
 using comp::JointCommand;
@@ -52,7 +54,7 @@ RomanEnv::RomanEnv(const Config& config, int num_envs, Executor& exec)
   robot_ = world()
                .create_table<HandState, SkillState, Perception, CameraView, ObjectsOfInterest,
                              TaskProgress, GatingNoise>("robot", 1);
-  final_ = world().create_table<ObjectsOfInterest, Perception, SkillState>("robot_final", 1);
+  final_ = world().create_table<EpisodeEnd>("robot_final", 1);
   geometry_ = std::make_unique<LabGeometry>(lab_, world(), pt_.bodies, phys_->num_bodies());
   bool camera = cfg_.use_vision;
 #ifndef IGE_ROMAN_VISION
@@ -61,7 +63,8 @@ RomanEnv::RomanEnv(const Config& config, int num_envs, Executor& exec)
   perceiver_ = std::make_unique<Perceiver>(
       ids_, *geometry_, num_envs, camera ? Backend::kCamera : Backend::kTruth, cfg_.skill_noise_cm,
       cfg_.camera_width, cfg_.camera_height);
-  add_systems();
+  ctx_ = std::make_unique<Ctx>(Ctx{*this, cfg_, lab_, ids_, *phys_, *perceiver_});
+  add_lab_systems(*ctx_, world(), schedule());
 
   Space obs = Space::box({kObsDim}, -2.0f, 2.0f, observation_labels());
   TaskInfo task;
@@ -103,51 +106,11 @@ std::span<const JointState> RomanEnv::joint_states(int env) const {
   return world().column<JointState>(pt_.joints).subspan(static_cast<size_t>(env) * nj, nj);
 }
 
-void RomanEnv::evaluate(int env) {
-  const size_t u = static_cast<size_t>(env);
-  HandState& hand = world().column<HandState>(robot_)[u];
-  Eigen::Vector3f x = tcp_position(lab_, ids_, joints(env));
-  for (int i = 0; i < 3; ++i) hand.pos[i] = x[i];
-  hand.start_distance = (x - Eigen::Vector3f(hand.start[0], hand.start[1], hand.start[2])).norm();
-  hand.finger_force[0] = phys_->contact_force(env, ids_.finger_body[0]);
-  hand.finger_force[1] = phys_->contact_force(env, ids_.finger_body[1]);
-  ObjectsOfInterest& oi = world().column<ObjectsOfInterest>(robot_)[u];
-  compute_oi(ids_, poses(env), joints(env), phys_->attached_body(env), hand, oi);
-  bool success = false;
-  reward_buffer()[u] =
-      task_reward(oi, cfg_.dense_reward, world().column<TaskProgress>(robot_)[u], success);
-  terminated_buffer()[u] = static_cast<uint8_t>(success);
-}
-
-// The gating network's observation. Its object positions are where the camera last saw each object
-// plus the robustness test's noise, drawn here, fresh at every decision, from the env's gating
-// stream: nothing else reads that stream, so the skills never see it (nor it their noise).
-void RomanEnv::observe(int env) {
-  const size_t u = static_cast<size_t>(env);
-  const World& w = world();
-  const HandState& hand = w.column<HandState>(robot_)[u];
-  const Perception& per = w.column<Perception>(robot_)[u];
-  const ObjectsOfInterest& oi = w.column<ObjectsOfInterest>(robot_)[u];
-  Pcg32& rng = world().column<GatingNoise>(robot_)[u].rng;
-  const float sigma = static_cast<float>(cfg_.noise_cm * 0.01);
-  auto o = obs_row(env);
-  size_t k = 0;
-  for (int i = 0; i < 3; ++i) o[k++] = hand.pos[i];
-  for (int i = 0; i < 3; ++i) o[k++] = hand.vel[i];
-  for (int i = 0; i < 2; ++i) o[k++] = std::min(hand.finger_force[i] / 50.0f, 2.0f);
-  for (int p : {kPDrawerHandle, kPBoxCover, kPDoorHandle, kPRack, kPVial, kPButton})
-    for (int i = 0; i < 3; ++i) o[k++] = per.seen[p][i] + sigma * static_cast<float>(rng.normal());
-  o[k++] = oi.button_pressed;
-  o[k++] = hand.start_distance / 1.5f;
-  for (int i = 0; i < kNumOi; ++i) o[k++] = oi_bit(oi, i);
-  for (int p = 0; p < comp::kNumPerceived; ++p) o[k++] = per.visible[p];
-}
-
 void RomanEnv::reset_env(int env, Pcg32& rng) {
   const size_t u = static_cast<size_t>(env);
-  world().column<ObjectsOfInterest>(final_)[u] = world().column<ObjectsOfInterest>(robot_)[u];
-  world().column<Perception>(final_)[u] = world().column<Perception>(robot_)[u];
-  world().column<SkillState>(final_)[u] = world().column<SkillState>(robot_)[u];
+  world().column<EpisodeEnd>(final_)[u] =
+      EpisodeEnd{world().column<ObjectsOfInterest>(robot_)[u],
+                 world().column<Perception>(robot_)[u], world().column<SkillState>(robot_)[u]};
 
   phys_->rebuild(env);  // a fresh world: the episode depends on nothing before it
   apply_case_layout(*phys_, lab_, ids_, env, cfg_.case_id);
@@ -181,7 +144,8 @@ void RomanEnv::reset_env(int env, Pcg32& rng) {
       Pcg32::from((static_cast<uint64_t>(rng.next_u32()) << 32) | rng.next_u32(), global_env(env));
   perceiver_->reset(env, poses(env), joints(env), world().column<Perception>(robot_)[u],
                     world().column<CameraView>(robot_)[u], rng);
-  observe(env);
+  observe(*ctx_, env, hand, world().column<Perception>(robot_)[u], oi,
+          world().column<GatingNoise>(robot_)[u]);
 }
 
 double RomanEnv::normalized_return(double ret) const {
@@ -252,19 +216,21 @@ const HandState& RomanEnv::hand(int env) const {
 const SkillState& RomanEnv::skill(int env) const {
   return world().column<SkillState>(robot_)[static_cast<size_t>(env)];
 }
+const comp::Grasp& RomanEnv::grasp(int env) const {
+  return world().column<comp::Grasp>(pt_.grasps)[static_cast<size_t>(env)];
+}
 const ObjectsOfInterest& RomanEnv::oi_after_step(int env) const {
   const size_t u = static_cast<size_t>(env);
-  return (terminated()[u] | truncated()[u]) ? world().column<ObjectsOfInterest>(final_)[u]
-                                            : oi(env);
+  return (terminated()[u] | truncated()[u]) ? world().column<EpisodeEnd>(final_)[u].oi : oi(env);
 }
 const Perception& RomanEnv::perception_after_step(int env) const {
   const size_t u = static_cast<size_t>(env);
-  return (terminated()[u] | truncated()[u]) ? world().column<Perception>(final_)[u]
+  return (terminated()[u] | truncated()[u]) ? world().column<EpisodeEnd>(final_)[u].perception
                                             : perception(env);
 }
 int RomanEnv::skill_after_step(int env) const {
   const size_t u = static_cast<size_t>(env);
-  return (terminated()[u] | truncated()[u]) ? world().column<SkillState>(final_)[u].skill
+  return (terminated()[u] | truncated()[u]) ? world().column<EpisodeEnd>(final_)[u].skill.skill
                                             : skill(env).skill;
 }
 

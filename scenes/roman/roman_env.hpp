@@ -4,12 +4,14 @@
 /// the decision then runs as systems over every env:
 ///
 ///   act (start or continue the skill) -> substep loop x decision_steps [ control (every
-///   control_every) -> lab_forces -> apply_joint_commands -> physics_step -> write_back ->
-///   perceive (every perceive_every) ] -> final_frame -> evaluate (OI, reward, termination) ->
-///   observe (the gating observation, with the gating noise).
+///   control_every) -> lab_forces -> apply_grasps -> apply_joint_commands -> physics_step ->
+///   write_back -> button_latch -> perceive (every perceive_every) ] -> evaluate (OI, reward,
+///   termination) -> observe (the gating observation, with the gating noise).
 ///
-/// The physics systems come from systems/physics (physics_systems.hpp); the controller, the
-/// perception and the task live in controller.cpp, perception.cpp and task.cpp.
+/// Each system is a free function over the components it takes (systems.cpp). The physics
+/// systems come from systems/physics (physics_systems.hpp); the controller, the perception and
+/// the task live in controller.cpp, perception.cpp and task.cpp. The hand's grasp is data: the
+/// controller writes the "grasps" row, apply_grasps makes the constraint.
 ///
 /// Observation (41 floats): ROMAN's 28 values (hand position, hand velocity, two finger forces,
 /// the positions of drawer handle, box cover, door handle, rack, vial and button where the camera
@@ -18,16 +20,18 @@
 /// flags (vial, rack, drawer_handle, box_cover, door_handle, button).
 ///
 /// ECS layout, per env: "bodies" (Pose per Bullet body) and "joints" (JointState, JointCommand
-/// per joint slot), written by the physics systems; "robot" (hand, skill, perception, camera
-/// view, OI states, task progress, the gating-noise stream); "robot_final" (OI, perception and
-/// skill of the episode's last step, kept across the auto-reset for rollouts).
+/// per joint slot), written by the physics systems; "grasps" (the hand's Grasp); "robot" (hand,
+/// skill, perception, camera view, OI states, task progress, the gating-noise stream);
+/// "robot_final" (EpisodeEnd: OI, perception and skill of the episode's last step, kept across
+/// the auto-reset for rollouts). ROMAN's own components are in components.hpp.
 #include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
 #include "components/physics.hpp"
-#include "components/roman.hpp"
 #include "engine/batch_env.hpp"
+#include "scenes/roman/components.hpp"
 #include "scenes/roman/config.hpp"
 #include "scenes/roman/lab.hpp"
 #include "scenes/roman/task.hpp"
@@ -69,6 +73,8 @@ class RomanEnv final : public BatchEnv {
   const comp::CameraView& camera_view(int env) const;
   const comp::HandState& hand(int env) const;
   const comp::SkillState& skill(int env) const;
+  /// What the hand holds (the "grasps" row: object -1 none).
+  const comp::Grasp& grasp(int env) const;
   /// What the last step ended in, before any auto-reset (what `rollout` prints).
   const comp::ObjectsOfInterest& oi_after_step(int env) const;
   const comp::Perception& perception_after_step(int env) const;
@@ -91,15 +97,26 @@ class RomanEnv final : public BatchEnv {
   /// Runs `steps` raw Bullet steps on every world (the bench's baseline), in parallel.
   void raw_physics_steps(int steps);
 
+  /// What the lab's systems (systems.cpp) reach beside the components they take: the scene's
+  /// data, the physics (contact queries, forces), the perception and this env's step outputs.
+  struct Ctx {
+    RomanEnv& env;
+    const Config& cfg;
+    const Lab& lab;
+    const LabIds& ids;
+    physics::PhysicsWorlds& phys;
+    const Perceiver& perceiver;
+    std::span<float> obs_row(int i) { return env.obs_row(i); }
+    float& reward(int i) { return env.reward_buffer()[static_cast<size_t>(i)]; }
+    uint8_t& terminated(int i) { return env.terminated_buffer()[static_cast<size_t>(i)]; }
+  };
+
  private:
   void reset_env(int env, Pcg32& rng) override;
   /// Bullet's worlds and Embree's scenes are not in the World, but reset_env builds the env's
   /// Bullet world afresh and the camera keeps nothing across episodes, so a snapshot replays
   /// each env's episode (BatchEnv::replays_episodes).
   bool replays_episodes() const override { return true; }
-  void add_systems();
-  void evaluate(int env);
-  void observe(int env);
   // Read-only views of an env's physics rows (only the physics' write-back writes them).
   const comp::Pose* poses(int env) const;
   const comp::JointState* joints(int env) const;
@@ -112,6 +129,7 @@ class RomanEnv final : public BatchEnv {
   TableId robot_ = 0, final_ = 0;
   std::unique_ptr<LabGeometry> geometry_;
   std::unique_ptr<Perceiver> perceiver_;
+  std::unique_ptr<Ctx> ctx_;
 };
 
 }  // namespace ige::roman

@@ -5,7 +5,7 @@
 /// waypoints that depend on the object the skill works on follow its estimate while the skill
 /// approaches it (follow_estimate), and a grasp that closes on nothing goes back to the approach
 /// (the controller, scenes/roman/controller.cpp, does the retry).
-#include "components/roman.hpp"
+#include "scenes/roman/components.hpp"
 
 namespace ige::roman {
 

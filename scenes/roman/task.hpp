@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "components/physics.hpp"
-#include "components/roman.hpp"
+#include "scenes/roman/components.hpp"
 #include "engine/vecenv.hpp"
 #include "scenes/roman/lab.hpp"
 

@@ -113,12 +113,6 @@ struct WorldSpec {
   /// and no kinematic link is within 2 cm of a dynamic body only moves the kinematic links (no
   /// Bullet step; the result is what the step would give: no contact can start there).
   bool skip_quiet_steps = true;
-  /// With skip_quiet_steps: also skip the step when the grasp is a kinematic link's rigid grasp
-  /// of a rigid body that sits still in it and is 2 cm clear of every other body (carried): the
-  /// body then moves welded to its holder. Off by default: a scene turns it on where its carried
-  /// objects travel clear of everything (while a body is held, the check tests its distance to
-  /// every other body each step).
-  bool skip_carry_steps = false;
   std::vector<MultiBodySpec> multibodies;
   std::vector<RigidBodySpec> bodies;
 };
@@ -186,22 +180,23 @@ class PhysicsWorlds {
   /// Sum of the normal contact forces (N) on body `body` in the last step.
   float contact_force(int env, int body) const;
 
-  /// Grasp: ties `object` to multibody link `holder` where they are now. A rigid grasp keeps the
-  /// relative orientation (for carried objects); a pivot grasp only ties the point `pivot`
-  /// (world) and lets the object turn about it (for handles on joints). `max_force` (N) bounds
-  /// what the grasp holds: each constraint row is clamped at max_force (N, or N m for the
-  /// orientation rows), beyond it the object slips; the grasp never breaks by itself, so
-  /// attached_body() stays the object until detach. The holder may be a link of a kinematic
-  /// multibody; the object is a rigid body or a link of a dynamic multibody. Returns false if
-  /// the env already holds a grasp.
-  bool attach(int env, int holder, int object, bool rigid, const float pivot[3], float max_force);
+  /// Grasp: ties `g.object` to the multibody link `g.holder` where they are now. A rigid body is
+  /// welded to the holder (it keeps its orientation: a carried object); a link of a dynamic
+  /// multibody is tied at the point `g.pivot` (world) only and turns about it (a handle on a
+  /// joint). `g.max_force` (N) bounds what the grasp holds: each constraint row is clamped there
+  /// (N, or N m for the orientation rows), beyond it the object slips; the grasp never breaks by
+  /// itself, so grasp() stays `g` until detach. The holder may be a link of a kinematic or a
+  /// dynamic multibody. Returns false if the env already holds a grasp. A scene does not call
+  /// this: it writes the Grasp component, and the apply_grasps system calls it
+  /// (physics_systems.hpp).
+  bool attach(int env, const comp::Grasp& g);
   void detach(int env);
-  /// The body held by the env's grasp, or -1.
-  int attached_body(int env) const;
-  /// The upward push (N, world z) on the held body in the last step from every body but its
-  /// holder's multibody: what a wrist force sensor feels when the held object is set down on
-  /// something. 0 without a grasp.
-  float held_support_force(int env) const;
+  /// What the env's grasp holds (object -1: none).
+  const comp::Grasp& grasp(int env) const;
+  /// The upward push (N, world z) on body `body` in the last step from every body but those of
+  /// `holder`'s multibody: what a wrist force sensor feels when the object the holder grasps is
+  /// set down on something. 0 for body -1.
+  float support_force(int env, int body, int holder) const;
 
   /// Approximate bytes of Bullet state per env (worlds, bodies, constraints).
   size_t bytes_per_env() const;

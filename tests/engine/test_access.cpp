@@ -266,7 +266,7 @@ TEST_CASE("BatchEnv's buffer accessors check their tags; the engine's own system
       {BufferEnv::kReward, {}, ids<RewardBuffer>(), "RewardBuffer"},
       {BufferEnv::kTerminated, {}, ids<DoneBuffer>(), "DoneBuffer"},
       {BufferEnv::kTruncated, {}, ids<TruncatedBuffer>(), "TruncatedBuffer"},
-      {BufferEnv::kActions, ids<ActionBuffer>(), {}, "ActionBuffer"},
+      {BufferEnv::kActions, ids<Action>(), {}, "Action"},
       {BufferEnv::kRngs, {}, ids<Pcg32>(), "Pcg32"},
   };
   for (const Case& c : cases) {
@@ -280,7 +280,7 @@ TEST_CASE("BatchEnv's buffer accessors check their tags; the engine's own system
     CHECK(contains(msg, c.tag));
   }
   // Reading a buffer one only writes is allowed; writing one declared as read is not.
-  BufferEnv read_as_write(exec, ids<ActionBuffer, RewardBuffer>(), {}, BufferEnv::kReward);
+  BufferEnv read_as_write(exec, ids<Action, RewardBuffer>(), {}, BufferEnv::kReward);
   CHECK(contains(step_message(read_as_write), "only in its reads"));
   // time_limit (truncated flags) and the exclusive auto_reset (reset_env) pass with the check on.
   BufferEnv none(exec, {}, {}, BufferEnv::kNone);

@@ -17,13 +17,13 @@ class CounterEnv final : public BatchEnv {
   CounterEnv(int envs, Executor& exec, int limit) : BatchEnv(envs, exec, limit) {
     t_ = world().create_table<Counter>("counters", 1);
     schedule().add({.name = "count",
-                    .reads = ids<ActionBuffer>(),
+                    .reads = ids<Action>(),
                     .writes = ids<Counter, RewardBuffer, DoneBuffer, ObservationBuffer>(),
                     .fn = [this](int b, int e) {
                       auto c = world().column<Counter>(t_);
                       for (int i = b; i < e; ++i) {
-                        c[i].value += actions()[i];
-                        reward_buffer()[i] = static_cast<float>(actions()[i]);
+                        c[i].value += actions()[i].value;
+                        reward_buffer()[i] = static_cast<float>(actions()[i].value);
                         terminated_buffer()[i] = c[i].value >= c[i].target;
                         obs_buffer()[i] = static_cast<float>(c[i].value);
                       }

@@ -34,8 +34,6 @@ TEST_CASE("per-env tables hold every env's rows env-major in contiguous, aligned
   auto slice = tab.env_slice<Pos>(2, 3);
   CHECK(slice.size() == 3);
   CHECK(slice.data() == pos.data() + 6);
-  for (size_t r = 0; r < tab.rows(); ++r)
-    CHECK(w.env_of(tab.entities()[r]) == static_cast<int>(r / 3));
   CHECK_ASSERT_FIRES(tab.column<Tag>());
 }
 
@@ -45,25 +43,7 @@ TEST_CASE("shared tables are stored once, whatever the env count") {
   TableId b = big.create_shared_table<Tag>("cells", 64);
   CHECK(small.table(a).rows() == 64);
   CHECK(big.table(b).rows() == 64);
-  CHECK(big.env_of(big.entity_at(b, 3)) == kSharedEnv);
   CHECK(big.bytes_per_env() < small.bytes_per_env() / 100);
-}
-
-TEST_CASE("entity ids: a destroyed entity's index comes back with a new generation") {
-  EntityRegistry reg;
-  Entity a = reg.create({0, 0, 0});
-  Entity b = reg.create({0, 1, 0});
-  CHECK(reg.alive(a));
-  CHECK(reg.live_count() == 2);
-  reg.destroy(a);
-  CHECK_FALSE(reg.alive(a));
-  CHECK_ASSERT_FIRES(reg.location(a));
-  CHECK_ASSERT_FIRES(reg.destroy(a));
-  Entity c = reg.create({0, 2, 1});
-  CHECK(c.index == a.index);
-  CHECK(c.generation == a.generation + 1);
-  CHECK(reg.alive(b));
-  CHECK(reg.location(c).row == 2);
 }
 
 TEST_CASE("the state hash sees every column and only the state") {

@@ -141,16 +141,16 @@ class CorridorEnv final : public BatchEnv {
     // move: 0 = left (clamped at cell 0), 1 = right; a move fails with probability `slip`.
     schedule().add(SystemDesc{
         .name = "move",
-        .reads = ids<ActionBuffer>(),
+        .reads = ids<Action>(),
         .writes = ids<Position, Pcg32>(),
         .fn =
             [this, n, slip](int b, int e) {
               Position* pos = world().column<Position>(agents_).data();
               Pcg32* rng = rngs().data();
-              const int32_t* act = actions().data();
+              const Action* act = actions().data();
               for (int i = b; i < e; ++i) {
                 if (slip > 0 && rng[i].uniform_double() < slip) continue;
-                pos[i].cell = std::clamp(pos[i].cell + (act[i] == 1 ? 1 : -1), 0, n - 1);
+                pos[i].cell = std::clamp(pos[i].cell + (act[i].value == 1 ? 1 : -1), 0, n - 1);
               }
             },
     });

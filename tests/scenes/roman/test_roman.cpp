@@ -393,6 +393,50 @@ TEST_CASE("a snapshot mid-episode resumes to the unbroken run, either arm model"
   }
 }
 
+// The grasp is World data (the "grasps" row), so a snapshot taken while the hand holds the
+// drawer's handle carries it: the resumed env holds the same grasp, hashes the same and steps on
+// as the unbroken run, with either arm model.
+TEST_CASE("grasp data round-trips through a snapshot taken mid-grasp, either arm model") {
+  for (roman::ArmMode arm : {roman::ArmMode::kKinematic, roman::ArmMode::kDynamic}) {
+    CAPTURE(roman::arm_mode_name(arm));
+    roman::Config cfg;
+    cfg.arm = arm;
+    cfg.case_id = 7;
+    Executor exec(2);
+    RomanEnv whole(cfg, 2, exec);
+    whole.reset(23);
+    const std::vector<int32_t> pull(2, roman::kPull);
+    int d = 0;
+    while (d < 6 && (whole.grasp(0).object < 0 || whole.grasp(1).object < 0)) {
+      whole.step(pull);
+      ++d;
+    }
+    REQUIRE(whole.grasp(0).object == whole.indices().drawer_body);
+    REQUIRE(whole.grasp(1).object == whole.indices().drawer_body);
+    CHECK(whole.grasp(0).pending == 0);  // made real by apply_grasps
+    ByteWriter at;
+    whole.save_state(at);
+    RomanEnv resumed(cfg, 2, exec);
+    resumed.reset(5);
+    ByteReader in(at.data(), "snapshot");
+    resumed.load_state(in);
+    CHECK(resumed.state_hash() == whole.state_hash());
+    for (int i = 0; i < 2; ++i) {
+      CHECK(std::memcmp(&resumed.grasp(i), &whole.grasp(i), sizeof(comp::Grasp)) == 0);
+      CHECK(resumed.physics().grasp(i).object == whole.indices().drawer_body);
+    }
+    // Then the drawer is let go of (PickDrop's new plan) and the cover is taken: step by step
+    // the same.
+    const std::vector<int32_t> pick(2, roman::kPickDrop);
+    for (int k = 0; k < 3; ++k) {
+      whole.step(k == 0 ? pull : pick);
+      resumed.step(k == 0 ? pull : pick);
+      CHECK(resumed.state_hash() == whole.state_hash());
+      CHECK(resumed.grasp(0).object == whole.grasp(0).object);
+    }
+  }
+}
+
 TEST_CASE("geometry lists every shape with the object names vision and render need") {
   Executor exec(1);
   roman::Config cfg;

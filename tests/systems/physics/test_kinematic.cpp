@@ -24,6 +24,10 @@ using physics::WorldSpec;
 
 namespace {
 
+comp::Grasp grasp(int holder, int object, const float pivot[3], float max_force) {
+  return comp::Grasp{holder, object, {pivot[0], pivot[1], pivot[2]}, max_force, 0};
+}
+
 Primitive box_prim(float hx, float hy, float hz, float x = 0, float y = 0, float z = 0) {
   return {ShapeKind::kBox, {hx, hy, hz}, {x, y, z}, {0, 0, 0, 1}};
 }
@@ -174,9 +178,14 @@ struct Lab {
     velocity(env, kLeft, 0);
     velocity(env, kRight, 0);
     const float pivot[3] = {0, 0, 0.03f};
-    return w.attach(env, body(kHand), box(), true, pivot, 150);
+    return w.attach(env, grasp(body(kHand), box(), pivot, 150));
   }
 };
+
+// What a wrist sensor feels of the held body (0 with nothing held).
+float held_force(const Lab& lab) {
+  return lab.w.support_force(0, lab.w.grasp(0).object, lab.w.grasp(0).holder);
+}
 
 std::string mode_name(bool kinematic) {
   return kinematic ? "kinematic" : "dynamic";
@@ -300,9 +309,9 @@ TEST_CASE("a grasped box follows the hand and falls when released, in both modes
     REQUIRE(lab.w.touching(0, lab.body(kLeft), lab.box()));
     REQUIRE(lab.w.touching(0, lab.body(kRight), lab.box()));
     const float pivot[3] = {0, 0, 0.03f};
-    REQUIRE(lab.w.attach(0, lab.body(kHand), lab.box(), true, pivot, 150));
-    CHECK_FALSE(lab.w.attach(0, lab.body(kHand), lab.box(), true, pivot, 150));
-    CHECK(lab.w.attached_body(0) == lab.box());
+    REQUIRE(lab.w.attach(0, grasp(lab.body(kHand), lab.box(), pivot, 150)));
+    CHECK_FALSE(lab.w.attach(0, grasp(lab.body(kHand), lab.box(), pivot, 150)));
+    CHECK(lab.w.grasp(0).object == lab.box());
     lab.velocity(0, kZ, 0.2f);
     lab.velocity(0, kX, 0.1f);
     lab.steps(0, 500);  // 10 cm up, 5 cm along x
@@ -312,7 +321,7 @@ TEST_CASE("a grasped box follows the hand and falls when released, in both modes
     CHECK(lab.pose(lab.box()).pos[2] == doctest::Approx(0.12f).epsilon(0.05));
     CHECK(lab.pose(lab.box()).pos[0] == doctest::Approx(0.05f).epsilon(0.1));
     lab.w.detach(0);
-    CHECK(lab.w.attached_body(0) == -1);
+    CHECK(lab.w.grasp(0).object == -1);
     lab.velocity(0, kLeft, 0.1f);
     lab.velocity(0, kRight, 0.1f);
     lab.steps(0, 800);
@@ -320,49 +329,12 @@ TEST_CASE("a grasped box follows the hand and falls when released, in both modes
   }
 }
 
-TEST_CASE(
-    "a box carried clear of everything skips Bullet's step and ends where a full step puts it") {
-  float end[2][7];
-  uint64_t skipped[2];
-  for (int skip = 0; skip < 2; ++skip) {
-    CAPTURE(skip);
-    WorldSpec spec = lab_spec(true);
-    spec.skip_quiet_steps = skip != 0;
-    spec.skip_carry_steps = skip != 0;
-    Lab lab(spec);
-    lab.place(0, 0, 0, 0.09f);
-    lab.steps(0, 600);  // the drawer and the button fall asleep
-    REQUIRE(lab.close_and_grasp(0));
-    const uint64_t before = lab.w.skipped_steps(0);
-    lab.velocity(0, kZ, 0.2f);
-    lab.steps(0, 500);  // 10 cm up
-    lab.velocity(0, kZ, 0);
-    lab.velocity(0, kX, 0.2f);
-    lab.velocity(0, kYaw, 1.0f);
-    lab.steps(0, 500);  // 10 cm along x, turning half a radian
-    lab.velocity(0, kX, 0);
-    lab.velocity(0, kYaw, 0);
-    lab.steps(0, 100);
-    skipped[skip] = lab.w.skipped_steps(0) - before;
-    std::memcpy(end[skip], lab.pose(lab.box()).pos, 3 * sizeof(float));
-    std::memcpy(end[skip] + 3, lab.pose(lab.box()).quat, 4 * sizeof(float));
-    CHECK(end[skip][2] == doctest::Approx(0.12f).epsilon(0.05));
-    CHECK(end[skip][0] == doctest::Approx(0.1f).epsilon(0.1));
-  }
-  CHECK(skipped[0] == 0);
-  CHECK(skipped[1] > 800);  // the carry, once 2 cm clear of the ground
-  for (int k = 0; k < 3; ++k) CHECK(std::abs(end[1][k] - end[0][k]) < 0.002f);
-  float dot = 0;
-  for (int k = 0; k < 4; ++k) dot += end[0][3 + k] * end[1][3 + k];
-  CHECK(std::abs(dot) > 0.9995f);  // within 3 degrees
-}
-
-TEST_CASE("a held box feels what it is set down on (held_support_force), not its holder") {
+TEST_CASE("a held box feels what it is set down on (support_force), not its holder") {
   for (bool kinematic : {true, false}) {
     CAPTURE(mode_name(kinematic));
     Lab lab(lab_spec(kinematic, 0.5f));
     lab.place(0, 0, 0, 0.09f);
-    CHECK(lab.w.held_support_force(0) == 0);  // no grasp
+    CHECK(held_force(lab) == 0);  // no grasp
     REQUIRE(lab.close_and_grasp(0));
     lab.velocity(0, kZ, 0.2f);
     lab.steps(0, 300);  // 6 cm up
@@ -373,7 +345,7 @@ TEST_CASE("a held box feels what it is set down on (held_support_force), not its
     float carried = 0, dy = 0;
     for (int k = 0; k < 50; ++k) {
       lab.steps(0, 1);
-      carried = std::max(carried, std::abs(lab.w.held_support_force(0)));
+      carried = std::max(carried, std::abs(held_force(lab)));
       dy = std::max(dy, std::abs(lab.pose(lab.box()).pos[1]));
     }
     CHECK(carried < 0.5f);
@@ -381,23 +353,23 @@ TEST_CASE("a held box feels what it is set down on (held_support_force), not its
     if (kinematic) CHECK_FALSE(lab.w.touching(0, lab.body(kLeft), lab.box()));
     // Released, the fingers collide with it again; grasped again, they stop.
     lab.w.detach(0);
-    CHECK(lab.w.held_support_force(0) == 0);
+    CHECK(held_force(lab) == 0);
     lab.steps(0, 1);
     CHECK(lab.w.touching(0, lab.body(kLeft), lab.box()));
     const float at[3] = {lab.pose(lab.box()).pos[0], lab.pose(lab.box()).pos[1],
                          lab.pose(lab.box()).pos[2]};
-    REQUIRE(lab.w.attach(0, lab.body(kHand), lab.box(), true, at, 150));
+    REQUIRE(lab.w.attach(0, grasp(lab.body(kHand), lab.box(), at, 150)));
     // Set down and pressed on the ground: the ground pushes it up by more than its weight.
     lab.velocity(0, kZ, -0.1f);
     float pressed = 0;
     for (int k = 0; k < 800; ++k) {
       lab.steps(0, 1);
-      pressed = std::max(pressed, lab.w.held_support_force(0));
+      pressed = std::max(pressed, held_force(lab));
     }
     MESSAGE("support force pressed on the ground ", pressed);
     CHECK(pressed > 0.5f * 9.81f);
     lab.w.detach(0);
-    CHECK(lab.w.held_support_force(0) == 0);
+    CHECK(held_force(lab) == 0);
   }
 }
 
@@ -416,13 +388,13 @@ TEST_CASE("a grasp holds no more than max_force: beyond it the object slips, sti
       Lab lab(lab_spec(kinematic, c.mass));  // fingers left open
       lab.place(0, 0, 0, 0.09f);
       const float pivot[3] = {0, 0, 0.03f};
-      REQUIRE(lab.w.attach(0, lab.body(kHand), lab.box(), true, pivot, c.max_force));
+      REQUIRE(lab.w.attach(0, grasp(lab.body(kHand), lab.box(), pivot, c.max_force)));
       lab.velocity(0, kZ, 0.2f);
       lab.steps(0, 500);  // the palm 10 cm up
       lab.velocity(0, kZ, 0);
       lab.steps(0, 200);
       const float z = lab.pose(lab.box()).pos[2];
-      CHECK(lab.w.attached_body(0) == lab.box());
+      CHECK(lab.w.grasp(0).object == lab.box());
       if (c.held)
         CHECK(z == doctest::Approx(0.12f).epsilon(0.05));
       else
@@ -438,7 +410,7 @@ TEST_CASE("a pivot-grasped drawer link slides when the hand pulls it along its a
     lab.steps(0, 2500);            // long enough for the drawer to fall asleep
     lab.place(0, 0.5f, 0, 0.31f);  // fingertips 1 cm above the drawer's top face (z 0.22)
     const float pivot[3] = {0.5f, 0, 0.23f};
-    REQUIRE(lab.w.attach(0, lab.body(kHand), lab.w.body_index(kDrawer, 0), false, pivot, 150));
+    REQUIRE(lab.w.attach(0, grasp(lab.body(kHand), lab.w.body_index(kDrawer, 0), pivot, 150)));
     lab.velocity(0, kY, -0.1f);
     lab.steps(0, 1000);
     const comp::JointState& d = lab.joints[static_cast<size_t>(lab.w.joint_index(kDrawer, 0))];
@@ -447,7 +419,7 @@ TEST_CASE("a pivot-grasped drawer link slides when the hand pulls it along its a
     lab.steps(0, 1500);
     lab.w.read_joints(0, lab.joints.data());
     CHECK(d.q == doctest::Approx(0.2f).epsilon(0.02));
-    CHECK(lab.w.attached_body(0) == lab.w.body_index(kDrawer, 0));
+    CHECK(lab.w.grasp(0).object == lab.w.body_index(kDrawer, 0));
   }
 }
 

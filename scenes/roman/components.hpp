@@ -1,7 +1,9 @@
 #pragma once
-/// ROMAN lab components: the task's objects of interest, what the robot perceives, the hand, the
-/// skill controller's progress and the gating network's own noise stream. Plain data, no padding
-/// (the state hash reads the bytes).
+/// ROMAN's own components, kept with the scene (no other layer uses them; what the physics shares
+/// with the scene is in components/physics.hpp): the task's objects of interest, what the robot
+/// perceives, the hand, the skill controller's progress and the gating network's own noise
+/// stream. Plain data, no padding (the state hash reads the bytes). They keep the namespace of
+/// every component, ige::comp.
 #include <cstdint>
 
 #include "engine/rng.hpp"
@@ -121,5 +123,15 @@ struct TaskProgress {
   int32_t success = 0;
 };
 static_assert(sizeof(TaskProgress) == 12);
+
+/// What an episode's last step ended in (OI states, perception, skill), kept across the
+/// automatic reset for what `rollout` prints and for is_success: the "robot_final" table's row.
+struct EpisodeEnd {
+  ObjectsOfInterest oi;
+  Perception perception;
+  SkillState skill;
+};
+static_assert(sizeof(EpisodeEnd) ==
+              sizeof(ObjectsOfInterest) + sizeof(Perception) + sizeof(SkillState));
 
 }  // namespace ige::comp
