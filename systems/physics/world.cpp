@@ -16,6 +16,19 @@ namespace {
 void no_profile_enter(const char*) {}
 void no_profile_leave() {}
 
+// Bullet's shared library calls some of its inline math out of line, through the PLT, and the
+// dynamic linker binds those calls to the executable's copies where it has them (ELF
+// interposition): Bullet's dynamics and collision code then compute with these copies, compiled
+// here with -march (FMA contractions), not with Bullet's own. ROMAN's recorded numbers were made
+// with the executable supplying exactly these three (which copies a build emits otherwise depends
+// on how the compiler inlines this library's own calls), so taking their addresses pins them:
+// every build emits and exports them. Dropping one is a change of numbers (a scene revision).
+[[gnu::used]] const auto bullet_matrix_product =
+    static_cast<btMatrix3x3 (*)(const btMatrix3x3&, const btMatrix3x3&)>(&operator*);
+[[gnu::used]] const auto bullet_transform_product =
+    static_cast<btTransform (btTransform::*)(const btTransform&) const>(&btTransform::operator*);
+[[gnu::used]] const auto bullet_transform_inverse = &btTransform::inverse;
+
 btCollisionShape* make_primitive(const Primitive& p) {
   switch (p.kind) {
     case ShapeKind::kBox:
