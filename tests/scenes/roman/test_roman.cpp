@@ -394,8 +394,10 @@ TEST_CASE("a snapshot mid-episode resumes to the unbroken run, either arm model"
 }
 
 // The grasp is World data (the "grasps" row), so a snapshot taken while the hand holds the
-// drawer's handle carries it: the resumed env holds the same grasp, hashes the same and steps on
-// as the unbroken run, with either arm model.
+// drawer's handle carries it and the load's replay of the episode must end in it (apply_grasps
+// makes Bullet's constraint again): the resumed env holds the same grasp, in its row and in
+// Bullet, hashes the same (the hash sees the row) and steps on as the unbroken run, with either
+// arm model.
 TEST_CASE("grasp data round-trips through a snapshot taken mid-grasp, either arm model") {
   for (roman::ArmMode arm : {roman::ArmMode::kKinematic, roman::ArmMode::kDynamic}) {
     CAPTURE(roman::arm_mode_name(arm));
@@ -425,6 +427,13 @@ TEST_CASE("grasp data round-trips through a snapshot taken mid-grasp, either arm
       CHECK(std::memcmp(&resumed.grasp(i), &whole.grasp(i), sizeof(comp::Grasp)) == 0);
       CHECK(resumed.physics().grasp(i).object == whole.indices().drawer_body);
     }
+    // The state hash sees the grasp row: another pivot is another state.
+    World& w = resumed.world();
+    comp::Grasp& row = w.column<comp::Grasp>(w.table_of<comp::Grasp>())[0];
+    const comp::Grasp held = row;
+    row.pivot[2] += 0.01f;
+    CHECK(resumed.state_hash() != whole.state_hash());
+    row = held;
     // Then the drawer is let go of (PickDrop's new plan) and the cover is taken: step by step
     // the same.
     const std::vector<int32_t> pick(2, roman::kPickDrop);
