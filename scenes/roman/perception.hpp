@@ -16,9 +16,9 @@
 #include <memory>
 
 #include "components/physics.hpp"
-#include "scenes/roman/components.hpp"
 #include "engine/geometry.hpp"
 #include "engine/rng.hpp"
+#include "scenes/roman/components.hpp"
 #include "scenes/roman/task.hpp"
 
 namespace ige::vision {

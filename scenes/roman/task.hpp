@@ -7,8 +7,8 @@
 #include <vector>
 
 #include "components/physics.hpp"
-#include "scenes/roman/components.hpp"
 #include "engine/vecenv.hpp"
+#include "scenes/roman/components.hpp"
 #include "scenes/roman/lab.hpp"
 
 namespace ige::roman {
