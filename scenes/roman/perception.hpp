@@ -16,10 +16,10 @@
 #include <memory>
 
 #include "components/physics.hpp"
-#include "components/roman.hpp"
 #include "engine/camera.hpp"
 #include "engine/geometry.hpp"
 #include "engine/rng.hpp"
+#include "scenes/roman/components.hpp"
 #include "scenes/roman/task.hpp"
 
 namespace ige::vision {

@@ -7,8 +7,8 @@
 #include <vector>
 
 #include "components/physics.hpp"
-#include "components/roman.hpp"
 #include "engine/vecenv.hpp"
+#include "scenes/roman/components.hpp"
 #include "scenes/roman/lab.hpp"
 #include "systems/llm/rules.hpp"
 
