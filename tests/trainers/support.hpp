@@ -44,6 +44,15 @@ inline TrainConfig small_config(int envs, int64_t steps) {
   return c;
 }
 
+// The rating service a DeepSea run of `method` needs (the offline rules), or null when it rates
+// nothing.
+inline std::unique_ptr<llm::RatingService> deepsea_ratings(const std::string& method,
+                                                           const TrainConfig& c,
+                                                           const VecEnv& env) {
+  if (!method_uses_llm(method)) return nullptr;
+  return make_rating_service(c.llm, env.task(), scene_rules("deepsea", {}), "", false, c.seed);
+}
+
 struct RunOut {
   std::vector<MetricsRow> history;
   std::vector<float> actor;
@@ -63,9 +72,7 @@ inline RunOut run(const std::string& method, int threads, int size, int64_t step
   dc.grain = kTestGrain;
   auto env = std::make_unique<deepsea::DeepSeaEnv>(dc, c.ppo.num_envs, exec);
   auto eval = make_env("deepsea", a, c.eval_envs, exec);
-  std::unique_ptr<llm::RatingService> svc;
-  if (method_uses_llm(method))
-    svc = make_rating_service(c.llm, env->task(), scene_rules("deepsea", {}), "", false, c.seed);
+  std::unique_ptr<llm::RatingService> svc = deepsea_ratings(method, c, *env);
   auto mods = make_modules(c, static_cast<int>(env->obs_dim()), env->action_space().n, svc.get());
   PpoTrainer t(*env, eval.get(), c, exec, std::move(mods), svc.get());
   t.train({});

@@ -42,9 +42,7 @@ TEST_CASE(
     dc.grain = kTestGrain;
     deepsea::DeepSeaEnv env(dc, c.ppo.num_envs, exec);
     auto eval = make_env("deepsea", a, c.eval_envs, exec);
-    std::unique_ptr<llm::RatingService> svc;
-    if (method_uses_llm(method))
-      svc = make_rating_service(c.llm, env.task(), scene_rules("deepsea", {}), "", false, c.seed);
+    std::unique_ptr<llm::RatingService> svc = deepsea_ratings(method, c, env);
     PpoTrainer t(env, eval.get(), c, exec,
                  make_modules(c, static_cast<int>(env.obs_dim()), 2, svc.get()), svc.get());
     if (updates > 0) t.train({});

@@ -283,9 +283,7 @@ StatsRun stats_run(int threads, bool hook, const std::string& method = "count",
   dc.grain = kTestGrain;
   deepsea::DeepSeaEnv env(dc, c.ppo.num_envs, exec);
   auto eval = make_env("deepsea", a, c.eval_envs, exec);
-  std::unique_ptr<llm::RatingService> svc;
-  if (method_uses_llm(method))
-    svc = make_rating_service(c.llm, env.task(), scene_rules("deepsea", {}), "", false, c.seed);
+  std::unique_ptr<llm::RatingService> svc = deepsea_ratings(method, c, env);
   PpoTrainer t(env, eval.get(), c, exec,
                make_modules(c, static_cast<int>(env.obs_dim()), env.action_space().n, svc.get()),
                svc.get());
