@@ -17,8 +17,8 @@ CommandRegistrar reg("robustness", [](CLI::App& app) {
   auto* cmd = app.add_subcommand(
       "robustness",
       "ROMAN: every model over task cases x gating-observation noise. Writes DIR/robustness.csv "
-      "(run, method, seed, case, noise, episodes, successes, success_rate, mean_decisions, "
-      "progress, rater) and "
+      "(run, method, seed, case, noise, episodes, successes, success_rate, ci_low, ci_high: the "
+      "rate's 95 % Wilson interval, mean_decisions, progress, rater) and "
       "DIR/robustness.png (one heatmap per model). Resumable: finished cells are kept in "
       "DIR/robustness.cells.jsonl and a rerun computes only the missing ones.");
   cmd->add_option("--runs", o->spec.runs,

@@ -23,6 +23,7 @@
 #include "engine/executor.hpp"
 #include "runner/evaluation.hpp"
 #include "runner/plot.hpp"
+#include "runner/stats.hpp"
 #include "scenes/registry.hpp"
 
 namespace ige::run {
@@ -32,7 +33,8 @@ namespace fs = std::filesystem;
 constexpr const char* kCsv = "robustness.csv";
 constexpr const char* kJournal = "robustness.cells.jsonl";
 constexpr const char* kHeader =
-    "run,method,seed,case,noise,episodes,successes,success_rate,mean_decisions,progress,rater\n";
+    "run,method,seed,case,noise,episodes,successes,success_rate,ci_low,ci_high,mean_decisions,"
+    "progress,rater\n";
 
 // The shortest text that reads back as the same double (0.5 -> "0.5").
 std::string shortest(double v) {
@@ -177,8 +179,10 @@ std::string csv_text(const std::vector<Model>& models, const std::vector<Cell>& 
     char buf[160], progress[32] = "";  // the mean progress, empty when not measured
     if (!std::isnan(c.progress_sum))
       std::snprintf(progress, sizeof progress, "%.4f", c.progress_sum / c.episodes);
-    std::snprintf(buf, sizeof buf, ",%d,%s,%d,%d,%.4f,%.3f,%s,", c.case_id, c.noise.c_str(),
-                  c.episodes, c.successes, static_cast<double>(c.successes) / c.episodes,
+    const stats::Interval ci = stats::wilson_interval(c.successes, c.episodes);  // 95 %
+    std::snprintf(buf, sizeof buf, ",%d,%s,%d,%d,%.4f,%.4f,%.4f,%.3f,%s,", c.case_id,
+                  c.noise.c_str(), c.episodes, c.successes,
+                  static_cast<double>(c.successes) / c.episodes, ci.low, ci.high,
                   c.decision_sum / c.episodes, progress);
     s += m.name + "," + m.method + "," + m.seed + buf + m.rater + "\n";
   }

@@ -87,4 +87,18 @@ double fisher_exact_greater(int a, int b, int c, int d) {
   return std::min(1.0, p);
 }
 
+Interval wilson_interval(int successes, int n, double z) {
+  IGE_ASSERT(successes >= 0 && successes <= n, "0 <= successes <= n");
+  if (n == 0) {
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    return {nan, nan};
+  }
+  const double p = static_cast<double>(successes) / n, z2 = z * z;
+  const double centre = (p + z2 / (2.0 * n)) / (1.0 + z2 / n);
+  const double half = z / (1.0 + z2 / n) * std::sqrt(p * (1.0 - p) / n + z2 / (4.0 * n * n));
+  // At 0 or n successes the bound is exactly 0 or 1; rounding could leave it a hair off.
+  return {successes == 0 ? 0.0 : std::max(0.0, centre - half),
+          successes == n ? 1.0 : std::min(1.0, centre + half)};
+}
+
 }  // namespace ige::run::stats

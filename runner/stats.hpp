@@ -2,7 +2,8 @@
 /// The statistics of the experiment summaries (runner/experiment.cpp): the mean over seeds with
 /// a percentile-bootstrap interval, the interquartile mean (Agarwal et al. 2021, "Deep RL at the
 /// edge of the statistical precipice"), and Fisher's exact test on solved seeds between two
-/// methods. Everything is deterministic: the bootstrap draws from a fixed stream.
+/// methods; and the Wilson interval of a success rate over episodes (runner/robustness.cpp).
+/// Everything is deterministic: the bootstrap draws from a fixed stream.
 #include <cstdint>
 #include <span>
 
@@ -37,5 +38,10 @@ double fisher_exact_two_sided(int a, int b, int c, int d);
 /// One-sided: the probability of a table with at least `a` in the top-left cell (method 1 solving
 /// at least as often as observed).
 double fisher_exact_greater(int a, int b, int c, int d);
+
+/// The Wilson score interval of a binomial proportion: `successes` of `n` trials at the normal
+/// quantile z (1.96: 95 %). Unlike the Wald interval it stays inside [0, 1] and is not empty at 0
+/// or n successes (0 of 200: [0, 0.0188]). n = 0: NaN.
+Interval wilson_interval(int successes, int n, double z = 1.959963984540054);
 
 }  // namespace ige::run::stats

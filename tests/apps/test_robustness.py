@@ -15,7 +15,7 @@ import time
 
 IGE = sys.argv[1]
 HEADER = ["run", "method", "seed", "case", "noise", "episodes", "successes", "success_rate",
-          "mean_decisions", "progress", "rater"]
+          "ci_low", "ci_high", "mean_decisions", "progress", "rater"]
 # Small and fast: the kinematic arm, the ground-truth visibility rule, 8 s episodes.
 FAST = ["--arm", "kinematic", "--perception", "truth", "--episode-s", "8"]
 failures = []
@@ -73,12 +73,17 @@ with tempfile.TemporaryDirectory() as tmp:
           f"grid order: {[(r[0], r[4], r[3]) for r in body]}")
     check(all(r[1] == "rl" and r[2] == "4" for r in body[:4]), "the run's method and seed")
     check(all(r[1] == "oracle" and r[2] == "" for r in body[4:]), "oracle: no seed")
-    check(all(r[10] == "none" for r in body), f"rl and the oracle name no rater: {body}")
+    check(all(r[12] == "none" for r in body), f"rl and the oracle name no rater: {body}")
     check(all(r[5] == "4" and float(r[7]) == int(r[6]) / 4 for r in body), "episodes, rates")
     check(all(r[7] == "1.0000" for r in body[4:]), f"the oracle solves cases 1-2: {body[4:]}")
     # progress: the case's sub-tasks done; 1 where every episode succeeded, never below success
-    check(all(r[9] == "1.0000" for r in body[4:]), f"the oracle's progress: {body[4:]}")
-    check(all(float(r[7]) <= float(r[9]) <= 1 for r in body), f"progress: {body}")
+    check(all(r[11] == "1.0000" for r in body[4:]), f"the oracle's progress: {body[4:]}")
+    check(all(float(r[7]) <= float(r[11]) <= 1 for r in body), f"progress: {body}")
+    # ci_low, ci_high: the 95 % Wilson interval of 4 episodes (4 of 4: [0.5101, 1])
+    check(all(0 <= float(r[8]) <= float(r[7]) <= float(r[9]) <= 1 for r in body),
+          f"interval around the rate: {body}")
+    check(all((r[8], r[9]) == ("0.5101", "1.0000") for r in body[4:]),
+          f"the oracle's 4 of 4: {[(r[8], r[9]) for r in body[4:]]}")
     with open(os.path.join(full, "robustness.png"), "rb") as f:
         check(f.read(8) == b"\x89PNG\r\n\x1a\n", "robustness.png is a PNG")
     reference = open(os.path.join(full, "robustness.csv"), "rb").read()

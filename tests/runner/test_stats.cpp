@@ -73,3 +73,20 @@ TEST_CASE("IQM: scipy's trim_mean(x, 0.25)") {
   CHECK(stats::iqm(std::vector<double>{8, 1, 7, 2, 6, 3, 5, 4}) == doctest::Approx(4.5));
   CHECK(std::isnan(stats::iqm(std::vector<double>{})));
 }
+
+TEST_CASE("Wilson interval: Newcombe (1998), Table I, method 3") {
+  struct Case {
+    int k, n;
+    double low, high;
+  };
+  for (const Case& c : {Case{81, 263, 0.2553, 0.3662}, Case{15, 148, 0.0624, 0.1605},
+                        Case{0, 20, 0.0, 0.1611}, Case{1, 29, 0.0061, 0.1718}}) {
+    const stats::Interval i = stats::wilson_interval(c.k, c.n);
+    CHECK(i.low == doctest::Approx(c.low).epsilon(5e-5));
+    CHECK(i.high == doctest::Approx(c.high).epsilon(5e-5));
+  }
+  CHECK(stats::wilson_interval(0, 200).low == 0.0);
+  CHECK(stats::wilson_interval(200, 200).high == 1.0);
+  CHECK(stats::wilson_interval(200, 200).low == doctest::Approx(1.0 - 0.018846).epsilon(1e-4));
+  CHECK(std::isnan(stats::wilson_interval(0, 0).low));
+}
