@@ -1,21 +1,11 @@
 // PpoTrainer's collection: every env step of training (the staggered starts and the rollouts),
 // with the observation encoding's reads of the env. ppo.cpp holds the loop.
 #include <algorithm>
-#include <chrono>
 
 #include "engine/error.hpp"
 #include "trainers/ppo.hpp"
 
 namespace ige::train {
-namespace {
-
-using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
-}
-
-}  // namespace
-
 void PpoTrainer::stagger() {
   const int steps =
       config_.ppo.stagger_steps == -1 ? env_.task().max_episode_steps : config_.ppo.stagger_steps;

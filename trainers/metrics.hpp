@@ -2,6 +2,7 @@
 /// What a training run measures: the seconds of each part, an evaluation's result, one row of
 /// metrics.csv per evaluation and one UpdateStats per PPO update (runner/metrics.hpp names their
 /// columns).
+#include <chrono>
 #include <cstdint>
 #include <limits>
 
@@ -11,6 +12,12 @@ namespace ige::train {
 struct TimeShares {
   double env = 0, inference = 0, update = 0, llm = 0, intrinsic = 0, eval = 0, total = 0;
 };
+
+/// The clock of TimeShares, and the seconds since t0 on it.
+using Clock = std::chrono::steady_clock;
+inline double since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
 
 struct EvalResult {
   double mean_return = 0;  ///< mean normalised extrinsic return over the eval episodes

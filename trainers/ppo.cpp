@@ -4,22 +4,12 @@
 #include "trainers/ppo.hpp"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 
 #include "engine/error.hpp"
 #include "systems/llm/rating_service.hpp"
 
 namespace ige::train {
-namespace {
-
-using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
-}
-
-}  // namespace
-
 PpoTrainer::PpoTrainer(VecEnv& env, VecEnv* eval_env, const TrainConfig& config, Executor& exec,
                        std::vector<std::unique_ptr<IntrinsicModule>> modules,
                        llm::RatingService* ratings)
