@@ -3,6 +3,7 @@
 #include <doctest/doctest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 
 #include "engine/error.hpp"
@@ -472,12 +473,10 @@ TEST_CASE("--observation booleans zeroes the continuous values and makes the noi
   // are 0; with the full one the noise shows in the object positions.
   Executor exec(1);
   auto observe = [&](const char* observation, const char* noise) {
-    auto env = make_env("roman",
-                        {{"case", "2"},
-                         {"perception", "truth"},
-                         {"observation", observation},
-                         {"noise-cm", noise}},
-                        2, exec);
+    auto env = make_env(
+        "roman",
+        {{"case", "2"}, {"perception", "truth"}, {"observation", observation}, {"noise-cm", noise}},
+        2, exec);
     env->reset(5);
     std::vector<float> all(env->observations().begin(), env->observations().end());
     const std::vector<int32_t> act{1, 0};  // PickDrop, Pull
@@ -493,11 +492,134 @@ TEST_CASE("--observation booleans zeroes the continuous values and makes the noi
   bool some_flag_set = false;
   for (size_t row = 0; row < quiet.size() / d; ++row) {
     for (size_t j = 0; j < 26; ++j) CHECK(quiet[row * d + j] == 0.0f);  // hand and positions
-    CHECK(quiet[row * d + 27] == 0.0f);                                  // start distance
+    CHECK(quiet[row * d + 27] == 0.0f);                                 // start distance
     for (size_t j = 28; j < d; ++j) some_flag_set |= quiet[row * d + j] != 0.0f;
   }
   CHECK(some_flag_set);  // the OI and visibility flags are still there
   CHECK(observe("full", "0") != observe("full", "2"));
   CHECK_THROWS_WITH_AS(make_env("roman", {{"observation", "pixels"}}, 1, exec),
                        doctest::Contains("--observation"), UsageError);
+}
+
+namespace {
+
+// The hand-frame pose of body `b`: its position in the hand's frame and the rotation between them.
+struct InHand {
+  float p[3];
+  float q[4];  // hand^-1 * body (x, y, z, w)
+};
+
+void quat_mul(const float a[4], const float b[4], float out[4]) {
+  out[0] = a[3] * b[0] + a[0] * b[3] + a[1] * b[2] - a[2] * b[1];
+  out[1] = a[3] * b[1] - a[0] * b[2] + a[1] * b[3] + a[2] * b[0];
+  out[2] = a[3] * b[2] + a[0] * b[1] - a[1] * b[0] + a[2] * b[3];
+  out[3] = a[3] * b[3] - a[0] * b[0] - a[1] * b[1] - a[2] * b[2];
+}
+
+// v rotated by the inverse of unit quaternion q.
+void rotate_inverse(const float q[4], const float v[3], float out[3]) {
+  const float qi[4] = {-q[0], -q[1], -q[2], q[3]}, pv[4] = {v[0], v[1], v[2], 0};
+  float t[4], r[4];
+  quat_mul(qi, pv, t);
+  quat_mul(t, q, r);
+  for (int k = 0; k < 3; ++k) out[k] = r[k];
+}
+
+InHand in_hand(const comp::Pose& hand, const comp::Pose& body) {
+  InHand h{};
+  const float d[3] = {body.pos[0] - hand.pos[0], body.pos[1] - hand.pos[1],
+                      body.pos[2] - hand.pos[2]};
+  rotate_inverse(hand.quat, d, h.p);
+  const float hi[4] = {-hand.quat[0], -hand.quat[1], -hand.quat[2], hand.quat[3]};
+  quat_mul(hi, body.quat, h.q);
+  return h;
+}
+
+float distance(const float a[3], const float b[3]) {
+  return std::sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) +
+                   (a[2] - b[2]) * (a[2] - b[2]));
+}
+
+// The angle (degrees) of the rotation between two unit quaternions.
+float angle_deg(const float a[4], const float b[4]) {
+  const float dot = std::abs(a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3]);
+  return 2.0f * std::acos(std::min(1.0f, dot)) * 57.29578f;
+}
+
+}  // namespace
+
+TEST_CASE("lift and hold: a grasped vial, rack and cover stay put in the hand, either arm model") {
+  // The fast model welds what the hand holds to it (the fingers stop colliding with it); the full
+  // model holds it with the same force-limited constraint and fingers that still collide. Each
+  // skill lifts its object, then the arm is stopped (every joint's velocity target 0) and the
+  // lab simulated 3 s more by the physics alone: the object must still be held, not fall, and
+  // keep its place (2 mm) and orientation (2 degrees) in the hand; both models must carry it at
+  // the same place in the hand (1 cm, 10 degrees). Seen at seed 31: slip 0.1-1.2 mm, turn under
+  // 0.1 degree, the two models' places 0.5-3.4 mm apart.
+  Executor exec(2);
+  struct Lift {
+    int skill, case_id, object;  // object: roman::kP* index
+  };
+  const Lift lifts[] = {{roman::kPickInsert, 3, roman::kPVial},
+                        {roman::kPickPlace, 4, roman::kPRack},
+                        {roman::kPickDrop, 6, roman::kPBoxCover}};
+  for (const Lift& l : lifts) {
+    CAPTURE(l.skill);
+    InHand carried[2];
+    for (int m = 0; m < 2; ++m) {
+      const auto arm = m == 0 ? roman::ArmMode::kKinematic : roman::ArmMode::kDynamic;
+      CAPTURE(roman::arm_mode_name(arm));
+      roman::Config cfg;
+      cfg.case_id = l.case_id;
+      cfg.arm = arm;
+      RomanEnv env(cfg, 1, exec);
+      env.reset(31);
+      const roman::LabIds& ids = env.indices();
+      const int body = l.object == roman::kPVial   ? ids.vial_body
+                       : l.object == roman::kPRack ? ids.rack_body
+                                                   : ids.cover_body;
+      const std::vector<int32_t> act(1, l.skill);
+      float pos[comp::kNumPerceived][3];
+      env.true_positions(0, pos);
+      const float start_z = pos[l.object][2];
+      bool lifted = false;
+      for (int k = 0; k < 10 && !lifted; ++k) {
+        env.step(act);
+        env.true_positions(0, pos);
+        lifted = env.grasp(0).object == body && pos[l.object][2] > start_z + 0.03f;
+      }
+      REQUIRE(lifted);
+      physics::PhysicsWorlds& phys = env.physics();
+      for (int j : ids.arm_joint) phys.set_joint_velocity_target(0, j, 0);
+      for (int j : ids.finger_joint) phys.set_joint_velocity_target(0, j, 0);
+      std::vector<comp::Pose> poses(static_cast<size_t>(phys.num_bodies()));
+      phys.read_poses(0, poses.data());
+      const InHand before =
+          in_hand(poses[static_cast<size_t>(ids.hand_body)], poses[static_cast<size_t>(body)]);
+      const float z0 = poses[static_cast<size_t>(body)].pos[2];
+      const int steps = static_cast<int>(std::lround(3.0 / phys.dt()));
+      float slip = 0, turn = 0;
+      for (int k = 0; k < steps; ++k) {
+        phys.step(0);
+        phys.read_poses(0, poses.data());
+        const InHand now =
+            in_hand(poses[static_cast<size_t>(ids.hand_body)], poses[static_cast<size_t>(body)]);
+        slip = std::max(slip, distance(now.p, before.p));
+        turn = std::max(turn, angle_deg(now.q, before.q));
+      }
+      const float sink = z0 - poses[static_cast<size_t>(body)].pos[2];
+      MESSAGE(std::string(roman::arm_mode_name(arm)), " skill ", l.skill, ": held 3 s, slip ",
+              slip * 1000, " mm, turn ", turn, " deg, sink ", sink * 1000, " mm");
+      CHECK(phys.grasp(0).object == body);
+      CHECK(slip < 0.002f);
+      CHECK(turn < 2.0f);
+      CHECK(std::abs(sink) < 0.01f);  // the full arm's stopped motors sag 1-4 mm, the hand with it
+      carried[m] = before;
+    }
+    MESSAGE("skill ", l.skill, ": kinematic against dynamic, place in hand ",
+            distance(carried[0].p, carried[1].p) * 1000, " mm, orientation ",
+            angle_deg(carried[0].q, carried[1].q), " deg");
+    CHECK(distance(carried[0].p, carried[1].p) < 0.01f);
+    CHECK(angle_deg(carried[0].q, carried[1].q) < 10.0f);
+  }
 }
