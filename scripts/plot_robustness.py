@@ -34,7 +34,8 @@ def main(out):
     cols = min(len(models), 3)
     nrows = math.ceil(len(models) / cols)
     fig, axes = plt.subplots(nrows, cols, squeeze=False, constrained_layout=True,
-                             figsize=(0.8 * len(cases) * cols + 2, 0.55 * len(noises) * nrows + 1.5))
+                             figsize=(max(0.8 * len(cases), 2.8) * cols + 2,
+                                      max(0.55 * len(noises), 1.0) * nrows + 1.5))
     image = None
     for k, model in enumerate(models):
         ax = axes[k // cols][k % cols]
@@ -64,13 +65,23 @@ def main(out):
         ax.set_xlabel("task case (horizon)")
         if k % cols == 0:
             ax.set_ylabel("gating noise (cm)")
-        # The model (method, seed, episodes) first; then the run folder's last parts, which for an
-        # `ige experiment` run (METHOD/lambdaL/seedS) repeat the method, so shown only otherwise.
+        # The model (method, seed, episodes) first; then where it came from. An `ige experiment`
+        # run (EXP/caseC/METHOD/lambdaL/seedS) is told from another model of the same method and
+        # seed by its experiment folder EXP (its last two parts) and a lambda other than the
+        # default; any other model by its folder's last two parts.
         parts = [q for q in model.rstrip("/").split("/") if q]
-        short = "/".join(parts[-3:]) if parts and parts[-1].startswith("seed") else (
-            parts[-1] if parts else model)
         method = info.split(",")[0]
-        sub = "" if short == method or short.split("/")[0] == method else f"\n{short}"
+        if len(parts) >= 3 and parts[-1].startswith("seed") and parts[-2].startswith("lambda"):
+            head = parts[:-3]
+            if head and head[-1].startswith("case"):
+                head = head[:-1]
+            short = "/".join(head[-2:])
+            lam = parts[-2][len("lambda"):]
+            if lam != "default":
+                short += (", " if short else "") + f"lambda {lam}"
+        else:
+            short = "/".join(parts[-2:]) if parts else model
+        sub = "" if short in ("", method) else f"\n{short}"
         ax.set_title(f"{info}{sub}", fontsize=9)
     for k in range(len(models), nrows * cols):
         axes[k // cols][k % cols].axis("off")
