@@ -6,6 +6,22 @@
 #include "trainers/ppo.hpp"
 
 namespace ige::train {
+namespace {
+
+// The column of a one-hot row's 1 (-1: all 0); a row that is not one-hot is the env's bug.
+int32_t one_hot_column(std::span<const float> row) {
+  int32_t hot = -1;
+  for (size_t j = 0; j < row.size(); ++j) {
+    if (row[j] == 0.0f) continue;
+    IGE_ASSERT(row[j] == 1.0f && hot < 0,
+               "a final observation of a one-hot env (OneHotObservations) is not one-hot");
+    hot = static_cast<int32_t>(j);
+  }
+  return hot;
+}
+
+}  // namespace
+
 void PpoTrainer::stagger() {
   const int steps =
       config_.ppo.stagger_steps == -1 ? env_.task().max_episode_steps : config_.ppo.stagger_steps;
@@ -73,7 +89,9 @@ void PpoTrainer::collect(float progress) {
                            std::span<float>(b.bonuses[m].data() + row0, n));
       seconds_of(*modules_[m]) += since(tm);
     }
-    if (modules_need_obs_)
+    if (modules_one_hot_)
+      modules_one_hot_->one_hot_columns(std::span<int32_t>(b.hot.data() + row0, n));
+    else if (modules_need_obs_)
       std::copy(raw.begin(), raw.end(), b.observations.begin() + static_cast<ptrdiff_t>(row0 * d));
 
     t0 = Clock::now();
@@ -103,7 +121,14 @@ void PpoTrainer::collect(float progress) {
         if (trunc[u] && !term[u]) truncated_envs_.push_back(i);
       }
     }
-    if (modules_need_obs_) {
+    if (modules_one_hot_) {
+      // s_{t+1}'s column, or that of the episode's final observation where it ended (a dense row:
+      // the env gives final observations as floats; one row per ended episode).
+      modules_one_hot_->one_hot_columns(std::span<int32_t>(b.next_hot.data() + row0, n));
+      auto fin = env_.final_observations();
+      for (size_t i = 0; i < n; ++i)
+        if (b.dones[row0 + i]) b.next_hot[row0 + i] = one_hot_column(fin.subspan(i * d, d));
+    } else if (modules_need_obs_) {
       // s_{t+1}: the next observation, or the episode's final one where it ended.
       auto next = env_.observations();
       auto fin = env_.final_observations();

@@ -25,11 +25,15 @@ class CountModule final : public IntrinsicModule {
     }
   }
   bool needs_obs() const override { return true; }
+  bool reads_one_hot() const override { return true; }
   // Row by row in time-major, env order: the counts, and so the bonuses, do not depend on threads.
   void on_rollout(const RolloutView& r, Executor&, std::span<float> out) override {
     for (int row = 0; row < r.rows(); ++row) {
-      const float* s = r.next_obs.data() + static_cast<size_t>(row) * static_cast<size_t>(obs_dim_);
-      const uint32_t n = ++counts_[code(s)];
+      const uint64_t key =
+          r.one_hot()
+              ? hot_code(r.next_hot[static_cast<size_t>(row)])
+              : code(r.next_obs.data() + static_cast<size_t>(row) * static_cast<size_t>(obs_dim_));
+      const uint32_t n = ++counts_[key];
       out[static_cast<size_t>(row)] = 1.0f / std::sqrt(static_cast<float>(n));
     }
   }
@@ -66,6 +70,24 @@ class CountModule final : public IntrinsicModule {
       for (int j = 0; j < obs_dim_; ++j) dot += static_cast<double>(row[j]) * s[j];
       if (dot > 0) h |= 1ull << k;
     }
+    return h;
+  }
+  // code() of the one-hot row with its 1 in column `hot` (-1: all 0). SimHash: the same code (the
+  // dot product is the projection's entry there, exactly). Exact: a hash of the column instead
+  // of the row's values, so another key for the same state: the same counts.
+  uint64_t hot_code(int32_t hot) const {
+    if (!simhash_) {
+      StateHasher h;
+      h.add(static_cast<uint64_t>(0x0E407C01));  // tags the key as a column
+      h.add(static_cast<int64_t>(hot));
+      return h.digest();
+    }
+    uint64_t h = 0;
+    if (hot < 0) return h;
+    for (int k = 0; k < bits_; ++k)
+      if (projection_[static_cast<size_t>(k) * static_cast<size_t>(obs_dim_) +
+                      static_cast<size_t>(hot)] > 0)
+        h |= 1ull << k;
     return h;
   }
 
@@ -157,26 +179,52 @@ class RndModule final : public IntrinsicModule {
     rollouts_ = r.get<int32_t>();
   }
 
+  bool reads_one_hot() const override { return true; }
+
   void on_rollout(const RolloutView& r, Executor& exec, std::span<float> out) override {
     const int rows = r.rows(), d = r.obs_dim, f = target_.out();
-    obs_rms_.update(r.next_obs, static_cast<size_t>(rows));
+    one_hot_ = r.one_hot();
+    if (one_hot_)
+      obs_rms_.update_one_hot(r.next_hot);
+    else
+      obs_rms_.update(r.next_obs, static_cast<size_t>(rows));
     if (rollouts_++ < warmup_) {  // warm-up: the normaliser only
       std::fill(out.begin(), out.begin() + rows, 0.0f);
       return;
     }
-    inputs_.resize(static_cast<size_t>(rows) * d);
-    obs_rms_.normalize(r.next_obs, static_cast<size_t>(rows), inputs_, 5.0f);
+    if (one_hot_) {
+      // The rows as columns: each is the base row (what a 0 normalises to) but for its 1.
+      std::vector<float> zero(static_cast<size_t>(d)), one(static_cast<size_t>(d));
+      obs_rms_.one_hot_values(5.0f, zero, one);
+      base_ = ConstMatMap(zero.data(), 1, d);
+      hot_.assign(r.next_hot.begin(), r.next_hot.end());
+      value_.resize(static_cast<size_t>(rows));
+      for (size_t k = 0; k < hot_.size(); ++k)
+        value_[k] = hot_[k] >= 0 ? one[static_cast<size_t>(hot_[k])] : 0.0f;
+      group_.assign(static_cast<size_t>(rows), 0);
+      shared_target_ = target_.shared_product(base_);
+      shared_predictor_ = predictor_.shared_product(base_);
+    } else {
+      inputs_.resize(static_cast<size_t>(rows) * d);
+      obs_rms_.normalize(r.next_obs, static_cast<size_t>(rows), inputs_, 5.0f);
+    }
     targets_.resize(static_cast<size_t>(rows) * f);
     const int chunks = (rows + chunk_ - 1) / chunk_;
     if (static_cast<int>(work_.size()) < 2 * chunks) work_.resize(static_cast<size_t>(2 * chunks));
     exec.parallel_for(chunks, 1, [&](int cb, int ce) {
       for (int c = cb; c < ce; ++c) {
         int r0 = c * chunk_, n = std::min(chunk_, rows - r0);
-        ConstMatMap x(inputs_.data() + static_cast<size_t>(r0) * d, n, d);
         MlpWork& wt = work_[static_cast<size_t>(2 * c)];
         MlpWork& wp = work_[static_cast<size_t>(2 * c + 1)];
-        target_.forward(x, wt);
-        predictor_.forward(x, wp, {}, &wt);
+        if (one_hot_) {
+          const OneHotRows x = rows_of(r0, n);
+          target_.forward_one_hot(x, shared_target_, wt);
+          predictor_.forward_one_hot(x, shared_predictor_, wp);
+        } else {
+          ConstMatMap x(inputs_.data() + static_cast<size_t>(r0) * d, n, d);
+          target_.forward(x, wt);
+          predictor_.forward(x, wp, {}, &wt);
+        }
         MatMap(targets_.data() + static_cast<size_t>(r0) * f, n, f) = wt.h.back();
         for (int i = 0; i < n; ++i)
           out[static_cast<size_t>(r0 + i)] =
@@ -209,25 +257,62 @@ class RndModule final : public IntrinsicModule {
       if (proportion_ >= 1 || rng.uniform_double() < proportion_) sample_order_.push_back(i);
     if (sample_order_.empty()) return;
     shuffle_indices(sample_order_, rng);
+    if (one_hot_) shared_predictor_ = predictor_.shared_product(base_);
     const int kept = static_cast<int>(sample_order_.size());
     const int mb = std::max(1, kept / kMinibatches);
     for (int m0 = 0; m0 + mb <= kept; m0 += mb) {
       const float scale = 2.0f / static_cast<float>(f * mb);
       size_t chunks = static_cast<size_t>((mb + chunk_ - 1) / chunk_);
       if (cwork_.size() < chunks) cwork_.resize(chunks);
-      chunked_grad(exec, mb, chunk_, bufs_, grad_, [&](int c, int b0, int n, std::span<float> g) {
+      auto chunk = [&](int c, int b0, int n, std::span<float> g) {
         ChunkWork& cw = cwork_[static_cast<size_t>(c)];
-        cw.x.resize(n, d), cw.t.resize(n, f);
+        cw.t.resize(n, f);
+        if (one_hot_) {
+          cw.hot.resize(static_cast<size_t>(n)), cw.value.resize(static_cast<size_t>(n));
+        } else {
+          cw.x.resize(n, d);
+        }
         for (int i = 0; i < n; ++i) {
-          int row = sample_order_[static_cast<size_t>(m0 + b0 + i)];
-          cw.x.row(i) = ConstMatMap(inputs_.data() + static_cast<size_t>(row) * d, 1, d);
+          const int row = sample_order_[static_cast<size_t>(m0 + b0 + i)];
+          if (one_hot_) {
+            cw.hot[static_cast<size_t>(i)] = hot_[static_cast<size_t>(row)];
+            cw.value[static_cast<size_t>(i)] = value_[static_cast<size_t>(row)];
+          } else {
+            cw.x.row(i) = ConstMatMap(inputs_.data() + static_cast<size_t>(row) * d, 1, d);
+          }
           cw.t.row(i) = ConstMatMap(targets_.data() + static_cast<size_t>(row) * f, 1, f);
         }
-        predictor_.forward(cw.x, cw.w);
-        cw.dout = (cw.w.h.back() - cw.t) * scale;
-        predictor_.backward(cw.x, cw.w, cw.dout, g);
-      });
+        if (one_hot_) {
+          const OneHotRows x{&base_, std::span<const int32_t>(group_.data(), cw.hot.size()), cw.hot,
+                             cw.value};
+          predictor_.forward_one_hot(x, shared_predictor_, cw.w);
+          cw.dout = (cw.w.h.back() - cw.t) * scale;
+          cw.group_dz.assign(static_cast<size_t>(predictor_.sizes()[1]), 0.0f);
+          predictor_.backward_one_hot(x, cw.w, cw.dout, g, cw.group_dz);
+        } else {
+          predictor_.forward(cw.x, cw.w);
+          cw.dout = (cw.w.h.back() - cw.t) * scale;
+          predictor_.backward(cw.x, cw.w, cw.dout, g);
+        }
+      };
+      if (one_hot_) {
+        // Layer 0's weights as a sparse block: each chunk's hot rows, then the base row's
+        // product with the chunks' summed dz (chunk order: the same on any threads).
+        const std::pair<size_t, size_t> w0[1] = {{0, predictor_.first_weight_floats()}};
+        group_dz_.assign(static_cast<size_t>(predictor_.sizes()[1]), 0.0f);
+        const int last = static_cast<int>(chunks) - 1;
+        chunked_grad(exec, mb, chunk_, bufs_, grad_, chunk, nullptr, w0,
+                     [&](std::span<float> acc, int c) {
+                       const ChunkWork& cw = cwork_[static_cast<size_t>(c)];
+                       predictor_.add_hot_grad(cw.hot, cw.w, acc);
+                       for (size_t k = 0; k < group_dz_.size(); ++k) group_dz_[k] += cw.group_dz[k];
+                       if (c == last) predictor_.add_shared_grad(base_, group_dz_, acc);
+                     });
+      } else {
+        chunked_grad(exec, mb, chunk_, bufs_, grad_, chunk);
+      }
       adam_.step(predictor_.params(), grad_, static_cast<float>(learning_rate_));
+      if (one_hot_) shared_predictor_ = predictor_.shared_product(base_);
     }
   }
 
@@ -235,7 +320,16 @@ class RndModule final : public IntrinsicModule {
   struct ChunkWork {
     Mat x, t, dout;
     MlpWork w;
+    std::vector<int32_t> hot;  // the one-hot path: the chunk's rows as columns
+    std::vector<float> value, group_dz;
   };
+  // Rows [r0, r0 + n) of the last on_rollout's one-hot rows.
+  OneHotRows rows_of(int r0, int n) const {
+    const size_t b = static_cast<size_t>(r0), m = static_cast<size_t>(n);
+    return OneHotRows{&base_, std::span<const int32_t>(group_.data() + b, m),
+                      std::span<const int32_t>(hot_.data() + b, m),
+                      std::span<const float>(value_.data() + b, m)};
+  }
   Mlp target_, predictor_;
   Adam adam_;
   double learning_rate_, proportion_;
@@ -250,6 +344,12 @@ class RndModule final : public IntrinsicModule {
   std::vector<FloatVec> bufs_;
   std::vector<ChunkWork> cwork_;
   std::vector<int> sample_order_;
+  // The one-hot path (the last rollout came as columns): the normalised base row, each row's
+  // column and normalised 1, and the networks' products of the base row.
+  bool one_hot_ = false;
+  Mat base_, shared_target_, shared_predictor_;
+  std::vector<int32_t> hot_, group_;
+  std::vector<float> value_, group_dz_;
 };
 
 class IcmModule final : public IntrinsicModule {
@@ -292,13 +392,35 @@ class IcmModule final : public IntrinsicModule {
     ige::train::load_state(r, obs_rms_, "icm observation normaliser");
   }
 
+  bool reads_one_hot() const override { return true; }
+
   void on_rollout(const RolloutView& r, Executor& exec, std::span<float> out) override {
     const int rows = r.rows(), d = r.obs_dim;
-    obs_rms_.update(r.obs, static_cast<size_t>(rows));
-    obs_normed_.resize(static_cast<size_t>(rows) * d),
-        next_normed_.resize(static_cast<size_t>(rows) * d);
-    obs_rms_.normalize(r.obs, static_cast<size_t>(rows), obs_normed_, 5.0f);
-    obs_rms_.normalize(r.next_obs, static_cast<size_t>(rows), next_normed_, 5.0f);
+    one_hot_ = r.one_hot();
+    if (one_hot_) {
+      // s_t and s_{t+1} as columns of one base row (both normalised with s_t's statistics).
+      obs_rms_.update_one_hot(r.hot);
+      std::vector<float> zero(static_cast<size_t>(d)), one(static_cast<size_t>(d));
+      obs_rms_.one_hot_values(5.0f, zero, one);
+      base_ = ConstMatMap(zero.data(), 1, d);
+      auto values = [&](std::span<const int32_t> hot, std::vector<float>& v) {
+        v.resize(hot.size());
+        for (size_t k = 0; k < hot.size(); ++k)
+          v[k] = hot[k] >= 0 ? one[static_cast<size_t>(hot[k])] : 0.0f;
+      };
+      hot_.assign(r.hot.begin(), r.hot.end());
+      next_hot_.assign(r.next_hot.begin(), r.next_hot.end());
+      values(hot_, value_);
+      values(next_hot_, next_value_);
+      group_.assign(static_cast<size_t>(rows), 0);
+      shared_features_ = features_.shared_product(base_);
+    } else {
+      obs_rms_.update(r.obs, static_cast<size_t>(rows));
+      obs_normed_.resize(static_cast<size_t>(rows) * d),
+          next_normed_.resize(static_cast<size_t>(rows) * d);
+      obs_rms_.normalize(r.obs, static_cast<size_t>(rows), obs_normed_, 5.0f);
+      obs_rms_.normalize(r.next_obs, static_cast<size_t>(rows), next_normed_, 5.0f);
+    }
     const int chunks = (rows + chunk_ - 1) / chunk_;
     if (cwork_.size() < static_cast<size_t>(chunks)) cwork_.resize(static_cast<size_t>(chunks));
     exec.parallel_for(chunks, 1, [&](int cb, int ce) {
@@ -322,10 +444,11 @@ class IcmModule final : public IntrinsicModule {
     shuffle_indices(sample_order_, rng);
     const int mb = std::max(1, rows / kMinibatches);
     const size_t nf = features_.num_params(), ni = inverse_model_.num_params();
+    if (one_hot_) shared_features_ = features_.shared_product(base_);
     for (int m0 = 0; m0 + mb <= rows; m0 += mb) {
       size_t chunks = static_cast<size_t>((mb + chunk_ - 1) / chunk_);
       if (cwork_.size() < chunks) cwork_.resize(chunks);
-      chunked_grad(exec, mb, chunk_, bufs_, grad_, [&](int c, int b0, int n, std::span<float> g) {
+      auto chunk = [&](int c, int b0, int n, std::span<float> g) {
         ChunkWork& w = cwork_[static_cast<size_t>(c)];
         forward(
             r, b0, n, [&](int i) { return sample_order_[static_cast<size_t>(m0 + b0 + i)]; }, w);
@@ -347,13 +470,36 @@ class IcmModule final : public IntrinsicModule {
         Mat dp = (w.wfw.h.back() - w.wf2.h.back()) * (static_cast<float>(beta_) * inv_m);
         forward_model_.backward(w.fwd_in, w.wfw, dp, gw, true);
         df1 += w.wfw.dx.leftCols(feature_dim_);
-        features_.backward(w.x1, w.wf1, df1, gf);
-        features_.backward(w.x2, w.wf2, df2, gf);
-      });
+        if (one_hot_) {
+          w.group_dz.assign(static_cast<size_t>(features_.sizes()[1]), 0.0f);
+          features_.backward_one_hot(w.rows1(base_, group_), w.wf1, df1, gf, w.group_dz);
+          features_.backward_one_hot(w.rows2(base_, group_), w.wf2, df2, gf, w.group_dz);
+        } else {
+          features_.backward(w.x1, w.wf1, df1, gf);
+          features_.backward(w.x2, w.wf2, df2, gf);
+        }
+      };
+      if (one_hot_) {
+        // The features' layer 0 as a sparse block, as RND's.
+        const std::pair<size_t, size_t> w0[1] = {{0, features_.first_weight_floats()}};
+        group_dz_.assign(static_cast<size_t>(features_.sizes()[1]), 0.0f);
+        const int last = static_cast<int>(chunks) - 1;
+        chunked_grad(exec, mb, chunk_, bufs_, grad_, chunk, nullptr, w0,
+                     [&](std::span<float> acc, int c) {
+                       const ChunkWork& w = cwork_[static_cast<size_t>(c)];
+                       features_.add_hot_grad(w.hot1, w.wf1, acc);
+                       features_.add_hot_grad(w.hot2, w.wf2, acc);
+                       for (size_t k = 0; k < group_dz_.size(); ++k) group_dz_[k] += w.group_dz[k];
+                       if (c == last) features_.add_shared_grad(base_, group_dz_, acc);
+                     });
+      } else {
+        chunked_grad(exec, mb, chunk_, bufs_, grad_, chunk);
+      }
       // One Adam over the three networks' parameters, laid end to end.
       pack();
       adam_.step(params_, grad_, static_cast<float>(learning_rate_));
       unpack();
+      if (one_hot_) shared_features_ = features_.shared_product(base_);
     }
   }
 
@@ -362,20 +508,45 @@ class IcmModule final : public IntrinsicModule {
     Mat x1, x2, inv_in, fwd_in;
     MlpWork wf1, wf2, wi, wfw;
     std::vector<int32_t> act;
+    // The one-hot path: s_t's and s_{t+1}'s columns and normalised 1s, layer 0's summed dz.
+    std::vector<int32_t> hot1, hot2;
+    std::vector<float> value1, value2, group_dz;
+    OneHotRows rows1(const Mat& base, const std::vector<int32_t>& group) const {
+      return {&base, std::span<const int32_t>(group.data(), hot1.size()), hot1, value1};
+    }
+    OneHotRows rows2(const Mat& base, const std::vector<int32_t>& group) const {
+      return {&base, std::span<const int32_t>(group.data(), hot2.size()), hot2, value2};
+    }
   };
   template <class RowOf>
   void forward(const RolloutView& r, int, int n, RowOf row_of, ChunkWork& w) {
     const int d = r.obs_dim;
-    w.x1.resize(n, d), w.x2.resize(n, d);
     w.act.resize(static_cast<size_t>(n));
-    for (int i = 0; i < n; ++i) {
-      int row = row_of(i);
-      w.x1.row(i) = ConstMatMap(obs_normed_.data() + static_cast<size_t>(row) * d, 1, d);
-      w.x2.row(i) = ConstMatMap(next_normed_.data() + static_cast<size_t>(row) * d, 1, d);
-      w.act[static_cast<size_t>(i)] = r.actions[static_cast<size_t>(row)];
+    if (one_hot_) {
+      w.hot1.resize(static_cast<size_t>(n)), w.hot2.resize(static_cast<size_t>(n));
+      w.value1.resize(static_cast<size_t>(n)), w.value2.resize(static_cast<size_t>(n));
+    } else {
+      w.x1.resize(n, d), w.x2.resize(n, d);
     }
-    features_.forward(w.x1, w.wf1);
-    features_.forward(w.x2, w.wf2);
+    for (int i = 0; i < n; ++i) {
+      const int row = row_of(i);
+      const size_t k = static_cast<size_t>(row), u = static_cast<size_t>(i);
+      if (one_hot_) {
+        w.hot1[u] = hot_[k], w.hot2[u] = next_hot_[k];
+        w.value1[u] = value_[k], w.value2[u] = next_value_[k];
+      } else {
+        w.x1.row(i) = ConstMatMap(obs_normed_.data() + k * d, 1, d);
+        w.x2.row(i) = ConstMatMap(next_normed_.data() + k * d, 1, d);
+      }
+      w.act[u] = r.actions[k];
+    }
+    if (one_hot_) {
+      features_.forward_one_hot(w.rows1(base_, group_), shared_features_, w.wf1);
+      features_.forward_one_hot(w.rows2(base_, group_), shared_features_, w.wf2);
+    } else {
+      features_.forward(w.x1, w.wf1);
+      features_.forward(w.x2, w.wf2);
+    }
     w.inv_in.resize(n, 2 * feature_dim_);
     w.inv_in << w.wf1.h.back(), w.wf2.h.back();
     inverse_model_.forward(w.inv_in, w.wi);
@@ -407,6 +578,11 @@ class IcmModule final : public IntrinsicModule {
   std::vector<FloatVec> bufs_;
   std::vector<ChunkWork> cwork_;
   std::vector<int> sample_order_;
+  // The one-hot path (the last rollout came as columns), as RND's.
+  bool one_hot_ = false;
+  Mat base_, shared_features_;
+  std::vector<int32_t> hot_, next_hot_, group_;
+  std::vector<float> value_, next_value_, group_dz_;
 };
 
 }  // namespace

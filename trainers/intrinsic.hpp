@@ -41,7 +41,12 @@ struct RolloutView {
   std::span<const float> next_obs;  ///< raw s_{t+1}, the final observation where an episode ended
   std::span<const int32_t> actions;
   std::span<const uint8_t> dones;  ///< an episode ended at this step
+  /// One-hot rows kept as columns (IntrinsicModule::reads_one_hot): when these are given, obs and
+  /// next_obs are empty and row k of s_t (s_{t+1}) is all 0 but a 1 in column hot[k]
+  /// (next_hot[k]), or all 0 where the column is -1.
+  std::span<const int32_t> hot, next_hot;
   int rows() const { return steps * envs; }
+  bool one_hot() const { return !hot.empty(); }
 };
 
 /// What an intrinsic module is.
@@ -64,6 +69,12 @@ class IntrinsicModule {
   std::string name() const { return intrinsic_name(kind_); }
   virtual bool needs_keys() const { return false; }
   virtual bool needs_obs() const { return false; }
+  /// Whether the module computes from RolloutView::hot / next_hot, the one-hot rows' columns, when
+  /// the trainer gives them instead of the dense rows (the env's rows are one-hot,
+  /// OneHotObservations, and ppo.one_hot_rows): what the dense rows would give, in O(rows) instead
+  /// of O(rows x obs_dim) (up to the order of float sums: RND and ICM; count's exact key is
+  /// another hash of the same state, so the counts are the same).
+  virtual bool reads_one_hot() const { return false; }
   /// Whether the weight w decays over training.
   bool decays() const { return decays_; }
   void set_decays(bool decays) { decays_ = decays; }

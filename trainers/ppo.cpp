@@ -33,13 +33,17 @@ PpoTrainer::PpoTrainer(VecEnv& env, VecEnv* eval_env, const TrainConfig& config,
   model_ = ActorCritic(obs_dim_, num_actions_, ppo.hidden, ppo.norm_obs,
                        static_cast<float>(ppo.obs_clip), value_heads_);
   model_.init(config_.seed);
+  bool all_read_one_hot = true;
   for (auto& m : modules_) {
     modules_need_keys_ = modules_need_keys_ || m->needs_keys();
     modules_need_obs_ = modules_need_obs_ || m->needs_obs();
+    all_read_one_hot = all_read_one_hot && (!m->needs_obs() || m->reads_one_hot());
   }
+  if (modules_need_obs_ && all_read_one_hot && ppo.one_hot_rows)
+    modules_one_hot_ = env_.capability<OneHotObservations>();
   encoding_ = make_encoding(env_, model_, ppo, exec_);
   rollout_ = RolloutBuffer(rollout_steps_, num_envs_, obs_dim_, num_actions_, value_heads_,
-                           modules_.size(), modules_need_obs_);
+                           modules_.size(), modules_need_obs_, modules_one_hot_ != nullptr);
   learner_ = std::make_unique<PpoLearner>(ppo, model_, *encoding_, exec_, rollout_.rows());
   const size_t n = static_cast<size_t>(num_envs_);
   state_keys_.resize(n);
@@ -58,7 +62,8 @@ double& PpoTrainer::seconds_of(const IntrinsicModule& m) {
 RolloutView PpoTrainer::rollout_view() const {
   const RolloutBuffer& b = rollout_;
   return RolloutView{b.steps,        b.num_envs,          b.obs_dim, b.num_actions,
-                     b.observations, b.next_observations, b.actions, b.dones};
+                     b.observations, b.next_observations, b.actions, b.dones,
+                     b.hot,          b.next_hot};
 }
 
 void PpoTrainer::compute_advantages() {

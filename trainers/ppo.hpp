@@ -125,6 +125,8 @@ class PpoTrainer {
   ActorCritic model_;
   int num_envs_, rollout_steps_, obs_dim_, num_actions_, value_heads_ = 1;
   bool modules_need_keys_ = false, modules_need_obs_ = false;
+  /// The modules get the rows' one-hot columns, not the dense rows (RolloutView::hot).
+  const OneHotObservations* modules_one_hot_ = nullptr;
   std::unique_ptr<ObservationEncoding> encoding_;
   std::unique_ptr<PpoLearner> learner_;
   RolloutBuffer rollout_;

@@ -5,10 +5,13 @@
 namespace ige::train {
 
 RolloutBuffer::RolloutBuffer(int steps_, int envs, int dim, int actions_, int heads,
-                             size_t num_modules, bool keep_observations)
+                             size_t num_modules, bool keep_observations, bool one_hot_observations)
     : steps(steps_), num_envs(envs), obs_dim(dim), num_actions(actions_), value_heads(heads) {
   const size_t n = static_cast<size_t>(rows()), h = static_cast<size_t>(heads);
-  if (keep_observations) {
+  if (keep_observations && one_hot_observations) {
+    hot.resize(n);
+    next_hot.resize(n);
+  } else if (keep_observations) {
     observations.resize(n * static_cast<size_t>(dim));
     next_observations.resize(n * static_cast<size_t>(dim));
   }

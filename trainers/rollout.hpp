@@ -22,6 +22,9 @@ struct RolloutBuffer {
   /// Raw s_t and s_{t+1} [rows x obs_dim] (s_{t+1} the final observation where the episode
   /// ended); filled only when an intrinsic module reads observations (`keep_observations`).
   FloatVec observations, next_observations;
+  /// Instead of those, where the env's rows are one-hot and every module reads one-hot rows
+  /// (`one_hot_observations`): the column of each row's 1 in s_t and s_{t+1} (-1: all 0).
+  std::vector<int32_t> hot, next_hot;
   std::vector<int32_t> actions;
   FloatVec logits;             ///< [rows x num_actions] the actor's logits at collection
   FloatVec log_probs;          ///< log pi_old(a_t | s_t)
@@ -46,7 +49,7 @@ struct RolloutBuffer {
 
   RolloutBuffer() = default;
   RolloutBuffer(int steps, int num_envs, int obs_dim, int num_actions, int value_heads,
-                size_t num_modules, bool keep_observations);
+                size_t num_modules, bool keep_observations, bool one_hot_observations = false);
   int rows() const { return steps * num_envs; }
   size_t row(int t, int i) const {
     return static_cast<size_t>(t) * static_cast<size_t>(num_envs) + static_cast<size_t>(i);

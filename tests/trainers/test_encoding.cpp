@@ -6,6 +6,7 @@
 #include <cmath>
 #include <memory>
 #include <string>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -57,7 +58,9 @@ TEST_CASE(
       m = std::max(m, static_cast<double>(std::abs(a[k] - b[k])));
     return m;
   };
-  for (const auto& [method, heads] : {std::pair<std::string, int>{"ige", 1}, {"rl", 2}}) {
+  // count, RND and ICM read the one-hot rows as columns too (IntrinsicModule::reads_one_hot).
+  for (const auto& [method, heads] :
+       {std::pair<std::string, int>{"ige", 1}, {"rl", 2}, {"count", 1}, {"rnd", 2}, {"icm", 2}}) {
     CAPTURE(method);
     const auto init = train(true, 1, method, heads, 0, 1);  // no update: the initial weights
     const auto dense = train(false, 1, method, heads, 1, 1),
@@ -161,4 +164,68 @@ TEST_CASE("the one-hot encoding gives the dense one's outputs, normaliser and gr
   CHECK(left_out > 0);
   REQUIRE(dense->active_params().gradient.size() == 1);
   CHECK(dense->active_params().gradient[0] == std::pair<size_t, size_t>{0, params});
+}
+
+namespace {
+
+// Records the observations every rollout gives the modules: as columns (RolloutView::hot) or as
+// dense rows, expanded to dense rows either way.
+class ObservationProbe final : public IntrinsicModule {
+ public:
+  explicit ObservationProbe(bool one_hot)
+      : IntrinsicModule(IntrinsicKind::kCount, 0.0), one_hot_(one_hot) {}
+  bool needs_obs() const override { return true; }
+  bool reads_one_hot() const override { return one_hot_; }
+  void on_rollout(const RolloutView& r, Executor&, std::span<float> out) override {
+    std::fill(out.begin(), out.end(), 0.0f);
+    if (!r.one_hot()) {
+      CHECK_FALSE(one_hot_);
+      obs.insert(obs.end(), r.obs.begin(), r.obs.end());
+      next.insert(next.end(), r.next_obs.begin(), r.next_obs.end());
+    } else {
+      CHECK(one_hot_);
+      CHECK(r.obs.empty());
+      for (auto [cols, x] : {std::pair{r.hot, &obs}, std::pair{r.next_hot, &next}})
+        for (int32_t k : cols) {
+          x->resize(x->size() + static_cast<size_t>(r.obs_dim), 0.0f);
+          if (k >= 0) (*x)[x->size() - static_cast<size_t>(r.obs_dim) + static_cast<size_t>(k)] = 1;
+        }
+    }
+    for (uint8_t d : r.dones) ends += d;
+  }
+  std::vector<float> obs, next;
+  int ends = 0;
+
+ private:
+  bool one_hot_;
+};
+
+}  // namespace
+
+TEST_CASE("a one-hot env's rows reach the modules as columns: s_t, s_{t+1}, final ones included") {
+  // The same run (the one-hot encoding both times, so the same trajectory) with a module that
+  // reads columns and one that reads dense rows: the same observations, episode ends (bsuite
+  // DeepSea 5: an episode every 5 steps, so its final observation) included.
+  auto run = [](bool columns) {
+    Executor exec(2);
+    TrainConfig c = small_config(2 * kTestGrain + 64, 0);
+    c.env_steps = 3 * c.ppo.num_envs * c.ppo.rollout_steps;
+    SceneArgs a{{"size", "5"}, {"variant", "bsuite"}};
+    deepsea::Config dc = deepsea::parse_config(a);
+    dc.grain = kTestGrain;
+    deepsea::DeepSeaEnv env(dc, c.ppo.num_envs, exec);
+    std::vector<std::unique_ptr<IntrinsicModule>> mods;
+    mods.push_back(std::make_unique<ObservationProbe>(columns));
+    auto* probe = static_cast<ObservationProbe*>(mods.back().get());
+    PpoTrainer t(env, nullptr, c, exec, std::move(mods), nullptr);
+    t.train({});
+    return std::make_tuple(probe->obs, probe->next, probe->ends);
+  };
+  const auto [obs_c, next_c, ends_c] = run(true);
+  const auto [obs_d, next_d, ends_d] = run(false);
+  CHECK(ends_c > 0);
+  CHECK(ends_c == ends_d);
+  CHECK(obs_c.size() == obs_d.size());
+  CHECK(obs_c == obs_d);
+  CHECK(next_c == next_d);
 }

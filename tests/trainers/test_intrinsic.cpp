@@ -3,6 +3,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
+#include <string>
+#include <utility>
 #include <vector>
 
 #include "tests/trainers/support.hpp"
@@ -20,7 +23,7 @@ TEST_CASE("RND: warm-up rollouts fit the normaliser only; the predictor trains o
   for (float& x : next) x = static_cast<float>(g.normal());
   std::vector<int32_t> act(static_cast<size_t>(rows), 0);
   std::vector<uint8_t> done(static_cast<size_t>(rows), 0);
-  RolloutView v{steps, envs, d, 2, obs, next, act, done};
+  RolloutView v{steps, envs, d, 2, obs, next, act, done, {}, {}};
   Executor exec(1);
   auto bonus = [&](IntrinsicModule& m) {
     std::vector<float> b(static_cast<size_t>(rows), -1.0f);
@@ -66,7 +69,7 @@ TEST_CASE("count bonus is 1/sqrt(N(s')) over the visited states, final ones incl
   const std::vector<float> next{0.25f, 1.0f, 0.5f, 0.5f, 0.5f, 0.5f, 0.25f, 1.0f};
   const std::vector<int32_t> act(4, 0);
   const std::vector<uint8_t> done{0, 0, 0, 1};
-  const RolloutView view{2, 2, 2, 2, obs, next, act, done};
+  const RolloutView view{2, 2, 2, 2, obs, next, act, done, {}, {}};
   Executor exec(1);
   IntrinsicConfig ic;
   auto m = make_count(1.0, ic, 2, 1);
@@ -85,7 +88,7 @@ TEST_CASE("count bonus is 1/sqrt(N(s')) over the visited states, final ones incl
   ic.count_bits = 16;
   auto sh = make_count(1.0, ic, 2, 1);
   const std::vector<float> near{0.25f, 1.0f, 0.2501f, 1.0f, -0.5f, -0.5f, 0.25f, 1.0f};
-  sh->on_rollout(RolloutView{2, 2, 2, 2, obs, near, act, done}, exec, out);
+  sh->on_rollout(RolloutView{2, 2, 2, 2, obs, near, act, done, {}, {}}, exec, out);
   CHECK(out[0] == doctest::Approx(1.0));
   CHECK(out[1] == doctest::Approx(1.0 / std::sqrt(2.0)));  // 0.1 mm away: the same code
   CHECK(out[2] == doctest::Approx(1.0));                   // the opposite direction: another
@@ -109,7 +112,7 @@ TEST_CASE("RND and ICM bonuses fall on transitions they were trained on") {
     std::copy(n, n + 4, next.begin() + r * d);
     act[static_cast<size_t>(r)] = a;
   }
-  RolloutView v{steps, envs, d, 2, obs, next, act, done};
+  RolloutView v{steps, envs, d, 2, obs, next, act, done, {}, {}};
   Executor exec(2);
   for (int which = 0; which < 2; ++which) {
     auto m = which == 0 ? make_rnd(1.0, ic, d, envs, 0.99, 64, 5) : make_icm(1.0, ic, d, 2, 64, 5);
@@ -225,5 +228,72 @@ TEST_CASE("modules by kind: their names, which decay, where their seconds count"
     t.train({});
     CHECK((method == "ige" ? t.times().llm : t.times().intrinsic) > 0.0);
     CHECK((method == "ige" ? t.times().intrinsic : t.times().llm) == 0.0);
+  }
+}
+
+TEST_CASE("count, RND and ICM on one-hot rows kept as columns give the dense rows' bonuses") {
+  // Rollouts of one-hot rows (a few all 0), given once as dense floats and once as columns
+  // (RolloutView::hot, as the trainer gives a one-hot env's rows): the bonuses of three
+  // rollouts with an update after each. Count (exact and SimHash): the same floats; RND and ICM:
+  // the same sums in another order.
+  const int steps = 4, envs = 64, d = 300, rows = steps * envs;
+  Pcg32 g = Pcg32::from(9, 2);
+  std::vector<int32_t> act(static_cast<size_t>(rows));
+  std::vector<uint8_t> done(static_cast<size_t>(rows), 0);
+  for (auto& a : act) a = static_cast<int32_t>(g.below(2));
+  struct Rollout {
+    std::vector<int32_t> hot, next_hot;
+    std::vector<float> obs, next;
+  };
+  std::vector<Rollout> rollouts(3);
+  for (Rollout& r : rollouts) {
+    for (auto* h : {&r.hot, &r.next_hot}) {
+      h->resize(static_cast<size_t>(rows));
+      // a narrow band of columns, so states repeat and the counts rise
+      for (auto& k : *h) k = g.below(20) == 0 ? -1 : static_cast<int32_t>(g.below(40) * 7);
+    }
+    for (auto [h, x] : {std::pair{&r.hot, &r.obs}, std::pair{&r.next_hot, &r.next}}) {
+      x->assign(static_cast<size_t>(rows) * d, 0.0f);
+      for (int k = 0; k < rows; ++k)
+        if ((*h)[static_cast<size_t>(k)] >= 0)
+          (*x)[static_cast<size_t>(k) * d + static_cast<size_t>((*h)[static_cast<size_t>(k)])] =
+              1.0f;
+    }
+  }
+  IntrinsicConfig ic;
+  ic.rnd_warmup_rollouts = 0;
+  ic.rnd_update_proportion = 0.5;
+  Executor exec(2);
+  using Make = std::function<std::unique_ptr<IntrinsicModule>()>;
+  IntrinsicConfig simhash = ic;
+  simhash.count_hash = "simhash";
+  const std::vector<std::pair<std::string, Make>> kinds = {
+      {"count exact", [&] { return make_count(1.0, ic, d, 3); }},
+      {"count simhash", [&] { return make_count(1.0, simhash, d, 3); }},
+      {"rnd", [&] { return make_rnd(1.0, ic, d, envs, 0.99, 64, 3); }},
+      {"icm", [&] { return make_icm(1.0, ic, d, 2, 64, 3); }}};
+  for (const auto& [name, make] : kinds) {
+    CAPTURE(name);
+    auto dense = make(), hot = make();
+    CHECK(hot->reads_one_hot());
+    Pcg32 rd = Pcg32::from(4, 4), rh = Pcg32::from(4, 4);
+    double worst = 0, largest = 0;
+    for (const Rollout& r : rollouts) {
+      const RolloutView vd{steps, envs, d, 2, r.obs, r.next, act, done, {}, {}};
+      const RolloutView vh{steps, envs, d, 2, {}, {}, act, done, r.hot, r.next_hot};
+      std::vector<float> bd(static_cast<size_t>(rows)), bh(static_cast<size_t>(rows));
+      dense->on_rollout(vd, exec, bd);
+      hot->on_rollout(vh, exec, bh);
+      if (name.rfind("count", 0) == 0) CHECK(bd == bh);
+      for (size_t k = 0; k < bd.size(); ++k) {
+        worst = std::max(worst, static_cast<double>(std::abs(bd[k] - bh[k])));
+        largest = std::max(largest, static_cast<double>(std::abs(bd[k])));
+      }
+      dense->update(vd, exec, rd, 0);
+      hot->update(vh, exec, rh, 0);
+    }
+    MESSAGE(name, ": largest bonus ", largest, ", largest difference ", worst);
+    CHECK(largest > 0.1);
+    CHECK(worst <= 1e-4 * largest);
   }
 }
