@@ -72,15 +72,18 @@ class CountModule final : public IntrinsicModule {
     }
     return h;
   }
-  // code() of the one-hot row with its 1 in column `hot` (-1: all 0). SimHash: the same code (the
-  // dot product is the projection's entry there, exactly). Exact: a hash of the column instead
-  // of the row's values, so another key for the same state: the same counts.
-  uint64_t hot_code(int32_t hot) const {
+  // code() of the one-hot row with its 1 in column `hot` (-1: all 0), the same key as the dense
+  // row's. SimHash: the projection's entry there (the dense dot product, exactly). Exact: the
+  // dense row's hash, computed once per column seen (at most the states visited, each O(obs_dim)).
+  uint64_t hot_code(int32_t hot) {
     if (!simhash_) {
-      StateHasher h;
-      h.add(static_cast<uint64_t>(0x0E407C01));  // tags the key as a column
-      h.add(static_cast<int64_t>(hot));
-      return h.digest();
+      auto [at, fresh] = column_codes_.try_emplace(hot, 0);
+      if (fresh) {
+        std::vector<float> row(static_cast<size_t>(obs_dim_), 0.0f);
+        if (hot >= 0) row[static_cast<size_t>(hot)] = 1.0f;
+        at->second = code(row.data());
+      }
+      return at->second;
     }
     uint64_t h = 0;
     if (hot < 0) return h;
@@ -96,6 +99,7 @@ class CountModule final : public IntrinsicModule {
   int bits_, obs_dim_;
   std::vector<float> projection_;  // SimHash projection, bits x obs_dim
   std::unordered_map<uint64_t, uint32_t> counts_;
+  std::unordered_map<int32_t, uint64_t> column_codes_;  // exact: code() of each column's row
 };
 
 class IgeModule final : public IntrinsicModule {

@@ -72,8 +72,8 @@ class IntrinsicModule {
   /// Whether the module computes from RolloutView::hot / next_hot, the one-hot rows' columns, when
   /// the trainer gives them instead of the dense rows (the env's rows are one-hot,
   /// OneHotObservations, and ppo.one_hot_rows): what the dense rows would give, in O(rows) instead
-  /// of O(rows x obs_dim) (up to the order of float sums: RND and ICM; count's exact key is
-  /// another hash of the same state, so the counts are the same).
+  /// of O(rows x obs_dim) (count: the same keys and counts; RND and ICM: up to the order of
+  /// float sums).
   virtual bool reads_one_hot() const { return false; }
   /// Whether the weight w decays over training.
   bool decays() const { return decays_; }

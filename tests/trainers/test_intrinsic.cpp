@@ -234,8 +234,8 @@ TEST_CASE("modules by kind: their names, which decay, where their seconds count"
 TEST_CASE("count, RND and ICM on one-hot rows kept as columns give the dense rows' bonuses") {
   // Rollouts of one-hot rows (a few all 0), given once as dense floats and once as columns
   // (RolloutView::hot, as the trainer gives a one-hot env's rows): the bonuses of three
-  // rollouts with an update after each. Count (exact and SimHash): the same floats; RND and ICM:
-  // the same sums in another order.
+  // rollouts with an update after each. Count (exact and SimHash): the same floats and the same
+  // saved counts; RND and ICM: the same sums in another order.
   const int steps = 4, envs = 64, d = 300, rows = steps * envs;
   Pcg32 g = Pcg32::from(9, 2);
   std::vector<int32_t> act(static_cast<size_t>(rows));
@@ -291,6 +291,12 @@ TEST_CASE("count, RND and ICM on one-hot rows kept as columns give the dense row
       }
       dense->update(vd, exec, rd, 0);
       hot->update(vh, exec, rh, 0);
+    }
+    if (name.rfind("count", 0) == 0) {  // the same keys: a saved state resumes on either path
+      ByteWriter a, b;
+      dense->save_state(a);
+      hot->save_state(b);
+      CHECK(a.data() == b.data());
     }
     MESSAGE(name, ": largest bonus ", largest, ", largest difference ", worst);
     CHECK(largest > 0.1);
