@@ -11,6 +11,44 @@
 namespace ige::train {
 namespace {
 
+// RND's and ICM's one-hot path: a rollout's rows as columns of one base row, what a 0 normalises
+// to with `rms` (its one_hot_values); `one` what each column's 1 normalises to.
+struct OneHotBase {
+  Mat base;
+  std::vector<float> one;
+  void set(const RunningMeanStd& rms, int dim) {
+    std::vector<float> zero(static_cast<size_t>(dim));
+    one.resize(static_cast<size_t>(dim));
+    rms.one_hot_values(5.0f, zero, one);
+    base = ConstMatMap(zero.data(), 1, dim);
+  }
+  // Each row's normalised 1 (0 for an all-zero row, whose value is unused).
+  void values(std::span<const int32_t> hot, std::vector<float>& out) const {
+    out.resize(hot.size());
+    for (size_t k = 0; k < hot.size(); ++k)
+      out[k] = hot[k] >= 0 ? one[static_cast<size_t>(hot[k])] : 0.0f;
+  }
+};
+
+// chunked_grad of a network `net` whose inputs are one-hot rows of `base`: its layer 0's weights
+// are the sparse block. `hot_part(acc, c)` adds chunk c's hot weight rows to acc
+// (Mlp::add_hot_grad) and returns its layer-0 dz summed over its rows; after the last chunk
+// base^T times their sum is added (Mlp::add_shared_grad). Chunk order: the same on any threads.
+template <class Fn, class HotPart>
+void one_hot_chunked_grad(Executor& exec, const Mlp& net, const Mat& base, int rows, int chunk_rows,
+                          std::vector<FloatVec>& bufs, std::span<float> grad, Fn fn,
+                          HotPart hot_part) {
+  const std::pair<size_t, size_t> w0[1] = {{0, net.first_weight_floats()}};
+  std::vector<float> dz(static_cast<size_t>(net.sizes()[1]), 0.0f);
+  const int last = (rows + chunk_rows - 1) / chunk_rows - 1;
+  chunked_grad(exec, rows, chunk_rows, bufs, grad, fn, nullptr, w0,
+               [&](std::span<float> acc, int c) {
+                 std::span<const float> part = hot_part(acc, c);
+                 for (size_t k = 0; k < dz.size(); ++k) dz[k] += part[k];
+                 if (c == last) net.add_shared_grad(base, dz, acc);
+               });
+}
+
 class CountModule final : public IntrinsicModule {
  public:
   CountModule(double lambda, const IntrinsicConfig& c, int obs_dim, uint64_t seed)
@@ -198,16 +236,12 @@ class RndModule final : public IntrinsicModule {
     }
     if (one_hot_) {
       // The rows as columns: each is the base row (what a 0 normalises to) but for its 1.
-      std::vector<float> zero(static_cast<size_t>(d)), one(static_cast<size_t>(d));
-      obs_rms_.one_hot_values(5.0f, zero, one);
-      base_ = ConstMatMap(zero.data(), 1, d);
+      base_.set(obs_rms_, d);
       hot_.assign(r.next_hot.begin(), r.next_hot.end());
-      value_.resize(static_cast<size_t>(rows));
-      for (size_t k = 0; k < hot_.size(); ++k)
-        value_[k] = hot_[k] >= 0 ? one[static_cast<size_t>(hot_[k])] : 0.0f;
+      base_.values(hot_, value_);
       group_.assign(static_cast<size_t>(rows), 0);
-      shared_target_ = target_.shared_product(base_);
-      shared_predictor_ = predictor_.shared_product(base_);
+      shared_target_ = target_.shared_product(base_.base);
+      shared_predictor_ = predictor_.shared_product(base_.base);
     } else {
       inputs_.resize(static_cast<size_t>(rows) * d);
       obs_rms_.normalize(r.next_obs, static_cast<size_t>(rows), inputs_, 5.0f);
@@ -261,7 +295,7 @@ class RndModule final : public IntrinsicModule {
       if (proportion_ >= 1 || rng.uniform_double() < proportion_) sample_order_.push_back(i);
     if (sample_order_.empty()) return;
     shuffle_indices(sample_order_, rng);
-    if (one_hot_) shared_predictor_ = predictor_.shared_product(base_);
+    if (one_hot_) shared_predictor_ = predictor_.shared_product(base_.base);
     const int kept = static_cast<int>(sample_order_.size());
     const int mb = std::max(1, kept / kMinibatches);
     for (int m0 = 0; m0 + mb <= kept; m0 += mb) {
@@ -287,8 +321,8 @@ class RndModule final : public IntrinsicModule {
           cw.t.row(i) = ConstMatMap(targets_.data() + static_cast<size_t>(row) * f, 1, f);
         }
         if (one_hot_) {
-          const OneHotRows x{&base_, std::span<const int32_t>(group_.data(), cw.hot.size()), cw.hot,
-                             cw.value};
+          const OneHotRows x{&base_.base, std::span<const int32_t>(group_.data(), cw.hot.size()),
+                             cw.hot, cw.value};
           predictor_.forward_one_hot(x, shared_predictor_, cw.w);
           cw.dout = (cw.w.h.back() - cw.t) * scale;
           cw.group_dz.assign(static_cast<size_t>(predictor_.sizes()[1]), 0.0f);
@@ -300,23 +334,17 @@ class RndModule final : public IntrinsicModule {
         }
       };
       if (one_hot_) {
-        // Layer 0's weights as a sparse block: each chunk's hot rows, then the base row's
-        // product with the chunks' summed dz (chunk order: the same on any threads).
-        const std::pair<size_t, size_t> w0[1] = {{0, predictor_.first_weight_floats()}};
-        group_dz_.assign(static_cast<size_t>(predictor_.sizes()[1]), 0.0f);
-        const int last = static_cast<int>(chunks) - 1;
-        chunked_grad(exec, mb, chunk_, bufs_, grad_, chunk, nullptr, w0,
-                     [&](std::span<float> acc, int c) {
-                       const ChunkWork& cw = cwork_[static_cast<size_t>(c)];
-                       predictor_.add_hot_grad(cw.hot, cw.w, acc);
-                       for (size_t k = 0; k < group_dz_.size(); ++k) group_dz_[k] += cw.group_dz[k];
-                       if (c == last) predictor_.add_shared_grad(base_, group_dz_, acc);
-                     });
+        one_hot_chunked_grad(exec, predictor_, base_.base, mb, chunk_, bufs_, grad_, chunk,
+                             [&](std::span<float> acc, int c) {
+                               const ChunkWork& cw = cwork_[static_cast<size_t>(c)];
+                               predictor_.add_hot_grad(cw.hot, cw.w, acc);
+                               return std::span<const float>(cw.group_dz);
+                             });
       } else {
         chunked_grad(exec, mb, chunk_, bufs_, grad_, chunk);
       }
       adam_.step(predictor_.params(), grad_, static_cast<float>(learning_rate_));
-      if (one_hot_) shared_predictor_ = predictor_.shared_product(base_);
+      if (one_hot_) shared_predictor_ = predictor_.shared_product(base_.base);
     }
   }
 
@@ -330,7 +358,7 @@ class RndModule final : public IntrinsicModule {
   // Rows [r0, r0 + n) of the last on_rollout's one-hot rows.
   OneHotRows rows_of(int r0, int n) const {
     const size_t b = static_cast<size_t>(r0), m = static_cast<size_t>(n);
-    return OneHotRows{&base_, std::span<const int32_t>(group_.data() + b, m),
+    return OneHotRows{&base_.base, std::span<const int32_t>(group_.data() + b, m),
                       std::span<const int32_t>(hot_.data() + b, m),
                       std::span<const float>(value_.data() + b, m)};
   }
@@ -351,9 +379,10 @@ class RndModule final : public IntrinsicModule {
   // The one-hot path (the last rollout came as columns): the normalised base row, each row's
   // column and normalised 1, and the networks' products of the base row.
   bool one_hot_ = false;
-  Mat base_, shared_target_, shared_predictor_;
+  OneHotBase base_;
+  Mat shared_target_, shared_predictor_;
   std::vector<int32_t> hot_, group_;
-  std::vector<float> value_, group_dz_;
+  std::vector<float> value_;
 };
 
 class IcmModule final : public IntrinsicModule {
@@ -404,20 +433,13 @@ class IcmModule final : public IntrinsicModule {
     if (one_hot_) {
       // s_t and s_{t+1} as columns of one base row (both normalised with s_t's statistics).
       obs_rms_.update_one_hot(r.hot);
-      std::vector<float> zero(static_cast<size_t>(d)), one(static_cast<size_t>(d));
-      obs_rms_.one_hot_values(5.0f, zero, one);
-      base_ = ConstMatMap(zero.data(), 1, d);
-      auto values = [&](std::span<const int32_t> hot, std::vector<float>& v) {
-        v.resize(hot.size());
-        for (size_t k = 0; k < hot.size(); ++k)
-          v[k] = hot[k] >= 0 ? one[static_cast<size_t>(hot[k])] : 0.0f;
-      };
+      base_.set(obs_rms_, d);
       hot_.assign(r.hot.begin(), r.hot.end());
       next_hot_.assign(r.next_hot.begin(), r.next_hot.end());
-      values(hot_, value_);
-      values(next_hot_, next_value_);
+      base_.values(hot_, value_);
+      base_.values(next_hot_, next_value_);
       group_.assign(static_cast<size_t>(rows), 0);
-      shared_features_ = features_.shared_product(base_);
+      shared_features_ = features_.shared_product(base_.base);
     } else {
       obs_rms_.update(r.obs, static_cast<size_t>(rows));
       obs_normed_.resize(static_cast<size_t>(rows) * d),
@@ -448,7 +470,7 @@ class IcmModule final : public IntrinsicModule {
     shuffle_indices(sample_order_, rng);
     const int mb = std::max(1, rows / kMinibatches);
     const size_t nf = features_.num_params(), ni = inverse_model_.num_params();
-    if (one_hot_) shared_features_ = features_.shared_product(base_);
+    if (one_hot_) shared_features_ = features_.shared_product(base_.base);
     for (int m0 = 0; m0 + mb <= rows; m0 += mb) {
       size_t chunks = static_cast<size_t>((mb + chunk_ - 1) / chunk_);
       if (cwork_.size() < chunks) cwork_.resize(chunks);
@@ -476,26 +498,21 @@ class IcmModule final : public IntrinsicModule {
         df1 += w.wfw.dx.leftCols(feature_dim_);
         if (one_hot_) {
           w.group_dz.assign(static_cast<size_t>(features_.sizes()[1]), 0.0f);
-          features_.backward_one_hot(w.rows1(base_, group_), w.wf1, df1, gf, w.group_dz);
-          features_.backward_one_hot(w.rows2(base_, group_), w.wf2, df2, gf, w.group_dz);
+          features_.backward_one_hot(w.rows1(base_.base, group_), w.wf1, df1, gf, w.group_dz);
+          features_.backward_one_hot(w.rows2(base_.base, group_), w.wf2, df2, gf, w.group_dz);
         } else {
           features_.backward(w.x1, w.wf1, df1, gf);
           features_.backward(w.x2, w.wf2, df2, gf);
         }
       };
       if (one_hot_) {
-        // The features' layer 0 as a sparse block, as RND's.
-        const std::pair<size_t, size_t> w0[1] = {{0, features_.first_weight_floats()}};
-        group_dz_.assign(static_cast<size_t>(features_.sizes()[1]), 0.0f);
-        const int last = static_cast<int>(chunks) - 1;
-        chunked_grad(exec, mb, chunk_, bufs_, grad_, chunk, nullptr, w0,
-                     [&](std::span<float> acc, int c) {
-                       const ChunkWork& w = cwork_[static_cast<size_t>(c)];
-                       features_.add_hot_grad(w.hot1, w.wf1, acc);
-                       features_.add_hot_grad(w.hot2, w.wf2, acc);
-                       for (size_t k = 0; k < group_dz_.size(); ++k) group_dz_[k] += w.group_dz[k];
-                       if (c == last) features_.add_shared_grad(base_, group_dz_, acc);
-                     });
+        one_hot_chunked_grad(exec, features_, base_.base, mb, chunk_, bufs_, grad_, chunk,
+                             [&](std::span<float> acc, int c) {
+                               const ChunkWork& w = cwork_[static_cast<size_t>(c)];
+                               features_.add_hot_grad(w.hot1, w.wf1, acc);
+                               features_.add_hot_grad(w.hot2, w.wf2, acc);
+                               return std::span<const float>(w.group_dz);
+                             });
       } else {
         chunked_grad(exec, mb, chunk_, bufs_, grad_, chunk);
       }
@@ -503,7 +520,7 @@ class IcmModule final : public IntrinsicModule {
       pack();
       adam_.step(params_, grad_, static_cast<float>(learning_rate_));
       unpack();
-      if (one_hot_) shared_features_ = features_.shared_product(base_);
+      if (one_hot_) shared_features_ = features_.shared_product(base_.base);
     }
   }
 
@@ -545,8 +562,8 @@ class IcmModule final : public IntrinsicModule {
       w.act[u] = r.actions[k];
     }
     if (one_hot_) {
-      features_.forward_one_hot(w.rows1(base_, group_), shared_features_, w.wf1);
-      features_.forward_one_hot(w.rows2(base_, group_), shared_features_, w.wf2);
+      features_.forward_one_hot(w.rows1(base_.base, group_), shared_features_, w.wf1);
+      features_.forward_one_hot(w.rows2(base_.base, group_), shared_features_, w.wf2);
     } else {
       features_.forward(w.x1, w.wf1);
       features_.forward(w.x2, w.wf2);
@@ -584,9 +601,10 @@ class IcmModule final : public IntrinsicModule {
   std::vector<int> sample_order_;
   // The one-hot path (the last rollout came as columns), as RND's.
   bool one_hot_ = false;
-  Mat base_, shared_features_;
+  OneHotBase base_;
+  Mat shared_features_;
   std::vector<int32_t> hot_, next_hot_, group_;
-  std::vector<float> value_, next_value_, group_dz_;
+  std::vector<float> value_, next_value_;
 };
 
 }  // namespace
