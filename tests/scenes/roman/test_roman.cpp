@@ -2,6 +2,8 @@
 // physical order of the task, ground-truth visibility, and thread-count independence.
 #include <doctest/doctest.h>
 
+#include <Eigen/Geometry>
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -503,47 +505,29 @@ TEST_CASE("--observation booleans zeroes the continuous values and makes the noi
 
 namespace {
 
-// The hand-frame pose of body `b`: its position in the hand's frame and the rotation between them.
+// Body `body`'s pose in the hand's frame: its position and its rotation relative to the hand.
 struct InHand {
-  float p[3];
-  float q[4];  // hand^-1 * body (x, y, z, w)
+  Eigen::Vector3f p;
+  Eigen::Quaternionf q;
 };
 
-void quat_mul(const float a[4], const float b[4], float out[4]) {
-  out[0] = a[3] * b[0] + a[0] * b[3] + a[1] * b[2] - a[2] * b[1];
-  out[1] = a[3] * b[1] - a[0] * b[2] + a[1] * b[3] + a[2] * b[0];
-  out[2] = a[3] * b[2] + a[0] * b[1] - a[1] * b[0] + a[2] * b[3];
-  out[3] = a[3] * b[3] - a[0] * b[0] - a[1] * b[1] - a[2] * b[2];
-}
-
-// v rotated by the inverse of unit quaternion q.
-void rotate_inverse(const float q[4], const float v[3], float out[3]) {
-  const float qi[4] = {-q[0], -q[1], -q[2], q[3]}, pv[4] = {v[0], v[1], v[2], 0};
-  float t[4], r[4];
-  quat_mul(qi, pv, t);
-  quat_mul(t, q, r);
-  for (int k = 0; k < 3; ++k) out[k] = r[k];
+Eigen::Quaternionf quat(const comp::Pose& x) {
+  return Eigen::Quaternionf(x.quat[3], x.quat[0], x.quat[1], x.quat[2]);
 }
 
 InHand in_hand(const comp::Pose& hand, const comp::Pose& body) {
-  InHand h{};
-  const float d[3] = {body.pos[0] - hand.pos[0], body.pos[1] - hand.pos[1],
-                      body.pos[2] - hand.pos[2]};
-  rotate_inverse(hand.quat, d, h.p);
-  const float hi[4] = {-hand.quat[0], -hand.quat[1], -hand.quat[2], hand.quat[3]};
-  quat_mul(hi, body.quat, h.q);
-  return h;
+  const Eigen::Quaternionf qh = quat(hand);
+  const Eigen::Vector3f d = Eigen::Vector3f(body.pos) - Eigen::Vector3f(hand.pos);
+  return {qh.conjugate() * d, qh.conjugate() * quat(body)};
 }
 
-float distance(const float a[3], const float b[3]) {
-  return std::sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) +
-                   (a[2] - b[2]) * (a[2] - b[2]));
+float distance(const Eigen::Vector3f& a, const Eigen::Vector3f& b) {
+  return (a - b).norm();
 }
 
 // The angle (degrees) of the rotation between two unit quaternions.
-float angle_deg(const float a[4], const float b[4]) {
-  const float dot = std::abs(a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3]);
-  return 2.0f * std::acos(std::min(1.0f, dot)) * 57.29578f;
+float angle_deg(const Eigen::Quaternionf& a, const Eigen::Quaternionf& b) {
+  return a.angularDistance(b) * 57.29578f;
 }
 
 }  // namespace
