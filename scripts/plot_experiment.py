@@ -38,10 +38,10 @@ def title(p):
 
 
 def rater_text(row):
-    """A summary.csv row's rater as the legend names it ("" for a method without one)."""
+    """A summary.csv row's rater as the legend names it ("no rater" for a method without one)."""
     rater = row.get("rater") or "none"
     if rater == "none":
-        return ""
+        return "no rater"
     model, rate = row.get("error_model") or "", row.get("error_rate") or ""
     if rater == "rules":
         return "rater rules, exact oracle" if model in ("", "none") else f"rater rules, {model} p={rate}"
