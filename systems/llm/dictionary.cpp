@@ -6,6 +6,7 @@
 #include <chrono>
 #include <ctime>
 #include <map>
+#include <thread>
 
 #include "engine/error.hpp"
 
@@ -120,11 +121,23 @@ Dictionary::~Dictionary() {
 }
 
 void Dictionary::exec(const char* sql) const {
-  char* err = nullptr;
-  if (sqlite3_exec(db_, sql, nullptr, nullptr, &err) != SQLITE_OK) {
+  // SQLite skips the busy handler where waiting could deadlock: two connections turning a new
+  // file to WAL at once, say, where one holds a read lock and wants the write lock the other
+  // holds. It answers SQLITE_BUSY at once, and the statement can simply be run again (a COMMIT
+  // that got BUSY leaves its transaction open, to be committed again). So BUSY is retried for
+  // the busy timeout's 10 s before it is an error.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  auto pause = std::chrono::milliseconds(1);
+  for (;;) {
+    char* err = nullptr;
+    const int rc = sqlite3_exec(db_, sql, nullptr, nullptr, &err);
+    if (rc == SQLITE_OK) return;
     std::string msg = err ? err : "error";
     sqlite3_free(err);
-    throw RuntimeFailure("dictionary " + path_ + ": " + msg);
+    if ((rc & 0xff) != SQLITE_BUSY || std::chrono::steady_clock::now() >= deadline)
+      throw RuntimeFailure("dictionary " + path_ + ": " + msg);
+    std::this_thread::sleep_for(pause);
+    pause = std::min(pause * 2, std::chrono::milliseconds(50));
   }
 }
 

@@ -4,10 +4,13 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
 #include <sstream>
+#include <thread>
 
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
@@ -113,4 +116,39 @@ TEST_CASE("dictionary: stores, reloads, counts; rejects out-of-range ratings") {
   });
   CHECK(rows == 4);
   CHECK_THROWS_AS(Dictionary(tmp_file("missing.sqlite"), true), RuntimeFailure);
+}
+
+TEST_CASE("dictionary: runs that open one new file at the same moment all open it") {
+  // Two connections turning a new file to WAL at once can deadlock in SQLite's locks, which it
+  // answers with SQLITE_BUSY at once instead of waiting (the busy handler is skipped); the
+  // dictionary must retry, not fail the run ("database is locked").
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("ige_dict_race_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  int failures = 0;
+  std::string first;
+  for (int round = 0; round < 40; ++round) {
+    const std::string path = (dir / ("d" + std::to_string(round) + ".sqlite")).string();
+    std::vector<std::thread> threads;
+    std::atomic<int> ready{0};
+    std::mutex m;
+    for (int t = 0; t < 6; ++t)
+      threads.emplace_back([&] {
+        ready.fetch_add(1);
+        while (ready.load() < 6) {
+        }
+        try {
+          Dictionary d(path);
+          (void)d.stats();
+        } catch (const std::exception& e) {
+          std::lock_guard<std::mutex> g(m);
+          ++failures;
+          if (first.empty()) first = e.what();
+        }
+      });
+    for (auto& th : threads) th.join();
+  }
+  std::filesystem::remove_all(dir);
+  INFO(first);
+  CHECK(failures == 0);
 }
