@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
@@ -122,13 +123,12 @@ TEST_CASE("dictionary: runs that open one new file at the same moment all open i
   // Two connections turning a new file to WAL at once can deadlock in SQLite's locks, which it
   // answers with SQLITE_BUSY at once instead of waiting (the busy handler is skipped); the
   // dictionary must retry, not fail the run ("database is locked").
-  const auto dir =
-      std::filesystem::temp_directory_path() / ("ige_dict_race_" + std::to_string(::getpid()));
-  std::filesystem::create_directories(dir);
   int failures = 0;
   std::string first;
   for (int round = 0; round < 40; ++round) {
-    const std::string path = (dir / ("d" + std::to_string(round) + ".sqlite")).string();
+    char name[32];
+    std::snprintf(name, sizeof name, "race%d.sqlite", round);
+    const std::string path = tmp_file(name);
     std::vector<std::thread> threads;
     std::atomic<int> ready{0};
     std::mutex m;
@@ -147,8 +147,8 @@ TEST_CASE("dictionary: runs that open one new file at the same moment all open i
         }
       });
     for (auto& th : threads) th.join();
+    for (const char* x : {"", "-wal", "-shm"}) std::filesystem::remove(path + x);
   }
-  std::filesystem::remove_all(dir);
   INFO(first);
   CHECK(failures == 0);
 }
