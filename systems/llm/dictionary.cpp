@@ -13,6 +13,10 @@
 namespace ige::llm {
 namespace {
 
+// How long a statement waits for another connection's lock: SQLite's busy timeout, and the
+// retries of exec() where SQLite does not wait.
+constexpr std::chrono::milliseconds kBusyWait{10000};
+
 // A prepared statement that finalizes itself.
 struct Stmt {
   sqlite3_stmt* s = nullptr;
@@ -51,7 +55,7 @@ Dictionary::Dictionary(const std::string& path, bool read_only) : path_(path) {
     db_ = nullptr;
     throw RuntimeFailure("--dictionary " + path + ": " + msg);
   }
-  sqlite3_busy_timeout(db_, 10000);
+  sqlite3_busy_timeout(db_, static_cast<int>(kBusyWait.count()));
   try {
     // What the file is, before anything is written to it (setting WAL mode rewrites the header):
     // an empty or new file, a dictionary of this schema or an older one, or something else.
@@ -125,8 +129,8 @@ void Dictionary::exec(const char* sql) const {
   // file to WAL at once, say, where one holds a read lock and wants the write lock the other
   // holds. It answers SQLITE_BUSY at once, and the statement can simply be run again (a COMMIT
   // that got BUSY leaves its transaction open, to be committed again). So BUSY is retried for
-  // the busy timeout's 10 s before it is an error.
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  // the busy timeout (kBusyWait) before it is an error.
+  const auto deadline = std::chrono::steady_clock::now() + kBusyWait;
   auto pause = std::chrono::milliseconds(1);
   for (;;) {
     char* err = nullptr;
