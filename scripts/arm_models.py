@@ -6,12 +6,14 @@ Wilson interval, mean decisions, and the share of episodes that end at the time 
 the oracle, still choosing 1 - epsilon of the decisions, could not finish from in time). Per
 (epsilon, OI state before, skill): each model's distribution of outcomes (the OI state after
 the decision) and their total-variation distance, so a reader sees where the models differ,
-not only whether the successes match.
+not only whether the successes match. Paired over the seeds met on both models: the exact
+McNemar test of the successes, and the visit-weighted TV against its null (each seed's two
+episodes swapped between the models at random, 2,000 times: what sampling alone gives).
 
 Each episode is one `ige rollout --scene roman --policy oracle --epsilon E --seed K --json`;
 finished episodes are appended to OUT/episodes.jsonl as they come, so a killed run goes on
-where it was when started again. Writes OUT/arm_models.csv, OUT/arm_models_tv.csv and
-OUT/arm_models.md.
+where it was when started again. Writes OUT/arm_models.csv, OUT/arm_models_tv.csv,
+OUT/arm_models_paired.csv and OUT/arm_models.md.
 
 Usage: /usr/bin/python3 scripts/arm_models.py --ige build/ige --out DIR [--episodes 200]
        [--epsilons 0.1,0.3,0.5,1] [--arms kinematic,dynamic] [--case 7] [--jobs 2] [--no-run]
@@ -27,6 +29,8 @@ import subprocess
 import sys
 import threading
 import time
+
+import numpy as np
 
 # The scene's OI order (scenes/roman/task.cpp oi_bit: skill k does OI state k).
 OI = ["drawer_open", "cover_removed", "door_open", "rack_placed", "vial_in_rack",
@@ -64,6 +68,64 @@ def wilson(k, n, z=1.96):
     c = (p + z * z / (2 * n)) / d
     h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
     return (max(0.0, c - h), min(1.0, c + h))
+
+
+def mcnemar(b, c):
+    """Exact two-sided McNemar p: b, c the discordant pairs (success on one model only)."""
+    n = b + c
+    if n == 0:
+        return 1.0
+    return min(1.0, 2 * sum(math.comb(n, i) for i in range(min(b, c) + 1)) / 2 ** n)
+
+
+def weighted_tv(a, b, cells, min_visits=20):
+    """Visit-weighted TV over the (pair, outcome) count vectors a, b (last axis: cells); cells:
+    one index array per pair. Pairs with fewer than min_visits on either side count 0."""
+    num = np.zeros(a.shape[:-1])
+    den = np.zeros(a.shape[:-1])
+    for idx in cells:
+        ca, cb = a[..., idx], b[..., idx]
+        na, nb = ca.sum(-1), cb.sum(-1)
+        ok = (na >= min_visits) & (nb >= min_visits)
+        tv = 0.5 * np.abs(ca / np.maximum(na, 1)[..., None] - cb / np.maximum(nb, 1)[..., None]).sum(-1)
+        num += np.where(ok, tv * (na + nb), 0)
+        den += np.where(ok, na + nb, 0)
+    return num / np.maximum(den, 1)
+
+
+def paired_null(done, arms, eps, reps=2000, seed=0):
+    """The weighted TV that sampling alone gives: seeds met on both models, each seed's two
+    episodes' arm labels swapped at random (a paired permutation test at the episode level, so
+    the visits within one episode stay together). Returns (observed, null mean, null 95th
+    percentile, p), or None when no seed has both."""
+    seeds = sorted(s for (ar, ep, s) in done if ar == arms[0] and ep == eps and
+                   (arms[1], eps, s) in done)
+    if not seeds:
+        return None
+    keys = {}
+    rows = []
+    for arm in arms:
+        for s in seeds:
+            c = collections.Counter((b, k, o) for b, k, o in done[(arm, eps, s)]["steps"])
+            for key in c:
+                keys.setdefault(key, len(keys))
+            rows.append(c)
+    per = np.zeros((2, len(seeds), len(keys)))
+    for i, c in enumerate(rows):
+        for key, n in c.items():
+            per[i // len(seeds), i % len(seeds), keys[key]] = n
+    by_pair = collections.defaultdict(list)
+    for (b, k, o), j in keys.items():
+        by_pair[(b, k)].append(j)
+    cells = [np.array(v) for v in by_pair.values()]
+    kin, dyn = per[0].sum(0), per[1].sum(0)
+    observed = float(weighted_tv(kin, dyn, cells))
+    rng = np.random.default_rng(seed)
+    w = rng.integers(0, 2, size=(reps, len(seeds))).astype(float)
+    a = kin + w @ (per[1] - per[0])
+    null = weighted_tv(a, (kin + dyn) - a, cells)
+    p = (1 + int((null >= observed - 1e-12).sum())) / (reps + 1)
+    return observed, float(null.mean()), float(np.percentile(null, 95)), p
 
 
 def main():
@@ -166,6 +228,31 @@ def main():
             for r in tv_rows:
                 w.writerow({k: (round(v, 4) if isinstance(v, float) else v) for k, v in r.items()})
 
+    # Paired over seeds: the successes' exact McNemar test, the outcome TV against its null.
+    paired = []
+    if len(arms) == 2:
+        for eps in epsilons:
+            seeds = [s for (ar, ep, s) in done if ar == arms[0] and ep == eps and
+                     (arms[1], eps, s) in done]
+            if not seeds:
+                continue
+            b = sum(done[(arms[0], eps, s)]["success"] and not done[(arms[1], eps, s)]["success"]
+                    for s in seeds)
+            c = sum(done[(arms[1], eps, s)]["success"] and not done[(arms[0], eps, s)]["success"]
+                    for s in seeds)
+            tv, null_mean, null_95, tv_p = paired_null(done, arms, eps)
+            paired.append({"epsilon": eps, "paired_episodes": len(seeds),
+                           "success_%s_only" % arms[0]: b, "success_%s_only" % arms[1]: c,
+                           "mcnemar_p": mcnemar(b, c), "weighted_tv": tv,
+                           "tv_null_mean": null_mean, "tv_null_p95": null_95, "tv_p": tv_p})
+        if paired:
+            with open(os.path.join(a.out, "arm_models_paired.csv"), "w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=list(paired[0].keys()))
+                w.writeheader()
+                for r in paired:
+                    w.writerow({k: (round(v, 4) if isinstance(v, float) else v)
+                                for k, v in r.items()})
+
     # The summary page.
     md = ["# Kinematic against dynamic arm under exploration (case %d)" % a.case, "",
           "Policy: the scene's oracle with a share epsilon of uniformly random decisions (epsilon 1: "
@@ -194,6 +281,18 @@ def main():
                       (eps, len(ok), wtv, top["tv"], top["oi_before"], top["skill"],
                        top["n_" + arms[0]], top["n_" + arms[1]]))
         md += ["", "OI bits in the order " + ", ".join(OI) + "."]
+    if paired:
+        md += ["", "Paired over the seeds met on both models: episodes that succeeded on one model "
+               "only, with the exact McNemar p; the weighted TV against what sampling alone gives "
+               "(2,000 random swaps of each seed's two episodes between the models: the null's "
+               "mean and 95th percentile, and p = the share of swaps at least as far apart):", "",
+               "| epsilon | paired episodes | success on %s only / %s only | McNemar p | weighted TV "
+               "| null mean [95th pct] | p |" % (arms[0], arms[1]), "|---|---|---|---|---|---|---|"]
+        for r in paired:
+            md.append("| %g | %d | %d / %d | %.2f | %.3f | %.3f [%.3f] | %.3f |" %
+                      (r["epsilon"], r["paired_episodes"], r["success_%s_only" % arms[0]],
+                       r["success_%s_only" % arms[1]], r["mcnemar_p"], r["weighted_tv"],
+                       r["tv_null_mean"], r["tv_null_p95"], r["tv_p"]))
     with open(os.path.join(a.out, "arm_models.md"), "w") as f:
         f.write("\n".join(md) + "\n")
     print(json.dumps({"episodes": len(done), "out": a.out}))

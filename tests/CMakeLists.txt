@@ -62,6 +62,17 @@ if(IGE_PYTHON3)
                        ENVIRONMENT "IGE_TEST_TIMEOUT_SCALE=${IGE_TEST_TIMEOUT_SCALE}")
 endif()
 
+# scripts/ (tests/scripts): the results scripts' statistics against known cases; exit 77 (skipped)
+# without numpy.
+if(IGE_PYTHON3)
+  file(GLOB script_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/scripts/test_*.py)
+  foreach(t ${script_tests})
+    get_filename_component(tname ${t} NAME_WE)
+    add_test(NAME scripts_${tname} COMMAND ${IGE_PYTHON3} ${t} WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+    set_tests_properties(scripts_${tname} PROPERTIES TIMEOUT 120 SKIP_RETURN_CODE 77)
+  endforeach()
+endif()
+
 # MPI (built with it and mpiexec found): 2 ranks against one process (tests/mpi).
 if(IGE_PYTHON3 AND IGE_MPI AND MPIEXEC_EXECUTABLE)
   add_test(NAME mpi_test_mpi
