@@ -70,6 +70,12 @@ def wilson(k, n, z=1.96):
     return (max(0.0, c - h), min(1.0, c + h))
 
 
+def undone(step):
+    """A decision that undid a sub-task: an OI bit that was 1 before and is 0 after."""
+    before, _, after = step
+    return any(b == "1" and a == "0" for b, a in zip(before, after))
+
+
 def mcnemar(b, c):
     """Exact two-sided McNemar p: b, c the discordant pairs (success on one model only)."""
     n = b + c
@@ -191,7 +197,14 @@ def main():
             rows.append({"arm": arm, "epsilon": eps, "episodes": n, "success": k / n if n else 0,
                          "ci_low": lo, "ci_high": hi,
                          "mean_decisions": sum(e["decisions"] for e in eps_) / max(1, n),
-                         "time_limit_share": sum(e["truncated"] for e in eps_) / max(1, n)})
+                         "time_limit_share": sum(e["truncated"] for e in eps_) / max(1, n),
+                         "undone_episode_share": sum(any(undone(st) for st in e["steps"])
+                                                     for e in eps_) / max(1, n),
+                         "undone_decisions": sum(undone(st) for e in eps_ for st in e["steps"]),
+                         "top_undone": ";".join(
+                             "%s>%s>%s:%d" % (k + (c,)) for k, c in collections.Counter(
+                                 tuple(st) for e in eps_ for st in e["steps"] if undone(st)
+                             ).most_common(2))})
     with open(os.path.join(a.out, "arm_models.csv"), "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
         w.writeheader()
@@ -257,13 +270,17 @@ def main():
     md = ["# Kinematic against dynamic arm under exploration (case %d)" % a.case, "",
           "Policy: the scene's oracle with a share epsilon of uniformly random decisions (epsilon 1: "
           "a random policy); no rater is involved. Episodes seeded 1..N alike on both models. "
-          "Success with a 95 % Wilson interval; time_limit_share: episodes ended at the time limit.",
-          "", "| epsilon | arm | episodes | success [95 % CI] | mean decisions | time-limit share |",
-          "|---|---|---|---|---|---|"]
+          "Success with a 95 % Wilson interval; time_limit_share: episodes ended at the time limit; "
+          "undone: decisions that undid a sub-task done before (an OI state from 1 to 0), the share "
+          "of episodes with one and the most common (OI before > skill > OI after).",
+          "", "| epsilon | arm | episodes | success [95 % CI] | mean decisions | time-limit share "
+          "| episodes with a sub-task undone | undoing decisions (most common) |",
+          "|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        md.append("| %g | %s | %d | %.3f [%.3f, %.3f] | %.1f | %.3f |" %
+        md.append("| %g | %s | %d | %.3f [%.3f, %.3f] | %.1f | %.3f | %.3f | %d (%s) |" %
                   (r["epsilon"], r["arm"], r["episodes"], r["success"], r["ci_low"], r["ci_high"],
-                   r["mean_decisions"], r["time_limit_share"]))
+                   r["mean_decisions"], r["time_limit_share"], r["undone_episode_share"],
+                   r["undone_decisions"], r["top_undone"].replace(";", "; ") or "none"))
     if tv_rows:
         md += ["", "Outcome distributions per (OI state before, skill): total-variation distance "
                "between the models, pairs met at least 20 times on each, weighted by visits:", "",
@@ -289,10 +306,11 @@ def main():
                "| epsilon | paired episodes | success on %s only / %s only | McNemar p | weighted TV "
                "| null mean [95th pct] | p |" % (arms[0], arms[1]), "|---|---|---|---|---|---|---|"]
         for r in paired:
-            md.append("| %g | %d | %d / %d | %.2f | %.3f | %.3f [%.3f] | %.3f |" %
+            md.append("| %g | %d | %d / %d | %.2f | %.3f | %.3f [%.3f] | %s |" %
                       (r["epsilon"], r["paired_episodes"], r["success_%s_only" % arms[0]],
                        r["success_%s_only" % arms[1]], r["mcnemar_p"], r["weighted_tv"],
-                       r["tv_null_mean"], r["tv_null_p95"], r["tv_p"]))
+                       r["tv_null_mean"], r["tv_null_p95"],
+                       "%.3f" % r["tv_p"] if r["tv_p"] >= 0.001 else "< 0.001"))
     with open(os.path.join(a.out, "arm_models.md"), "w") as f:
         f.write("\n".join(md) + "\n")
     print(json.dumps({"episodes": len(done), "out": a.out}))

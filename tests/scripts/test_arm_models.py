@@ -2,7 +2,8 @@
 """scripts/arm_models.py's statistics against known cases: the Wilson interval, the exact
 McNemar test, and the paired permutation null of the outcome TV (identical models: TV 0 and
 p = 1; models that always differ: TV 1 and the smallest p the swaps allow), then the tables it
-writes from an episode journal (--no-run), so a wrong count or column fails here.
+writes from an episode journal with --no-run (success, sub-tasks undone, the paired row), so a
+wrong count or column fails here.
 
 Usage: /usr/bin/python3 tests/scripts/test_arm_models.py
 """
@@ -75,7 +76,10 @@ check(close(tv, 1.0) and p < 0.002 and null_95 < 0.5,
 with tempfile.TemporaryDirectory() as out:
     with open(os.path.join(out, "episodes.jsonl"), "w") as f:
         for s in range(1, 11):
-            f.write(json.dumps(ep("kinematic", 0.5, s, "1000000", success=s <= 6)) + "\n")
+            e = ep("kinematic", 0.5, s, "1000000", success=s <= 6)
+            if s <= 2:  # two decisions that undo the drawer in each of seeds 1-2
+                e["steps"] += [["1000000", "PickInsert", "0000000"]] * 2
+            f.write(json.dumps(e) + "\n")
             f.write(json.dumps(ep("dynamic", 0.5, s, "1000000", success=s <= 3 or s == 7)) + "\n")
         f.write('{"arm": "kinematic", "epsi')  # a line cut by a kill: ignored
     r = subprocess.run([sys.executable, SCRIPT, "--out", out, "--epsilons", "0.5", "--no-run"],
@@ -85,6 +89,11 @@ with tempfile.TemporaryDirectory() as out:
     check(rows["kinematic"]["episodes"] == "10" and float(rows["kinematic"]["success"]) == 0.6,
           "kinematic 6 / 10: %s" % rows.get("kinematic"))
     check(float(rows["dynamic"]["success"]) == 0.4, "dynamic 4 / 10: %s" % rows.get("dynamic"))
+    check(float(rows["kinematic"]["undone_episode_share"]) == 0.2 and
+          rows["kinematic"]["undone_decisions"] == "4" and
+          rows["kinematic"]["top_undone"] == "1000000>PickInsert>0000000:4" and
+          rows["dynamic"]["undone_decisions"] == "0",
+          "undone: 2 of 10 kinematic episodes, 4 decisions, none on dynamic: %s" % rows)
     paired = list(csv.DictReader(open(os.path.join(out, "arm_models_paired.csv"))))
     check(len(paired) == 1 and paired[0]["success_kinematic_only"] == "3" and
           paired[0]["success_dynamic_only"] == "1" and close(float(paired[0]["mcnemar_p"]), 0.625),
