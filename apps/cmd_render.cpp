@@ -41,6 +41,7 @@ struct RenderOptions {
   bool aa = false, shadows = true;
   std::string camera = "default";
   uint64_t seed = 0;
+  double epsilon = 0;
   std::string camera_pos, camera_target;
   float fov = 0;
   render::PngOptions png;
@@ -81,6 +82,7 @@ void run_render(const RenderOptions& o) {
   if (o.policy != "random" && o.policy != "oracle" && o.policy != "checkpoint")
     throw UsageError("--policy: unknown policy '" + o.policy +
                      "'; allowed: random, oracle, checkpoint");
+  check_epsilon(o.epsilon, o.policy == "oracle");
   if (o.policy == "checkpoint" && o.checkpoint.empty())
     throw UsageError("--policy checkpoint needs --checkpoint DIR (a run folder of ige train)");
   if (o.policy != "checkpoint" && !o.checkpoint.empty())
@@ -129,7 +131,7 @@ void run_render(const RenderOptions& o) {
   Executor exec(1);
   auto env = make_env(scene, args, 1, exec);
   const SceneGeometry* geometry = &require<SceneGeometry>(*env, "ige render");
-  EnvZeroPolicy policy(o.policy, *env, o.seed, o.checkpoint);
+  EnvZeroPolicy policy(o.policy, *env, o.seed, o.checkpoint, o.epsilon);
   const SceneInfo& info = scene_info(scene);
   if (o.vision_debug && !info.vision)
     throw UsageError("--vision-debug: --scene " + scene + " has no vision camera");
@@ -270,6 +272,11 @@ CommandRegistrar reg("render", [](CLI::App& app) {
   cmd->add_option("--checkpoint", o->checkpoint,
                   "Run folder of a trained policy (with --policy "
                   "checkpoint); its scene flags are used");
+  cmd->add_option("--epsilon", o->epsilon,
+                  "--policy oracle: the share of decisions that take a uniformly random action; "
+                  "the first episode is `ige rollout --policy oracle --epsilon E --seed S`'s, "
+                  "decision for decision (film an exploring episode rollout printed)")
+      ->capture_default_str();
   cmd->add_option("--episodes", o->episodes, "Episodes to play, 1 to 999")->capture_default_str();
   cmd->add_option("--width", o->width, "Frame width in pixels, 1 to 8192 (even for MP4)")
       ->capture_default_str();

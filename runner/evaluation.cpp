@@ -261,8 +261,13 @@ void check_run_task(const std::string& checkpoint, const VecEnv& env) {
 }
 
 EnvZeroPolicy::EnvZeroPolicy(const std::string& name, const VecEnv& env, uint64_t seed,
-                             const std::string& checkpoint)
-    : name_(name), env_(env), rng_(Pcg32::from(seed, 0x72656e646572ULL)) {
+                             const std::string& checkpoint, double epsilon)
+    : name_(name),
+      env_(env),
+      rng_(Pcg32::from(seed, 0x72656e646572ULL)),
+      epsilon_(epsilon),
+      oracle_rng_(eval_policy_stream(seed, 0)) {
+  check_epsilon(epsilon, name_ == "oracle");
   if (name_ == "checkpoint") {
     // Loads and checks against the env's scene, variant and spaces (UsageError on a mismatch).
     trained_ = std::make_unique<train::CheckpointPolicy>(train::CheckpointPolicy::load(checkpoint));
@@ -279,7 +284,7 @@ int32_t EnvZeroPolicy::act() {
     trained_->act(env_.observations().first(env_.obs_dim()), 1, std::span<int32_t>(&a, 1));
     return a;
   }
-  return oracle_(env_, 0);
+  return oracle_choice(oracle_, env_, 0, epsilon_, oracle_rng_);
 }
 
 }  // namespace ige::run

@@ -104,17 +104,22 @@ inline constexpr int kEvalLoopRevision = 2;
 void check_run_task(const std::string& checkpoint, const VecEnv& env);
 
 /// The action a policy ("random", "oracle" or "checkpoint") takes in env 0 of `env`, one step at
-/// a time (`ige render`): the checkpoint greedy, random draws from its own stream of `seed`.
+/// a time (`ige render`): the checkpoint greedy, random draws from its own stream of `seed`. The
+/// oracle with `epsilon` > 0 takes a share epsilon of uniformly random actions, drawn as `ige
+/// rollout --policy oracle --epsilon` draws them (oracle_choice on eval_policy_stream(seed, 0)),
+/// so the first episode from a reset with `seed` is rollout's, decision for decision.
 class EnvZeroPolicy {
  public:
   EnvZeroPolicy(const std::string& name, const VecEnv& env, uint64_t seed,
-                const std::string& checkpoint);
+                const std::string& checkpoint, double epsilon = 0);
   int32_t act();
 
  private:
   std::string name_;
   const VecEnv& env_;
   Pcg32 rng_;
+  double epsilon_;
+  Pcg32 oracle_rng_;
   std::function<int32_t(const VecEnv&, int)> oracle_;
   std::unique_ptr<train::CheckpointPolicy> trained_;
 };

@@ -3,6 +3,7 @@ reaching the goal, and the bad-input errors (frame size, output folder, policy, 
 Frames are read back with matplotlib's PNG reader, independent of the libpng writer under test.
 Usage: test_render.py PATH_TO_IGE
 """
+import json
 import os
 import resource
 import signal
@@ -150,6 +151,26 @@ with tempfile.TemporaryDirectory() as tmp:
     r = run("--scene", "roman", "--every", "0", "--out", os.path.join(tmp, "roman_bad"))
     check(r.returncode == 2 and "--every" in r.stderr, f"roman --every 0: {r.stderr!r}")
     check(not os.path.exists(os.path.join(tmp, "roman_bad")), "roman --every 0: no folder made")
+
+    # --epsilon: the exploring oracle's episode is `ige rollout`'s, decision for decision (seed 2
+    # of case 1 at 0.5: 50 decisions, the plain oracle's 4), so a frame for each and the first.
+    out = os.path.join(tmp, "roman_eps")
+    r = run("--scene", "roman", "--case", "1", "--policy", "oracle", "--epsilon", "0.5",
+            "--seed", "2", "--width", "32", "--height", "24", "--out", out)
+    check(r.returncode == 0, f"roman --epsilon render: {r.stderr}")
+    rows = subprocess.run([IGE, "rollout", "--scene", "roman", "--case", "1", "--policy", "oracle",
+                           "--epsilon", "0.5", "--seed", "2", "--json"], capture_output=True,
+                          text=True, timeout=120).stdout.splitlines()
+    rows = [json.loads(x) for x in rows if x.startswith("{")]
+    files = sorted(os.listdir(out)) if os.path.isdir(out) else []
+    check(len(rows) > 4 and len(files) == len(rows) + 1,
+          f"--epsilon 0.5: one frame per rollout decision and the first: {len(files)} frames, "
+          f"{len(rows)} decisions")
+    for bad, what in ((["--policy", "random", "--epsilon", "0.5"], "--epsilon"),
+                      (["--policy", "oracle", "--epsilon", "1.5"], "--epsilon")):
+        r = run("--scene", "roman", "--case", "1", *bad, "--out", os.path.join(tmp, "eps_bad"))
+        check(r.returncode == 2 and what in r.stderr, f"render {bad}: {r.returncode} {r.stderr!r}")
+        check(not os.path.exists(os.path.join(tmp, "eps_bad")), f"render {bad}: no folder made")
 
     # --hud true draws text over the frames: they differ from --hud false's, and step to step.
     hud, plain = os.path.join(tmp, "hud"), os.path.join(tmp, "plain")
