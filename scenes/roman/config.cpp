@@ -56,7 +56,8 @@ const SceneFlagTable<Config>& table() {
            &Config::skill_noise_cm, 0.0, 2.0);
     f.one_of("arm",
              "kinematic (the model of every ROMAN result: about 11x faster, physics at 400 Hz, "
-             "joints integrated from the IK command, validated against dynamic in the README) or "
+             "joints integrated from the IK command; against dynamic: docs/results/roman.md Tables "
+             "5-8, a few points more forgiving under exploration) or "
              "dynamic (the full Bullet multibody, kept to validate the fast one)",
              "an arm model", &Config::arm,
              std::vector<std::pair<std::string, ArmMode>>{
