@@ -99,15 +99,17 @@ def weighted_tv(a, b, cells, min_visits=20):
     return num / np.maximum(den, 1)
 
 
-def paired_null(done, arms, eps, reps=2000, seed=0):
-    """The weighted TV that sampling alone gives: seeds met on both models, each seed's two
-    episodes' arm labels swapped at random (a paired permutation test at the episode level, so
-    the visits within one episode stay together). Returns (observed, null mean, null 95th
-    percentile, p), or None when no seed has both."""
-    seeds = sorted(s for (ar, ep, s) in done if ar == arms[0] and ep == eps and
-                   (arms[1], eps, s) in done)
-    if not seeds:
-        return None
+def paired_seeds(done, arms, eps):
+    """The seeds played at `eps` on both models, in order."""
+    return sorted(s for (ar, ep, s) in done if ar == arms[0] and ep == eps and
+                  (arms[1], eps, s) in done)
+
+
+def paired_null(done, arms, eps, seeds, reps=2000, seed=0):
+    """The weighted TV that sampling alone gives over `seeds` (paired_seeds, not empty): each
+    seed's two episodes' arm labels swapped at random (a paired permutation test at the episode
+    level, so the visits within one episode stay together). Returns (observed, null mean, null
+    95th percentile, p)."""
     keys = {}
     rows = []
     for arm in arms:
@@ -245,15 +247,14 @@ def main():
     paired = []
     if len(arms) == 2:
         for eps in epsilons:
-            seeds = [s for (ar, ep, s) in done if ar == arms[0] and ep == eps and
-                     (arms[1], eps, s) in done]
+            seeds = paired_seeds(done, arms, eps)
             if not seeds:
                 continue
             b = sum(done[(arms[0], eps, s)]["success"] and not done[(arms[1], eps, s)]["success"]
                     for s in seeds)
             c = sum(done[(arms[1], eps, s)]["success"] and not done[(arms[0], eps, s)]["success"]
                     for s in seeds)
-            tv, null_mean, null_95, tv_p = paired_null(done, arms, eps)
+            tv, null_mean, null_95, tv_p = paired_null(done, arms, eps, seeds)
             paired.append({"epsilon": eps, "paired_episodes": len(seeds),
                            "success_%s_only" % arms[0]: b, "success_%s_only" % arms[1]: c,
                            "mcnemar_p": mcnemar(b, c), "weighted_tv": tv,

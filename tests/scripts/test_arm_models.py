@@ -60,7 +60,8 @@ for s in range(1, 31):
     o = "1000000" if s % 2 else "0000000"
     for arm in ("kinematic", "dynamic"):
         done[(arm, 0.3, s)] = ep(arm, 0.3, s, o)
-tv, null_mean, null_95, p = arm_models.paired_null(done, ["kinematic", "dynamic"], 0.3)
+tv, null_mean, null_95, p = arm_models.paired_null(
+    done, ["kinematic", "dynamic"], 0.3, arm_models.paired_seeds(done, ["kinematic", "dynamic"], 0.3))
 check(tv == 0.0 and null_mean == 0.0 and p == 1.0, "identical models: TV 0, p 1 (got %g, %g)" % (tv, p))
 
 # Always different (kinematic opens the drawer, dynamic never): TV 1; a swap reaches 1 only if it
@@ -68,7 +69,8 @@ check(tv == 0.0 and null_mean == 0.0 and p == 1.0, "identical models: TV 0, p 1 
 for s in range(1, 31):
     done[("kinematic", 0.3, s)] = ep("kinematic", 0.3, s, "1000000")
     done[("dynamic", 0.3, s)] = ep("dynamic", 0.3, s, "0000000")
-tv, null_mean, null_95, p = arm_models.paired_null(done, ["kinematic", "dynamic"], 0.3)
+tv, null_mean, null_95, p = arm_models.paired_null(
+    done, ["kinematic", "dynamic"], 0.3, arm_models.paired_seeds(done, ["kinematic", "dynamic"], 0.3))
 check(close(tv, 1.0) and p < 0.002 and null_95 < 0.5,
       "models that always differ: TV 1, p < 0.002 (got %g, %g, null 95th %g)" % (tv, p, null_95))
 
