@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "apps/command.hpp"
+#include "engine/durable_file.hpp"
 #include "engine/error.hpp"
 #include "engine/executor.hpp"
 #include "runner/evaluation.hpp"
@@ -35,7 +36,7 @@ struct RenderOptions {
   int width = 640, height = 480;
   int every = 0;
   CLI::Option* every_opt = nullptr;  // unset: a frame every env step
-  std::string out, video;
+  std::string out, video, poses;
   double fps = 0, speed = 1;
   std::string hud = "auto";
   bool aa = false, shadows = true;
@@ -87,8 +88,13 @@ void run_render(const RenderOptions& o) {
     throw UsageError("--policy checkpoint needs --checkpoint DIR (a run folder of ige train)");
   if (o.policy != "checkpoint" && !o.checkpoint.empty())
     throw UsageError("--checkpoint is only used with --policy checkpoint");
-  if (o.out.empty() && o.video.empty())
-    throw UsageError("--out DIR (PNG frames) or --video FILE.mp4|FILE.gif: give at least one");
+  if (o.out.empty() && o.video.empty() && o.poses.empty())
+    throw UsageError(
+        "--out DIR (PNG frames), --video FILE.mp4|FILE.gif or --poses FILE.csv: give at least one");
+  if (!o.poses.empty() && fs::path(o.poses).extension() != ".csv")
+    throw UsageError("--poses: the file must end in .csv, got '" + o.poses + "'");
+  if (!o.poses.empty() && fs::is_directory(o.poses))
+    throw UsageError("--poses: '" + o.poses + "' is a folder; give a file name ending in .csv");
   bool hud = !o.video.empty();
   if (o.hud == "true" || o.hud == "1")
     hud = true;
@@ -193,8 +199,29 @@ void run_render(const RenderOptions& o) {
 
   int frames = 0;
   std::string first, last;
+  // --poses: every moving shape's pose per frame, the episode's last frame left out (by then the
+  // env has been reset: its shapes are the next start's). Written once at the end, durably.
+  std::string poses_csv = "episode,clock,object,shape,x,y,z,qx,qy,qz,qw\n";
+  std::vector<ShapeInstance> pose_shapes;
+  const std::vector<std::string> object_names = geometry->object_names();
+  int64_t pose_rows = 0;
   auto sink = [&](const run::FilmFrame& f) {
     const std::string name = frame_name(f.episode, f.clock);
+    if (!o.poses.empty() && !f.last) {
+      geometry->shapes(0, pose_shapes);
+      char row[320];
+      for (size_t i = 0; i < pose_shapes.size(); ++i) {
+        const ShapeInstance& sh = pose_shapes[i];
+        if (!sh.dynamic) continue;
+        const std::string& obj =
+            sh.object < object_names.size() ? object_names[sh.object] : std::to_string(sh.object);
+        std::snprintf(row, sizeof row, "%d,%lld,%s,%zu,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f\n",
+                      f.episode, static_cast<long long>(f.clock), obj.c_str(), i, sh.pos[0],
+                      sh.pos[1], sh.pos[2], sh.quat[0], sh.quat[1], sh.quat[2], sh.quat[3]);
+        poses_csv += row;
+        ++pose_rows;
+      }
+    }
     if (!o.out.empty())
       render::write_png((fs::path(o.out) / name).string(), f.rgba, f.width, f.height,
                         /*bottom_up=*/true, o.png);
@@ -239,6 +266,7 @@ void run_render(const RenderOptions& o) {
   }
   bar.close();
   if (video) video->finish();
+  if (!o.poses.empty()) write_file_durably(o.poses, poses_csv);
   const std::string what = std::to_string(frames) + " frames of " + std::to_string(o.episodes) +
                            " episode" + (o.episodes == 1 ? "" : "s") + " (" + env->task().scene +
                            ", " + std::to_string(o.width) + "x" + std::to_string(o.height) + ", " +
@@ -252,6 +280,12 @@ void run_render(const RenderOptions& o) {
                 o.out.empty() ? "" : "the same frames",
                 fs::absolute(o.video).lexically_normal().string().c_str(), video->encoder().c_str(),
                 fps);
+  if (!o.poses.empty())
+    std::printf(
+        "ige render: %lld poses of the moving shapes (every frame but each episode's last) "
+        "in %s\n",
+        static_cast<long long>(pose_rows),
+        fs::absolute(o.poses).lexically_normal().string().c_str());
   if (vis)
     std::printf("ige render: the vision camera's view and object-id image of each frame in %s\n",
                 fs::absolute(vis_dir).lexically_normal().string().c_str());
@@ -289,6 +323,10 @@ CommandRegistrar reg("render", [](CLI::App& app) {
   cmd->add_option("--out", o->out, "Folder for PNG frames (created if missing)");
   cmd->add_option("--video", o->video,
                   "Video file: .mp4 (H.264, libx264) or .gif; all episodes in this one file");
+  cmd->add_option("--poses", o->poses,
+                  "CSV file of every moving shape's pose per frame (episode, clock, object, shape "
+                  "index, position in metres, orientation quaternion x,y,z,w); each episode's last "
+                  "frame left out (the env has been reset by then)");
   cmd->add_option("--fps", o->fps,
                   "Video frame rate (default: deepsea 4 steps/s; roman real time, physics rate / "
                   "--every, times --speed)");

@@ -15,6 +15,11 @@ finished episodes are appended to OUT/episodes.jsonl as they come, so a killed r
 where it was when started again. Writes OUT/arm_models.csv, OUT/arm_models_tv.csv,
 OUT/arm_models_paired.csv and OUT/arm_models.md.
 
+A model is an arm, kinematic or dynamic, at its default physics rate or ARM@HZ at another
+(dynamic@2000: the full arm at 2,000 Hz), with any further scene flags as +FLAG=VALUE
+(kinematic+kinematic-weld=false: the fast arm without its welded grasp); the paired statistics
+compare the first two of --arms.
+
 Usage: /usr/bin/python3 scripts/arm_models.py --ige build/ige --out DIR [--episodes 200]
        [--epsilons 0.1,0.3,0.5,1] [--arms kinematic,dynamic] [--case 7] [--jobs 2] [--no-run]
 """
@@ -41,9 +46,27 @@ def bits(oi):
     return "".join("1" if oi[k] else "0" for k in OI)
 
 
+def model_flags(model):
+    """A model name, ARM[@HZ][+FLAG=VALUE...], as ige's scene flags: dynamic@2000 is the full arm
+    at a 2,000 Hz physics rate, kinematic+kinematic-stall=false the fast arm without its stall
+    rule. None when it is not one."""
+    head, *extra = model.split("+")
+    arm, _, hz = head.partition("@")
+    if arm not in ("kinematic", "dynamic") or (hz and not (hz.isdigit() and 100 <= int(hz) <= 10000)):
+        return None
+    flags = ["--arm", arm] + (["--physics-hz", hz] if hz else [])
+    for e in extra:
+        name, eq, value = e.partition("=")
+        if not eq or not name or not value or name in ("arm", "physics-hz", "case"):
+            return None
+        flags += ["--" + name, value]
+    return flags
+
+
 def episode(ige, arm, eps, case, seed):
-    cmd = [ige, "rollout", "--scene", "roman", "--arm", arm, "--case", str(case), "--policy",
-           "oracle", "--epsilon", str(eps), "--seed", str(seed), "--json"]
+    cmd = [ige, "rollout", "--scene", "roman"] + model_flags(arm) + [
+        "--case", str(case), "--policy", "oracle", "--epsilon", str(eps), "--seed", str(seed),
+        "--json"]
     p = subprocess.run(cmd, capture_output=True, text=True)
     if p.returncode != 0:
         raise RuntimeError(" ".join(cmd) + ": " + p.stderr.strip()[-300:])
@@ -151,8 +174,10 @@ def main():
     epsilons = [float(e) for e in a.epsilons.split(",")]
     arms = a.arms.split(",")
     for arm in arms:
-        if arm not in ("kinematic", "dynamic"):
-            sys.exit("arm_models: --arms takes kinematic and/or dynamic, not '%s'" % arm)
+        if model_flags(arm) is None:
+            sys.exit("arm_models: --arms takes kinematic and/or dynamic, each with an optional "
+                     "@HZ physics rate (100 to 10000) and +FLAG=VALUE scene flags (e.g. "
+                     "dynamic@2000, kinematic+kinematic-stall=false), not '%s'" % arm)
     if a.episodes < 1 or a.jobs < 1 or any(not 0 <= e <= 1 for e in epsilons):
         sys.exit("arm_models: --episodes and --jobs >= 1, --epsilons in [0, 1]")
     os.makedirs(a.out, exist_ok=True)
@@ -268,7 +293,7 @@ def main():
                                 for k, v in r.items()})
 
     # The summary page.
-    md = ["# Kinematic against dynamic arm under exploration (case %d)" % a.case, "",
+    md = ["# The arm models under exploration (case %d): %s" % (a.case, ", ".join(arms)), "",
           "Policy: the scene's oracle with a share epsilon of uniformly random decisions (epsilon 1: "
           "a random policy); no rater is involved. Episodes seeded 1..N alike on both models. "
           "Success with a 95 % Wilson interval; time_limit_share: episodes ended at the time limit; "

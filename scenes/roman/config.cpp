@@ -82,6 +82,14 @@ const SceneFlagTable<Config>& table() {
               std::to_string(default_physics_hz(ArmMode::kDynamic)) + " with --arm dynamic, " +
                   std::to_string(default_physics_hz(ArmMode::kKinematic)) +
                   " with --arm kinematic");
+    f.boolean("kinematic-stall",
+              "--arm kinematic: the hand, fingers and forearm stop where they meet the furniture, "
+              "true|false (false: an ablation; they pass through it)",
+              &Config::kinematic_stall);
+    f.boolean("kinematic-weld",
+              "--arm kinematic: a held body does not collide with the fingers holding it (the "
+              "welded grasp), true|false (false: an ablation; the pads' contacts fight the grasp)",
+              &Config::kinematic_weld);
     f.boolean("dense-reward", "add the dense progress term, true|false", &Config::dense_reward);
     f.one_of("observation",
              "full (ROMAN's 41 values) or booleans (the 22 continuous ones, positions included, "

@@ -43,6 +43,14 @@ RomanEnv::RomanEnv(const Config& config, int num_envs, Executor& exec)
   }
   lab_.spec.multibodies[static_cast<size_t>(lab_.panda)].kinematic =
       cfg_.arm == ArmMode::kKinematic;
+  // The fast model's contact shortcuts, ablated on request (their flags: config.cpp).
+  if (cfg_.arm != ArmMode::kKinematic && (!cfg_.kinematic_stall || !cfg_.kinematic_weld))
+    throw UsageError(std::string("--kinematic-stall and --kinematic-weld ablate the fast arm's ") +
+                     "shortcuts: give them with --arm kinematic (the dynamic arm has neither)");
+  if (!cfg_.kinematic_stall)
+    for (auto& l : lab_.spec.multibodies[static_cast<size_t>(lab_.panda)].links)
+      l.stops_at_static = false;
+  lab_.spec.kinematic_grasp_collides = !cfg_.kinematic_weld;
   // The fast model's furniture links meet only what moves: their joints hold them clear of the
   // table, so those contacts were rows set up every step that never pushed (bench/README.md).
   for (int mb : {lab_.drawer, lab_.door, lab_.button})

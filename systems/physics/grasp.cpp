@@ -54,6 +54,11 @@ bool PhysicsWorlds::attach(int env, const comp::Grasp& g) {
       tc->setBreakingImpulseThreshold(max_impulse);  // also clamps each row there
       rb->setActivationState(DISABLE_DEACTIVATION);
       w.world->addConstraint(tc.get(), false);
+      if (s.spec.kinematic_grasp_collides) {  // the ablation: the pads go on touching it
+        w.grasp_typed = std::move(tc);
+        w.held = g;
+        return true;
+      }
       // The holder and the links touching the body now (the fingers) stop colliding with it
       // (grasp_near_callback), their contact points from before dropped.
       btDispatcher* d = w.world->getDispatcher();

@@ -114,6 +114,10 @@ struct WorldSpec {
   /// and no kinematic link is within 2 cm of a dynamic body only moves the kinematic links (no
   /// Bullet step; the result is what the step would give: no contact can start there).
   bool skip_quiet_steps = true;
+  /// A rigid body held by a kinematic link keeps colliding with the links touching it (the
+  /// fingers); false (the default): those pairs are not collided while it is held, a welded grasp
+  /// (grasp.cpp says why). true is an ablation.
+  bool kinematic_grasp_collides = false;
   std::vector<MultiBodySpec> multibodies;
   std::vector<RigidBodySpec> bodies;
 };

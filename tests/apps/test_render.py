@@ -1,5 +1,5 @@
 """`ige render` end to end: DeepSea frames (names, count, colours at cell centres), the oracle
-reaching the goal, and the bad-input errors (frame size, output folder, policy, PNG options).
+reaching the goal, ROMAN's --poses against rollout's positions, and the bad-input errors (frame size, output folder, policy, PNG options).
 Frames are read back with matplotlib's PNG reader, independent of the libpng writer under test.
 Usage: test_render.py PATH_TO_IGE
 """
@@ -166,6 +166,30 @@ with tempfile.TemporaryDirectory() as tmp:
     check(len(rows) > 4 and len(files) == len(rows) + 1,
           f"--epsilon 0.5: one frame per rollout decision and the first: {len(files)} frames, "
           f"{len(rows)} decisions")
+    # --poses: the same episode's moving shapes per frame; the vial's row at the end of each
+    # decision is where rollout says it is (the last frame, after the env's reset, left out).
+    poses = os.path.join(tmp, "poses.csv")
+    r = run("--scene", "roman", "--case", "1", "--policy", "oracle", "--epsilon", "0.5",
+            "--seed", "2", "--width", "32", "--height", "24", "--poses", poses)
+    check(r.returncode == 0, f"roman --poses render: {r.stderr}")
+    vial = {}
+    if os.path.exists(poses):
+        with open(poses) as f:
+            header = f.readline().strip()
+            check(header == "episode,clock,object,shape,x,y,z,qx,qy,qz,qw", f"--poses: {header}")
+            for line in f:
+                c = line.strip().split(",")
+                if c[2] == "vial":
+                    vial[int(c[1])] = [float(v) for v in c[4:7]]
+    check(len(vial) == len(rows), f"--poses: a vial row per frame but the last: {len(vial)} "
+          f"for {len(rows)} decisions")
+    far = [i for i, row in enumerate(rows[:-1])
+           if any(abs(a - b) > 1e-5 for a, b in zip(vial.get(400 * (i + 1), [9] * 3),
+                                                    row["true_pos"]["vial"]))]
+    check(not far, f"--poses: the vial where rollout has it after each decision: off at {far[:5]}")
+    r = run("--scene", "roman", "--case", "1", "--poses", os.path.join(tmp, "poses.txt"))
+    check(r.returncode == 2 and "--poses" in r.stderr and
+          not os.path.exists(os.path.join(tmp, "poses.txt")), f"--poses x.txt: {r.stderr!r}")
     for bad, what in ((["--policy", "random", "--epsilon", "0.5"], "--epsilon"),
                       (["--policy", "oracle", "--epsilon", "1.5"], "--epsilon")):
         r = run("--scene", "roman", "--case", "1", *bad, "--out", os.path.join(tmp, "eps_bad"))

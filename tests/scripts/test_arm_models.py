@@ -3,7 +3,7 @@
 McNemar test, and the paired permutation null of the outcome TV (identical models: TV 0 and
 p = 1; models that always differ: TV 1 and the smallest p the swaps allow), then the tables it
 writes from an episode journal with --no-run (success, sub-tasks undone, the paired row), so a
-wrong count or column fails here.
+wrong count or column fails here; and the model names it takes (ARM@HZ+FLAG=VALUE).
 
 Usage: /usr/bin/python3 tests/scripts/test_arm_models.py
 """
@@ -102,6 +102,14 @@ with tempfile.TemporaryDirectory() as out:
           "paired: 3 kinematic only, 1 dynamic only, McNemar p 0.625: %s" % paired)
     md = open(os.path.join(out, "arm_models.md")).read()
     check("| 0.5 | 10 | 3 / 1 | 0.62 |" in md, "arm_models.md has the paired row")
+
+# Model names: an arm, a physics rate, scene flags; anything else refused.
+check(arm_models.model_flags("dynamic@2000") == ["--arm", "dynamic", "--physics-hz", "2000"],
+      "dynamic@2000: %s" % arm_models.model_flags("dynamic@2000"))
+check(arm_models.model_flags("kinematic+kinematic-weld=false") ==
+      ["--arm", "kinematic", "--kinematic-weld", "false"], "kinematic+kinematic-weld=false")
+for bad in ("dyn", "dynamic@50", "dynamic@fast", "kinematic+weld", "kinematic+arm=dynamic"):
+    check(arm_models.model_flags(bad) is None, "%s refused: %s" % (bad, arm_models.model_flags(bad)))
 
 print("%d failure(s)" % len(failures) if failures else "all arm_models checks passed")
 sys.exit(1 if failures else 0)

@@ -132,6 +132,15 @@ TEST_CASE("bad roman flags are usage errors naming the flag") {
   expect({{"perception", "lidar"}}, "--perception");
   Executor exec(1);
   CHECK_THROWS_AS(make_env("roman", {{"urdf", "/nonexistent.urdf"}}, 1, exec), UsageError);
+  // The fast arm's ablations are refused with the full arm, which has neither shortcut.
+  for (const char* flag : {"kinematic-stall", "kinematic-weld"}) {
+    try {
+      make_env("roman", {{"arm", "dynamic"}, {flag, "false"}}, 1, exec);
+      FAIL("no error for --" << flag << " with --arm dynamic");
+    } catch (const UsageError& e) {
+      CHECK(std::string(e.what()).find("--arm kinematic") != std::string::npos);
+    }
+  }
   // An unknown skill index is refused before it reaches the env.
   auto env = make_env("roman", {}, 1, exec);
   int32_t bad = 7;
@@ -606,4 +615,23 @@ TEST_CASE("lift and hold: a grasped vial, rack and cover stay put in the hand, e
     CHECK(distance(carried[0].p, carried[1].p) < 0.01f);
     CHECK(angle_deg(carried[0].q, carried[1].q) < 10.0f);
   }
+}
+
+TEST_CASE("--kinematic-stall false and --kinematic-weld false ablate the fast arm's shortcuts") {
+  Executor exec(1);
+  auto stopping = [](const RomanEnv& env) {
+    int n = 0;
+    for (const auto& l : env.lab().spec.multibodies[static_cast<size_t>(env.lab().panda)].links)
+      n += l.stops_at_static ? 1 : 0;
+    return n;
+  };
+  RomanEnv fast(roman::parse_config({}), 1, exec);
+  CHECK(stopping(fast) == 6);  // the hand, two fingers and the forearm's last three links
+  CHECK_FALSE(fast.lab().spec.kinematic_grasp_collides);
+  RomanEnv no_stall(roman::parse_config({{"kinematic-stall", "false"}}), 1, exec);
+  CHECK(stopping(no_stall) == 0);
+  CHECK_FALSE(no_stall.lab().spec.kinematic_grasp_collides);
+  RomanEnv no_weld(roman::parse_config({{"kinematic-weld", "false"}}), 1, exec);
+  CHECK(stopping(no_weld) == 6);
+  CHECK(no_weld.lab().spec.kinematic_grasp_collides);
 }

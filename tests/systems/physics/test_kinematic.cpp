@@ -502,3 +502,22 @@ TEST_CASE("kinematic worlds are deterministic and independent of the thread coun
   CHECK(a[box].pos[0] > 0.0f);
   CHECK(a[box].pos[0] != a[nb + box].pos[0]);
 }
+
+TEST_CASE("kinematic_grasp_collides: the fingers go on touching a body a kinematic hand holds") {
+  // The welded grasp (default) stops the fingers colliding with the held box; the ablation keeps
+  // their contacts, which then push on it while it is carried.
+  for (bool collides : {false, true}) {
+    CAPTURE(collides);
+    WorldSpec spec = lab_spec(true, 0.5f);
+    spec.kinematic_grasp_collides = collides;
+    Lab lab(spec);
+    lab.place(0, 0, 0, 0.09f);
+    REQUIRE(lab.close_and_grasp(0));
+    lab.velocity(0, kZ, 0.2f);
+    lab.steps(0, 300);  // 6 cm up, carried
+    lab.velocity(0, kZ, 0);
+    lab.steps(0, 10);
+    CHECK(lab.w.grasp(0).object == lab.box());
+    CHECK(lab.w.touching(0, lab.body(kLeft), lab.box()) == collides);
+  }
+}
