@@ -243,7 +243,7 @@ def main():
     for eps in epsilons:
         dist = {arm: collections.defaultdict(collections.Counter) for arm in arms}
         for (arm, ep, _), e in done.items():
-            if ep != eps:
+            if ep != eps or arm not in dist:  # a model of the journal not asked for
                 continue
             for before, skill, after in e["steps"]:
                 dist[arm][(before, skill)][after] += 1
@@ -310,7 +310,8 @@ def main():
     if tv_rows:
         md += ["", "Outcome distributions per (OI state before, skill): total-variation distance "
                "between the models, pairs met at least 20 times on each, weighted by visits:", "",
-               "| epsilon | pairs | weighted TV | largest TV (OI before, skill, n kin / dyn) |",
+               "| epsilon | pairs | weighted TV | largest TV (OI before, skill, n %s / %s) |" %
+               (arms[0], arms[1]),
                "|---|---|---|---|"]
         for eps in epsilons:
             ok = [r for r in tv_rows if r["epsilon"] == eps and not math.isnan(r["tv"]) and
@@ -332,9 +333,11 @@ def main():
                "| epsilon | paired episodes | success on %s only / %s only | McNemar p | weighted TV "
                "| null mean [95th pct] | p |" % (arms[0], arms[1]), "|---|---|---|---|---|---|---|"]
         for r in paired:
-            md.append("| %g | %d | %d / %d | %.2f | %.3f | %.3f [%.3f] | %s |" %
+            md.append("| %g | %d | %d / %d | %s | %.3f | %.3f [%.3f] | %s |" %
                       (r["epsilon"], r["paired_episodes"], r["success_%s_only" % arms[0]],
-                       r["success_%s_only" % arms[1]], r["mcnemar_p"], r["weighted_tv"],
+                       r["success_%s_only" % arms[1]],
+                       "%.3f" % r["mcnemar_p"] if r["mcnemar_p"] >= 0.001 else "< 0.001",
+                       r["weighted_tv"],
                        r["tv_null_mean"], r["tv_null_p95"],
                        "%.3f" % r["tv_p"] if r["tv_p"] >= 0.001 else "< 0.001"))
     with open(os.path.join(a.out, "arm_models.md"), "w") as f:

@@ -101,7 +101,7 @@ with tempfile.TemporaryDirectory() as out:
           paired[0]["success_dynamic_only"] == "1" and close(float(paired[0]["mcnemar_p"]), 0.625),
           "paired: 3 kinematic only, 1 dynamic only, McNemar p 0.625: %s" % paired)
     md = open(os.path.join(out, "arm_models.md")).read()
-    check("| 0.5 | 10 | 3 / 1 | 0.62 |" in md, "arm_models.md has the paired row")
+    check("| 0.5 | 10 | 3 / 1 | 0.625 |" in md, "arm_models.md has the paired row")
 
 # Model names: an arm, a physics rate, scene flags; anything else refused.
 check(arm_models.model_flags("dynamic@2000") == ["--arm", "dynamic", "--physics-hz", "2000"],
