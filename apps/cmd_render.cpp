@@ -95,6 +95,12 @@ void run_render(const RenderOptions& o) {
     throw UsageError("--poses: the file must end in .csv, got '" + o.poses + "'");
   if (!o.poses.empty() && fs::is_directory(o.poses))
     throw UsageError("--poses: '" + o.poses + "' is a folder; give a file name ending in .csv");
+  if (!o.poses.empty()) {
+    const fs::path dir = fs::path(o.poses).parent_path();
+    if (!dir.empty() && !fs::is_directory(dir))
+      throw UsageError("--poses: folder '" + dir.string() +
+                       "' does not exist; create it or give a file in an existing folder");
+  }
   bool hud = !o.video.empty();
   if (o.hud == "true" || o.hud == "1")
     hud = true;
@@ -117,6 +123,7 @@ void run_render(const RenderOptions& o) {
   fs_spec.antialias = o.aa;
   fs_spec.shadows = o.shadows;
   fs_spec.every = every_given ? o.every : 0;
+  fs_spec.shapes = !o.poses.empty();
   if (!o.camera_pos.empty()) parse_vec3("--camera-pos", o.camera_pos, fs_spec.eye);
   if (!o.camera_target.empty()) parse_vec3("--camera-target", o.camera_target, fs_spec.target);
   fs_spec.eye_given = !o.camera_pos.empty();
@@ -199,25 +206,25 @@ void run_render(const RenderOptions& o) {
 
   int frames = 0;
   std::string first, last;
-  // --poses: every moving shape's pose per frame, the episode's last frame left out (by then the
-  // env has been reset: its shapes are the next start's). Written once at the end, durably.
+  // --poses: every moving shape's pose in every frame (the film hands over the state it drew),
+  // written once at the end, durably.
   std::string poses_csv = "episode,clock,object,shape,x,y,z,qx,qy,qz,qw\n";
-  std::vector<ShapeInstance> pose_shapes;
   const std::vector<std::string> object_names = geometry->object_names();
   int64_t pose_rows = 0;
   auto sink = [&](const run::FilmFrame& f) {
     const std::string name = frame_name(f.episode, f.clock);
-    if (!o.poses.empty() && !f.last) {
-      geometry->shapes(0, pose_shapes);
+    if (f.shapes) {
       char row[320];
-      for (size_t i = 0; i < pose_shapes.size(); ++i) {
-        const ShapeInstance& sh = pose_shapes[i];
+      for (size_t i = 0; i < f.shapes->size(); ++i) {
+        const ShapeInstance& sh = (*f.shapes)[i];
         if (!sh.dynamic) continue;
         const std::string& obj =
             sh.object < object_names.size() ? object_names[sh.object] : std::to_string(sh.object);
+        auto v = [](float x) { return static_cast<double>(x) + 0.0; };  // -0 printed as 0
         std::snprintf(row, sizeof row, "%d,%lld,%s,%zu,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f\n",
-                      f.episode, static_cast<long long>(f.clock), obj.c_str(), i, sh.pos[0],
-                      sh.pos[1], sh.pos[2], sh.quat[0], sh.quat[1], sh.quat[2], sh.quat[3]);
+                      f.episode, static_cast<long long>(f.clock), obj.c_str(), i, v(sh.pos[0]),
+                      v(sh.pos[1]), v(sh.pos[2]), v(sh.quat[0]), v(sh.quat[1]), v(sh.quat[2]),
+                      v(sh.quat[3]));
         poses_csv += row;
         ++pose_rows;
       }
@@ -281,11 +288,9 @@ void run_render(const RenderOptions& o) {
                 fs::absolute(o.video).lexically_normal().string().c_str(), video->encoder().c_str(),
                 fps);
   if (!o.poses.empty())
-    std::printf(
-        "ige render: %lld poses of the moving shapes (every frame but each episode's last) "
-        "in %s\n",
-        static_cast<long long>(pose_rows),
-        fs::absolute(o.poses).lexically_normal().string().c_str());
+    std::printf("ige render: %lld poses of the moving shapes in %s\n",
+                static_cast<long long>(pose_rows),
+                fs::absolute(o.poses).lexically_normal().string().c_str());
   if (vis)
     std::printf("ige render: the vision camera's view and object-id image of each frame in %s\n",
                 fs::absolute(vis_dir).lexically_normal().string().c_str());
@@ -323,10 +328,11 @@ CommandRegistrar reg("render", [](CLI::App& app) {
   cmd->add_option("--out", o->out, "Folder for PNG frames (created if missing)");
   cmd->add_option("--video", o->video,
                   "Video file: .mp4 (H.264, libx264) or .gif; all episodes in this one file");
-  cmd->add_option("--poses", o->poses,
-                  "CSV file of every moving shape's pose per frame (episode, clock, object, shape "
-                  "index, position in metres, orientation quaternion x,y,z,w); each episode's last "
-                  "frame left out (the env has been reset by then)");
+  cmd->add_option(
+      "--poses", o->poses,
+      "CSV file of every moving shape's pose per frame (episode, clock, object, shape "
+      "index, position in metres, orientation quaternion x,y,z,w), the state each frame "
+      "shows; written when the film ends (its folder must exist)");
   cmd->add_option("--fps", o->fps,
                   "Video frame rate (default: deepsea 4 steps/s; roman real time, physics rate / "
                   "--every, times --speed)");

@@ -39,6 +39,9 @@ struct Film::Impl {
   std::unique_ptr<render::Renderer> renderer;
   std::unique_ptr<render::HudPainter> hud;
   std::vector<ShapeInstance> shapes;
+  // FilmSpec::shapes: the collision shapes of the last capture, the state the next frame shows
+  // (inside a step the last capture is the step's last clock step, before any auto-reset).
+  std::vector<ShapeInstance> frame_shapes;
   std::vector<ShapeInstance> trail;
   bool have_trail_point = false;
   float trail_last[2] = {0, 0};
@@ -56,6 +59,7 @@ struct Film::Impl {
 
   // The env's state now, drawn in 3-D (no HUD) into the renderer's frame.
   void capture() {
+    if (spec.shapes) geometry->shapes(0, frame_shapes);
     geometry->visual_shapes(0, shapes);
     const size_t n = shapes.size();
     shapes.insert(shapes.end(), view.backdrop.begin(), view.backdrop.end());
@@ -135,6 +139,7 @@ struct Film::Impl {
     f.episode = episode;
     f.clock = clock;
     f.last = last;
+    if (spec.shapes) f.shapes = &frame_shapes;
     (*sink)(f);
     ++frames;
   }

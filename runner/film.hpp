@@ -34,6 +34,9 @@ struct FilmSpec {
   /// A frame every `every` clock steps (ROMAN: physics steps, any N >= 1); 0: every env step. The
   /// first frame (the start state) and the last (the state the episode ended in) always.
   int every = 0;
+  /// Hand each frame's collision shapes (SceneGeometry::shapes, the state the frame shows) to the
+  /// sink as FilmFrame::shapes; off: not gathered.
+  bool shapes = false;
 };
 
 /// One frame handed to the sink: RGBA8 rows bottom-up (OpenGL's order).
@@ -44,6 +47,9 @@ struct FilmFrame {
   int64_t clock =
       0;  ///< the scene's clock in this episode (DeepSea env steps, ROMAN physics steps)
   bool last = false;  ///< the episode's last frame
+  /// With FilmSpec::shapes: env 0's shapes in the state this frame shows (for the last frame of a
+  /// ROMAN episode, the state before the env's automatic reset); else null.
+  const std::vector<ShapeInstance>* shapes = nullptr;
 };
 
 struct FilmedEpisode {

@@ -57,7 +57,11 @@ def model_flags(model):
     flags = ["--arm", arm] + (["--physics-hz", hz] if hz else [])
     for e in extra:
         name, eq, value = e.partition("=")
-        if not eq or not name or not value or name in ("arm", "physics-hz", "case"):
+        # The arm, rate and case are the model's and the script's; the rest of rollout's own
+        # options (not scene flags) would change the episode, not the model.
+        if not eq or not name or not value or name in (
+                "arm", "physics-hz", "case", "seed", "policy", "epsilon", "json", "scene",
+                "actions", "checkpoint", "greedy", "probe"):
             return None
         flags += ["--" + name, value]
     return flags
@@ -270,7 +274,7 @@ def main():
 
     # Paired over seeds: the successes' exact McNemar test, the outcome TV against its null.
     paired = []
-    if len(arms) == 2:
+    if len(arms) >= 2:
         for eps in epsilons:
             seeds = paired_seeds(done, arms, eps)
             if not seeds:

@@ -18,8 +18,17 @@ import sys
 def track(path, obj, episode, hz):
     """(t, x, y, z, tilt in degrees) of the object's first shape, in clock order."""
     rows, shape = [], None
-    with open(path) as f:
-        for r in csv.DictReader(f):
+    try:
+        f = open(path)
+    except OSError as e:
+        sys.exit("plot_poses: cannot read %s: %s" % (path, e.strerror))
+    with f:
+        reader = csv.DictReader(f)
+        need = {"episode", "clock", "object", "shape", "x", "y", "z", "qx", "qy", "qz", "qw"}
+        if not need <= set(reader.fieldnames or []):
+            sys.exit("plot_poses: %s is not an `ige render --poses` file (its header: %s)" %
+                     (path, ",".join(reader.fieldnames or [])))
+        for r in reader:
             if r["object"] != obj or int(r["episode"]) != episode:
                 continue
             if shape is None:

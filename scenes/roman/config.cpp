@@ -83,8 +83,9 @@ const SceneFlagTable<Config>& table() {
                   std::to_string(default_physics_hz(ArmMode::kKinematic)) +
                   " with --arm kinematic");
     f.boolean("kinematic-stall",
-              "--arm kinematic: the hand, fingers and forearm stop where they meet the furniture, "
-              "true|false (false: an ablation; they pass through it)",
+              "--arm kinematic: the hand, fingers, forearm and a held body stop where they meet "
+              "static furniture or push a jointed part past its stop, true|false (false: an "
+              "ablation; they pass through the static furniture and shove jointed parts on)",
               &Config::kinematic_stall);
     f.boolean("kinematic-weld",
               "--arm kinematic: a held body does not collide with the fingers holding it (the "

@@ -48,8 +48,9 @@ struct Config {
   /// hold them clear of); -1: the arm model's (true for the full model, false for the fast one).
   int furniture_static_contacts = -1;
   /// Ablations of the fast (kinematic) arm's two contact shortcuts, for --arm kinematic only.
-  /// kinematic_stall false: the hand, fingers and forearm no longer stop where they meet the
-  /// furniture (they pass through it, as the links nearer the base always do).
+  /// kinematic_stall false: the hand, fingers, forearm and a held body no longer stop where they
+  /// meet static furniture (they pass through it, as the links nearer the base always do) or push
+  /// a jointed part (a door) past its stop.
   /// kinematic_weld false: the fingers keep colliding with a body they hold (its grasp is still
   /// the fixed constraint, now fought by the infinite-mass pads' contacts).
   bool kinematic_stall = true;

@@ -45,8 +45,9 @@ RomanEnv::RomanEnv(const Config& config, int num_envs, Executor& exec)
       cfg_.arm == ArmMode::kKinematic;
   // The fast model's contact shortcuts, ablated on request (their flags: config.cpp).
   if (cfg_.arm != ArmMode::kKinematic && (!cfg_.kinematic_stall || !cfg_.kinematic_weld))
-    throw UsageError(std::string("--kinematic-stall and --kinematic-weld ablate the fast arm's ") +
-                     "shortcuts: give them with --arm kinematic (the dynamic arm has neither)");
+    throw UsageError(std::string(!cfg_.kinematic_stall ? "--kinematic-stall" : "--kinematic-weld") +
+                     " false ablates a shortcut of the fast arm, which --arm dynamic does not " +
+                     "have: drop the flag (or set it to true), or give --arm kinematic");
   if (!cfg_.kinematic_stall)
     for (auto& l : lab_.spec.multibodies[static_cast<size_t>(lab_.panda)].links)
       l.stops_at_static = false;

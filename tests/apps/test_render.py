@@ -167,7 +167,8 @@ with tempfile.TemporaryDirectory() as tmp:
           f"--epsilon 0.5: one frame per rollout decision and the first: {len(files)} frames, "
           f"{len(rows)} decisions")
     # --poses: the same episode's moving shapes per frame; the vial's row at the end of each
-    # decision is where rollout says it is (the last frame, after the env's reset, left out).
+    # decision is where rollout says it is, the last frame's (the state before the env's reset)
+    # where the final observation has it (values 20-22: the vial's position, no gating noise).
     poses = os.path.join(tmp, "poses.csv")
     r = run("--scene", "roman", "--case", "1", "--policy", "oracle", "--epsilon", "0.5",
             "--seed", "2", "--width", "32", "--height", "24", "--poses", poses)
@@ -181,15 +182,18 @@ with tempfile.TemporaryDirectory() as tmp:
                 c = line.strip().split(",")
                 if c[2] == "vial":
                     vial[int(c[1])] = [float(v) for v in c[4:7]]
-    check(len(vial) == len(rows), f"--poses: a vial row per frame but the last: {len(vial)} "
-          f"for {len(rows)} decisions")
-    far = [i for i, row in enumerate(rows[:-1])
-           if any(abs(a - b) > 1e-5 for a, b in zip(vial.get(400 * (i + 1), [9] * 3),
-                                                    row["true_pos"]["vial"]))]
+    check(len(vial) == len(rows) + 1, f"--poses: a vial row per frame: {len(vial)} for "
+          f"{len(rows)} decisions")
+    want = [row["true_pos"]["vial"] for row in rows[:-1]] + [rows[-1]["obs"][20:23]]
+    far = [i for i, w in enumerate(want)
+           if any(abs(a - b) > 1e-5 for a, b in zip(vial.get(400 * (i + 1), [9] * 3), w))]
     check(not far, f"--poses: the vial where rollout has it after each decision: off at {far[:5]}")
     r = run("--scene", "roman", "--case", "1", "--poses", os.path.join(tmp, "poses.txt"))
     check(r.returncode == 2 and "--poses" in r.stderr and
           not os.path.exists(os.path.join(tmp, "poses.txt")), f"--poses x.txt: {r.stderr!r}")
+    r = run("--scene", "roman", "--case", "1", "--poses", os.path.join(tmp, "no", "p.csv"))
+    check(r.returncode == 2 and "does not exist" in r.stderr,
+          f"--poses in a missing folder: {r.returncode} {r.stderr!r}")
     for bad, what in ((["--policy", "random", "--epsilon", "0.5"], "--epsilon"),
                       (["--policy", "oracle", "--epsilon", "1.5"], "--epsilon")):
         r = run("--scene", "roman", "--case", "1", *bad, "--out", os.path.join(tmp, "eps_bad"))

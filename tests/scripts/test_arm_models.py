@@ -108,7 +108,8 @@ check(arm_models.model_flags("dynamic@2000") == ["--arm", "dynamic", "--physics-
       "dynamic@2000: %s" % arm_models.model_flags("dynamic@2000"))
 check(arm_models.model_flags("kinematic+kinematic-weld=false") ==
       ["--arm", "kinematic", "--kinematic-weld", "false"], "kinematic+kinematic-weld=false")
-for bad in ("dyn", "dynamic@50", "dynamic@fast", "kinematic+weld", "kinematic+arm=dynamic"):
+for bad in ("dyn", "dynamic@50", "dynamic@fast", "kinematic+weld", "kinematic+arm=dynamic",
+            "kinematic+seed=3"):
     check(arm_models.model_flags(bad) is None, "%s refused: %s" % (bad, arm_models.model_flags(bad)))
 
 print("%d failure(s)" % len(failures) if failures else "all arm_models checks passed")

@@ -16,6 +16,12 @@ SCRIPT = os.path.join(HERE, "..", "..", "scripts", "plot_poses.py")
 sys.path.insert(0, os.path.dirname(SCRIPT))
 import plot_poses  # noqa: E402
 
+try:
+    import matplotlib  # noqa: F401  (the figure; scripts/setup.sh installs it)
+except ImportError as e:
+    print("skipped: %s" % e)
+    sys.exit(77)
+
 failures = []
 
 
@@ -50,7 +56,9 @@ with tempfile.TemporaryDirectory() as tmp:
     for bad, what in ((["a=%s" % csv_path], "LABEL=POSES.csv@HZ"),
                       (["a=%s@0" % csv_path], "LABEL=POSES.csv@HZ"),
                       (["--at", "1", "a=%s@400" % csv_path], "--at"),
-                      (["--episode", "3", "a=%s@400" % csv_path], "no 'vial' rows")):
+                      (["--episode", "3", "a=%s@400" % csv_path], "no 'vial' rows"),
+                      (["a=%s@400" % os.path.join(tmp, "none.csv")], "cannot read"),
+                      (["a=%s@400" % SCRIPT], "is not an `ige render --poses` file")):
         p = subprocess.run([sys.executable, SCRIPT, "--object", "vial", "--out",
                             os.path.join(tmp, "bad.png"), *bad], capture_output=True, text=True)
         check(p.returncode != 0 and what in p.stderr and

@@ -138,7 +138,9 @@ TEST_CASE("bad roman flags are usage errors naming the flag") {
       make_env("roman", {{"arm", "dynamic"}, {flag, "false"}}, 1, exec);
       FAIL("no error for --" << flag << " with --arm dynamic");
     } catch (const UsageError& e) {
-      CHECK(std::string(e.what()).find("--arm kinematic") != std::string::npos);
+      const std::string what = e.what();
+      CHECK(what.find(std::string("--") + flag) != std::string::npos);
+      CHECK(what.find("--arm kinematic") != std::string::npos);
     }
   }
   // An unknown skill index is refused before it reaches the env.
