@@ -57,7 +57,7 @@ const SceneFlagTable<Config>& table() {
     f.one_of("arm",
              "kinematic (the model of every ROMAN result: about 11x faster, physics at 400 Hz, "
              "joints integrated from the IK command; against dynamic: docs/results/roman.md Tables "
-             "5-8, a few points more forgiving under exploration) or "
+             "5-8c, as successful under exploration as dynamic at --physics-hz 2000) or "
              "dynamic (the full Bullet multibody, kept to validate the fast one)",
              "an arm model", &Config::arm,
              std::vector<std::pair<std::string, ArmMode>>{
