@@ -54,32 +54,30 @@ bool PhysicsWorlds::attach(int env, const comp::Grasp& g) {
       tc->setBreakingImpulseThreshold(max_impulse);  // also clamps each row there
       rb->setActivationState(DISABLE_DEACTIVATION);
       w.world->addConstraint(tc.get(), false);
-      if (s.spec.kinematic_grasp_collides) {  // the ablation: the pads go on touching it
-        w.grasp_typed = std::move(tc);
-        w.held = g;
-        return true;
-      }
       // The holder and the links touching the body now (the fingers) stop colliding with it
-      // (grasp_near_callback), their contact points from before dropped.
-      btDispatcher* d = w.world->getDispatcher();
-      w.grasp_parts.push_back(rb);
-      for (int i = 0; i < d->getNumManifolds(); ++i) {
-        btPersistentManifold* pm = d->getManifoldByIndexInternal(i);
-        const btCollisionObject* o0 = pm->getBody0();
-        const btCollisionObject* o1 = pm->getBody1();
-        if (o0 != rb && o1 != rb) continue;
-        const btCollisionObject* other = o0 == rb ? o1 : o0;
-        int om = 0, ol = 0;
-        if (other != ra &&
-            !(other->isKinematicObject() && s.locate(other->getUserIndex(), om, ol) && om == ma &&
-              touching(env, other->getUserIndex(), object)))
-          continue;
-        w.grasp_parts.push_back(const_cast<btCollisionObject*>(other));
-        d->clearManifold(pm);
+      // (grasp_near_callback), their contact points from before dropped; unless that is ablated
+      // (WorldSpec::kinematic_grasp_collides: the pads go on touching it).
+      if (!s.spec.kinematic_grasp_collides) {
+        btDispatcher* d = w.world->getDispatcher();
+        w.grasp_parts.push_back(rb);
+        for (int i = 0; i < d->getNumManifolds(); ++i) {
+          btPersistentManifold* pm = d->getManifoldByIndexInternal(i);
+          const btCollisionObject* o0 = pm->getBody0();
+          const btCollisionObject* o1 = pm->getBody1();
+          if (o0 != rb && o1 != rb) continue;
+          const btCollisionObject* other = o0 == rb ? o1 : o0;
+          int om = 0, ol = 0;
+          if (other != ra &&
+              !(other->isKinematicObject() && s.locate(other->getUserIndex(), om, ol) && om == ma &&
+                touching(env, other->getUserIndex(), object)))
+            continue;
+          w.grasp_parts.push_back(const_cast<btCollisionObject*>(other));
+          d->clearManifold(pm);
+        }
+        if (std::find(w.grasp_parts.begin(), w.grasp_parts.end(), ra) == w.grasp_parts.end())
+          w.grasp_parts.push_back(ra);
+        for (btCollisionObject* o : w.grasp_parts) o->setUserIndex3(kGraspPart);
       }
-      if (std::find(w.grasp_parts.begin(), w.grasp_parts.end(), ra) == w.grasp_parts.end())
-        w.grasp_parts.push_back(ra);
-      for (btCollisionObject* o : w.grasp_parts) o->setUserIndex3(kGraspPart);
       w.grasp_typed = std::move(tc);
       w.held = g;
       return true;
